@@ -1,0 +1,1 @@
+"""Dataset statistics, annotator agreement and figures (paper Table 1 and plots)."""

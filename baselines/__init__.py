@@ -1,0 +1,1 @@
+"""Baselines and ablations of the paper, and the benchmark that prints Tables 2 and 3."""

@@ -1,0 +1,3 @@
+"""COCO-Tasks toolkit: task-driven object detection, from image sampling to the GGNN model."""
+
+__version__ = "0.1.0"

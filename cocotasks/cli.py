@@ -1,0 +1,68 @@
+"""The ``cocotasks`` command: one click group whose subcommands load lazily from their modules."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+
+from cocotasks import __version__
+from cocotasks.errors import CocoTasksError
+
+# name -> ("module:attribute" of a click command, one-line help); modules import only when used.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "catalogue": ("cocotasks.catalogue_cli:catalogue", "Show the task catalogue or derive supercategories."),
+    "convert": ("cocotasks.convert_cli:convert", "Convert positives-only task files to the released format."),
+    "validate": ("cocotasks.convert_cli:validate", "Check task files, image lists, votes or detections."),
+    "evaluate": ("cocotasks.evaluate_cli:evaluate", "AP@0.5 per task and mAP of task predictions."),
+    "setup-weights": ("cocotasks.weights:setup_weights_command", "Place offline ImageNet weights in torch's cache."),
+}
+
+
+class LazyGroup(click.Group):
+    """A group that imports a subcommand's module only when that subcommand is used."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in COMMANDS:
+            return None
+        module, attribute = COMMANDS[cmd_name][0].split(":")
+        return getattr(importlib.import_module(module), attribute)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = [(name, COMMANDS[name][1]) for name in self.list_commands(ctx)]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(__version__, prog_name="cocotasks")
+def cli() -> None:
+    """COCO-Tasks toolkit: task-driven object detection, from image sampling to the GGNN model.
+
+    Start with `cocotasks demo` to run the whole pipeline on a generated world.
+    """
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: user errors become one line on stderr and exit status 2."""
+    try:
+        cli.main(args=argv, prog_name="cocotasks", standalone_mode=False)
+    except CocoTasksError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(130)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+
+
+if __name__ == "__main__":
+    main()

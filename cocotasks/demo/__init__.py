@@ -1,0 +1,1 @@
+"""The generated demo world and the `cocotasks demo` pipeline."""

@@ -1,0 +1,1 @@
+"""Readers and writers for the COCO-Tasks file formats (SPEC §4)."""

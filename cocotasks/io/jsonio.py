@@ -1,0 +1,36 @@
+"""Fast JSON loading with one-line errors for missing or malformed files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import orjson
+
+from cocotasks.errors import input_error
+
+
+def load_json(path: str | Path) -> Any:
+    """Load a JSON file; a missing, empty or malformed file is a :class:`CocoTasksError`."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise input_error(path, None, "file not found") from None
+    except IsADirectoryError:
+        raise input_error(path, None, "is a directory, expected a JSON file") from None
+    if not data.strip():
+        raise input_error(path, None, "file is empty")
+    try:
+        return orjson.loads(data)
+    except orjson.JSONDecodeError as exc:
+        raise input_error(path, None, f"not valid JSON ({exc})") from None
+
+
+def require_keys(path: str | Path, where: str, obj: Any, keys: tuple[str, ...]) -> None:
+    """Check that ``obj`` is a dict holding every key in ``keys``."""
+    if not isinstance(obj, dict):
+        raise input_error(path, where, f"expected an object, got {type(obj).__name__}")
+    for key in keys:
+        if key not in obj:
+            raise input_error(path, f"{where}.{key}", "missing field")

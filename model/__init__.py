@@ -1,0 +1,1 @@
+"""The GGNN model: crop features, batched training, inference and checkpoints (paper §4)."""
