@@ -7,7 +7,9 @@ from pathlib import Path
 
 from cocotasks.errors import input_error
 
-TASK_ANNOTATION_FIELDS = ("id", "image_id", "bbox", "segmentation", "area", "iscrowd", "COCO_category_id", "category_id")
+TASK_ANNOTATION_FIELDS = (
+    "id", "image_id", "bbox", "segmentation", "area", "iscrowd", "COCO_category_id", "category_id",
+)
 BOX_TOLERANCE = 1.0  # pixels a box may stick out of its image (COCO boxes are rounded polygons)
 
 

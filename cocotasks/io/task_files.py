@@ -45,7 +45,9 @@ def write_task_file(path: str | Path, data: dict) -> None:
     write_json_atomic(path, data)
 
 
-def build_task_data(images: list[dict], annotations: list[dict], labels: dict[int, int], info: dict | None = None) -> dict:
+def build_task_data(
+    images: list[dict], annotations: list[dict], labels: dict[int, int], info: dict | None = None
+) -> dict:
     """Assemble a task file: every object of ``images`` with ``COCO_category_id`` and a 0/1 label.
 
     ``annotations`` are COCO objects (with their COCO ``category_id``); ``labels`` maps annotation id to 1

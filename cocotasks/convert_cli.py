@@ -1,0 +1,102 @@
+"""``cocotasks convert`` and ``cocotasks validate``: format conversion and file checks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from cocotasks.cli_options import parse_task_numbers, tasks_option
+from cocotasks.convert import convert_positives_only
+from cocotasks.errors import input_error
+from cocotasks.io.detections import read_detections
+from cocotasks.io.image_lists import image_list_path, read_image_list, write_image_list
+from cocotasks.io.instances import load_instances
+from cocotasks.io.positives_only import find_positives_only_files, read_positives_only
+from cocotasks.io.task_files import find_task_files, read_task_file, task_file_path, write_task_file
+from cocotasks.io.votes import read_votes
+from cocotasks.validate import validate_task_data
+
+
+@click.command()
+@click.option("--positives", required=True, type=click.Path(exists=True, file_okay=False),
+              help="Folder of positives-only files coco_task_{split}{t}.json.")
+@click.option("--instances", required=True, type=click.Path(dir_okay=False),
+              help="COCO instances file holding the images' objects (any COCO year).")
+@click.option("--out", required=True, type=click.Path(file_okay=False),
+              help="Output folder: task_{t}_{split}.json and image_lists/.")
+@click.option("--split", default=None, type=click.Choice(["train", "test"]), help="Only this split.")
+@tasks_option
+def convert(positives: str, instances: str, out: str, split: str | None, tasks: str | None) -> None:
+    """Rebuild released-format task files from positives-only files and COCO instances.
+
+    Images of the positives-only files that the instances file lacks are skipped (and counted);
+    every COCO object of a kept image is written, preferred ones with category_id 1.
+    """
+    found = find_positives_only_files(positives, split)
+    wanted = parse_task_numbers(tasks)
+    if wanted is not None:
+        found = {k: v for k, v in found.items() if k[0] in wanted}
+    if not found:
+        raise input_error(positives, None, "no coco_task_{split}{t}.json files to convert")
+    coco = load_instances(instances)
+    results = []
+    for (task, sp), path in found.items():
+        data, report = convert_positives_only(read_positives_only(path, task), coco, task, sp, path)
+        results.append((task, sp, data, report))
+    out_dir = Path(out)
+    for task, sp, data, report in results:
+        write_task_file(task_file_path(out_dir, task, sp), data)
+        write_image_list(image_list_path(out_dir / "image_lists", task, sp), [img["id"] for img in data["images"]])
+        click.echo(f"task {task:>2} {sp}: {report.images} images ({report.skipped_images} not in instances), "
+                   f"{report.objects} objects, {report.preferred} preferred")
+
+
+@click.command()
+@click.option("--annotations", type=click.Path(exists=True, file_okay=False), help="Folder of task_{t}_{split}.json.")
+@click.option("--lists", type=click.Path(exists=True, file_okay=False),
+              help="Folder of imgIds_task_{t}_{split}.txt: every image of a task file must be listed.")
+@click.option("--votes", type=click.Path(dir_okay=False), help="Raw votes file to check.")
+@click.option("--detections", type=click.Path(dir_okay=False), help="COCO detection results to check.")
+def validate(annotations: str | None, lists: str | None, votes: str | None, detections: str | None) -> None:
+    """Check dataset files; the first problem is reported as one line naming file and field."""
+    if not any((annotations, votes, detections)):
+        raise click.UsageError("give at least one of --annotations, --votes, --detections")
+    object_ids: dict[int, set[int]] = {}
+    if annotations:
+        files = find_task_files(annotations)
+        if not files:
+            raise input_error(annotations, None, "no task_{t}_{split}.json files")
+        for (task, sp), path in files.items():
+            data = read_task_file(path, validate=False)
+            listed = read_image_list(image_list_path(lists, task, sp)) if lists else None
+            validate_task_data(data, path, listed)
+            for ann in data["annotations"]:
+                object_ids.setdefault(ann["image_id"], set()).add(ann["id"])
+        click.echo(f"{annotations}: {len(files)} task files OK")
+    if votes:
+        parsed = read_votes(votes)
+        if annotations:
+            _check_votes_against(parsed, object_ids, votes)
+        click.echo(f"{votes}: votes for {sum(len(v) for v in parsed.values())} task-images OK")
+    if detections:
+        frame = read_detections(detections)
+        if annotations:
+            unknown = sorted(set(frame["image_id"]) - set(object_ids))
+            if unknown:
+                raise input_error(detections, "image_id", f"{len(unknown)} images not in the annotations, "
+                                                          f"e.g. {unknown[:3]}")
+        click.echo(f"{detections}: {len(frame)} detections OK")
+
+
+def _check_votes_against(votes: dict, object_ids: dict[int, set[int]], path: str) -> None:
+    for task, images in votes.items():
+        for image, annotators in images.items():
+            known = object_ids.get(image)
+            if known is None:
+                raise input_error(path, f"{task}.{image}", "image not in the annotations")
+            for annotator, objs in annotators.items():
+                stray = set(objs) - known
+                if stray:
+                    raise input_error(path, f"{task}.{image}.{annotator}",
+                                      f"objects {sorted(stray)[:3]} are not objects of image {image}")

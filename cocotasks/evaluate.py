@@ -1,0 +1,135 @@
+"""AP@0.5 of task predictions against preferred objects, with pycocotools' COCOeval (SPEC §5)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from pycocotools.coco import COCO
+from pycocotools.cocoeval import COCOeval
+
+from cocotasks.catalogue import Catalogue, load_catalogue
+from cocotasks.errors import input_error
+from cocotasks.io.jsonio import load_json
+from cocotasks.io.task_files import find_task_files, read_task_file
+
+PREFERRED = 1
+EVALUATION_COLUMNS = ["task", "name", "ap50", "images", "preferred"]
+
+
+def coco_from_dict(data: dict) -> COCO:
+    """A pycocotools COCO index over an in-memory dataset, without its console chatter."""
+    coco = COCO()
+    coco.dataset = data
+    with contextlib.redirect_stdout(io.StringIO()):
+        coco.createIndex()
+    return coco
+
+
+def coco_eval_stats(
+    gt: dict, results: list[dict], iou_type: str = "bbox", cat_ids: list[int] | None = None
+) -> np.ndarray:
+    """The 12 COCOeval summary figures (pycocotools order) of ``results`` against ``gt``."""
+    coco_gt = coco_from_dict(gt)
+    with contextlib.redirect_stdout(io.StringIO()):
+        coco_dt = coco_gt.loadRes([dict(r) for r in results])  # loadRes adds fields in place
+        evaluator = COCOeval(coco_gt, coco_dt, iou_type)
+        if cat_ids is not None:
+            evaluator.params.catIds = cat_ids
+        evaluator.evaluate()
+        evaluator.accumulate()
+        evaluator.summarize()
+    return np.asarray(evaluator.stats)
+
+
+def check_results(results: object, image_ids: set[int], path: str | Path) -> list[dict]:
+    """Check a task-results list: required fields and image ids that belong to the ground truth."""
+    if not isinstance(results, list):
+        raise input_error(path, None, "expected a list of COCO results")
+    for i, r in enumerate(results):
+        if not isinstance(r, dict):
+            raise input_error(path, f"[{i}]", "expected an object")
+        for key in ("image_id", "category_id", "bbox", "score"):
+            if key not in r:
+                raise input_error(path, f"[{i}].{key}", "missing field")
+        if r["image_id"] not in image_ids:
+            raise input_error(path, f"[{i}].image_id", f"image {r['image_id']} is not in the ground truth")
+    return results
+
+
+def evaluate_task(gt: dict, results: list[dict]) -> float | None:
+    """AP@0.5 (COCOeval ``stats[1]``, category 1) or None when ``gt`` has no preferred object."""
+    if not any(a["category_id"] == PREFERRED for a in gt["annotations"]):
+        return None
+    preferred_results = [r for r in results if r["category_id"] == PREFERRED]
+    if not preferred_results:
+        return 0.0
+    return float(coco_eval_stats(gt, preferred_results, "bbox", [PREFERRED])[1])
+
+
+@dataclass
+class TaskEvaluation:
+    """One task's figure and what the user should know about it."""
+
+    task: int
+    name: str
+    ap50: float | None
+    images: int
+    preferred: int
+    note: str = ""
+
+
+def evaluate_predictions(
+    annotations_dir: str | Path,
+    predictions_dir: str | Path,
+    split: str = "test",
+    tasks: list[int] | None = None,
+    catalogue: Catalogue | None = None,
+) -> list[TaskEvaluation]:
+    """Evaluate ``predictions_dir/task_{t}_{split}.json`` against ``annotations_dir`` for each task."""
+    catalogue = catalogue or load_catalogue()
+    found = find_task_files(annotations_dir, split)
+    wanted = tasks if tasks is not None else [t for t, _ in found]
+    if not wanted:
+        raise input_error(annotations_dir, None, f"no task_*_{split}.json annotation files")
+    missing = [t for t in wanted if (t, split) not in found]
+    if missing:
+        raise input_error(annotations_dir, None, f"no {split} annotations for tasks {missing}")
+    checked = []
+    for task in wanted:
+        gt = read_task_file(found[(task, split)])
+        pred_path = Path(predictions_dir) / f"task_{task}_{split}.json"
+        results = None
+        if pred_path.exists():
+            results = check_results(load_json(pred_path), {img["id"] for img in gt["images"]}, pred_path)
+        checked.append((task, gt, results))
+    return [_evaluate_one(task, gt, results, catalogue) for task, gt, results in checked]
+
+
+def _evaluate_one(task: int, gt: dict, results: list[dict] | None, catalogue: Catalogue) -> TaskEvaluation:
+    name = catalogue[task].name if task in catalogue.numbers else f"task {task}"
+    preferred = sum(a["category_id"] == PREFERRED for a in gt["annotations"])
+    row = TaskEvaluation(task, name, None, len(gt["images"]), preferred)
+    if preferred == 0:
+        row.note = "no preferred object in the ground truth: no AP, left out of the mean"
+        return row
+    row.ap50 = evaluate_task(gt, results or [])
+    if results is None:
+        row.note = "no prediction file: scored 0"
+    elif not results:
+        row.note = "no predictions: scored 0"
+    return row
+
+
+def evaluation_frame(rows: list[TaskEvaluation]) -> pd.DataFrame:
+    """Rows per task plus a ``mean`` row (the mean of the tasks that have an AP)."""
+    frame = pd.DataFrame([{c: getattr(r, c) for c in EVALUATION_COLUMNS} for r in rows], columns=EVALUATION_COLUMNS)
+    frame["task"] = frame["task"].astype(object)
+    scored = frame["ap50"].dropna()
+    mean = {"task": "mean", "name": "mAP@0.5", "ap50": scored.mean() if len(scored) else None,
+            "images": int(frame["images"].sum()), "preferred": int(frame["preferred"].sum())}
+    return pd.concat([frame, pd.DataFrame([mean])], ignore_index=True)

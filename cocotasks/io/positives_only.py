@@ -1,0 +1,78 @@
+"""The positives-only variant seen in the wild: ``coco_task_{split}{t}.json`` with preferred objects only.
+
+Each file holds all images of one task and split but only its preferred objects, with
+``category_id`` = task index 0..13, ``COCO_category_id`` = class, and renumbered annotation ids.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pandas as pd
+
+from cocotasks.errors import input_error
+from cocotasks.io.jsonio import load_json
+from cocotasks.io.task_files import find_task_files, read_task_file
+
+POSITIVES_FILE_RE = re.compile(r"^coco_task_(train|test)(\d+)\.json$")
+PREFERRED_COLUMNS = ["task", "split", "image_id", "ann_id", "coco_category_id"]
+
+
+def find_positives_only_files(directory: str | Path, split: str | None = None) -> dict[tuple[int, str], Path]:
+    """Map (task, split) to the positives-only files in ``directory``."""
+    found = {}
+    for p in Path(directory).glob("coco_task_*.json"):
+        m = POSITIVES_FILE_RE.match(p.name)
+        if m and (split is None or m.group(1) == split):
+            found[(int(m.group(2)), m.group(1))] = p
+    return dict(sorted(found.items()))
+
+
+def read_positives_only(path: str | Path, task: int) -> dict:
+    """Read one positives-only file and check that its objects carry the task's index."""
+    data = load_json(path)
+    if not isinstance(data, dict) or not isinstance(data.get("images"), list):
+        raise input_error(path, "images", "missing field or not a list")
+    if not isinstance(data.get("annotations"), list):
+        raise input_error(path, "annotations", "missing field or not a list")
+    for i, ann in enumerate(data["annotations"]):
+        for key in ("image_id", "bbox", "segmentation", "COCO_category_id", "category_id"):
+            if not isinstance(ann, dict) or key not in ann:
+                raise input_error(path, f"annotations[{i}].{key}", "missing field")
+        if ann["category_id"] != task - 1:
+            raise input_error(path, f"annotations[{i}].category_id",
+                              f"expected task index {task - 1} for task {task}, got {ann['category_id']!r}")
+    return data
+
+
+def dataset_format(directory: str | Path) -> str:
+    """``"released"`` (task_{t}_{split}.json) or ``"positives-only"`` (coco_task_{split}{t}.json)."""
+    if find_task_files(directory):
+        return "released"
+    if find_positives_only_files(directory):
+        return "positives-only"
+    raise input_error(directory, None, "no task_{t}_{split}.json nor coco_task_{split}{t}.json files")
+
+
+def preferred_objects(directory: str | Path, split: str | None = None) -> tuple[pd.DataFrame, dict]:
+    """Preferred objects of a dataset folder in either format, and the image ids per (task, split).
+
+    Returns a frame with columns ``task, split, image_id, ann_id, coco_category_id`` and
+    ``{(task, split): [image ids]}``.
+    """
+    rows, images = [], {}
+    if dataset_format(directory) == "released":
+        for (task, sp), path in find_task_files(directory, split).items():
+            data = read_task_file(path)
+            images[(task, sp)] = [img["id"] for img in data["images"]]
+            rows += [(task, sp, a["image_id"], a["id"], a["COCO_category_id"])
+                     for a in data["annotations"] if a["category_id"] == 1]
+    else:
+        for (task, sp), path in find_positives_only_files(directory, split).items():
+            data = read_positives_only(path, task)
+            images[(task, sp)] = [img["id"] for img in data["images"]]
+            rows += [(task, sp, a["image_id"], a.get("id"), a["COCO_category_id"]) for a in data["annotations"]]
+    if not images:
+        raise input_error(directory, None, f"no task files for split {split}")
+    return pd.DataFrame(rows, columns=PREFERRED_COLUMNS), images

@@ -1,0 +1,73 @@
+import orjson
+import pytest
+from pycocotools.coco import COCO
+
+from cocotasks.cli import main
+from cocotasks.convert import convert_positives_only
+from cocotasks.errors import CocoTasksError
+from cocotasks.io.jsonio import load_json
+from cocotasks.io.positives_only import find_positives_only_files, read_positives_only
+from cocotasks.io.task_files import read_task_file
+
+from .fixtures import image, obj
+
+
+def instances():
+    return {"images": [image(1), image(2)],
+            "annotations": [obj(11, 1, 62, 10, 10, 20), obj(12, 1, 62, 50, 40, 20), obj(13, 2, 44, 0, 0, 5),
+                            obj(14, 2, 1, 30, 30, 30, crowd=1)],
+            "categories": [{"id": 62, "name": "chair"}]}
+
+
+def positives(task=1):
+    pref = obj(0, 1, 62, 50, 40, 20)
+    pref["COCO_category_id"], pref["category_id"] = 62, task - 1
+    return {"images": [image(1), image(2), image(3)], "annotations": [pref], "categories": []}
+
+
+def test_marks_the_matching_object_and_keeps_every_other_object():
+    data, report = convert_positives_only(positives(), instances(), 1, "test", "p.json")
+    labels = {a["id"]: (a["category_id"], a["COCO_category_id"]) for a in data["annotations"]}
+    assert labels == {11: (0, 62), 12: (1, 62), 13: (0, 44), 14: (0, 1)}
+    assert (report.images, report.skipped_images, report.preferred) == (2, 1, 1)
+
+
+def test_unmatched_preferred_object_is_an_error():
+    pos = positives()
+    pos["annotations"][0]["bbox"] = [51, 40, 20, 20]
+    with pytest.raises(CocoTasksError, match=r"p\.json: annotations\[0\]: no COCO object of image 1"):
+        convert_positives_only(pos, instances(), 1, "test", "p.json")
+
+
+def test_wrong_task_index_is_an_error(tmp_path):
+    path = tmp_path / "coco_task_test2.json"
+    path.write_bytes(orjson.dumps(positives(task=1)))
+    assert find_positives_only_files(tmp_path) == {(2, "test"): path}
+    with pytest.raises(CocoTasksError, match=r"annotations\[0\]\.category_id: expected task index 1"):
+        read_positives_only(path, 2)
+
+
+def test_real_released_test_split_on_coco128(shared_data, tmp_path):
+    pos_dir = shared_data / "coco-tasks" / "test_preferred"
+    inst_path = shared_data / "coco128" / "annotations" / "instances_train2017.json"
+    main(["convert", "--positives", str(pos_dir), "--instances", str(inst_path), "--out", str(tmp_path)])
+    inst = load_json(inst_path)
+    by_image = {}
+    for a in inst["annotations"]:
+        by_image.setdefault(a["image_id"], []).append(a)
+    images_total = positives_with_objects = 0
+    for t in range(1, 15):
+        released = load_json(pos_dir / f"coco_task_test{t}.json")
+        ours = read_task_file(tmp_path / f"task_{t}_test.json")
+        coco = COCO(str(tmp_path / f"task_{t}_test.json"))
+        kept = {img["id"] for img in ours["images"]}
+        images_total += len(kept)
+        expected = {(a["image_id"], tuple(a["bbox"])) for a in released["annotations"] if a["image_id"] in kept}
+        chosen = {(a["image_id"], tuple(a["bbox"])) for a in ours["annotations"] if a["category_id"] == 1}
+        assert chosen == expected
+        assert len(coco.getAnnIds(catIds=[1])) == len(expected)
+        positives_with_objects += len({i for i, _ in expected})
+        noncrowd = sum(1 for i in kept for a in by_image.get(i, []) if not a["iscrowd"])
+        zeros = sum(1 for a in ours["annotations"] if a["category_id"] == 0 and not a["iscrowd"])
+        assert zeros == noncrowd - len(expected)
+    assert images_total == 85 and positives_with_objects == 26

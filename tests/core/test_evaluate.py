@@ -1,0 +1,84 @@
+import orjson
+import pytest
+
+from cocotasks.cli import main
+from cocotasks.errors import CocoTasksError
+from cocotasks.evaluate import coco_eval_stats, evaluate_predictions, evaluate_task, evaluation_frame
+from cocotasks.io.task_files import task_file_path, write_task_file
+
+from .fixtures import image, obj, task_data
+
+
+def result(image_id, bbox, score):
+    return {"image_id": image_id, "category_id": 1, "bbox": bbox, "score": score}
+
+
+def gt():
+    return task_data([obj(1, 1, 62, 10, 10, 20, 1), obj(2, 1, 62, 50, 40, 20, 0)], [image(1)])
+
+
+def test_reference_cocoeval_figures(shared_data):
+    d = shared_data / "coco2014"
+    stats = coco_eval_stats(orjson.loads((d / "instances_val2014_100.json").read_bytes()),
+                            orjson.loads((d / "instances_val2014_fakebbox100_results.json").read_bytes()))
+    assert stats[0] == pytest.approx(0.5045806987249628, abs=1e-10)
+    assert stats[1] == pytest.approx(0.6969727247299577, abs=1e-10)
+
+
+def test_perfect_ranking_scores_one():
+    ranked = [result(1, [10, 10, 20, 20], 0.9), result(1, [50, 40, 20, 20], 0.1)]
+    assert evaluate_task(gt(), ranked) == pytest.approx(1.0)
+
+
+def test_confident_non_preferred_object_is_a_false_positive():
+    # precision is 1/2 at the only recall level reached -> interpolated AP = 0.5
+    ap = evaluate_task(gt(), [result(1, [50, 40, 20, 20], 0.9), result(1, [10, 10, 20, 20], 0.8)])
+    assert ap == pytest.approx(0.5)
+
+
+def test_no_preferred_means_no_ap_and_no_predictions_mean_zero():
+    none = task_data([obj(2, 1, 62, 50, 40, 20, 0)], [image(1)])
+    assert evaluate_task(none, [result(1, [50, 40, 20, 20], 0.9)]) is None
+    assert evaluate_task(gt(), []) == 0.0
+
+
+def write_dataset(tmp_path):
+    ann, pred = tmp_path / "ann", tmp_path / "pred"
+    write_task_file(task_file_path(ann, 1, "test"), gt())
+    write_task_file(task_file_path(ann, 2, "test"), task_data([obj(2, 1, 62, 50, 40, 20, 0)], [image(1)]))
+    write_task_file(task_file_path(ann, 3, "test"), gt())
+    pred.mkdir()
+    (pred / "task_1_test.json").write_bytes(orjson.dumps([result(1, [50, 40, 20, 20], 0.9),
+                                                          result(1, [10, 10, 20, 20], 0.8)]))
+    return ann, pred
+
+
+def test_evaluate_predictions_table(tmp_path):
+    ann, pred = write_dataset(tmp_path)
+    rows = evaluate_predictions(ann, pred, "test")
+    assert [(r.task, r.ap50) for r in rows] == [(1, 0.5), (2, None), (3, 0.0)]
+    assert "no prediction file" in rows[2].note and "left out of the mean" in rows[1].note
+    frame = evaluation_frame(rows)
+    assert frame["ap50"].iloc[-1] == pytest.approx(0.25)
+
+
+def test_predictions_for_unknown_images_are_an_error(tmp_path):
+    ann, pred = write_dataset(tmp_path)
+    (pred / "task_1_test.json").write_bytes(orjson.dumps([result(99, [0, 0, 1, 1], 0.5)]))
+    with pytest.raises(CocoTasksError, match=r"task_1_test\.json: \[0\]\.image_id: image 99 is not in the ground"):
+        evaluate_predictions(ann, pred, "test")
+
+
+def test_evaluate_cli_writes_csv_and_json(tmp_path, capsys):
+    ann, pred = write_dataset(tmp_path)
+    out = tmp_path / "out"
+    main(["evaluate", "--annotations", str(ann), "--predictions", str(pred), "--out", str(out)])
+    captured = capsys.readouterr()
+    assert "note: task 3: no prediction file: scored 0" in captured.err
+    lines = (out / "evaluation.csv").read_text().splitlines()
+    assert lines[0] == "task,name,ap50,images,preferred"
+    assert lines[1] == "1,step on something,0.5,1,1"
+    assert lines[2] == "2,sit comfortably,,1,0"
+    assert lines[4].startswith("mean,mAP@0.5,0.25,")
+    doc = orjson.loads((out / "evaluation.json").read_bytes())
+    assert doc["mean_ap50"] == 0.25 and doc["tasks"][1]["ap50"] is None

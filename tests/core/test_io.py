@@ -1,0 +1,121 @@
+import orjson
+import pytest
+
+from cocotasks.errors import CocoTasksError
+from cocotasks.io.detections import detections_to_results, read_detections
+from cocotasks.io.image_lists import find_image_list_tasks, read_image_list, write_image_list
+from cocotasks.io.objects import image_table, object_table
+from cocotasks.io.task_files import find_task_files, read_task_file, task_file_path, write_task_file
+from cocotasks.io.votes import read_votes, votes_frame, write_votes
+from cocotasks.validate import validate_task_data
+
+from .fixtures import image, obj, task_data
+
+
+def test_image_list_round_trip(tmp_path):
+    path = tmp_path / "imgIds_task_3_train.txt"
+    write_image_list(path, [5, 2, 9])
+    assert path.read_text() == "5\n2\n9\n"
+    assert read_image_list(path) == [5, 2, 9]
+    assert find_image_list_tasks(tmp_path, "train") == [3]
+
+
+@pytest.mark.parametrize("text, message", [("1\nx\n", "line 2: not an image id"), ("4\n4\n", "line 2: duplicate")])
+def test_image_list_errors(tmp_path, text, message):
+    path = tmp_path / "l.txt"
+    path.write_text(text)
+    with pytest.raises(CocoTasksError, match=message):
+        read_image_list(path)
+
+
+def test_task_file_round_trip_is_lossless(tmp_path):
+    data = task_data([obj(7, 1, 62, 10.25, 5.5, 20.125, 1), obj(8, 1, 47, 50, 40, 10, 0)], [image(1)])
+    data["annotations"][0]["extra_field"] = {"kept": [1, 2.5]}
+    path = task_file_path(tmp_path, 1, "test")
+    write_task_file(path, data)
+    back = read_task_file(path)
+    assert back == data
+    write_task_file(tmp_path / "again.json", back)
+    assert (tmp_path / "again.json").read_bytes() == path.read_bytes()
+    assert find_task_files(tmp_path) == {(1, "test"): path}
+
+
+def test_task_file_loads_in_pycocotools(tmp_path):
+    from pycocotools.coco import COCO
+
+    path = task_file_path(tmp_path, 2, "train")
+    write_task_file(path, task_data([obj(7, 1, 62, 10, 5, 20, 1), obj(8, 1, 47, 50, 40, 10, 0)], [image(1)]))
+    coco = COCO(str(path))
+    assert coco.getAnnIds(catIds=[1]) == [7]
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda d: d["annotations"][0].pop("bbox"), r"annotations\[0\]\.bbox: missing field"),
+    (lambda d: d["annotations"][1].update(id=7), r"annotations\[1\]\.id: duplicate annotation id 7"),
+    (lambda d: d["annotations"][0].update(category_id=2), r"annotations\[0\]\.category_id: must be 0 or 1"),
+    (lambda d: d["annotations"][0].update(bbox=[90, 5, 20, 20]), r"annotations\[0\]\.bbox: box .* outside"),
+    (lambda d: d["annotations"][0].update(image_id=3), r"annotations\[0\]\.image_id: image 3 is not in images"),
+    (lambda d: d["images"].append(image(1)), r"images\[1\]\.id: duplicate image id 1"),
+    (lambda d: d.pop("categories"), "categories: missing field"),
+])
+def test_validation_errors_name_file_and_field(mutate, message):
+    data = task_data([obj(7, 1, 62, 10, 5, 20, 1), obj(8, 1, 47, 50, 40, 10, 0)], [image(1)])
+    mutate(data)
+    with pytest.raises(CocoTasksError, match=r"^t\.json: " + message):
+        validate_task_data(data, "t.json")
+
+
+def test_validation_against_image_list():
+    data = task_data([], [image(1), image(2)])
+    validate_task_data(data, "t.json", [1, 2, 3])
+    with pytest.raises(CocoTasksError, match=r"images\[1\]\.id: image 2 is absent from the task's image list"):
+        validate_task_data(data, "t.json", [1])
+
+
+def test_object_table_joins_tasks():
+    t1 = task_data([obj(7, 1, 62, 10, 5, 20, 1), obj(8, 1, 47, 50, 40, 10, 0)], [image(1)])
+    t2 = task_data([obj(7, 1, 62, 10, 5, 20, 0), obj(8, 1, 47, 50, 40, 10, 1), obj(9, 2, 62, 0, 0, 5, 0)],
+                   [image(1), image(2)])
+    table = object_table({1: t1, 2: t2})
+    assert list(table["ann_id"]) == [7, 8, 9]
+    assert list(table["task_1"].astype(object).where(table["task_1"].notna(), None)) == [1, 0, None]
+    assert list(table["task_2"]) == [0, 1, 0]
+    assert list(table["w"]) == [20, 10, 5]
+    images = image_table({1: t1, 2: t2})
+    assert list(images["task_1"]) == [True, False] and list(images["task_2"]) == [True, True]
+
+
+def test_votes_round_trip_and_frame(tmp_path):
+    path = tmp_path / "votes.json"
+    path.write_bytes(orjson.dumps({"1": {"10": {"ann_a": {"7": 1, "8": 0}, "ann_b": {"7": 1, "8": 1}}}}))
+    votes = read_votes(path)
+    assert votes == {1: {10: {"ann_a": {7: 1, 8: 0}, "ann_b": {7: 1, 8: 1}}}}
+    write_votes(tmp_path / "again.json", votes)
+    assert read_votes(tmp_path / "again.json") == votes
+    frame = votes_frame(votes)
+    assert len(frame) == 4 and frame["vote"].sum() == 3
+
+
+def test_votes_errors(tmp_path):
+    path = tmp_path / "votes.json"
+    path.write_bytes(orjson.dumps({"1": {"10": {"a": {"7": 2}}}}))
+    with pytest.raises(CocoTasksError, match=r"votes\.json: 1\.10\.a\.7: vote must be 0 or 1"):
+        read_votes(path)
+    path.write_bytes(orjson.dumps({"x": {}}))
+    with pytest.raises(CocoTasksError, match="expected an integer id"):
+        read_votes(path)
+
+
+def test_detections(tmp_path):
+    path = tmp_path / "dets.json"
+    dets = [{"image_id": 1, "category_id": 62, "bbox": [1.0, 2.0, 3.0, 4.0], "score": 0.5}]
+    path.write_bytes(orjson.dumps(dets))
+    frame = read_detections(path)
+    assert list(frame["det_id"]) == [0] and frame["score"].iloc[0] == 0.5
+    assert detections_to_results(frame) == dets
+    path.write_bytes(orjson.dumps([{"image_id": 1, "category_id": 62, "bbox": [1, 2, 3], "score": 0.5}]))
+    with pytest.raises(CocoTasksError, match=r"\[0\]\.bbox: expected"):
+        read_detections(path)
+    path.write_bytes(b"")
+    with pytest.raises(CocoTasksError, match="file is empty"):
+        read_detections(path)
