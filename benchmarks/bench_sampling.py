@@ -1,0 +1,172 @@
+"""Benchmark: the whole ``cocotasks sample`` process against pycocotools merely loading the same file.
+
+A synthetic instances file the size of COCO train2014 (82,783 images, about 605,000 objects, the 80
+classes, COCO-like objects per image, polygon masks and a few crowd RLEs) is generated once into
+``--cache`` and reused. Each command runs as its own subprocess; wall time and peak resident memory
+(``os.wait4``) are printed with the ratios ours / pycocotools'. Targets: time ratio <= 1.0, memory
+ratio <= 2.0.
+
+    python benchmarks/bench_sampling.py [--cache /tmp/cocotasks-bench] [--images 82783]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from cocotasks.categories import coco_categories
+
+TRAIN2014_IMAGES = 82_783
+GENERATOR_VERSION = 1
+
+
+def class_weights(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """COCO class ids and Zipf-like frequencies, with person by far the most frequent as in COCO."""
+    ids = np.array([c["id"] for c in coco_categories()])
+    others = rng.permutation(ids[1:])
+    weights = 1.0 / np.arange(2, others.size + 2) ** 0.9
+    ids = np.concatenate([[1], others])
+    weights = np.concatenate([[weights.sum() * 0.45], weights])
+    return ids, weights / weights.sum()
+
+
+def image_record(image_id: int, rng: np.random.Generator) -> dict:
+    """An image entry with the fields and value lengths of COCO's."""
+    width, height = (640, 480) if rng.random() < 0.6 else (int(rng.integers(300, 640)), int(rng.integers(300, 640)))
+    return {
+        "license": int(rng.integers(1, 9)),
+        "file_name": f"COCO_train2014_{image_id:012d}.jpg",
+        "coco_url": f"http://images.cocodataset.org/train2014/COCO_train2014_{image_id:012d}.jpg",
+        "height": height,
+        "width": width,
+        "date_captured": f"2013-11-{int(rng.integers(10, 29))} "
+        f"0{int(rng.integers(0, 9))}:2{int(rng.integers(0, 9))}:45",
+        "flickr_url": f"http://farm{int(rng.integers(1, 9))}.staticflickr.com/{int(rng.integers(1000, 9999))}/"
+        f"{int(rng.integers(10**9, 10**10))}_{int(rng.integers(10**9, 10**10)):x}_z.jpg",
+        "id": image_id,
+    }
+
+
+def object_categories(rng: np.random.Generator, ids: np.ndarray, weights: np.ndarray) -> list[int]:
+    """Classes of one image's objects: about 7.3 objects over about 2.9 classes, as in COCO."""
+    if rng.random() < 0.0085:
+        return []
+    n = 1 + int(rng.negative_binomial(1.2, 1.2 / (1.2 + 6.45)))
+    k = min(n, 1 + int(rng.poisson(1.9)), ids.size)
+    chosen = rng.choice(ids, size=k, replace=False, p=weights)
+    shares = rng.dirichlet(np.ones(k) * 0.7)
+    counts = 1 + rng.multinomial(n - k, shares)
+    return np.repeat(chosen, counts).tolist()
+
+
+def annotation_record(ann_id: int, image: dict, category: int, rng: np.random.Generator) -> dict:
+    """An object with a polygon mask (or, for about 1 %, an uncompressed crowd RLE) of COCO-like length."""
+    w, h = image["width"], image["height"]
+    bw, bh = float(rng.uniform(5, w / 2)), float(rng.uniform(5, h / 2))
+    x, y = float(rng.uniform(0, w - bw)), float(rng.uniform(0, h - bh))
+    crowd = rng.random() < 0.01
+    if crowd:
+        runs = rng.integers(1, 400, size=int(rng.integers(100, 700)))
+        segmentation: object = {"counts": runs.tolist(), "size": [h, w]}
+    else:
+        polygons = []
+        for _ in range(1 + int(rng.random() < 0.12) + int(rng.random() < 0.05)):
+            points = 6 + int(rng.poisson(17))
+            xy = np.column_stack([rng.uniform(x, x + bw, points), rng.uniform(y, y + bh, points)])
+            polygons.append(np.round(xy.ravel(), 2).tolist())
+        segmentation = polygons
+    return {
+        "segmentation": segmentation,
+        "area": round(bw * bh * float(rng.uniform(0.4, 0.8)), 5),
+        "iscrowd": int(crowd),
+        "image_id": image["id"],
+        "bbox": [round(x, 2), round(y, 2), round(bw, 2), round(bh, 2)],
+        "category_id": int(category),
+        "id": ann_id,
+    }
+
+
+def generate_instances(path: Path, images: int, seed: int = 0) -> None:
+    """Write a synthetic COCO instances file, streamed in chunks, formatted like COCO's (", " and ": ")."""
+    rng = np.random.default_rng(seed)
+    ids, weights = class_weights(rng)
+    image_ids = np.sort(rng.choice(np.arange(1, 581_930), size=images, replace=False))
+    tmp = path.with_suffix(".partial")
+    with open(tmp, "w") as f:
+        f.write('{"info": {"description": "synthetic COCO train2014-sized instances", "version": "1.0", '
+                '"year": 2014}, "images": [')
+        records = [image_record(int(i), rng) for i in image_ids]
+        f.write(", ".join(json.dumps(r) for r in records))
+        licences = [{"url": "", "id": i, "name": f"licence {i}"} for i in range(1, 9)]
+        f.write('], "licenses": [' + ", ".join(json.dumps(licence) for licence in licences))
+        f.write('], "annotations": [')
+        ann_id, first = 1, True
+        for start in tqdm(range(0, images, 2000), desc="generating objects", unit="chunk"):
+            chunk = []
+            for image in records[start : start + 2000]:
+                for category in object_categories(rng, ids, weights):
+                    chunk.append(json.dumps(annotation_record(ann_id, image, category, rng)))
+                    ann_id += 1
+            if chunk:
+                f.write(("" if first else ", ") + ", ".join(chunk))
+                first = False
+        f.write('], "categories": ' + json.dumps(list(coco_categories())) + "}")
+    os.replace(tmp, path)
+
+
+def measure(command: list[str]) -> tuple[float, float]:
+    """Wall seconds and peak resident memory (MiB) of one subprocess."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    seconds = time.perf_counter() - start
+    stderr = proc.stderr.read().decode() if proc.stderr else ""
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"command failed: {' '.join(command)}\n{stderr}")
+    return seconds, usage.ru_maxrss / 1024
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "cocotasks-bench")
+    parser.add_argument("--images", type=int, default=TRAIN2014_IMAGES)
+    args = parser.parse_args()
+
+    args.cache.mkdir(parents=True, exist_ok=True)
+    instances = args.cache / f"instances_synthetic_{args.images}_v{GENERATOR_VERSION}.json"
+    if not instances.exists():
+        generate_instances(instances, args.images)
+    size_mb = instances.stat().st_size / 1e6
+    print(f"instances file: {instances} ({size_mb:.0f} MB)")
+
+    load_only = "import sys; from pycocotools.coco import COCO; COCO(sys.argv[1])"
+    pycocotools = [sys.executable, "-c", load_only, str(instances)]
+    base_s, base_mb = measure(pycocotools)
+    out = Path(tempfile.mkdtemp(prefix="bench-sample-"))
+    cocotasks = shutil.which("cocotasks") or sys.executable
+    command = [cocotasks] if cocotasks != sys.executable else [sys.executable, "-m", "cocotasks.cli"]
+    ours_s, ours_mb = measure(
+        [*command, "sample", "--instances", str(instances), "--split", "train", "--per-task", "3600",
+         "--seed", "0", "--out", str(out)]
+    )
+    lists = sorted(out.glob("imgIds_task_*_train.txt"))
+    shutil.rmtree(out)
+
+    print(f"pycocotools COCO(file) load : {base_s:7.2f} s  peak {base_mb:7.0f} MiB")
+    print(f"cocotasks sample (14 x 3600): {ours_s:7.2f} s  peak {ours_mb:7.0f} MiB  ({len(lists)} lists written)")
+    print(f"time ratio   {ours_s / base_s:.2f}  (target <= 1.0)")
+    print(f"memory ratio {ours_mb / base_mb:.2f}  (target <= 2.0)")
+
+
+if __name__ == "__main__":
+    main()

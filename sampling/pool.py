@@ -1,0 +1,226 @@
+"""The sampling pool: image ids and non-crowd (image, class) counts read fast from a COCO instances file."""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import orjson
+from tqdm import tqdm
+
+from cocotasks.categories import category_by_id
+from cocotasks.errors import input_error
+from cocotasks.io.jsonio import load_json
+
+# Masks are most of an instances file and sampling never needs them: a segmentation value that is a
+# polygon list of plain numbers, or an uncompressed RLE {"counts": [...], "size": [h, w]}, is replaced
+# by 0 before parsing. Anything else (compressed RLE strings, odd layouts) is parsed as it stands.
+_NUMBERS = rb"[-+0-9.eE,\s]*"
+_POLYGONS = rb"\[\s*\[" + _NUMBERS + rb"\](?:\s*,\s*\[" + _NUMBERS + rb"\])*\s*\]"
+_RLE = rb'\{\s*"counts"\s*:\s*\[[0-9,\s]*\]\s*,\s*"size"\s*:\s*\[[0-9,\s]*\]\s*\}'
+_SEGMENTATION = re.compile(rb'"segmentation"\s*:\s*(?:' + _POLYGONS + rb"|" + _RLE + rb")")
+
+
+@dataclass(frozen=True)
+class ImagePool:
+    """Images of one instances file and their non-crowd objects, counted per (image, COCO class).
+
+    ``image_ids`` is sorted ascending; ``pair_image`` indexes into it, and ``pair_category`` /
+    ``pair_count`` give each (image, class) pair with at least one non-crowd object.
+    """
+
+    source: str
+    sha256: str
+    image_ids: np.ndarray
+    pair_image: np.ndarray
+    pair_category: np.ndarray
+    pair_count: np.ndarray
+    crowd_objects: int
+
+    @property
+    def size(self) -> int:
+        """Number of images in the pool."""
+        return int(self.image_ids.size)
+
+    @property
+    def objects(self) -> int:
+        """Number of non-crowd objects."""
+        return int(self.pair_count.sum())
+
+    def index_of(self, image_ids: np.ndarray) -> np.ndarray:
+        """Positions of ``image_ids`` in the pool, -1 for ids the pool does not hold."""
+        ids = np.asarray(image_ids, dtype=np.int64)
+        if self.size == 0:
+            return np.full(ids.shape, -1, dtype=np.int64)
+        pos = np.searchsorted(self.image_ids, ids)
+        pos = np.minimum(pos, self.size - 1)
+        return np.where(self.image_ids[pos] == ids, pos, -1)
+
+    def without(self, image_ids: np.ndarray) -> ImagePool:
+        """The pool minus the given image ids (ids it does not hold are ignored)."""
+        keep = ~np.isin(self.image_ids, np.asarray(image_ids, dtype=np.int64))
+        new_index = np.cumsum(keep) - 1
+        pair_keep = keep[self.pair_image]
+        return ImagePool(
+            source=self.source,
+            sha256=self.sha256,
+            image_ids=self.image_ids[keep],
+            pair_image=new_index[self.pair_image[pair_keep]],
+            pair_category=self.pair_category[pair_keep],
+            pair_count=self.pair_count[pair_keep],
+            crowd_objects=self.crowd_objects,
+        )
+
+
+def merge_pools(pools: list[ImagePool]) -> ImagePool:
+    """One pool holding the images of several (e.g. train2014 and val2014); shared ids are an error."""
+    if len(pools) == 1:
+        return pools[0]
+    ids = np.concatenate([p.image_ids for p in pools])
+    order = np.argsort(ids, kind="stable")
+    dup = np.flatnonzero(ids[order][1:] == ids[order][:-1])
+    if dup.size:
+        sources = ", ".join(p.source for p in pools)
+        raise input_error(sources, "images", f"image id {int(ids[order][dup[0]])} is in more than one file")
+    offsets = np.cumsum([0] + [p.size for p in pools[:-1]])
+    new_index = np.empty_like(order)
+    new_index[order] = np.arange(order.size)
+    pair_image = np.concatenate([new_index[p.pair_image + off] for p, off in zip(pools, offsets, strict=True)])
+    return ImagePool(
+        source=" + ".join(p.source for p in pools),
+        sha256=hashlib.sha256("".join(p.sha256 for p in pools).encode()).hexdigest(),
+        image_ids=ids[order],
+        pair_image=pair_image,
+        pair_category=np.concatenate([p.pair_category for p in pools]),
+        pair_count=np.concatenate([p.pair_count for p in pools]),
+        crowd_objects=sum(p.crowd_objects for p in pools),
+    )
+
+
+def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
+    """Read the images and object classes of a COCO instances file (masks are skipped unparsed)."""
+    path = Path(path)
+    with tqdm(total=4, desc=f"reading {path.name}", unit="step", disable=None if progress else True) as bar:
+        raw = _read_bytes(path)
+        digest = hashlib.sha256(raw).hexdigest()
+        bar.update()
+        text = _SEGMENTATION.sub(b'"segmentation":0', raw)
+        del raw  # free the file before the parse builds its objects: lowers peak memory
+        bar.update()
+        try:
+            data = orjson.loads(text)
+        except orjson.JSONDecodeError:
+            data = load_json(path)  # the error, with its position in the file as it stands
+        del text
+        bar.update()
+        pool = pool_from_instances(data, path, digest)
+        bar.update()
+    return pool
+
+
+def pool_from_instances(data: object, path: str | Path, sha256: str = "") -> ImagePool:
+    """Build a pool from a parsed instances document, checking the fields sampling relies on."""
+    if not isinstance(data, dict):
+        raise input_error(path, None, "expected a COCO instances object at the top level")
+    for key in ("images", "annotations"):
+        if not isinstance(data.get(key), list):
+            raise input_error(path, key, "missing field or not a list")
+    images, annotations = data["images"], data["annotations"]
+    if not images:
+        raise input_error(path, "images", "no images")
+    _check_categories(data.get("categories", []), path)
+
+    image_ids = _int_column(images, "id", path, "images")
+    order = np.argsort(image_ids, kind="stable")
+    sorted_ids = image_ids[order]
+    dup = np.flatnonzero(sorted_ids[1:] == sorted_ids[:-1])
+    if dup.size:
+        where = int(order[dup[0] + 1])
+        raise input_error(path, f"images[{where}].id", f"duplicate image id {int(sorted_ids[dup[0]])}")
+
+    ann_image = _int_column(annotations, "image_id", path, "annotations")
+    ann_category = _int_column(annotations, "category_id", path, "annotations")
+    ann_crowd = _int_column(annotations, "iscrowd", path, "annotations")
+    bad_crowd = np.flatnonzero((ann_crowd != 0) & (ann_crowd != 1))
+    if bad_crowd.size:
+        i = int(bad_crowd[0])
+        raise input_error(path, f"annotations[{i}].iscrowd", f"expected 0 or 1, got {int(ann_crowd[i])}")
+    pos = np.minimum(np.searchsorted(sorted_ids, ann_image), sorted_ids.size - 1)
+    missing = np.flatnonzero(sorted_ids[pos] != ann_image)
+    if missing.size:
+        i = int(missing[0])
+        raise input_error(path, f"annotations[{i}].image_id", f"image {int(ann_image[i])} is not in images")
+
+    solid = ann_crowd == 0
+    pair_image, pair_category, pair_count = _count_pairs(pos[solid], ann_category[solid])
+    return ImagePool(
+        source=str(path),
+        sha256=sha256,
+        image_ids=sorted_ids,
+        pair_image=pair_image,
+        pair_category=pair_category,
+        pair_count=pair_count,
+        crowd_objects=int((~solid).sum()),
+    )
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise input_error(path, None, "file not found") from None
+    except IsADirectoryError:
+        raise input_error(path, None, "is a directory, expected a COCO instances JSON file") from None
+    if not raw.strip():
+        raise input_error(path, None, "file is empty")
+    return raw
+
+
+def _int_column(rows: list, key: str, path: str | Path, section: str) -> np.ndarray:
+    """One integer field of every object in ``rows``; a missing or non-integer value is an error."""
+    try:
+        values = [row[key] for row in rows]
+        if all(type(v) is int for v in values):
+            return np.array(values, dtype=np.int64)
+    except (KeyError, TypeError, OverflowError):
+        pass
+    for i, row in enumerate(rows):  # the slow walk that names the first bad value
+        if not isinstance(row, dict):
+            raise input_error(path, f"{section}[{i}]", "expected an object")
+        if key not in row:
+            raise input_error(path, f"{section}[{i}].{key}", "missing field")
+        value = row[key]
+        if type(value) is not int or not -(2**63) <= value < 2**63:
+            raise input_error(path, f"{section}[{i}].{key}", f"expected an integer, got {value!r}")
+    return np.array([row[key] for row in rows], dtype=np.int64)
+
+
+def _check_categories(categories: object, path: str | Path) -> None:
+    """Class ids that COCO defines must carry COCO's name: useful classes are looked up by id."""
+    if not isinstance(categories, list):
+        raise input_error(path, "categories", "expected a list")
+    coco = category_by_id()
+    for i, cat in enumerate(categories):
+        if not isinstance(cat, dict) or "id" not in cat:
+            raise input_error(path, f"categories[{i}]", "expected an object with an id")
+        known = coco.get(cat["id"]) if type(cat["id"]) is int else None
+        if known is not None and "name" in cat and cat["name"] != known["name"]:
+            raise input_error(
+                path,
+                f"categories[{i}].name",
+                f"class id {cat['id']} is {known['name']!r} in COCO, got {cat['name']!r}",
+            )
+
+
+def _count_pairs(image_index: np.ndarray, category: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distinct (image, class) pairs with their object counts, sorted by image then class."""
+    order = np.lexsort((category, image_index))
+    image_index, category = image_index[order], category[order]
+    new_pair = np.ones(image_index.size, dtype=bool)
+    new_pair[1:] = (image_index[1:] != image_index[:-1]) | (category[1:] != category[:-1])
+    starts = np.flatnonzero(new_pair)
+    counts = np.diff(np.append(starts, image_index.size))
+    return image_index[starts], category[starts], counts.astype(np.int64)
