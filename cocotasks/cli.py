@@ -12,11 +12,19 @@ from cocotasks.errors import CocoTasksError
 
 # name -> ("module:attribute" of a click command, one-line help); modules import only when used.
 COMMANDS: dict[str, tuple[str, str]] = {
+    "benchmark": ("cocotasks.baselines.benchmark_cli:benchmark", "Train and evaluate baselines and ablations; print the paper's Tables 2 and 3."),
+    "sample": ("cocotasks.sampling.cli:sample", "Draw biased per-task image samples (imgIds lists) from COCO instances."),
     "catalogue": ("cocotasks.catalogue_cli:catalogue", "Show the task catalogue or derive supercategories."),
     "convert": ("cocotasks.convert_cli:convert", "Convert positives-only task files to the released format."),
     "validate": ("cocotasks.convert_cli:validate", "Check task files, image lists, votes or detections."),
     "evaluate": ("cocotasks.evaluate_cli:evaluate", "AP@0.5 per task and mAP of task predictions."),
+    "demo-world": ("cocotasks.demo.world_cli:demo_world", "Generate the synthetic demo world (COCO-format images, tasks, votes, detections)."),
+    "features": ("cocotasks.model.features_cli:features", "Cache backbone crop features for objects (and detections)."),
+    "train": ("cocotasks.model.train_cli:train", "Train the GGNN (or an ablation) from a TOML config."),
+    "predict": ("cocotasks.model.predict_cli:predict", "Write per-task COCO results for ground-truth boxes or detections."),
+    "annotate": ("cocotasks.annotate.cli:annotate", "Run an annotation campaign: init, import, users, serve, status, export."),
     "setup-weights": ("cocotasks.weights:setup_weights_command", "Place offline ImageNet weights in torch's cache."),
+    "stats": ("cocotasks.analysis.cli:stats", "Dataset statistics (Table 1), annotator agreement and figures."),
 }
 
 

@@ -9,10 +9,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from cocotasks.sampling.draw import SHORTFALL_RULE, TaskSample, sample_task_images
-from cocotasks.sampling.manifest import describe_catalogue, merged_manifest, tool_versions, write_manifest
-from cocotasks.sampling.pool import ImagePool, merge_pools, read_pool
-from cocotasks.sampling.strata import DEFAULT_MIX, IMAGE_CLASSES, STRATA, check_mix, classify_images
 from tqdm import tqdm
 
 from cocotasks.catalogue import Catalogue, Task, load_catalogue
@@ -25,6 +21,10 @@ from cocotasks.io.image_lists import (
     read_image_lists,
     write_image_list,
 )
+from cocotasks.sampling.draw import SHORTFALL_RULE, TaskSample, sample_task_images
+from cocotasks.sampling.manifest import describe_catalogue, merged_manifest, tool_versions, write_manifest
+from cocotasks.sampling.pool import ImagePool, merge_pools, read_pool
+from cocotasks.sampling.strata import DEFAULT_MIX, IMAGE_CLASSES, STRATA, check_mix, classify_images
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -5,13 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from cocotasks.sampling.api import check_image_lists, sample_image_lists, union_of_lists
-from cocotasks.sampling.draw import SHORTFALL_RULE
-from cocotasks.sampling.strata import IMAGE_CLASSES, parse_mix
 
 from cocotasks.atomic import write_json_atomic
 from cocotasks.errors import CocoTasksError
 from cocotasks.io.image_lists import SPLITS
+from cocotasks.sampling.api import check_image_lists, sample_image_lists, union_of_lists
+from cocotasks.sampling.draw import SHORTFALL_RULE
+from cocotasks.sampling.strata import IMAGE_CLASSES, parse_mix
 
 
 def _task_numbers(text: str | None) -> list[int] | None:

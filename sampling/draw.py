@@ -6,11 +6,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from cocotasks.sampling.pool import ImagePool
-from cocotasks.sampling.strata import DEFAULT_MIX, STRATA, check_mix, classify_images, stratum_quotas
 
 from cocotasks.catalogue import Task
 from cocotasks.errors import CocoTasksError
+from cocotasks.sampling.pool import ImagePool
+from cocotasks.sampling.strata import DEFAULT_MIX, STRATA, check_mix, classify_images, stratum_quotas
 
 SHORTFALL_RULE = (
     "The strata are drawn in order: several_categories, one_category_several_instances, "

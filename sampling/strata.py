@@ -6,9 +6,9 @@ import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from cocotasks.sampling.pool import ImagePool
 
 from cocotasks.errors import CocoTasksError
+from cocotasks.sampling.pool import ImagePool
 
 # Strata in drawing order. Stratum k < 3 takes the images of class k below; the last one draws
 # uniformly from the pool images not drawn yet.

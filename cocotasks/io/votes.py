@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from cocotasks.atomic import write_json_atomic
@@ -62,12 +63,21 @@ def write_votes(path: str | Path, votes: Votes) -> None:
 
 def votes_frame(votes: Votes) -> pd.DataFrame:
     """One row per vote: ``task, image_id, annotator, ann_id, vote``."""
-    rows = [
-        (t, i, a, k, v)
-        for t, imgs in votes.items()
-        for i, anns in imgs.items()
-        for a, vs in anns.items()
-        for k, v in vs.items()
-    ]
-    frame = pd.DataFrame(rows, columns=["task", "image_id", "annotator", "ann_id", "vote"])
-    return frame.astype({"task": "int64", "image_id": "int64", "ann_id": "int64", "vote": "int8"})
+    # columns built per (task, image, annotator) and repeated: millions of votes in a second or two
+    groups, sizes, ann_ids, values = [], [], [], []
+    for t, imgs in votes.items():
+        for i, anns in imgs.items():
+            for a, vs in anns.items():
+                groups.append((t, i, a))
+                sizes.append(len(vs))
+                ann_ids.extend(vs.keys())
+                values.extend(vs.values())
+    keys = np.array(groups, dtype=object).reshape(-1, 3)
+    sizes = np.asarray(sizes, dtype=np.int64)
+    return pd.DataFrame({
+        "task": np.repeat(keys[:, 0].astype(np.int64), sizes),
+        "image_id": np.repeat(keys[:, 1].astype(np.int64), sizes),
+        "annotator": np.repeat(keys[:, 2], sizes),
+        "ann_id": np.asarray(ann_ids, dtype=np.int64),
+        "vote": np.asarray(values, dtype=np.int8),
+    })

@@ -6,10 +6,10 @@ import hashlib
 import json
 
 import pytest
-from cocotasks.sampling import check_image_lists, read_pool, sample_image_lists
 
 from cocotasks.cli import main
 from cocotasks.io.image_lists import read_image_list
+from cocotasks.sampling import check_image_lists, read_pool, sample_image_lists
 from tests.sampling.instances_factory import CUP, strata_world, write_doc
 
 

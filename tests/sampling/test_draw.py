@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from cocotasks.sampling.draw import sample_task_images
-from cocotasks.sampling.pool import pool_from_instances
-from cocotasks.sampling.strata import classify_images
 
 from cocotasks.catalogue import load_catalogue
 from cocotasks.errors import CocoTasksError
+from cocotasks.sampling.draw import sample_task_images
+from cocotasks.sampling.pool import pool_from_instances
+from cocotasks.sampling.strata import classify_images
 from tests.sampling.instances_factory import strata_world
 
 TASK1 = load_catalogue()[1]

@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
-from cocotasks.sampling.pool import merge_pools, pool_from_instances, read_pool
 
 from cocotasks.errors import CocoTasksError
+from cocotasks.sampling.pool import merge_pools, pool_from_instances, read_pool
 from tests.sampling.instances_factory import BED, CHAIR, CUP, PERSON, instances_doc, write_doc
 
 

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import pytest
+
+from cocotasks.catalogue import load_catalogue
+from cocotasks.errors import CocoTasksError
 from cocotasks.sampling.pool import pool_from_instances
 from cocotasks.sampling.strata import (
     IMAGE_CLASSES,
@@ -10,9 +13,6 @@ from cocotasks.sampling.strata import (
     parse_mix,
     stratum_quotas,
 )
-
-from cocotasks.catalogue import load_catalogue
-from cocotasks.errors import CocoTasksError
 from tests.sampling.instances_factory import BED, BENCH, BOTTLE, CHAIR, COUCH, CUP, PERSON, instances_doc
 
 
