@@ -14,10 +14,10 @@ from tqdm import tqdm
 
 from cocotasks.atomic import write_json_atomic
 from cocotasks.categories import coco_categories
-from cocotasks.demo.classes import demo_classes
+from cocotasks.demo.annotators import vote_on_image
 from cocotasks.demo.detector import detect_image
-from cocotasks.demo.panel import Annotator, cast_votes, majority, make_panel, task_agreement
-from cocotasks.demo.preferences import PREFERENCES, Instance, candidate_classes, decision_gap, preferred
+from cocotasks.demo.panel import Annotator, majority, make_panel, task_agreement
+from cocotasks.demo.preferences import PREFERENCES, Instance, candidate_classes
 from cocotasks.demo.scenes import DrawnObject, render_scene, sample_scene
 from cocotasks.errors import CocoTasksError
 from cocotasks.io.image_lists import image_list_path, write_image_list
@@ -111,11 +111,8 @@ def _vote(seed: int, world: dict[int, WorldImage], lists: dict[tuple[int, str], 
         for image_id in ids:
             img = world[image_id]
             ann_ids = [a["id"] for a in img.annotations if not a["iscrowd"]]
-            objects = [img.instances[a] for a in ann_ids]
-            rng = np.random.default_rng([seed, 3, task, image_id])
-            distractor = [demo_classes()[o.category].kind == "distractor" for o in objects]
-            votes[split].setdefault(task, {})[image_id] = cast_votes(
-                rng, panel, task, ann_ids, preferred(task, objects), decision_gap(task, objects), distractor)
+            votes[split].setdefault(task, {})[image_id] = vote_on_image(
+                seed, panel, task, image_id, ann_ids, [img.instances[a] for a in ann_ids])
     return votes
 
 
