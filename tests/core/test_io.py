@@ -119,3 +119,17 @@ def test_detections(tmp_path):
     path.write_bytes(b"")
     with pytest.raises(CocoTasksError, match="file is empty"):
         read_detections(path)
+
+
+def test_atomic_writes_use_the_usual_file_mode(tmp_path):
+    import os
+
+    from cocotasks.atomic import write_text_atomic
+
+    old = os.umask(0o022)
+    try:
+        write_text_atomic(tmp_path / "a.txt", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
+    assert [p.name for p in tmp_path.iterdir()] == ["a.txt"]
