@@ -1,1 +1,23 @@
-"""The annotation web app: campaigns, annotator and admin pages, majority vote and export."""
+"""The annotation web app: campaigns, annotator and admin pages, majority vote and export.
+
+Python API (what the web app and the CLI use, for simulations such as ``cocotasks demo``)::
+
+    from cocotasks.annotate import Store, export_campaign
+
+    store = Store.create("campaign.db")                     # or "postgresql://user@host/db"
+    store.import_campaign([instances_train, instances_val], lists_dir, images_dir)
+    annotators = store.add_annotators(5)                    # users annotator1..5, no passwords
+    store.submit(annotators[0].id, task, image_id, [ann_id, ...], none_suitable=False)
+    store.submit_many(annotators[0].id, [(task, image_id, [ann_id, ...]), ...])   # one transaction
+    export_campaign(store, out_dir, min_votes=3)           # task_{t}_{split}.json, votes_{split}.json
+
+Submissions go through the same checks as the HTTP submit (objects of the image, not crowds, at
+most K annotators per item).
+"""
+
+from __future__ import annotations
+
+from cocotasks.annotate.export import export_campaign
+from cocotasks.annotate.store import Store, SubmitError, User
+
+__all__ = ["Store", "SubmitError", "User", "export_campaign"]

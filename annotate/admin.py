@@ -1,0 +1,45 @@
+"""The admin pages: progress per task and annotator, live agreement, and the dataset export as a zip."""
+
+from __future__ import annotations
+
+import io
+import tempfile
+import zipfile
+from pathlib import Path
+
+from flask import Blueprint, render_template, request, send_file
+
+from cocotasks.annotate.app import get_db
+from cocotasks.annotate.auth import admin_required
+from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, export_campaign
+from cocotasks.errors import CocoTasksError
+
+bp = Blueprint("admin", __name__, url_prefix="/admin")
+
+
+@bp.get("/")
+@admin_required
+def overview():
+    """Progress per task and annotator, and the pairwise agreement per task."""
+    return render_template("admin.html", report=campaign_report(get_db()), min_votes=DEFAULT_MIN_VOTES)
+
+
+@bp.post("/export")
+@admin_required
+def export():
+    """The export (task files, raw votes, completion) as one zip download."""
+    store = get_db()
+    try:
+        min_votes = int(request.form.get("min_votes", DEFAULT_MIN_VOTES))
+        with tempfile.TemporaryDirectory(prefix="cocotasks-export-") as tmp:
+            summary = export_campaign(store, tmp, min_votes=min_votes)
+            buffer = io.BytesIO()
+            with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+                for path in summary["files"]:
+                    archive.write(path, Path(path).name)
+    except (ValueError, CocoTasksError) as exc:
+        return render_template(
+            "admin.html", report=campaign_report(store), min_votes=DEFAULT_MIN_VOTES, error=str(exc)
+        ), 400
+    buffer.seek(0)
+    return send_file(buffer, mimetype="application/zip", as_attachment=True, download_name="cocotasks-export.zip")

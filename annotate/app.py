@@ -1,0 +1,120 @@
+"""The Flask application factory of the annotation tool and its access to the campaign store."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import orjson
+from flask import Flask, current_app, g, jsonify, redirect, request, session, url_for
+from flask.json.provider import JSONProvider
+from flask_wtf.csrf import CSRFError, CSRFProtect
+
+from cocotasks.annotate.store import DEFAULT_LEASE_SECONDS, Store, User
+from cocotasks.errors import CocoTasksError
+
+SECRET_ENV = "COCOTASKS_SECRET_KEY"
+DB_ENV = "COCOTASKS_DB"
+INSTANCE_ENV = "COCOTASKS_INSTANCE"
+PUBLIC_ENDPOINTS = {"auth.login", "static"}
+
+csrf = CSRFProtect()
+
+
+class OrjsonProvider(JSONProvider):
+    """Flask's JSON through orjson: the job payloads (mask outlines) are the bulk of the traffic."""
+
+    def dumps(self, obj: Any, **kwargs: Any) -> str:
+        return orjson.dumps(obj).decode()
+
+    def loads(self, s: str | bytes, **kwargs: Any) -> Any:
+        return orjson.loads(s)
+
+
+def create_app(config: Mapping[str, Any] | None = None) -> Flask:
+    """Build the app. Configuration, later entries winning: defaults, ``<instance>/config.py``,
+    the environment (``COCOTASKS_DB``, ``COCOTASKS_SECRET_KEY``), then ``config``.
+
+    The instance folder is ``config["INSTANCE_PATH"]``, ``$COCOTASKS_INSTANCE`` or ``./instance``.
+    Without a ``SECRET_KEY`` or a ``DATABASE_URL`` the app refuses to start.
+    """
+    config = dict(config or {})
+    instance = Path(config.pop("INSTANCE_PATH", None) or os.environ.get(INSTANCE_ENV) or "instance").resolve()
+    app = Flask(__name__, instance_path=str(instance), instance_relative_config=True)
+    app.json = OrjsonProvider(app)
+    app.config.from_mapping(
+        DATABASE_URL=None,
+        LEASE_SECONDS=DEFAULT_LEASE_SECONDS,
+        SESSION_COOKIE_HTTPONLY=True,
+        SESSION_COOKIE_SAMESITE="Lax",
+        WTF_CSRF_TIME_LIMIT=None,  # the token lives as long as the login session
+        MAX_CONTENT_LENGTH=1 << 20,
+    )
+    app.config.from_pyfile("config.py", silent=True)
+    if os.environ.get(DB_ENV):
+        app.config["DATABASE_URL"] = os.environ[DB_ENV]
+    if os.environ.get(SECRET_ENV):
+        app.config["SECRET_KEY"] = os.environ[SECRET_ENV]
+    app.config.update(config)
+    if not app.config.get("SECRET_KEY"):
+        raise CocoTasksError(f"no secret key: set ${SECRET_ENV} or SECRET_KEY in {instance / 'config.py'}")
+    if not app.config.get("DATABASE_URL"):
+        raise CocoTasksError(f"no database: pass --db URL, set ${DB_ENV} or DATABASE_URL in {instance / 'config.py'}")
+    app.extensions["cocotasks_store"] = Store.open(app.config["DATABASE_URL"], app.config["LEASE_SECONDS"])
+    csrf.init_app(app)
+
+    from cocotasks.annotate import admin, auth, views
+
+    app.register_blueprint(auth.bp)
+    app.register_blueprint(views.bp)
+    app.register_blueprint(admin.bp)
+    app.before_request(_require_login)
+    app.register_error_handler(CSRFError, _csrf_failed)
+    app.after_request(_security_headers)
+    return app
+
+
+def get_db() -> Store:
+    """The campaign store of the running app."""
+    return current_app.extensions["cocotasks_store"]
+
+
+def current_user() -> User | None:
+    """The logged-in user of this request, or None."""
+    if "user" not in g:
+        user_id = session.get("user_id")
+        g.user = get_db().user(user_id) if isinstance(user_id, int) else None
+    return g.user
+
+
+def wants_json() -> bool:
+    """Whether this request is an API call (answered in JSON rather than with pages)."""
+    return request.path.startswith("/api/")
+
+
+def _require_login():
+    if request.endpoint in PUBLIC_ENDPOINTS:
+        return None
+    if current_user() is None:
+        if wants_json():
+            return jsonify(error="login required"), 401
+        return redirect(url_for("auth.login", next=request.full_path.rstrip("?") if request.method == "GET" else None))
+    return None
+
+
+def _csrf_failed(error: CSRFError):
+    if wants_json():
+        return jsonify(error=f"CSRF check failed: {error.description}"), 400
+    return f"CSRF check failed: {error.description}. Reload the page and try again.", 400
+
+
+def _security_headers(response):
+    response.headers.setdefault("X-Content-Type-Options", "nosniff")
+    response.headers.setdefault("X-Frame-Options", "DENY")
+    response.headers.setdefault("Referrer-Policy", "same-origin")
+    response.headers.setdefault(
+        "Content-Security-Policy", "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'"
+    )
+    return response

@@ -1,0 +1,213 @@
+"""``cocotasks annotate``: create, fill, serve, watch and export an annotation campaign."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import sys
+from pathlib import Path
+
+import click
+
+from cocotasks.annotate.db import DEFAULT_ANNOTATORS_PER_ITEM
+from cocotasks.annotate.store import DEFAULT_LEASE_SECONDS, ROLES, Store
+from cocotasks.errors import CocoTasksError
+
+db_option = click.option(
+    "--db",
+    "db_url",
+    required=True,
+    envvar="COCOTASKS_DB",
+    help="Database: an SQLite file path or URL, or postgresql://user@host/name (env COCOTASKS_DB).",
+)
+
+
+def _tasks(value: str | None) -> list[int] | None:
+    if not value:
+        return None
+    try:
+        return [int(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise CocoTasksError(f"--tasks: expected comma-separated task numbers, got {value!r}") from None
+
+
+@click.group()
+def annotate() -> None:
+    """Run an annotation campaign: init, import, add-user, users, serve, status, export."""
+
+
+@annotate.command()
+@db_option
+@click.option(
+    "--annotators-per-item",
+    default=DEFAULT_ANNOTATORS_PER_ITEM,
+    show_default=True,
+    help="K: annotators per (task, image); set when the campaign is created.",
+)
+def init(db_url: str, annotators_per_item: int) -> None:
+    """Create the campaign database, or upgrade an existing one to this version's schema."""
+    store = Store.create(db_url, annotators_per_item)
+    click.echo(f"campaign database ready ({store.annotators_per_item} annotators per item)")
+
+
+@annotate.command("import")
+@db_option
+@click.option(
+    "--instances",
+    "instances",
+    multiple=True,
+    required=True,
+    type=click.Path(path_type=Path),
+    help="COCO instances file (repeat for train and val).",
+)
+@click.option(
+    "--lists",
+    "lists_dir",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Folder of image lists imgIds_task_{t}_{train|test}.txt (the sampling output).",
+)
+@click.option(
+    "--images",
+    "images_dir",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Folder holding the image files (file_name of the instances).",
+)
+@click.option("--tasks", default=None, help="Only these tasks, e.g. 1,3,10 (default: every list found).")
+@click.option("--catalogue", type=click.Path(path_type=Path), default=None, help="Task catalogue (default: built-in).")
+def import_(
+    db_url: str,
+    instances: tuple[Path, ...],
+    lists_dir: Path,
+    images_dir: Path,
+    tasks: str | None,
+    catalogue: Path | None,
+) -> None:
+    """Import images, objects with masks, and (task, image) items; all or nothing."""
+    from cocotasks.catalogue import load_catalogue
+
+    store = Store.open(db_url)
+    added = store.import_campaign(
+        instances, lists_dir, images_dir, tasks=_tasks(tasks), catalogue=load_catalogue(catalogue)
+    )
+    click.echo(", ".join(f"{n} {what}" for what, n in added.items()) + " added")
+
+
+@annotate.command("add-user")
+@db_option
+@click.argument("name")
+@click.option("--role", type=click.Choice(ROLES), default="annotator", show_default=True)
+@click.option("--password-stdin", is_flag=True, help="Read the password from the first line of standard input.")
+def add_user(db_url: str, name: str, role: str, password_stdin: bool) -> None:
+    """Add a user; the password comes from a prompt or stdin, never from the command line."""
+    store = Store.open(db_url)
+    if password_stdin:
+        password = sys.stdin.readline().rstrip("\r\n")
+    else:
+        password = click.prompt("Password", hide_input=True, confirmation_prompt=True)
+    user = store.add_user(name, role, password)
+    click.echo(f"added {user.role} {user.name}")
+
+
+@annotate.command()
+@db_option
+def users(db_url: str) -> None:
+    """List users with their role and number of finished jobs."""
+    for user in Store.open(db_url).users():
+        click.echo(f"{user['name']}\t{user['role']}\t{user['submitted']}")
+
+
+@annotate.command()
+@db_option
+@click.option("--host", default="127.0.0.1", show_default=True)
+@click.option("--port", default=5000, show_default=True, type=int)
+@click.option(
+    "--workers",
+    default=None,
+    type=int,
+    help="gunicorn worker processes [default: 1 for SQLite, whose writes queue in one process; "
+    "one per CPU core otherwise].",
+)
+@click.option("--threads", default=8, show_default=True, type=int, help="Threads per worker.")
+@click.option(
+    "--instance",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Instance folder with config.py (SECRET_KEY, ...); default ./instance or $COCOTASKS_INSTANCE.",
+)
+@click.option(
+    "--lease-seconds",
+    default=DEFAULT_LEASE_SECONDS,
+    show_default=True,
+    type=float,
+    help="How long a job stays reserved for the annotator who got it.",
+)
+@click.option("--dev", is_flag=True, help="Development: allow a throwaway secret key when none is configured.")
+def serve(
+    db_url: str,
+    host: str,
+    port: int,
+    workers: int | None,
+    threads: int,
+    instance: Path | None,
+    lease_seconds: float,
+    dev: bool,
+) -> None:
+    """Serve the annotation app (gunicorn; never in debug mode)."""
+    from cocotasks.annotate.app import create_app
+    from cocotasks.annotate.db import database_url
+    from cocotasks.annotate.serve import serve as run_server
+
+    if workers is None:
+        workers = 1 if database_url(db_url).startswith("sqlite") else max(2, os.cpu_count() or 2)
+
+    config: dict = {"DATABASE_URL": db_url, "LEASE_SECONDS": lease_seconds}
+    if instance is not None:
+        config["INSTANCE_PATH"] = str(instance)
+    if workers < 1 or threads < 1:
+        raise CocoTasksError("--workers and --threads must be at least 1")
+    if dev:
+        try:
+            create_app(config).extensions["cocotasks_store"].close()
+        except CocoTasksError as exc:
+            if "secret key" not in str(exc):
+                raise
+            config["SECRET_KEY"] = secrets.token_hex(32)
+            click.echo("dev mode: using a throwaway secret key; sessions end when the server stops", err=True)
+    run_server(config, host, port, workers, threads)
+
+
+@annotate.command()
+@db_option
+def status(db_url: str) -> None:
+    """Progress per task and annotator, and the agreement so far."""
+    from cocotasks.annotate.export import campaign_report
+
+    report = campaign_report(Store.open(db_url))
+    click.echo(f"{report['annotators_per_item']} annotators per item, {report['leases']} jobs leased now")
+    click.echo("task  name                          items  complete   votes/wanted  agreement")
+    for t in report["tasks"]:
+        agreement = "-" if t["agreement"] is None else f"{t['agreement']:.3f}"
+        click.echo(
+            f"{t['task']:>4}  {t['name'][:28]:<28} {t['items']:>6} {t['complete']:>9} "
+            f"{t['votes']:>7}/{t['wanted']:<6} {agreement:>9}"
+        )
+    click.echo("annotator            role       finished")
+    for user in report["annotators"]:
+        click.echo(f"{user['name'][:20]:<20} {user['role']:<10} {user['submitted']:>8}")
+
+
+@annotate.command()
+@db_option
+@click.option("--out", "out_dir", required=True, type=click.Path(path_type=Path), help="Output folder.")
+@click.option("--min-votes", default=3, show_default=True, type=int, help="Votes needed for 'preferred'.")
+@click.option("--require-complete", is_flag=True, help="Fail unless every item has all its annotators.")
+def export(db_url: str, out_dir: Path, min_votes: int, require_complete: bool) -> None:
+    """Write task_{t}_{split}.json by majority, votes_{split}.json and completion.csv."""
+    from cocotasks.annotate.export import export_campaign
+
+    summary = export_campaign(Store.open(db_url), out_dir, min_votes=min_votes, require_complete=require_complete)
+    click.echo(f"wrote {len(summary['files'])} files to {out_dir}")
+    if summary["incomplete"]:
+        click.echo(f"warning: {summary['incomplete']} of {summary['items']} items are not complete yet", err=True)

@@ -1,0 +1,188 @@
+"""From votes to the dataset: raw votes, majority labels, agreement, progress, and the export files."""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections import defaultdict
+from pathlib import Path
+
+import orjson
+from sqlalchemy import Connection, text
+
+from cocotasks.annotate import db
+from cocotasks.annotate.store import Store
+from cocotasks.atomic import write_text_atomic
+from cocotasks.errors import CocoTasksError
+from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
+from cocotasks.io.votes import Votes, write_votes
+
+DEFAULT_MIN_VOTES = 3
+
+
+def collect_votes(conn: Connection) -> dict[str, Votes]:
+    """Raw votes per split, ``{split: {task: {image_id: {annotator: {ann_id: 0|1}}}}}``.
+
+    Every submission votes on every selectable (non-crowd) object of its image: 1 chosen, 0 not.
+    """
+    selectable: dict[int, list[int]] = defaultdict(list)
+    for ann_id, image_id in conn.execute(text("SELECT id, image_id FROM objects WHERE iscrowd = 0 ORDER BY id")):
+        selectable[image_id].append(ann_id)
+    out: dict[str, Votes] = {}
+    rows = conn.execute(
+        text(
+            "SELECT i.split, i.task, i.image_id, u.name, s.selected FROM submissions s "
+            "JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id "
+            "ORDER BY i.split, i.task, i.position, u.name"
+        )
+    )
+    for split, task, image_id, name, selected in rows:
+        chosen = set(orjson.loads(selected))
+        ballot = {ann: int(ann in chosen) for ann in selectable[image_id]}
+        out.setdefault(split, {}).setdefault(task, {}).setdefault(image_id, {})[name] = ballot
+    return out
+
+
+def majority_labels(votes: Votes, min_votes: int = DEFAULT_MIN_VOTES) -> dict[int, dict[int, int]]:
+    """``{task: {ann_id: 1|0}}``: 1 where at least ``min_votes`` annotators chose the object."""
+    labels: dict[int, dict[int, int]] = {}
+    for task, images in votes.items():
+        yes: dict[int, int] = defaultdict(int)
+        for ballots in images.values():
+            for ballot in ballots.values():
+                for ann, vote in ballot.items():
+                    yes[ann] += vote
+        labels[task] = {ann: int(n >= min_votes) for ann, n in yes.items()}
+    return labels
+
+
+def pair_agreement(votes: Votes) -> dict[int, float | None]:
+    """Per task, the probability that two annotators agree on an object (SPEC §3), over objects with ≥2 votes.
+
+    For an object with n votes of which k are yes: (k(k−1) + (n−k)(n−k−1)) / (n(n−1)), averaged.
+    """
+    out: dict[int, float | None] = {}
+    for task, images in votes.items():
+        total, count = 0.0, 0
+        for ballots in images.values():
+            tally: dict[int, list[int]] = defaultdict(lambda: [0, 0])
+            for ballot in ballots.values():
+                for ann, vote in ballot.items():
+                    tally[ann][0] += vote
+                    tally[ann][1] += 1
+            for k, n in tally.values():
+                if n >= 2:
+                    total += (k * (k - 1) + (n - k) * (n - k - 1)) / (n * (n - 1))
+                    count += 1
+        out[task] = total / count if count else None
+    return out
+
+
+def merge_splits(votes_by_split: dict[str, Votes]) -> Votes:
+    """One votes mapping over all splits."""
+    merged: Votes = {}
+    for votes in votes_by_split.values():
+        for task, images in votes.items():
+            merged.setdefault(task, {}).update(images)
+    return merged
+
+
+def campaign_report(store: Store) -> dict:
+    """Progress per task (items, complete, votes) and per annotator, and live agreement per task."""
+    k = store.annotators_per_item
+    with db.read_tx(store.engine) as conn:
+        per_task = [
+            dict(r)
+            for r in conn.execute(
+                text(
+                    "SELECT i.task, t.name, COUNT(*) AS items, "
+                    "SUM(CASE WHEN i.done_count >= :k THEN 1 ELSE 0 END) AS complete, "
+                    "SUM(i.done_count) AS votes FROM items i JOIN tasks t ON t.number = i.task "
+                    "GROUP BY i.task, t.name ORDER BY i.task"
+                ),
+                {"k": k},
+            ).mappings()
+        ]
+        agreement = pair_agreement(merge_splits(collect_votes(conn)))
+        leased = conn.execute(text("SELECT COUNT(*) FROM leases")).scalar_one()
+    for row in per_task:
+        row["wanted"] = row["items"] * k
+        row["agreement"] = agreement.get(row["task"])
+    return {"annotators_per_item": k, "tasks": per_task, "annotators": store.users(), "leases": leased}
+
+
+def completion_rows(conn: Connection, k: int) -> list[dict]:
+    """Per (task, split, image): how many annotators finished it and whether it is complete."""
+    return [
+        {"task": t, "split": s, "image_id": i, "votes": n, "complete": int(n >= k)}
+        for t, s, i, n in conn.execute(
+            text("SELECT task, split, image_id, done_count FROM items ORDER BY task, split, position")
+        )
+    ]
+
+
+def export_campaign(
+    store: Store, out_dir: str | Path, min_votes: int = DEFAULT_MIN_VOTES, require_complete: bool = False
+) -> dict:
+    """Write ``task_{t}_{split}.json`` (majority labels), ``votes_{split}.json`` and ``completion.csv``.
+
+    An object is preferred (``category_id`` 1) when at least ``min_votes`` annotators chose it. Returns
+    a summary: files written, items and incomplete items.
+    """
+    k = store.annotators_per_item
+    if not 1 <= min_votes <= k:
+        raise CocoTasksError(f"--min-votes must be between 1 and {k} (annotators per item), got {min_votes}")
+    out_dir = Path(out_dir)
+    with db.read_tx(store.engine) as conn:
+        completion = completion_rows(conn, k)
+        if not completion:
+            raise CocoTasksError("the campaign has no items: import image lists first")
+        incomplete = sum(1 for row in completion if not row["complete"])
+        if require_complete and incomplete:
+            raise CocoTasksError(f"{incomplete} of {len(completion)} items have fewer than {k} annotators")
+        votes_by_split = collect_votes(conn)
+        task_files = _task_files(conn, votes_by_split, min_votes)
+    written = []
+    for (task, split), data in task_files.items():
+        path = task_file_path(out_dir, task, split)
+        data["info"] = {
+            "description": f"COCO-Tasks task {task} ({split}): majority of {k} annotators, "
+            f"preferred with ≥{min_votes} votes",
+            "task": task,
+            "split": split,
+            "annotators_per_item": k,
+            "min_votes": min_votes,
+        }
+        write_task_file(path, data)
+        written.append(path)
+    for split, votes in votes_by_split.items():
+        path = out_dir / f"votes_{split}.json"
+        write_votes(path, votes)
+        written.append(path)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=["task", "split", "image_id", "votes", "complete"], lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(completion)
+    write_text_atomic(out_dir / "completion.csv", buffer.getvalue())
+    written.append(out_dir / "completion.csv")
+    return {"files": written, "items": len(completion), "incomplete": incomplete}
+
+
+def _task_files(conn: Connection, votes_by_split: dict[str, Votes], min_votes: int) -> dict[tuple[int, str], dict]:
+    images: dict[int, dict] = {}
+    anns_by_image: dict[int, list[dict]] = defaultdict(list)
+    for image_id, coco in conn.execute(text("SELECT id, coco FROM images")):
+        images[image_id] = orjson.loads(coco)
+    for image_id, coco in conn.execute(text("SELECT image_id, coco FROM objects ORDER BY image_id, id")):
+        anns_by_image[image_id].append(orjson.loads(coco))
+    members: dict[tuple[int, str], list[int]] = defaultdict(list)
+    for task, split, image_id in conn.execute(
+        text("SELECT task, split, image_id FROM items ORDER BY task, split, position")
+    ):
+        members[(task, split)].append(image_id)
+    out = {}
+    for (task, split), image_ids in members.items():
+        labels = majority_labels({task: votes_by_split.get(split, {}).get(task, {})}, min_votes).get(task, {})
+        annotations = [ann for i in image_ids for ann in anns_by_image[i]]
+        out[(task, split)] = build_task_data([images[i] for i in image_ids], annotations, labels)
+    return out

@@ -1,0 +1,76 @@
+"""COCO segmentations (polygons or RLE) turned into polygon outlines a browser can draw."""
+
+from __future__ import annotations
+
+import numbers
+
+import cv2
+import numpy as np
+from pycocotools import mask as mask_utils
+
+
+class MaskError(ValueError):
+    """A segmentation that cannot be drawn: malformed polygons or RLE."""
+
+
+def display_polygons(segmentation: object, height: int, width: int) -> list[list[float]]:
+    """Outlines ``[[x0, y0, x1, y1, ...], ...]`` of a COCO segmentation, in image pixels.
+
+    Polygons are checked and kept (rounded to 0.1 px); RLE (compressed or not) is decoded and its
+    outer contours traced. A malformed segmentation raises :class:`MaskError`.
+    """
+    if isinstance(segmentation, list):
+        return _checked_polygons(segmentation)
+    if isinstance(segmentation, dict):
+        return _rle_polygons(segmentation, height, width)
+    raise MaskError(f"expected a list of polygons or an RLE object, got {type(segmentation).__name__}")
+
+
+def _checked_polygons(polygons: list) -> list[list[float]]:
+    if not polygons:
+        raise MaskError("empty list of polygons")
+    out = []
+    for k, poly in enumerate(polygons):
+        if not isinstance(poly, list) or len(poly) < 6 or len(poly) % 2:
+            raise MaskError(f"polygon {k} must be a flat list of at least 3 x, y pairs")
+        if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) and np.isfinite(v) for v in poly):
+            raise MaskError(f"polygon {k} holds a value that is not a finite number")
+        out.append([round(float(v), 1) for v in poly])
+    return out
+
+
+def _rle_polygons(rle: dict, height: int, width: int) -> list[list[float]]:
+    size, counts = rle.get("size"), rle.get("counts")
+    if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) for v in size)):
+        raise MaskError("RLE size must be [height, width]")
+    if size != [height, width]:
+        raise MaskError(f"RLE size {size} differs from the image size [{height}, {width}]")
+    try:
+        if isinstance(counts, list):
+            if sum(counts) != height * width or any(not isinstance(c, int) or c < 0 for c in counts):
+                raise MaskError("uncompressed RLE counts must be non-negative integers summing to height × width")
+            encoded = mask_utils.frPyObjects(rle, height, width)
+        elif isinstance(counts, str | bytes):
+            encoded = {"size": size, "counts": counts.encode() if isinstance(counts, str) else counts}
+        else:
+            raise MaskError("RLE counts must be a list or a string")
+        binary = mask_utils.decode(encoded)
+    except MaskError:
+        raise
+    except Exception as exc:  # pycocotools raises assorted errors on corrupt strings
+        raise MaskError(f"cannot decode RLE ({exc})") from None
+    if binary.shape[:2] != (height, width):
+        raise MaskError(f"RLE decodes to a {binary.shape[0]}×{binary.shape[1]} mask, not {height}×{width}")
+    contours, _ = cv2.findContours(
+        np.ascontiguousarray(binary, dtype=np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
+    )
+    out = []
+    for contour in contours:
+        if len(contour) < 3:
+            continue
+        approx = cv2.approxPolyDP(contour, 0.7, True) if len(contour) > 40 else contour
+        if len(approx) >= 3:
+            out.append([round(float(v) + 0.5, 1) for v in approx.reshape(-1)])
+    if not out:
+        raise MaskError("RLE mask is empty")
+    return out

@@ -1,0 +1,83 @@
+"""The annotator's pages and JSON API: next job, one job, submit, own finished jobs, images."""
+
+from __future__ import annotations
+
+from flask import Blueprint, abort, jsonify, render_template, request, send_file
+
+from cocotasks.annotate.app import current_user, get_db
+from cocotasks.annotate.store import SubmitError
+
+bp = Blueprint("views", __name__)
+
+
+@bp.get("/")
+def annotate():
+    """The annotation page; its script asks for the next job."""
+    return render_template("annotate.html", review=None)
+
+
+@bp.get("/review/<int:task>/<int:image_id>")
+def review(task: int, image_id: int):
+    """The annotation page opened on one of the annotator's own finished (or leased) jobs, to edit it."""
+    if get_db().job(current_user(), task, image_id) is None:
+        abort(404)
+    return render_template("annotate.html", review={"task": task, "image": image_id})
+
+
+@bp.get("/jobs")
+def jobs():
+    """The annotator's finished jobs, newest first."""
+    user = current_user()
+    store = get_db()
+    return render_template("jobs.html", jobs=store.my_submissions(user.id), progress=store.progress_of(user.id))
+
+
+@bp.get("/image/<int:image_id>")
+def image(image_id: int):
+    """An image file, for users who have a job on it (admins: any)."""
+    store = get_db()
+    path = store.image_path(image_id)
+    if path is None or not store.may_see_image(current_user(), image_id):
+        abort(404)
+    if not path.is_file():
+        abort(410, description=f"image file {path} is gone")
+    response = send_file(path, max_age=3600, conditional=True)
+    response.cache_control.public = False  # behind a login: browsers may keep it, shared caches not
+    response.cache_control.private = True
+    return response
+
+
+@bp.post("/api/next")
+def api_next():
+    """Lease the next job: ``{"job": {...}}`` or ``{"job": null, "progress": ...}`` when nothing is left."""
+    user = current_user()
+    store = get_db()
+    job = store.next_job(user.id)
+    if job is None:
+        return jsonify(job=None, progress=store.progress_of(user.id))
+    return jsonify(job=job)
+
+
+@bp.get("/api/job/<int:task>/<int:image_id>")
+def api_job(task: int, image_id: int):
+    """One job of this annotator (leased or done), with their own earlier choice if any."""
+    job = get_db().job(current_user(), task, image_id)
+    if job is None:
+        return jsonify(error="no such job of yours"), 404
+    return jsonify(job=job)
+
+
+@bp.post("/api/submit")
+def api_submit():
+    """Record the annotator's choice: ``{"task", "image_id", "selected": [ann ids], "none": bool}``."""
+    body = request.get_json(silent=True)
+    if not isinstance(body, dict):
+        return jsonify(error="expected a JSON object"), 400
+    task, image_id = body.get("task"), body.get("image_id")
+    if not all(isinstance(v, int) and not isinstance(v, bool) for v in (task, image_id)):
+        return jsonify(error="task and image_id must be integers"), 400
+    try:
+        result = get_db().submit(current_user().id, task, image_id, body.get("selected"), body.get("none", False))
+    except SubmitError as exc:
+        return jsonify(error=exc.message), exc.status
+    return jsonify(result=result)

@@ -1,0 +1,93 @@
+"""Concurrent annotators on SQLite and PostgreSQL: every item ends with exactly K votes, none lost."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+from sqlalchemy import text
+
+from cocotasks.annotate.app import create_app
+from cocotasks.annotate.store import Store
+from tests.annotate.conftest import PASSWORD, Browser, import_world
+
+
+def _race(store: Store, annotators: int) -> dict[int, list]:
+    """``annotators`` threads loop next job → submit (each submit sent twice) until nothing is left."""
+    users = store.add_annotators(annotators, prefix="t")
+    sent: dict[int, list] = {u.id: [] for u in users}
+    errors: list[BaseException] = []
+
+    def work(user_id: int) -> None:
+        try:
+            while (job := store.next_job(user_id)) is not None:
+                ids = [o["id"] for o in job["objects"] if not o["crowd"]]
+                chosen = ids[: 1 + user_id % 3]
+                key = (job["task"]["number"], job["image"]["id"])
+                first = store.submit(user_id, *key, chosen, False)
+                assert store.submit(user_id, *key, chosen, False) == first
+                sent[user_id].append((*key, chosen))
+        except BaseException as exc:  # surfaced in the main thread
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(u.id,)) for u in users]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    assert not errors, errors
+    return sent
+
+
+def _check(store: Store, sent: dict[int, list]) -> None:
+    with store.engine.connect() as conn:
+        per_item = conn.execute(
+            text(
+                "SELECT i.id, i.done_count, COUNT(s.id) FROM items i "
+                "LEFT JOIN submissions s ON s.item_id = i.id GROUP BY i.id, i.done_count"
+            )
+        ).all()
+        stored = conn.execute(
+            text("SELECT s.user_id, i.task, i.image_id, s.selected FROM submissions s JOIN items i ON i.id = s.item_id")
+        ).all()
+        assert conn.execute(text("SELECT COUNT(*) FROM leases")).scalar() == 0
+    assert len(per_item) == 12 and all(done == n == 5 for _, done, n in per_item)
+    assert sorted((u, t, i, s) for u, t, i, s in stored) == sorted(
+        (u, t, i, str(chosen).replace(" ", "")) for u, rows in sent.items() for t, i, chosen in rows
+    )
+
+
+def test_concurrent_annotators_on_sqlite(store):
+    _check(store, _race(store, 8))
+
+
+@pytest.mark.postgres
+def test_concurrent_annotators_on_postgres(pg_url, world):
+    store = Store.create(pg_url)
+    try:
+        import_world(store, world)
+        _check(store, _race(store, 8))
+    finally:
+        store.close()
+
+
+@pytest.mark.postgres
+def test_web_app_on_postgres(pg_url, world, tmp_path):
+    store = Store.create(pg_url)
+    app = None
+    try:
+        import_world(store, world)
+        store.add_user("alice", "annotator", PASSWORD)
+        app = create_app({"DATABASE_URL": pg_url, "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path)})
+        alice = Browser(app.test_client())
+        assert alice.login("alice").status_code == 302
+        job = alice.next_job()
+        ids = [o["id"] for o in job["objects"] if not o["crowd"]]
+        payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": ids[:2], "none": False}
+        assert alice.post_json("/api/submit", payload).status_code == 200
+        assert alice.post_json("/api/submit", {**payload, "selected": [1]}).status_code == 400
+        assert store.my_submissions(store.user_by_name("alice").id)[0]["selected"] == sorted(ids[:2])
+    finally:
+        if app is not None:
+            app.extensions["cocotasks_store"].close()
+        store.close()

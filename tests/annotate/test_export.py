@@ -1,0 +1,88 @@
+"""Majority vote, agreement and the exported files (released task format, raw votes, completion)."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+from pycocotools.coco import COCO
+
+from cocotasks.annotate.export import export_campaign, majority_labels, pair_agreement
+from cocotasks.errors import CocoTasksError
+from cocotasks.io.image_lists import read_image_list
+from cocotasks.io.task_files import read_task_file
+from cocotasks.io.votes import read_votes
+
+
+def test_majority_counts_yes_votes():
+    votes = {1: {7: {"a": {1: 1, 2: 0}, "b": {1: 1, 2: 1}, "c": {1: 1, 2: 0}, "d": {1: 0, 2: 1}, "e": {1: 0, 2: 0}}}}
+    assert majority_labels(votes, 3) == {1: {1: 1, 2: 0}}
+    assert majority_labels(votes, 2) == {1: {1: 1, 2: 1}}
+
+
+def test_agreement_is_the_pairwise_formula():
+    # object 1: 3 yes of 5 -> (3*2 + 2*1) / 20 = 0.4; object 2: 5 of 5 -> 1; object 3: one vote, left out
+    votes = {
+        4: {
+            1: {"a": {1: 1, 2: 1}, "b": {1: 1, 2: 1}, "c": {1: 1, 2: 1}, "d": {1: 0, 2: 1}, "e": {1: 0, 2: 1}},
+            2: {"a": {3: 1}},
+        }
+    }
+    assert pair_agreement(votes) == {4: pytest.approx(0.7)}
+    assert pair_agreement({5: {1: {"a": {3: 0}}}}) == {5: None}
+
+
+def _finish(store, picks):
+    """Five annotators do every item; annotator n picks ``picks(n, selectable ids)``."""
+    users = store.add_annotators(5, prefix="sim")
+    for n, user in enumerate(users):
+        while (job := store.next_job(user.id)) is not None:
+            ids = [o["id"] for o in job["objects"] if not o["crowd"]]
+            chosen = picks(n, ids)
+            store.submit(user.id, job["task"]["number"], job["image"]["id"], chosen, not chosen)
+
+
+def test_export_writes_the_released_format(store, world, tmp_path):
+    # objects 0 and 1 chosen by 4 and 3 annotators (preferred), object 2 by 2 (not), the rest by none
+    _finish(store, lambda n, ids: [ids[0]] * (n < 4) + [ids[1]] * (n < 3) + [ids[2]] * (n >= 3))
+    summary = export_campaign(store, tmp_path / "out")
+    assert summary["incomplete"] == 0
+    out = tmp_path / "out"
+    for task in (1, 10):
+        for split in ("train", "test"):
+            path = out / f"task_{task}_{split}.json"
+            data = read_task_file(path)
+            listed = read_image_list(world / "lists" / f"imgIds_task_{task}_{split}.txt")
+            assert [img["id"] for img in data["images"]] == listed
+            assert len(data["annotations"]) == 5 * len(listed)  # every object, crowds included
+            by_image: dict[int, list[dict]] = {}
+            for ann in data["annotations"]:
+                by_image.setdefault(ann["image_id"], []).append(ann)
+            for anns in by_image.values():
+                assert [a["category_id"] for a in anns] == [1, 1, 0, 0, 0]
+                assert anns[4]["iscrowd"] == 1 and isinstance(anns[3]["segmentation"], dict)
+            assert data["info"]["min_votes"] == 3
+            COCO(str(path))  # readable by pycocotools
+    votes = read_votes(out / "votes_test.json")
+    assert set(votes) == {1, 10}
+    ballots = next(iter(votes[1].values()))
+    assert sorted(ballots) == [f"sim{n}" for n in range(1, 6)]
+    assert all(len(b) == 4 for b in ballots.values())  # the four selectable objects, crowd excluded
+    rows = list(csv.DictReader((out / "completion.csv").open()))
+    assert len(rows) == 12 and all(r["complete"] == "1" and r["votes"] == "5" for r in rows)
+    export_campaign(store, tmp_path / "two", min_votes=2)
+    lenient = read_task_file(tmp_path / "two" / "task_1_train.json")
+    assert [a["category_id"] for a in lenient["annotations"][:5]] == [1, 1, 1, 0, 0]
+
+
+def test_export_of_an_unfinished_campaign(store, tmp_path):
+    with pytest.raises(CocoTasksError, match="12 of 12 items have fewer than 5"):
+        export_campaign(store, tmp_path / "out", require_complete=True)
+    assert not (tmp_path / "out").exists()
+    summary = export_campaign(store, tmp_path / "out")
+    assert summary["incomplete"] == 12
+    assert not (tmp_path / "out" / "votes_train.json").exists()
+    data = read_task_file(tmp_path / "out" / "task_1_train.json")
+    assert {a["category_id"] for a in data["annotations"]} == {0}
+    with pytest.raises(CocoTasksError, match="--min-votes"):
+        export_campaign(store, tmp_path / "bad", min_votes=6)

@@ -1,0 +1,144 @@
+"""Job leases and submissions in the store: ordering, the K cap, idempotence, validation."""
+
+from __future__ import annotations
+
+import pytest
+from sqlalchemy import text
+
+from cocotasks.annotate.store import Store, SubmitError, check_choice
+
+
+def _choice(job: dict) -> list[int]:
+    return [o["id"] for o in job["objects"] if not o["crowd"]][:1]
+
+
+def _users(store: Store, n: int, prefix: str = "sim") -> list[int]:
+    return [u.id for u in store.add_annotators(n, prefix=prefix)]
+
+
+def test_asking_again_returns_the_same_leased_job(store):
+    user = _users(store, 1)[0]
+    first = store.next_job(user)
+    again = store.next_job(user)
+    assert (first["task"], first["image"]) == (again["task"], again["image"])
+    assert first["progress"] == {"done": 0, "remaining": 12}
+
+
+def test_next_job_prefers_items_nearest_completion(store):
+    a, b, c = _users(store, 3)
+    job = store.next_job(a)
+    store.submit(a, job["task"]["number"], job["image"]["id"], _choice(job), False)
+    started = (job["task"]["number"], job["image"]["id"])
+    job_b = store.next_job(b)
+    assert (job_b["task"]["number"], job_b["image"]["id"]) == started
+    job_c = store.next_job(c)  # the started item is leased by b: c gets the same item (load 2 < K)
+    assert (job_c["task"]["number"], job_c["image"]["id"]) == started
+
+
+def test_no_item_gets_more_than_k_annotators(store):
+    users = _users(store, 7)
+    first = [store.next_job(u) for u in users]
+    keys = [(j["task"]["number"], j["image"]["id"]) for j in first]
+    assert keys.count(keys[0]) == 5  # five leases on the first item, the next two go elsewhere
+    assert keys[5] != keys[0] and keys[6] != keys[0]
+    outsider = _users(store, 1, prefix="late")[0]
+    task, image = keys[0]
+    with pytest.raises(SubmitError) as err:
+        store.submit(outsider, task, image, [], True)
+    assert err.value.status == 409
+
+
+def test_an_expired_lease_frees_its_place(store):
+    users = _users(store, 10)
+    now = 1_000_000.0
+    jobs = [store.next_job(u, now=now) for u in users[:5]]
+    key = (jobs[0]["task"]["number"], jobs[0]["image"]["id"])
+    later = now + store.lease_seconds + 1
+    again = [store.next_job(u, now=later) for u in users[5:]]
+    assert {(j["task"]["number"], j["image"]["id"]) for j in again} == {key}
+    with pytest.raises(SubmitError) as err:  # the five places went to others while the lease was expired
+        store.submit(users[0], *key, [], True, now=later + 1)
+    assert err.value.status == 409
+
+
+def test_a_campaign_finishes_with_exactly_k_votes_per_item(store):
+    users = _users(store, 6)
+    active = list(users)
+    while active:
+        for u in list(active):
+            job = store.next_job(u)
+            if job is None:
+                active.remove(u)
+                continue
+            store.submit(u, job["task"]["number"], job["image"]["id"], _choice(job), False)
+    with store.engine.connect() as conn:
+        counts = conn.execute(text("SELECT item_id, COUNT(*) FROM submissions GROUP BY item_id")).all()
+        assert conn.execute(text("SELECT COUNT(*) FROM leases")).scalar() == 0
+    assert len(counts) == 12 and {n for _, n in counts} == {5}
+
+
+def test_submit_is_idempotent_and_an_edit_replaces(store):
+    user = _users(store, 1)[0]
+    job = store.next_job(user)
+    task, image = job["task"]["number"], job["image"]["id"]
+    ids = [o["id"] for o in job["objects"] if not o["crowd"]]
+    first = store.submit(user, task, image, [ids[1], ids[0]], False)
+    assert first == store.submit(user, task, image, [ids[0], ids[1]], False)
+    assert first["selected"] == sorted(ids[:2])
+    store.submit(user, task, image, [], True)
+    with store.engine.connect() as conn:
+        rows = conn.execute(text("SELECT selected, none_suitable FROM submissions")).all()
+        done = conn.execute(text("SELECT SUM(done_count) FROM items")).scalar()
+    assert rows == [("[]", 1)] and done == 1
+    assert store.my_submissions(user)[0]["none"] is True
+
+
+def test_objects_of_another_image_or_crowds_are_refused_with_nothing_written(store):
+    user = _users(store, 1)[0]
+    job = store.next_job(user)
+    task, image = job["task"]["number"], job["image"]["id"]
+    crowd = [o["id"] for o in job["objects"] if o["crowd"]]
+    with store.engine.connect() as conn:
+        other = conn.execute(text("SELECT id FROM objects WHERE image_id <> :i LIMIT 1"), {"i": image}).scalar()
+    for bad in ([other], crowd, [_choice(job)[0], 999999]):
+        with pytest.raises(SubmitError) as err:
+            store.submit(user, task, image, bad, False)
+        assert err.value.status == 400
+    with pytest.raises(SubmitError) as err:
+        store.submit(user, 5, image, _choice(job), False)
+    assert err.value.status == 404
+    with store.engine.connect() as conn:
+        assert conn.execute(text("SELECT COUNT(*) FROM submissions")).scalar() == 0
+
+
+def test_choice_shape_rules():
+    assert check_choice([3, 1, 3], False) == [1, 3]
+    assert check_choice([], True) == []
+    for selected, none in (([], False), ([1], True), ("1", False), ([True], False), ([1.0], False), ([1], "no")):
+        with pytest.raises(SubmitError):
+            check_choice(selected, none)
+
+
+def test_submit_many_is_all_or_nothing(store):
+    user = _users(store, 1)[0]
+    with store.engine.connect() as conn:
+        items = conn.execute(text("SELECT task, image_id FROM items ORDER BY id LIMIT 2")).all()
+        obj = {
+            i: conn.execute(text("SELECT MIN(id) FROM objects WHERE image_id = :i"), {"i": i}).scalar()
+            for _, i in items
+        }
+    with pytest.raises(SubmitError):
+        store.submit_many(user, [(items[0][0], items[0][1], [obj[items[0][1]]]), (items[1][0], items[1][1], [1])])
+    assert store.my_submissions(user) == []
+    assert store.submit_many(user, [(t, i, [obj[i]]) for t, i in items]) == 2
+    assert len(store.my_submissions(user)) == 2
+
+
+def test_passwords_are_hashed_and_checked(store):
+    with store.engine.connect() as conn:
+        stored = conn.execute(text("SELECT password_hash FROM users WHERE name = 'alice'")).scalar()
+    assert "correct horse" not in stored and stored.startswith(("scrypt:", "pbkdf2:"))
+    assert store.authenticate("alice", "correct horse battery").name == "alice"
+    assert store.authenticate("alice", "wrong password") is None
+    store.add_annotators(1, prefix="sim")
+    assert store.authenticate("sim1", "") is None and store.authenticate("sim1", "!") is None
