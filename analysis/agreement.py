@@ -11,6 +11,8 @@ import pandas as pd
 from statsmodels.stats.inter_rater import fleiss_kappa
 from tqdm import tqdm
 
+from cocotasks.agreement import pair_agreement
+
 OBJECT_KEYS = ["task", "image_id", "ann_id"]
 AGREEMENT_COLUMNS = ["voted_objects", "annotation_consistency", "fleiss_kappa", "fleiss_objects",
                      "fleiss_raters", "krippendorff_alpha"]
@@ -23,14 +25,6 @@ def object_votes(votes: pd.DataFrame) -> pd.DataFrame:
     counts["k"] = counts["k"].astype("int64")
     counts["majority"] = (2 * counts["k"] > counts["n"]).astype("int8")
     return counts
-
-
-def pair_agreement(n: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """Probability that two distinct annotators of an object agree: (k(k−1)+(n−k)(n−k−1))/(n(n−1))."""
-    n = np.asarray(n, dtype=np.float64)
-    k = np.asarray(k, dtype=np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return (k * (k - 1) + (n - k) * (n - k - 1)) / (n * (n - 1))
 
 
 def consistency(counts: pd.DataFrame) -> float:

@@ -10,6 +10,7 @@ from pathlib import Path
 import orjson
 from sqlalchemy import Connection, text
 
+from cocotasks.agreement import majority_labels, task_agreement
 from cocotasks.annotate import db
 from cocotasks.annotate.store import Store
 from cocotasks.atomic import write_text_atomic
@@ -43,41 +44,6 @@ def collect_votes(conn: Connection) -> dict[str, Votes]:
     return out
 
 
-def majority_labels(votes: Votes, min_votes: int = DEFAULT_MIN_VOTES) -> dict[int, dict[int, int]]:
-    """``{task: {ann_id: 1|0}}``: 1 where at least ``min_votes`` annotators chose the object."""
-    labels: dict[int, dict[int, int]] = {}
-    for task, images in votes.items():
-        yes: dict[int, int] = defaultdict(int)
-        for ballots in images.values():
-            for ballot in ballots.values():
-                for ann, vote in ballot.items():
-                    yes[ann] += vote
-        labels[task] = {ann: int(n >= min_votes) for ann, n in yes.items()}
-    return labels
-
-
-def pair_agreement(votes: Votes) -> dict[int, float | None]:
-    """Per task, the probability that two annotators agree on an object (SPEC §3), over objects with ≥2 votes.
-
-    For an object with n votes of which k are yes: (k(k−1) + (n−k)(n−k−1)) / (n(n−1)), averaged.
-    """
-    out: dict[int, float | None] = {}
-    for task, images in votes.items():
-        total, count = 0.0, 0
-        for ballots in images.values():
-            tally: dict[int, list[int]] = defaultdict(lambda: [0, 0])
-            for ballot in ballots.values():
-                for ann, vote in ballot.items():
-                    tally[ann][0] += vote
-                    tally[ann][1] += 1
-            for k, n in tally.values():
-                if n >= 2:
-                    total += (k * (k - 1) + (n - k) * (n - k - 1)) / (n * (n - 1))
-                    count += 1
-        out[task] = total / count if count else None
-    return out
-
-
 def merge_splits(votes_by_split: dict[str, Votes]) -> Votes:
     """One votes mapping over all splits."""
     merged: Votes = {}
@@ -103,7 +69,7 @@ def campaign_report(store: Store) -> dict:
                 {"k": k},
             ).mappings()
         ]
-        agreement = pair_agreement(merge_splits(collect_votes(conn)))
+        agreement = {task: task_agreement(images) for task, images in merge_splits(collect_votes(conn)).items()}
         leased = conn.execute(text("SELECT COUNT(*) FROM leases")).scalar_one()
     for row in per_task:
         row["wanted"] = row["items"] * k
@@ -182,7 +148,7 @@ def _task_files(conn: Connection, votes_by_split: dict[str, Votes], min_votes: i
         members[(task, split)].append(image_id)
     out = {}
     for (task, split), image_ids in members.items():
-        labels = majority_labels({task: votes_by_split.get(split, {}).get(task, {})}, min_votes).get(task, {})
+        labels = majority_labels(votes_by_split.get(split, {}).get(task, {}), min_votes)
         annotations = [ann for i in image_ids for ann in anns_by_image[i]]
         out[(task, split)] = build_task_data([images[i] for i in image_ids], annotations, labels)
     return out

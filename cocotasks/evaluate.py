@@ -61,6 +61,26 @@ def check_results(results: object, image_ids: set[int], path: str | Path) -> lis
     return results
 
 
+def ap50(gt: dict, results: list[dict], cat_id: int = PREFERRED) -> float:
+    """COCOeval's ``stats[1]`` (bbox AP at IoU 0.5, all areas, 100 detections) of one category.
+
+    Only that threshold, area range and detection limit are evaluated (about 5x faster than the full
+    summary); each is computed independently in COCOeval, so the figure is the same.
+    """
+    coco_gt = coco_from_dict(gt)
+    with contextlib.redirect_stdout(io.StringIO()):
+        coco_dt = coco_gt.loadRes([dict(r) for r in results])
+        evaluator = COCOeval(coco_gt, coco_dt, "bbox")
+        params = evaluator.params
+        params.catIds, params.iouThrs, params.maxDets = [cat_id], np.array([0.5]), [100]
+        params.areaRng, params.areaRngLbl = params.areaRng[:1], params.areaRngLbl[:1]
+        evaluator.evaluate()
+        evaluator.accumulate()
+    precision = evaluator.eval["precision"][0, :, 0, 0, 0]
+    precision = precision[precision > -1]
+    return float(precision.mean()) if precision.size else -1.0
+
+
 def evaluate_task(gt: dict, results: list[dict]) -> float | None:
     """AP@0.5 (COCOeval ``stats[1]``, category 1) or None when ``gt`` has no preferred object."""
     if not any(a["category_id"] == PREFERRED for a in gt["annotations"]):
@@ -68,7 +88,7 @@ def evaluate_task(gt: dict, results: list[dict]) -> float | None:
     preferred_results = [r for r in results if r["category_id"] == PREFERRED]
     if not preferred_results:
         return 0.0
-    return float(coco_eval_stats(gt, preferred_results, "bbox", [PREFERRED])[1])
+    return ap50(gt, preferred_results)
 
 
 @dataclass

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-SHARED_DATA = Path(os.environ.get("COCOTASKS_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
+DEFAULT_SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+SHARED_DATA = Path(os.environ.get("COCOTASKS_SHARED_DATA", DEFAULT_SHARED_DATA))
 
 
 @pytest.fixture(scope="session")

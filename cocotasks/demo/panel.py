@@ -1,9 +1,9 @@
-"""Simulated annotators who vote per object, and the majority and agreement computed from raw votes."""
+"""Simulated annotators who vote per object (majority and agreement: :mod:`cocotasks.agreement`)."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,36 +57,3 @@ def cast_votes(rng: np.random.Generator, panel: Sequence[Annotator], task: int, 
             for a, t, g, d, f in zip(ann_ids, truth, gaps, distractor, flips, strict=True)
         }
     return votes
-
-
-def _tally(image_votes: Mapping[str, Mapping[int, int]]) -> tuple[dict[int, int], dict[int, int]]:
-    yes: dict[int, int] = {}
-    total: dict[int, int] = {}
-    for votes in image_votes.values():
-        for ann, vote in votes.items():
-            yes[ann] = yes.get(ann, 0) + int(vote)
-            total[ann] = total.get(ann, 0) + 1
-    return yes, total
-
-
-def majority(image_votes: Mapping[str, Mapping[int, int]]) -> dict[int, int]:
-    """Label per object from one image's votes: 1 when more than half of its voters picked it."""
-    yes, total = _tally(image_votes)
-    return {ann: int(2 * yes[ann] > total[ann]) for ann in total}
-
-
-def pair_agreement(yes: int, total: int) -> float | None:
-    """Probability that two distinct voters agree on an object with ``yes`` of ``total`` votes."""
-    if total < 2:
-        return None
-    no = total - yes
-    return (yes * (yes - 1) + no * (no - 1)) / (total * (total - 1))
-
-
-def task_agreement(task_votes: Mapping[int, Mapping[str, Mapping[int, int]]]) -> float | None:
-    """Mean pairwise agreement over every object with at least two votes of one task's images."""
-    values = []
-    for image_votes in task_votes.values():
-        yes, total = _tally(image_votes)
-        values += [v for a in total if (v := pair_agreement(yes[a], total[a])) is not None]
-    return float(np.mean(values)) if values else None

@@ -12,11 +12,12 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from cocotasks.agreement import majority_labels, task_agreement
 from cocotasks.atomic import write_json_atomic
 from cocotasks.categories import coco_categories
 from cocotasks.demo.annotators import vote_on_image
 from cocotasks.demo.detector import detect_image
-from cocotasks.demo.panel import Annotator, majority, make_panel, task_agreement
+from cocotasks.demo.panel import Annotator, make_panel
 from cocotasks.demo.preferences import PREFERENCES, Instance, candidate_classes
 from cocotasks.demo.scenes import DrawnObject, render_scene, sample_scene
 from cocotasks.errors import CocoTasksError
@@ -185,7 +186,7 @@ def _write(tmp: Path, world: list[WorldImage], by_id: dict[int, WorldImage],
         task_votes = votes[split].get(task, {})
         labels: dict[int, int] = {}
         for image_votes in task_votes.values():
-            labels.update(majority(image_votes))
+            labels.update(majority_labels({0: image_votes}))
         data = build_task_data([by_id[i].record for i in ids], [a for i in ids for a in by_id[i].annotations],
                                labels, {**info, "task": task, "split": split})
         write_task_file(task_file_path(tmp / "annotations", task, split), data)

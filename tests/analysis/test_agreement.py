@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 from statsmodels.stats.inter_rater import aggregate_raters, fleiss_kappa
 
+from cocotasks.agreement import pair_agreement
 from cocotasks.analysis.agreement import (
     annotator_agreement,
     consistency,
@@ -15,7 +16,6 @@ from cocotasks.analysis.agreement import (
     fleiss,
     krippendorff_alpha,
     object_votes,
-    pair_agreement,
 )
 
 

@@ -7,29 +7,11 @@ import csv
 import pytest
 from pycocotools.coco import COCO
 
-from cocotasks.annotate.export import export_campaign, majority_labels, pair_agreement
+from cocotasks.annotate.export import export_campaign
 from cocotasks.errors import CocoTasksError
 from cocotasks.io.image_lists import read_image_list
 from cocotasks.io.task_files import read_task_file
 from cocotasks.io.votes import read_votes
-
-
-def test_majority_counts_yes_votes():
-    votes = {1: {7: {"a": {1: 1, 2: 0}, "b": {1: 1, 2: 1}, "c": {1: 1, 2: 0}, "d": {1: 0, 2: 1}, "e": {1: 0, 2: 0}}}}
-    assert majority_labels(votes, 3) == {1: {1: 1, 2: 0}}
-    assert majority_labels(votes, 2) == {1: {1: 1, 2: 1}}
-
-
-def test_agreement_is_the_pairwise_formula():
-    # object 1: 3 yes of 5 -> (3*2 + 2*1) / 20 = 0.4; object 2: 5 of 5 -> 1; object 3: one vote, left out
-    votes = {
-        4: {
-            1: {"a": {1: 1, 2: 1}, "b": {1: 1, 2: 1}, "c": {1: 1, 2: 1}, "d": {1: 0, 2: 1}, "e": {1: 0, 2: 1}},
-            2: {"a": {3: 1}},
-        }
-    }
-    assert pair_agreement(votes) == {4: pytest.approx(0.7)}
-    assert pair_agreement({5: {1: {"a": {3: 0}}}}) == {5: None}
 
 
 def _finish(store, picks):

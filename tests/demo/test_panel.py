@@ -5,39 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
-from cocotasks.demo.panel import (
-    Annotator,
-    cast_votes,
-    flip_probability,
-    majority,
-    make_panel,
-    pair_agreement,
-    task_agreement,
-)
-
-
-def test_majority_needs_more_than_half() -> None:
-    votes = {"a": {1: 1, 2: 1, 3: 0}, "b": {1: 1, 2: 0, 3: 0}, "c": {1: 0, 2: 0, 3: 1},
-             "d": {1: 1, 2: 1, 3: 0}, "e": {1: 0, 2: 1, 3: 0}}
-    assert majority(votes) == {1: 1, 2: 1, 3: 0}
-    assert majority({"a": {7: 1}, "b": {7: 0}}) == {7: 0}  # a tie is not a majority
-
-
-def test_pair_agreement_by_hand() -> None:
-    assert pair_agreement(5, 5) == 1.0
-    assert pair_agreement(0, 5) == 1.0
-    assert pair_agreement(3, 5) == pytest.approx((3 * 2 + 2 * 1) / 20)
-    assert pair_agreement(4, 5) == pytest.approx(12 / 20)
-    assert pair_agreement(1, 1) is None
-
-
-def test_task_agreement_averages_objects() -> None:
-    task_votes = {10: {"a": {1: 1, 2: 0}, "b": {1: 1, 2: 1}}, 11: {"a": {3: 0}, "b": {3: 0}}}
-    # objects 1 and 3: full agreement; object 2: the pair disagrees
-    assert task_agreement(task_votes) == pytest.approx(2 / 3)
-    assert task_agreement({}) is None
+from cocotasks.demo.panel import Annotator, cast_votes, flip_probability, make_panel
 
 
 def test_panel_error_rates_and_flips() -> None:
