@@ -36,7 +36,7 @@ DEFAULT = DemoSettings(images=1500, train_per_task=300, test_per_task=100, crop_
                                        "no-visual", "no-visual-box", "ranker", "detector"),
                        benchmark_seeds=(0, 1, 2), detector_iterations=150)
 QUICK = DemoSettings(images=400, train_per_task=80, test_per_task=30, crop_size=64,
-                     benchmark_rows=("pick-best-class", "classifier", "joint-classifier-class", "proposed"),
+                     benchmark_rows=("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion"),
                      benchmark_seeds=(0,), detector_iterations=0)
 ANNOTATORS = 5
 
@@ -190,11 +190,54 @@ def stage_stats(run: DemoRun) -> None:
     run.sections.append(Section("Dataset statistics (Table 1)", (out / "table1.md").read_text(), figures))
 
 
+def stage_features(run: DemoRun) -> None:
+    """MobileNetV2 (ImageNet) crop features for every object and for the test split's detections."""
+    from cocotasks.atomic import write_json_atomic
+    from cocotasks.io.detections import detections_to_results, read_detections
+    from cocotasks.io.task_files import find_task_files, read_task_file
+    from cocotasks.model.features import extract_features
+
+    test_images = {img["id"] for path in find_task_files(run.dataset / "annotations", "test").values()
+                   for img in read_task_file(path)["images"]}
+    detections = read_detections(run.world / "detections_test.json")
+    detections = detections[detections["image_id"].isin(test_images)]
+    write_json_atomic(run.dataset / "detections_test.json", detections_to_results(detections))
+    if run.features.exists():
+        run.features.unlink()
+    extract_features(run.dataset / "annotations", run.world / "images", "mobilenet_v2", run.features,
+                     detections=run.dataset / "detections_test.json", crop_size=run.settings.crop_size,
+                     progress=run.progress)
+    run.sections.append(Section("Features", (
+        f"Backbone MobileNetV2 with torchvision's ImageNet weights (the offline default; the paper uses "
+        f"ResNet-101), crops of **{run.settings.crop_size} px instead of the paper's 224 px** to fit a CPU, "
+        f"for every object and for the {len(detections)} simulated detections of the test images "
+        f"(`features.h5`).\n")))
+
+
+def stage_benchmark(run: DemoRun) -> None:
+    """Baselines, ablations and the GGNN on ground-truth boxes and detections (Tables 2 and 3)."""
+    from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
+
+    rows = run.settings.benchmark_rows
+    inputs = BenchmarkInputs(run.dataset / "annotations", run.features, detections=run.dataset / "detections_test.json",
+                             images=run.world / "images" if "detector" in rows else None)
+    out = run.out / "benchmark"
+    report = run_benchmark(inputs, out, rows=rows, seeds=run.settings.benchmark_seeds, progress=run.progress)
+    notes = "".join(f"- {n}\n" for n in report.notes)
+    seeds = ", ".join(map(str, run.settings.benchmark_seeds))
+    figures = [run.figure(out / "benchmark.png")] if (out / "benchmark.png").exists() else []
+    run.sections.append(Section("Baselines, ablations and GGNN (Tables 2 and 3)", (
+        f"Mean ± std of AP@0.5 over seeds {seeds}, on ground-truth boxes and on the simulated detections; "
+        f"paper figures beside ours.\n\n{report.markdown}\n{notes}"), figures))
+
+
 STAGES: list[tuple[str, Callable[[DemoRun], None]]] = [
     ("world", stage_world),
     ("sampling", stage_sampling),
     ("annotation", stage_annotation),
     ("statistics", stage_stats),
+    ("features", stage_features),
+    ("benchmark", stage_benchmark),
 ]
 
 
