@@ -1,1 +1,27 @@
-"""The GGNN model: crop features, batched training, inference and checkpoints (paper §4)."""
+"""The GGNN model: crop features, batched training, inference and checkpoints (paper §4).
+
+The contract shared with the baselines (import these, do not copy them)::
+
+    from cocotasks.model.data import load_split, SplitData       # one split as per-object arrays
+    from cocotasks.model.estimator import GGNNEstimator          # fit(train) -> self, predict_proba
+    from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset   # every Table 2/3 row
+    from cocotasks.model.predictions import write_predictions    # task_{t}_{split}.json results
+
+    train = load_split("world/annotations", "train", features="world/features.h5")
+    test = load_split("world/annotations", "test", features="world/features.h5",
+                      detections="world/detections_test.json")        # or without: gt boxes
+    model_cfg, train_cfg = preset("proposed-fusion")
+    est = GGNNEstimator(model=model_cfg, training=train_cfg, seed=0).fit(train)
+    write_predictions(test, est.predict_proba(test), "out/predictions", "test")
+
+Modules: ``data`` (SplitData, batches with segment ids), ``feature_cache`` (HDF5 feature file),
+``crops`` (square 1.2× crops), ``backbones`` (torchvision weights, offline), ``features``
+(extraction), ``ggnn`` (GGNNConfig + network), ``train`` (TrainConfig, losses, the loop),
+``estimator``, ``presets``, ``predictions``, ``checkpoints``, ``run_config`` (the TOML run file),
+``finetune`` (end to end), and the ``features`` / ``train`` / ``predict`` commands in ``*_cli``
+modules.
+
+Training settings: the paper's three epochs suit COCO-Tasks (30k images, ~940 steps of 32 images
+per epoch). On a small set such as the demo world (~1.1k training images) three batched epochs
+are only ~100 steps: use ``images_per_step = 1`` (the authors' scheme) or more epochs.
+"""

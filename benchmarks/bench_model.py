@@ -1,0 +1,175 @@
+"""Benchmarks of the GGNN model (issue 7): training speed, feature extraction speed, quality.
+
+    python benchmarks/bench_model.py speed      # epoch on 30,000 synthetic images: batched vs 1 image/step
+    python benchmarks/bench_model.py features   # crops/s of `cocotasks features` vs the bare backbone
+    python benchmarks/bench_model.py quality    # demo world, 3 seeds: GGNN vs classifier, weighted aggregation
+
+Each prints its figures and the ratio the issue asks for, measured in one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from cocotasks.model.threads import configure_threads
+
+TASKS = tuple(range(1, 15))
+
+
+def synthetic_split(n_images: int, objects_per_image: float, dim: int, seed: int = 0):
+    """A COCO-Tasks-sized training split (SplitData) with random features, classes, labels, task lists."""
+    from cocotasks.model.data import SplitData
+
+    rng = np.random.default_rng(seed)
+    counts = np.clip(rng.poisson(objects_per_image - 1, n_images) + 1, 1, 90)
+    n = int(counts.sum())
+    image_index = np.repeat(np.arange(n_images), counts)
+    in_task = rng.random((n_images, len(TASKS))) < 3600 / 30_000 * 2
+    in_task[np.arange(n_images), rng.integers(0, len(TASKS), n_images)] = True
+    member = in_task[image_index]
+    return SplitData(
+        tasks=TASKS, image_ids=np.arange(n_images), image_sizes=np.full((n_images, 2), 640.0), image_paths=None,
+        image_index=image_index, object_ids=np.arange(n), class_ids=rng.integers(1, 91, n),
+        boxes_xywh=np.zeros((n, 4)), boxes=rng.random((n, 4), dtype=np.float32), scores=np.ones(n, np.float32),
+        labels=((rng.random((n, len(TASKS))) < 0.15) & member).astype(np.float32), member=member,
+        feature_rows=np.arange(n), features=rng.standard_normal((n, dim), dtype=np.float32), source="gt")
+
+
+def bench_speed(args: argparse.Namespace) -> None:
+    """One epoch of the proposed model, batched, against the authors' one image per step."""
+    import torch
+
+    from cocotasks.model.estimator import GGNNEstimator
+    from cocotasks.model.train import TrainConfig
+
+    data = synthetic_split(args.images, 7.0, args.dim)
+    print(f"train split: {data.n_images} images, {data.n_objects} objects, {len(TASKS)} tasks, "
+          f"{args.dim}-d features; torch threads {torch.get_num_threads()}")
+    one_epoch = TrainConfig(epochs=1, learning_rates=(1e-2,), images_per_step=args.images_per_step)
+    start = time.perf_counter()
+    GGNNEstimator(training=one_epoch, seed=0).fit(data)
+    batched = time.perf_counter() - start
+    print(f"batched ({args.images_per_step} images/step): {batched:.1f} s per epoch")
+    subset = data.select_images(np.arange(data.n_images) < args.per_image_images)
+    start = time.perf_counter()
+    GGNNEstimator(training=replace(one_epoch, images_per_step=1), seed=0).fit(subset)
+    per_image = (time.perf_counter() - start) * data.n_images / subset.n_images
+    print(f"one image per step: {per_image:.1f} s per epoch (timed on {subset.n_images} images, scaled)")
+    print(f"speed-up {per_image / batched:.1f}x (target >= 10x); batched epoch target <= 30 s")
+
+
+def bench_features(args: argparse.Namespace) -> None:
+    """Crops per second through `extract_features` against the bare backbone on random tensors."""
+    import torch
+
+    from cocotasks.demo.world import generate_world
+    from cocotasks.model.backbones import load_backbone, weights_file
+    from cocotasks.model.crops import normalise
+    from cocotasks.model.feature_cache import FeatureCache
+    from cocotasks.model.features import extract_features
+
+    pretrained = weights_file("mobilenet_v2").is_file()
+    with tempfile.TemporaryDirectory() as tmp:
+        world = generate_world(Path(tmp) / "world", images=args.feature_images, seed=0, progress=False)
+        start = time.perf_counter()
+        extract_features(world / "annotations", world / "images", "mobilenet_v2", Path(tmp) / "f.h5",
+                         crop_size=args.crop_size, batch_size=args.batch_size, workers=args.workers,
+                         pretrained=pretrained, progress=False)
+        elapsed = time.perf_counter() - start
+        crops = len(FeatureCache(Path(tmp) / "f.h5").object_ids)
+    backbone = load_backbone("mobilenet_v2", pretrained)
+    module = backbone.module.eval()
+    batch = torch.randint(0, 256, (args.batch_size, 3, args.crop_size, args.crop_size), dtype=torch.uint8)
+    with torch.inference_mode():
+        module(normalise(batch, backbone.mean, backbone.std))
+        start = time.perf_counter()
+        done = 0
+        while done < crops:
+            module(normalise(batch, backbone.mean, backbone.std))
+            done += args.batch_size
+        bare = done / (time.perf_counter() - start)
+    pipeline = crops / elapsed
+    print(f"mobilenet_v2 ({'ImageNet' if pretrained else 'random'} weights), {args.crop_size}px crops, batch "
+          f"{args.batch_size}, {args.workers} workers, torch threads {torch.get_num_threads()}")
+    print(f"cocotasks features: {crops} crops in {elapsed:.1f} s = {pipeline:.1f} crops/s (incl. start-up)")
+    print(f"bare backbone on random tensors: {bare:.1f} crops/s")
+    print(f"ratio {pipeline / bare:.2f} (target >= 0.8)")
+
+
+def bench_quality(args: argparse.Namespace) -> None:
+    """Demo world over seeds: mAP of GGNN rows against the joint classifier with class input."""
+    from cocotasks.demo.world import generate_world
+    from cocotasks.evaluate import evaluate_task
+    from cocotasks.io.jsonio import load_json
+    from cocotasks.model.backbones import weights_file
+    from cocotasks.model.data import load_split
+    from cocotasks.model.estimator import GGNNEstimator
+    from cocotasks.model.features import extract_features
+    from cocotasks.model.predictions import task_results
+    from cocotasks.model.presets import TABLE_ROWS, preset
+
+    rows = ["joint-classifier-class", "joint-ggnn-class", "weighted-aggregation", "proposed", "proposed-fusion"]
+    root = Path(args.work)
+    world = root / "world"
+    if not (world / "annotations").is_dir():
+        generate_world(world, images=args.quality_images, seed=0, progress=True)
+    features = root / f"features_{args.crop_size}.h5"
+    extract_features(world / "annotations", world / "images", "mobilenet_v2", features,
+                     detections=world / "detections_test.json", crop_size=args.crop_size, workers=args.workers,
+                     pretrained=weights_file("mobilenet_v2").is_file())
+    train = load_split(world / "annotations", "train", features=features)
+    tests = {"gt": load_split(world / "annotations", "test", features=features),
+             "det": load_split(world / "annotations", "test", features=features,
+                               detections=world / "detections_test.json")}
+    truth = {t: load_json(world / "annotations" / f"task_{t}_test.json") for t in train.tasks}
+    print(f"demo world: {train.n_images} train / {tests['gt'].n_images} test images, {args.epochs} epochs, "
+          f"images_per_step {args.images_per_step}, seeds {args.seeds}, {features.name}")
+    scores: dict[tuple[str, str], list[float]] = {}
+    for name in rows:
+        model, training = preset(name)
+        training = replace(training, images_per_step=args.images_per_step)
+        if args.epochs != training.epochs:
+            rates = (1e-2,) * (args.epochs - 2) + (1e-3, 1e-4)
+            training = replace(training, epochs=args.epochs, learning_rates=rates)
+        for seed in range(args.seeds):
+            est = GGNNEstimator(model=model, training=training, seed=seed).fit(train)
+            for setting, data in tests.items():
+                proba = est.predict_proba(data)
+                aps = [evaluate_task(truth[t], task_results(data, proba[:, k], t)) for k, t in enumerate(data.tasks)]
+                scores.setdefault((name, setting), []).append(float(np.mean([a for a in aps if a is not None])))
+    print(f"{'row':32s} {'gt boxes':>16s} {'detections':>16s}")
+    for name in rows:
+        cells = [f"{np.mean(scores[(name, s)]):.3f} ± {np.std(scores[(name, s)]):.3f}" for s in ("gt", "det")]
+        print(f"{TABLE_ROWS[name]:32s} {cells[0]:>16s} {cells[1]:>16s}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("what", choices=["speed", "features", "quality"])
+    parser.add_argument("--images", type=int, default=30_000, help="speed: training images")
+    parser.add_argument("--dim", type=int, default=2048, help="speed: feature dimension (ResNet-101: 2048)")
+    parser.add_argument("--images-per-step", type=int, default=32)
+    parser.add_argument("--per-image-images", type=int, default=3000, help="speed: images timed one per step")
+    parser.add_argument("--feature-images", type=int, default=100, help="features: demo-world images")
+    parser.add_argument("--crop-size", type=int, default=112)
+    parser.add_argument("--batch-size", type=int, default=64)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--quality-images", type=int, default=1500)
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--epochs", type=int, default=3,
+                        help="quality: epochs (more than 3: 1e-2 until the last two, then 1e-3, 1e-4)")
+    parser.add_argument("--work", default="/tmp/bench_model", help="quality: folder for the world and features")
+    parser.add_argument("--threads", type=int, help="torch threads (default: torch's choice)")
+    args = parser.parse_args()
+    configure_threads(args.threads)
+    {"speed": bench_speed, "features": bench_features, "quality": bench_quality}[args.what](args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,65 @@
+"""Training checkpoints: ``checkpoint_epoch{N}.pt`` per epoch, with everything needed to resume or predict.
+
+A checkpoint is a ``torch.save`` dict: the estimator state (model settings, training settings, seed,
+tasks, network and optimiser states, epochs done, loss history) plus ``run`` (the run's config),
+``catalogue`` (the tasks' catalogue entries), ``class_map`` (one-hot slot -> COCO class) and
+``feature_tag`` (the features trained on, or None).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import torch
+
+from cocotasks.atomic import atomic_path
+from cocotasks.catalogue import load_catalogue
+from cocotasks.categories import coco_categories
+from cocotasks.errors import input_error
+from cocotasks.model.estimator import STATE_FORMAT, GGNNEstimator
+
+CHECKPOINT_RE = re.compile(r"^checkpoint_epoch(\d+)\.pt$")
+
+
+def class_map() -> dict[int, dict]:
+    """One-hot slot -> ``{"id", "name"}`` of the COCO class (slot = id − 1)."""
+    return {c["id"] - 1: {"id": c["id"], "name": c["name"]} for c in coco_categories()}
+
+
+def checkpoint_path(directory: str | Path, epoch: int) -> Path:
+    """Path of the checkpoint written after ``epoch`` (1-based)."""
+    return Path(directory) / f"checkpoint_epoch{epoch}.pt"
+
+
+def latest_checkpoint(directory: str | Path) -> Path | None:
+    """The checkpoint of the highest epoch in ``directory``, None when there is none."""
+    found = [(int(m.group(1)), p) for p in Path(directory).glob("checkpoint_epoch*.pt")
+             if (m := CHECKPOINT_RE.match(p.name))]
+    return max(found)[1] if found else None
+
+
+def save_checkpoint(directory: str | Path, estimator: GGNNEstimator, run: dict, feature_tag: dict | None) -> Path:
+    """Write the checkpoint of the estimator's last finished epoch (atomically)."""
+    catalogue = load_catalogue()
+    entries = [t for t in catalogue.to_json()["tasks"] if t["number"] in estimator.tasks_]
+    payload = {**estimator.state_dict(), "run": run, "catalogue": entries, "class_map": class_map(),
+               "feature_tag": feature_tag}
+    path = checkpoint_path(directory, estimator.epochs_done_)
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
+    return path
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    """Read a checkpoint; anything else is a one-line error."""
+    path = Path(path)
+    if not path.is_file():
+        raise input_error(path, None, "checkpoint not found")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for a damaged or foreign file
+        raise input_error(path, None, f"not a readable checkpoint ({type(exc).__name__})") from None
+    if not isinstance(payload, dict) or payload.get("format") != STATE_FORMAT:
+        raise input_error(path, "format", f"not a {STATE_FORMAT} checkpoint")
+    return payload

@@ -1,0 +1,206 @@
+"""The estimator every model answers to: ``fit(train_data) -> self``, ``predict_proba(data)``.
+
+``GGNNEstimator(model=GGNNConfig(...), training=TrainConfig(...), seed=0)`` covers the GGNN, its
+ablations and the classifier and ranker baselines (see ``cocotasks.model.presets``). Learned state:
+``modules_`` (one network, or one per task when ``model.joint`` is False), ``tasks_``,
+``feature_dim_``, ``history_`` (mean training loss per epoch, per network), ``epochs_done_``.
+``predict_proba`` returns ``(n_objects, len(data.tasks))`` scores for the tasks of ``data``:
+probabilities, fused with the auxiliary head when ``model.fusion``; for ``loss = "pairwise"`` the
+ranker's score 1 − (rank − 1) / n within each image. Detection scores are not multiplied in here
+(the prediction writer does that).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING
+
+import numpy as np
+import torch
+from torch import nn
+
+from cocotasks.errors import CocoTasksError
+from cocotasks.model.data import Batch, SplitData, iter_batches
+from cocotasks.model.ggnn import GGNN, GGNNConfig
+from cocotasks.model.train import TrainConfig, make_optimizer, train_epoch
+
+if TYPE_CHECKING:
+    from cocotasks.model.finetune import FinetuneConfig
+
+STATE_FORMAT = "cocotasks-ggnn/1"
+PREDICT_IMAGES_PER_BATCH = 256
+
+
+def forward_features(module: nn.Module, batch: Batch) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Run a :class:`GGNN` on a batch of cached features (or boxes, or nothing, per its config)."""
+    visual = {"phi": batch.phi, "box": batch.boxes, "none": None}[module.config.visual_input]
+    return module(visual, batch.classes, batch.scores, batch.segments, batch.n_images)
+
+
+def rank_scores(values: np.ndarray, image_index: np.ndarray) -> np.ndarray:
+    """Per image and column: 1 − (rank − 1) / n, rank 1 = the highest value, n = objects in the image."""
+    out = np.empty_like(values, dtype=np.float32)
+    counts = np.bincount(image_index)
+    n = counts[image_index]
+    for col in range(values.shape[1]):
+        order = np.lexsort((-values[:, col], image_index))
+        first = (np.cumsum(counts) - counts)[image_index[order]]
+        ranks = np.arange(len(order)) - first + 1
+        out[order, col] = 1.0 - (ranks - 1) / n[order]
+    return out
+
+
+class GGNNEstimator:
+    """The GGNN (or an ablation, or the classifier / ranker baselines) as a scikit-learn-style estimator."""
+
+    def __init__(self, model: GGNNConfig | None = None, training: TrainConfig | None = None, seed: int = 0,
+                 device: str = "cpu", finetune: FinetuneConfig | None = None, progress: bool = False) -> None:
+        self.model = model or GGNNConfig()
+        self.training = training or TrainConfig()
+        self.seed = seed
+        self.device = device
+        self.finetune = finetune
+        self.progress = progress
+
+    # -- building -------------------------------------------------------------------------------
+    def _build(self, tasks: tuple[int, ...], feature_dim: int | None) -> None:
+        self.tasks_ = tuple(tasks)
+        self.feature_dim_ = feature_dim
+        torch.manual_seed(self.seed)
+        groups = [self.tasks_] if self.model.joint else [(t,) for t in self.tasks_]
+        self.modules_ = [self._new_module(len(g)).to(self.device) for g in groups]
+        self.task_groups_ = groups
+        self.optimizers_ = [make_optimizer(m, self.training) for m in self.modules_]
+        self.history_: list[list[float]] = []
+        self.epochs_done_ = 0
+
+    def _new_module(self, n_outputs: int) -> nn.Module:
+        if self.finetune is None:
+            return GGNN(self.model, n_outputs, self.feature_dim_)
+        from cocotasks.model.finetune import EndToEnd
+
+        return EndToEnd(self.finetune, self.model, n_outputs)
+
+    def _forward(self) -> Callable:
+        if self.finetune is None:
+            return forward_features
+        from cocotasks.model.finetune import forward_crops
+
+        return forward_crops
+
+    def _batches(self, data: SplitData, images_per_batch: int, train: bool, seed: int) -> Iterator[Batch]:
+        cap = (self.training.max_objects_per_image or None) if train else None
+        if self.finetune is None:
+            return iter_batches(data, images_per_batch, shuffle=train, seed=seed, max_objects_per_image=cap)
+        from cocotasks.model.finetune import iter_crop_batches
+
+        return iter_crop_batches(data, self.finetune, images_per_batch, shuffle=train, seed=seed,
+                                 max_objects_per_image=cap)
+
+    def _check_data(self, data: SplitData) -> None:
+        if self.model.visual_input == "phi" and self.finetune is None and data.features is None:
+            raise CocoTasksError("visual_input = 'phi' needs features: load the split with a feature file")
+        if self.finetune is not None and data.image_paths is None:
+            raise CocoTasksError("fine-tuning needs the images: load the split with an images directory")
+
+    # -- the contract ---------------------------------------------------------------------------
+    def fit(self, train_data: SplitData, *, callback: Callable[[GGNNEstimator], None] | None = None,
+            resume: dict | None = None) -> GGNNEstimator:
+        """Train for ``training.epochs`` epochs (or the epochs left after ``resume``, a :meth:`state_dict`).
+
+        ``callback(self)`` runs after every epoch (the train command saves a checkpoint there).
+        """
+        self._check_data(train_data)
+        if resume is not None:
+            self.load_state_dict(resume)
+            if self.tasks_ != train_data.tasks or self.feature_dim_ != train_data.feature_dim:
+                raise CocoTasksError(f"cannot resume: the saved model has tasks {list(self.tasks_)} and "
+                                     f"{self.feature_dim_}-d features, the data {list(train_data.tasks)} and "
+                                     f"{train_data.feature_dim}-d")
+        else:
+            self._build(train_data.tasks, train_data.feature_dim)
+        forward = self._forward()
+        parts = [train_data.select_tasks(list(g)) for g in self.task_groups_]
+        step = self.training.images_per_step
+        for epoch in range(self.epochs_done_, self.training.epochs):
+            losses = []
+            for k, (module, optimizer, part) in enumerate(zip(self.modules_, self.optimizers_, parts, strict=True)):
+                seed = self.seed * 1_000_003 + epoch * 1009 + k
+                torch.manual_seed(seed)
+                batches = self._batches(part, step, train=True, seed=seed)
+                losses.append(train_epoch(module, optimizer, batches, forward, self.model.loss, self.training,
+                                          epoch, self.device, total=-(-part.n_images // step),
+                                          progress=self.progress, desc=f"tasks {self.task_groups_[k]}"))
+            self.history_.append(losses)
+            self.epochs_done_ = epoch + 1
+            if callback is not None:
+                callback(self)
+        return self
+
+    @torch.no_grad()
+    def predict_proba(self, data: SplitData) -> np.ndarray:
+        """Scores ``(n_objects, len(data.tasks))`` for the tasks of ``data`` (all learned by ``fit``)."""
+        if not hasattr(self, "modules_"):
+            raise CocoTasksError("the estimator is not fitted yet")
+        unknown = sorted(set(data.tasks) - set(self.tasks_))
+        if unknown:
+            raise CocoTasksError(f"the model was not trained for tasks {unknown}")
+        self._check_data(data)
+        forward = self._forward()
+        learned = np.zeros((data.n_objects, len(self.tasks_)), dtype=np.float32)
+        column = 0
+        for module, group in zip(self.modules_, self.task_groups_, strict=True):
+            module.eval()
+            for batch in self._batches(data, PREDICT_IMAGES_PER_BATCH, train=False, seed=0):
+                rows = batch.rows.numpy()
+                main, aux = forward(module, batch.to(self.device))
+                if self.model.loss == "pairwise":
+                    values = main
+                elif self.model.fusion:
+                    values = (torch.sigmoid(main) + torch.sigmoid(aux)) / 2
+                else:
+                    values = torch.sigmoid(main)
+                learned[rows, column:column + len(group)] = values.cpu().numpy()
+            column += len(group)
+        if self.model.loss == "pairwise":
+            learned = rank_scores(learned, data.image_index)
+        return learned[:, [self.tasks_.index(t) for t in data.tasks]]
+
+    # -- state ----------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        """Everything needed to predict or to resume training (a copy: plain types and tensors)."""
+        return copy.deepcopy({
+            "format": STATE_FORMAT, "model": self.model.to_dict(), "training": self.training.to_dict(),
+            "seed": self.seed, "finetune": None if self.finetune is None else self.finetune.to_dict(),
+            "tasks": list(self.tasks_), "feature_dim": self.feature_dim_, "epochs_done": self.epochs_done_,
+            "history": self.history_, "modules": [m.state_dict() for m in self.modules_],
+            "optimizers": [o.state_dict() for o in self.optimizers_],
+        })
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore the learned state saved by :meth:`state_dict` (hyperparameters must match)."""
+        if state.get("format") != STATE_FORMAT:
+            raise CocoTasksError(f"not a {STATE_FORMAT} state (format {state.get('format')!r})")
+        if GGNNConfig.from_dict(state["model"]) != self.model:
+            raise CocoTasksError("the saved model settings differ from this estimator's")
+        self._build(tuple(state["tasks"]), state["feature_dim"])
+        for module, saved in zip(self.modules_, state["modules"], strict=True):
+            module.load_state_dict(saved)
+        for optimizer, saved in zip(self.optimizers_, state["optimizers"], strict=True):
+            optimizer.load_state_dict(saved)
+        self.history_ = [list(x) for x in state["history"]]
+        self.epochs_done_ = int(state["epochs_done"])
+
+    @classmethod
+    def from_state_dict(cls, state: dict, device: str = "cpu") -> GGNNEstimator:
+        """Rebuild a fitted estimator from :meth:`state_dict` output."""
+        finetune = None
+        if state.get("finetune") is not None:
+            from cocotasks.model.finetune import FinetuneConfig
+
+            finetune = FinetuneConfig.from_dict(state["finetune"])
+        estimator = cls(GGNNConfig.from_dict(state["model"]), TrainConfig.from_dict(state["training"]),
+                        seed=int(state["seed"]), device=device, finetune=finetune)
+        estimator.load_state_dict(state)
+        return estimator

@@ -1,0 +1,185 @@
+"""Compute the feature cache: backbone vectors of every object's (and detection's) crop.
+
+Images are read and cropped in DataLoader workers; crops go through the backbone in batches of
+``batch_size``; each finished image is marked done in the file, so an interrupted run resumes
+where it stopped. A file made with another backbone, weights, crop size or object set is refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pandas as pd
+import torch
+from torch.utils.data import DataLoader, Dataset
+from tqdm import tqdm
+
+from cocotasks.errors import input_error
+from cocotasks.io.objects import image_table, object_table, read_split
+from cocotasks.io.task_files import find_task_files
+from cocotasks.model.backbones import Backbone, load_backbone
+from cocotasks.model.crops import crop_objects, normalise, read_rgb
+from cocotasks.model.data import resolve_image_paths, select_detections
+from cocotasks.model.feature_cache import FeatureTag
+
+
+@dataclass
+class Work:
+    """What to compute: images, and the objects and detections with their rows in the file."""
+
+    image_ids: np.ndarray
+    paths: tuple[Path, ...]
+    objects: pd.DataFrame
+    detections: pd.DataFrame | None
+
+
+def collect_work(annotations_dir: str | Path, images_dir: str | Path, detections: str | Path | None) -> Work:
+    """Every annotation of every task file (train and test), and the detections of those images."""
+    splits = sorted({split for _, split in find_task_files(annotations_dir)})
+    if not splits:
+        raise input_error(annotations_dir, None, "no task_*_{train,test}.json files")
+    tables = [read_split(annotations_dir, s) for s in splits]
+    objects = pd.concat([object_table(t) for t in tables]).drop_duplicates("ann_id")
+    images = pd.concat([image_table(t)[["image_id", "file_name"]] for t in tables]).drop_duplicates("image_id")
+    dets = None
+    if detections is not None:
+        dets = select_detections(detections, images["image_id"].to_numpy())
+        dets = dets.rename(columns={"object_id": "det_id"})
+    used = set(objects["image_id"]) | (set(dets["image_id"]) if dets is not None else set())
+    images = images[images["image_id"].isin(used)].sort_values("image_id", ignore_index=True)
+    objects = objects.sort_values("ann_id", ignore_index=True)
+    paths = resolve_image_paths(images_dir, images["file_name"].tolist())
+    return Work(images["image_id"].to_numpy(np.int64), paths, objects, dets)
+
+
+class ImageCrops(Dataset):
+    """Item k: crops of image k's objects and detections, and their rows in the feature file."""
+
+    def __init__(self, work: Work, pending: np.ndarray, crop_size: int) -> None:
+        self.work, self.pending, self.crop_size = work, pending, crop_size
+        self.by_image = {
+            "objects": {i: g.index.to_numpy() for i, g in work.objects.groupby("image_id")},
+            "detections": {} if work.detections is None else
+            {i: g.index.to_numpy() for i, g in work.detections.groupby("image_id")},
+        }
+
+    def __len__(self) -> int:
+        return len(self.pending)
+
+    def __getitem__(self, k: int) -> dict:
+        index = int(self.pending[k])
+        image_id, path = int(self.work.image_ids[index]), self.work.paths[index]
+        image = read_rgb(str(path))
+        item = {"index": index, "error": None if image is not None else f"{path}: cannot decode the image"}
+        for group in ("objects", "detections"):
+            rows = self.by_image[group].get(image_id, np.zeros(0, dtype=np.int64))
+            frame = self.work.objects if group == "objects" else self.work.detections
+            boxes = frame.loc[rows, ["x", "y", "w", "h"]].to_numpy() if len(rows) else np.zeros((0, 4))
+            item[group] = rows
+            item[f"{group}_crops"] = crop_objects(image, boxes, self.crop_size) if image is not None else None
+        return item
+
+
+def _as_is(item: dict) -> dict:
+    return item
+
+
+def _create(out: Path, tag: FeatureTag, work: Work) -> None:
+    with h5py.File(out, "w") as handle:
+        handle.attrs.update(tag.to_attrs())
+        groups = {"objects": work.objects}
+        if work.detections is not None:
+            groups["detections"] = work.detections
+        for name, frame in groups.items():
+            group = handle.create_group(name)
+            group["ids"] = frame["ann_id" if name == "objects" else "det_id"].to_numpy(np.int64)
+            group["image_ids"] = frame["image_id"].to_numpy(np.int64)
+            if name == "detections":
+                group["boxes"] = frame[["x", "y", "w", "h"]].to_numpy(np.float64)
+            space = h5py.h5s.create_simple((len(frame), tag.feature_dim))
+            plist = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+            plist.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
+            h5py.h5d.create(group.id, b"features", h5py.h5t.IEEE_F32LE, space, plist)
+        handle["progress/image_ids"] = work.image_ids
+        handle["progress/done"] = np.zeros(len(work.image_ids), dtype=np.uint8)
+
+
+def _open_existing(out: Path, tag: FeatureTag, work: Work) -> np.ndarray:
+    """Check that ``out`` was started for the same backbone and objects; return its done flags."""
+    try:
+        handle = h5py.File(out, "r")
+    except OSError as exc:
+        raise input_error(out, None, f"exists but is not a feature file ({exc}); remove it or pick another") from None
+    with handle:
+        found = FeatureTag.from_attrs(handle.attrs, out)
+        if found != tag:
+            raise input_error(out, "attrs", f"holds {found.describe()}, not {tag.describe()}; use another --out")
+        same = np.array_equal(handle["objects/ids"][...], work.objects["ann_id"].to_numpy()) and \
+            ("detections" in handle) == (work.detections is not None) and \
+            np.array_equal(handle["progress/image_ids"][...], work.image_ids)
+        if same and work.detections is not None:
+            same = np.array_equal(handle["detections/ids"][...], work.detections["det_id"].to_numpy())
+        if not same or "progress" not in handle:
+            raise input_error(out, "objects/ids", "was made for other objects or detections; use another --out")
+        return handle["progress/done"][...]
+
+
+def _forward(backbone: Backbone, crops: torch.Tensor, batch_size: int, device: str) -> np.ndarray:
+    outputs = []
+    for start in range(0, len(crops), batch_size):
+        piece = normalise(crops[start:start + batch_size].to(device, non_blocking=True), backbone.mean, backbone.std)
+        outputs.append(backbone.module(piece).float().cpu())
+    return torch.cat(outputs).numpy()
+
+
+def _write(handle: h5py.File, buffer: list[dict], backbone: Backbone, batch_size: int, device: str) -> None:
+    """Compute the buffered images' features, write them, then mark those images done."""
+    for group in ("objects", "detections"):
+        crops = [item[f"{group}_crops"] for item in buffer if len(item[group])]
+        if not crops:
+            continue
+        rows = np.concatenate([item[group] for item in buffer if len(item[group])])
+        values = _forward(backbone, torch.cat(crops), batch_size, device)
+        order = np.argsort(rows)
+        handle[f"{group}/features"][rows[order]] = values[order]
+    done = handle["progress/done"]
+    for index in sorted(item["index"] for item in buffer):
+        done[index] = 1
+    handle.flush()
+
+
+def extract_features(annotations_dir: str | Path, images_dir: str | Path, backbone_name: str, out: str | Path,
+                     device: str = "cpu", detections: str | Path | None = None, crop_size: int = 224,
+                     batch_size: int = 64, workers: int = 2, pretrained: bool = True,
+                     progress: bool = True) -> int:
+    """Fill (or finish) the feature file ``out``; returns the number of images computed in this run."""
+    out = Path(out)
+    work = collect_work(annotations_dir, images_dir, detections)
+    backbone = load_backbone(backbone_name, pretrained)
+    backbone.module.eval().to(device)
+    tag = FeatureTag(backbone.name, backbone.weights, backbone.weights_sha256, crop_size, backbone.dim)
+    if out.exists():
+        done = _open_existing(out, tag, work)
+    else:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        _create(out, tag, work)
+        done = np.zeros(len(work.image_ids), dtype=np.uint8)
+    pending = np.flatnonzero(done == 0)
+    loader = DataLoader(ImageCrops(work, pending, crop_size), batch_size=None, shuffle=False, collate_fn=_as_is,
+                        num_workers=workers, pin_memory=device.startswith("cuda"))
+    with h5py.File(out, "r+") as handle, torch.inference_mode():
+        buffer, buffered = [], 0
+        for item in tqdm(loader, total=len(pending), desc="features", unit="img", disable=not progress):
+            if item["error"]:
+                raise input_error(item["error"].split(": ")[0], None, "cannot decode the image")
+            buffer.append(item)
+            buffered += len(item["objects"]) + len(item["detections"])
+            if buffered >= batch_size:
+                _write(handle, buffer, backbone, batch_size, device)
+                buffer, buffered = [], 0
+        if buffer:
+            _write(handle, buffer, backbone, batch_size, device)
+    return len(pending)

@@ -1,0 +1,34 @@
+"""``cocotasks features``: cache backbone crop features for objects (and detections)."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command("features")
+@click.option("--annotations", "annotations_dir", required=True, type=click.Path(file_okay=False),
+              help="Directory of task_{t}_{split}.json files (all their objects get a vector).")
+@click.option("--images", "images_dir", required=True, type=click.Path(file_okay=False),
+              help="Directory of the images (or one folder above them, e.g. with train2014/).")
+@click.option("--backbone", default="mobilenet_v2", show_default=True,
+              help="torchvision backbone: mobilenet_v2 (offline default) or resnet101 (the paper's).")
+@click.option("--out", required=True, type=click.Path(dir_okay=False), help="HDF5 feature file to write or finish.")
+@click.option("--detections", type=click.Path(dir_okay=False), help="COCO results file: also cache its detections.")
+@click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N.")
+@click.option("--crop-size", type=click.IntRange(16, 1024), default=224, show_default=True)
+@click.option("--batch-size", type=click.IntRange(1), default=64, show_default=True, help="Crops per forward.")
+@click.option("--workers", type=click.IntRange(0), default=2, show_default=True, help="Image-loading processes.")
+@click.option("--threads", type=click.IntRange(1), help="Torch CPU threads (default: torch's choice).")
+@click.option("--random-weights", is_flag=True, help="Random backbone initialisation (pipeline checks only).")
+def features(annotations_dir: str, images_dir: str, backbone: str, out: str, detections: str | None, device: str,
+             crop_size: int, batch_size: int, workers: int, threads: int | None, random_weights: bool) -> None:
+    """Compute a vector per COCO annotation id (and per detection); resumes an interrupted run."""
+    from cocotasks.model.threads import configure_threads
+
+    configure_threads(threads)
+    from cocotasks.model.features import extract_features
+
+    computed = extract_features(annotations_dir, images_dir, backbone, out, device=device, detections=detections,
+                                crop_size=crop_size, batch_size=batch_size, workers=workers,
+                                pretrained=not random_weights)
+    click.echo(f"{out}: features of {computed} image(s) computed")

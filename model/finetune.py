@@ -1,0 +1,110 @@
+"""End-to-end fine-tuning: crops go through the backbone (BatchNorm frozen) inside the training step.
+
+For GPU users (``cocotasks train --finetune``); the same loop and losses as on cached features.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+import torch
+from torch import nn
+from torch.utils.data import DataLoader, Dataset
+
+from cocotasks.errors import CocoTasksError
+from cocotasks.model.backbones import BACKBONES, freeze_batchnorm, load_backbone
+from cocotasks.model.crops import crop_objects, normalise, read_rgb
+from cocotasks.model.data import Batch, SplitData, make_batch
+from cocotasks.model.ggnn import GGNN, GGNNConfig
+
+
+@dataclass(frozen=True)
+class FinetuneConfig:
+    """Backbone trained with the GGNN: its name, ImageNet start (or random), crop size, loader workers."""
+
+    backbone: str = "mobilenet_v2"
+    pretrained: bool = True
+    crop_size: int = 224
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        if self.backbone not in BACKBONES:
+            raise CocoTasksError(f"finetune.backbone: unknown {self.backbone!r}; known: {', '.join(BACKBONES)}")
+
+    def to_dict(self) -> dict:
+        """Plain dict (for TOML and checkpoints)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> FinetuneConfig:
+        """Build from a dict; unknown keys are an error."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise CocoTasksError(f"finetune: unknown setting(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+
+class EndToEnd(nn.Module):
+    """Backbone + GGNN; the backbone's BatchNorm layers stay in eval mode while training."""
+
+    def __init__(self, finetune: FinetuneConfig, model: GGNNConfig, n_outputs: int) -> None:
+        super().__init__()
+        if model.visual_input != "phi":
+            raise CocoTasksError("fine-tuning trains the backbone: it needs model.visual_input = 'phi'")
+        backbone = load_backbone(finetune.backbone, finetune.pretrained)
+        self.backbone = backbone.module
+        self.mean, self.std = backbone.mean, backbone.std
+        self.ggnn = GGNN(model, n_outputs, backbone.dim)
+        freeze_batchnorm(self.backbone)
+
+    def train(self, mode: bool = True) -> EndToEnd:
+        super().train(mode)
+        freeze_batchnorm(self.backbone)
+        return self
+
+
+def forward_crops(module: EndToEnd, batch: Batch) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Backbone features of the batch's crops, then the GGNN."""
+    phi = module.backbone(normalise(batch.crops, module.mean, module.std))
+    return module.ggnn(phi, batch.classes, batch.scores, batch.segments, batch.n_images)
+
+
+class CropBatches(Dataset):
+    """Item k: batch k of whole images (fixed order and subsampling seed), with its crops."""
+
+    def __init__(self, data: SplitData, order: np.ndarray, images_per_batch: int, crop_size: int,
+                 max_objects_per_image: int | None, seed: int) -> None:
+        self.data, self.order, self.step = data, order, images_per_batch
+        self.crop_size, self.cap, self.seed = crop_size, max_objects_per_image, seed
+
+    def __len__(self) -> int:
+        return -(-len(self.order) // self.step)
+
+    def __getitem__(self, k: int) -> Batch:
+        images = self.order[k * self.step:(k + 1) * self.step]
+        batch = make_batch(self.data, images, self.cap, np.random.default_rng((self.seed, k)))
+        rows, segments = batch.rows.numpy(), batch.segments.numpy()
+        crops = []
+        for s, index in enumerate(images):
+            path = self.data.image_paths[index]
+            picture = read_rgb(str(path))
+            if picture is None:
+                raise CocoTasksError(f"{path}: cannot decode the image")
+            crops.append(crop_objects(picture, self.data.boxes_xywh[rows[segments == s]], self.crop_size))
+        batch.crops = torch.cat(crops)
+        return batch
+
+
+def _as_is(batch: Batch) -> Batch:
+    return batch
+
+
+def iter_crop_batches(data: SplitData, finetune: FinetuneConfig, images_per_batch: int, shuffle: bool,
+                      seed: int, max_objects_per_image: int | None) -> Iterator[Batch]:
+    """Batches like :func:`~cocotasks.model.data.iter_batches`, with crops read in loader workers."""
+    order = np.random.default_rng(seed).permutation(data.n_images) if shuffle else np.arange(data.n_images)
+    dataset = CropBatches(data, order, images_per_batch, finetune.crop_size, max_objects_per_image, seed)
+    return iter(DataLoader(dataset, batch_size=None, collate_fn=_as_is, num_workers=finetune.workers))

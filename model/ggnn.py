@@ -1,0 +1,125 @@
+"""The GGNN of SPEC §6 with one switch per ablation, over pad-free batches of many images.
+
+Every row of the paper's Tables 2 and 3 is a :class:`GGNNConfig` (see ``cocotasks.model.presets``):
+
+* ``joint`` — one network with an output per task (False: one network per task, one output).
+* ``visual_input`` — ``"phi"`` backbone features, ``"box"`` the normalised box, ``"none"``.
+* ``class_input`` — multiply by ReLU(W_c ĉ), ĉ the one-hot COCO class (90 slots).
+* ``steps`` — GGNN propagation steps T; 0 gives a classifier: linear layer on h⁰.
+* ``weighted_aggregation`` — messages weighted by detection scores d_j (1 on ground-truth boxes).
+* ``aux_loss`` — auxiliary head on the visual input alone, loss (10·main + 1·aux) / 11.
+* ``fusion`` — at test, average the main and auxiliary probabilities.
+* ``loss`` — ``"bce"`` or ``"pairwise"`` (the ranker: σ(r_i − r_j) against 1 / 0.5 targets).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+import torch
+from torch import nn
+
+from cocotasks.categories import NUM_CLASS_SLOTS
+from cocotasks.errors import CocoTasksError
+
+VISUAL_INPUTS = ("phi", "box", "none")
+LOSSES = ("bce", "pairwise")
+
+
+@dataclass(frozen=True)
+class GGNNConfig:
+    """Architecture switches (defaults: the proposed model, row (e))."""
+
+    joint: bool = True
+    visual_input: str = "phi"
+    class_input: bool = True
+    steps: int = 3
+    weighted_aggregation: bool = True
+    aux_loss: bool = True
+    fusion: bool = False
+    loss: str = "bce"
+    hidden: int = 128
+    dropout: float = 0.25
+
+    def __post_init__(self) -> None:
+        if self.visual_input not in VISUAL_INPUTS:
+            raise CocoTasksError(f"model.visual_input: expected one of {VISUAL_INPUTS}, got {self.visual_input!r}")
+        if self.loss not in LOSSES:
+            raise CocoTasksError(f"model.loss: expected one of {LOSSES}, got {self.loss!r}")
+        if self.visual_input == "none" and not self.class_input:
+            raise CocoTasksError("model: without visual input the class input is needed (class_input = true)")
+        if self.aux_loss and self.visual_input == "none":
+            raise CocoTasksError("model.aux_loss: the auxiliary head needs a visual input")
+        if self.fusion and not self.aux_loss:
+            raise CocoTasksError("model.fusion: fusion averages with the auxiliary head; set aux_loss = true")
+        if self.steps < 0 or self.hidden < 1 or not 0.0 <= self.dropout < 1.0:
+            raise CocoTasksError("model: steps >= 0, hidden >= 1 and 0 <= dropout < 1 are required")
+
+    def to_dict(self) -> dict:
+        """Plain dict (for TOML and checkpoints)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> GGNNConfig:
+        """Build from a dict; unknown keys are an error."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise CocoTasksError(f"model: unknown setting(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+
+def segment_sum(values: torch.Tensor, segments: torch.Tensor, n_segments: int) -> torch.Tensor:
+    """Sum the rows of ``values`` per segment id: ``(n_segments, dim)``."""
+    out = values.new_zeros((n_segments, values.shape[1]))
+    return out.index_add_(0, segments, values)
+
+
+class GGNN(nn.Module):
+    """Nodes are the objects of an image, fully connected; batches hold many images (segment ids)."""
+
+    def __init__(self, config: GGNNConfig, n_outputs: int, feature_dim: int | None) -> None:
+        super().__init__()
+        self.config = config
+        hidden = config.hidden
+        input_dim = {"phi": feature_dim, "box": 4, "none": None}[config.visual_input]
+        if config.visual_input == "phi" and not feature_dim:
+            raise CocoTasksError("model.visual_input = 'phi' needs features (a feature file)")
+        self.visual = nn.Linear(input_dim, hidden, bias=False) if input_dim else None
+        self.classes = nn.Embedding(NUM_CLASS_SLOTS, hidden) if config.class_input else None
+        if config.steps > 0:
+            self.message = nn.Linear(hidden, hidden)
+            self.gru = nn.GRUCell(hidden, hidden)
+            self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Dropout(config.dropout),
+                                      nn.Linear(hidden, n_outputs))
+        else:
+            self.head = nn.Linear(hidden, n_outputs)
+        self.drop = nn.Dropout(config.dropout)
+        self.aux = nn.Sequential(nn.Dropout(config.dropout), nn.Linear(input_dim, n_outputs)) \
+            if config.aux_loss else None
+
+    def forward(self, visual: torch.Tensor | None, classes: torch.Tensor, scores: torch.Tensor,
+                segments: torch.Tensor, n_images: int) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Logits ``(n_objects, n_outputs)`` of the main head and of the auxiliary head (or None).
+
+        ``visual`` is φ or the normalised boxes (None without visual input), ``classes`` the class
+        slots (id − 1), ``scores`` the detection scores d, ``segments`` the image of each object.
+        """
+        h0 = torch.relu(self.visual(visual)) if self.visual is not None else None
+        if self.classes is not None:
+            c = torch.relu(self.classes(classes))
+            h0 = c if h0 is None else h0 * c
+        if self.config.steps == 0:
+            logits = self.head(h0)
+        else:
+            d = scores.unsqueeze(1) if self.config.weighted_aggregation else None
+            h = h0
+            for _ in range(self.config.steps):
+                m = self.message(h)
+                if d is not None:
+                    m = m * d
+                x = segment_sum(m, segments, n_images)[segments] - m
+                h = self.gru(self.drop(x), h)
+            logits = self.head(torch.cat([h0, h], dim=1))
+        aux = self.aux(visual) if self.aux is not None else None
+        return logits, aux

@@ -1,0 +1,156 @@
+"""The one training loop (GGNN, ablations and baselines alike): losses, optimiser, epochs.
+
+A step sees whole images (``images_per_step`` of them, or 1 for the authors' scheme). Each image's
+loss is its per-task mean over its objects, summed over the tasks whose list holds the image; a
+step adds (``reduction = "sum"``, SGD with one image per step, accumulated) or averages the images.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, fields
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+from tqdm import tqdm
+
+from cocotasks.errors import CocoTasksError
+from cocotasks.model.data import Batch
+
+OPTIMIZERS = ("sgd", "adam")
+REDUCTIONS = ("sum", "mean")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation settings; defaults are the paper's (SGD, 1e-2/1e-3/1e-4, clip 15, ≤64 objects).
+
+    ``clip_norm`` bounds the gradient norm per image (see :func:`clip_threshold`); 0 turns clipping
+    off, as ``max_objects_per_image = 0`` turns off the cap.
+    """
+
+    epochs: int = 3
+    learning_rates: tuple[float, ...] = (1e-2, 1e-3, 1e-4)
+    optimizer: str = "sgd"
+    momentum: float = 0.0
+    clip_norm: float = 15.0
+    images_per_step: int = 32
+    reduction: str = "sum"
+    max_objects_per_image: int = 64
+    main_weight: float = 10.0
+    aux_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "learning_rates", tuple(float(x) for x in self.learning_rates))
+        if len(self.learning_rates) != self.epochs:
+            raise CocoTasksError(f"training.learning_rates: give one rate per epoch ({self.epochs}), "
+                                 f"got {len(self.learning_rates)}")
+        if self.optimizer not in OPTIMIZERS:
+            raise CocoTasksError(f"training.optimizer: expected one of {OPTIMIZERS}, got {self.optimizer!r}")
+        if self.reduction not in REDUCTIONS:
+            raise CocoTasksError(f"training.reduction: expected one of {REDUCTIONS}, got {self.reduction!r}")
+        if self.images_per_step < 1 or self.epochs < 1:
+            raise CocoTasksError("training: epochs and images_per_step must be at least 1")
+
+    def to_dict(self) -> dict:
+        """Plain dict (for TOML and checkpoints)."""
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, values: dict) -> TrainConfig:
+        """Build from a dict; unknown keys are an error."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise CocoTasksError(f"training: unknown setting(s) {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+
+def _per_image_weights(batch: Batch) -> torch.Tensor:
+    """``member / objects-in-image``: each image's objects share a weight of 1 per task."""
+    counts = torch.bincount(batch.segments, minlength=batch.n_images).to(batch.labels.dtype)
+    return batch.member.to(batch.labels.dtype) / counts[batch.segments].unsqueeze(1)
+
+
+def bce_loss(logits: torch.Tensor, batch: Batch, reduction: str) -> torch.Tensor:
+    """Masked binary cross entropy: per image the mean over objects, summed over its tasks."""
+    losses = F.binary_cross_entropy_with_logits(logits, batch.labels, reduction="none")
+    total = (losses * _per_image_weights(batch)).sum()
+    return total if reduction == "sum" else total / batch.n_images
+
+
+def object_pairs(segments: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """All ordered pairs (i, j), i ≠ j, of objects in the same image (segments must be sorted)."""
+    counts = torch.bincount(segments)
+    starts = torch.cumsum(counts, 0) - counts
+    partners = counts[segments]
+    first = torch.repeat_interleave(torch.arange(len(segments)), partners)
+    block = torch.cumsum(partners, 0) - partners
+    position = torch.arange(len(first)) - torch.repeat_interleave(block, partners)
+    second = starts[segments[first]] + position
+    keep = first != second
+    return first[keep], second[keep]
+
+
+def pairwise_loss(logits: torch.Tensor, batch: Batch, reduction: str) -> torch.Tensor:
+    """Ranking loss: pairs (preferred i, other j) of one image and task, σ(r_i − r_j) vs 1 or 0.5."""
+    first, second = object_pairs(batch.segments.cpu())
+    first, second = first.to(logits.device), second.to(logits.device)
+    preferred = (batch.labels > 0.5) & batch.member
+    valid = preferred[first].to(logits.dtype)
+    target = torch.where(preferred[second], 0.5, 1.0).to(logits.dtype)
+    losses = F.binary_cross_entropy_with_logits(logits[first] - logits[second], target, reduction="none")
+    pair_image = batch.segments[first]
+    per_image = torch.zeros((batch.n_images, logits.shape[1]), dtype=logits.dtype, device=logits.device)
+    n_valid = per_image.index_add(0, pair_image, valid).clamp(min=1.0)
+    total = (losses * valid / n_valid[pair_image]).sum()
+    return total if reduction == "sum" else total / batch.n_images
+
+
+def step_loss(outputs: tuple[torch.Tensor, torch.Tensor | None], batch: Batch, loss: str,
+              config: TrainConfig) -> torch.Tensor:
+    """Loss of one step: main head, plus the auxiliary head weighted ``main:aux``."""
+    main, aux = outputs
+    fn = bce_loss if loss == "bce" else pairwise_loss
+    value = fn(main, batch, config.reduction)
+    if aux is None:
+        return value
+    aux_value = fn(aux, batch, config.reduction)
+    return (config.main_weight * value + config.aux_weight * aux_value) / (config.main_weight + config.aux_weight)
+
+
+def clip_threshold(config: TrainConfig, n_images: int) -> float:
+    """Gradient-norm bound of a step: ``clip_norm`` per image, so a summed step of n images gets n×."""
+    return config.clip_norm * (n_images if config.reduction == "sum" else 1)
+
+
+def make_optimizer(module: nn.Module, config: TrainConfig) -> torch.optim.Optimizer:
+    """SGD or Adam over the trainable parameters, at the first epoch's learning rate."""
+    params = [p for p in module.parameters() if p.requires_grad]
+    if config.optimizer == "adam":
+        return torch.optim.Adam(params, lr=config.learning_rates[0])
+    return torch.optim.SGD(params, lr=config.learning_rates[0], momentum=config.momentum)
+
+
+def train_epoch(module: nn.Module, optimizer: torch.optim.Optimizer, batches: Iterable[Batch],
+                forward: Callable[[nn.Module, Batch], tuple[torch.Tensor, torch.Tensor | None]],
+                loss: str, config: TrainConfig, epoch: int, device: str, total: int | None = None,
+                progress: bool = False, desc: str = "train") -> float:
+    """One pass over ``batches`` at the epoch's learning rate; returns the mean loss per image."""
+    for group in optimizer.param_groups:
+        group["lr"] = config.learning_rates[epoch]
+    module.train()
+    summed, images = 0.0, 0
+    for batch in tqdm(batches, total=total, desc=f"{desc} epoch {epoch + 1}", disable=not progress,
+                      leave=False, unit="step"):
+        batch = batch.to(device)
+        optimizer.zero_grad(set_to_none=True)
+        value = step_loss(forward(module, batch), batch, loss, config)
+        value.backward()
+        if config.clip_norm > 0:
+            nn.utils.clip_grad_norm_(module.parameters(), clip_threshold(config, batch.n_images))
+        optimizer.step()
+        summed += float(value.detach()) * (1 if config.reduction == "sum" else batch.n_images)
+        images += batch.n_images
+    return summed / max(images, 1)

@@ -1,0 +1,124 @@
+"""End to end through the CLI on the demo world: features -> train -> predict -> evaluate."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from cocotasks.cli import cli, main
+from cocotasks.evaluate import evaluate_task
+from cocotasks.io.jsonio import load_json
+
+
+def _run(args: list[str]) -> str:
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, f"{args}: {result.output}{result.exception!r}"
+    return result.output
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("demo")
+    _run(["demo-world", "--out", str(root / "world"), "--small", "--seed", "0", "--quiet"])
+    _run(["features", "--annotations", str(root / "world" / "annotations"), "--images", str(root / "world" / "images"),
+          "--out", str(root / "features.h5"), "--detections", str(root / "world" / "detections_test.json"),
+          "--random-weights", "--crop-size", "32", "--workers", "0"])
+    return root
+
+
+def _config(demo: Path, preset: str = "proposed-fusion", epochs: int = 2) -> Path:
+    path = demo / f"{preset}.toml"
+    _run(["train", "--init-config", str(path), "--preset", preset])
+    text = path.read_text().replace('annotations = "annotations"', 'annotations = "world/annotations"')
+    text = text.replace("epochs = 3", f"epochs = {epochs}")
+    default_rates = "learning_rates = [\n    0.01,\n    0.001,\n    0.0001,\n]"
+    text = text.replace(default_rates, f"learning_rates = {[0.01, 0.001][:epochs]}")
+    path.write_text(text)
+    return path
+
+
+def test_init_config_holds_the_paper_defaults(tmp_path: Path) -> None:
+    _run(["train", "--init-config", str(tmp_path / "run.toml")])
+    document = tomllib.loads((tmp_path / "run.toml").read_text())
+    training = document["training"]
+    assert training["learning_rates"] == [1e-2, 1e-3, 1e-4] and training["optimizer"] == "sgd"
+    assert training["clip_norm"] == 15 and training["max_objects_per_image"] == 64
+    assert (training["main_weight"], training["aux_weight"]) == (10, 1)
+    assert document["model"]["steps"] == 3 and document["model"]["hidden"] == 128
+
+
+def test_train_resume_predict_and_evaluate(demo: Path) -> None:
+    config = _config(demo)
+    out = demo / "run"
+    log = _run(["train", "--config", str(config), "--out", str(out), "--threads", "1"])
+    assert "epoch 1/2: loss" in log and "epoch 2/2: loss" in log
+    (out / "checkpoint_epoch2.pt").unlink()
+    log = _run(["train", "--config", str(config), "--out", str(out)])
+    assert "resuming from" in log and "epoch 2/2" in log and "epoch 1/2" not in log
+    assert len(load_json(out / "training_log.json")["epochs"]) == 2
+    ann = demo / "world" / "annotations"
+    for extra, name in (([], "gt"), (["--detections", str(demo / "world" / "detections_test.json")], "det")):
+        _run(["predict", "--checkpoint", str(out / "checkpoint_epoch2.pt"), "--annotations", str(ann),
+              "--features", str(demo / "features.h5"), "--out", str(demo / name), *extra])
+    gt = load_json(ann / "task_1_test.json")
+    on_gt = load_json(demo / "gt" / "task_1_test.json")
+    assert {r["category_id"] for r in on_gt} == {1}
+    assert len(on_gt) == sum(1 for a in gt["annotations"] if not a["iscrowd"])
+    on_det = load_json(demo / "det" / "task_1_test.json")
+    detections = load_json(demo / "world" / "detections_test.json")
+    images = {i["id"] for i in gt["images"]}
+    kept = [d for d in detections if d["image_id"] in images and d["score"] > 0.02]
+    assert len(on_det) == len(kept)
+    assert all(r["score"] <= d["score"] + 1e-9 for r, d in zip(sorted(on_det, key=lambda r: r["bbox"]),
+                                                                 sorted(kept, key=lambda d: d["bbox"]), strict=True))
+    for t in range(1, 15):
+        ap = evaluate_task(load_json(ann / f"task_{t}_test.json"), load_json(demo / "gt" / f"task_{t}_test.json"))
+        assert ap is None or 0.0 <= ap <= 1.0
+    _run(["evaluate", "--annotations", str(ann), "--predictions", str(demo / "gt"), "--split", "test",
+          "--out", str(demo / "evaluation")])
+    assert (demo / "evaluation").is_dir()
+
+
+def test_changed_settings_in_a_run_directory_are_refused(demo: Path, capsys: pytest.CaptureFixture) -> None:
+    config = _config(demo, "joint-classifier", epochs=1)
+    _run(["train", "--config", str(config), "--out", str(demo / "run_b")])
+    config.write_text(config.read_text().replace("seed = 0", "seed = 5"))
+    with pytest.raises(SystemExit) as stop:
+        main(["train", "--config", str(config), "--out", str(demo / "run_b")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "other settings" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("edit, message", [
+    (("steps = 3", "steps = 3\nlayers = 2"), "unknown setting"),
+    (('optimizer = "sgd"', 'optimizer = "lbfgs"'), "training.optimizer"),
+    (('features = "features.h5"', 'features = "nowhere.h5"'), "feature file not found"),
+])
+def test_bad_run_files_give_one_line(demo: Path, tmp_path: Path, capsys: pytest.CaptureFixture,
+                                     edit: tuple[str, str], message: str) -> None:
+    config = _config(demo)
+    bad = demo / "bad.toml"
+    bad.write_text(config.read_text().replace(*edit))
+    with pytest.raises(SystemExit) as stop:
+        main(["train", "--config", str(bad), "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and message in err and err.count("\n") == 1
+    assert not list((tmp_path).glob("run/*.pt"))
+
+
+def test_predict_refuses_features_of_another_backbone(demo: Path, tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture) -> None:
+    config = _config(demo, "joint-classifier", epochs=1)
+    _run(["train", "--config", str(config), "--out", str(tmp_path / "run")])
+    world = demo / "world"
+    _run(["features", "--annotations", str(world / "annotations"), "--images", str(world / "images"),
+          "--out", str(tmp_path / "other.h5"), "--random-weights", "--crop-size", "40", "--workers", "0"])
+    with pytest.raises(SystemExit):
+        main(["predict", "--checkpoint", str(tmp_path / "run" / "checkpoint_epoch1.pt"), "--annotations",
+              str(world / "annotations"), "--features", str(tmp_path / "other.h5"), "--out", str(tmp_path / "p")])
+    err = capsys.readouterr().err
+    assert "crop 40px" in err and "expects" in err and not (tmp_path / "p").exists()

@@ -1,0 +1,121 @@
+"""Feature extraction: the cache file, resuming, refusing mismatched caches, offline weights."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+from click.testing import CliRunner
+
+from cocotasks.cli import cli
+from cocotasks.errors import CocoTasksError
+from cocotasks.io.jsonio import load_json
+from cocotasks.model import backbones, features
+from cocotasks.model.backbones import load_backbone, weights_file
+from cocotasks.model.feature_cache import FeatureCache
+
+ARGS = ["--backbone", "mobilenet_v2", "--random-weights", "--crop-size", "32", "--workers", "0",
+        "--batch-size", "16"]
+
+
+def _extract(world: Path, out: Path, **kwargs) -> int:
+    return features.extract_features(world / "annotations", world / "images", "mobilenet_v2", out,
+                                     detections=world / "detections_test.json", crop_size=32, batch_size=16,
+                                     workers=0, pretrained=False, progress=False, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def cache(image_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("features") / "features.h5"
+    result = CliRunner().invoke(cli, ["features", "--annotations", str(image_world / "annotations"),
+                                      "--images", str(image_world / "images"), "--out", str(out),
+                                      "--detections", str(image_world / "detections_test.json"), *ARGS])
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_cache_holds_every_annotation_and_detection(image_world: Path, cache: Path) -> None:
+    opened = FeatureCache(cache)
+    assert opened.tag.backbone == "mobilenet_v2" and opened.tag.weights == "none"
+    assert opened.tag.crop_size == 32 and opened.tag.feature_dim == 1280
+    ids = {a["id"] for split in ("train", "test") for t in (1, 2, 3)
+           for a in load_json(image_world / "annotations" / f"task_{t}_{split}.json")["annotations"]}
+    assert set(opened.object_ids) == ids
+    assert isinstance(opened.object_features, np.memmap)
+    dets = load_json(image_world / "detections_test.json")
+    kept = [i for i, d in enumerate(dets) if d["score"] > 0.02]
+    assert sorted(opened.detection_ids) == kept
+    assert np.abs(opened.object_features).sum(axis=1).min() > 0
+
+
+def test_vectors_are_the_backbone_of_the_crop(image_world: Path, cache: Path) -> None:
+    from cocotasks.model.crops import crop_objects, normalise, read_rgb
+
+    opened = FeatureCache(cache)
+    ann = load_json(image_world / "annotations" / "task_1_train.json")["annotations"][0]
+    image = read_rgb(str(image_world / "images" / f"{ann['image_id']:012d}.jpg"))
+    backbone = load_backbone("mobilenet_v2", pretrained=False)
+    with torch.no_grad():
+        crops = crop_objects(image, np.array([ann["bbox"]]), 32)
+        expected = backbone.module.eval()(normalise(crops, backbone.mean, backbone.std))[0].numpy()
+    row = int(np.flatnonzero(opened.object_ids == ann["id"])[0])
+    assert np.allclose(opened.object_features[row], expected, atol=1e-4)
+
+
+def test_interrupted_run_resumes_without_recomputing(image_world: Path, cache: Path, tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "f.h5"
+    real_write, calls = features._write, []
+
+    def interrupt_after_one(*args, **kwargs) -> None:
+        if calls:
+            raise KeyboardInterrupt
+        calls.append(1)
+        real_write(*args, **kwargs)
+
+    monkeypatch.setattr(features, "_write", interrupt_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        _extract(image_world, out)
+    with h5py.File(out, "r") as handle:
+        finished = int(handle["progress/done"][...].sum())
+    assert 0 < finished < 12
+    with pytest.raises(CocoTasksError, match="incomplete"):
+        FeatureCache(out)
+    monkeypatch.setattr(features, "_write", real_write)
+    assert _extract(image_world, out) == 12 - finished
+    assert _extract(image_world, out) == 0
+    assert np.allclose(FeatureCache(out).object_features, FeatureCache(cache).object_features, atol=1e-5)
+
+
+def test_a_cache_of_other_settings_is_refused(image_world: Path, cache: Path) -> None:
+    result = CliRunner().invoke(cli, ["features", "--annotations", str(image_world / "annotations"),
+                                      "--images", str(image_world / "images"), "--out", str(cache),
+                                      *ARGS[:-5], "48", *ARGS[-4:]])
+    assert isinstance(result.exception, CocoTasksError) and "crop 32px" in str(result.exception)
+
+
+def test_missing_image_is_a_clear_error(image_world: Path, tmp_path: Path) -> None:
+    with pytest.raises(CocoTasksError, match="not found"):
+        features.extract_features(image_world / "annotations", tmp_path, "mobilenet_v2", tmp_path / "f.h5",
+                                  pretrained=False, progress=False)
+    assert not (tmp_path / "f.h5").exists()
+
+
+def test_missing_weights_file_names_the_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(backbones.torch.hub, "get_dir", lambda: str(tmp_path))
+    with pytest.raises(CocoTasksError, match=r"place resnet-?101-[0-9a-f]+\.pth in .*checkpoints"):
+        load_backbone("resnet101")
+    with pytest.raises(CocoTasksError, match="unknown backbone"):
+        load_backbone("vgg16")
+
+
+@pytest.mark.skipif(not weights_file("mobilenet_v2").is_file(), reason="mobilenet_v2 ImageNet weights not installed")
+def test_real_imagenet_weights_load_offline() -> None:
+    backbone = load_backbone("mobilenet_v2")
+    assert backbone.weights == "MobileNet_V2_Weights.IMAGENET1K_V1" and backbone.weights_sha256.startswith("b0353104")
+    with torch.no_grad():
+        out = backbone.module.eval()(torch.zeros(2, 3, 64, 64))
+    assert out.shape == (2, 1280)

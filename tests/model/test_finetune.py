@@ -1,0 +1,62 @@
+"""End-to-end fine-tuning on CPU: a few steps through a randomly initialised backbone."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from click.testing import CliRunner
+
+from cocotasks.cli import cli
+from cocotasks.errors import CocoTasksError
+from cocotasks.model.data import load_split
+from cocotasks.model.estimator import GGNNEstimator
+from cocotasks.model.finetune import FinetuneConfig
+from cocotasks.model.ggnn import GGNNConfig
+from cocotasks.model.train import TrainConfig
+
+TINY = FinetuneConfig(backbone="mobilenet_v2", pretrained=False, crop_size=32, workers=0)
+STEPS = TrainConfig(epochs=1, learning_rates=(0.01,), images_per_step=4)
+
+
+def test_finetuning_updates_the_backbone_but_not_batchnorm_statistics(image_world: Path) -> None:
+    train = load_split(image_world / "annotations", "train", images_dir=image_world / "images")
+    est = GGNNEstimator(training=STEPS, finetune=TINY, seed=0)
+    est._build(train.tasks, None)
+    before = {k: v.clone() for k, v in est.modules_[0].backbone.state_dict().items()}
+    est.fit(train, resume=est.state_dict())
+    after = est.modules_[0].backbone.state_dict()
+    # the last convolution (next to the GGNN) learns; a random deep start passes little gradient further
+    assert not torch.equal(before["features.18.0.weight"], after["features.18.0.weight"])
+    stats = [k for k in before if k.endswith("running_mean")]
+    assert stats and all(torch.equal(before[k], after[k]) for k in stats)
+    test = load_split(image_world / "annotations", "test", images_dir=image_world / "images")
+    proba = est.predict_proba(test)
+    assert proba.shape == (test.n_objects, 3) and np.isfinite(proba).all()
+    restored = GGNNEstimator.from_state_dict(est.state_dict())
+    assert np.allclose(restored.predict_proba(test), proba, atol=1e-6)
+
+
+def test_finetuning_needs_images_and_visual_input(image_world: Path) -> None:
+    train = load_split(image_world / "annotations", "train")
+    with pytest.raises(CocoTasksError, match="needs the images"):
+        GGNNEstimator(training=STEPS, finetune=TINY).fit(train)
+    with pytest.raises(CocoTasksError, match="visual_input"):
+        GGNNEstimator(GGNNConfig(visual_input="box", aux_loss=False), STEPS, finetune=TINY)._build((1,), None)
+
+
+def test_train_command_with_finetune_flag(image_world: Path, tmp_path: Path) -> None:
+    config = tmp_path / "run.toml"
+    config.write_text(
+        f'[data]\nannotations = "{image_world / "annotations"}"\nimages = "{image_world / "images"}"\n'
+        "[training]\nepochs = 1\nlearning_rates = [0.01]\nimages_per_step = 4\n"
+        '[finetune]\nbackbone = "mobilenet_v2"\npretrained = false\ncrop_size = 32\nworkers = 0\n')
+    result = CliRunner().invoke(cli, ["train", "--config", str(config), "--out", str(tmp_path / "run"), "--finetune"])
+    assert result.exit_code == 0, f"{result.output}{result.exception!r}"
+    result = CliRunner().invoke(cli, ["predict", "--checkpoint", str(tmp_path / "run" / "checkpoint_epoch1.pt"),
+                                      "--annotations", str(image_world / "annotations"),
+                                      "--images", str(image_world / "images"), "--out", str(tmp_path / "p")])
+    assert result.exit_code == 0, f"{result.output}{result.exception!r}"
+    assert len(list((tmp_path / "p").glob("task_*_test.json"))) == 3

@@ -1,0 +1,168 @@
+"""Losses by hand, the estimator contract, determinism, resuming, single-task and ranker modes."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from cocotasks.errors import CocoTasksError
+from cocotasks.model.data import Batch, load_split
+from cocotasks.model.estimator import GGNNEstimator, rank_scores
+from cocotasks.model.ggnn import GGNNConfig
+from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
+from cocotasks.model.train import TrainConfig, bce_loss, clip_threshold, object_pairs, pairwise_loss
+
+FAST = TrainConfig(epochs=2, learning_rates=(0.05, 0.01), images_per_step=8)
+
+
+def _batch(labels: list[list[float]], member: list[list[bool]], segments: list[int]) -> Batch:
+    n = len(segments)
+    return Batch(rows=torch.arange(n), segments=torch.tensor(segments), n_images=max(segments) + 1,
+                 classes=torch.zeros(n, dtype=torch.long), boxes=torch.zeros(n, 4), scores=torch.ones(n),
+                 labels=torch.tensor(labels, dtype=torch.float32), member=torch.tensor(member))
+
+
+def _bce(p: float, y: float) -> float:
+    return -(y * math.log(p) + (1 - y) * math.log(1 - p))
+
+
+def test_bce_is_per_image_mean_summed_over_member_tasks() -> None:
+    batch = _batch([[1, 0], [0, 0], [1, 1]], [[True, False], [True, False], [True, True]], [0, 0, 1])
+    logits = torch.zeros(3, 2)  # p = 0.5 everywhere
+    ln2 = math.log(2)
+    # image 0: task 1 only, mean over 2 objects = ln2; image 1: tasks 1 and 2 = 2 ln2
+    assert float(bce_loss(logits, batch, "sum")) == pytest.approx(3 * ln2)
+    assert float(bce_loss(logits, batch, "mean")) == pytest.approx(1.5 * ln2)
+    logits = torch.tensor([[math.log(3), 0.0], [0.0, 0.0], [0.0, 0.0]])  # p = 0.75 for object 0
+    expected = (_bce(0.75, 1) + ln2) / 2 + 2 * ln2
+    assert float(bce_loss(logits, batch, "sum")) == pytest.approx(expected)
+
+
+def test_object_pairs_stay_inside_images() -> None:
+    first, second = object_pairs(torch.tensor([0, 0, 0, 1, 2, 2]))
+    pairs = set(zip(first.tolist(), second.tolist(), strict=True))
+    assert pairs == {(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1), (4, 5), (5, 4)}
+
+
+def test_pairwise_loss_targets() -> None:
+    # one image, objects 0 and 1 preferred, 2 not: pairs (0,1) (1,0) target 0.5, (0,2) (1,2) target 1
+    batch = _batch([[1], [1], [0]], [[True]] * 3, [0, 0, 0])
+    r = torch.tensor([[1.0], [0.0], [-1.0]])
+    sig = lambda x: 1 / (1 + math.exp(-x))  # noqa: E731
+    pairs = [(1.0, 0.5), (-1.0, 0.5), (2.0, 1.0), (1.0, 1.0)]
+    expected = sum(-(t * math.log(sig(d)) + (1 - t) * math.log(1 - sig(d))) for d, t in pairs) / 4
+    assert float(pairwise_loss(r, batch, "sum")) == pytest.approx(expected)
+
+
+def test_rank_scores_within_images() -> None:
+    values = np.array([[0.2], [0.9], [0.5], [0.1]])
+    scores = rank_scores(values, np.array([0, 0, 0, 1]))
+    assert scores[:, 0].tolist() == pytest.approx([1 / 3, 1.0, 2 / 3, 1.0])
+
+
+def test_clipping_bound_is_per_image() -> None:
+    assert clip_threshold(TrainConfig(), 32) == 15 * 32
+    assert clip_threshold(TrainConfig(reduction="mean"), 32) == 15
+    assert clip_threshold(TrainConfig(images_per_step=1), 1) == 15
+
+
+def test_training_config_checks() -> None:
+    with pytest.raises(CocoTasksError, match="one rate per epoch"):
+        TrainConfig(epochs=2)
+    with pytest.raises(CocoTasksError, match="optimizer"):
+        TrainConfig(optimizer="rmsprop")
+    assert TrainConfig.from_dict(TrainConfig().to_dict()) == TrainConfig()
+
+
+@pytest.fixture(scope="module")
+def splits(world: Path) -> tuple:
+    train = load_split(world / "annotations", "train", features=world / "features.h5")
+    test = load_split(world / "annotations", "test", features=world / "features.h5")
+    return train, test
+
+
+def test_same_seed_same_model_and_loss_goes_down(splits: tuple) -> None:
+    train, test = splits
+    a = GGNNEstimator(training=FAST, seed=1).fit(train)
+    b = GGNNEstimator(training=FAST, seed=1).fit(train)
+    assert a.history_ == b.history_
+    pa, pb = a.predict_proba(test), b.predict_proba(test)
+    assert np.array_equal(pa, pb) and pa.shape == (test.n_objects, 3)
+    assert ((pa > 0) & (pa < 1)).all()
+    c = GGNNEstimator(training=FAST, seed=2).fit(train)
+    assert not np.array_equal(pa, c.predict_proba(test))
+    long = GGNNEstimator(training=replace(FAST, epochs=6, learning_rates=(0.05,) * 6), seed=1).fit(train)
+    assert long.history_[-1][0] < long.history_[0][0]
+
+
+def test_resume_gives_the_uninterrupted_result(splits: tuple) -> None:
+    train, test = splits
+    full = GGNNEstimator(training=FAST, seed=3).fit(train)
+    states = []
+    GGNNEstimator(training=FAST, seed=3).fit(train, callback=lambda e: states.append(e.state_dict()))
+    first_epoch = {**states[0], "modules": states[0]["modules"], "optimizers": states[0]["optimizers"]}
+    resumed = GGNNEstimator(training=FAST, seed=3).fit(train, resume=first_epoch)
+    assert resumed.history_ == full.history_
+    assert np.array_equal(resumed.predict_proba(test), full.predict_proba(test))
+    restored = GGNNEstimator.from_state_dict(full.state_dict())
+    assert np.array_equal(restored.predict_proba(test), full.predict_proba(test))
+    with pytest.raises(CocoTasksError, match="cannot resume"):
+        GGNNEstimator(training=FAST, seed=3).fit(train.select_tasks([1, 2]), resume=first_epoch)
+
+
+def test_one_image_per_step_is_the_authors_scheme(splits: tuple) -> None:
+    train, _ = splits
+    est = GGNNEstimator(training=replace(FAST, epochs=1, learning_rates=(0.01,), images_per_step=1)).fit(train)
+    assert len(est.history_) == 1 and np.isfinite(est.history_[0][0])
+
+
+def test_single_task_models_and_predict_on_fewer_tasks(splits: tuple) -> None:
+    train, test = splits
+    model, _ = preset("classifier")
+    est = GGNNEstimator(model=model, training=FAST).fit(train)
+    assert len(est.modules_) == 3 and len(est.history_[0]) == 3
+    only3 = test.select_tasks([3])
+    full = est.predict_proba(test)
+    part = est.predict_proba(only3)
+    assert part.shape == (only3.n_objects, 1)
+    rows = np.searchsorted(test.object_ids, only3.object_ids)
+    assert np.allclose(part[:, 0], full[rows, test.task_column(3)])
+
+
+def test_every_table_row_fits_and_predicts(splits: tuple) -> None:
+    train, test = splits
+    assert set(PRESETS) == set(TABLE_ROWS)
+    short = TrainConfig(epochs=1, learning_rates=(0.01,), images_per_step=16)
+    for name, model in PRESETS.items():
+        proba = GGNNEstimator(model=model, training=short).fit(train).predict_proba(test)
+        assert proba.shape == (test.n_objects, 3) and np.isfinite(proba).all(), name
+
+
+def test_fusion_averages_main_and_auxiliary(splits: tuple) -> None:
+    train, test = splits
+    est = GGNNEstimator(training=FAST, seed=0).fit(train)
+    fused = GGNNEstimator.from_state_dict({**est.state_dict(), "model": {**est.state_dict()["model"], "fusion": True}})
+    plain, both = est.predict_proba(test), fused.predict_proba(test)
+    assert not np.allclose(plain, both)
+    module = est.modules_[0].eval()
+    from cocotasks.model.data import make_batch
+    batch = make_batch(test, np.arange(test.n_images))
+    with torch.no_grad():
+        main, aux = module(batch.phi, batch.classes, batch.scores, batch.segments, batch.n_images)
+    assert np.allclose(both, ((torch.sigmoid(main) + torch.sigmoid(aux)) / 2).numpy(), atol=1e-6)
+
+
+def test_unfitted_and_mismatched_use_is_refused(splits: tuple) -> None:
+    train, test = splits
+    with pytest.raises(CocoTasksError, match="not fitted"):
+        GGNNEstimator().predict_proba(test)
+    no_features = replace(train, features=None)
+    with pytest.raises(CocoTasksError, match="needs features"):
+        GGNNEstimator(training=FAST).fit(no_features)
+    est = GGNNEstimator(model=GGNNConfig(visual_input="none", aux_loss=False), training=FAST).fit(no_features)
+    assert est.predict_proba(replace(test, features=None)).shape == (test.n_objects, 3)
