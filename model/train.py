@@ -8,7 +8,7 @@ step adds (``reduction = "sum"``, SGD with one image per step, accumulated) or a
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 import torch
 import torch.nn.functional as F
@@ -52,6 +52,14 @@ class TrainConfig:
             raise CocoTasksError(f"training.reduction: expected one of {REDUCTIONS}, got {self.reduction!r}")
         if self.images_per_step < 1 or self.epochs < 1:
             raise CocoTasksError("training: epochs and images_per_step must be at least 1")
+
+    def stretched(self, epochs: int) -> TrainConfig:
+        """The same schedule over ``epochs`` epochs: the first rate is held longer (or cut short)."""
+        if epochs < 1:
+            raise CocoTasksError(f"training.epochs: must be at least 1, got {epochs}")
+        rates = self.learning_rates
+        tail = rates[1:][-(epochs - 1):] if epochs > 1 else ()
+        return replace(self, epochs=epochs, learning_rates=(rates[0],) * (epochs - len(tail)) + tail)
 
     def to_dict(self) -> dict:
         """Plain dict (for TOML and checkpoints)."""

@@ -27,18 +27,19 @@ class DemoSettings:
     crop_size: int
     benchmark_rows: tuple[str, ...]
     benchmark_seeds: tuple[int, ...]
-    detector_iterations: int
 
 
 DEFAULT = DemoSettings(images=1500, train_per_task=300, test_per_task=100, crop_size=112,
                        benchmark_rows=("pick-best-class", "classifier", "joint-classifier", "joint-classifier-class",
                                        "joint-ggnn-class", "weighted-aggregation", "proposed", "proposed-fusion",
-                                       "no-visual", "no-visual-box", "ranker", "detector"),
-                       benchmark_seeds=(0, 1, 2), detector_iterations=150)
+                                       "no-visual", "no-visual-box", "ranker"),
+                       benchmark_seeds=(0, 1, 2))
 QUICK = DemoSettings(images=400, train_per_task=80, test_per_task=30, crop_size=64,
                      benchmark_rows=("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion"),
-                     benchmark_seeds=(0,), detector_iterations=0)
+                     benchmark_seeds=(0,))
 ANNOTATORS = 5
+IMAGES_PER_STEP = 8
+EPOCHS = 10
 
 
 @dataclass
@@ -206,7 +207,7 @@ def stage_features(run: DemoRun) -> None:
         run.features.unlink()
     extract_features(run.dataset / "annotations", run.world / "images", "mobilenet_v2", run.features,
                      detections=run.dataset / "detections_test.json", crop_size=run.settings.crop_size,
-                     progress=run.progress)
+                     workers=1, progress=run.progress)
     run.sections.append(Section("Features", (
         f"Backbone MobileNetV2 with torchvision's ImageNet weights (the offline default; the paper uses "
         f"ResNet-101), crops of **{run.settings.crop_size} px instead of the paper's 224 px** to fit a CPU, "
@@ -217,18 +218,26 @@ def stage_features(run: DemoRun) -> None:
 def stage_benchmark(run: DemoRun) -> None:
     """Baselines, ablations and the GGNN on ground-truth boxes and detections (Tables 2 and 3)."""
     from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
+    from cocotasks.baselines.rows import EstimatorOptions
 
     rows = run.settings.benchmark_rows
-    inputs = BenchmarkInputs(run.dataset / "annotations", run.features, detections=run.dataset / "detections_test.json",
-                             images=run.world / "images" if "detector" in rows else None)
+    inputs = BenchmarkInputs(run.dataset / "annotations", run.features, detections=run.dataset / "detections_test.json")
     out = run.out / "benchmark"
-    report = run_benchmark(inputs, out, rows=rows, seeds=run.settings.benchmark_seeds, progress=run.progress)
+    # the paper's 3 epochs over 30,000 images are ~90,000 image updates; a world of ~1,000 training
+    # images needs more passes (measured: GGNN ≈ joint classifier + class after 3, clearly ahead after 10)
+    options = EstimatorOptions(training={"images_per_step": IMAGES_PER_STEP, "epochs": EPOCHS})
+    report = run_benchmark(inputs, out, rows=rows, seeds=run.settings.benchmark_seeds, options=options,
+                           progress=run.progress)
     notes = "".join(f"- {n}\n" for n in report.notes)
     seeds = ", ".join(map(str, run.settings.benchmark_seeds))
     figures = [run.figure(out / "benchmark.png")] if (out / "benchmark.png").exists() else []
     run.sections.append(Section("Baselines, ablations and GGNN (Tables 2 and 3)", (
         f"Mean ± std of AP@0.5 over seeds {seeds}, on ground-truth boxes and on the simulated detections; "
-        f"paper figures beside ours.\n\n{report.markdown}\n{notes}"), figures))
+        f"paper figures beside ours. Learned rows train {EPOCHS} epochs (the paper: 3 over 30,000 images; "
+        f"the first learning rate held longer) of {IMAGES_PER_STEP} images per step. The object-detector "
+        f"row (a Faster R-CNN per task) is left out of the demo: training 14 detectors takes longer on a CPU "
+        f"than the whole demo; run it with `cocotasks benchmark --rows detector --images DIR ...`.\n\n"
+        f"{report.markdown}\n{notes}"), figures))
 
 
 STAGES: list[tuple[str, Callable[[DemoRun], None]]] = [
@@ -281,6 +290,9 @@ def write_report(run: DemoRun) -> Path:
 def run_demo(out: str | Path, quick: bool = False, seed: int = 0, progress: bool = True,
              settings: DemoSettings | None = None) -> Path:
     """Run every stage into ``out`` and return the report path."""
+    from cocotasks.model.threads import configure_threads
+
+    configure_threads(None)  # before torch loads: idle OpenMP threads sleep instead of spinning
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise CocoTasksError(f"{out}: exists and is not a folder")

@@ -166,3 +166,13 @@ def test_unfitted_and_mismatched_use_is_refused(splits: tuple) -> None:
         GGNNEstimator(training=FAST).fit(no_features)
     est = GGNNEstimator(model=GGNNConfig(visual_input="none", aux_loss=False), training=FAST).fit(no_features)
     assert est.predict_proba(replace(test, features=None)).shape == (test.n_objects, 3)
+
+
+def test_stretched_schedule_holds_the_first_rate_longer():
+    from cocotasks.model.train import TrainConfig
+
+    paper = TrainConfig()
+    assert paper.stretched(5).learning_rates == (1e-2, 1e-2, 1e-2, 1e-3, 1e-4)
+    assert paper.stretched(2).learning_rates == (1e-2, 1e-4)
+    assert paper.stretched(1).learning_rates == (1e-2,)
+    assert TrainConfig(optimizer="adam", learning_rates=(1e-4,) * 3).stretched(4).learning_rates == (1e-4,) * 4
