@@ -1,0 +1,294 @@
+"""The benchmark: every requested row × seed, trained once and evaluated on both settings, resumably.
+
+Each (row, setting, seed) result is one small JSON file ``OUT/runs/{row}/{setting}_seed{seed}.json``
+written atomically, with a fingerprint of the inputs and of the row's hyperparameters; a rerun skips
+the results whose fingerprint still matches, so an interrupted run resumes where it stopped. The
+per-task predictions go to ``OUT/predictions/{row}/{setting}/seed{seed}/task_{t}_test.json`` (the
+format ``cocotasks evaluate`` reads). Training, data loading and prediction files come from
+``cocotasks.model``, AP@0.5 from ``cocotasks.evaluate``.
+
+Reduced run from Python (e.g. for the demo report)::
+
+    from cocotasks.baselines.benchmark import REDUCED_ROWS, BenchmarkInputs, run_benchmark
+    from cocotasks.baselines.rows import EstimatorOptions
+    report = run_benchmark(BenchmarkInputs("world/annotations", "world/features.h5",
+                                           detections="world/detections_test.json"),
+                           "world/benchmark", rows=REDUCED_ROWS, seeds=(0,), progress=False,
+                           options=EstimatorOptions(training={"images_per_step": 8}))
+    print(report.markdown)        # Tables 2 and 3 and per-task tables; report.files lists what was written
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import asdict, dataclass, field, is_dataclass
+from pathlib import Path
+
+import numpy as np
+import orjson
+from tqdm.auto import tqdm
+
+from cocotasks.atomic import write_json_atomic
+from cocotasks.baselines.rows import (
+    DETECTIONS,
+    GT,
+    ROWS,
+    EstimatorOptions,
+    Row,
+    make_estimator,
+    parse_rows,
+)
+from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tables
+from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.evaluate import evaluate_task
+from cocotasks.io.detections import read_detections
+from cocotasks.io.objects import read_split
+from cocotasks.io.task_files import find_task_files, read_task_file
+from cocotasks.model.data import SplitData, load_split
+from cocotasks.model.predictions import prediction_path, task_results
+
+RUN_FORMAT = "cocotasks-benchmark-run/1"
+REDUCED_ROWS = ("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion")
+RUN_ONLY_SETTINGS = ("seed", "device", "progress")  # estimator settings that do not change a result's meaning
+
+
+@dataclass(frozen=True)
+class BenchmarkInputs:
+    """What the benchmark reads: task annotations, the feature cache, and optionally detections and images."""
+
+    annotations: str | Path
+    features: str | Path
+    detections: str | Path | None = None
+    images: str | Path | None = None
+    tasks: tuple[int, ...] | None = None
+
+
+@dataclass
+class LoadedData:
+    """The splits every row uses, loaded once: train, test candidates per setting, test ground truth."""
+
+    train: SplitData
+    test: dict[tuple[str, float], SplitData]
+    ground_truth: dict[int, dict]
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class BenchmarkReport:
+    """What a run produced: the tables, the files written, and how many results were reused."""
+
+    tables: BenchmarkTables
+    files: list[Path]
+    computed: int
+    reused: int
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def markdown(self) -> str:
+        """Tables 2 and 3 and the per-task tables as one Markdown document."""
+        return self.tables.markdown
+
+
+def run_path(out: str | Path, row: str, setting: str, seed: int) -> Path:
+    """Result file of one (row, setting, seed)."""
+    return Path(out) / "runs" / row / f"{setting}_seed{seed}.json"
+
+
+def predictions_dir(out: str | Path, row: str, setting: str, seed: int) -> Path:
+    """Folder of the per-task prediction files of one (row, setting, seed)."""
+    return Path(out) / "predictions" / row / setting / f"seed{seed}"
+
+
+def check_detection_images(path: str | Path, test_ids: set[int], train_ids: set[int]) -> str | None:
+    """Detections must be of the test split: none on a train image, at least one on a test image.
+
+    Detections of images outside both splits (a detector run over a whole image set) are ignored; the
+    returned note says how many.
+    """
+    dets = read_detections(path)
+    image_ids = dets["image_id"].to_numpy()
+    on_test = np.isin(image_ids, list(test_ids))
+    on_train = np.isin(image_ids, list(train_ids)) & ~on_test
+    if on_train.any():
+        i = int(np.flatnonzero(on_train)[0])
+        raise input_error(path, f"[{i}].image_id", f"image {int(image_ids[i])} is a train image; "
+                          f"give detections of the test images ({int(on_train.sum())} are on train images)")
+    if len(dets) and not on_test.any():
+        raise input_error(path, "image_id", "no detection is on a test image of the annotations "
+                          "(detections of another image set?)")
+    outside = int((~on_test).sum())
+    if not outside:
+        return None
+    return (f"{path}: {outside} detections on {len(np.unique(image_ids[~on_test]))} images outside the "
+            "test split are ignored")
+
+
+def _split_image_ids(annotations: str | Path, split: str, loaded: dict[int, dict]) -> set[int]:
+    """Image ids of every task file of ``split`` (reusing the files already read)."""
+    return {img["id"] for (task, _), path in find_task_files(annotations, split).items()
+            for img in (loaded[task] if task in loaded else read_task_file(path))["images"]}
+
+
+def _settings_of(row: Row, inputs: BenchmarkInputs) -> tuple[str, ...]:
+    """The settings a row runs in with these inputs (detections only with a detections file, or own boxes)."""
+    return tuple(s for s in row.settings if s == GT or row.own_boxes or inputs.detections is not None)
+
+
+def load_data(inputs: BenchmarkInputs, rows: list[str]) -> LoadedData:
+    """Check every input and load the splits, so that bad input fails before any training starts."""
+    needs_images = any(ROWS[r].own_boxes for r in rows)
+    if needs_images and inputs.images is None:
+        raise CocoTasksError("row 'detector' trains on the pixels: give the images folder (--images DIR)")
+    tasks = list(inputs.tasks) if inputs.tasks else None
+    ground_truth = read_split(inputs.annotations, "test", tasks)
+    tasks = sorted(ground_truth)
+    train_files = find_task_files(inputs.annotations, "train")
+    missing = [t for t in tasks if (t, "train") not in train_files]
+    if missing:
+        raise input_error(inputs.annotations, None, f"no train annotations for tasks {missing}")
+    notes = []
+    if inputs.detections is not None:
+        note = check_detection_images(inputs.detections, _split_image_ids(inputs.annotations, "test", ground_truth),
+                                      _split_image_ids(inputs.annotations, "train", {}))
+        notes += [note] if note else []
+    images = inputs.images if needs_images else None
+    train = load_split(inputs.annotations, "train", features=inputs.features, tasks=tasks, images_dir=images)
+    test = {(GT, 0.0): load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks,
+                                  images_dir=images)}
+    if inputs.detections is not None:
+        for min_score in sorted({ROWS[r].min_detection_score for r in rows if DETECTIONS in ROWS[r].settings
+                                 and not ROWS[r].own_boxes}):
+            test[(DETECTIONS, min_score)] = load_split(inputs.annotations, "test", features=inputs.features,
+                                                       tasks=tasks, detections=inputs.detections,
+                                                       min_score=min_score)
+    return LoadedData(train, test, ground_truth, notes)
+
+
+def _file_stats(inputs: BenchmarkInputs, tasks: list[int]) -> list[list]:
+    files = [Path(inputs.features)] + ([Path(inputs.detections)] if inputs.detections else [])
+    found = find_task_files(inputs.annotations)
+    files += [found[(t, s)] for t in tasks for s in ("train", "test") if (t, s) in found]
+    stats = []
+    for f in files:
+        info = f.stat()
+        stats.append([f.name, info.st_size, info.st_mtime_ns])
+    return stats
+
+
+def _plain(value: object) -> object:
+    return asdict(value) if is_dataclass(value) else value
+
+
+def row_fingerprint(row: str, options: EstimatorOptions, input_stats: list[list]) -> str:
+    """Hash of the inputs and of the row's hyperparameters: a stored result is reused only when it matches."""
+    settings = {k: _plain(v) for k, v in sorted(vars(make_estimator(row, 0, options)).items())
+                if k not in RUN_ONLY_SETTINGS}
+    payload = orjson.dumps({"row": row, "settings": settings, "inputs": input_stats},
+                           option=orjson.OPT_SORT_KEYS, default=str)
+    return hashlib.sha256(payload).hexdigest()[:20]
+
+
+def finished_run(path: Path, fingerprint: str) -> dict | None:
+    """The stored result at ``path`` when it is complete and made from the same inputs and settings."""
+    if not path.is_file():
+        return None
+    try:
+        doc = orjson.loads(path.read_bytes())
+    except orjson.JSONDecodeError:
+        return None
+    if doc.get("format") != RUN_FORMAT or doc.get("fingerprint") != fingerprint:
+        return None
+    return doc
+
+
+def setting_results(estimator: object, row: Row, data: SplitData) -> dict[int, list[dict]]:
+    """Per-task COCO results of a fitted row on one test setting (final score = task score × detection score).
+
+    Candidates with final score 0 are left out (pick best class drops the other classes).
+    """
+    if row.own_boxes:
+        return estimator.predict_results(data)
+    proba = estimator.predict_proba(data)
+    return {t: [r for r in task_results(data, proba[:, k], t) if r["score"] > 0] for k, t in enumerate(data.tasks)}
+
+
+def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict]]) -> dict[int, float | None]:
+    """AP@0.5 per task (None for a task without preferred test objects)."""
+    return {t: evaluate_task(gt, results.get(t, [])) for t, gt in ground_truth.items()}
+
+
+def _test_data(data: LoadedData, row: Row, setting: str) -> SplitData:
+    if setting == GT or row.own_boxes:
+        return data.test[(GT, 0.0)]
+    return data.test[(DETECTIONS, row.min_detection_score)]
+
+
+def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedData, out: Path,
+             options: EstimatorOptions, fingerprint: str) -> None:
+    started = time.perf_counter()
+    estimator = make_estimator(row.name, seed, options).fit(data.train)
+    fit_seconds = time.perf_counter() - started
+    for setting, path in pending:
+        started = time.perf_counter()
+        results = setting_results(estimator, row, _test_data(data, row, setting))
+        for task, task_rows in results.items():
+            write_json_atomic(prediction_path(predictions_dir(out, row.name, setting, seed), task, "test"), task_rows)
+        ap = evaluate_results(data.ground_truth, results)
+        scored = [v for v in ap.values() if v is not None]
+        write_json_atomic(path, {
+            "format": RUN_FORMAT, "row": row.name, "label": row.label, "setting": setting, "seed": seed,
+            "fingerprint": fingerprint, "ap50": {str(t): v for t, v in ap.items()},
+            "map50": float(np.mean(scored)) if scored else None, "fit_seconds": round(fit_seconds, 2),
+            "predict_seconds": round(time.perf_counter() - started, 2)}, indent=True)
+
+
+def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tuple[str, ...] | None = None,
+                  seeds: list[int] | tuple[int, ...] = (0, 1, 2), options: EstimatorOptions | None = None,
+                  progress: bool = True) -> BenchmarkReport:
+    """Train and evaluate ``rows`` for ``seeds``; write results, tables and the chart.
+
+    By default every row the inputs allow runs (the detector only with ``inputs.images``).
+    Rows marked ``single_seed`` (the object detector, trained once as in the paper) use the first seed.
+    """
+    notes = []
+    if rows:
+        rows = parse_rows(",".join(rows))
+    else:
+        rows = parse_rows(None)
+        if inputs.images is None:
+            notes += [f"{r}: not run (needs the images, --images DIR)" for r in rows if ROWS[r].own_boxes]
+            rows = [r for r in rows if not ROWS[r].own_boxes]
+    if not seeds:
+        raise CocoTasksError("--seeds: give at least one seed")
+    options = options or EstimatorOptions()
+    out = Path(out)
+    data = load_data(inputs, rows)
+    notes += data.notes
+    stats = _file_stats(inputs, sorted(data.ground_truth))
+    jobs, done, reused = [], [], 0
+    for name in rows:
+        row = ROWS[name]
+        fingerprint = row_fingerprint(name, options, stats)
+        for seed in (seeds[:1] if row.single_seed else seeds):
+            pending = []
+            for setting in _settings_of(row, inputs):
+                path = run_path(out, name, setting, seed)
+                doc = finished_run(path, fingerprint)
+                if doc is None:
+                    pending.append((setting, path))
+                else:
+                    reused += 1
+                done.append(path)
+            if pending:
+                jobs.append((row, seed, pending, fingerprint))
+    bar = tqdm(jobs, desc="benchmark", unit="run", disable=not progress)
+    for row, seed, pending, fingerprint in bar:
+        bar.set_postfix_str(f"{row.name} seed {seed}")
+        _run_one(row, seed, pending, data, out, options, fingerprint)
+    runs = [orjson.loads(p.read_bytes()) for p in done]
+    tables = build_tables(runs, rows, sorted(data.ground_truth))
+    files = write_tables(tables, out)
+    notes += [f"{r}: {s} not run (needs --detections)" for r in rows for s in ROWS[r].settings
+              if s not in _settings_of(ROWS[r], inputs)]
+    return BenchmarkReport(tables, files, sum(len(j[2]) for j in jobs), reused, notes)

@@ -1,0 +1,65 @@
+"""Pick-best-class baseline (paper Table 2): keep only the objects of the image's most often preferred class.
+
+Classes are ranked per task by the fraction of their train instances that are preferred (the class-prior
+table of :func:`cocotasks.analysis.priors.class_priors`). In a test image, among the candidates with
+detection score ≥ ``min_score``, the highest-ranked class present wins and its candidates score 1, all
+others 0; the final confidence is then the detection score (1 on ground-truth boxes). A class never
+preferred in training (fraction 0) is not ranked, so it never wins.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from cocotasks.analysis.priors import class_priors
+from cocotasks.errors import CocoTasksError
+from cocotasks.io.objects import label_column
+from cocotasks.model.data import SplitData
+
+MIN_DETECTION_SCORE = 0.1
+
+
+def split_object_table(data: SplitData) -> pd.DataFrame:
+    """The split's candidates as the core wide object table: class and ``task_{t}`` 1/0/<NA> (off the task)."""
+    table = pd.DataFrame({"image_id": data.image_ids[data.image_index], "ann_id": data.object_ids,
+                          "coco_category_id": data.class_ids})
+    for k, task in enumerate(data.tasks):
+        labels = pd.Series((data.labels[:, k] > 0.5).astype(np.int8)).astype("Int8")
+        table[label_column(task)] = labels.where(data.member[:, k])
+    return table
+
+
+class PickBestClass:
+    """Scores 1 for the candidates of the best-ranked class present in their image, 0 otherwise."""
+
+    def __init__(self, min_score: float = MIN_DETECTION_SCORE) -> None:
+        self.min_score = min_score
+
+    def fit(self, train: SplitData) -> PickBestClass:
+        """Rank the classes of each task by the fraction of their train instances preferred."""
+        self.tasks_ = train.tasks
+        self.priors_ = class_priors(split_object_table(train), list(train.tasks))
+        ranked = self.priors_[self.priors_["fraction"] > 0]
+        self.class_ranks_ = {task: {int(c): rank for rank, c in enumerate(group["coco_category_id"])}
+                             for task, group in ranked.groupby("task")}
+        return self
+
+    def predict_proba(self, data: SplitData) -> np.ndarray:
+        """``(n_objects, len(data.tasks))``: 1 where the candidate belongs to its image's winning class."""
+        if not hasattr(self, "class_ranks_"):
+            raise CocoTasksError("the estimator is not fitted yet")
+        unknown = sorted(set(data.tasks) - set(self.tasks_))
+        if unknown:
+            raise CocoTasksError(f"pick best class was not fitted for tasks {unknown}")
+        out = np.zeros((data.n_objects, len(data.tasks)), dtype=np.float32)
+        confident = data.scores >= self.min_score
+        for k, task in enumerate(data.tasks):
+            ranks = self.class_ranks_.get(task, {})
+            rank = np.array([ranks.get(int(c), np.inf) for c in data.class_ids], dtype=np.float64)
+            rank[~confident] = np.inf
+            best = np.full(data.n_images, np.inf)
+            np.minimum.at(best, data.image_index, rank)
+            winner = np.isfinite(rank) & (rank == best[data.image_index])
+            out[:, k] = winner
+        return out

@@ -1,0 +1,53 @@
+"""A small demo world with a synthetic feature cache (random vectors: the tests check mechanics, not quality)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from cocotasks.demo.world import generate_world
+from cocotasks.io.detections import read_detections
+from cocotasks.io.jsonio import load_json
+from cocotasks.model.feature_cache import FeatureTag, write_feature_file
+
+FEATURE_DIM = 8
+TAG = FeatureTag("synthetic", "none", "0" * 64, 224, FEATURE_DIM)
+
+
+def write_synthetic_features(world: Path, path: Path, drop_object: int | None = None) -> None:
+    """Random vectors for every annotation of the world's task files and every detection."""
+    ids, image_ids = {}, {}
+    for task_file in sorted((world / "annotations").glob("task_*.json")):
+        for ann in load_json(task_file)["annotations"]:
+            ids[ann["id"]] = ann["image_id"]
+    if drop_object is not None:
+        ids.pop(drop_object)
+    image_ids = np.array(list(ids.values()))
+    dets = read_detections(world / "detections_test.json")
+    rng = np.random.default_rng(0)
+    write_feature_file(
+        path, TAG, np.array(list(ids)), image_ids, rng.normal(size=(len(ids), FEATURE_DIM)),
+        dets["det_id"].to_numpy(), dets["image_id"].to_numpy(), dets[["x", "y", "w", "h"]].to_numpy(),
+        rng.normal(size=(len(dets), FEATURE_DIM)))
+
+
+@pytest.fixture(scope="session")
+def small_world(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``cocotasks demo-world --small`` plus ``features.h5`` (synthetic vectors)."""
+    world = tmp_path_factory.mktemp("baselines") / "world"
+    generate_world(world, small=True, seed=0, progress=False)
+    write_synthetic_features(world, world / "features.h5")
+    return world
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread() -> Iterator[None]:
+    """One intra-op thread: on a shared 2-core machine more threads make every step many times slower."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

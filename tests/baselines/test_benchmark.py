@@ -1,0 +1,185 @@
+"""``cocotasks benchmark`` end to end on the small demo world: tables, resuming, and errors before training."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cocotasks.baselines.benchmark import BenchmarkInputs, load_data, run_benchmark, setting_results
+from cocotasks.baselines.rows import DETECTIONS, ROWS, make_estimator
+from cocotasks.cli import main
+from tests.baselines.conftest import write_synthetic_features
+
+
+def run_cli(args: list[str], capsys: pytest.CaptureFixture) -> tuple[int, str, str]:
+    try:
+        main(args)
+        code = 0
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def bench_args(world: Path, out: Path, *extra: str, features: Path | None = None) -> list[str]:
+    return ["benchmark", "--annotations", str(world / "annotations"), "--features",
+            str(features or world / "features.h5"), "--detections", str(world / "detections_test.json"),
+            "--out", str(out), "--no-progress", *extra]
+
+
+def test_tables_printed_and_finished_results_reused(small_world: Path, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "bench"
+    args = bench_args(small_world, out, "--rows", "pick-best-class,joint-classifier-class", "--seeds", "0,1")
+    code, stdout, stderr = run_cli(args, capsys)
+    assert code == 0, stderr
+    assert "Table 2: comparison to baselines" in stdout and "Table 3: ablations" in stdout
+    assert "| pick best class |" in stdout and "| (b) + class input |" in stdout
+    runs = sorted(out.glob("runs/*/*.json"))
+    assert len(runs) == 8  # 2 rows x 2 settings x 2 seeds
+    doc = json.loads((out / "runs/pick-best-class/detections_seed1.json").read_text())
+    assert set(doc["ap50"]) == {str(t) for t in range(1, 15)} and doc["setting"] == "detections"
+    assert (out / "predictions/pick-best-class/gt/seed0/task_1_test.json").is_file()
+    assert "8 results computed, 0 reused" in stderr
+
+    code, _, stderr = run_cli(args, capsys)
+    assert code == 0 and "0 results computed, 8 reused" in stderr
+    (out / "runs/joint-classifier-class/gt_seed1.json").unlink()
+    code, stdout_again, stderr = run_cli(args, capsys)
+    assert code == 0 and "1 results computed, 7 reused" in stderr
+    assert stdout_again == stdout  # the same seed gives the same figures
+
+
+def test_changed_inputs_are_recomputed(small_world: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    world = tmp_path / "world"
+    shutil.copytree(small_world, world)
+    args = bench_args(world, tmp_path / "bench", "--rows", "pick-best-class", "--seeds", "0")
+    assert run_cli(args, capsys)[0] == 0
+    task_file = world / "annotations" / "task_3_test.json"
+    task_file.write_text(task_file.read_text() + "\n")
+    code, _, stderr = run_cli(args, capsys)
+    assert code == 0 and "2 results computed, 0 reused" in stderr
+
+
+def test_without_detections_only_the_ground_truth_column(small_world: Path, tmp_path: Path) -> None:
+    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5", tasks=(1, 2))
+    report = run_benchmark(inputs, tmp_path, rows=["pick-best-class", "weighted-aggregation"], seeds=(0,),
+                           progress=False)
+    assert report.computed == 1 and set(report.tables.per_task) == {"gt"}
+    assert report.notes == ["pick-best-class: detections not run (needs --detections)",
+                            "weighted-aggregation: detections not run (needs --detections)"]
+    assert report.tables.per_task["gt"].columns.tolist() == ["row", "method", "1", "2", "mAP"]
+
+
+def test_ranker_rank_scores_times_detection_scores(small_world: Path) -> None:
+    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
+                             detections=small_world / "detections_test.json", tasks=(1,))
+    data = load_data(inputs, ["ranker"])
+    test = data.test[(DETECTIONS, ROWS["ranker"].min_detection_score)]
+    assert test.scores.min() > 0.1  # the paper's ranker prefilter
+    ranker = make_estimator("ranker", 0).fit(data.train)
+    results = setting_results(ranker, ROWS["ranker"], test)[1]
+    by_box = {(r["image_id"], tuple(np.round(r["bbox"], 3))): r["score"] for r in results}
+    for k in np.flatnonzero(test.member[:, 0]):
+        image = int(test.image_ids[test.image_index[k]])
+        n = int((test.image_index == test.image_index[k]).sum())
+        ratio = by_box[(image, tuple(np.round(test.boxes_xywh[k], 3)))] / test.scores[k]
+        assert np.isclose(ratio * n, round(ratio * n), atol=1e-4) and 1 / n - 1e-6 <= ratio <= 1 + 1e-6
+
+
+@pytest.mark.parametrize("rows, message", [
+    ("classifier,bogus", "--rows: unknown row(s) bogus; valid rows: detector, pick-best-class, ranker"),
+    ("detector", "give the images folder (--images DIR)"),
+])
+def test_bad_rows_fail_before_training(small_world: Path, tmp_path: Path, capsys: pytest.CaptureFixture,
+                                       rows: str, message: str) -> None:
+    code, _, stderr = run_cli(bench_args(small_world, tmp_path / "bench", "--rows", rows), capsys)
+    assert code == 2 and message in stderr and "Traceback" not in stderr
+    assert not (tmp_path / "bench").exists()
+
+
+def test_features_missing_an_object_fail_before_training(small_world: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture) -> None:
+    anns = json.loads((small_world / "annotations/task_1_test.json").read_text())["annotations"]
+    first_id = next(a["id"] for a in anns if not a["iscrowd"])  # crowd regions are no candidates
+    features = tmp_path / "partial.h5"
+    write_synthetic_features(small_world, features, drop_object=first_id)
+    code, _, stderr = run_cli(bench_args(small_world, tmp_path / "bench", features=features), capsys)
+    assert code == 2 and "partial.h5: objects/ids:" in stderr and f"id {first_id}" in stderr
+    assert not (tmp_path / "bench").exists()
+
+
+@pytest.mark.parametrize("case", ["train image", "no test image"])
+def test_detections_of_other_images_fail_before_training(small_world: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture, case: str) -> None:
+    world = tmp_path / "world"
+    shutil.copytree(small_world, world)
+    dets = json.loads((world / "detections_test.json").read_text())
+    train_image = json.loads((world / "annotations/task_1_train.json").read_text())["images"][0]["id"]
+    if case == "train image":
+        dets.append({**dets[0], "image_id": train_image})
+        expected = f"[{len(dets) - 1}].image_id: image {train_image} is a train image"
+    else:
+        dets = [{**d, "image_id": 987654} for d in dets]
+        expected = "image_id: no detection is on a test image"
+    (world / "detections_test.json").write_text(json.dumps(dets))
+    code, _, stderr = run_cli(bench_args(world, tmp_path / "bench"), capsys)
+    assert code == 2 and expected in stderr and "Traceback" not in stderr
+    assert not (tmp_path / "bench").exists()
+
+
+def test_detections_beyond_the_test_split_are_ignored_with_a_note(small_world: Path, tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture) -> None:
+    world = tmp_path / "world"
+    shutil.copytree(small_world, world)
+    dets = json.loads((world / "detections_test.json").read_text())
+    (world / "detections_test.json").write_text(json.dumps(dets + [{**dets[0], "image_id": 987654}]))
+    write_synthetic_features(world, world / "features.h5")
+    args = bench_args(world, tmp_path / "bench", "--rows", "pick-best-class", "--seeds", "0", "--tasks", "1")
+    code, _, stderr = run_cli(args, capsys)
+    assert code == 0 and "1 detections on 1 images outside the test split are ignored" in stderr
+
+
+def test_help_lists_rows_with_paper_labels(capsys: pytest.CaptureFixture) -> None:
+    code, stdout, _ = run_cli(["benchmark", "--help"], capsys)
+    assert code == 0 and "pick-best-class         pick best class" in stdout
+    assert "joint-ggnn-class        (c) joint GGNN + class" in stdout
+
+
+def test_detector_row_trains_once_and_fills_the_detections_column(small_world: Path, tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "bench"
+    args = bench_args(small_world, out, "--rows", "detector", "--seeds", "0,1", "--tasks", "1,2",
+                      "--images", str(small_world / "images"), "--detector-iterations", "2",
+                      "--detector-size", "64", "--threads", "1")
+    code, stdout, stderr = run_cli(args, capsys)
+    assert code == 0, stderr
+    assert [p.name for p in out.glob("runs/detector/*.json")] == ["detections_seed0.json"]
+    assert "| object detector | – | – |" in stdout and "| 0.206 |" in stdout
+    results = json.loads((out / "predictions/detector/detections/seed0/task_2_test.json").read_text())
+    assert all(r["category_id"] == 1 for r in results)
+
+
+def test_an_interrupted_run_resumes(small_world: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import cocotasks.baselines.benchmark as benchmark
+
+    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5", tasks=(1, 2))
+    rows = ["pick-best-class", "no-visual"]
+    real = benchmark.make_estimator
+
+    def interrupted(name: str, seed: int, options: object = None) -> object:
+        if name == "no-visual" and seed == 1:
+            raise KeyboardInterrupt
+        return real(name, seed, options)
+
+    monkeypatch.setattr(benchmark, "make_estimator", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_benchmark(inputs, tmp_path, rows=rows, seeds=(0, 1), progress=False)
+    assert sorted(p.name for p in tmp_path.glob("runs/*/*.json")) == ["gt_seed0.json"] * 2 + ["gt_seed1.json"]
+    monkeypatch.setattr(benchmark, "make_estimator", real)
+    report = run_benchmark(inputs, tmp_path, rows=rows, seeds=(0, 1), progress=False)
+    assert (report.computed, report.reused) == (1, 3)
