@@ -275,7 +275,7 @@ def write_report(run: DemoRun) -> Path:
     for section in run.sections:
         parts.append(f"## {section.title}\n\n{section.text}")
         parts += [f"![{Path(f).stem}]({f})\n" for f in section.figures]
-    parts.append("## Timings\n\n" + markdown_table(["stage", "seconds"], [[n, round(s, 1)] for n, s in run.timings]))
+    parts.append("## Timings\n\n" + markdown_table(["stage", "seconds"], [[n, f"{s:.1f}"] for n, s in run.timings]))
     text = "\n".join(parts)
     write_text_atomic(run.report / "report.md", text)
     body = markdown.markdown(text, extensions=["tables"])

@@ -1,0 +1,63 @@
+"""`cocotasks demo` end to end on a tiny world (every stage, real MobileNetV2 weights when present)."""
+
+from __future__ import annotations
+
+import pytest
+
+from cocotasks.agreement import majority_labels
+from cocotasks.cli import main
+from cocotasks.demo.pipeline import STAGES, DemoSettings, run_demo
+from cocotasks.io.task_files import find_task_files, read_task_file
+from cocotasks.io.votes import read_votes
+from cocotasks.weights import MOBILENET_FILE, hub_checkpoints_dir
+
+TINY = DemoSettings(images=60, train_per_task=12, test_per_task=6, crop_size=32,
+                    benchmark_rows=("pick-best-class", "joint-classifier-class", "proposed"), benchmark_seeds=(0,))
+
+
+@pytest.fixture(scope="module")
+def demo_out(tmp_path_factory):
+    if not (hub_checkpoints_dir() / MOBILENET_FILE).is_file():
+        pytest.skip("MobileNetV2 weights not in torch's hub cache (run `cocotasks setup-weights`)")
+    out = tmp_path_factory.mktemp("demo")
+    run_demo(out, settings=TINY, progress=False)
+    return out
+
+
+@pytest.mark.slow
+def test_report_has_every_stage(demo_out):
+    text = (demo_out / "report" / "report.md").read_text()
+    assert "synthetic world" in text
+    for title in ("Demo world", "Sampling", "Annotation campaign", "Dataset statistics (Table 1)", "Features",
+                  "Baselines, ablations and GGNN (Tables 2 and 3)", "Timings"):
+        assert f"## {title}" in text
+    assert "32 px instead of the paper's 224 px" in text
+    html = (demo_out / "report" / "report.html").read_text()
+    assert "<table>" in html and "<img" in html
+    for line in text.splitlines():
+        if line.startswith("![") and "](" in line:
+            assert (demo_out / "report" / line.split("](")[1].rstrip(")")).is_file()
+    assert [name for name, _ in STAGES][-1] == "benchmark"
+
+
+@pytest.mark.slow
+def test_exported_dataset_is_the_majority_of_the_campaign_votes(demo_out):
+    files = find_task_files(demo_out / "dataset" / "annotations")
+    assert len(files) == 28
+    for split in ("train", "test"):
+        votes = read_votes(demo_out / "dataset" / f"votes_{split}.json")
+        for task, images in votes.items():
+            labels = majority_labels(images, 3)
+            data = read_task_file(files[(task, split)])
+            assert {a["id"]: a["category_id"] for a in data["annotations"] if not a["iscrowd"]} == labels
+            assert sorted(images) == sorted(img["id"] for img in data["images"])
+            assert all(len(ballots) == 5 for ballots in images.values())
+
+
+def test_demo_refuses_a_file_as_output(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("x")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["demo", "--out", str(target), "--quiet"])
+    assert exit_info.value.code == 2
+    assert "is a file" in capsys.readouterr().err
