@@ -6,7 +6,8 @@ For GPU users (``cocotasks train --finetune``); the same loop and losses as on c
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -18,11 +19,14 @@ from cocotasks.model.backbones import BACKBONES, freeze_batchnorm, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.model.data import Batch, SplitData, make_batch
 from cocotasks.model.ggnn import GGNN, GGNNConfig
+from cocotasks.model.settings import RunSection
 
 
 @dataclass(frozen=True)
-class FinetuneConfig:
+class FinetuneConfig(RunSection):
     """Backbone trained with the GGNN: its name, ImageNet start (or random), crop size, loader workers."""
+
+    SECTION: ClassVar[str] = "finetune"
 
     backbone: str = "mobilenet_v2"
     pretrained: bool = True
@@ -32,19 +36,6 @@ class FinetuneConfig:
     def __post_init__(self) -> None:
         if self.backbone not in BACKBONES:
             raise CocoTasksError(f"finetune.backbone: unknown {self.backbone!r}; known: {', '.join(BACKBONES)}")
-
-    def to_dict(self) -> dict:
-        """Plain dict (for TOML and checkpoints)."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, values: dict) -> FinetuneConfig:
-        """Build from a dict; unknown keys are an error."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise CocoTasksError(f"finetune: unknown setting(s) {unknown}; known: {sorted(known)}")
-        return cls(**values)
 
 
 class EndToEnd(nn.Module):

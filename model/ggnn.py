@@ -14,7 +14,8 @@ Every row of the paper's Tables 2 and 3 is a :class:`GGNNConfig` (see ``cocotask
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
+from typing import ClassVar
 
 import torch
 from torch import nn
@@ -22,14 +23,17 @@ from torch import nn
 from cocotasks.categories import NUM_CLASS_SLOTS
 from cocotasks.errors import CocoTasksError
 from cocotasks.model.dropout import ByteDropout
+from cocotasks.model.settings import RunSection
 
 VISUAL_INPUTS = ("phi", "box", "none")
 LOSSES = ("bce", "pairwise")
 
 
 @dataclass(frozen=True)
-class GGNNConfig:
+class GGNNConfig(RunSection):
     """Architecture switches (defaults: the proposed model, row (e))."""
+
+    SECTION: ClassVar[str] = "model"
 
     joint: bool = True
     visual_input: str = "phi"
@@ -55,19 +59,6 @@ class GGNNConfig:
             raise CocoTasksError("model.fusion: fusion averages with the auxiliary head; set aux_loss = true")
         if self.steps < 0 or self.hidden < 1 or not 0.0 <= self.dropout < 1.0:
             raise CocoTasksError("model: steps >= 0, hidden >= 1 and 0 <= dropout < 1 are required")
-
-    def to_dict(self) -> dict:
-        """Plain dict (for TOML and checkpoints)."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, values: dict) -> GGNNConfig:
-        """Build from a dict; unknown keys are an error."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise CocoTasksError(f"model: unknown setting(s) {unknown}; known: {sorted(known)}")
-        return cls(**values)
 
 
 def segment_sum(values: torch.Tensor, segments: torch.Tensor, n_segments: int) -> torch.Tensor:

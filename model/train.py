@@ -8,7 +8,8 @@ step adds (``reduction = "sum"``, SGD with one image per step, accumulated) or a
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import torch
 import torch.nn.functional as F
@@ -17,18 +18,21 @@ from tqdm import tqdm
 
 from cocotasks.errors import CocoTasksError
 from cocotasks.model.data import Batch
+from cocotasks.model.settings import RunSection
 
 OPTIMIZERS = ("sgd", "adam")
 REDUCTIONS = ("sum", "mean")
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(RunSection):
     """Optimisation settings; defaults are the paper's (SGD, 1e-2/1e-3/1e-4, clip 15, ≤64 objects).
 
     ``clip_norm`` bounds the gradient norm per image (see :func:`clip_threshold`); 0 turns clipping
     off, as ``max_objects_per_image = 0`` turns off the cap.
     """
+
+    SECTION: ClassVar[str] = "training"
 
     epochs: int = 3
     learning_rates: tuple[float, ...] = (1e-2, 1e-3, 1e-4)
@@ -60,19 +64,6 @@ class TrainConfig:
         rates = self.learning_rates
         tail = rates[1:][-(epochs - 1):] if epochs > 1 else ()
         return replace(self, epochs=epochs, learning_rates=(rates[0],) * (epochs - len(tail)) + tail)
-
-    def to_dict(self) -> dict:
-        """Plain dict (for TOML and checkpoints)."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, values: dict) -> TrainConfig:
-        """Build from a dict; unknown keys are an error."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise CocoTasksError(f"training: unknown setting(s) {unknown}; known: {sorted(known)}")
-        return cls(**values)
 
 
 def _per_image_weights(batch: Batch) -> torch.Tensor:
