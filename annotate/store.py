@@ -532,6 +532,36 @@ class Store:
                 for r in rows
             ]
 
+    def audit(self) -> CampaignAudit:
+        """What an integrity check compares: votes per item, open leases, every stored choice."""
+        with db.read_tx(self.engine) as conn:
+            per_item = conn.execute(
+                sql(
+                    "SELECT i.done_count, COUNT(s.id) FROM items i LEFT JOIN submissions s "
+                    "ON s.item_id = i.id GROUP BY i.id, i.done_count ORDER BY i.id"
+                )
+            ).all()
+            choices = conn.execute(
+                sql(
+                    "SELECT u.name, i.task, i.image_id, s.selected FROM submissions s "
+                    "JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id"
+                )
+            ).all()
+            leases = conn.execute(sql("SELECT COUNT(*) FROM leases")).scalar_one()
+        return CampaignAudit(
+            [(done, stored) for done, stored in per_item], leases,
+            sorted((name, task, image, orjson.loads(selected)) for name, task, image, selected in choices),
+        )
+
+
+@dataclass
+class CampaignAudit:
+    """Per item (finished count, stored submissions); open leases; sorted (annotator, task, image, chosen)."""
+
+    votes_per_item: list[tuple[int, int]]
+    leases: int
+    choices: list[tuple[str, int, int, list[int]]]
+
 
 def _check_objects(chosen: list[int], selectable: set[int], image_id: int) -> None:
     foreign = [a for a in chosen if a not in selectable]

@@ -331,26 +331,13 @@ def _count_items(store: Store) -> int:
 
 def check_invariants(store: Store, sent: list, k: int, items: int) -> None:
     """Exactly K votes per item, no lease left, and the database equals what the clients sent."""
-    with store.engine.connect() as conn:
-        per_item = conn.execute(
-            text(
-                "SELECT i.done_count, COUNT(s.id) FROM items i LEFT JOIN submissions s "
-                "ON s.item_id = i.id GROUP BY i.id, i.done_count"
-            )
-        ).all()
-        stored = conn.execute(
-            text(
-                "SELECT u.name, i.task, i.image_id, s.selected FROM submissions s "
-                "JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id"
-            )
-        ).all()
-        leases = conn.execute(text("SELECT COUNT(*) FROM leases")).scalar_one()
+    audit = store.audit()
+    per_item = audit.votes_per_item
     if len(per_item) != items or any(done != k or n != k for done, n in per_item):
         raise RuntimeError(f"not every item has exactly {k} votes: {sorted(set(per_item))}")
-    if leases:
-        raise RuntimeError(f"{leases} leases left over")
-    db_rows = sorted((u, t, i, json.loads(s)) for u, t, i, s in stored)
-    if db_rows != sorted(sent):
+    if audit.leases:
+        raise RuntimeError(f"{audit.leases} leases left over")
+    if audit.choices != sorted(sent):
         raise RuntimeError("the stored submissions differ from what the clients sent")
 
 

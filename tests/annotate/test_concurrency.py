@@ -5,16 +5,16 @@ from __future__ import annotations
 import threading
 
 import pytest
-from sqlalchemy import text
 
 from cocotasks.annotate.app import create_app
 from cocotasks.annotate.store import Store
 from tests.annotate.conftest import PASSWORD, Browser, import_world
 
 
-def _race(store: Store, annotators: int) -> dict[int, list]:
+def _race(store: Store, annotators: int) -> list[tuple]:
     """``annotators`` threads loop next job → submit (each submit sent twice) until nothing is left."""
     users = store.add_annotators(annotators, prefix="t")
+    names = {u.id: u.name for u in users}
     sent: dict[int, list] = {u.id: [] for u in users}
     errors: list[BaseException] = []
 
@@ -36,25 +36,14 @@ def _race(store: Store, annotators: int) -> dict[int, list]:
     for t in threads:
         t.join(timeout=120)
     assert not errors, errors
-    return sent
+    return sorted((names[u], t, i, chosen) for u, rows in sent.items() for t, i, chosen in rows)
 
 
-def _check(store: Store, sent: dict[int, list]) -> None:
-    with store.engine.connect() as conn:
-        per_item = conn.execute(
-            text(
-                "SELECT i.id, i.done_count, COUNT(s.id) FROM items i "
-                "LEFT JOIN submissions s ON s.item_id = i.id GROUP BY i.id, i.done_count"
-            )
-        ).all()
-        stored = conn.execute(
-            text("SELECT s.user_id, i.task, i.image_id, s.selected FROM submissions s JOIN items i ON i.id = s.item_id")
-        ).all()
-        assert conn.execute(text("SELECT COUNT(*) FROM leases")).scalar() == 0
-    assert len(per_item) == 12 and all(done == n == 5 for _, done, n in per_item)
-    assert sorted((u, t, i, s) for u, t, i, s in stored) == sorted(
-        (u, t, i, str(chosen).replace(" ", "")) for u, rows in sent.items() for t, i, chosen in rows
-    )
+def _check(store: Store, sent: list[tuple]) -> None:
+    audit = store.audit()
+    assert audit.leases == 0
+    assert len(audit.votes_per_item) == 12 and all(done == n == 5 for done, n in audit.votes_per_item)
+    assert audit.choices == sent
 
 
 def test_concurrent_annotators_on_sqlite(store):
