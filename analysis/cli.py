@@ -6,17 +6,10 @@ from pathlib import Path
 
 import click
 
+from cocotasks.cli_options import task_numbers_callback
+
 from .report import compute_stats, write_stats
 from .table_formats import to_markdown
-
-
-def _numbers(ctx: click.Context, param: click.Parameter, value: str | None) -> list[int] | None:
-    if value is None:
-        return None
-    try:
-        return [int(v) for v in value.split(",") if v.strip()]
-    except ValueError:
-        raise click.BadParameter(f"expected task numbers separated by commas, got {value!r}") from None
 
 
 def _splits(ctx: click.Context, param: click.Parameter, value: str | None) -> list[str] | None:
@@ -36,8 +29,9 @@ def _splits(ctx: click.Context, param: click.Parameter, value: str | None) -> li
               help="Raw-votes file {task: {image: {annotator: {ann: 0|1}}}}; repeat for several (train, test).")
 @click.option("--splits", callback=_splits, help="Splits to read, e.g. train,test (default: every split present).")
 @click.option("--out", required=True, type=click.Path(path_type=Path), help="Folder for the tables and figures.")
-@click.option("--class-tasks", callback=_numbers, help="Tasks of the chosen-objects-by-class figure (default 4,10).")
-@click.option("--histogram-tasks", callback=_numbers,
+@click.option("--class-tasks", callback=task_numbers_callback,
+              help="Tasks of the chosen-objects-by-class figure (default 4,10).")
+@click.option("--histogram-tasks", callback=task_numbers_callback,
               help="Tasks of the preferred-objects-per-image histogram (default 2,8).")
 @click.option("--other-share", type=click.FloatRange(0, 1), default=0.03, show_default=True,
               help="Classes with a smaller share of a task's chosen objects are grouped as 'other'.")

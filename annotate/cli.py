@@ -11,6 +11,7 @@ import click
 
 from cocotasks.annotate.db import DEFAULT_ANNOTATORS_PER_ITEM
 from cocotasks.annotate.store import DEFAULT_LEASE_SECONDS, ROLES, Store
+from cocotasks.cli_options import parse_task_numbers
 from cocotasks.errors import CocoTasksError
 
 db_option = click.option(
@@ -20,15 +21,6 @@ db_option = click.option(
     envvar="COCOTASKS_DB",
     help="Database: an SQLite file path or URL, or postgresql://user@host/name (env COCOTASKS_DB).",
 )
-
-
-def _tasks(value: str | None) -> list[int] | None:
-    if not value:
-        return None
-    try:
-        return [int(v) for v in value.split(",") if v.strip()]
-    except ValueError:
-        raise CocoTasksError(f"--tasks: expected comma-separated task numbers, got {value!r}") from None
 
 
 @click.group()
@@ -89,7 +81,7 @@ def import_(
 
     store = Store.open(db_url)
     added = store.import_campaign(
-        instances, lists_dir, images_dir, tasks=_tasks(tasks), catalogue=load_catalogue(catalogue)
+        instances, lists_dir, images_dir, tasks=parse_task_numbers(tasks), catalogue=load_catalogue(catalogue)
     )
     click.echo(", ".join(f"{n} {what}" for what, n in added.items()) + " added")
 

@@ -7,13 +7,14 @@ import click
 from cocotasks.errors import CocoTasksError
 
 
-def parse_task_numbers(text: str | None) -> list[int] | None:
+def parse_task_numbers(text: str | None, option: str = "--tasks") -> list[int] | None:
     """Parse ``"1,5,7"`` (or ``"1-3,9"``) into task numbers; None or empty means all tasks."""
     if not text:
         return None
     numbers: list[int] = []
-    for part in text.split(","):
-        part = part.strip()
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
         try:
             if "-" in part:
                 first, last = (int(p) for p in part.split("-", 1))
@@ -21,8 +22,16 @@ def parse_task_numbers(text: str | None) -> list[int] | None:
             else:
                 numbers.append(int(part))
         except ValueError:
-            raise CocoTasksError(f"--tasks: not a task number or range: {part!r}") from None
+            numbers = []
+            break
+    if not numbers:
+        raise CocoTasksError(f"{option}: expected comma-separated task numbers (or ranges like 1-14), got {text!r}")
     return list(dict.fromkeys(numbers))
+
+
+def task_numbers_callback(ctx: click.Context, param: click.Parameter, value: str | None) -> list[int] | None:
+    """click callback form of :func:`parse_task_numbers`, naming the option in its error."""
+    return parse_task_numbers(value, f"--{param.name.replace('_', '-')}")
 
 
 tasks_option = click.option(

@@ -7,23 +7,11 @@ from pathlib import Path
 import click
 
 from cocotasks.atomic import write_json_atomic
-from cocotasks.errors import CocoTasksError
+from cocotasks.cli_options import parse_task_numbers
 from cocotasks.io.image_lists import SPLITS
 from cocotasks.sampling.api import check_image_lists, sample_image_lists, union_of_lists
 from cocotasks.sampling.draw import SHORTFALL_RULE
 from cocotasks.sampling.strata import IMAGE_CLASSES, parse_mix
-
-
-def _task_numbers(text: str | None) -> list[int] | None:
-    if text is None:
-        return None
-    try:
-        numbers = [int(part) for part in text.split(",") if part.strip()]
-    except ValueError:
-        numbers = []
-    if not numbers:
-        raise CocoTasksError(f"--tasks: expected comma-separated task numbers, got {text!r}")
-    return numbers
 
 
 @click.group(invoke_without_command=True, no_args_is_help=True, epilog=f"Shortfall rule: {SHORTFALL_RULE}")
@@ -84,7 +72,7 @@ def sample(
         split,
         per_task=per_task,
         seed=seed,
-        tasks=_task_numbers(tasks),
+        tasks=parse_task_numbers(tasks),
         catalogue=catalogue,
         mix=parse_mix(mix),
         out=out,
@@ -133,7 +121,7 @@ def check(
         lists,
         list(instances),
         splits=SPLITS if split == "both" else (split,),
-        tasks=_task_numbers(tasks),
+        tasks=parse_task_numbers(tasks),
         catalogue=catalogue,
         reference=reference,
     )

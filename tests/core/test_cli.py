@@ -31,3 +31,14 @@ def test_user_error_is_one_line_without_traceback(tmp_path):
     assert proc.stderr.strip().count("\n") == 0
     assert proc.stderr.startswith("error: ") and "no task_*_test.json annotation files" in proc.stderr
     assert "Traceback" not in proc.stderr and not (tmp_path / "o").exists()
+
+
+def test_task_numbers_parse_lists_and_ranges_and_name_the_option():
+    from cocotasks.cli_options import parse_task_numbers
+    from cocotasks.errors import CocoTasksError
+
+    assert parse_task_numbers("1-3,9, 2") == [1, 2, 3, 9]
+    assert parse_task_numbers(None) is None and parse_task_numbers("") is None
+    for bad in ("1,x", ",", "3-"):
+        with pytest.raises(CocoTasksError, match="^--class-tasks: expected comma-separated task numbers"):
+            parse_task_numbers(bad, "--class-tasks")
