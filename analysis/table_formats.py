@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pandas as pd
 
+from cocotasks.text_tables import latex_escape, markdown_table
+
 NOT_COMPUTABLE = "not computable"
 HEADERS = {
     "task": "Task", "name": "Name", "selected_categories": "Selected categories",
@@ -13,9 +15,6 @@ HEADERS = {
     "krippendorff_alpha": "Krippendorff's α",
 }
 LATEX_HEADERS = {**HEADERS, "fleiss_kappa": r"Fleiss' $\kappa$", "krippendorff_alpha": r"Krippendorff's $\alpha$"}
-LATEX_SPECIALS = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-                  "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
-
 
 def cell(value: object, digits: int = 3) -> str:
     """One value as text: floats with ``digits`` decimals, missing as ``not computable``."""
@@ -37,18 +36,9 @@ def _rows(table: pd.DataFrame) -> list[list[str]]:
 
 def to_markdown(table: pd.DataFrame, notes: list[str] | None = None) -> str:
     """A GitHub-flavoured Markdown table, numbers right-aligned, with notes as a list below."""
-    headers = [HEADERS.get(c, c) for c in table.columns]
-    align = [":--" if c in ("task", "name") else "--:" for c in table.columns]
-    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join(align) + "|"]
-    lines += ["| " + " | ".join(row) + " |" for row in _rows(table)]
-    if notes:
-        lines += [""] + [f"- {note}" for note in notes]
-    return "\n".join(lines) + "\n"
-
-
-def latex_escape(text: str) -> str:
-    """Escape LaTeX's special characters."""
-    return "".join(LATEX_SPECIALS.get(ch, ch) for ch in text)
+    left = sum(c in ("task", "name") for c in table.columns)
+    text = markdown_table([HEADERS.get(c, c) for c in table.columns], _rows(table), left)
+    return text + "".join(["\n"] + [f"- {note}\n" for note in notes]) if notes else text
 
 
 def to_latex(table: pd.DataFrame) -> str:

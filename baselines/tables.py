@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from cocotasks.analysis.table_formats import latex_escape
 from cocotasks.atomic import atomic_path, write_text_atomic
 from cocotasks.baselines.rows import ROWS, SETTING_LABELS, SETTINGS, TABLE2_ROWS, TABLE3_ROWS
+from cocotasks.text_tables import latex_escape, markdown_table
 
 DASH = "–"
 TABLE_TITLES = {"table2": "Table 2: comparison to baselines, mAP@0.5",
@@ -118,11 +118,6 @@ def _paper_cells(frame: pd.DataFrame, pm: str) -> tuple[list[str], list[list[str
     return head, body
 
 
-def _markdown(head: list[str], body: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(head) + " |", "|:--|" + "--:|" * (len(head) - 1)]
-    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in body]) + "\n"
-
-
 def _latex(head: list[str], body: list[list[str]]) -> str:
     lines = [rf"\begin{{tabular}}{{l{'r' * (len(head) - 1)}}}", r"\toprule",
              " & ".join(latex_escape(h) for h in head) + r" \\", r"\midrule"]
@@ -132,7 +127,7 @@ def _latex(head: list[str], body: list[list[str]]) -> str:
 
 def paper_table_markdown(frame: pd.DataFrame) -> str:
     """A Table 2/3 frame as Markdown, ours as mean ± std."""
-    return _markdown(*_paper_cells(frame, "±"))
+    return markdown_table(*_paper_cells(frame, "±"))
 
 
 def paper_table_latex(frame: pd.DataFrame) -> str:
@@ -149,7 +144,7 @@ def _per_task_cells(frame: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
 
 def per_task_markdown(frame: pd.DataFrame) -> str:
     """A per-task AP frame as Markdown."""
-    return _markdown(*_per_task_cells(frame))
+    return markdown_table(*_per_task_cells(frame))
 
 
 def bar_chart(tables: BenchmarkTables, path: Path) -> None:

@@ -15,6 +15,7 @@ from pathlib import Path
 import click
 
 from cocotasks.errors import CocoTasksError
+from cocotasks.text_tables import markdown_table
 
 
 @dataclass(frozen=True)
@@ -88,18 +89,6 @@ class DemoRun:
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, target)
         return str(target.relative_to(self.report))
-
-
-def markdown_table(header: list[str], rows: list[list[object]]) -> str:
-    """A small GitHub-flavoured Markdown table; floats with three decimals, missing values empty."""
-    def cell(v: object) -> str:
-        if v is None or (isinstance(v, float) and v != v):
-            return ""
-        return f"{v:.3f}" if isinstance(v, float) else str(v)
-
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
 
 
 # -- stages ------------------------------------------------------------------------------------------
