@@ -14,6 +14,7 @@ from pycocotools.cocoeval import COCOeval
 
 from cocotasks.catalogue import Catalogue, load_catalogue
 from cocotasks.errors import input_error
+from cocotasks.io.detections import parse_detections
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import find_task_files, read_task_file
 
@@ -30,16 +31,22 @@ def coco_from_dict(data: dict) -> COCO:
     return coco
 
 
+def _quiet_evaluator(gt: dict, results: list[dict], iou_type: str) -> COCOeval:
+    """A COCOeval of ``results`` against ``gt`` (the caller's dicts left untouched; loadRes edits them)."""
+    coco_gt = coco_from_dict(gt)
+    with contextlib.redirect_stdout(io.StringIO()):
+        coco_dt = coco_gt.loadRes([dict(r) for r in results])
+    return COCOeval(coco_gt, coco_dt, iou_type)
+
+
 def coco_eval_stats(
     gt: dict, results: list[dict], iou_type: str = "bbox", cat_ids: list[int] | None = None
 ) -> np.ndarray:
     """The 12 COCOeval summary figures (pycocotools order) of ``results`` against ``gt``."""
-    coco_gt = coco_from_dict(gt)
+    evaluator = _quiet_evaluator(gt, results, iou_type)
+    if cat_ids is not None:
+        evaluator.params.catIds = cat_ids
     with contextlib.redirect_stdout(io.StringIO()):
-        coco_dt = coco_gt.loadRes([dict(r) for r in results])  # loadRes adds fields in place
-        evaluator = COCOeval(coco_gt, coco_dt, iou_type)
-        if cat_ids is not None:
-            evaluator.params.catIds = cat_ids
         evaluator.evaluate()
         evaluator.accumulate()
         evaluator.summarize()
@@ -47,17 +54,12 @@ def coco_eval_stats(
 
 
 def check_results(results: object, image_ids: set[int], path: str | Path) -> list[dict]:
-    """Check a task-results list: required fields and image ids that belong to the ground truth."""
-    if not isinstance(results, list):
-        raise input_error(path, None, "expected a list of COCO results")
-    for i, r in enumerate(results):
-        if not isinstance(r, dict):
-            raise input_error(path, f"[{i}]", "expected an object")
-        for key in ("image_id", "category_id", "bbox", "score"):
-            if key not in r:
-                raise input_error(path, f"[{i}].{key}", "missing field")
-        if r["image_id"] not in image_ids:
-            raise input_error(path, f"[{i}].image_id", f"image {r['image_id']} is not in the ground truth")
+    """Check a task-results list (the fields of a COCO results file) and that its images are in the ground truth."""
+    frame = parse_detections(results, path)
+    unknown = ~frame["image_id"].isin(image_ids)
+    if unknown.any():
+        i = int(frame.index[unknown][0])
+        raise input_error(path, f"[{i}].image_id", f"image {frame['image_id'].iloc[i]} is not in the ground truth")
     return results
 
 
@@ -67,13 +69,11 @@ def ap50(gt: dict, results: list[dict], cat_id: int = PREFERRED) -> float:
     Only that threshold, area range and detection limit are evaluated (about 5x faster than the full
     summary); each is computed independently in COCOeval, so the figure is the same.
     """
-    coco_gt = coco_from_dict(gt)
+    evaluator = _quiet_evaluator(gt, results, "bbox")
+    params = evaluator.params
+    params.catIds, params.iouThrs, params.maxDets = [cat_id], np.array([0.5]), [100]
+    params.areaRng, params.areaRngLbl = params.areaRng[:1], params.areaRngLbl[:1]
     with contextlib.redirect_stdout(io.StringIO()):
-        coco_dt = coco_gt.loadRes([dict(r) for r in results])
-        evaluator = COCOeval(coco_gt, coco_dt, "bbox")
-        params = evaluator.params
-        params.catIds, params.iouThrs, params.maxDets = [cat_id], np.array([0.5]), [100]
-        params.areaRng, params.areaRngLbl = params.areaRng[:1], params.areaRngLbl[:1]
         evaluator.evaluate()
         evaluator.accumulate()
     precision = evaluator.eval["precision"][0, :, 0, 0, 0]
