@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -24,8 +24,7 @@ class Dataset:
     """One dataset folder read once: long frames of (task, object) rows and of (task, image) rows.
 
     ``objects`` has one row per object and task (``preferred`` 1/0); in the positives-only format
-    only preferred objects are present (``complete`` is False). ``object_tables`` holds the core
-    wide object table per split (released format only), as the pick-best-class baseline reads it.
+    only preferred objects are present (``complete`` is False).
     """
 
     directory: Path
@@ -34,7 +33,6 @@ class Dataset:
     tasks: list[int]
     objects: pd.DataFrame
     images: pd.DataFrame
-    object_tables: dict[str, pd.DataFrame] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -64,7 +62,7 @@ def load_dataset(directory: str | Path, splits: Sequence[str] | None = None) -> 
 
 
 def _load_released(directory: Path, splits: list[str], tasks: list[int]) -> Dataset:
-    objects, images, tables = [], [], {}
+    objects, images = [], []
     for split in splits:
         task_data = read_split(directory, split, tasks)
         for task, data in task_data.items():
@@ -72,12 +70,11 @@ def _load_released(directory: Path, splits: list[str], tasks: list[int]) -> Data
             _require_images(task_file_path(directory, task, split), task, ids)
             images.append(pd.DataFrame({"task": task, "split": split, "image_id": ids}))
         table = object_table(task_data)
-        tables[split] = table
         for task in tasks:
             labels = table[label_column(task)]
             rows = table.loc[labels.notna(), ["image_id", "ann_id", "coco_category_id"]]
             objects.append(rows.assign(task=task, split=split, preferred=labels[labels.notna()].astype("int8")))
-    return Dataset(directory, "released", splits, tasks, _frame(objects), _image_frame(images), tables)
+    return Dataset(directory, "released", splits, tasks, _frame(objects), _image_frame(images))
 
 
 def _load_positives_only(directory: Path, splits: list[str], tasks: list[int], found: dict) -> Dataset:

@@ -12,6 +12,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from cocotasks.atomic import write_bytes_atomic
+from cocotasks.class_priors import class_priors
 from cocotasks.errors import input_error
 
 from .agreement import agreement_by_task, annotator_agreement, dawid_skene_flips, object_votes
@@ -23,7 +24,6 @@ from .figures import (
     render,
 )
 from .inputs import Dataset, load_dataset, load_votes
-from .priors import class_priors
 from .table1 import table1, task_names
 from .table_formats import to_csv, to_latex, to_markdown
 
@@ -86,8 +86,7 @@ def compute_stats(annotations: str | Path, votes: Sequence[str | Path] = (), spl
         if dataset.complete:
             wanted = prior_split or "train"
             splits_used = [wanted] if wanted in dataset.splits else dataset.splits
-            tables = pd.concat([dataset.object_tables[s] for s in splits_used], ignore_index=True)
-            stats.priors = class_priors(tables, dataset.tasks)
+            stats.priors = class_priors(dataset.objects[dataset.objects["split"].isin(splits_used)])
             stats.notes.append(f"class priors computed on split(s) {splits_used}")
         _advance(bar, "figures")
         _figures_to_files(stats, class_tasks, histogram_tasks, other_share)

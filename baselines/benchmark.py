@@ -45,8 +45,8 @@ from cocotasks.evaluate import evaluate_task
 from cocotasks.io.detections import read_detections
 from cocotasks.io.objects import read_split
 from cocotasks.io.task_files import find_task_files, read_task_file
-from cocotasks.model.data import SplitData, load_split
-from cocotasks.model.predictions import prediction_path, task_results
+from cocotasks.split import SplitData, load_split
+from cocotasks.task_results import prediction_path, task_results
 
 RUN_FORMAT = "cocotasks-benchmark-run/1"
 REDUCED_ROWS = ("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion")

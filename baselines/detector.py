@@ -27,7 +27,7 @@ from torchvision.ops import FrozenBatchNorm2d, MultiScaleRoIAlign
 from tqdm.auto import tqdm
 
 from cocotasks.errors import CocoTasksError, input_error
-from cocotasks.model.data import SplitData
+from cocotasks.split import SplitData
 from cocotasks.weights import require_weights_file
 
 DEFAULT_BACKBONE_WEIGHTS = "MobileNet_V2_Weights.IMAGENET1K_V1"

@@ -1,7 +1,7 @@
 """Pick-best-class baseline (paper Table 2): keep only the objects of the image's most often preferred class.
 
 Classes are ranked per task by the fraction of their train instances that are preferred (the class-prior
-table of :func:`cocotasks.analysis.priors.class_priors`). In a test image, among the candidates with
+table of :func:`cocotasks.class_priors.class_priors`). In a test image, among the candidates with
 detection score ≥ ``min_score``, the highest-ranked class present wins and its candidates score 1, all
 others 0; the final confidence is then the detection score (1 on ground-truth boxes). A class never
 preferred in training (fraction 0) is not ranked, so it never wins.
@@ -12,22 +12,18 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from cocotasks.analysis.priors import class_priors
+from cocotasks.class_priors import class_priors
 from cocotasks.errors import CocoTasksError
-from cocotasks.io.objects import label_column
-from cocotasks.model.data import SplitData
+from cocotasks.split import SplitData
 
 MIN_DETECTION_SCORE = 0.1
 
 
-def split_object_table(data: SplitData) -> pd.DataFrame:
-    """The split's candidates as the core wide object table: class and ``task_{t}`` 1/0/<NA> (off the task)."""
-    table = pd.DataFrame({"image_id": data.image_ids[data.image_index], "ann_id": data.object_ids,
-                          "coco_category_id": data.class_ids})
-    for k, task in enumerate(data.tasks):
-        labels = pd.Series((data.labels[:, k] > 0.5).astype(np.int8)).astype("Int8")
-        table[label_column(task)] = labels.where(data.member[:, k])
-    return table
+def split_labels(data: SplitData) -> pd.DataFrame:
+    """The split's candidates in each task's images as ``task, coco_category_id, preferred`` rows."""
+    rows, cols = np.nonzero(data.member)
+    return pd.DataFrame({"task": np.asarray(data.tasks, dtype=np.int64)[cols], "coco_category_id": data.class_ids[rows],
+                         "preferred": (data.labels[rows, cols] > 0.5).astype(np.int64)})
 
 
 class PickBestClass:
@@ -39,7 +35,7 @@ class PickBestClass:
     def fit(self, train: SplitData) -> PickBestClass:
         """Rank the classes of each task by the fraction of their train instances preferred."""
         self.tasks_ = train.tasks
-        self.priors_ = class_priors(split_object_table(train), list(train.tasks))
+        self.priors_ = class_priors(split_labels(train))
         ranked = self.priors_[self.priors_["fraction"] > 0]
         self.class_ranks_ = {task: {int(c): rank for rank, c in enumerate(group["coco_category_id"])}
                              for task, group in ranked.groupby("task")}

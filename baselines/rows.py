@@ -13,10 +13,8 @@ from dataclasses import dataclass, field
 from cocotasks.baselines.detector import TaskDetector
 from cocotasks.baselines.pick_best_class import MIN_DETECTION_SCORE, PickBestClass
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import DETECTION_MIN_SCORE
-from cocotasks.model.estimator import GGNNEstimator
-from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
-from cocotasks.model.train import TrainConfig
+from cocotasks.model import PRESETS, TABLE_ROWS, GGNNEstimator, TrainConfig, preset
+from cocotasks.split import DETECTION_MIN_SCORE
 
 GT, DETECTIONS = "gt", "detections"
 SETTINGS = (GT, DETECTIONS)

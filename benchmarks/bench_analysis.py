@@ -19,9 +19,9 @@ import numpy as np
 from cocotasks.analysis.agreement import agreement_by_task, annotator_agreement, dawid_skene_flips, object_votes
 from cocotasks.analysis.figures import chosen_by_class_figure, preferred_per_image_figure, render
 from cocotasks.analysis.inputs import load_dataset, load_votes
-from cocotasks.analysis.priors import class_priors
 from cocotasks.analysis.table1 import table1, task_names
 from cocotasks.categories import coco_categories
+from cocotasks.class_priors import class_priors
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import write_votes
 
@@ -102,7 +102,7 @@ def main() -> None:
         required, required_cpu = sum(timings.values()), sum(cpu.values())
         timed("annotator vs majority", annotator_agreement, votes, counts)
         timed("Dawid–Skene per task", dawid_skene_flips, votes, counts)
-        timed("class priors", class_priors, dataset.object_tables["train"], dataset.tasks)
+        timed("class priors", class_priors, dataset.objects[dataset.objects["split"] == "train"])
         names = task_names(dataset.tasks)
         timed("figures (2, PNG+PDF)", lambda: [render(chosen_by_class_figure(dataset.objects, [4, 10], names)),
                                                render(preferred_per_image_figure(dataset.objects, dataset.images,

@@ -24,7 +24,7 @@ TASKS = tuple(range(1, 15))
 
 def synthetic_split(n_images: int, objects_per_image: float, dim: int, seed: int = 0):
     """A COCO-Tasks-sized training split (SplitData) with random features, classes, labels, task lists."""
-    from cocotasks.model.data import SplitData
+    from cocotasks.split import SplitData
 
     rng = np.random.default_rng(seed)
     counts = np.clip(rng.poisson(objects_per_image - 1, n_images) + 1, 1, 90)
@@ -69,9 +69,9 @@ def bench_features(args: argparse.Namespace) -> None:
     import torch
 
     from cocotasks.demo.world import generate_world
+    from cocotasks.io.feature_file import FeatureCache
     from cocotasks.model.backbones import load_backbone, weights_file
     from cocotasks.model.crops import normalise
-    from cocotasks.model.feature_cache import FeatureCache
     from cocotasks.model.features import extract_features
 
     pretrained = weights_file("mobilenet_v2").is_file()
@@ -108,11 +108,11 @@ def bench_quality(args: argparse.Namespace) -> None:
     from cocotasks.evaluate import evaluate_task
     from cocotasks.io.jsonio import load_json
     from cocotasks.model.backbones import weights_file
-    from cocotasks.model.data import load_split
     from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.model.features import extract_features
-    from cocotasks.model.predictions import task_results
     from cocotasks.model.presets import TABLE_ROWS, preset
+    from cocotasks.split import load_split
+    from cocotasks.task_results import task_results
 
     rows = ["joint-classifier-class", "joint-ggnn-class", "weighted-aggregation", "proposed", "proposed-fusion"]
     root = Path(args.work)

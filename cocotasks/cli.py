@@ -18,7 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "convert": ("cocotasks.convert_cli:convert", "Convert positives-only task files to the released format."),
     "validate": ("cocotasks.convert_cli:validate", "Check task files, image lists, votes or detections."),
     "evaluate": ("cocotasks.evaluate_cli:evaluate", "AP@0.5 per task and mAP of task predictions."),
-    "demo": ("cocotasks.demo.pipeline:demo", "Run the whole pipeline on the generated demo world and write a report."),
+    "demo": ("cocotasks.pipeline.demo:demo", "Run the whole pipeline on the generated demo world and write a report."),
     "demo-world": ("cocotasks.demo.world_cli:demo_world", "Generate the synthetic demo world (COCO-format images, tasks, votes, detections)."),
     "features": ("cocotasks.model.features_cli:features", "Cache backbone crop features for objects (and detections)."),
     "train": ("cocotasks.model.train_cli:train", "Train the GGNN (or an ablation) from a TOML config."),

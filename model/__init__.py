@@ -1,11 +1,11 @@
 """The GGNN model: crop features, batched training, inference and checkpoints (paper §4).
 
-The contract shared with the baselines (import these, do not copy them)::
+The face this package shows the baselines (import these names from ``cocotasks.model``, nothing
+deeper); the split they work on is core's :mod:`cocotasks.split`::
 
-    from cocotasks.model.data import load_split, SplitData       # one split as per-object arrays
-    from cocotasks.model.estimator import GGNNEstimator          # fit(train) -> self, predict_proba
-    from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset   # every Table 2/3 row
-    from cocotasks.model.predictions import write_predictions    # task_{t}_{split}.json results
+    from cocotasks.model import GGNNEstimator, preset             # every Table 2/3 learned row
+    from cocotasks.split import load_split                        # one split as per-object arrays
+    from cocotasks.task_results import write_predictions          # task_{t}_{split}.json results
 
     train = load_split("world/annotations", "train", features="world/features.h5")
     test = load_split("world/annotations", "test", features="world/features.h5",
@@ -14,14 +14,35 @@ The contract shared with the baselines (import these, do not copy them)::
     est = GGNNEstimator(model=model_cfg, training=train_cfg, seed=0).fit(train)
     write_predictions(test, est.predict_proba(test), "out/predictions", "test")
 
-Modules: ``data`` (SplitData, batches with segment ids), ``feature_cache`` (HDF5 feature file),
-``crops`` (square 1.2× crops), ``backbones`` (torchvision weights, offline), ``features``
-(extraction), ``ggnn`` (GGNNConfig + network), ``train`` (TrainConfig, losses, the loop),
-``estimator``, ``presets``, ``predictions``, ``checkpoints``, ``run_config`` (the TOML run file),
-``finetune`` (end to end), and the ``features`` / ``train`` / ``predict`` commands in ``*_cli``
-modules.
+Modules: ``data`` (batches with segment ids), ``crops`` (square 1.2× crops), ``backbones``
+(torchvision weights, offline), ``features`` (extraction into core's feature file), ``ggnn``
+(GGNNConfig + network), ``train`` (TrainConfig, losses, the loop), ``estimator``, ``presets``,
+``checkpoints``, ``run_config`` (the TOML run file), ``finetune`` (end to end), and the
+``features`` / ``train`` / ``predict`` commands in ``*_cli`` modules.
 
 Training settings: the paper's three epochs suit COCO-Tasks (30k images, ~940 steps of 32 images
 per epoch). On a small set such as the demo world (~1.1k training images) three batched epochs
 are only ~100 steps: use ``images_per_step = 1`` (the authors' scheme) or more epochs.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from cocotasks.model.estimator import GGNNEstimator
+    from cocotasks.model.ggnn import GGNNConfig
+    from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
+    from cocotasks.model.train import TrainConfig
+
+# exported name -> module; imported on first use, so that `cocotasks CMD --help` does not load torch
+_EXPORTS = {"GGNNEstimator": "estimator", "GGNNConfig": "ggnn", "TrainConfig": "train", "PRESETS": "presets",
+            "TABLE_ROWS": "presets", "preset": "presets"}
+__all__ = ["GGNNConfig", "GGNNEstimator", "PRESETS", "TABLE_ROWS", "TrainConfig", "preset"]
+
+
+def __getattr__(name: str) -> object:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)

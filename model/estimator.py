@@ -21,9 +21,10 @@ import torch
 from torch import nn
 
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import Batch, SplitData, iter_batches
+from cocotasks.model.data import Batch, iter_batches
 from cocotasks.model.ggnn import GGNN, GGNNConfig
 from cocotasks.model.train import TrainConfig, make_optimizer, train_epoch
+from cocotasks.split import SplitData
 
 if TYPE_CHECKING:
     from cocotasks.model.finetune import FinetuneConfig

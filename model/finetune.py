@@ -17,9 +17,10 @@ from torch.utils.data import DataLoader, Dataset
 from cocotasks.errors import CocoTasksError
 from cocotasks.model.backbones import BACKBONES, freeze_batchnorm, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
-from cocotasks.model.data import Batch, SplitData, make_batch
+from cocotasks.model.data import Batch, make_batch
 from cocotasks.model.ggnn import GGNN, GGNNConfig
 from cocotasks.model.settings import RunSection
+from cocotasks.split import SplitData
 
 
 @dataclass(frozen=True)

@@ -27,23 +27,23 @@ def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, fea
 
     configure_threads(threads)
     from cocotasks.errors import CocoTasksError
+    from cocotasks.io.feature_file import FeatureCache, FeatureTag
     from cocotasks.model.checkpoints import load_checkpoint
-    from cocotasks.model.data import load_split
     from cocotasks.model.estimator import GGNNEstimator
-    from cocotasks.model.feature_cache import FeatureCache, FeatureTag
-    from cocotasks.model.predictions import write_predictions
+    from cocotasks.split import load_split
+    from cocotasks.task_results import write_predictions
 
     state = load_checkpoint(checkpoint)
     finetuned = state.get("finetune") is not None
+    cache = None
     if state.get("feature_tag") is not None:
         if features is None:
             raise CocoTasksError(f"{checkpoint}: the model reads cached features; give --features")
-        FeatureCache(features).check_tag(FeatureTag(**state["feature_tag"]), f"checkpoint {checkpoint}")
-    else:
-        features = None
+        cache = FeatureCache(features)
+        cache.check_tag(FeatureTag(**state["feature_tag"]), f"checkpoint {checkpoint}")
     if finetuned and images_dir is None:
         raise CocoTasksError(f"{checkpoint}: the backbone was fine-tuned; give --images")
-    data = load_split(annotations_dir, split, features=features, tasks=state["tasks"], detections=detections,
+    data = load_split(annotations_dir, split, features=cache, tasks=state["tasks"], detections=detections,
                       images_dir=images_dir if finetuned else None)
     estimator = GGNNEstimator.from_state_dict(state, device=device)
     paths = write_predictions(data, estimator.predict_proba(data), out_dir, split)

@@ -42,12 +42,12 @@ def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str
     """Load data, train (resuming from ``out_dir``), and log the loss of every epoch."""
     from cocotasks.atomic import write_json_atomic
     from cocotasks.errors import input_error
+    from cocotasks.io.feature_file import FeatureCache
     from cocotasks.model.checkpoints import latest_checkpoint, load_checkpoint, save_checkpoint
-    from cocotasks.model.data import load_split
     from cocotasks.model.estimator import GGNNEstimator
-    from cocotasks.model.feature_cache import FeatureCache
     from cocotasks.model.finetune import FinetuneConfig
     from cocotasks.model.run_config import load_run_config
+    from cocotasks.split import load_split
 
     config = load_run_config(config_path)
     if finetune and config.finetune is None:
@@ -58,8 +58,9 @@ def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str
            "device": device or config.device, "finetune": config.finetune.to_dict() if config.finetune else None}
     run = {k: v for k, v in run.items() if v is not None}
     use_features = config.model.visual_input == "phi" and config.finetune is None
-    tag = asdict(FeatureCache(config.features).tag) if use_features else None
-    data = load_split(config.annotations, "train", features=config.features if use_features else None,
+    cache = FeatureCache(config.features) if use_features else None
+    tag = asdict(cache.tag) if cache is not None else None
+    data = load_split(config.annotations, "train", features=cache,
                       tasks=config.tasks, images_dir=config.images if config.finetune else None)
     estimator = GGNNEstimator(config.model, config.training, seed=run["seed"], device=run["device"],
                               finetune=config.finetune, progress=True)

@@ -7,9 +7,8 @@ import pytest
 
 from cocotasks.analysis.agreement import agreement_by_task, object_votes
 from cocotasks.analysis.inputs import load_dataset, load_votes
-from cocotasks.analysis.priors import class_priors
 from cocotasks.analysis.table1 import TABLE1_COLUMNS, table1
-from cocotasks.io.objects import object_table, read_split
+from cocotasks.class_priors import class_priors
 
 
 def _row(table: pd.DataFrame, task: object) -> pd.Series:
@@ -56,7 +55,7 @@ def test_one_split_only(world):
 
 
 def test_class_priors_rank_classes_by_preferred_fraction(world):
-    priors = class_priors(object_table(read_split(world[0], "train")), [1, 2])
+    priors = class_priors(load_dataset(world[0], ["train"]).objects)
     task1 = priors[priors["task"] == 1]
     assert list(task1["name"]) == ["dining table", "chair", "couch"]
     assert list(task1["instances"]) == [1, 3, 1] and list(task1["preferred"]) == [1, 2, 0]

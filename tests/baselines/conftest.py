@@ -11,8 +11,8 @@ import torch
 
 from cocotasks.demo.world import generate_world
 from cocotasks.io.detections import read_detections
+from cocotasks.io.feature_file import FeatureTag, write_feature_file
 from cocotasks.io.jsonio import load_json
-from cocotasks.model.feature_cache import FeatureTag, write_feature_file
 
 FEATURE_DIM = 8
 TAG = FeatureTag("synthetic", "none", "0" * 64, 224, FEATURE_DIM)

@@ -13,7 +13,7 @@ from torchvision.models import MobileNet_V2_Weights
 from cocotasks.baselines.detector import TaskDetector, build_detector, detector_images
 from cocotasks.errors import CocoTasksError
 from cocotasks.evaluate import evaluate_task
-from cocotasks.model.data import SplitData, load_split
+from cocotasks.split import SplitData, load_split
 from cocotasks.weights import weights_path
 
 HAVE_WEIGHTS = weights_path(MobileNet_V2_Weights.IMAGENET1K_V1).is_file()

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cocotasks.baselines.pick_best_class import PickBestClass, split_object_table
+from cocotasks.baselines.pick_best_class import PickBestClass, split_labels
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import SplitData
+from cocotasks.split import SplitData
 
 CHAIR, COUCH, TABLE, CUP = 62, 63, 67, 47
 
@@ -61,8 +61,7 @@ def test_low_confidence_detections_do_not_count() -> None:
 
 def test_images_outside_the_task_do_not_count_in_training() -> None:
     train = make_split([[(CUP, 1, 1.0)], [(CHAIR, 1, 1.0)]], member=[False, True])
-    table = split_object_table(train)
-    assert table["task_1"].isna().tolist() == [True, False]
+    assert split_labels(train).to_dict("list") == {"task": [1], "coco_category_id": [CHAIR], "preferred": [1]}
     assert PickBestClass().fit(train).class_ranks_[1] == {CHAIR: 0}
 
 

@@ -12,8 +12,8 @@ import cv2
 import numpy as np
 
 from cocotasks.atomic import write_json_atomic
+from cocotasks.io.feature_file import FeatureTag, write_feature_file
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
-from cocotasks.model.feature_cache import FeatureTag, write_feature_file
 
 CLASSES = (62, 67, 44, 47, 1)  # chair, dining table, bottle, cup, person
 TASKS = (1, 2, 3)

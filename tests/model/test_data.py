@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from cocotasks.errors import CocoTasksError
+from cocotasks.io.feature_file import FeatureCache, FeatureTag, write_feature_file
 from cocotasks.io.jsonio import load_json
-from cocotasks.model.data import iter_batches, load_split, make_batch
-from cocotasks.model.feature_cache import FeatureCache, FeatureTag, write_feature_file
+from cocotasks.model.data import iter_batches, make_batch
+from cocotasks.split import load_split
 
 
 def test_ground_truth_split_matches_the_task_files(world: Path) -> None:

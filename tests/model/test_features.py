@@ -12,10 +12,10 @@ from click.testing import CliRunner
 
 from cocotasks.cli import cli
 from cocotasks.errors import CocoTasksError
+from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.jsonio import load_json
 from cocotasks.model import backbones, features
 from cocotasks.model.backbones import load_backbone, weights_file
-from cocotasks.model.feature_cache import FeatureCache
 
 ARGS = ["--backbone", "mobilenet_v2", "--random-weights", "--crop-size", "32", "--workers", "0",
         "--batch-size", "16"]

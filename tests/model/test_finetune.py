@@ -11,11 +11,11 @@ from click.testing import CliRunner
 
 from cocotasks.cli import cli
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import load_split
 from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.model.finetune import FinetuneConfig
 from cocotasks.model.ggnn import GGNNConfig
 from cocotasks.model.train import TrainConfig
+from cocotasks.split import load_split
 
 TINY = FinetuneConfig(backbone="mobilenet_v2", pretrained=False, crop_size=32, workers=0)
 STEPS = TrainConfig(epochs=1, learning_rates=(0.01,), images_per_step=4)

@@ -11,11 +11,12 @@ import pytest
 import torch
 
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import Batch, load_split
+from cocotasks.model.data import Batch
 from cocotasks.model.estimator import GGNNEstimator, rank_scores
 from cocotasks.model.ggnn import GGNNConfig
 from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
 from cocotasks.model.train import TrainConfig, bce_loss, clip_threshold, object_pairs, pairwise_loss
+from cocotasks.split import load_split
 
 FAST = TrainConfig(epochs=2, learning_rates=(0.05, 0.01), images_per_step=8)
 

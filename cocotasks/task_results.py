@@ -12,7 +12,7 @@ import numpy as np
 
 from cocotasks.atomic import write_json_atomic
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import SplitData
+from cocotasks.split import SplitData
 
 
 def prediction_path(directory: str | Path, task: int, split: str) -> Path:

@@ -1,0 +1,1 @@
+"""The demo pipeline (``cocotasks demo``): drives every room, world to report; nothing imports it back."""
