@@ -354,6 +354,7 @@ class Store:
             {
                 "id": o.id,
                 "category": names.get(o.category_id, {"name": f"class {o.category_id}"})["name"],
+                "supercategory": names.get(o.category_id, {}).get("supercategory"),
                 "crowd": bool(o.iscrowd),
                 "polygons": orjson.loads(o.polygons),
             }

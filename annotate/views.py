@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from flask import Blueprint, abort, jsonify, render_template, request, send_file
+from flask import Blueprint, abort, jsonify, render_template, request, send_file, session
 
 from cocotasks.annotate.app import current_user, get_db
 from cocotasks.annotate.store import SubmitError
@@ -12,8 +12,10 @@ bp = Blueprint("views", __name__)
 
 @bp.get("/")
 def annotate():
-    """The annotation page; its script asks for the next job."""
-    return render_template("annotate.html", review=None)
+    """The annotation page; its script asks for the next job (and opens the policy on a session's first)."""
+    first = not session.get("policy_shown")
+    session["policy_shown"] = True
+    return render_template("annotate.html", review=None, show_policy=first)
 
 
 @bp.get("/review/<int:task>/<int:image_id>")

@@ -1,24 +1,78 @@
-// The annotation page: draw every COCO mask over the image, toggle objects, submit with retries.
+// The annotation page: the job's masks (through overlay.js), the object list, choosing, submitting with
+// retries, and the unsaved choice kept in the browser until the server has acknowledged it.
 "use strict";
 
 (function () {
   const app = document.getElementById("app");
   if (!app) return;
-  const SVG = "http://www.w3.org/2000/svg";
   const csrf = document.querySelector('meta[name="csrf-token"]').content;
   const el = (id) => document.getElementById(id);
   const review = app.dataset.reviewTask
     ? { task: Number(app.dataset.reviewTask), image: Number(app.dataset.reviewImage) }
     : null;
+  const LIVING = new Set(["person", "animal"]); // COCO supercategories the policy rules out
+  const DRAFT = "cocotasks:draft:"; // sessionStorage key prefix of an unsaved choice, per job
 
   let job = null;
+  let objects = []; // the selectable objects, in list (badge number) order
   let selected = new Set();
   let history = [];
   let focus = -1;
+  let hovered = null;
   let busy = false;
+  let askedNone = false; // N cleared a selection and waits for a second N
 
-  function message(text) {
-    el("message").textContent = text || "";
+  const overlay = CocoOverlay.create(el("canvas"), {
+    onHover: (id, on) => hover(id, on),
+    onClick: (id) => toggle(id),
+    onImage: () => performance.mark("cocotasks:image"),
+    onView: (scale) => { el("zoom-level").textContent = Math.round(scale * 100) + " %"; },
+  });
+
+  function message(text, kind) {
+    const box = el("message");
+    box.textContent = text || "";
+    box.className = "message" + (text && kind ? " " + kind : "");
+  }
+
+  // -- the unsaved choice, kept per job until the server acknowledged it ---------------------
+
+  function draftKey() {
+    return job ? `${DRAFT}${job.task.number}:${job.image.id}` : null;
+  }
+
+  function keepDraft(none) {
+    if (!job) return;
+    try {
+      sessionStorage.setItem(draftKey(), JSON.stringify({ selected: [...selected], none: Boolean(none) }));
+    } catch (error) {
+      // storage full or disabled: the choice then lives only in this page
+    }
+  }
+
+  function readDraft() {
+    try {
+      const draft = JSON.parse(sessionStorage.getItem(draftKey()) || "null");
+      return draft && Array.isArray(draft.selected) ? draft : null;
+    } catch (error) {
+      return null;
+    }
+  }
+
+  function dropDraft(key) {
+    try {
+      sessionStorage.removeItem(key);
+    } catch (error) {
+      // nothing kept, nothing to drop
+    }
+  }
+
+  // -- talking to the server ------------------------------------------------------------
+
+  function loginUrl(body) {
+    const target = body && typeof body.login === "string" ? body.login : "";
+    if (target.startsWith("/") && !target.startsWith("//")) return target;
+    return app.dataset.loginUrl + "?next=" + encodeURIComponent(location.pathname + location.search);
   }
 
   async function call(url, options, attempts) {
@@ -26,22 +80,25 @@
     for (let attempt = 1; ; attempt++) {
       try {
         const response = await fetch(url, Object.assign({ credentials: "same-origin" }, options));
-        if (response.status === 401) {
-          window.location.href = "/login";
-          throw new Error("login required");
-        }
         const body = await response.json().catch(() => ({}));
+        if (response.status === 401) {
+          // the session is gone: log in again and come back here; the choice waits in sessionStorage
+          location.assign(loginUrl(body));
+          const error = new Error("session expired, logging in again");
+          error.fatal = true;
+          throw error;
+        }
         if (!response.ok) {
-          // 5xx may be a passing failure; every 4xx is an answer that will not change on retry
+          // 503 says the database is down: the annotator retries. Other 5xx may pass; 4xx will not change.
           const error = new Error(body.error || response.statusText);
           error.status = response.status;
-          if (response.status < 500) error.fatal = true;
+          if (response.status < 500 || response.status === 503) error.fatal = true;
           throw error;
         }
         return body;
       } catch (error) {
         if (error.fatal || attempt >= attempts) throw error;
-        message("Connection problem, retrying…");
+        message("Connection problem, retrying…", "error");
         await new Promise((resolve) => setTimeout(resolve, 500 * attempt));
       }
     }
@@ -55,119 +112,106 @@
     }, attempts);
   }
 
-  function selectable() {
-    return job ? job.objects.filter((o) => !o.crowd) : [];
-  }
-
-  function points(flat) {
-    const out = [];
-    for (let i = 0; i < flat.length; i += 2) out.push(flat[i] + "," + flat[i + 1]);
-    return out.join(" ");
-  }
-
-  function area(object) {
-    let total = 0;
-    for (const flat of object.polygons) {
-      let twice = 0;
-      for (let i = 0; i < flat.length; i += 2) {
-        const j = (i + 2) % flat.length;
-        twice += flat[i] * flat[j + 1] - flat[j] * flat[i + 1];
-      }
-      total += Math.abs(twice) / 2;
-    }
-    return total;
-  }
+  // -- drawing --------------------------------------------------------------------------
 
   function render() {
-    const svg = el("canvas");
-    const { width, height, id } = job.image;
-    svg.setAttribute("viewBox", `0 0 ${width} ${height}`);
-    const photo = el("photo");
-    photo.setAttribute("width", width);
-    photo.setAttribute("height", height);
-    photo.setAttribute("href", app.dataset.imageUrl + id);
-    const shapes = el("shapes");
-    const crowds = el("crowds");
-    shapes.replaceChildren();
-    crowds.replaceChildren();
+    objects = overlay.show(
+      { url: app.dataset.imageUrl + job.image.id, width: job.image.width, height: job.image.height },
+      job.objects,
+    );
     const list = el("object-list");
     list.replaceChildren();
-    // largest first, so a small object lying on a big one stays on top and clickable
-    const drawOrder = [...job.objects].sort((a, b) => area(b) - area(a));
-    for (const object of drawOrder) {
-      const group = document.createElementNS(SVG, "g");
-      group.dataset.ann = object.id;
-      group.setAttribute("class", object.crowd ? "crowd" : "object");
-      for (const flat of object.polygons) {
-        const polygon = document.createElementNS(SVG, "polygon");
-        polygon.setAttribute("points", points(flat));
-        group.appendChild(polygon);
-      }
-      const title = document.createElementNS(SVG, "title");
-      title.textContent = object.crowd ? object.category + " (crowd, not selectable)" : object.category;
-      group.appendChild(title);
-      if (object.crowd) {
-        crowds.appendChild(group);
-        continue;
-      }
-      group.addEventListener("mouseenter", () => hover(object.id, true));
-      group.addEventListener("mouseleave", () => hover(object.id, false));
-      group.addEventListener("click", () => toggle(object.id));
-      shapes.appendChild(group);
-    }
-    for (const object of selectable()) {
+    objects.forEach((object, index) => {
       const row = document.createElement("li");
       row.dataset.ann = object.id;
-      row.textContent = object.category;
+      const number = document.createElement("span");
+      number.className = "num";
+      number.textContent = String(index + 1);
+      row.append(number, object.category);
       row.addEventListener("mouseenter", () => hover(object.id, true));
       row.addEventListener("mouseleave", () => hover(object.id, false));
       row.addEventListener("click", () => toggle(object.id));
       list.appendChild(row);
-    }
+    });
     el("task-name").textContent = `Task ${job.task.number}: ${job.task.name}`;
     el("task-prompt").textContent = job.task.prompt;
     el("mode").textContent = job.submitted ? "You finished this job before; changes replace your earlier choice." : "";
     paint();
   }
 
-  function nodes(annId) {
-    return document.querySelectorAll(`[data-ann="${annId}"]`);
+  function rows(annId) {
+    return el("object-list").querySelectorAll(`[data-ann="${annId}"]`);
   }
 
   function hover(annId, on) {
-    for (const node of nodes(annId)) node.classList.toggle("hover", on);
+    hovered = on ? annId : hovered === annId ? null : hovered;
+    overlay.mark(annId, "hover", on);
+    for (const row of rows(annId)) row.classList.toggle("hover", on);
   }
 
   function paint() {
-    const objects = selectable();
     objects.forEach((object, index) => {
-      for (const node of nodes(object.id)) {
-        node.classList.toggle("selected", selected.has(object.id));
-        node.classList.toggle("focus", index === focus);
+      const isSelected = selected.has(object.id);
+      overlay.mark(object.id, "selected", isSelected);
+      overlay.mark(object.id, "focus", index === focus);
+      for (const row of rows(object.id)) {
+        row.classList.toggle("selected", isSelected);
+        row.classList.toggle("focus", index === focus);
+        row.setAttribute("aria-selected", String(isSelected));
       }
     });
+    if (focus >= 0 && focus < objects.length) {
+      const row = rows(objects[focus].id)[0];
+      if (row) row.scrollIntoView({ block: "nearest" });
+    }
+    warn();
     el("submit").disabled = busy || !job;
     el("none").disabled = busy || !job;
     el("undo").disabled = busy || history.length === 0;
   }
 
-  function toggle(annId) {
-    if (!job || busy) return;
+  function warn() {
+    // the policy's rule, said when it matters; submitting stays possible
+    const living = objects
+      .map((object, index) => ({ object, number: index + 1 }))
+      .filter(({ object }) => selected.has(object.id) && LIVING.has(object.supercategory));
+    const box = el("warning");
+    box.hidden = living.length === 0;
+    if (box.hidden) return;
+    const names = living.map(({ object, number }) => `${number} (${object.category})`).join(", ");
+    box.textContent = `The policy says: never people or animals, and not clothes someone is wearing. ` +
+      `You chose ${names}. Submit anyway if you are sure; your choice is recorded as given.`;
+  }
+
+  // -- choosing -------------------------------------------------------------------------
+
+  function change(next) {
     history.push(new Set(selected));
-    if (selected.has(annId)) selected.delete(annId);
-    else selected.add(annId);
+    selected = next;
+    askedNone = false;
+    keepDraft(false);
     message("");
     paint();
   }
 
+  function toggle(annId) {
+    if (!job || busy) return;
+    const next = new Set(selected);
+    if (next.has(annId)) next.delete(annId);
+    else next.add(annId);
+    change(next);
+  }
+
   function undo() {
-    if (history.length === 0) return;
+    if (history.length === 0 || busy) return;
     selected = history.pop();
+    askedNone = false;
+    keepDraft(false);
+    message("");
     paint();
   }
 
   function cycle(step) {
-    const objects = selectable();
     if (objects.length === 0) return;
     focus = (focus + step + objects.length) % objects.length;
     paint();
@@ -186,8 +230,31 @@
     selected = new Set(job.submitted ? job.submitted.selected : []);
     history = [];
     focus = -1;
+    hovered = null;
+    askedNone = false;
+    message("");
     render();
     showProgress(job.progress);
+    const draft = readDraft();
+    if (draft) {
+      const known = new Set(objects.map((o) => o.id));
+      selected = new Set(draft.selected.filter((id) => known.has(id)));
+      message(draft.none
+        ? "Your unsaved choice “None suitable” is back; press N to send it."
+        : "Your unsaved choice is back; press Enter to send it.", "ask");
+      paint();
+    }
+  }
+
+  function finished(progress) {
+    job = null;
+    objects = [];
+    overlay.clear();
+    el("task-name").textContent = "All done";
+    el("task-prompt").textContent = "There is no job left for you. Thank you!";
+    el("object-list").replaceChildren();
+    el("warning").hidden = true;
+    showProgress(progress);
   }
 
   async function next() {
@@ -195,50 +262,60 @@
     paint();
     try {
       const body = await post(app.dataset.nextUrl, {}, 3);
-      if (!body.job) {
-        job = null;
-        el("task-name").textContent = "All done";
-        el("task-prompt").textContent = "There is no job left for you. Thank you!";
-        el("shapes").replaceChildren();
-        el("crowds").replaceChildren();
-        el("object-list").replaceChildren();
-        el("photo").removeAttribute("href");
-        showProgress(body.progress);
-      } else {
-        load(body.job);
-      }
+      if (body.job) load(body.job);
+      else finished(body.progress);
     } catch (error) {
-      message("Could not load the next job: " + error.message);
+      message("Could not load the next job: " + error.message, "error");
     } finally {
       busy = false;
       paint();
     }
   }
 
-  async function submit(none) {
+  function none() {
     if (!job || busy) return;
-    if (!none && selected.size === 0) {
-      message("Nothing selected. Press N (None suitable) if no object fits the task.");
+    if (selected.size > 0 && !askedNone) {
+      const count = selected.size;
+      change(new Set());
+      askedNone = true;
+      message(`${count} chosen object${count === 1 ? "" : "s"} cleared. Press N again to submit “None suitable”, ` +
+        `or U to undo.`, "ask");
+      return;
+    }
+    submit(true);
+  }
+
+  async function submit(isNone) {
+    if (!job || busy) return;
+    if (!isNone && selected.size === 0) {
+      message("Nothing selected. Press N (None suitable) if no object fits the task.", "error");
       return;
     }
     busy = true;
     paint();
-    const payload = { task: job.task.number, image_id: job.image.id, selected: none ? [] : [...selected], none: none };
+    const key = draftKey();
+    keepDraft(isNone);
+    const payload = { task: job.task.number, image_id: job.image.id, selected: isNone ? [] : [...selected], none: isNone };
     try {
       await post(app.dataset.submitUrl, payload, 4);
-      message("Saved.");
-      if (review) window.location.href = app.dataset.jobsUrl;
+      dropDraft(key);
+      message("Saved.", "ok");
+      if (review) location.assign(app.dataset.jobsUrl);
       else {
         busy = false;
         await next();
       }
     } catch (error) {
-      message("Not saved: " + error.message);
+      if (error.status === 503) {
+        message("Not saved: the database is unavailable. Your choice is kept in this browser; " +
+          `press ${isNone ? "N" : "Enter"} to try again.`, "error");
+      } else message("Not saved: " + error.message, "error");
       if (error.status === 409 && !review) {
         // the lease ran out and the image went to others: move on
+        dropDraft(key);
         busy = false;
         await next();
-        message("That image was completed by others while you were away; here is a new one.");
+        message("That image was completed by others while you were away; here is a new one.", "error");
       }
     } finally {
       busy = false;
@@ -246,38 +323,78 @@
     }
   }
 
+  // -- policy, view controls, keys -------------------------------------------------------
+
   function togglePolicy() {
-    const policy = el("policy");
-    policy.hidden = !policy.hidden;
+    const dialog = el("policy");
+    if (dialog.open) dialog.close();
+    else dialog.showModal();
+  }
+
+  let outline = "light";
+  function cycleOutline() {
+    outline = overlay.cycleOutline();
+    el("outline").title = `Outline colours: ${outline} (O)`;
+  }
+
+  let solo = false;
+  function toggleSolo() {
+    solo = !solo;
+    overlay.setSolo(solo);
+    el("solo").setAttribute("aria-pressed", String(solo));
+  }
+
+  function setOpacity() {
+    overlay.setOpacity(Number(el("opacity").value) / 100);
   }
 
   document.addEventListener("keydown", (event) => {
-    if (event.target.closest("input, textarea, select")) return;
+    const dialog = el("policy");
+    if (dialog.open) {
+      if (["p", "P", "?"].includes(event.key)) {
+        dialog.close();
+        event.preventDefault();
+      }
+      return; // Escape closes it natively
+    }
+    if (event.target.closest("input:not([type=range]), textarea, select")) return;
     const key = event.key;
+    if (event.target.matches("input[type=range]") && key.startsWith("Arrow")) return;
     if ((event.ctrlKey || event.metaKey) && key.toLowerCase() === "z") undo();
-    else if (event.ctrlKey || event.metaKey || event.altKey) return;
-    else if (key === "ArrowRight" || key === "j") cycle(1);
-    else if (key === "ArrowLeft" || key === "k") cycle(-1);
-    else if (key === " " || key === "x") {
-      const objects = selectable();
+    else if (overlay.handleKey(event)) {
+      // zoom and pan keys
+    } else if (event.ctrlKey || event.metaKey || event.altKey) return;
+    else if (key === "ArrowRight" || key === "j" || key === "J") cycle(1);
+    else if (key === "ArrowLeft" || key === "k" || key === "K") cycle(-1);
+    else if (key === " " || key === "x" || key === "X") {
       if (focus >= 0 && focus < objects.length) toggle(objects[focus].id);
     } else if (key === "Enter") submit(false);
-    else if (key === "n" || key === "N") submit(true);
+    else if (key === "n" || key === "N") none();
     else if (key === "u" || key === "U") undo();
     else if (key === "p" || key === "P" || key === "?") togglePolicy();
+    else if (key === "o" || key === "O") cycleOutline();
+    else if (key === "h" || key === "H") toggleSolo();
     else return;
     event.preventDefault();
   });
 
   el("submit").addEventListener("click", () => submit(false));
-  el("none").addEventListener("click", () => submit(true));
+  el("none").addEventListener("click", none);
   el("undo").addEventListener("click", undo);
   el("policy-toggle").addEventListener("click", togglePolicy);
+  el("zoom-in").addEventListener("click", () => overlay.zoomBy(1.25));
+  el("zoom-out").addEventListener("click", () => overlay.zoomBy(0.8));
+  el("zoom-reset").addEventListener("click", () => overlay.reset());
+  el("outline").addEventListener("click", cycleOutline);
+  el("solo").addEventListener("click", toggleSolo);
+  el("opacity").addEventListener("input", setOpacity);
+  setOpacity();
+  if (app.dataset.showPolicy) el("policy").showModal();
 
   if (review) {
     call(app.dataset.jobUrl + `${review.task}/${review.image}`, {}, 3)
       .then((body) => load(body.job))
-      .catch((error) => message("Could not load the job: " + error.message));
+      .catch((error) => message("Could not load the job: " + error.message, "error"));
   } else {
     next();
   }

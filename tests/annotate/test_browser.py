@@ -60,31 +60,35 @@ def test_annotate_in_a_real_browser(live_server, store, artefacts):
             page.fill("input[name=name]", "alice")
             page.fill("input[name=password]", PASSWORD)
             page.click("button[type=submit]")
-            page.wait_for_selector("#shapes g.object polygon")
+            page.wait_for_selector(".shapes g.object polygon")
+            expect(page.locator("#policy")).to_be_visible()  # shown on the session's first job
+            page.keyboard.press("Escape")
+            expect(page.locator("#policy")).to_be_hidden()
             task, image_id = _leased(store)
             objects = _objects(store, image_id)
             selectable = [a for a, crowd in objects if not crowd]
             crowd = [a for a, c in objects if c]
-            assert page.locator("#shapes g.object").count() == len(selectable)
-            assert page.locator(f'#crowds g.crowd[data-ann="{crowd[0]}"]').count() == 1
+            assert page.locator(".shapes g.object").count() == len(selectable)
+            assert page.locator(f'.crowds g.crowd[data-ann="{crowd[0]}"]').count() == 1
 
-            split = page.locator(f'#shapes g[data-ann="{selectable[1]}"] polygon')
+            split = page.locator(f'.shapes g[data-ann="{selectable[1]}"] polygon')
             assert split.count() == 2  # one object in two segments
             split.first.hover()
-            expect(page.locator(f'#shapes g[data-ann="{selectable[1]}"]')).to_have_class(re.compile(r".*\bhover\b"))
+            expect(page.locator(f'.shapes g[data-ann="{selectable[1]}"]')).to_have_class(re.compile(r".*\bhover\b"))
             split.first.click()
-            page.locator(f'#shapes g[data-ann="{selectable[0]}"] polygon').click()
-            expect(page.locator("#shapes g.object.selected")).to_have_count(2)
-            page.locator(f'#shapes g[data-ann="{selectable[2]}"] polygon').click()
+            page.locator(f'.shapes g[data-ann="{selectable[0]}"] polygon').click()
+            expect(page.locator(".shapes g.object.selected")).to_have_count(2)
+            page.locator(f'.shapes g[data-ann="{selectable[2]}"] polygon').click()
             page.keyboard.press("u")  # undo the third click
-            expect(page.locator("#shapes g.object.selected")).to_have_count(2)
+            expect(page.locator(".shapes g.object.selected")).to_have_count(2)
             page.click("#policy-toggle")
             expect(page.locator("#policy")).to_be_visible()
             page.screenshot(path=str(artefacts / "annotate.png"))
             print(f"screenshot: {artefacts / 'annotate.png'}")
+            page.keyboard.press("Escape")
 
             page.keyboard.press("Enter")
-            page.wait_for_function("n => document.querySelectorAll('#shapes g.object.selected').length === n", arg=0)
+            page.wait_for_function("n => document.querySelectorAll('.shapes g.object.selected').length === n", arg=0)
             assert _submissions(store) == [(task, image_id, sorted(selectable[:2]), 0)]
 
             next_task, next_image = _leased(store)
@@ -93,11 +97,11 @@ def test_annotate_in_a_real_browser(live_server, store, artefacts):
             expect(page.locator("#message")).to_contain_text("None suitable")
             page.keyboard.press("j")
             page.keyboard.press(" ")
-            expect(page.locator(f'#shapes g[data-ann="{first}"]')).to_have_class(
+            expect(page.locator(f'.shapes g[data-ann="{first}"]')).to_have_class(
                 re.compile(r"\bselected\b.*|.*\bselected\b")
             )
             page.keyboard.press("Enter")
-            page.wait_for_function("n => document.querySelectorAll('#shapes g.object.selected').length === n", arg=0)
+            page.wait_for_function("n => document.querySelectorAll('.shapes g.object.selected').length === n", arg=0)
             page.keyboard.press("n")  # the third job: none suitable
             expect(page.locator("#progress-text")).to_contain_text("3 done")
             rows = _submissions(store)
@@ -105,8 +109,9 @@ def test_annotate_in_a_real_browser(live_server, store, artefacts):
             assert rows[2][2:] == ([], 1)
 
             page.goto(live_server + f"/review/{task}/{image_id}")
-            page.wait_for_selector("#shapes g.object.selected")
-            expect(page.locator("#shapes g.object.selected")).to_have_count(2)
+            page.wait_for_selector(".shapes g.object.selected")
+            expect(page.locator(".shapes g.object.selected")).to_have_count(2)
+            page.keyboard.press("n")  # clears the choice and asks; the second N submits
             page.keyboard.press("n")
             page.wait_for_url("**/jobs")
             assert _submissions(store)[0] == (task, image_id, [], 1)
