@@ -13,11 +13,19 @@ Python API (what the web app and the CLI use, for simulations such as ``cocotask
 
 Submissions go through the same checks as the HTTP submit (objects of the image, not crowds, at
 most K annotators per item).
+
+Rooms: ``db`` (engines, transactions) and ``schema`` (the SQL schema); the store's parts ``accounts``,
+``queue`` (leases), ``submissions``, ``audit``, joined in ``store``; ``importer`` and ``masks`` (campaign
+import), ``export`` (majority, votes files); the web app ``app`` (factory), ``context`` (the request's
+store and user), the blueprints ``auth``, ``views`` (with ``job_json``, the job the page draws) and
+``admin``; ``serve`` (gunicorn) and ``cli``.
 """
 
 from __future__ import annotations
 
+from cocotasks.annotate.accounts import User
 from cocotasks.annotate.export import export_campaign
-from cocotasks.annotate.store import Store, SubmitError, User
+from cocotasks.annotate.store import Store
+from cocotasks.annotate.submissions import SubmitError
 
 __all__ = ["Store", "SubmitError", "User", "export_campaign"]

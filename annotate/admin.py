@@ -9,8 +9,8 @@ from pathlib import Path
 
 from flask import Blueprint, render_template, request, send_file
 
-from cocotasks.annotate.app import get_db
 from cocotasks.annotate.auth import admin_required
+from cocotasks.annotate.context import get_db
 from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, export_campaign
 from cocotasks.errors import CocoTasksError
 

@@ -1,4 +1,4 @@
-"""The Flask application factory of the annotation tool and its access to the campaign store."""
+"""The Flask application factory of the annotation tool: configuration, blueprints, login and CSRF guards."""
 
 from __future__ import annotations
 
@@ -8,11 +8,14 @@ from pathlib import Path
 from typing import Any
 
 import orjson
-from flask import Flask, current_app, g, jsonify, redirect, request, session, url_for
+from flask import Flask, jsonify, redirect, request, url_for
 from flask.json.provider import JSONProvider
 from flask_wtf.csrf import CSRFError, CSRFProtect
 
-from cocotasks.annotate.store import DEFAULT_LEASE_SECONDS, Store, User
+from cocotasks.annotate import admin, auth, views
+from cocotasks.annotate.context import STORE_KEY, current_user
+from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
+from cocotasks.annotate.store import Store
 from cocotasks.errors import CocoTasksError
 
 SECRET_ENV = "COCOTASKS_SECRET_KEY"
@@ -62,10 +65,8 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
         raise CocoTasksError(f"no secret key: set ${SECRET_ENV} or SECRET_KEY in {instance / 'config.py'}")
     if not app.config.get("DATABASE_URL"):
         raise CocoTasksError(f"no database: pass --db URL, set ${DB_ENV} or DATABASE_URL in {instance / 'config.py'}")
-    app.extensions["cocotasks_store"] = Store.open(app.config["DATABASE_URL"], app.config["LEASE_SECONDS"])
+    app.extensions[STORE_KEY] = Store.open(app.config["DATABASE_URL"], app.config["LEASE_SECONDS"])
     csrf.init_app(app)
-
-    from cocotasks.annotate import admin, auth, views
 
     app.register_blueprint(auth.bp)
     app.register_blueprint(views.bp)
@@ -75,18 +76,6 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     app.after_request(_security_headers)
     return app
 
-
-def get_db() -> Store:
-    """The campaign store of the running app."""
-    return current_app.extensions["cocotasks_store"]
-
-
-def current_user() -> User | None:
-    """The logged-in user of this request, or None."""
-    if "user" not in g:
-        user_id = session.get("user_id")
-        g.user = get_db().user(user_id) if isinstance(user_id, int) else None
-    return g.user
 
 
 def wants_json() -> bool:

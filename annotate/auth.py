@@ -8,7 +8,7 @@ from urllib.parse import urlsplit
 
 from flask import Blueprint, abort, flash, redirect, render_template, request, session, url_for
 
-from cocotasks.annotate.app import current_user, get_db
+from cocotasks.annotate.context import current_user, get_db
 
 bp = Blueprint("auth", __name__)
 

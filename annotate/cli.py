@@ -9,8 +9,10 @@ from pathlib import Path
 
 import click
 
-from cocotasks.annotate.db import DEFAULT_ANNOTATORS_PER_ITEM
-from cocotasks.annotate.store import DEFAULT_LEASE_SECONDS, ROLES, Store
+from cocotasks.annotate.accounts import ROLES
+from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
+from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
+from cocotasks.annotate.store import Store
 from cocotasks.cli_options import parse_task_numbers
 from cocotasks.errors import CocoTasksError
 
@@ -148,6 +150,7 @@ def serve(
 ) -> None:
     """Serve the annotation app (gunicorn; never in debug mode)."""
     from cocotasks.annotate.app import create_app
+    from cocotasks.annotate.context import STORE_KEY
     from cocotasks.annotate.db import database_url
     from cocotasks.annotate.serve import serve as run_server
 
@@ -161,7 +164,7 @@ def serve(
         raise CocoTasksError("--workers and --threads must be at least 1")
     if dev:
         try:
-            create_app(config).extensions["cocotasks_store"].close()
+            create_app(config).extensions[STORE_KEY].close()
         except CocoTasksError as exc:
             if "secret key" not in str(exc):
                 raise

@@ -8,6 +8,7 @@ from typing import Any
 from gunicorn.app.base import BaseApplication
 
 from cocotasks.annotate.app import create_app
+from cocotasks.annotate.context import STORE_KEY
 
 
 class AnnotationServer(BaseApplication):
@@ -28,7 +29,7 @@ class AnnotationServer(BaseApplication):
 
 def serve(app_config: Mapping[str, Any], host: str, port: int, workers: int, threads: int) -> None:
     """Check the configuration once, then run gunicorn on ``host:port`` until interrupted."""
-    create_app(app_config).extensions["cocotasks_store"].close()  # fail here, before forking, on bad config
+    create_app(app_config).extensions[STORE_KEY].close()  # fail here, before forking, on bad config
     options = {
         "bind": f"{host}:{port}",
         "workers": workers,

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from flask import Blueprint, abort, jsonify, render_template, request, send_file
 
-from cocotasks.annotate.app import current_user, get_db
-from cocotasks.annotate.store import SubmitError
+from cocotasks.annotate.context import current_user, get_db
+from cocotasks.annotate.job_json import job_json
+from cocotasks.annotate.submissions import SubmitError
 
 bp = Blueprint("views", __name__)
 
@@ -19,7 +20,7 @@ def annotate():
 @bp.get("/review/<int:task>/<int:image_id>")
 def review(task: int, image_id: int):
     """The annotation page opened on one of the annotator's own finished (or leased) jobs, to edit it."""
-    if get_db().job(current_user(), task, image_id) is None:
+    if get_db().item_of(current_user(), task, image_id) is None:
         abort(404)
     return render_template("annotate.html", review={"task": task, "image": image_id})
 
@@ -52,19 +53,20 @@ def api_next():
     """Lease the next job: ``{"job": {...}}`` or ``{"job": null, "progress": ...}`` when nothing is left."""
     user = current_user()
     store = get_db()
-    job = store.next_job(user.id)
-    if job is None:
+    item = store.next_job(user.id)
+    if item is None:
         return jsonify(job=None, progress=store.progress_of(user.id))
-    return jsonify(job=job)
+    return jsonify(job=job_json(store, user.id, item))
 
 
 @bp.get("/api/job/<int:task>/<int:image_id>")
 def api_job(task: int, image_id: int):
     """One job of this annotator (leased or done), with their own earlier choice if any."""
-    job = get_db().job(current_user(), task, image_id)
-    if job is None:
+    user, store = current_user(), get_db()
+    item = store.item_of(user, task, image_id)
+    if item is None:
         return jsonify(error="no such job of yours"), 404
-    return jsonify(job=job)
+    return jsonify(job=job_json(store, user.id, item))
 
 
 @bp.post("/api/submit")

@@ -14,7 +14,10 @@ import pytest
 from werkzeug.serving import make_server
 
 from cocotasks.annotate.app import create_app
+from cocotasks.annotate.db import read_tx
+from cocotasks.annotate.queue import Item
 from cocotasks.annotate.store import Store
+from cocotasks.annotate.submissions import selectable_objects
 from tests.annotate.pg import fresh_database, postgres_available, postgres_server
 from tests.annotate.world import make_world
 
@@ -32,6 +35,12 @@ def world(tmp_path_factory) -> Path:
 def import_world(store: Store, world: Path) -> None:
     """Import the generated world into ``store``."""
     store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
+
+
+def selectable(store: Store, item: Item) -> list[int]:
+    """The ids of the objects an annotator may choose on ``item``'s image."""
+    with read_tx(store.engine) as conn:
+        return selectable_objects(conn, item.image_id)
 
 
 @pytest.fixture(scope="session")

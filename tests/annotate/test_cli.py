@@ -67,8 +67,8 @@ def test_campaign_from_the_command_line(tmp_path, world, capsys, monkeypatch):
     store = Store.open(db)
     user = store.authenticate("ann", "a long password")
     assert user is not None
-    while (job := store.next_job(user.id)) is not None:
-        store.submit(user.id, job["task"]["number"], job["image"]["id"], [], True)
+    while (item := store.next_job(user.id)) is not None:
+        store.submit(user.id, item.task, item.image_id, [], True)
     code, out, _ = run(["annotate", "users", "--db", db], capsys)
     assert "ann\tannotator\t6" in out
     code, out, _ = run(["annotate", "status", "--db", db], capsys)

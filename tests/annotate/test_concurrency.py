@@ -7,8 +7,9 @@ import threading
 import pytest
 
 from cocotasks.annotate.app import create_app
+from cocotasks.annotate.context import STORE_KEY
 from cocotasks.annotate.store import Store
-from tests.annotate.conftest import PASSWORD, Browser, import_world
+from tests.annotate.conftest import PASSWORD, Browser, import_world, selectable
 
 
 def _race(store: Store, annotators: int) -> list[tuple]:
@@ -20,10 +21,9 @@ def _race(store: Store, annotators: int) -> list[tuple]:
 
     def work(user_id: int) -> None:
         try:
-            while (job := store.next_job(user_id)) is not None:
-                ids = [o["id"] for o in job["objects"] if not o["crowd"]]
-                chosen = ids[: 1 + user_id % 3]
-                key = (job["task"]["number"], job["image"]["id"])
+            while (item := store.next_job(user_id)) is not None:
+                chosen = selectable(store, item)[: 1 + user_id % 3]
+                key = (item.task, item.image_id)
                 first = store.submit(user_id, *key, chosen, False)
                 assert store.submit(user_id, *key, chosen, False) == first
                 sent[user_id].append((*key, chosen))
@@ -75,8 +75,8 @@ def test_web_app_on_postgres(pg_url, world, tmp_path):
         payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": ids[:2], "none": False}
         assert alice.post_json("/api/submit", payload).status_code == 200
         assert alice.post_json("/api/submit", {**payload, "selected": [1]}).status_code == 400
-        assert store.my_submissions(store.user_by_name("alice").id)[0]["selected"] == sorted(ids[:2])
+        assert store.my_submissions(store.authenticate("alice", PASSWORD).id)[0]["selected"] == sorted(ids[:2])
     finally:
         if app is not None:
-            app.extensions["cocotasks_store"].close()
+            app.extensions[STORE_KEY].close()
         store.close()

@@ -12,16 +12,16 @@ from cocotasks.errors import CocoTasksError
 from cocotasks.io.image_lists import read_image_list
 from cocotasks.io.task_files import read_task_file
 from cocotasks.io.votes import read_votes
+from tests.annotate.conftest import selectable
 
 
 def _finish(store, picks):
     """Five annotators do every item; annotator n picks ``picks(n, selectable ids)``."""
     users = store.add_annotators(5, prefix="sim")
     for n, user in enumerate(users):
-        while (job := store.next_job(user.id)) is not None:
-            ids = [o["id"] for o in job["objects"] if not o["crowd"]]
-            chosen = picks(n, ids)
-            store.submit(user.id, job["task"]["number"], job["image"]["id"], chosen, not chosen)
+        while (item := store.next_job(user.id)) is not None:
+            chosen = picks(n, selectable(store, item))
+            store.submit(user.id, item.task, item.image_id, chosen, not chosen)
 
 
 def test_export_writes_the_released_format(store, world, tmp_path):

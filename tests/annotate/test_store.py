@@ -5,11 +5,13 @@ from __future__ import annotations
 import pytest
 from sqlalchemy import text
 
-from cocotasks.annotate.store import Store, SubmitError, check_choice
+from cocotasks.annotate.store import Store
+from cocotasks.annotate.submissions import SubmitError, check_choice
+from tests.annotate.conftest import selectable
 
 
-def _choice(job: dict) -> list[int]:
-    return [o["id"] for o in job["objects"] if not o["crowd"]][:1]
+def _choice(store: Store, item) -> list[int]:
+    return selectable(store, item)[:1]
 
 
 def _users(store: Store, n: int, prefix: str = "sim") -> list[int]:
@@ -20,25 +22,22 @@ def test_asking_again_returns_the_same_leased_job(store):
     user = _users(store, 1)[0]
     first = store.next_job(user)
     again = store.next_job(user)
-    assert (first["task"], first["image"]) == (again["task"], again["image"])
-    assert first["progress"] == {"done": 0, "remaining": 12}
+    assert first == again
+    assert store.progress_of(user) == {"done": 0, "remaining": 12}
 
 
 def test_next_job_prefers_items_nearest_completion(store):
     a, b, c = _users(store, 3)
     job = store.next_job(a)
-    store.submit(a, job["task"]["number"], job["image"]["id"], _choice(job), False)
-    started = (job["task"]["number"], job["image"]["id"])
-    job_b = store.next_job(b)
-    assert (job_b["task"]["number"], job_b["image"]["id"]) == started
-    job_c = store.next_job(c)  # the started item is leased by b: c gets the same item (load 2 < K)
-    assert (job_c["task"]["number"], job_c["image"]["id"]) == started
+    store.submit(a, job.task, job.image_id, _choice(store, job), False)
+    assert store.next_job(b) == job
+    assert store.next_job(c) == job  # the started item is leased by b: c gets the same item (load 2 < K)
 
 
 def test_no_item_gets_more_than_k_annotators(store):
     users = _users(store, 7)
     first = [store.next_job(u) for u in users]
-    keys = [(j["task"]["number"], j["image"]["id"]) for j in first]
+    keys = [(j.task, j.image_id) for j in first]
     assert keys.count(keys[0]) == 5  # five leases on the first item, the next two go elsewhere
     assert keys[5] != keys[0] and keys[6] != keys[0]
     outsider = _users(store, 1, prefix="late")[0]
@@ -52,10 +51,10 @@ def test_an_expired_lease_frees_its_place(store):
     users = _users(store, 10)
     now = 1_000_000.0
     jobs = [store.next_job(u, now=now) for u in users[:5]]
-    key = (jobs[0]["task"]["number"], jobs[0]["image"]["id"])
+    key = (jobs[0].task, jobs[0].image_id)
     later = now + store.lease_seconds + 1
     again = [store.next_job(u, now=later) for u in users[5:]]
-    assert {(j["task"]["number"], j["image"]["id"]) for j in again} == {key}
+    assert {(j.task, j.image_id) for j in again} == {key}
     with pytest.raises(SubmitError) as err:  # the five places went to others while the lease was expired
         store.submit(users[0], *key, [], True, now=later + 1)
     assert err.value.status == 409
@@ -70,7 +69,7 @@ def test_a_campaign_finishes_with_exactly_k_votes_per_item(store):
             if job is None:
                 active.remove(u)
                 continue
-            store.submit(u, job["task"]["number"], job["image"]["id"], _choice(job), False)
+            store.submit(u, job.task, job.image_id, _choice(store, job), False)
     with store.engine.connect() as conn:
         counts = conn.execute(text("SELECT item_id, COUNT(*) FROM submissions GROUP BY item_id")).all()
         assert conn.execute(text("SELECT COUNT(*) FROM leases")).scalar() == 0
@@ -80,8 +79,8 @@ def test_a_campaign_finishes_with_exactly_k_votes_per_item(store):
 def test_submit_is_idempotent_and_an_edit_replaces(store):
     user = _users(store, 1)[0]
     job = store.next_job(user)
-    task, image = job["task"]["number"], job["image"]["id"]
-    ids = [o["id"] for o in job["objects"] if not o["crowd"]]
+    task, image = job.task, job.image_id
+    ids = selectable(store, job)
     first = store.submit(user, task, image, [ids[1], ids[0]], False)
     assert first == store.submit(user, task, image, [ids[0], ids[1]], False)
     assert first["selected"] == sorted(ids[:2])
@@ -96,16 +95,17 @@ def test_submit_is_idempotent_and_an_edit_replaces(store):
 def test_objects_of_another_image_or_crowds_are_refused_with_nothing_written(store):
     user = _users(store, 1)[0]
     job = store.next_job(user)
-    task, image = job["task"]["number"], job["image"]["id"]
-    crowd = [o["id"] for o in job["objects"] if o["crowd"]]
+    task, image = job.task, job.image_id
     with store.engine.connect() as conn:
+        query = text("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 1")
+        crowd = list(conn.execute(query, {"i": image}).scalars())
         other = conn.execute(text("SELECT id FROM objects WHERE image_id <> :i LIMIT 1"), {"i": image}).scalar()
-    for bad in ([other], crowd, [_choice(job)[0], 999999]):
+    for bad in ([other], crowd, [_choice(store, job)[0], 999999]):
         with pytest.raises(SubmitError) as err:
             store.submit(user, task, image, bad, False)
         assert err.value.status == 400
     with pytest.raises(SubmitError) as err:
-        store.submit(user, 5, image, _choice(job), False)
+        store.submit(user, 5, image, _choice(store, job), False)
     assert err.value.status == 404
     with store.engine.connect() as conn:
         assert conn.execute(text("SELECT COUNT(*) FROM submissions")).scalar() == 0

@@ -1,0 +1,103 @@
+"""Campaign users: adding them with hashed passwords, checking a login, looking a user up."""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+
+from sqlalchemy import Engine
+from sqlalchemy.exc import IntegrityError
+from werkzeug.security import check_password_hash, generate_password_hash
+
+from cocotasks.annotate.db import read_tx, sql, write_tx
+from cocotasks.errors import CocoTasksError
+
+ROLES = ("annotator", "admin")
+USER_CACHE_SECONDS = 10.0
+UNUSABLE_PASSWORD = "!"  # never matches a hash: users made for simulations cannot log in
+
+
+@functools.cache
+def _decoy_hash() -> str:
+    return generate_password_hash("decoy password of no user")
+
+
+@dataclass(frozen=True)
+class User:
+    """A campaign user."""
+
+    id: int
+    name: str
+    role: str
+
+    @property
+    def is_admin(self) -> bool:
+        """Whether the user may see the admin pages."""
+        return self.role == "admin"
+
+
+class Accounts:
+    """The store's users (a part of :class:`~cocotasks.annotate.store.Store`)."""
+
+    engine: Engine
+    _users: dict[int, tuple[float, User | None]]
+
+    def add_user(self, name: str, role: str = "annotator", password: str | None = None) -> User:
+        """Add a user; the password is stored hashed (``None``: a user that cannot log in)."""
+        name = name.strip()
+        if not name or len(name) > 120:
+            raise CocoTasksError("user name must be 1 to 120 characters")
+        if role not in ROLES:
+            raise CocoTasksError(f"role must be one of {', '.join(ROLES)}, got {role!r}")
+        if password is not None and len(password) < 8:
+            raise CocoTasksError("password must be at least 8 characters")
+        hashed = UNUSABLE_PASSWORD if password is None else generate_password_hash(password)
+        try:
+            with write_tx(self.engine) as conn:
+                user_id = conn.execute(
+                    sql(
+                        "INSERT INTO users (name, role, password_hash, created_at) VALUES (:n, :r, :h, :t) RETURNING id"
+                    ),
+                    {"n": name, "r": role, "h": hashed, "t": time.time()},
+                ).scalar_one()
+        except IntegrityError:
+            raise CocoTasksError(f"user {name!r} already exists") from None
+        return User(user_id, name, role)
+
+    def add_annotators(self, count: int, prefix: str = "annotator") -> list[User]:
+        """Add ``count`` simulated annotators (``prefix1``, ``prefix2``, ...) without passwords."""
+        return [self.add_user(f"{prefix}{n}", "annotator") for n in range(1, count + 1)]
+
+    def users(self) -> list[dict]:
+        """Every user with role and number of submissions."""
+        with read_tx(self.engine) as conn:
+            rows = conn.execute(
+                sql(
+                    "SELECT u.id, u.name, u.role, COUNT(s.id) AS submitted FROM users u "
+                    "LEFT JOIN submissions s ON s.user_id = u.id GROUP BY u.id, u.name, u.role ORDER BY u.name"
+                )
+            ).mappings()
+            return [dict(r) for r in rows]
+
+    def authenticate(self, name: str, password: str) -> User | None:
+        """The user when ``password`` matches, else None."""
+        with read_tx(self.engine) as conn:
+            row = conn.execute(
+                sql("SELECT id, name, role, password_hash FROM users WHERE name = :n"), {"n": name}
+            ).first()
+        if row is None or row.password_hash == UNUSABLE_PASSWORD:
+            check_password_hash(_decoy_hash(), password)  # as slow as a real check: names cannot be probed
+            return None
+        return User(row.id, row.name, row.role) if check_password_hash(row.password_hash, password) else None
+
+    def user(self, user_id: int) -> User | None:
+        """The user with this id, or None (looked up at most every ``USER_CACHE_SECONDS`` per process)."""
+        cached = self._users.get(user_id)
+        if cached is not None and cached[0] > time.monotonic():
+            return cached[1]
+        with read_tx(self.engine) as conn:
+            row = conn.execute(sql("SELECT id, name, role FROM users WHERE id = :i"), {"i": user_id}).first()
+        user = None if row is None else User(row.id, row.name, row.role)
+        self._users[user_id] = (time.monotonic() + USER_CACHE_SECONDS, user)
+        return user

@@ -1,0 +1,48 @@
+"""The job as the annotation page's script reads it: task, image, objects with outlines, own choice, progress."""
+
+from __future__ import annotations
+
+import orjson
+
+from cocotasks.annotate.db import read_tx, sql
+from cocotasks.annotate.queue import Item, progress
+from cocotasks.annotate.store import Store
+from cocotasks.categories import category_by_id
+
+
+def job_json(store: Store, user_id: int, item: Item) -> dict:
+    """``{"task", "image", "objects", "submitted", "progress"}`` of ``item``, with this annotator's own vote only."""
+    with read_tx(store.engine) as conn:
+        row = conn.execute(
+            sql(
+                "SELECT t.name, t.prompt, im.width, im.height FROM tasks t, images im "
+                "WHERE t.number = :t AND im.id = :i"
+            ),
+            {"t": item.task, "i": item.image_id},
+        ).one()
+        names = category_by_id()
+        objects = [
+            {
+                "id": o.id,
+                "category": names.get(o.category_id, {"name": f"class {o.category_id}"})["name"],
+                "crowd": bool(o.iscrowd),
+                "polygons": orjson.loads(o.polygons),
+            }
+            for o in conn.execute(
+                sql("SELECT id, category_id, iscrowd, polygons FROM objects WHERE image_id = :i ORDER BY id"),
+                {"i": item.image_id},
+            )
+        ]
+        mine = conn.execute(
+            sql("SELECT selected, none_suitable FROM submissions WHERE user_id = :u AND item_id = :i"),
+            {"u": user_id, "i": item.id},
+        ).first()
+        return {
+            "task": {"number": item.task, "name": row.name, "prompt": row.prompt},
+            "image": {"id": item.image_id, "width": row.width, "height": row.height},
+            "objects": objects,
+            "submitted": None
+            if mine is None
+            else {"selected": orjson.loads(mine.selected), "none": bool(mine.none_suitable)},
+            "progress": progress(conn, user_id, store.annotators_per_item),
+        }

@@ -1,0 +1,134 @@
+"""The campaign schema as SQL, created and upgraded in place, and the campaign settings table."""
+
+from __future__ import annotations
+
+from sqlalchemy import Connection, Engine, inspect
+from sqlalchemy.exc import OperationalError
+
+from cocotasks.annotate.db import is_postgres, read_tx, sql, write_tx
+from cocotasks.errors import CocoTasksError
+
+SCHEMA_VERSION = 1
+DEFAULT_ANNOTATORS_PER_ITEM = 5
+
+# {serial}: an auto-numbered integer key (SERIAL on PostgreSQL; INTEGER, the rowid, on SQLite)
+TABLES = {
+    "settings": """CREATE TABLE IF NOT EXISTS settings (
+        "key" VARCHAR(64) NOT NULL PRIMARY KEY,
+        value TEXT NOT NULL)""",
+    "users": """CREATE TABLE IF NOT EXISTS users (
+        id {serial} NOT NULL PRIMARY KEY,
+        name VARCHAR(120) NOT NULL UNIQUE,
+        role VARCHAR(16) NOT NULL,
+        password_hash TEXT NOT NULL,
+        created_at FLOAT NOT NULL)""",
+    "tasks": """CREATE TABLE IF NOT EXISTS tasks (
+        number INTEGER NOT NULL PRIMARY KEY,
+        name TEXT NOT NULL,
+        prompt TEXT NOT NULL)""",
+    "images": """CREATE TABLE IF NOT EXISTS images (
+        id INTEGER NOT NULL PRIMARY KEY,
+        path TEXT NOT NULL,
+        width INTEGER NOT NULL,
+        height INTEGER NOT NULL,
+        coco TEXT NOT NULL)""",  # coco: the COCO image record, as imported (JSON)
+    "objects": """CREATE TABLE IF NOT EXISTS objects (
+        id INTEGER NOT NULL PRIMARY KEY,
+        image_id INTEGER NOT NULL REFERENCES images (id),
+        category_id INTEGER NOT NULL,
+        iscrowd INTEGER NOT NULL,
+        polygons TEXT NOT NULL,
+        coco TEXT NOT NULL)""",  # polygons: display outlines [[x, y, ...], ...]; coco: the annotation record
+    "items": """CREATE TABLE IF NOT EXISTS items (
+        id {serial} NOT NULL PRIMARY KEY,
+        task INTEGER NOT NULL REFERENCES tasks (number),
+        image_id INTEGER NOT NULL REFERENCES images (id),
+        split VARCHAR(8) NOT NULL,
+        position INTEGER NOT NULL,
+        done_count INTEGER NOT NULL,
+        CONSTRAINT uq_items_task_image UNIQUE (task, image_id))""",  # position: order in the task's image list
+    "leases": """CREATE TABLE IF NOT EXISTS leases (
+        id {serial} NOT NULL PRIMARY KEY,
+        item_id INTEGER NOT NULL REFERENCES items (id),
+        user_id INTEGER NOT NULL REFERENCES users (id),
+        expires_at FLOAT NOT NULL,
+        CONSTRAINT uq_leases_item_user UNIQUE (item_id, user_id))""",
+    "submissions": """CREATE TABLE IF NOT EXISTS submissions (
+        id {serial} NOT NULL PRIMARY KEY,
+        item_id INTEGER NOT NULL REFERENCES items (id),
+        user_id INTEGER NOT NULL REFERENCES users (id),
+        selected TEXT NOT NULL,
+        none_suitable INTEGER NOT NULL,
+        created_at FLOAT NOT NULL,
+        updated_at FLOAT NOT NULL,
+        CONSTRAINT uq_submissions_user_item UNIQUE (user_id, item_id))""",  # selected: sorted ids (JSON list)
+}
+INDEXES = (
+    "ix_objects_image_id ON objects (image_id)",
+    "ix_items_done ON items (done_count, id)",
+    "ix_leases_item_id ON leases (item_id)",
+    "ix_leases_user_id ON leases (user_id)",
+    "ix_leases_expires_at ON leases (expires_at)",
+    "ix_submissions_item_id ON submissions (item_id)",
+    "ix_submissions_user_id ON submissions (user_id)",
+)
+
+
+def _table_names(engine: Engine) -> set[str]:
+    try:
+        return set(inspect(engine).get_table_names())
+    except OperationalError as exc:
+        raise CocoTasksError(f"cannot open the database ({exc.orig})") from None
+
+
+def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PER_ITEM) -> str:
+    """Create the schema or bring an older one up to date; returns ``"created"`` or ``"up to date"``."""
+    fresh = "settings" not in _table_names(engine)
+    if not fresh:
+        version = schema_version(engine)
+        if version > SCHEMA_VERSION:
+            raise CocoTasksError(
+                f"the database has schema version {version}, newer than this cocotasks ({SCHEMA_VERSION})"
+            )
+    serial = "SERIAL" if is_postgres(engine) else "INTEGER"
+    with write_tx(engine) as conn:
+        for statement in TABLES.values():  # IF NOT EXISTS: adds any table a newer schema introduced
+            conn.exec_driver_sql(statement.format(serial=serial))
+        for index in INDEXES:
+            conn.exec_driver_sql(f"CREATE INDEX IF NOT EXISTS {index}")
+        _set(conn, "schema_version", str(SCHEMA_VERSION))
+        if fresh:
+            _set(conn, "annotators_per_item", str(annotators_per_item))
+    return "created" if fresh else "up to date"
+
+
+def _set(conn: Connection, key: str, value: str) -> None:
+    updated = conn.execute(sql('UPDATE settings SET value = :v WHERE "key" = :k'), {"k": key, "v": value})
+    if updated.rowcount == 0:
+        conn.execute(sql('INSERT INTO settings ("key", value) VALUES (:k, :v)'), {"k": key, "v": value})
+
+
+def schema_version(engine: Engine) -> int:
+    """The schema version recorded in the database (0 when there is none)."""
+    with read_tx(engine) as conn:
+        value = setting(conn, "schema_version", "0")
+    return int(value)
+
+
+def check_schema(engine: Engine) -> None:
+    """Fail with a clear message unless the database was initialised by this version's ``init``."""
+    names = _table_names(engine)
+    if "settings" not in names:
+        raise CocoTasksError("the database is not initialised: run `cocotasks annotate init --db URL` first")
+    version = schema_version(engine)
+    if version != SCHEMA_VERSION or not set(TABLES) <= names:
+        raise CocoTasksError(
+            f"the database has schema version {version}, this cocotasks needs {SCHEMA_VERSION}: "
+            "run `cocotasks annotate init --db URL` to upgrade it"
+        )
+
+
+def setting(conn: Connection, key: str, default: str) -> str:
+    """A campaign setting stored in the database."""
+    value = conn.execute(sql('SELECT value FROM settings WHERE "key" = :k'), {"k": key}).scalar()
+    return default if value is None else value

@@ -1,0 +1,191 @@
+"""Submissions: an annotator's choice for an item, checked and recorded in one transaction, and read back."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Sequence
+
+import orjson
+from sqlalchemy import Connection, Engine
+from sqlalchemy.exc import IntegrityError
+
+from cocotasks.annotate.db import lock_item, read_tx, sql, write_tx
+
+
+class SubmitError(Exception):
+    """A submission refused; ``status`` is the HTTP status the web app answers with."""
+
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+        self.message = message
+
+
+class Submissions:
+    """Recording and reading choices (a part of :class:`~cocotasks.annotate.store.Store`)."""
+
+    engine: Engine
+    annotators_per_item: int
+
+    def submit(
+        self,
+        user_id: int,
+        task: int,
+        image_id: int,
+        selected: Sequence[int],
+        none_suitable: bool,
+        now: float | None = None,
+    ) -> dict:
+        """Record (or replace) this annotator's choice for (task, image) in one transaction.
+
+        Returns ``{"task", "image_id", "selected", "none"}``, the same for a repeated identical
+        submission. Raises :class:`SubmitError` (400 bad choice, 404 no such item, 409 item full).
+        """
+        chosen = check_choice(selected, none_suitable)
+        now = time.time() if now is None else now
+        with read_tx(self.engine) as conn:  # items and objects never change: check outside the write lock
+            item_id = _checked_item(conn, task, image_id, chosen)
+        try:
+            with write_tx(self.engine) as conn:
+                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now)
+        except IntegrityError:  # a concurrent twin of this very submission won the race: compare with it
+            with write_tx(self.engine) as conn:
+                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now)
+        return {"task": task, "image_id": image_id, "selected": chosen, "none": none_suitable}
+
+    def submit_many(
+        self, user_id: int, choices: Iterable[tuple[int, int, Sequence[int]]], now: float | None = None
+    ) -> int:
+        """Submit many (task, image, selected) choices of one annotator in one transaction (empty: none suitable).
+
+        The same checks as :meth:`submit` apply to every choice; one bad choice writes nothing.
+        """
+        now = time.time() if now is None else now
+        count = 0
+        with write_tx(self.engine) as conn:
+            item_ids = {(t, i): n for n, t, i in conn.execute(sql("SELECT id, task, image_id FROM items"))}
+            selectable: dict[int, set[int]] = {}
+            for ann_id, image_id in conn.execute(sql("SELECT id, image_id FROM objects WHERE iscrowd = 0")):
+                selectable.setdefault(image_id, set()).add(ann_id)
+            for task, image_id, selected in choices:
+                chosen = check_choice(list(selected), not selected)
+                item_id = item_ids.get((task, image_id))
+                if item_id is None:
+                    raise SubmitError(404, f"no item for task {task} and image {image_id}")
+                _check_objects(chosen, selectable.get(image_id, set()), image_id)
+                self._record(conn, user_id, item_id, task, image_id, chosen, not chosen, now)
+                count += 1
+        return count
+
+    def _record(
+        self,
+        conn: Connection,
+        user_id: int,
+        item_id: int,
+        task: int,
+        image_id: int,
+        chosen: list[int],
+        none_suitable: bool,
+        now: float,
+    ) -> None:
+        """Insert, replace or confirm the submission, under the item's lock; K is never exceeded."""
+        lock_item(conn, item_id, skip_locked=False)
+        encoded = orjson.dumps(chosen).decode()
+        row = conn.execute(
+            sql(
+                "SELECT i.done_count, s.id AS submission, s.selected, s.none_suitable, "
+                "(SELECT COUNT(*) FROM leases l "
+                "WHERE l.item_id = i.id AND l.user_id = :u AND l.expires_at > :now) AS mine, "
+                "(SELECT COUNT(*) FROM leases l "
+                "WHERE l.item_id = i.id AND l.user_id <> :u AND l.expires_at > :now) AS others, "
+                "(SELECT COUNT(*) FROM leases l WHERE l.item_id = i.id AND l.user_id = :u) AS held "
+                "FROM items i LEFT JOIN submissions s ON s.item_id = i.id AND s.user_id = :u WHERE i.id = :i"
+            ),
+            {"i": item_id, "u": user_id, "now": now},
+        ).one()
+        if row.submission is not None:
+            if row.selected != encoded or bool(row.none_suitable) != none_suitable:
+                conn.execute(
+                    sql("UPDATE submissions SET selected = :s, none_suitable = :n, updated_at = :t WHERE id = :id"),
+                    {"s": encoded, "n": int(none_suitable), "t": now, "id": row.submission},
+                )
+            return
+        k = self.annotators_per_item
+        if not row.mine and row.done_count + row.others >= k:
+            raise SubmitError(409, f"task {task} image {image_id} already has its {k} annotators")
+        conn.execute(
+            sql(
+                "INSERT INTO submissions (item_id, user_id, selected, none_suitable, created_at, updated_at) "
+                "VALUES (:i, :u, :s, :n, :t, :t)"
+            ),
+            {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now},
+        )
+        conn.execute(sql("UPDATE items SET done_count = done_count + 1 WHERE id = :i"), {"i": item_id})
+        if row.held:
+            conn.execute(sql("DELETE FROM leases WHERE item_id = :i AND user_id = :u"), {"i": item_id, "u": user_id})
+
+    def my_submissions(self, user_id: int) -> list[dict]:
+        """This annotator's finished jobs, newest first (their own choices only)."""
+        with read_tx(self.engine) as conn:
+            rows = conn.execute(
+                sql(
+                    "SELECT i.task, i.image_id, t.name, s.selected, s.none_suitable, s.updated_at FROM submissions s "
+                    "JOIN items i ON i.id = s.item_id JOIN tasks t ON t.number = i.task "
+                    "WHERE s.user_id = :u ORDER BY s.updated_at DESC, s.id DESC"
+                ),
+                {"u": user_id},
+            )
+            return [
+                {
+                    "task": r.task,
+                    "task_name": r.name,
+                    "image_id": r.image_id,
+                    "selected": orjson.loads(r.selected),
+                    "none": bool(r.none_suitable),
+                    "updated_at": r.updated_at,
+                }
+                for r in rows
+            ]
+
+
+def selectable_objects(conn: Connection, image_id: int) -> list[int]:
+    """The ids of the image's objects an annotator may choose (every one but crowd regions), in id order."""
+    return list(
+        conn.execute(
+            sql("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0 ORDER BY id"), {"i": image_id}
+        ).scalars()
+    )
+
+
+def _checked_item(conn: Connection, task: int, image_id: int, chosen: list[int]) -> int:
+    """The item of (task, image), after checking that every chosen id is a selectable object of its image."""
+    item_id = conn.execute(
+        sql("SELECT id FROM items WHERE task = :t AND image_id = :i"), {"t": task, "i": image_id}
+    ).scalar()
+    if item_id is None:
+        raise SubmitError(404, f"no item for task {task} and image {image_id}")
+    if chosen:
+        _check_objects(chosen, set(selectable_objects(conn, image_id)), image_id)
+    return item_id
+
+
+def _check_objects(chosen: list[int], selectable: set[int], image_id: int) -> None:
+    foreign = [a for a in chosen if a not in selectable]
+    if foreign:
+        raise SubmitError(400, f"objects {foreign} are not selectable objects of image {image_id}")
+
+
+def check_choice(selected: object, none_suitable: object) -> list[int]:
+    """Check the shape of a choice: a list of integer ids, or an empty list with an explicit "none suitable"."""
+    if not isinstance(selected, list | tuple) or not all(
+        isinstance(a, int) and not isinstance(a, bool) for a in selected
+    ):
+        raise SubmitError(400, "selected must be a list of integer object ids")
+    if not isinstance(none_suitable, bool):
+        raise SubmitError(400, "none must be true or false")
+    chosen = sorted(set(selected))
+    if none_suitable and chosen:
+        raise SubmitError(400, "'none suitable' cannot come with selected objects")
+    if not none_suitable and not chosen:
+        raise SubmitError(400, "nothing selected: choose objects or say 'none suitable'")
+    return chosen
