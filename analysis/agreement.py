@@ -11,7 +11,9 @@ import pandas as pd
 from statsmodels.stats.inter_rater import fleiss_kappa
 from tqdm import tqdm
 
+from cocotasks.aggregation import VoteTable, dawid_skene
 from cocotasks.agreement import pair_agreement
+from cocotasks.quality import others_majority
 
 OBJECT_KEYS = ["task", "image_id", "ann_id"]
 AGREEMENT_COLUMNS = ["voted_objects", "annotation_consistency", "fleiss_kappa", "fleiss_objects",
@@ -93,10 +95,8 @@ def annotator_agreement(votes: pd.DataFrame, counts: pd.DataFrame) -> pd.DataFra
     careless annotators head the list.
     """
     joined = votes.merge(counts[OBJECT_KEYS + ["n", "k"]], on=OBJECT_KEYS, how="left")
-    others_n = joined["n"] - 1
-    others_k = joined["k"] - joined["vote"]
-    decided = (others_n >= 1) & (2 * others_k != others_n)
-    joined = joined[decided].assign(majority=(2 * others_k[decided] > others_n[decided]).astype("int8"))
+    decided, majority = others_majority(joined["k"].to_numpy(), joined["n"].to_numpy(), joined["vote"].to_numpy())
+    joined = joined[decided].assign(majority=majority[decided])
     joined["agree"] = (joined["vote"] == joined["majority"]).astype("float64")
     grouped = joined.groupby("annotator", sort=True, observed=True)
     out = grouped.agg(tasks=("task", "nunique"), images=("image_id", "nunique"), votes=("vote", "size"),
@@ -112,30 +112,17 @@ def annotator_agreement(votes: pd.DataFrame, counts: pd.DataFrame) -> pd.DataFra
 
 def dawid_skene_flips(votes: pd.DataFrame, counts: pd.DataFrame, n_iter: int = 100,
                       progress: bool = False) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Fit Dawid–Skene (crowd-kit) per task and compare its labels with the majority vote.
+    """Fit Dawid–Skene per task (:func:`cocotasks.aggregation.dawid_skene`) and compare it with the majority.
 
     Returns the per-task summary (``task, objects, majority_preferred, dawid_skene_preferred, flips,
     to_preferred, to_not_preferred`` plus an ``overall`` row) and the flipped objects
     (``task, image_id, ann_id, n, k, majority, dawid_skene``).
     """
-    from crowdkit.aggregation import DawidSkene  # imports torch: only load it when asked for
-
-    codes = counts.reset_index(drop=True)
-    coded = votes.merge(codes[OBJECT_KEYS].reset_index(names="item"), on=OBJECT_KEYS, how="left")
+    codes = counts.reset_index(drop=True)  # sorted by (task, image, object), as the vote table's items
     labels = np.zeros(len(codes), dtype=np.int8)
-    tasks = coded.groupby("task", sort=True)
-    for _task, group in tqdm(tasks, total=tasks.ngroups, desc="Dawid–Skene", unit="task", disable=not progress,
-                             leave=False):
-        if group["vote"].nunique() == 1:  # nothing to weigh: every vote agrees
-            labels[group["item"].unique()] = group["vote"].iloc[0]
-            continue
-        workers = pd.factorize(group["annotator"])[0]  # integer ids: crowd-kit is much faster on them
-        frame = pd.DataFrame({"worker": workers, "task": group["item"].to_numpy(),
-                              "label": group["vote"].to_numpy(dtype=np.int64)})
-        with warnings.catch_warnings():  # crowd-kit still uses keywords pandas 3 deprecates
-            warnings.filterwarnings("ignore", module="crowdkit")
-            predicted = DawidSkene(n_iter=n_iter).fit_predict(frame)
-        labels[predicted.index.to_numpy(dtype=np.int64)] = predicted.to_numpy(dtype=np.int8)
+    tasks = list(VoteTable.from_frame(votes).by_task())
+    for _task, items, table in tqdm(tasks, desc="Dawid–Skene", unit="task", disable=not progress, leave=False):
+        labels[items] = dawid_skene(table, n_iter=n_iter).labels
     codes["dawid_skene"] = labels
     rows = {task: _flip_row(group) for task, group in codes.groupby("task", sort=True)}
     rows["overall"] = _flip_row(codes)

@@ -1,0 +1,203 @@
+"""From many 0/1 votes per object to one label: the vote table, majority, Dawid–Skene and soft labels.
+
+Shared by the campaign export, the quality table, the statistics and the quality benchmark. An *item*
+is one (task, image, object); a *worker* is one annotator. Dawid–Skene is a vectorised EM that follows
+crowd-kit's ``DawidSkene`` step for step (majority-vote start, the same clipping and stopping rule) and
+is checked against it in the tests; it runs on sparse matrices, so a campaign of millions of votes fits
+in seconds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy import sparse
+
+from cocotasks.agreement import TaskVotes
+
+EPS = 1e-10  # crowd-kit's floor for probabilities before taking logs
+DEFAULT_ITERATIONS = 100
+DEFAULT_TOLERANCE = 1e-5
+AGGREGATIONS = ("majority", "dawid-skene")
+
+SoftLabels = dict[int, dict[int, dict[int, float]]]  # {task: {image_id: {ann_id: p_preferred}}}
+
+
+@dataclass(frozen=True)
+class VoteTable:
+    """Votes in long form: vote ``v`` is worker ``worker[v]`` saying ``label[v]`` (0/1) on item ``item[v]``.
+
+    ``keys`` holds one (task, image_id, ann_id) row per item, sorted; ``workers`` the annotator names.
+    """
+
+    keys: np.ndarray
+    workers: list[str]
+    item: np.ndarray
+    worker: np.ndarray
+    label: np.ndarray
+
+    @classmethod
+    def from_frame(cls, votes: pd.DataFrame) -> VoteTable:
+        """From one row per vote with columns ``task, image_id, ann_id, annotator, vote``."""
+        grouped = votes.groupby(["task", "image_id", "ann_id"], sort=True)
+        keys = grouped.size().index.to_frame().to_numpy(dtype=np.int64).reshape(-1, 3)
+        worker, names = pd.factorize(votes["annotator"], sort=True)
+        return cls(keys, [str(n) for n in names], grouped.ngroup().to_numpy(dtype=np.int64),
+                   worker.astype(np.int64), votes["vote"].to_numpy(dtype=np.int8))
+
+    @classmethod
+    def from_votes(cls, votes: Mapping[int, TaskVotes]) -> VoteTable:
+        """From nested raw votes ``{task: {image_id: {annotator: {ann_id: 0|1}}}}``."""
+        from cocotasks.io.votes import votes_frame
+
+        return cls.from_frame(votes_frame(votes))  # type: ignore[arg-type]
+
+    @property
+    def n_items(self) -> int:
+        """Number of (task, image, object) items."""
+        return len(self.keys)
+
+    @property
+    def n_workers(self) -> int:
+        """Number of annotators."""
+        return len(self.workers)
+
+    def counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per item: (yes votes, all votes)."""
+        yes = np.bincount(self.item, weights=self.label, minlength=self.n_items).astype(np.int64)
+        return yes, np.bincount(self.item, minlength=self.n_items)
+
+    def vote_share(self) -> np.ndarray:
+        """Per item: the share of its annotators who chose it."""
+        yes, total = self.counts()
+        return yes / np.maximum(total, 1)
+
+    def majority(self, min_votes: int | None = None) -> np.ndarray:
+        """Per item: 1 when at least ``min_votes`` annotators chose it (default: more than half)."""
+        yes, total = self.counts()
+        return (2 * yes > total if min_votes is None else yes >= min_votes).astype(np.int8)
+
+    def by_task(self) -> Iterator[tuple[int, slice, VoteTable]]:
+        """Per task: its number, its slice of the items, and its votes (items renumbered from 0)."""
+        order = np.argsort(self.item, kind="stable")
+        tasks, starts = np.unique(self.keys[:, 0], return_index=True)
+        bounds = [*starts.tolist(), self.n_items]
+        cuts = np.searchsorted(self.item[order], bounds)
+        for n, task in enumerate(tasks.tolist()):
+            votes = order[cuts[n]:cuts[n + 1]]
+            items = slice(bounds[n], bounds[n + 1])
+            yield task, items, VoteTable(self.keys[items], self.workers, self.item[votes] - bounds[n],
+                                         self.worker[votes], self.label[votes])
+
+    def without(self, workers: set[str]) -> VoteTable:
+        """The same items (every one kept, some maybe without votes) less the votes of ``workers``."""
+        drop = np.isin(self.worker, [i for i, w in enumerate(self.workers) if w in workers])
+        keep = ~drop
+        return VoteTable(self.keys, self.workers, self.item[keep], self.worker[keep], self.label[keep])
+
+
+@dataclass(frozen=True)
+class DawidSkene:
+    """A fitted two-class Dawid–Skene model.
+
+    ``posterior[i]``: P(item i is preferred); ``prior``: (P(not), P(preferred)); ``errors[w, l, c]``:
+    P(worker w votes l | true class c), as crowd-kit's ``errors_``.
+    """
+
+    posterior: np.ndarray
+    prior: np.ndarray
+    errors: np.ndarray
+    iterations: int
+
+    @property
+    def labels(self) -> np.ndarray:
+        """Most probable class per item (ties: not preferred, as crowd-kit's ``idxmax``)."""
+        return (self.posterior > 1 - self.posterior).astype(np.int8)
+
+    @property
+    def sensitivity(self) -> np.ndarray:
+        """Per worker: P(votes preferred | preferred)."""
+        return self.errors[:, 1, 1]
+
+    @property
+    def specificity(self) -> np.ndarray:
+        """Per worker: P(votes not preferred | not preferred)."""
+        return self.errors[:, 0, 0]
+
+
+def dawid_skene(table: VoteTable, n_iter: int = DEFAULT_ITERATIONS, tol: float = DEFAULT_TOLERANCE) -> DawidSkene:
+    """Fit Dawid–Skene by EM on every vote of ``table`` at once (crowd-kit's algorithm, vectorised)."""
+    columns = 2 * table.worker + table.label  # one column per (worker, vote)
+    onehot = sparse.csr_matrix((np.ones(len(columns)), (table.item, columns)),
+                               shape=(table.n_items, 2 * table.n_workers))
+    onehot_t = onehot.T.tocsr()
+    n_votes = max(len(columns), 1)
+    per_item = np.asarray(onehot.sum(axis=1)).reshape(-1)
+    share = np.asarray(onehot[:, 1::2].sum(axis=1)).reshape(-1) / np.maximum(per_item, 1)
+    probas = np.column_stack([1 - share, share])  # the majority-vote start
+    prior = probas.mean(axis=0) if len(probas) else np.full(2, 0.5)
+    errors = _m_step(onehot_t, probas, table.n_workers)
+    loss, iterations = -np.inf, 0
+    for iterations in range(1, n_iter + 1):  # noqa: B007 - the count is the fit's result
+        probas = _e_step(onehot, prior, errors)
+        prior = probas.mean(axis=0)
+        errors = _m_step(onehot_t, probas, table.n_workers)
+        new_loss = _evidence_lower_bound(onehot, per_item, probas, prior, errors) / n_votes
+        if new_loss - loss < tol:
+            break
+        loss = new_loss
+    return DawidSkene(np.clip(probas[:, 1], EPS, None), prior, errors, iterations)
+
+
+def _m_step(onehot_t: sparse.csr_matrix, probas: np.ndarray, n_workers: int) -> np.ndarray:
+    counts = np.clip((onehot_t @ probas).reshape(n_workers, 2, 2), EPS, None)
+    return counts / counts.sum(axis=1, keepdims=True)
+
+
+def _e_step(onehot: sparse.csr_matrix, prior: np.ndarray, errors: np.ndarray) -> np.ndarray:
+    log_likelihood = np.log2(np.clip(prior, EPS, None)) + onehot @ np.log2(errors.reshape(-1, 2))
+    gap = np.clip(log_likelihood[:, 0] - log_likelihood[:, 1], -1000.0, 1000.0)
+    # two classes: crowd-kit's shifted and normalised exp2, written as logistic functions of the gap
+    return np.column_stack([1.0 / (1.0 + np.exp2(-gap)), 1.0 / (1.0 + np.exp2(gap))])
+
+
+def _evidence_lower_bound(onehot: sparse.csr_matrix, per_item: np.ndarray, probas: np.ndarray, prior: np.ndarray,
+                          errors: np.ndarray) -> float:
+    expected = onehot @ np.log(errors.reshape(-1, 2)) + per_item[:, None] * np.log(np.clip(prior, EPS, None))
+    clipped = np.clip(probas, EPS, None)
+    return float((probas * expected).sum() - (np.log(clipped) * clipped).sum())
+
+
+def aggregate(table: VoteTable, method: str, min_votes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per item: (label, p_preferred) by ``majority`` (>= ``min_votes``; p = vote share) or ``dawid-skene``."""
+    if method == "majority":
+        return table.majority(min_votes), table.vote_share()
+    if method == "dawid-skene":
+        fit = dawid_skene(table)
+        return fit.labels, fit.posterior
+    raise ValueError(f"unknown aggregation {method!r}; expected one of {', '.join(AGGREGATIONS)}")
+
+
+def nested(keys: np.ndarray, values: np.ndarray) -> dict[int, dict[int, dict[int, float]]]:
+    """``{task: {image_id: {ann_id: value}}}`` from item keys and one value per item."""
+    out: dict[int, dict[int, dict[int, float]]] = {}
+    for (task, image_id, ann_id), value in zip(keys.tolist(), values.tolist(), strict=True):
+        out.setdefault(task, {}).setdefault(image_id, {})[ann_id] = value
+    return out
+
+
+def least_agreed_share(ballots: Mapping[str, Mapping[int, int]]) -> float:
+    """The majority share of the least-agreed object of one (task, image): min over objects of max(k, n−k)/n.
+
+    1.0 when there are no objects or no votes (nothing left to settle).
+    """
+    yes: dict[int, int] = {}
+    total: dict[int, int] = {}
+    for ballot in ballots.values():
+        for ann, vote in ballot.items():
+            yes[ann] = yes.get(ann, 0) + int(vote)
+            total[ann] = total.get(ann, 0) + 1
+    return min((max(yes[a], total[a] - yes[a]) / total[a] for a in total), default=1.0)
