@@ -25,6 +25,7 @@ def job_json(store: Store, user_id: int, item: Item) -> dict:
             {
                 "id": o.id,
                 "category": names.get(o.category_id, {"name": f"class {o.category_id}"})["name"],
+                "supercategory": names.get(o.category_id, {}).get("supercategory"),
                 "crowd": bool(o.iscrowd),
                 "polygons": orjson.loads(o.polygons),
             }
