@@ -4,8 +4,9 @@ Each (row, setting, seed) result is one small JSON file ``OUT/runs/{row}/{settin
 written atomically, with a fingerprint of the inputs and of the row's hyperparameters; a rerun skips
 the results whose fingerprint still matches, so an interrupted run resumes where it stopped. The
 per-task predictions go to ``OUT/predictions/{row}/{setting}/seed{seed}/task_{t}_test.json`` (the
-format ``cocotasks evaluate`` reads). Training, data loading and prediction files come from
-``cocotasks.model``, AP@0.5 from ``cocotasks.evaluate``.
+format ``cocotasks evaluate`` reads). Every row is an estimator of core's contract
+(:mod:`cocotasks.estimator`); the splits come from :mod:`cocotasks.split`, AP@0.5 from
+:mod:`cocotasks.evaluate`.
 
 Reduced run from Python (e.g. for the demo report)::
 
@@ -41,16 +42,18 @@ from cocotasks.baselines.rows import (
 )
 from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tables
 from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.estimator import TaskEstimator
 from cocotasks.evaluate import evaluate_task
 from cocotasks.io.detections import read_detections
 from cocotasks.io.objects import read_split
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.split import SplitData, load_split
-from cocotasks.task_results import prediction_path, task_results
+from cocotasks.task_results import write_results
 
 RUN_FORMAT = "cocotasks-benchmark-run/1"
 REDUCED_ROWS = ("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion")
-RUN_ONLY_SETTINGS = ("seed", "device", "progress")  # estimator settings that do not change a result's meaning
+# estimator settings that do not change a result's meaning
+RUN_ONLY_SETTINGS = ("seed", "device", "progress", "warm_start")
 
 
 @dataclass(frozen=True)
@@ -131,15 +134,15 @@ def _split_image_ids(annotations: str | Path, split: str, loaded: dict[int, dict
 
 
 def _settings_of(row: Row, inputs: BenchmarkInputs) -> tuple[str, ...]:
-    """The settings a row runs in with these inputs (detections only with a detections file, or own boxes)."""
-    return tuple(s for s in row.settings if s == GT or row.own_boxes or inputs.detections is not None)
+    """The settings a row runs in with these inputs (those reading detections only with a detections file)."""
+    return tuple(s for s, reads in row.reads.items() if reads == GT or inputs.detections is not None)
 
 
 def load_data(inputs: BenchmarkInputs, rows: list[str]) -> LoadedData:
     """Check every input and load the splits, so that bad input fails before any training starts."""
-    needs_images = any(ROWS[r].own_boxes for r in rows)
+    needs_images = [r for r in rows if ROWS[r].needs_images]
     if needs_images and inputs.images is None:
-        raise CocoTasksError("row 'detector' trains on the pixels: give the images folder (--images DIR)")
+        raise CocoTasksError(f"row {needs_images[0]!r} learns from the pixels: give the images folder (--images DIR)")
     tasks = list(inputs.tasks) if inputs.tasks else None
     ground_truth = read_split(inputs.annotations, "test", tasks)
     tasks = sorted(ground_truth)
@@ -157,8 +160,8 @@ def load_data(inputs: BenchmarkInputs, rows: list[str]) -> LoadedData:
     test = {(GT, 0.0): load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks,
                                   images_dir=images)}
     if inputs.detections is not None:
-        for min_score in sorted({ROWS[r].min_detection_score for r in rows if DETECTIONS in ROWS[r].settings
-                                 and not ROWS[r].own_boxes}):
+        for min_score in sorted({ROWS[r].min_detection_score for r in rows
+                                 if DETECTIONS in ROWS[r].reads.values()}):
             test[(DETECTIONS, min_score)] = load_split(inputs.annotations, "test", features=inputs.features,
                                                        tasks=tasks, detections=inputs.detections,
                                                        min_score=min_score)
@@ -182,7 +185,7 @@ def _plain(value: object) -> object:
 
 def row_fingerprint(row: str, options: EstimatorOptions, input_stats: list[list]) -> str:
     """Hash of the inputs and of the row's hyperparameters: a stored result is reused only when it matches."""
-    settings = {k: _plain(v) for k, v in sorted(vars(make_estimator(row, 0, options)).items())
+    settings = {k: _plain(v) for k, v in sorted(make_estimator(row, 0, options).get_params().items())
                 if k not in RUN_ONLY_SETTINGS}
     payload = orjson.dumps({"row": row, "settings": settings, "inputs": input_stats},
                            option=orjson.OPT_SORT_KEYS, default=str)
@@ -202,15 +205,12 @@ def finished_run(path: Path, fingerprint: str) -> dict | None:
     return doc
 
 
-def setting_results(estimator: object, row: Row, data: SplitData) -> dict[int, list[dict]]:
-    """Per-task COCO results of a fitted row on one test setting (final score = task score × detection score).
+def setting_results(estimator: TaskEstimator, data: SplitData) -> dict[int, list[dict]]:
+    """Per-task COCO results of a fitted row on one test setting, without those scoring 0.
 
-    Candidates with final score 0 are left out (pick best class drops the other classes).
+    (Pick best class scores the other classes' candidates 0; they are left out.)
     """
-    if row.own_boxes:
-        return estimator.predict_results(data)
-    proba = estimator.predict_proba(data)
-    return {t: [r for r in task_results(data, proba[:, k], t) if r["score"] > 0] for k, t in enumerate(data.tasks)}
+    return {t: [r for r in rows if r["score"] > 0] for t, rows in estimator.predict_results(data).items()}
 
 
 def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict]]) -> dict[int, float | None]:
@@ -219,7 +219,7 @@ def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict
 
 
 def _test_data(data: LoadedData, row: Row, setting: str) -> SplitData:
-    if setting == GT or row.own_boxes:
+    if row.reads[setting] == GT:
         return data.test[(GT, 0.0)]
     return data.test[(DETECTIONS, row.min_detection_score)]
 
@@ -231,9 +231,8 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
     fit_seconds = time.perf_counter() - started
     for setting, path in pending:
         started = time.perf_counter()
-        results = setting_results(estimator, row, _test_data(data, row, setting))
-        for task, task_rows in results.items():
-            write_json_atomic(prediction_path(predictions_dir(out, row.name, setting, seed), task, "test"), task_rows)
+        results = setting_results(estimator, _test_data(data, row, setting))
+        write_results(results, predictions_dir(out, row.name, setting, seed), "test")
         ap = evaluate_results(data.ground_truth, results)
         scored = [v for v in ap.values() if v is not None]
         write_json_atomic(path, {
@@ -257,8 +256,8 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     else:
         rows = parse_rows(None)
         if inputs.images is None:
-            notes += [f"{r}: not run (needs the images, --images DIR)" for r in rows if ROWS[r].own_boxes]
-            rows = [r for r in rows if not ROWS[r].own_boxes]
+            notes += [f"{r}: not run (needs the images, --images DIR)" for r in rows if ROWS[r].needs_images]
+            rows = [r for r in rows if not ROWS[r].needs_images]
     if not seeds:
         raise CocoTasksError("--seeds: give at least one seed")
     options = options or EstimatorOptions()

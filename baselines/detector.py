@@ -27,6 +27,7 @@ from torchvision.ops import FrozenBatchNorm2d, MultiScaleRoIAlign
 from tqdm.auto import tqdm
 
 from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.estimator import TaskEstimator
 from cocotasks.split import SplitData
 from cocotasks.weights import require_weights_file
 
@@ -125,7 +126,7 @@ def load_image(path: Path) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float().div_(255.0)
 
 
-class TaskDetector:
+class TaskDetector(TaskEstimator):
     """One 1-class detector per task; ``predict_results`` gives per-task COCO results with ``category_id: 1``.
 
     Hyperparameters only in ``__init__``; ``fit`` stores each task's trained weights in ``state_dicts_``.

@@ -14,6 +14,7 @@ import pandas as pd
 
 from cocotasks.class_priors import class_priors
 from cocotasks.errors import CocoTasksError
+from cocotasks.estimator import CandidateScorer
 from cocotasks.split import SplitData
 
 MIN_DETECTION_SCORE = 0.1
@@ -26,7 +27,7 @@ def split_labels(data: SplitData) -> pd.DataFrame:
                          "preferred": (data.labels[rows, cols] > 0.5).astype(np.int64)})
 
 
-class PickBestClass:
+class PickBestClass(CandidateScorer):
     """Scores 1 for the candidates of the best-ranked class present in their image, 0 otherwise."""
 
     def __init__(self, min_score: float = MIN_DETECTION_SCORE) -> None:
@@ -41,7 +42,7 @@ class PickBestClass:
                              for task, group in ranked.groupby("task")}
         return self
 
-    def predict_proba(self, data: SplitData) -> np.ndarray:
+    def predict_scores(self, data: SplitData) -> np.ndarray:
         """``(n_objects, len(data.tasks))``: 1 where the candidate belongs to its image's winning class."""
         if not hasattr(self, "class_ranks_"):
             raise CocoTasksError("the estimator is not fitted yet")

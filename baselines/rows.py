@@ -1,19 +1,21 @@
 """The rows of the paper's Tables 2 and 3: name, paper label and figures, and the estimator each one fits.
 
-Every row answers to the estimator contract of ``cocotasks.model`` (``fit(train) -> self``, then
-``predict_proba(data)`` scores per candidate), except the object detector, which finds its own boxes
-(``predict_results(data)``, per-task COCO results). The learned rows are the presets of
-:mod:`cocotasks.model.presets`; this module adds the two rule-based rows and the paper's numbers.
+Every row builds an estimator of core's contract (:mod:`cocotasks.estimator`: ``fit(train) -> self``,
+``predict_results(test)`` per-task COCO results). The learned rows are the presets of
+``cocotasks.model``; this module adds the two rule-based rows and the paper's numbers.
 """
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from cocotasks.baselines.detector import TaskDetector
 from cocotasks.baselines.pick_best_class import MIN_DETECTION_SCORE, PickBestClass
 from cocotasks.errors import CocoTasksError
-from cocotasks.model import PRESETS, TABLE_ROWS, GGNNEstimator, TrainConfig, preset
+from cocotasks.estimator import TaskEstimator
+from cocotasks.model import TABLE_ROWS, GGNNEstimator, TrainConfig, preset
 from cocotasks.split import DETECTION_MIN_SCORE
 
 GT, DETECTIONS = "gt", "detections"
@@ -22,40 +24,85 @@ SETTING_LABELS = {GT: "ground-truth boxes", DETECTIONS: "detections"}
 
 
 @dataclass(frozen=True)
+class EstimatorOptions:
+    """Settings shared by every row of a run: device, progress bars, the detector's settings, and
+    ``training`` overrides of the learned rows' ``cocotasks.model.TrainConfig`` (e.g.
+    ``{"images_per_step": 8}``; applied on top of each preset)."""
+
+    device: str = "cpu"
+    progress: bool = False
+    detector: dict[str, object] = field(default_factory=dict)
+    training: dict[str, object] = field(default_factory=dict)
+
+
+Factory = Callable[[int, EstimatorOptions], TaskEstimator]
+
+
+def _detector(seed: int, options: EstimatorOptions) -> TaskEstimator:
+    return TaskDetector(seed=seed, device=options.device, progress=options.progress, **options.detector)
+
+
+def _pick_best_class(seed: int, options: EstimatorOptions) -> TaskEstimator:
+    return PickBestClass()
+
+
+def _learned(name: str, seed: int, options: EstimatorOptions) -> TaskEstimator:
+    model, training = preset(name)
+    overrides = dict(options.training)
+    if "epochs" in overrides and "learning_rates" not in overrides:  # keep each row's schedule, stretched
+        training = training.stretched(int(overrides.pop("epochs")))
+    if overrides:
+        training = TrainConfig.from_dict({**training.to_dict(), **overrides})
+    return GGNNEstimator(model=model, training=training, seed=seed, device=options.device,
+                         progress=options.progress)
+
+
+@dataclass(frozen=True)
 class Row:
     """One table row.
 
-    ``paper`` maps a setting to the paper's mAP@0.5 (Faster R-CNN detections); ``settings`` are the
-    columns it runs in; on detections its candidates are those scoring above ``min_detection_score``
-    (the paper prefilters at 0.1 for pick best class and the ranker); ``own_boxes``: the row finds its
-    own boxes (the detector); ``single_seed``: trained once, as in the paper.
+    ``paper`` maps a setting to the paper's mAP@0.5 (Faster R-CNN detections); ``make(seed, options)``
+    builds the row's estimator; ``reads`` maps each setting the row runs in to the test candidates it
+    is given there: the ground-truth boxes (``gt``) or the detections (``detections``, those scoring
+    above ``min_detection_score``: the paper prefilters at 0.1 for pick best class and the ranker).
+    The object detector reads the ground-truth split in the detections column, for it finds its own
+    boxes in the images. ``needs_images``: the row learns from the pixels; ``single_seed``: trained
+    once, as in the paper.
     """
 
     name: str
     label: str
     paper: dict[str, float]
-    settings: tuple[str, ...] = SETTINGS
+    make: Factory
+    reads: dict[str, str] = field(default_factory=lambda: {GT: GT, DETECTIONS: DETECTIONS})
     min_detection_score: float = DETECTION_MIN_SCORE
-    own_boxes: bool = False
+    needs_images: bool = False
     single_seed: bool = False
+
+    @property
+    def settings(self) -> tuple[str, ...]:
+        """The settings (table columns) the row runs in."""
+        return tuple(self.reads)
 
 
 def _row(name: str, gt: float | None, detections: float, **kwargs: object) -> Row:
     paper = {DETECTIONS: detections} if gt is None else {GT: gt, DETECTIONS: detections}
     label = kwargs.pop("label", None) or TABLE_ROWS[name]
-    return Row(name, label, paper, **kwargs)
+    make = kwargs.pop("make", None) or functools.partial(_learned, name)
+    return Row(name, label, paper, make, **kwargs)
 
 
 ROWS: dict[str, Row] = {row.name: row for row in (
-    _row("detector", None, 0.206, label="object detector", settings=(DETECTIONS,), own_boxes=True,
-         single_seed=True),
-    _row("pick-best-class", 0.386, 0.141, label="pick best class", min_detection_score=MIN_DETECTION_SCORE),
+    _row("detector", None, 0.206, label="object detector", make=_detector, reads={DETECTIONS: GT},
+         needs_images=True, single_seed=True),
+    _row("pick-best-class", 0.386, 0.141, label="pick best class", make=_pick_best_class,
+         min_detection_score=MIN_DETECTION_SCORE),
     _row("ranker", 0.564, 0.091, min_detection_score=MIN_DETECTION_SCORE),
     _row("classifier", 0.616, 0.288),
     _row("joint-classifier", 0.647, 0.302),
     _row("joint-classifier-class", 0.719, 0.301),
     _row("joint-ggnn-class", 0.763, 0.293),
-    _row("weighted-aggregation", None, 0.303, settings=(DETECTIONS,)),
+    _row("weighted-aggregation", None, 0.303, reads={DETECTIONS: DETECTIONS}),
     _row("proposed", 0.771, 0.318),
     _row("proposed-fusion", 0.742, 0.326),
     _row("no-visual", 0.589, 0.237),
@@ -65,18 +112,6 @@ TABLE2_ROWS = ("detector", "pick-best-class", "ranker", "classifier", "proposed-
 TABLE3_ROWS = ("classifier", "joint-classifier", "joint-classifier-class", "joint-ggnn-class",
                "weighted-aggregation", "proposed", "proposed-fusion", "no-visual", "no-visual-box")
 DEFAULT_ROWS = tuple(ROWS)
-
-
-@dataclass(frozen=True)
-class EstimatorOptions:
-    """Settings shared by every row of a run: device, progress bars, the detector's settings, and
-    ``training`` overrides of the learned rows' :class:`~cocotasks.model.train.TrainConfig` (e.g.
-    ``{"images_per_step": 8}``; applied on top of each preset)."""
-
-    device: str = "cpu"
-    progress: bool = False
-    detector: dict[str, object] = field(default_factory=dict)
-    training: dict[str, object] = field(default_factory=dict)
 
 
 def parse_rows(text: str | None) -> list[str]:
@@ -90,23 +125,11 @@ def parse_rows(text: str | None) -> list[str]:
     return names
 
 
-def make_estimator(name: str, seed: int, options: EstimatorOptions | None = None) -> object:
+def make_estimator(name: str, seed: int, options: EstimatorOptions | None = None) -> TaskEstimator:
     """A fresh, unfitted estimator of row ``name`` for ``seed``."""
-    options = options or EstimatorOptions()
-    if name == "detector":
-        return TaskDetector(seed=seed, device=options.device, progress=options.progress, **options.detector)
-    if name == "pick-best-class":
-        return PickBestClass()
-    if name not in PRESETS:
+    if name not in ROWS:
         raise CocoTasksError(f"unknown row {name!r}; valid rows: {', '.join(ROWS)}")
-    model, training = preset(name)
-    overrides = dict(options.training)
-    if "epochs" in overrides and "learning_rates" not in overrides:  # keep each row's schedule, stretched
-        training = training.stretched(int(overrides.pop("epochs")))
-    if overrides:
-        training = TrainConfig.from_dict({**training.to_dict(), **overrides})
-    return GGNNEstimator(model=model, training=training, seed=seed, device=options.device,
-                         progress=options.progress)
+    return ROWS[name].make(seed, options or EstimatorOptions())
 
 
 def rows_help() -> str:

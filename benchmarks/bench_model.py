@@ -112,7 +112,6 @@ def bench_quality(args: argparse.Namespace) -> None:
     from cocotasks.model.features import extract_features
     from cocotasks.model.presets import TABLE_ROWS, preset
     from cocotasks.split import load_split
-    from cocotasks.task_results import task_results
 
     rows = ["joint-classifier-class", "joint-ggnn-class", "weighted-aggregation", "proposed", "proposed-fusion"]
     root = Path(args.work)
@@ -140,8 +139,8 @@ def bench_quality(args: argparse.Namespace) -> None:
         for seed in range(args.seeds):
             est = GGNNEstimator(model=model, training=training, seed=seed).fit(train)
             for setting, data in tests.items():
-                proba = est.predict_proba(data)
-                aps = [evaluate_task(truth[t], task_results(data, proba[:, k], t)) for k, t in enumerate(data.tasks)]
+                results = est.predict_results(data)
+                aps = [evaluate_task(truth[t], results[t]) for t in data.tasks]
                 scores.setdefault((name, setting), []).append(float(np.mean([a for a in aps if a is not None])))
     print(f"{'row':32s} {'gt boxes':>16s} {'detections':>16s}")
     for name in rows:

@@ -17,6 +17,7 @@ from cocotasks.errors import input_error
 from cocotasks.io.detections import parse_detections
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import find_task_files, read_task_file
+from cocotasks.task_results import prediction_path
 
 PREFERRED = 1
 EVALUATION_COLUMNS = ["task", "name", "ap50", "images", "preferred"]
@@ -122,7 +123,7 @@ def evaluate_predictions(
     checked = []
     for task in wanted:
         gt = read_task_file(found[(task, split)])
-        pred_path = Path(predictions_dir) / f"task_{task}_{split}.json"
+        pred_path = prediction_path(predictions_dir, task, split)
         results = None
         if pred_path.exists():
             results = check_results(load_json(pred_path), {img["id"] for img in gt["images"]}, pred_path)

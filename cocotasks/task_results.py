@@ -1,4 +1,4 @@
-"""Per-task COCO results files ``task_{t}_{split}.json`` from scores on a split's candidates.
+"""Per-task COCO results ``task_{t}_{split}.json``: where they live, and how candidates' scores become them.
 
 Each result is ``{image_id, category_id: 1, bbox, score}`` for a candidate of an image in the task's
 list, with score = task score × detection score (the detection score is 1 on ground-truth boxes).
@@ -30,13 +30,17 @@ def task_results(data: SplitData, scores: np.ndarray, task: int) -> list[dict]:
             for i, b, s in zip(image_ids, boxes, final, strict=True)]
 
 
-def write_predictions(data: SplitData, proba: np.ndarray, directory: str | Path, split: str) -> list[Path]:
-    """Write one results file per task of ``data``; ``proba`` is ``(n_objects, len(data.tasks))``."""
-    if proba.shape != (data.n_objects, len(data.tasks)):
-        raise CocoTasksError(f"scores have shape {proba.shape}, expected {(data.n_objects, len(data.tasks))}")
-    if not np.isfinite(proba).all():
+def results_by_task(data: SplitData, scores: np.ndarray) -> dict[int, list[dict]]:
+    """COCO results of every task of ``data``; ``scores`` is ``(n_objects, len(data.tasks))``."""
+    if scores.shape != (data.n_objects, len(data.tasks)):
+        raise CocoTasksError(f"scores have shape {scores.shape}, expected {(data.n_objects, len(data.tasks))}")
+    if not np.isfinite(scores).all():
         raise CocoTasksError("scores contain NaN or infinite values")
-    results = {t: task_results(data, proba[:, k], t) for k, t in enumerate(data.tasks)}
+    return {t: task_results(data, scores[:, k], t) for k, t in enumerate(data.tasks)}
+
+
+def write_results(results: dict[int, list[dict]], directory: str | Path, split: str) -> list[Path]:
+    """Write one results file per task, ``directory/task_{t}_{split}.json``; returns their paths."""
     paths = []
     for task, rows in results.items():
         path = prediction_path(directory, task, split)

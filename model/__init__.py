@@ -5,14 +5,14 @@ deeper); the split they work on is core's :mod:`cocotasks.split`::
 
     from cocotasks.model import GGNNEstimator, preset             # every Table 2/3 learned row
     from cocotasks.split import load_split                        # one split as per-object arrays
-    from cocotasks.task_results import write_predictions          # task_{t}_{split}.json results
+    from cocotasks.task_results import write_results              # task_{t}_{split}.json files
 
     train = load_split("world/annotations", "train", features="world/features.h5")
     test = load_split("world/annotations", "test", features="world/features.h5",
                       detections="world/detections_test.json")        # or without: gt boxes
     model_cfg, train_cfg = preset("proposed-fusion")
     est = GGNNEstimator(model=model_cfg, training=train_cfg, seed=0).fit(train)
-    write_predictions(test, est.predict_proba(test), "out/predictions", "test")
+    write_results(est.predict_results(test), "out/predictions", "test")
 
 Modules: ``data`` (batches with segment ids), ``crops`` (square 1.2× crops), ``backbones``
 (torchvision weights, offline), ``features`` (extraction into core's feature file), ``ggnn``

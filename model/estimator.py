@@ -1,13 +1,14 @@
-"""The estimator every model answers to: ``fit(train_data) -> self``, ``predict_proba(data)``.
+"""The GGNN as an estimator of core's contract (:mod:`cocotasks.estimator`): ``fit``, ``predict_results``.
 
 ``GGNNEstimator(model=GGNNConfig(...), training=TrainConfig(...), seed=0)`` covers the GGNN, its
 ablations and the classifier and ranker baselines (see ``cocotasks.model.presets``). Learned state:
 ``modules_`` (one network, or one per task when ``model.joint`` is False), ``tasks_``,
 ``feature_dim_``, ``history_`` (mean training loss per epoch, per network), ``epochs_done_``.
-``predict_proba`` returns ``(n_objects, len(data.tasks))`` scores for the tasks of ``data``:
+``predict_scores`` returns ``(n_objects, len(data.tasks))`` scores for the tasks of ``data``:
 probabilities, fused with the auxiliary head when ``model.fusion``; for ``loss = "pairwise"`` the
 ranker's score 1 − (rank − 1) / n within each image. Detection scores are not multiplied in here
-(the prediction writer does that).
+(``predict_results`` does that). With ``warm_start=True``, ``fit`` continues a fitted estimator (e.g.
+one restored with :meth:`GGNNEstimator.load_state_dict`) for the epochs it has left.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import torch
 from torch import nn
 
 from cocotasks.errors import CocoTasksError
+from cocotasks.estimator import CandidateScorer
 from cocotasks.model.data import Batch, iter_batches
 from cocotasks.model.ggnn import GGNN, GGNNConfig
 from cocotasks.model.train import TrainConfig, make_optimizer, train_epoch
@@ -52,17 +54,19 @@ def rank_scores(values: np.ndarray, image_index: np.ndarray) -> np.ndarray:
     return out
 
 
-class GGNNEstimator:
+class GGNNEstimator(CandidateScorer):
     """The GGNN (or an ablation, or the classifier / ranker baselines) as a scikit-learn-style estimator."""
 
     def __init__(self, model: GGNNConfig | None = None, training: TrainConfig | None = None, seed: int = 0,
-                 device: str = "cpu", finetune: FinetuneConfig | None = None, progress: bool = False) -> None:
+                 device: str = "cpu", finetune: FinetuneConfig | None = None, progress: bool = False,
+                 warm_start: bool = False) -> None:
         self.model = model or GGNNConfig()
         self.training = training or TrainConfig()
         self.seed = seed
         self.device = device
         self.finetune = finetune
         self.progress = progress
+        self.warm_start = warm_start
 
     # -- building -------------------------------------------------------------------------------
     def _build(self, tasks: tuple[int, ...], feature_dim: int | None) -> None:
@@ -106,15 +110,14 @@ class GGNNEstimator:
             raise CocoTasksError("fine-tuning needs the images: load the split with an images directory")
 
     # -- the contract ---------------------------------------------------------------------------
-    def fit(self, train_data: SplitData, *, callback: Callable[[GGNNEstimator], None] | None = None,
-            resume: dict | None = None) -> GGNNEstimator:
-        """Train for ``training.epochs`` epochs (or the epochs left after ``resume``, a :meth:`state_dict`).
+    def fit(self, train_data: SplitData, *,
+            callback: Callable[[GGNNEstimator], None] | None = None) -> GGNNEstimator:
+        """Train for ``training.epochs`` epochs (with ``warm_start`` and a fitted estimator: the epochs left).
 
         ``callback(self)`` runs after every epoch (the train command saves a checkpoint there).
         """
         self._check_data(train_data)
-        if resume is not None:
-            self.load_state_dict(resume)
+        if self.warm_start and hasattr(self, "modules_"):
             if self.tasks_ != train_data.tasks or self.feature_dim_ != train_data.feature_dim:
                 raise CocoTasksError(f"cannot resume: the saved model has tasks {list(self.tasks_)} and "
                                      f"{self.feature_dim_}-d features, the data {list(train_data.tasks)} and "
@@ -140,7 +143,7 @@ class GGNNEstimator:
         return self
 
     @torch.no_grad()
-    def predict_proba(self, data: SplitData) -> np.ndarray:
+    def predict_scores(self, data: SplitData) -> np.ndarray:
         """Scores ``(n_objects, len(data.tasks))`` for the tasks of ``data`` (all learned by ``fit``)."""
         if not hasattr(self, "modules_"):
             raise CocoTasksError("the estimator is not fitted yet")
@@ -194,14 +197,14 @@ class GGNNEstimator:
         self.epochs_done_ = int(state["epochs_done"])
 
     @classmethod
-    def from_state_dict(cls, state: dict, device: str = "cpu") -> GGNNEstimator:
-        """Rebuild a fitted estimator from :meth:`state_dict` output."""
+    def from_state_dict(cls, state: dict, device: str = "cpu", warm_start: bool = False) -> GGNNEstimator:
+        """Rebuild a fitted estimator from :meth:`state_dict` output (``warm_start``: to train it on)."""
         finetune = None
         if state.get("finetune") is not None:
             from cocotasks.model.finetune import FinetuneConfig
 
             finetune = FinetuneConfig.from_dict(state["finetune"])
         estimator = cls(GGNNConfig.from_dict(state["model"]), TrainConfig.from_dict(state["training"]),
-                        seed=int(state["seed"]), device=device, finetune=finetune)
+                        seed=int(state["seed"]), device=device, finetune=finetune, warm_start=warm_start)
         estimator.load_state_dict(state)
         return estimator

@@ -31,7 +31,7 @@ def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, fea
     from cocotasks.model.checkpoints import load_checkpoint
     from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.split import load_split
-    from cocotasks.task_results import write_predictions
+    from cocotasks.task_results import write_results
 
     state = load_checkpoint(checkpoint)
     finetuned = state.get("finetune") is not None
@@ -46,6 +46,6 @@ def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, fea
     data = load_split(annotations_dir, split, features=cache, tasks=state["tasks"], detections=detections,
                       images_dir=images_dir if finetuned else None)
     estimator = GGNNEstimator.from_state_dict(state, device=device)
-    paths = write_predictions(data, estimator.predict_proba(data), out_dir, split)
+    paths = write_results(estimator.predict_results(data), out_dir, split)
     where = "detections" if detections else "ground-truth boxes"
     click.echo(f"{Path(out_dir)}: {len(paths)} task file(s) on {data.n_objects} {where} of {data.n_images} images")

@@ -63,14 +63,14 @@ def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str
     data = load_split(config.annotations, "train", features=cache,
                       tasks=config.tasks, images_dir=config.images if config.finetune else None)
     estimator = GGNNEstimator(config.model, config.training, seed=run["seed"], device=run["device"],
-                              finetune=config.finetune, progress=True)
-    resume = None
+                              finetune=config.finetune, progress=True, warm_start=True)
     last = latest_checkpoint(out_dir)
     if last is not None:
-        resume = load_checkpoint(last)
-        if _identity(resume["run"]) != _identity(run):
+        saved = load_checkpoint(last)
+        if _identity(saved["run"]) != _identity(run):
             raise input_error(last, "run", "this run directory was trained with other settings; use another --out")
-        click.echo(f"resuming from {last} (epoch {resume['epochs_done']})")
+        estimator.load_state_dict(saved)
+        click.echo(f"resuming from {last} (epoch {saved['epochs_done']})")
     log = out_dir / "training_log.json"
 
     def after_epoch(est: GGNNEstimator) -> None:
@@ -81,7 +81,7 @@ def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str
                           indent=True)
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    estimator.fit(data, callback=after_epoch, resume=resume)
+    estimator.fit(data, callback=after_epoch)
     click.echo(f"trained {len(data.tasks)} task(s) on {data.n_images} images, {data.n_objects} objects")
 
 

@@ -82,7 +82,7 @@ def test_ranker_rank_scores_times_detection_scores(small_world: Path) -> None:
     test = data.test[(DETECTIONS, ROWS["ranker"].min_detection_score)]
     assert test.scores.min() > 0.1  # the paper's ranker prefilter
     ranker = make_estimator("ranker", 0).fit(data.train)
-    results = setting_results(ranker, ROWS["ranker"], test)[1]
+    results = setting_results(ranker, test)[1]
     by_box = {(r["image_id"], tuple(np.round(r["bbox"], 3))): r["score"] for r in results}
     for k in np.flatnonzero(test.member[:, 0]):
         image = int(test.image_ids[test.image_index[k]])

@@ -49,13 +49,13 @@ def test_only_the_best_class_present_is_kept() -> None:
         [(TABLE, 0, 1.0), (CUP, 0, 1.0)],                    # table; the cup is never ranked
         [(CUP, 0, 1.0)],                                       # nothing kept
     ])
-    proba = PickBestClass().fit(TRAIN).predict_proba(test)
+    proba = PickBestClass().fit(TRAIN).predict_scores(test)
     assert proba[:, 0].tolist() == [0, 1, 1, 1, 0, 0]
 
 
 def test_low_confidence_detections_do_not_count() -> None:
     test = make_split([[(CHAIR, 0, 0.05), (TABLE, 0, 0.1), (TABLE, 0, 0.9)]])
-    proba = PickBestClass().fit(TRAIN).predict_proba(test)
+    proba = PickBestClass().fit(TRAIN).predict_scores(test)
     assert proba[:, 0].tolist() == [0, 1, 1]
 
 
@@ -67,8 +67,8 @@ def test_images_outside_the_task_do_not_count_in_training() -> None:
 
 def test_unfitted_and_unknown_tasks_are_errors() -> None:
     with pytest.raises(CocoTasksError, match="not fitted"):
-        PickBestClass().predict_proba(TRAIN)
+        PickBestClass().predict_scores(TRAIN)
     other = make_split([[(CHAIR, 0, 1.0)]])
     other = SplitData(**{**other.__dict__, "tasks": (7,)})
     with pytest.raises(CocoTasksError, match=r"tasks \[7\]"):
-        PickBestClass().fit(TRAIN).predict_proba(other)
+        PickBestClass().fit(TRAIN).predict_scores(other)

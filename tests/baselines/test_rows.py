@@ -8,6 +8,7 @@ from cocotasks.baselines.detector import TaskDetector
 from cocotasks.baselines.pick_best_class import PickBestClass
 from cocotasks.baselines.rows import ROWS, TABLE2_ROWS, TABLE3_ROWS, EstimatorOptions, make_estimator, parse_rows
 from cocotasks.errors import CocoTasksError
+from cocotasks.estimator import TaskEstimator
 from cocotasks.model.estimator import GGNNEstimator
 
 
@@ -25,8 +26,9 @@ def test_estimators_answer_to_the_contract() -> None:
     options = EstimatorOptions(detector={"iterations": 3})
     for name in ROWS:
         estimator = make_estimator(name, seed=2, options=options)
-        assert hasattr(estimator, "fit")
-        assert hasattr(estimator, "predict_results" if ROWS[name].own_boxes else "predict_proba")
+        assert isinstance(estimator, TaskEstimator)
+        assert type(estimator).fit is not TaskEstimator.fit
+        assert type(estimator).predict_results is not TaskEstimator.predict_results
     assert isinstance(make_estimator("detector", 2, options), TaskDetector)
     assert make_estimator("detector", 2, options).iterations == 3
     assert isinstance(make_estimator("pick-best-class", 0), PickBestClass)

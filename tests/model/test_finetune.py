@@ -23,20 +23,20 @@ STEPS = TrainConfig(epochs=1, learning_rates=(0.01,), images_per_step=4)
 
 def test_finetuning_updates_the_backbone_but_not_batchnorm_statistics(image_world: Path) -> None:
     train = load_split(image_world / "annotations", "train", images_dir=image_world / "images")
-    est = GGNNEstimator(training=STEPS, finetune=TINY, seed=0)
+    est = GGNNEstimator(training=STEPS, finetune=TINY, seed=0, warm_start=True)
     est._build(train.tasks, None)
     before = {k: v.clone() for k, v in est.modules_[0].backbone.state_dict().items()}
-    est.fit(train, resume=est.state_dict())
+    est.fit(train)  # warm start: goes on from the network built above
     after = est.modules_[0].backbone.state_dict()
     # the last convolution (next to the GGNN) learns; a random deep start passes little gradient further
     assert not torch.equal(before["features.18.0.weight"], after["features.18.0.weight"])
     stats = [k for k in before if k.endswith("running_mean")]
     assert stats and all(torch.equal(before[k], after[k]) for k in stats)
     test = load_split(image_world / "annotations", "test", images_dir=image_world / "images")
-    proba = est.predict_proba(test)
+    proba = est.predict_scores(test)
     assert proba.shape == (test.n_objects, 3) and np.isfinite(proba).all()
     restored = GGNNEstimator.from_state_dict(est.state_dict())
-    assert np.allclose(restored.predict_proba(test), proba, atol=1e-6)
+    assert np.allclose(restored.predict_scores(test), proba, atol=1e-6)
 
 
 def test_finetuning_needs_images_and_visual_input(image_world: Path) -> None:

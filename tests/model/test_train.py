@@ -92,11 +92,11 @@ def test_same_seed_same_model_and_loss_goes_down(splits: tuple) -> None:
     a = GGNNEstimator(training=FAST, seed=1).fit(train)
     b = GGNNEstimator(training=FAST, seed=1).fit(train)
     assert a.history_ == b.history_
-    pa, pb = a.predict_proba(test), b.predict_proba(test)
+    pa, pb = a.predict_scores(test), b.predict_scores(test)
     assert np.array_equal(pa, pb) and pa.shape == (test.n_objects, 3)
     assert ((pa > 0) & (pa < 1)).all()
     c = GGNNEstimator(training=FAST, seed=2).fit(train)
-    assert not np.array_equal(pa, c.predict_proba(test))
+    assert not np.array_equal(pa, c.predict_scores(test))
     long = GGNNEstimator(training=replace(FAST, epochs=6, learning_rates=(0.05,) * 6), seed=1).fit(train)
     assert long.history_[-1][0] < long.history_[0][0]
 
@@ -107,13 +107,21 @@ def test_resume_gives_the_uninterrupted_result(splits: tuple) -> None:
     states = []
     GGNNEstimator(training=FAST, seed=3).fit(train, callback=lambda e: states.append(e.state_dict()))
     first_epoch = {**states[0], "modules": states[0]["modules"], "optimizers": states[0]["optimizers"]}
-    resumed = GGNNEstimator(training=FAST, seed=3).fit(train, resume=first_epoch)
+    resumed = GGNNEstimator(training=FAST, seed=3, warm_start=True)
+    resumed.load_state_dict(first_epoch)
+    assert resumed.epochs_done_ == 1
+    resumed.fit(train)
     assert resumed.history_ == full.history_
-    assert np.array_equal(resumed.predict_proba(test), full.predict_proba(test))
+    assert np.array_equal(resumed.predict_scores(test), full.predict_scores(test))
     restored = GGNNEstimator.from_state_dict(full.state_dict())
-    assert np.array_equal(restored.predict_proba(test), full.predict_proba(test))
+    assert np.array_equal(restored.predict_scores(test), full.predict_scores(test))
+    cold = GGNNEstimator(training=FAST, seed=3)  # without warm_start, fit starts again from scratch
+    cold.load_state_dict(first_epoch)
+    assert cold.fit(train).history_ == full.history_
+    wrong = GGNNEstimator(training=FAST, seed=3, warm_start=True)
+    wrong.load_state_dict(first_epoch)
     with pytest.raises(CocoTasksError, match="cannot resume"):
-        GGNNEstimator(training=FAST, seed=3).fit(train.select_tasks([1, 2]), resume=first_epoch)
+        wrong.fit(train.select_tasks([1, 2]))
 
 
 def test_one_image_per_step_is_the_authors_scheme(splits: tuple) -> None:
@@ -128,8 +136,8 @@ def test_single_task_models_and_predict_on_fewer_tasks(splits: tuple) -> None:
     est = GGNNEstimator(model=model, training=FAST).fit(train)
     assert len(est.modules_) == 3 and len(est.history_[0]) == 3
     only3 = test.select_tasks([3])
-    full = est.predict_proba(test)
-    part = est.predict_proba(only3)
+    full = est.predict_scores(test)
+    part = est.predict_scores(only3)
     assert part.shape == (only3.n_objects, 1)
     rows = np.searchsorted(test.object_ids, only3.object_ids)
     assert np.allclose(part[:, 0], full[rows, test.task_column(3)])
@@ -140,7 +148,7 @@ def test_every_table_row_fits_and_predicts(splits: tuple) -> None:
     assert set(PRESETS) == set(TABLE_ROWS)
     short = TrainConfig(epochs=1, learning_rates=(0.01,), images_per_step=16)
     for name, model in PRESETS.items():
-        proba = GGNNEstimator(model=model, training=short).fit(train).predict_proba(test)
+        proba = GGNNEstimator(model=model, training=short).fit(train).predict_scores(test)
         assert proba.shape == (test.n_objects, 3) and np.isfinite(proba).all(), name
 
 
@@ -148,7 +156,7 @@ def test_fusion_averages_main_and_auxiliary(splits: tuple) -> None:
     train, test = splits
     est = GGNNEstimator(training=FAST, seed=0).fit(train)
     fused = GGNNEstimator.from_state_dict({**est.state_dict(), "model": {**est.state_dict()["model"], "fusion": True}})
-    plain, both = est.predict_proba(test), fused.predict_proba(test)
+    plain, both = est.predict_scores(test), fused.predict_scores(test)
     assert not np.allclose(plain, both)
     module = est.modules_[0].eval()
     from cocotasks.model.data import make_batch
@@ -161,12 +169,12 @@ def test_fusion_averages_main_and_auxiliary(splits: tuple) -> None:
 def test_unfitted_and_mismatched_use_is_refused(splits: tuple) -> None:
     train, test = splits
     with pytest.raises(CocoTasksError, match="not fitted"):
-        GGNNEstimator().predict_proba(test)
+        GGNNEstimator().predict_scores(test)
     no_features = replace(train, features=None)
     with pytest.raises(CocoTasksError, match="needs features"):
         GGNNEstimator(training=FAST).fit(no_features)
     est = GGNNEstimator(model=GGNNConfig(visual_input="none", aux_loss=False), training=FAST).fit(no_features)
-    assert est.predict_proba(replace(test, features=None)).shape == (test.n_objects, 3)
+    assert est.predict_scores(replace(test, features=None)).shape == (test.n_objects, 3)
 
 
 def test_stretched_schedule_holds_the_first_rate_longer():
