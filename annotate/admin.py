@@ -12,7 +12,6 @@ from flask import Blueprint, render_template, request, send_file
 from cocotasks.annotate.auth import admin_required
 from cocotasks.annotate.context import get_db
 from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, export_campaign
-from cocotasks.errors import CocoTasksError
 
 bp = Blueprint("admin", __name__, url_prefix="/admin")
 
@@ -29,17 +28,19 @@ def overview():
 def export():
     """The export (task files, raw votes, completion) as one zip download."""
     store = get_db()
-    try:
-        min_votes = int(request.form.get("min_votes", DEFAULT_MIN_VOTES))
-        with tempfile.TemporaryDirectory(prefix="cocotasks-export-") as tmp:
-            summary = export_campaign(store, tmp, min_votes=min_votes)
-            buffer = io.BytesIO()
-            with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-                for path in summary["files"]:
-                    archive.write(path, Path(path).name)
-    except (ValueError, CocoTasksError) as exc:
+    k = store.annotators_per_item
+    raw = request.form.get("min_votes", str(DEFAULT_MIN_VOTES)).strip()
+    min_votes = int(raw) if raw.isascii() and raw.isdigit() else 0
+    if not 1 <= min_votes <= k:
+        error = f"Min votes must be a whole number between 1 and {k} (the annotators per item)."
         return render_template(
-            "admin.html", report=campaign_report(store), min_votes=DEFAULT_MIN_VOTES, error=str(exc)
+            "admin.html", report=campaign_report(store), min_votes=DEFAULT_MIN_VOTES, error=error
         ), 400
+    with tempfile.TemporaryDirectory(prefix="cocotasks-export-") as tmp:
+        summary = export_campaign(store, tmp, min_votes=min_votes)
+        buffer = io.BytesIO()
+        with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+            for path in summary["files"]:
+                archive.write(path, Path(path).name)
     buffer.seek(0)
     return send_file(buffer, mimetype="application/zip", as_attachment=True, download_name="cocotasks-export.zip")

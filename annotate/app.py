@@ -8,22 +8,28 @@ from pathlib import Path
 from typing import Any
 
 import orjson
-from flask import Flask, jsonify, redirect, request, url_for
+from flask import Flask
 from flask.json.provider import JSONProvider
-from flask_wtf.csrf import CSRFError, CSRFProtect
+from werkzeug.routing import IntegerConverter
 
-from cocotasks.annotate import admin, auth, views
-from cocotasks.annotate.context import STORE_KEY, current_user
+from cocotasks.annotate import admin, auth, guards, views
+from cocotasks.annotate.context import STORE_KEY
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.store import Store
+from cocotasks.annotate.submissions import MAX_ID
 from cocotasks.errors import CocoTasksError
 
 SECRET_ENV = "COCOTASKS_SECRET_KEY"
 DB_ENV = "COCOTASKS_DB"
 INSTANCE_ENV = "COCOTASKS_INSTANCE"
-PUBLIC_ENDPOINTS = {"auth.login", "static"}
 
-csrf = CSRFProtect()
+
+class IdConverter(IntegerConverter):
+    """``<int:...>`` in a URL: a non-negative integer a database can hold (larger ones match no route: 404)."""
+
+    def __init__(self, map, *args, **kwargs) -> None:
+        kwargs.setdefault("max", MAX_ID)
+        super().__init__(map, *args, **kwargs)
 
 
 class OrjsonProvider(JSONProvider):
@@ -66,37 +72,13 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     if not app.config.get("DATABASE_URL"):
         raise CocoTasksError(f"no database: pass --db URL, set ${DB_ENV} or DATABASE_URL in {instance / 'config.py'}")
     app.extensions[STORE_KEY] = Store.open(app.config["DATABASE_URL"], app.config["LEASE_SECONDS"])
-    csrf.init_app(app)
-
+    guards.install(app)
+    app.url_map.converters["int"] = IdConverter
     app.register_blueprint(auth.bp)
     app.register_blueprint(views.bp)
     app.register_blueprint(admin.bp)
-    app.before_request(_require_login)
-    app.register_error_handler(CSRFError, _csrf_failed)
     app.after_request(_security_headers)
     return app
-
-
-
-def wants_json() -> bool:
-    """Whether this request is an API call (answered in JSON rather than with pages)."""
-    return request.path.startswith("/api/")
-
-
-def _require_login():
-    if request.endpoint in PUBLIC_ENDPOINTS:
-        return None
-    if current_user() is None:
-        if wants_json():
-            return jsonify(error="login required"), 401
-        return redirect(url_for("auth.login", next=request.full_path.rstrip("?") if request.method == "GET" else None))
-    return None
-
-
-def _csrf_failed(error: CSRFError):
-    if wants_json():
-        return jsonify(error=f"CSRF check failed: {error.description}"), 400
-    return f"CSRF check failed: {error.description}. Reload the page and try again.", 400
 
 
 def _security_headers(response):

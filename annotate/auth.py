@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from urllib.parse import urlsplit
 
 from flask import Blueprint, abort, flash, redirect, render_template, request, session, url_for
 
 from cocotasks.annotate.context import current_user, get_db
+from cocotasks.annotate.guards import safe_next
 
 bp = Blueprint("auth", __name__)
 
@@ -23,7 +23,7 @@ def login():
             return render_template("login.html"), 401
         session.clear()  # no session fixation: a new session for the new identity
         session["user_id"] = user.id
-        return redirect(_safe_next(request.args.get("next")) or url_for("views.annotate"))
+        return redirect(safe_next(request.args.get("next")) or url_for("views.annotate"))
     return render_template("login.html")
 
 
@@ -32,16 +32,6 @@ def logout():
     """End the session."""
     session.clear()
     return redirect(url_for("auth.login"))
-
-
-def _safe_next(target: str | None) -> str | None:
-    """Only same-site relative paths are followed after login."""
-    if not target:
-        return None
-    parts = urlsplit(target)
-    if parts.scheme or parts.netloc or not target.startswith("/") or target.startswith("//"):
-        return None
-    return target
 
 
 def admin_required(view: Callable) -> Callable:

@@ -11,6 +11,8 @@ from sqlalchemy.exc import IntegrityError
 
 from cocotasks.annotate.db import lock_item, read_tx, sql, write_tx
 
+MAX_ID = 2**63 - 1  # the largest id a database integer holds
+
 
 class SubmitError(Exception):
     """A submission refused; ``status`` is the HTTP status the web app answers with."""
@@ -175,11 +177,14 @@ def _check_objects(chosen: list[int], selectable: set[int], image_id: int) -> No
         raise SubmitError(400, f"objects {foreign} are not selectable objects of image {image_id}")
 
 
+def is_id(value: object) -> bool:
+    """Whether ``value`` is an integer id a database can hold (0 to 2⁶³ - 1; not a bool)."""
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= MAX_ID
+
+
 def check_choice(selected: object, none_suitable: object) -> list[int]:
     """Check the shape of a choice: a list of integer ids, or an empty list with an explicit "none suitable"."""
-    if not isinstance(selected, list | tuple) or not all(
-        isinstance(a, int) and not isinstance(a, bool) for a in selected
-    ):
+    if not isinstance(selected, list | tuple) or not all(is_id(a) for a in selected):
         raise SubmitError(400, "selected must be a list of integer object ids")
     if not isinstance(none_suitable, bool):
         raise SubmitError(400, "none must be true or false")

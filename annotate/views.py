@@ -6,7 +6,7 @@ from flask import Blueprint, abort, jsonify, render_template, request, send_file
 
 from cocotasks.annotate.context import current_user, get_db
 from cocotasks.annotate.job_json import job_json
-from cocotasks.annotate.submissions import SubmitError
+from cocotasks.annotate.submissions import SubmitError, is_id
 
 bp = Blueprint("views", __name__)
 
@@ -41,7 +41,7 @@ def image(image_id: int):
     if path is None or not store.may_see_image(current_user(), image_id):
         abort(404)
     if not path.is_file():
-        abort(410, description=f"image file {path} is gone")
+        abort(410)
     response = send_file(path, max_age=3600, conditional=True)
     response.cache_control.public = False  # behind a login: browsers may keep it, shared caches not
     response.cache_control.private = True
@@ -76,7 +76,7 @@ def api_submit():
     if not isinstance(body, dict):
         return jsonify(error="expected a JSON object"), 400
     task, image_id = body.get("task"), body.get("image_id")
-    if not all(isinstance(v, int) and not isinstance(v, bool) for v in (task, image_id)):
+    if not (is_id(task) and is_id(image_id)):
         return jsonify(error="task and image_id must be integers"), 400
     try:
         result = get_db().submit(current_user().id, task, image_id, body.get("selected"), body.get("none", False))

@@ -30,11 +30,9 @@ def test_every_route_but_login_needs_a_login(app, browser):
         method = "POST" if "POST" in rule.methods else "GET"
         response = anonymous.client.open(path, method=method, json={})
         if path.startswith("/api/"):
-            assert response.status_code in (400, 401), path  # 400: the CSRF check comes first on POST
+            assert response.status_code == 401, path  # the session is checked before CSRF
         else:
-            assert response.status_code in (302, 400), path
-            if response.status_code == 302:
-                assert "/login" in response.headers["Location"]
+            assert response.status_code == 302 and "/login" in response.headers["Location"], path
     assert anonymous.client.get("/api/job/1/101").status_code == 401
     assert anonymous.client.get("/login").status_code == 200
 
