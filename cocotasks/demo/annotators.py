@@ -42,7 +42,8 @@ class WorldPanel:
         for key in ("seed", "annotators", "attributes"):
             if key not in doc:
                 raise input_error(path, key, "missing field (not a demo world?)")
-        panel = [Annotator(name, rate) for name, rate in doc["annotators"].items()]
+        kinds = doc.get("unreliable", {})
+        panel = [Annotator(name, rate, kinds.get(name, "careful")) for name, rate in doc["annotators"].items()]
         attributes = {int(k): Instance(v["category"], v["size"], v["material"], v["state"])
                       for k, v in doc["attributes"].items()}
         return cls(doc["seed"], panel, attributes)
@@ -51,6 +52,10 @@ class WorldPanel:
     def names(self) -> list[str]:
         """Annotator names, in panel order."""
         return [a.name for a in self.panel]
+
+    def truth(self, task: int, ann_ids: Sequence[int]) -> list[bool]:
+        """The hidden answer: whether a careful person would choose each of these objects of one image."""
+        return preferred(task, [self.attributes[a] for a in ann_ids])
 
     def votes(self, task: int, image_id: int, ann_ids: Sequence[int]) -> dict[str, dict[int, int]]:
         """The panel's votes on the given (non-crowd) objects of one image for ``task``."""

@@ -16,20 +16,33 @@ BORDER_ERROR = 0.3  # extra flip probability of an object right on the decision 
 BORDER_WIDTH = 0.08  # utility distance over which that extra error fades
 STRAY_CLICK = 0.1  # share of the error rate left for objects of classes useless for the task
 MAX_FLIP = 0.45
+UNRELIABLE_KINDS = ("random", "contrarian")  # clicks each object with probability 1/2; votes the opposite
+RANDOM_CLICK = 0.5
 
 
 @dataclass(frozen=True)
 class Annotator:
-    """One simulated annotator: a name (the key of the raw votes) and a base error rate."""
+    """One simulated annotator: a name (the key of the raw votes), a base error rate and a kind.
+
+    ``careful`` annotators err at their rate; a ``random`` clicker chooses each object with probability
+    1/2 whatever it is; a ``contrarian`` chooses the opposite of what a careful annotator would.
+    """
 
     name: str
     error_rate: float
+    kind: str = "careful"
 
 
-def make_panel(rng: np.random.Generator, size: int = 5) -> list[Annotator]:
-    """A panel of ``size`` annotators with error rates between 1 % and 7 %."""
-    rates = rng.uniform(0.01, 0.07, size)
-    return [Annotator(f"annotator_{k + 1}", round(float(r), 4)) for k, r in enumerate(rates)]
+def make_panel(rng: np.random.Generator, size: int = 5, unreliable: int = 0) -> list[Annotator]:
+    """``size`` careful annotators with error rates between 1 % and 7 %, then ``unreliable`` ones.
+
+    The unreliable ones take turns of :data:`UNRELIABLE_KINDS` (a random clicker, a contrarian, ...)
+    and are named like the others, so that their names do not give them away.
+    """
+    rates = rng.uniform(0.01, 0.07, size + unreliable)
+    return [Annotator(f"annotator_{k + 1}", round(float(r), 4),
+                      "careful" if k < size else UNRELIABLE_KINDS[(k - size) % len(UNRELIABLE_KINDS)])
+            for k, r in enumerate(rates)]
 
 
 def flip_probability(annotator: Annotator, task: int, gap: float, distractor: bool) -> float:
@@ -52,8 +65,12 @@ def cast_votes(rng: np.random.Generator, panel: Sequence[Annotator], task: int, 
     votes: dict[str, dict[int, int]] = {}
     for annotator in panel:
         flips = rng.random(len(ann_ids))
+        if annotator.kind == "random":
+            votes[annotator.name] = {int(a): int(f < RANDOM_CLICK) for a, f in zip(ann_ids, flips, strict=True)}
+            continue
+        opposite = annotator.kind == "contrarian"
         votes[annotator.name] = {
-            int(a): int(bool(t) != bool(f < flip_probability(annotator, task, g, d)))
+            int(a): int((bool(t) != bool(f < flip_probability(annotator, task, g, d))) != opposite)
             for a, t, g, d, f in zip(ann_ids, truth, gaps, distractor, flips, strict=True)
         }
     return votes

@@ -117,7 +117,7 @@ def _vote(seed: int, world: dict[int, WorldImage], lists: dict[tuple[int, str], 
     return votes
 
 
-def _check_arguments(out_dir: Path, images: int, seed: int, annotators: int) -> None:
+def _check_arguments(out_dir: Path, images: int, seed: int, annotators: int, unreliable: int) -> None:
     if seed < 0:
         raise CocoTasksError(f"--seed: must be a non-negative integer, got {seed}")
     if images < TEST_EVERY:
@@ -125,6 +125,8 @@ def _check_arguments(out_dir: Path, images: int, seed: int, annotators: int) -> 
                              f"got {images}")
     if annotators < 1:
         raise CocoTasksError(f"--annotators: must be at least 1, got {annotators}")
+    if unreliable < 0:
+        raise CocoTasksError(f"--unreliable: must be 0 or more, got {unreliable}")
     if out_dir.exists() and not out_dir.is_dir():
         raise CocoTasksError(f"{out_dir}: exists and is not a folder")
     if out_dir.is_dir() and any(out_dir.iterdir()) and not (out_dir / "world.json").is_file():
@@ -132,16 +134,18 @@ def _check_arguments(out_dir: Path, images: int, seed: int, annotators: int) -> 
 
 
 def generate_world(out_dir: str | Path, images: int | None = None, seed: int = 0, small: bool = False,
-                   annotators: int = 5, progress: bool = True) -> Path:
+                   annotators: int = 5, progress: bool = True, unreliable: int = 0) -> Path:
     """Write a demo world to ``out_dir`` and return that path.
 
-    ``images`` defaults to 1,500 (48 with ``small``). The same arguments always give the same files.
+    ``images`` defaults to 1,500 (48 with ``small``). ``annotators`` careful annotators vote on every
+    item, and ``unreliable`` more (a random clicker, a contrarian, in turns; see
+    :func:`~cocotasks.demo.panel.make_panel`). The same arguments always give the same files.
     Everything is written to a temporary folder first; a previous demo world in ``out_dir`` is replaced,
     other files there are left alone.
     """
     out_dir = Path(out_dir)
     count = images if images is not None else (SMALL_IMAGES if small else DEFAULT_IMAGES)
-    _check_arguments(out_dir, count, seed, annotators)
+    _check_arguments(out_dir, count, seed, annotators, unreliable)
     tasks = sorted(PREFERENCES)
     world: list[WorldImage] = []
     next_ann_id = 500_000
@@ -151,7 +155,7 @@ def generate_world(out_dir: str | Path, images: int | None = None, seed: int = 0
         world.append(img)
     by_id = {img.record["id"]: img for img in world}
     lists = _assign_tasks(seed, world, tasks)
-    panel = make_panel(np.random.default_rng([seed, 4]), annotators)
+    panel = make_panel(np.random.default_rng([seed, 4]), annotators, unreliable)
     votes = _vote(seed, by_id, lists, panel)
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
@@ -205,6 +209,7 @@ def _write(tmp: Path, world: list[WorldImage], by_id: dict[int, WorldImage],
         "format": "cocotasks-demo-world/1", "synthetic": True, "seed": seed, "images": count,
         "splits": {s: sum(img.split == s for img in world) for s in ("train", "test")},
         "annotators": {a.name: a.error_rate for a in panel},
+        "unreliable": {a.name: a.kind for a in panel if a.kind != "careful"},
         "tasks": list(summary.values()),
         "attributes": {str(ann): {"category": inst.category, "size": inst.size, "material": inst.material,
                                   "state": inst.state}

@@ -17,9 +17,12 @@ from cocotasks.io.jsonio import load_json
               help=f"Number of images over both splits (default {DEFAULT_IMAGES}; {SMALL_IMAGES} with --small).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Random seed; the same seed gives the same files.")
 @click.option("--small", is_flag=True, help=f"A small world of {SMALL_IMAGES} images for tests (seconds).")
-@click.option("--annotators", type=int, default=5, show_default=True, help="Simulated annotators voting per image.")
+@click.option("--annotators", type=int, default=5, show_default=True, help="Careful annotators voting per image.")
+@click.option("--unreliable", type=int, default=0, show_default=True,
+              help="Unreliable annotators added to the panel, in turns a random clicker and a contrarian.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def demo_world(out_dir: str, images: int | None, seed: int, small: bool, annotators: int, quiet: bool) -> None:
+def demo_world(out_dir: str, images: int | None, seed: int, small: bool, annotators: int, unreliable: int,
+               quiet: bool) -> None:
     """Generate the synthetic demo world (COCO-format images, tasks, votes, detections).
 
     Writes instances_train.json, instances_val.json, images/, annotations/task_{t}_{split}.json,
@@ -28,7 +31,7 @@ def demo_world(out_dir: str, images: int | None, seed: int, small: bool, annotat
     """
     start = time.perf_counter()
     path = generate_world(out_dir, images=images, seed=seed, small=small, annotators=annotators,
-                          progress=not quiet)
+                          progress=not quiet, unreliable=unreliable)
     seconds = time.perf_counter() - start
     summary = load_json(path / "world.json")
     rows = summary["tasks"]
@@ -37,4 +40,4 @@ def demo_world(out_dir: str, images: int | None, seed: int, small: bool, annotat
     splits = summary["splits"]
     click.echo(f"demo world written to {path} in {seconds:.1f} s: {summary['images']} images "
                f"({splits['train']} train, {splits['test']} test), {len({r['task'] for r in rows})} tasks, "
-               f"{len(summary['annotators'])} annotators, agreement {spread}")
+               f"{len(summary['annotators'])} annotators ({len(summary['unreliable'])} unreliable), agreement {spread}")

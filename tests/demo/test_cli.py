@@ -23,10 +23,33 @@ def test_small_world_from_the_command_line(tmp_path: Path, capsys: pytest.Captur
     assert (out / "annotations" / "task_14_test.json").is_file()
 
 
+def test_unreliable_annotators_join_the_panel(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from cocotasks.agreement import majority_labels
+    from cocotasks.demo.annotators import WorldPanel
+    from cocotasks.io.jsonio import load_json
+    from cocotasks.io.votes import read_votes
+
+    out = tmp_path / "w"
+    main(["demo-world", "--out", str(out), "--images", "16", "--unreliable", "2", "--quiet"])
+    assert "7 annotators (2 unreliable)" in capsys.readouterr().out
+    doc = load_json(out / "world.json")
+    assert doc["unreliable"] == {"annotator_6": "random", "annotator_7": "contrarian"}
+    panel = WorldPanel.load(out)
+    assert [a.kind for a in panel.panel] == ["careful"] * 5 + ["random", "contrarian"]
+    votes, contrary, total = read_votes(out / "votes_train.json"), 0, 0
+    for images in votes.values():
+        for ballots in images.values():
+            careful = majority_labels({0: {n: b for n, b in ballots.items() if n not in doc["unreliable"]}})
+            contrary += sum(ballots["annotator_7"][a] != v for a, v in careful.items())
+            total += len(careful)
+    assert contrary / total > 0.9  # the contrarian votes against the careful majority almost everywhere
+
+
 @pytest.mark.parametrize("args, message", [
     (["--images", "0"], "--images: must be at least 4 (one image in 4 is a test image), got 0"),
     (["--images", "5", "--annotators", "0"], "--annotators: must be at least 1"),
     (["--seed", "-3"], "--seed: must be a non-negative integer, got -3"),
+    (["--images", "5", "--unreliable", "-1"], "--unreliable: must be 0 or more, got -1"),
 ])
 def test_bad_numbers_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str], args, message) -> None:
     assert _run(["demo-world", "--out", str(tmp_path / "w"), *args]) == 2

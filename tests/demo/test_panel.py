@@ -28,3 +28,21 @@ def test_cast_votes_shape_and_determinism() -> None:
     assert set(first) == {"a", "b", "c"}
     assert all(set(v) == {5, 6, 7} and set(v.values()) <= {0, 1} for v in first.values())
     assert all(v[7] == 0 for v in first.values())  # a distractor is never picked
+
+
+def test_unreliable_kinds_take_turns_and_keep_the_careful_rates() -> None:
+    panel = make_panel(np.random.default_rng(0), 3, unreliable=3)
+    assert [a.kind for a in panel] == ["careful"] * 3 + ["random", "contrarian", "random"]
+    assert [a.error_rate for a in panel[:3]] == [a.error_rate for a in make_panel(np.random.default_rng(0), 3)]
+
+
+def test_random_clicker_and_contrarian_votes() -> None:
+    panel = [Annotator("careful", 0.0), Annotator("random", 0.0, "random"), Annotator("contrarian", 0.0, "contrarian")]
+    n = 2000
+    truth = [k % 3 == 0 for k in range(n)]
+    votes = cast_votes(np.random.default_rng(1), panel, 1, list(range(n)), truth, [math.inf] * n, [False] * n)
+    assert [votes["careful"][k] for k in range(n)] == [int(t) for t in truth]  # error rate 0: the truth
+    assert [votes["contrarian"][k] for k in range(n)] == [int(not t) for t in truth]
+    assert 0.45 < sum(votes["random"].values()) / n < 0.55
+    agree = sum(votes["random"][k] == int(t) for k, t in enumerate(truth)) / n
+    assert 0.45 < agree < 0.55  # the clicker ignores the image
