@@ -58,10 +58,14 @@ def gold_accuracy(gold_votes: VoteTable, answers: Mapping[tuple[int, int, int], 
             for w, name in enumerate(gold_votes.workers) if counted[w] > 0}
 
 
+def gold_flagged(gold: tuple[float, int] | None) -> bool:
+    """The gold half of :data:`FLAG_RULE`, for (gold accuracy, gold jobs)."""
+    return gold is not None and gold[1] >= MIN_GOLD_JOBS and gold[0] < GOLD_LIMIT
+
+
 def is_flagged(jobs: int, sensitivity: float, specificity: float, gold: tuple[float, int] | None) -> bool:
     """The rule of :data:`FLAG_RULE`."""
-    chance = jobs >= MIN_JOBS and sensitivity + specificity <= CHANCE_LIMIT
-    return chance or (gold is not None and gold[1] >= MIN_GOLD_JOBS and gold[0] < GOLD_LIMIT)
+    return (jobs >= MIN_JOBS and sensitivity + specificity <= CHANCE_LIMIT) or gold_flagged(gold)
 
 
 def quality_table(table: VoteTable, gold: Mapping[str, tuple[float, int]] | None = None,
