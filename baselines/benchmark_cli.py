@@ -6,10 +6,10 @@ import click
 import torch
 
 from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
-from cocotasks.baselines.detector import DEFAULT_BACKBONE_WEIGHTS
 from cocotasks.baselines.rows import EstimatorOptions, parse_rows, rows_help
 from cocotasks.cli_options import parse_task_numbers, tasks_option
 from cocotasks.errors import CocoTasksError
+from cocotasks.weights import DEFAULT_WEIGHTS
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -49,7 +49,7 @@ def parse_seeds(text: str) -> list[int]:
               help="Training iterations of each task's detector.")
 @click.option("--detector-size", default=320, show_default=True, type=click.IntRange(32),
               help="Shorter image side for the detector (the paper's Faster R-CNN: 800).")
-@click.option("--detector-weights", default=DEFAULT_BACKBONE_WEIGHTS, show_default=True,
+@click.option("--detector-weights", default=DEFAULT_WEIGHTS, show_default=True,
               help="torchvision weights naming the detector's backbone, e.g. ResNet101_Weights.IMAGENET1K_V2.")
 @click.option("--threads", type=click.IntRange(1), default=None,
               help="torch CPU threads (default: torch's choice; 1 is fastest on a busy shared machine).")

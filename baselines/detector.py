@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 import torch
 from torch import nn
-from torchvision.models import MobileNet_V2_Weights, WeightsEnum, get_weight, mobilenet_v2
+from torchvision.models import mobilenet_v2
 from torchvision.models.detection import FasterRCNN
 from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.backbone_utils import resnet_fpn_backbone
@@ -29,10 +29,8 @@ from tqdm.auto import tqdm
 from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.estimator import TaskEstimator
 from cocotasks.split import SplitData
-from cocotasks.weights import require_weights_file
+from cocotasks.weights import DEFAULT_WEIGHTS, architecture_of, require_weights_file, weights_named
 
-DEFAULT_BACKBONE_WEIGHTS = "MobileNet_V2_Weights.IMAGENET1K_V1"
-RESNET_ARCHITECTURES = {"ResNet50_Weights": "resnet50", "ResNet101_Weights": "resnet101"}
 MOBILENET_BLOCKS = 14  # MobileNetV2's blocks up to stride 16 (96 channels): small objects keep a few cells
 MOBILENET_CHANNELS = 128  # those features are mapped to this many channels before the heads
 MOBILENET_HEAD_SIZE = 256
@@ -67,15 +65,7 @@ def detector_images(data: SplitData) -> dict[int, list[DetectorImage]]:
     return out
 
 
-def weights_named(name: str) -> WeightsEnum:
-    """The torchvision weights called ``name`` (e.g. ``"MobileNet_V2_Weights.IMAGENET1K_V1"``)."""
-    try:
-        return get_weight(name)
-    except (ValueError, KeyError, AttributeError) as exc:
-        raise CocoTasksError(f"backbone weights {name!r}: not a torchvision weights name") from exc
-
-
-def build_detector(backbone_weights: str = DEFAULT_BACKBONE_WEIGHTS, pretrained: bool = True,
+def build_detector(backbone_weights: str = DEFAULT_WEIGHTS, pretrained: bool = True,
                    min_size: int = 320, max_size: int = 512, score_threshold: float = 0.02,
                    detections_per_image: int = 128, trainable_layers: int = 5, proposals: int = 300,
                    rois_per_image: int = 64) -> FasterRCNN:
@@ -86,8 +76,8 @@ def build_detector(backbone_weights: str = DEFAULT_BACKBONE_WEIGHTS, pretrained:
     ``proposals`` (RPN boxes kept per image) and ``rois_per_image`` (sampled for the box head in training)
     are small for CPU speed; torchvision's defaults are 2000/1000 and 512.
     """
-    kind = backbone_weights.split(".")[0]
     named = weights_named(backbone_weights)
+    architecture = architecture_of(named)
     if pretrained:
         require_weights_file(named)
     weights = named if pretrained else None
@@ -97,13 +87,10 @@ def build_detector(backbone_weights: str = DEFAULT_BACKBONE_WEIGHTS, pretrained:
               "box_score_thresh": score_threshold, "box_detections_per_img": detections_per_image,
               "rpn_post_nms_top_n_train": proposals, "rpn_post_nms_top_n_test": proposals,
               "box_batch_size_per_image": rois_per_image}
-    if kind in RESNET_ARCHITECTURES:
-        backbone = resnet_fpn_backbone(backbone_name=RESNET_ARCHITECTURES[kind], weights=weights,
+    if architecture.family == "resnet":
+        backbone = resnet_fpn_backbone(backbone_name=architecture.name, weights=weights,
                                        trainable_layers=trainable_layers)
         return FasterRCNN(backbone, num_classes=2, **common)
-    if not isinstance(named, MobileNet_V2_Weights):
-        raise CocoTasksError(f"backbone weights {backbone_weights}: supported are MobileNet_V2_Weights, "
-                             f"{', '.join(RESNET_ARCHITECTURES)}")
     features = mobilenet_v2(weights=weights, norm_layer=FrozenBatchNorm2d).features[:MOBILENET_BLOCKS]
     for block in features[: max(len(features) - trainable_layers, 0)]:
         block.requires_grad_(False)
@@ -132,7 +119,7 @@ class TaskDetector(TaskEstimator):
     Hyperparameters only in ``__init__``; ``fit`` stores each task's trained weights in ``state_dicts_``.
     """
 
-    def __init__(self, backbone_weights: str = DEFAULT_BACKBONE_WEIGHTS, pretrained: bool = True,
+    def __init__(self, backbone_weights: str = DEFAULT_WEIGHTS, pretrained: bool = True,
                  iterations: int = 150, batch_size: int = 2, learning_rate: float = 0.02,
                  min_size: int = 320, max_size: int = 512, trainable_layers: int = 5,
                  score_threshold: float = 0.02, detections_per_image: int = 128,

@@ -70,20 +70,21 @@ def bench_features(args: argparse.Namespace) -> None:
 
     from cocotasks.demo.world import generate_world
     from cocotasks.io.feature_file import FeatureCache
-    from cocotasks.model.backbones import load_backbone, weights_file
+    from cocotasks.model.backbones import load_backbone
     from cocotasks.model.crops import normalise
     from cocotasks.model.features import extract_features
+    from cocotasks.weights import DEFAULT_WEIGHTS, weights_available
 
-    pretrained = weights_file("mobilenet_v2").is_file()
+    pretrained = weights_available()
     with tempfile.TemporaryDirectory() as tmp:
         world = generate_world(Path(tmp) / "world", images=args.feature_images, seed=0, progress=False)
         start = time.perf_counter()
-        extract_features(world / "annotations", world / "images", "mobilenet_v2", Path(tmp) / "f.h5",
+        extract_features(world / "annotations", world / "images", DEFAULT_WEIGHTS, Path(tmp) / "f.h5",
                          crop_size=args.crop_size, batch_size=args.batch_size, workers=args.workers,
                          pretrained=pretrained, progress=False)
         elapsed = time.perf_counter() - start
         crops = len(FeatureCache(Path(tmp) / "f.h5").object_ids)
-    backbone = load_backbone("mobilenet_v2", pretrained)
+    backbone = load_backbone(DEFAULT_WEIGHTS, pretrained)
     module = backbone.module.eval()
     batch = torch.randint(0, 256, (args.batch_size, 3, args.crop_size, args.crop_size), dtype=torch.uint8)
     with torch.inference_mode():
@@ -107,11 +108,11 @@ def bench_quality(args: argparse.Namespace) -> None:
     from cocotasks.demo.world import generate_world
     from cocotasks.evaluate import evaluate_task
     from cocotasks.io.jsonio import load_json
-    from cocotasks.model.backbones import weights_file
     from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.model.features import extract_features
     from cocotasks.model.presets import TABLE_ROWS, preset
     from cocotasks.split import load_split
+    from cocotasks.weights import DEFAULT_WEIGHTS, weights_available
 
     rows = ["joint-classifier-class", "joint-ggnn-class", "weighted-aggregation", "proposed", "proposed-fusion"]
     root = Path(args.work)
@@ -119,9 +120,9 @@ def bench_quality(args: argparse.Namespace) -> None:
     if not (world / "annotations").is_dir():
         generate_world(world, images=args.quality_images, seed=0, progress=True)
     features = root / f"features_{args.crop_size}.h5"
-    extract_features(world / "annotations", world / "images", "mobilenet_v2", features,
+    extract_features(world / "annotations", world / "images", DEFAULT_WEIGHTS, features,
                      detections=world / "detections_test.json", crop_size=args.crop_size, workers=args.workers,
-                     pretrained=weights_file("mobilenet_v2").is_file())
+                     pretrained=weights_available())
     train = load_split(world / "annotations", "train", features=features)
     tests = {"gt": load_split(world / "annotations", "test", features=features),
              "det": load_split(world / "annotations", "test", features=features,

@@ -151,14 +151,17 @@ def _write(handle: h5py.File, buffer: list[dict], backbone: Backbone, batch_size
     handle.flush()
 
 
-def extract_features(annotations_dir: str | Path, images_dir: str | Path, backbone_name: str, out: str | Path,
+def extract_features(annotations_dir: str | Path, images_dir: str | Path, weights: str, out: str | Path,
                      device: str = "cpu", detections: str | Path | None = None, crop_size: int = 224,
                      batch_size: int = 64, workers: int = 2, pretrained: bool = True,
                      progress: bool = True) -> int:
-    """Fill (or finish) the feature file ``out``; returns the number of images computed in this run."""
+    """Fill (or finish) the feature file ``out`` with the backbone of torchvision ``weights``.
+
+    Returns the number of images computed in this run.
+    """
     out = Path(out)
     work = collect_work(annotations_dir, images_dir, detections)
-    backbone = load_backbone(backbone_name, pretrained)
+    backbone = load_backbone(weights, pretrained)
     backbone.module.eval().to(device)
     tag = FeatureTag(backbone.name, backbone.weights, backbone.weights_sha256, crop_size, backbone.dim)
     if out.exists():

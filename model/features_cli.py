@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import click
 
+from cocotasks.weights import DEFAULT_WEIGHTS
+
 
 @click.command("features")
 @click.option("--annotations", "annotations_dir", required=True, type=click.Path(file_okay=False),
               help="Directory of task_{t}_{split}.json files (all their objects get a vector).")
 @click.option("--images", "images_dir", required=True, type=click.Path(file_okay=False),
               help="Directory of the images (or one folder above them, e.g. with train2014/).")
-@click.option("--backbone", default="mobilenet_v2", show_default=True,
-              help="torchvision backbone: mobilenet_v2 (offline default) or resnet101 (the paper's).")
+@click.option("--weights", default=DEFAULT_WEIGHTS, show_default=True,
+              help="Backbone, by its torchvision weights: MobileNet_V2_Weights.IMAGENET1K_V1 (offline default) or "
+                   "ResNet101_Weights.IMAGENET1K_V2 / _V1 (ResNet-101, the paper's backbone).")
 @click.option("--out", required=True, type=click.Path(dir_okay=False), help="HDF5 feature file to write or finish.")
 @click.option("--detections", type=click.Path(dir_okay=False), help="COCO results file: also cache its detections.")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N.")
@@ -20,7 +23,7 @@ import click
 @click.option("--workers", type=click.IntRange(0), default=2, show_default=True, help="Image-loading processes.")
 @click.option("--threads", type=click.IntRange(1), help="Torch CPU threads (default: torch's choice).")
 @click.option("--random-weights", is_flag=True, help="Random backbone initialisation (pipeline checks only).")
-def features(annotations_dir: str, images_dir: str, backbone: str, out: str, detections: str | None, device: str,
+def features(annotations_dir: str, images_dir: str, weights: str, out: str, detections: str | None, device: str,
              crop_size: int, batch_size: int, workers: int, threads: int | None, random_weights: bool) -> None:
     """Compute a vector per COCO annotation id (and per detection); resumes an interrupted run."""
     from cocotasks.model.threads import configure_threads
@@ -28,7 +31,7 @@ def features(annotations_dir: str, images_dir: str, backbone: str, out: str, det
     configure_threads(threads)
     from cocotasks.model.features import extract_features
 
-    computed = extract_features(annotations_dir, images_dir, backbone, out, device=device, detections=detections,
+    computed = extract_features(annotations_dir, images_dir, weights, out, device=device, detections=detections,
                                 crop_size=crop_size, batch_size=batch_size, workers=workers,
                                 pretrained=not random_weights)
     click.echo(f"{out}: features of {computed} image(s) computed")

@@ -15,28 +15,31 @@ from torch import nn
 from torch.utils.data import DataLoader, Dataset
 
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.backbones import BACKBONES, freeze_batchnorm, load_backbone
+from cocotasks.model.backbones import freeze_batchnorm, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.model.data import Batch, make_batch
 from cocotasks.model.ggnn import GGNN, GGNNConfig
 from cocotasks.model.settings import RunSection
 from cocotasks.split import SplitData
+from cocotasks.weights import DEFAULT_WEIGHTS, weights_named
 
 
 @dataclass(frozen=True)
 class FinetuneConfig(RunSection):
-    """Backbone trained with the GGNN: its name, ImageNet start (or random), crop size, loader workers."""
+    """Backbone trained with the GGNN: its torchvision weights, ImageNet start (or random), crop size, workers."""
 
     SECTION: ClassVar[str] = "finetune"
 
-    backbone: str = "mobilenet_v2"
+    weights: str = DEFAULT_WEIGHTS
     pretrained: bool = True
     crop_size: int = 224
     workers: int = 2
 
     def __post_init__(self) -> None:
-        if self.backbone not in BACKBONES:
-            raise CocoTasksError(f"finetune.backbone: unknown {self.backbone!r}; known: {', '.join(BACKBONES)}")
+        try:
+            weights_named(self.weights)
+        except CocoTasksError as exc:
+            raise CocoTasksError(f"finetune.weights: {exc}") from None
 
 
 class EndToEnd(nn.Module):
@@ -46,7 +49,7 @@ class EndToEnd(nn.Module):
         super().__init__()
         if model.visual_input != "phi":
             raise CocoTasksError("fine-tuning trains the backbone: it needs model.visual_input = 'phi'")
-        backbone = load_backbone(finetune.backbone, finetune.pretrained)
+        backbone = load_backbone(finetune.weights, finetune.pretrained)
         self.backbone = backbone.module
         self.mean, self.std = backbone.mean, backbone.std
         self.ggnn = GGNN(model, n_outputs, backbone.dim)

@@ -186,6 +186,7 @@ def stage_features(run: DemoRun) -> None:
     from cocotasks.io.detections import detections_to_results, read_detections
     from cocotasks.io.task_files import find_task_files, read_task_file
     from cocotasks.model.features import extract_features
+    from cocotasks.weights import DEFAULT_WEIGHTS
 
     test_images = {img["id"] for path in find_task_files(run.dataset / "annotations", "test").values()
                    for img in read_task_file(path)["images"]}
@@ -194,7 +195,7 @@ def stage_features(run: DemoRun) -> None:
     write_json_atomic(run.dataset / "detections_test.json", detections_to_results(detections))
     if run.features.exists():
         run.features.unlink()
-    extract_features(run.dataset / "annotations", run.world / "images", "mobilenet_v2", run.features,
+    extract_features(run.dataset / "annotations", run.world / "images", DEFAULT_WEIGHTS, run.features,
                      detections=run.dataset / "detections_test.json", crop_size=run.settings.crop_size,
                      workers=1, progress=run.progress)
     run.sections.append(Section("Features", (

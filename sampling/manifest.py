@@ -13,19 +13,11 @@ import cocotasks
 from cocotasks.atomic import write_json_atomic
 from cocotasks.catalogue import Catalogue
 from cocotasks.errors import input_error
+from cocotasks.file_hash import file_sha256
 from cocotasks.io.jsonio import load_json
 
 MANIFEST_NAME = "sampling_manifest.json"
 MANIFEST_FORMAT = "cocotasks-sampling-manifest/1"
-
-
-def file_sha256(path: str | Path) -> str:
-    """SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def describe_catalogue(catalogue: Catalogue, path: str | Path | None) -> dict:

@@ -52,3 +52,28 @@ def test_install_is_idempotent_and_loads_offline(torch_home):
 
     model = torchvision.models.mobilenet_v2(weights=torchvision.models.MobileNet_V2_Weights.IMAGENET1K_V1)
     assert model.classifier[1].out_features == 1000
+
+
+def test_readme_weights_names_are_the_codes_and_name_their_files():
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    names = set(re.findall(r"\b(\w+_Weights\.IMAGENET1K_V\d)\b", readme))
+    assert {"MobileNet_V2_Weights.IMAGENET1K_V1", "ResNet101_Weights.IMAGENET1K_V2"} <= names
+    for name in names:
+        assert Path(weights.weights_named(name).url).name in readme, name
+    assert weights.architecture_of(weights.weights_named("ResNet101_Weights.DEFAULT")).feature_dim == 2048
+
+
+def test_file_hash_is_the_sha256_of_the_bytes_and_sees_a_change(tmp_path):
+    import os
+
+    from cocotasks.file_hash import file_sha256
+
+    path = tmp_path / "f.bin"
+    path.write_bytes(b"abc")
+    assert file_sha256(path) == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+    path.write_bytes(b"abcd")
+    os.utime(path, ns=(1, 1))
+    assert file_sha256(path) == hashlib.sha256(b"abcd").hexdigest()

@@ -15,14 +15,15 @@ from cocotasks.errors import CocoTasksError
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.jsonio import load_json
 from cocotasks.model import backbones, features
-from cocotasks.model.backbones import load_backbone, weights_file
+from cocotasks.model.backbones import load_backbone
+from cocotasks.weights import DEFAULT_WEIGHTS, weights_available
 
-ARGS = ["--backbone", "mobilenet_v2", "--random-weights", "--crop-size", "32", "--workers", "0",
+ARGS = ["--weights", DEFAULT_WEIGHTS, "--random-weights", "--crop-size", "32", "--workers", "0",
         "--batch-size", "16"]
 
 
 def _extract(world: Path, out: Path, **kwargs) -> int:
-    return features.extract_features(world / "annotations", world / "images", "mobilenet_v2", out,
+    return features.extract_features(world / "annotations", world / "images", DEFAULT_WEIGHTS, out,
                                      detections=world / "detections_test.json", crop_size=32, batch_size=16,
                                      workers=0, pretrained=False, progress=False, **kwargs)
 
@@ -57,7 +58,7 @@ def test_vectors_are_the_backbone_of_the_crop(image_world: Path, cache: Path) ->
     opened = FeatureCache(cache)
     ann = load_json(image_world / "annotations" / "task_1_train.json")["annotations"][0]
     image = read_rgb(str(image_world / "images" / f"{ann['image_id']:012d}.jpg"))
-    backbone = load_backbone("mobilenet_v2", pretrained=False)
+    backbone = load_backbone(DEFAULT_WEIGHTS, pretrained=False)
     with torch.no_grad():
         crops = crop_objects(image, np.array([ann["bbox"]]), 32)
         expected = backbone.module.eval()(normalise(crops, backbone.mean, backbone.std))[0].numpy()
@@ -99,22 +100,34 @@ def test_a_cache_of_other_settings_is_refused(image_world: Path, cache: Path) ->
 
 def test_missing_image_is_a_clear_error(image_world: Path, tmp_path: Path) -> None:
     with pytest.raises(CocoTasksError, match="not found"):
-        features.extract_features(image_world / "annotations", tmp_path, "mobilenet_v2", tmp_path / "f.h5",
+        features.extract_features(image_world / "annotations", tmp_path, DEFAULT_WEIGHTS, tmp_path / "f.h5",
                                   pretrained=False, progress=False)
     assert not (tmp_path / "f.h5").exists()
 
 
 def test_missing_weights_file_names_the_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(backbones.torch.hub, "get_dir", lambda: str(tmp_path))
-    with pytest.raises(CocoTasksError, match=r"place resnet-?101-[0-9a-f]+\.pth in .*checkpoints"):
+    with pytest.raises(CocoTasksError, match=r"checkpoints/resnet101-cd907fc2\.pth not found: place"):
+        load_backbone("ResNet101_Weights.IMAGENET1K_V2")
+    with pytest.raises(CocoTasksError, match=r"checkpoints/resnet101-63fe2227\.pth not found: place"):
+        load_backbone("ResNet101_Weights.IMAGENET1K_V1")
+    with pytest.raises(CocoTasksError, match="'VGG16_Weights.IMAGENET1K_V1': supported are MobileNet_V2_Weights"):
+        load_backbone("VGG16_Weights.IMAGENET1K_V1")
+    with pytest.raises(CocoTasksError, match="'resnet101': not a torchvision weights name"):
         load_backbone("resnet101")
-    with pytest.raises(CocoTasksError, match="unknown backbone"):
-        load_backbone("vgg16")
 
 
-@pytest.mark.skipif(not weights_file("mobilenet_v2").is_file(), reason="mobilenet_v2 ImageNet weights not installed")
+def test_every_architecture_of_the_registry_builds_without_its_classifier() -> None:
+    small = torch.zeros(1, 3, 32, 32)
+    for name, dim in (("MobileNet_V2_Weights.IMAGENET1K_V2", 1280), ("ResNet50_Weights.IMAGENET1K_V2", 2048)):
+        backbone = load_backbone(name, pretrained=False)
+        with torch.no_grad():
+            assert backbone.module.eval()(small).shape == (1, dim)
+
+
+@pytest.mark.skipif(not weights_available(), reason="mobilenet_v2 ImageNet weights not installed")
 def test_real_imagenet_weights_load_offline() -> None:
-    backbone = load_backbone("mobilenet_v2")
+    backbone = load_backbone(DEFAULT_WEIGHTS)
     assert backbone.weights == "MobileNet_V2_Weights.IMAGENET1K_V1" and backbone.weights_sha256.startswith("b0353104")
     with torch.no_grad():
         out = backbone.module.eval()(torch.zeros(2, 3, 64, 64))

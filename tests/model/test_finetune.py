@@ -17,7 +17,7 @@ from cocotasks.model.ggnn import GGNNConfig
 from cocotasks.model.train import TrainConfig
 from cocotasks.split import load_split
 
-TINY = FinetuneConfig(backbone="mobilenet_v2", pretrained=False, crop_size=32, workers=0)
+TINY = FinetuneConfig(weights="MobileNet_V2_Weights.IMAGENET1K_V1", pretrained=False, crop_size=32, workers=0)
 STEPS = TrainConfig(epochs=1, learning_rates=(0.01,), images_per_step=4)
 
 
@@ -52,7 +52,7 @@ def test_train_command_with_finetune_flag(image_world: Path, tmp_path: Path) -> 
     config.write_text(
         f'[data]\nannotations = "{image_world / "annotations"}"\nimages = "{image_world / "images"}"\n'
         "[training]\nepochs = 1\nlearning_rates = [0.01]\nimages_per_step = 4\n"
-        '[finetune]\nbackbone = "mobilenet_v2"\npretrained = false\ncrop_size = 32\nworkers = 0\n')
+        '[finetune]\nweights = "MobileNet_V2_Weights.IMAGENET1K_V1"\npretrained = false\ncrop_size = 32\nworkers = 0\n')
     result = CliRunner().invoke(cli, ["train", "--config", str(config), "--out", str(tmp_path / "run"), "--finetune"])
     assert result.exit_code == 0, f"{result.output}{result.exception!r}"
     result = CliRunner().invoke(cli, ["predict", "--checkpoint", str(tmp_path / "run" / "checkpoint_epoch1.pt"),
