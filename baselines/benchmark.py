@@ -58,7 +58,7 @@ class BenchmarkInputs:
     """What the benchmark reads: task annotations, the feature cache, and optionally detections and images."""
 
     annotations: str | Path
-    features: str | Path
+    features: str | Path | None
     detections: str | Path | None = None
     images: str | Path | None = None
     tasks: tuple[int, ...] | None = None
@@ -69,7 +69,7 @@ class LoadedData:
     """The splits every row uses, loaded once: train, test candidates per setting, test ground truth."""
 
     train: SplitData
-    test: dict[tuple[str, float], SplitData]
+    test: dict[str, SplitData]
     ground_truth: dict[int, dict]
     notes: list[str] = field(default_factory=list)
 
@@ -135,11 +135,17 @@ def _settings_of(row: Row, inputs: BenchmarkInputs) -> tuple[str, ...]:
     return tuple(s for s in row.settings if s == GT or row.own_boxes or inputs.detections is not None)
 
 
-def load_data(inputs: BenchmarkInputs, rows: list[str]) -> LoadedData:
-    """Check every input and load the splits, so that bad input fails before any training starts."""
-    needs_images = any(ROWS[r].own_boxes for r in rows)
+def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) -> LoadedData:
+    """Check every input and load the splits, so that bad input fails before any training starts.
+
+    ``finetune``: the learned rows train their backbone from the images (the splits carry image paths).
+    """
+    needs_images = finetune or any(ROWS[r].own_boxes for r in rows)
     if needs_images and inputs.images is None:
-        raise CocoTasksError("row 'detector' trains on the pixels: give the images folder (--images DIR)")
+        what = "--finetune trains from the pixels" if finetune else "row 'detector' trains on the pixels"
+        raise CocoTasksError(f"{what}: give the images folder (--images DIR)")
+    if inputs.features is None and not finetune:
+        raise CocoTasksError("the learned rows read cached features: give --features FILE (or use --finetune)")
     tasks = list(inputs.tasks) if inputs.tasks else None
     ground_truth = read_split(inputs.annotations, "test", tasks)
     tasks = sorted(ground_truth)
@@ -154,19 +160,15 @@ def load_data(inputs: BenchmarkInputs, rows: list[str]) -> LoadedData:
         notes += [note] if note else []
     images = inputs.images if needs_images else None
     train = load_split(inputs.annotations, "train", features=inputs.features, tasks=tasks, images_dir=images)
-    test = {(GT, 0.0): load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks,
-                                  images_dir=images)}
-    if inputs.detections is not None:
-        for min_score in sorted({ROWS[r].min_detection_score for r in rows if DETECTIONS in ROWS[r].settings
-                                 and not ROWS[r].own_boxes}):
-            test[(DETECTIONS, min_score)] = load_split(inputs.annotations, "test", features=inputs.features,
-                                                       tasks=tasks, detections=inputs.detections,
-                                                       min_score=min_score)
+    test = {GT: load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks, images_dir=images)}
+    if inputs.detections is not None and any(DETECTIONS in ROWS[r].settings and not ROWS[r].own_boxes for r in rows):
+        test[DETECTIONS] = load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks,
+                                      detections=inputs.detections, images_dir=inputs.images if finetune else None)
     return LoadedData(train, test, ground_truth, notes)
 
 
 def _file_stats(inputs: BenchmarkInputs, tasks: list[int]) -> list[list]:
-    files = [Path(inputs.features)] + ([Path(inputs.detections)] if inputs.detections else [])
+    files = [Path(f) for f in (inputs.features, inputs.detections) if f is not None]
     found = find_task_files(inputs.annotations)
     files += [found[(t, s)] for t in tasks for s in ("train", "test") if (t, s) in found]
     stats = []
@@ -203,14 +205,18 @@ def finished_run(path: Path, fingerprint: str) -> dict | None:
 
 
 def setting_results(estimator: object, row: Row, data: SplitData) -> dict[int, list[dict]]:
-    """Per-task COCO results of a fitted row on one test setting (final score = task score × detection score).
+    """Per-task COCO results of a fitted row on one test setting (final score = task score × detection score,
+    or the ranker's rank score alone).
 
-    Candidates with final score 0 are left out (pick best class drops the other classes).
+    Candidates with final score 0 are left out (pick best class drops the other classes, pick best class
+    and the ranker the detections scoring under 0.1).
     """
     if row.own_boxes:
         return estimator.predict_results(data)
     proba = estimator.predict_proba(data)
-    return {t: [r for r in task_results(data, proba[:, k], t) if r["score"] > 0] for k, t in enumerate(data.tasks)}
+    final = estimator.scores_are_final
+    return {t: [r for r in task_results(data, proba[:, k], t, final) if r["score"] > 0]
+            for k, t in enumerate(data.tasks)}
 
 
 def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict]]) -> dict[int, float | None]:
@@ -219,9 +225,7 @@ def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict
 
 
 def _test_data(data: LoadedData, row: Row, setting: str) -> SplitData:
-    if setting == GT or row.own_boxes:
-        return data.test[(GT, 0.0)]
-    return data.test[(DETECTIONS, row.min_detection_score)]
+    return data.test[GT if row.own_boxes else setting]
 
 
 def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedData, out: Path,
@@ -263,7 +267,7 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
         raise CocoTasksError("--seeds: give at least one seed")
     options = options or EstimatorOptions()
     out = Path(out)
-    data = load_data(inputs, rows)
+    data = load_data(inputs, rows, finetune=options.finetune is not None)
     notes += data.notes
     stats = _file_stats(inputs, sorted(data.ground_truth))
     jobs, done, reused = [], [], 0

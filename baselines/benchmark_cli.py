@@ -6,10 +6,12 @@ import click
 import torch
 
 from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
-from cocotasks.baselines.detector import DEFAULT_BACKBONE_WEIGHTS
+from cocotasks.baselines.detector import DEFAULT_BACKBONE_WEIGHTS, PAPER_DETECTOR
 from cocotasks.baselines.rows import EstimatorOptions, parse_rows, rows_help
 from cocotasks.cli_options import parse_task_numbers, tasks_option
 from cocotasks.errors import CocoTasksError
+from cocotasks.model.backbones import BACKBONES
+from cocotasks.model.finetune import FinetuneConfig
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -26,8 +28,9 @@ def parse_seeds(text: str) -> list[int]:
 @click.command(epilog=rows_help())
 @click.option("--annotations", required=True, type=click.Path(file_okay=False),
               help="Folder of task_{t}_{train,test}.json.")
-@click.option("--features", required=True, type=click.Path(dir_okay=False),
-              help="Feature cache of every annotation (and detection) from `cocotasks features`.")
+@click.option("--features", type=click.Path(dir_okay=False), default=None,
+              help="Feature cache of every annotation (and detection) from `cocotasks features` "
+                   "(needed unless --finetune).")
 @click.option("--detections", type=click.Path(dir_okay=False), default=None,
               help="COCO detections of the test images; without it only the ground-truth-box column is run.")
 @click.option("--images", type=click.Path(file_okay=False), default=None,
@@ -51,14 +54,24 @@ def parse_seeds(text: str) -> list[int]:
               help="Shorter image side for the detector (the paper's Faster R-CNN: 800).")
 @click.option("--detector-weights", default=DEFAULT_BACKBONE_WEIGHTS, show_default=True,
               help="torchvision weights naming the detector's backbone, e.g. ResNet101_Weights.IMAGENET1K_V2.")
+@click.option("--detector-paper", is_flag=True,
+              help="The paper's detector settings in one switch: ResNet-101 (ResNet101_Weights.IMAGENET1K_V2), "
+                   "800 px, learning rate 1e-4 (replaces --detector-weights and --detector-size; for a GPU).")
+@click.option("--finetune", is_flag=True,
+              help="Train every learned row end to end from the images, as the paper (backbone BatchNorm "
+                   "statistics frozen, affine weights trained; needs --images; for a GPU, --device cuda).")
+@click.option("--finetune-backbone", default="resnet101", show_default=True, type=click.Choice(sorted(BACKBONES)),
+              help="Backbone trained with --finetune (ImageNet weights from torch's hub cache).")
+@click.option("--crop-size", default=224, show_default=True, type=click.IntRange(16),
+              help="Crop side in pixels with --finetune (the paper: 224).")
 @click.option("--threads", type=click.IntRange(1), default=None,
               help="torch CPU threads (default: torch's choice; 1 is fastest on a busy shared machine).")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Show progress bars.")
-def benchmark(annotations: str, features: str, detections: str | None, images: str | None,
+def benchmark(annotations: str, features: str | None, detections: str | None, images: str | None,
               rows_text: str | None, seeds_text: str, tasks: str | None, out: str, device: str,
               images_per_step: int | None, epochs: int | None,
-              detector_iterations: int, detector_size: int, detector_weights: str, threads: int | None,
-              progress: bool) -> None:
+              detector_iterations: int, detector_size: int, detector_weights: str, detector_paper: bool,
+              finetune: bool, finetune_backbone: str, crop_size: int, threads: int | None, progress: bool) -> None:
     """Train and evaluate baselines and ablations over seeds; write Tables 2 and 3, per-task tables, chart.
 
     Every row is trained on the train split's ground-truth boxes and evaluated on the test split's
@@ -69,11 +82,13 @@ def benchmark(annotations: str, features: str, detections: str | None, images: s
     if threads is not None:
         torch.set_num_threads(threads)
     seeds = parse_seeds(seeds_text)
-    options = EstimatorOptions(device=device, progress=progress, detector={
-        "iterations": detector_iterations, "min_size": detector_size,
-        "max_size": max(detector_size * 5 // 3, detector_size), "backbone_weights": detector_weights},
+    detector = {"iterations": detector_iterations, "min_size": detector_size,
+                "max_size": max(detector_size * 5 // 3, detector_size), "backbone_weights": detector_weights}
+    options = EstimatorOptions(
+        device=device, progress=progress, detector={**detector, **(PAPER_DETECTOR if detector_paper else {})},
         training={key: value for key, value in (("images_per_step", images_per_step), ("epochs", epochs))
-                  if value is not None})
+                  if value is not None},
+        finetune=FinetuneConfig(backbone=finetune_backbone, crop_size=crop_size) if finetune else None)
     inputs = BenchmarkInputs(annotations, features, detections, images, tuple(parse_task_numbers(tasks) or ()))
     report = run_benchmark(inputs, out, rows, seeds, options, progress=progress)
     click.echo(report.markdown)

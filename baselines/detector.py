@@ -31,6 +31,9 @@ from cocotasks.model.data import SplitData
 from cocotasks.weights import require_weights_file
 
 DEFAULT_BACKBONE_WEIGHTS = "MobileNet_V2_Weights.IMAGENET1K_V1"
+# the paper's detector row (§5): ResNet-101 Faster R-CNN at 800 px, learning rate lowered to 1e-4
+PAPER_DETECTOR = {"backbone_weights": "ResNet101_Weights.IMAGENET1K_V2", "min_size": 800, "max_size": 1333,
+                  "learning_rate": 1e-4}
 RESNET_ARCHITECTURES = {"ResNet50_Weights": "resnet50", "ResNet101_Weights": "resnet101"}
 MOBILENET_BLOCKS = 14  # MobileNetV2's blocks up to stride 16 (96 channels): small objects keep a few cells
 MOBILENET_CHANNELS = 128  # those features are mapped to this many channels before the heads

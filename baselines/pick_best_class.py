@@ -15,9 +15,7 @@ import pandas as pd
 from cocotasks.analysis.priors import class_priors
 from cocotasks.errors import CocoTasksError
 from cocotasks.io.objects import label_column
-from cocotasks.model.data import SplitData
-
-MIN_DETECTION_SCORE = 0.1
+from cocotasks.model.data import PREFILTER_MIN_SCORE, SplitData
 
 
 def split_object_table(data: SplitData) -> pd.DataFrame:
@@ -33,7 +31,9 @@ def split_object_table(data: SplitData) -> pd.DataFrame:
 class PickBestClass:
     """Scores 1 for the candidates of the best-ranked class present in their image, 0 otherwise."""
 
-    def __init__(self, min_score: float = MIN_DETECTION_SCORE) -> None:
+    scores_are_final = False  # the final confidence is the detection score of the kept candidates
+
+    def __init__(self, min_score: float = PREFILTER_MIN_SCORE) -> None:
         self.min_score = min_score
 
     def fit(self, train: SplitData) -> PickBestClass:

@@ -11,10 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from cocotasks.baselines.detector import TaskDetector
-from cocotasks.baselines.pick_best_class import MIN_DETECTION_SCORE, PickBestClass
+from cocotasks.baselines.pick_best_class import PickBestClass
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import DETECTION_MIN_SCORE
 from cocotasks.model.estimator import GGNNEstimator
+from cocotasks.model.finetune import FinetuneConfig
 from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
 from cocotasks.model.train import TrainConfig
 
@@ -28,16 +28,15 @@ class Row:
     """One table row.
 
     ``paper`` maps a setting to the paper's mAP@0.5 (Faster R-CNN detections); ``settings`` are the
-    columns it runs in; on detections its candidates are those scoring above ``min_detection_score``
-    (the paper prefilters at 0.1 for pick best class and the ranker); ``own_boxes``: the row finds its
-    own boxes (the detector); ``single_seed``: trained once, as in the paper.
+    columns it runs in (on detections every row sees the same candidates; pick best class and the
+    ranker keep those scoring at least 0.1 themselves, as in the paper); ``own_boxes``: the row finds
+    its own boxes (the detector); ``single_seed``: trained once, as in the paper.
     """
 
     name: str
     label: str
     paper: dict[str, float]
     settings: tuple[str, ...] = SETTINGS
-    min_detection_score: float = DETECTION_MIN_SCORE
     own_boxes: bool = False
     single_seed: bool = False
 
@@ -51,8 +50,8 @@ def _row(name: str, gt: float | None, detections: float, **kwargs: object) -> Ro
 ROWS: dict[str, Row] = {row.name: row for row in (
     _row("detector", None, 0.206, label="object detector", settings=(DETECTIONS,), own_boxes=True,
          single_seed=True),
-    _row("pick-best-class", 0.386, 0.141, label="pick best class", min_detection_score=MIN_DETECTION_SCORE),
-    _row("ranker", 0.564, 0.091, min_detection_score=MIN_DETECTION_SCORE),
+    _row("pick-best-class", 0.386, 0.141, label="pick best class"),
+    _row("ranker", 0.564, 0.091),
     _row("classifier", 0.616, 0.288),
     _row("joint-classifier", 0.647, 0.302),
     _row("joint-classifier-class", 0.719, 0.301),
@@ -71,14 +70,17 @@ DEFAULT_ROWS = tuple(ROWS)
 
 @dataclass(frozen=True)
 class EstimatorOptions:
-    """Settings shared by every row of a run: device, progress bars, the detector's settings, and
+    """Settings shared by every row of a run: device, progress bars, the detector's settings,
     ``training`` overrides of the learned rows' :class:`~cocotasks.model.train.TrainConfig` (e.g.
-    ``{"images_per_step": 8}``; applied on top of each preset)."""
+    ``{"images_per_step": 8}``; applied on top of each preset), and ``finetune``: train the backbone of
+    every learned row that reads φ end to end from the images, as the paper does (rows without visual
+    input, or with the box instead, read no pixels and train as they are)."""
 
     device: str = "cpu"
     progress: bool = False
     detector: dict[str, object] = field(default_factory=dict)
     training: dict[str, object] = field(default_factory=dict)
+    finetune: FinetuneConfig | None = None
 
 
 def parse_rows(text: str | None) -> list[str]:
@@ -107,7 +109,8 @@ def make_estimator(name: str, seed: int, options: EstimatorOptions | None = None
         training = training.stretched(int(overrides.pop("epochs")))
     if overrides:
         training = TrainConfig.from_dict({**training.to_dict(), **overrides})
-    return GGNNEstimator(model=model, training=training, seed=seed, device=options.device,
+    finetune = options.finetune if model.visual_input == "phi" else None
+    return GGNNEstimator(model=model, training=training, seed=seed, device=options.device, finetune=finetune,
                          progress=options.progress)
 
 

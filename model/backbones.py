@@ -83,9 +83,7 @@ def load_backbone(name: str, pretrained: bool = True) -> Backbone:
 
 
 def freeze_batchnorm(module: nn.Module) -> None:
-    """Keep BatchNorm running statistics fixed (eval mode) and its affine parameters frozen."""
+    """Keep BatchNorm running statistics fixed (eval mode); its affine weights still train, as the authors'."""
     for layer in module.modules():
         if isinstance(layer, nn.modules.batchnorm._BatchNorm):
             layer.eval()
-            for p in layer.parameters():
-                p.requires_grad_(False)

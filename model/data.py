@@ -43,6 +43,7 @@ from cocotasks.io.detections import read_detections
 from cocotasks.io.objects import image_table, label_column, object_table, read_split
 
 DETECTION_MIN_SCORE = 0.02
+PREFILTER_MIN_SCORE = 0.1  # pick best class and the ranker keep detections scoring at least this (paper §5)
 DETECTIONS_PER_IMAGE = 128
 
 
@@ -197,9 +198,10 @@ def resolve_image_paths(images_dir: str | Path, file_names: list[str]) -> tuple[
     return tuple(paths)
 
 
-def _ground_truth_objects(task_data: dict[int, dict], tasks: list[int]) -> pd.DataFrame:
+def _ground_truth_objects(task_data: dict[int, dict], tasks: list[int], crowd: bool) -> pd.DataFrame:
     objects = object_table(task_data)
-    objects = objects[objects["iscrowd"] == 0].reset_index(drop=True)
+    if not crowd:
+        objects = objects[objects["iscrowd"] == 0].reset_index(drop=True)
     for t in tasks:
         column = objects[label_column(t)]
         objects[f"label_{t}"] = column.fillna(0).astype(np.float32)
@@ -224,11 +226,12 @@ def select_detections(path: str | Path, image_ids: np.ndarray, min_score: float 
 def load_split(annotations_dir: str | Path, split: str, features: str | Path | None = None,
                tasks: list[int] | None = None, detections: str | Path | None = None,
                images_dir: str | Path | None = None, min_score: float = DETECTION_MIN_SCORE,
-               top_k: int = DETECTIONS_PER_IMAGE) -> SplitData:
+               top_k: int = DETECTIONS_PER_IMAGE, crowd: bool = True) -> SplitData:
     """Build a split from ``task_{t}_{split}.json`` files and a feature cache.
 
-    Candidates are the non-crowd ground-truth objects, or with ``detections`` the detections of the
-    split's images with score > ``min_score``, the ``top_k`` best per image (labels then all 0).
+    Candidates are the ground-truth objects — crowd regions included, as in the authors' training and
+    evaluation (``crowd=False`` leaves them out) — or with ``detections`` the detections of the split's
+    images with score > ``min_score``, the ``top_k`` best per image (labels then all 0).
     """
     from cocotasks.model.feature_cache import FeatureCache
 
@@ -236,7 +239,7 @@ def load_split(annotations_dir: str | Path, split: str, features: str | Path | N
     tasks = sorted(task_data)
     images = image_table(task_data)
     if detections is None:
-        objects = _ground_truth_objects(task_data, tasks)
+        objects = _ground_truth_objects(task_data, tasks, crowd)
     else:
         objects = select_detections(detections, images["image_id"].to_numpy(), min_score, top_k)
     images = images[images["image_id"].isin(objects["image_id"])].reset_index(drop=True)

@@ -6,8 +6,10 @@ ablations and the classifier and ranker baselines (see ``cocotasks.model.presets
 ``feature_dim_``, ``history_`` (mean training loss per epoch, per network), ``epochs_done_``.
 ``predict_proba`` returns ``(n_objects, len(data.tasks))`` scores for the tasks of ``data``:
 probabilities, fused with the auxiliary head when ``model.fusion``; for ``loss = "pairwise"`` the
-ranker's score 1 − (rank − 1) / n within each image. Detection scores are not multiplied in here
-(the prediction writer does that).
+ranker's score c = 1 − (r − 1) / n (paper §5): the image's candidates with detection score ≥ 0.1
+are ranked (rank r, n of them), the others score 0. Detection scores are not multiplied in here:
+the prediction writer multiplies the probabilities by them, and leaves the ranker's c as it is
+(``scores_are_final``).
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ import torch
 from torch import nn
 
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import Batch, SplitData, iter_batches
+from cocotasks.model.data import PREFILTER_MIN_SCORE, Batch, SplitData, iter_batches
 from cocotasks.model.ggnn import GGNN, GGNNConfig
+from cocotasks.model.ranker_pairs import Pairs, iter_pair_batches, pair_steps, preference_pairs, twice
 from cocotasks.model.train import TrainConfig, make_optimizer, train_epoch
 
 if TYPE_CHECKING:
@@ -38,21 +41,30 @@ def forward_features(module: nn.Module, batch: Batch) -> tuple[torch.Tensor, tor
     return module(visual, batch.classes, batch.scores, batch.segments, batch.n_images)
 
 
-def rank_scores(values: np.ndarray, image_index: np.ndarray) -> np.ndarray:
-    """Per image and column: 1 − (rank − 1) / n, rank 1 = the highest value, n = objects in the image."""
-    out = np.empty_like(values, dtype=np.float32)
-    counts = np.bincount(image_index)
-    n = counts[image_index]
+def rank_scores(values: np.ndarray, image_index: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
+    """Per image and column: 1 − (r − 1) / n over the kept objects (rank r = 1 the highest value,
+    n = kept objects in the image); objects not kept score 0."""
+    keep = np.ones(len(values), dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
+    out = np.zeros(values.shape, dtype=np.float32)
+    rows = np.flatnonzero(keep)
+    index = image_index[rows]
+    counts = np.bincount(index, minlength=int(image_index.max(initial=-1)) + 1)
+    n = counts[index]
     for col in range(values.shape[1]):
-        order = np.lexsort((-values[:, col], image_index))
-        first = (np.cumsum(counts) - counts)[image_index[order]]
+        order = np.lexsort((-values[rows, col], index))
+        first = (np.cumsum(counts) - counts)[index[order]]
         ranks = np.arange(len(order)) - first + 1
-        out[order, col] = 1.0 - (ranks - 1) / n[order]
+        out[rows[order], col] = 1.0 - (ranks - 1) / n[order]
     return out
 
 
 class GGNNEstimator:
     """The GGNN (or an ablation, or the classifier / ranker baselines) as a scikit-learn-style estimator."""
+
+    @property
+    def scores_are_final(self) -> bool:
+        """The ranker's c is the final confidence; probabilities are multiplied by the detection score."""
+        return self.model.loss == "pairwise"
 
     def __init__(self, model: GGNNConfig | None = None, training: TrainConfig | None = None, seed: int = 0,
                  device: str = "cpu", finetune: FinetuneConfig | None = None, progress: bool = False) -> None:
@@ -98,11 +110,21 @@ class GGNNEstimator:
         return iter_crop_batches(data, self.finetune, images_per_batch, shuffle=train, seed=seed,
                                  max_objects_per_image=cap)
 
+    def _pair_batches(self, data: SplitData, pairs: Pairs, seed: int) -> Iterator[Batch]:
+        if self.finetune is None:
+            return iter_pair_batches(data, pairs, self.training.pairs_per_step, seed)
+        from cocotasks.model.finetune import iter_crop_pair_batches
+
+        return iter_crop_pair_batches(data, pairs, self.finetune, self.training.pairs_per_step, seed)
+
     def _check_data(self, data: SplitData) -> None:
         if self.model.visual_input == "phi" and self.finetune is None and data.features is None:
             raise CocoTasksError("visual_input = 'phi' needs features: load the split with a feature file")
         if self.finetune is not None and data.image_paths is None:
             raise CocoTasksError("fine-tuning needs the images: load the split with an images directory")
+        if self.model.loss == "pairwise" and self.training.clip == "per-image":
+            raise CocoTasksError("training.clip = 'per-image' clips images; the ranker's steps are pairs "
+                                 "(use clip = 'step')")
 
     # -- the contract ---------------------------------------------------------------------------
     def fit(self, train_data: SplitData, *, callback: Callable[[GGNNEstimator], None] | None = None,
@@ -122,16 +144,23 @@ class GGNNEstimator:
             self._build(train_data.tasks, train_data.feature_dim)
         forward = self._forward()
         parts = [train_data.select_tasks(list(g)) for g in self.task_groups_]
+        pairs = None
+        if self.model.loss == "pairwise":
+            pairs, forward = [preference_pairs(p) for p in parts], twice(forward)
         step = self.training.images_per_step
         for epoch in range(self.epochs_done_, self.training.epochs):
             losses = []
             for k, (module, optimizer, part) in enumerate(zip(self.modules_, self.optimizers_, parts, strict=True)):
                 seed = self.seed * 1_000_003 + epoch * 1009 + k
                 torch.manual_seed(seed)
-                batches = self._batches(part, step, train=True, seed=seed)
+                if pairs is None:
+                    batches, total = self._batches(part, step, train=True, seed=seed), -(-part.n_images // step)
+                else:
+                    batches = self._pair_batches(part, pairs[k], seed)
+                    total = pair_steps(pairs[k], self.training.pairs_per_step)
                 losses.append(train_epoch(module, optimizer, batches, forward, self.model.loss, self.training,
-                                          epoch, self.device, total=-(-part.n_images // step),
-                                          progress=self.progress, desc=f"tasks {self.task_groups_[k]}"))
+                                          epoch, self.device, total=total, progress=self.progress,
+                                          desc=f"tasks {self.task_groups_[k]}"))
             self.history_.append(losses)
             self.epochs_done_ = epoch + 1
             if callback is not None:
@@ -164,7 +193,7 @@ class GGNNEstimator:
                 learned[rows, column:column + len(group)] = values.cpu().numpy()
             column += len(group)
         if self.model.loss == "pairwise":
-            learned = rank_scores(learned, data.image_index)
+            learned = rank_scores(learned, data.image_index, keep=data.scores >= PREFILTER_MIN_SCORE)
         return learned[:, [self.tasks_.index(t) for t in data.tasks]]
 
     # -- state ----------------------------------------------------------------------------------

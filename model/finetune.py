@@ -1,4 +1,6 @@
-"""End-to-end fine-tuning: crops go through the backbone (BatchNorm frozen) inside the training step.
+"""End-to-end fine-tuning: crops go through the backbone inside the training step.
+
+BatchNorm running statistics stay frozen (eval mode), as the authors'; BatchNorm affine weights train.
 
 For GPU users (``cocotasks train --finetune``); the same loop and losses as on cached features.
 """
@@ -19,6 +21,7 @@ from cocotasks.model.backbones import BACKBONES, freeze_batchnorm, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.model.data import Batch, SplitData, make_batch
 from cocotasks.model.ggnn import GGNN, GGNNConfig
+from cocotasks.model.ranker_pairs import Pairs, make_pair_batch
 from cocotasks.model.settings import RunSection
 
 
@@ -77,16 +80,37 @@ class CropBatches(Dataset):
     def __getitem__(self, k: int) -> Batch:
         images = self.order[k * self.step:(k + 1) * self.step]
         batch = make_batch(self.data, images, self.cap, np.random.default_rng((self.seed, k)))
-        rows, segments = batch.rows.numpy(), batch.segments.numpy()
-        crops = []
-        for s, index in enumerate(images):
-            path = self.data.image_paths[index]
-            picture = read_rgb(str(path))
-            if picture is None:
-                raise CocoTasksError(f"{path}: cannot decode the image")
-            crops.append(crop_objects(picture, self.data.boxes_xywh[rows[segments == s]], self.crop_size))
-        batch.crops = torch.cat(crops)
-        return batch
+        return add_crops(self.data, batch, images, self.crop_size)
+
+
+class CropPairBatches(Dataset):
+    """Item k: the ranker's minibatch k of pairs (fixed shuffle), with the crops of its images."""
+
+    def __init__(self, data: SplitData, pairs: Pairs, pairs_per_step: int, crop_size: int, seed: int) -> None:
+        self.data, self.pairs, self.step, self.crop_size = data, pairs, pairs_per_step, crop_size
+        self.order = np.random.default_rng(seed).permutation(len(pairs))
+
+    def __len__(self) -> int:
+        return -(-len(self.order) // self.step)
+
+    def __getitem__(self, k: int) -> Batch:
+        batch = make_pair_batch(self.data, self.pairs.take(self.order[k * self.step:(k + 1) * self.step]))
+        images = np.unique(self.data.image_index[batch.rows.numpy()])
+        return add_crops(self.data, batch, images, self.crop_size)
+
+
+def add_crops(data: SplitData, batch: Batch, images: np.ndarray, crop_size: int) -> Batch:
+    """Read the batch's images (in batch order) and attach the crops of its objects."""
+    rows, segments = batch.rows.numpy(), batch.segments.numpy()
+    crops = []
+    for s, index in enumerate(images):
+        path = data.image_paths[index]
+        picture = read_rgb(str(path))
+        if picture is None:
+            raise CocoTasksError(f"{path}: cannot decode the image")
+        crops.append(crop_objects(picture, data.boxes_xywh[rows[segments == s]], crop_size))
+    batch.crops = torch.cat(crops)
+    return batch
 
 
 def _as_is(batch: Batch) -> Batch:
@@ -98,4 +122,11 @@ def iter_crop_batches(data: SplitData, finetune: FinetuneConfig, images_per_batc
     """Batches like :func:`~cocotasks.model.data.iter_batches`, with crops read in loader workers."""
     order = np.random.default_rng(seed).permutation(data.n_images) if shuffle else np.arange(data.n_images)
     dataset = CropBatches(data, order, images_per_batch, finetune.crop_size, max_objects_per_image, seed)
+    return iter(DataLoader(dataset, batch_size=None, collate_fn=_as_is, num_workers=finetune.workers))
+
+
+def iter_crop_pair_batches(data: SplitData, pairs: Pairs, finetune: FinetuneConfig, pairs_per_step: int,
+                           seed: int) -> Iterator[Batch]:
+    """The ranker's pair minibatches (see :mod:`~cocotasks.model.ranker_pairs`) with crops, read in workers."""
+    dataset = CropPairBatches(data, pairs, pairs_per_step, finetune.crop_size, seed)
     return iter(DataLoader(dataset, batch_size=None, collate_fn=_as_is, num_workers=finetune.workers))

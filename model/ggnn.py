@@ -5,7 +5,9 @@ Every row of the paper's Tables 2 and 3 is a :class:`GGNNConfig` (see ``cocotask
 * ``joint`` — one network with an output per task (False: one network per task, one output).
 * ``visual_input`` — ``"phi"`` backbone features, ``"box"`` the normalised box, ``"none"``.
 * ``class_input`` — multiply by ReLU(W_c ĉ), ĉ the one-hot COCO class (90 slots).
-* ``steps`` — GGNN propagation steps T; 0 gives a classifier: linear layer on h⁰.
+* ``steps`` — GGNN propagation steps T; 0 gives a classifier, as the authors': without class input
+  dropout on the visual input then one linear layer (classifier, joint classifier, ranker); with it
+  dropout on h⁰ then one linear layer ((b) + class input).
 * ``weighted_aggregation`` — messages weighted by detection scores d_j (1 on ground-truth boxes).
 * ``aux_loss`` — auxiliary head on the visual input alone, loss (10·main + 1·aux) / 11.
 * ``fusion`` — at test, average the main and auxiliary probabilities.
@@ -26,6 +28,7 @@ from cocotasks.model.dropout import ByteDropout
 from cocotasks.model.settings import RunSection
 
 VISUAL_INPUTS = ("phi", "box", "none")
+BOX_CODE = 16  # the authors' box input: Linear(4 -> 16, with bias), then the bias-free W_φ (16 -> hidden)
 LOSSES = ("bce", "pairwise")
 
 
@@ -67,6 +70,21 @@ def segment_sum(values: torch.Tensor, segments: torch.Tensor, n_segments: int) -
     return out.index_add_(0, segments, values)
 
 
+def visual_encoder(visual_input: str, input_dim: int, hidden: int) -> nn.Module:
+    """W_φ without bias; for the normalised box the authors' Linear(4 → 16, bias) comes first."""
+    if visual_input == "box":
+        return nn.Sequential(nn.Linear(input_dim, BOX_CODE), nn.Linear(BOX_CODE, hidden, bias=False))
+    return nn.Linear(input_dim, hidden, bias=False)
+
+
+def class_encoder(hidden: int) -> nn.Embedding:
+    """W_c ĉ as a lookup, initialised like the authors' bias-free ``Linear(90, hidden)``: U(±1/√90)."""
+    table = nn.Embedding(NUM_CLASS_SLOTS, hidden)
+    bound = 1.0 / NUM_CLASS_SLOTS ** 0.5
+    nn.init.uniform_(table.weight, -bound, bound)
+    return table
+
+
 class GGNN(nn.Module):
     """Nodes are the objects of an image, fully connected; batches hold many images (segment ids)."""
 
@@ -77,15 +95,17 @@ class GGNN(nn.Module):
         input_dim = {"phi": feature_dim, "box": 4, "none": None}[config.visual_input]
         if config.visual_input == "phi" and not feature_dim:
             raise CocoTasksError("model.visual_input = 'phi' needs features (a feature file)")
-        self.visual = nn.Linear(input_dim, hidden, bias=False) if input_dim else None
-        self.classes = nn.Embedding(NUM_CLASS_SLOTS, hidden) if config.class_input else None
+        # classifier, joint classifier and ranker: dropout on the visual input, then one linear layer
+        self.direct = config.steps == 0 and not config.class_input
+        self.visual = None if self.direct or not input_dim else visual_encoder(config.visual_input, input_dim, hidden)
+        self.classes = class_encoder(hidden) if config.class_input else None
         if config.steps > 0:
             self.message = nn.Linear(hidden, hidden)
             self.gru = nn.GRUCell(hidden, hidden)
             self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), ByteDropout(config.dropout),
                                       nn.Linear(hidden, n_outputs))
         else:
-            self.head = nn.Linear(hidden, n_outputs)
+            self.head = nn.Linear(input_dim if self.direct else hidden, n_outputs)
         self.drop = ByteDropout(config.dropout)
         self.aux = nn.Sequential(ByteDropout(config.dropout), nn.Linear(input_dim, n_outputs)) \
             if config.aux_loss else None
@@ -97,12 +117,15 @@ class GGNN(nn.Module):
         ``visual`` is φ or the normalised boxes (None without visual input), ``classes`` the class
         slots (id − 1), ``scores`` the detection scores d, ``segments`` the image of each object.
         """
+        aux = self.aux(visual) if self.aux is not None else None
+        if self.direct:
+            return self.head(self.drop(visual)), aux
         h0 = torch.relu(self.visual(visual)) if self.visual is not None else None
         if self.classes is not None:
             c = torch.relu(self.classes(classes))
             h0 = c if h0 is None else h0 * c
         if self.config.steps == 0:
-            logits = self.head(h0)
+            logits = self.head(self.drop(h0))
         else:
             d = scores.unsqueeze(1) if self.config.weighted_aggregation else None
             h = h0
@@ -113,5 +136,4 @@ class GGNN(nn.Module):
                 x = segment_sum(m, segments, n_images)[segments] - m
                 h = self.gru(self.drop(x), h)
             logits = self.head(torch.cat([h0, h], dim=1))
-        aux = self.aux(visual) if self.aux is not None else None
         return logits, aux

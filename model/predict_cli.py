@@ -22,7 +22,8 @@ import click
 @click.option("--device", default="cpu", show_default=True)
 def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, features: str | None,
             detections: str | None, images_dir: str | None, threads: int | None, device: str) -> None:
-    """Score every candidate for every task of the checkpoint; score = p (× detection score)."""
+    """Score every candidate for every task of the checkpoint; score = p (× detection score), or for the
+    ranker its rank score 1 - (r - 1)/n among the image's detections scoring at least 0.1."""
     from cocotasks.model.threads import configure_threads
 
     configure_threads(threads)
@@ -46,6 +47,6 @@ def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, fea
     data = load_split(annotations_dir, split, features=features, tasks=state["tasks"], detections=detections,
                       images_dir=images_dir if finetuned else None)
     estimator = GGNNEstimator.from_state_dict(state, device=device)
-    paths = write_predictions(data, estimator.predict_proba(data), out_dir, split)
+    paths = write_predictions(data, estimator.predict_proba(data), out_dir, split, final=estimator.scores_are_final)
     where = "detections" if detections else "ground-truth boxes"
     click.echo(f"{Path(out_dir)}: {len(paths)} task file(s) on {data.n_objects} {where} of {data.n_images} images")

@@ -37,8 +37,11 @@ TABLE_ROWS: dict[str, str] = {
     "no-visual-box": "(h) no visual input + box",
 }
 
-# The ranker follows Deep Relative Attributes: Adam at 1e-4 for three epochs.
-RANKER_TRAINING = TrainConfig(optimizer="adam", learning_rates=(1e-4, 1e-4, 1e-4))
+# The ranker follows Deep Relative Attributes as the authors train it: one network per task, Adam at 1e-4
+# for three epochs over the task's pairs, the mean loss of 32 pairs a step; no clipping (the authors'
+# clip call comes before the backward pass, so it never touches a gradient).
+RANKER_TRAINING = TrainConfig(optimizer="adam", learning_rates=(1e-4, 1e-4, 1e-4), reduction="mean",
+                              clip_norm=0.0, pairs_per_step=32)
 
 
 def preset(name: str) -> tuple[GGNNConfig, TrainConfig]:

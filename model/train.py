@@ -17,19 +17,27 @@ from torch import nn
 from tqdm import tqdm
 
 from cocotasks.errors import CocoTasksError
+from cocotasks.model.clipping import per_image_clipped_backward
 from cocotasks.model.data import Batch
+from cocotasks.model.ranker_pairs import pairwise_loss
 from cocotasks.model.settings import RunSection
 
 OPTIMIZERS = ("sgd", "adam")
 REDUCTIONS = ("sum", "mean")
+CLIPS = ("step", "per-image")
 
 
 @dataclass(frozen=True)
 class TrainConfig(RunSection):
     """Optimisation settings; defaults are the paper's (SGD, 1e-2/1e-3/1e-4, clip 15, ≤64 objects).
 
-    ``clip_norm`` bounds the gradient norm per image (see :func:`clip_threshold`); 0 turns clipping
-    off, as ``max_objects_per_image = 0`` turns off the cap.
+    ``clip_norm`` = 0 turns clipping off, as ``max_objects_per_image = 0`` turns off the cap. ``clip``
+    says what is clipped: ``"step"`` (default) the norm of the step's gradient, at ``clip_norm`` × the
+    images of the step when their losses are summed (``clip_norm`` when averaged) — this bounds
+    their mean gradient norm at ``clip_norm``, not each image's; ``"per-image"`` each image's gradient
+    at ``clip_norm`` before they are added, exactly the authors' clip (slower, see
+    :mod:`cocotasks.model.clipping`). With ``images_per_step = 1`` the two are the same: the authors'
+    scheme. ``pairs_per_step``: the ranker's minibatch of pairs (see :mod:`cocotasks.model.ranker_pairs`).
     """
 
     SECTION: ClassVar[str] = "training"
@@ -39,11 +47,13 @@ class TrainConfig(RunSection):
     optimizer: str = "sgd"
     momentum: float = 0.0
     clip_norm: float = 15.0
+    clip: str = "step"
     images_per_step: int = 32
     reduction: str = "sum"
     max_objects_per_image: int = 64
     main_weight: float = 10.0
     aux_weight: float = 1.0
+    pairs_per_step: int = 32
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "learning_rates", tuple(float(x) for x in self.learning_rates))
@@ -54,8 +64,10 @@ class TrainConfig(RunSection):
             raise CocoTasksError(f"training.optimizer: expected one of {OPTIMIZERS}, got {self.optimizer!r}")
         if self.reduction not in REDUCTIONS:
             raise CocoTasksError(f"training.reduction: expected one of {REDUCTIONS}, got {self.reduction!r}")
-        if self.images_per_step < 1 or self.epochs < 1:
-            raise CocoTasksError("training: epochs and images_per_step must be at least 1")
+        if self.clip not in CLIPS:
+            raise CocoTasksError(f"training.clip: expected one of {CLIPS}, got {self.clip!r}")
+        if self.images_per_step < 1 or self.epochs < 1 or self.pairs_per_step < 1:
+            raise CocoTasksError("training: epochs, images_per_step and pairs_per_step must be at least 1")
 
     def stretched(self, epochs: int) -> TrainConfig:
         """The same schedule over ``epochs`` epochs: the first rate is held longer (or cut short)."""
@@ -79,34 +91,6 @@ def bce_loss(logits: torch.Tensor, batch: Batch, reduction: str) -> torch.Tensor
     return total if reduction == "sum" else total / batch.n_images
 
 
-def object_pairs(segments: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """All ordered pairs (i, j), i ≠ j, of objects in the same image (segments must be sorted)."""
-    counts = torch.bincount(segments)
-    starts = torch.cumsum(counts, 0) - counts
-    partners = counts[segments]
-    first = torch.repeat_interleave(torch.arange(len(segments)), partners)
-    block = torch.cumsum(partners, 0) - partners
-    position = torch.arange(len(first)) - torch.repeat_interleave(block, partners)
-    second = starts[segments[first]] + position
-    keep = first != second
-    return first[keep], second[keep]
-
-
-def pairwise_loss(logits: torch.Tensor, batch: Batch, reduction: str) -> torch.Tensor:
-    """Ranking loss: pairs (preferred i, other j) of one image and task, σ(r_i − r_j) vs 1 or 0.5."""
-    first, second = object_pairs(batch.segments.cpu())
-    first, second = first.to(logits.device), second.to(logits.device)
-    preferred = (batch.labels > 0.5) & batch.member
-    valid = preferred[first].to(logits.dtype)
-    target = torch.where(preferred[second], 0.5, 1.0).to(logits.dtype)
-    losses = F.binary_cross_entropy_with_logits(logits[first] - logits[second], target, reduction="none")
-    pair_image = batch.segments[first]
-    per_image = torch.zeros((batch.n_images, logits.shape[1]), dtype=logits.dtype, device=logits.device)
-    n_valid = per_image.index_add(0, pair_image, valid).clamp(min=1.0)
-    total = (losses * valid / n_valid[pair_image]).sum()
-    return total if reduction == "sum" else total / batch.n_images
-
-
 def step_loss(outputs: tuple[torch.Tensor, torch.Tensor | None], batch: Batch, loss: str,
               config: TrainConfig) -> torch.Tensor:
     """Loss of one step: main head, plus the auxiliary head weighted ``main:aux``."""
@@ -120,7 +104,8 @@ def step_loss(outputs: tuple[torch.Tensor, torch.Tensor | None], batch: Batch, l
 
 
 def clip_threshold(config: TrainConfig, n_images: int) -> float:
-    """Gradient-norm bound of a step: ``clip_norm`` per image, so a summed step of n images gets n×."""
+    """Bound on the norm of a step's gradient (``clip = "step"``): n × ``clip_norm`` for the sum of n
+    images' losses, ``clip_norm`` for their mean; one image (or ``"per-image"``) gets ``clip_norm``."""
     return config.clip_norm * (n_images if config.reduction == "sum" else 1)
 
 
@@ -145,10 +130,15 @@ def train_epoch(module: nn.Module, optimizer: torch.optim.Optimizer, batches: It
                       leave=False, unit="step"):
         batch = batch.to(device)
         optimizer.zero_grad(set_to_none=True)
-        value = step_loss(forward(module, batch), batch, loss, config)
-        value.backward()
-        if config.clip_norm > 0:
-            nn.utils.clip_grad_norm_(module.parameters(), clip_threshold(config, batch.n_images))
+        if config.clip == "per-image" and config.clip_norm > 0 and batch.n_images > 1:
+            value = per_image_clipped_backward(
+                module, batch, lambda one: step_loss(forward(module, one), one, loss, config),
+                config.clip_norm, config.reduction)
+        else:
+            value = step_loss(forward(module, batch), batch, loss, config)
+            value.backward()
+            if config.clip_norm > 0:
+                nn.utils.clip_grad_norm_(module.parameters(), clip_threshold(config, batch.n_images))
         optimizer.step()
         summed += float(value.detach()) * (1 if config.reduction == "sum" else batch.n_images)
         images += batch.n_images

@@ -12,6 +12,7 @@ import pytest
 from cocotasks.baselines.benchmark import BenchmarkInputs, load_data, run_benchmark, setting_results
 from cocotasks.baselines.rows import DETECTIONS, ROWS, make_estimator
 from cocotasks.cli import main
+from cocotasks.errors import CocoTasksError
 from tests.baselines.conftest import write_synthetic_features
 
 
@@ -75,20 +76,25 @@ def test_without_detections_only_the_ground_truth_column(small_world: Path, tmp_
     assert report.tables.per_task["gt"].columns.tolist() == ["row", "method", "1", "2", "mAP"]
 
 
-def test_ranker_rank_scores_times_detection_scores(small_world: Path) -> None:
+def test_ranker_scores_are_rank_scores_over_detections_from_0_1(small_world: Path) -> None:
     inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
                              detections=small_world / "detections_test.json", tasks=(1,))
-    data = load_data(inputs, ["ranker"])
-    test = data.test[(DETECTIONS, ROWS["ranker"].min_detection_score)]
-    assert test.scores.min() > 0.1  # the paper's ranker prefilter
+    data = load_data(inputs, ["ranker", "pick-best-class"])
+    test = data.test[DETECTIONS]
+    assert test.scores.min() < 0.1  # every row reads the same candidates; the ranker filters itself
     ranker = make_estimator("ranker", 0).fit(data.train)
     results = setting_results(ranker, ROWS["ranker"], test)[1]
     by_box = {(r["image_id"], tuple(np.round(r["bbox"], 3))): r["score"] for r in results}
-    for k in np.flatnonzero(test.member[:, 0]):
-        image = int(test.image_ids[test.image_index[k]])
-        n = int((test.image_index == test.image_index[k]).sum())
-        ratio = by_box[(image, tuple(np.round(test.boxes_xywh[k], 3)))] / test.scores[k]
-        assert np.isclose(ratio * n, round(ratio * n), atol=1e-4) and 1 / n - 1e-6 <= ratio <= 1 + 1e-6
+    rows = np.flatnonzero(test.member[:, 0])
+    kept = rows[test.scores[rows] >= 0.1]
+    assert len(by_box) == len(results) == len(kept)
+    for image in np.unique(test.image_index[kept]):
+        mine = kept[test.image_index[kept] == image]
+        got = sorted(by_box[(int(test.image_ids[image]), tuple(np.round(test.boxes_xywh[k], 3)))] for k in mine)
+        n = len(mine)
+        assert got == pytest.approx([1 - (r - 1) / n for r in range(n, 0, -1)])  # c alone, not x detection score
+    picked = setting_results(make_estimator("pick-best-class", 0).fit(data.train), ROWS["pick-best-class"], test)[1]
+    assert min(r["score"] for r in picked) >= 0.1
 
 
 @pytest.mark.parametrize("rows, message", [
@@ -183,3 +189,27 @@ def test_an_interrupted_run_resumes(small_world: Path, tmp_path: Path, monkeypat
     monkeypatch.setattr(benchmark, "make_estimator", real)
     report = run_benchmark(inputs, tmp_path, rows=rows, seeds=(0, 1), progress=False)
     assert (report.computed, report.reused) == (1, 3)
+
+
+def test_finetune_trains_the_learned_rows_from_the_images(small_world: Path, tmp_path: Path) -> None:
+    # a few CPU steps through MobileNetV2 (random start: no weights file needed) at 32 px
+    from cocotasks.baselines.rows import EstimatorOptions
+    from cocotasks.model.finetune import FinetuneConfig
+
+    tiny = FinetuneConfig(backbone="mobilenet_v2", pretrained=False, crop_size=32, workers=0)
+    options = EstimatorOptions(training={"epochs": 1, "images_per_step": 16}, finetune=tiny)
+    assert make_estimator("classifier", 0, options).finetune == tiny
+    assert make_estimator("ranker", 0, options).finetune == tiny
+    assert make_estimator("no-visual", 0, options).finetune is None  # reads no pixels
+    inputs = BenchmarkInputs(small_world / "annotations", None, detections=small_world / "detections_test.json",
+                             images=small_world / "images", tasks=(2,))
+    report = run_benchmark(inputs, tmp_path, rows=["classifier", "ranker"], seeds=(0,), options=options,
+                           progress=False)
+    assert report.computed == 4
+    for row in ("classifier", "ranker"):
+        for setting in ("gt", "detections"):
+            doc = json.loads((tmp_path / f"runs/{row}/{setting}_seed0.json").read_text())
+            assert doc["ap50"]["2"] is not None and 0.0 <= doc["ap50"]["2"] <= 1.0
+    with pytest.raises(CocoTasksError, match="--finetune trains from the pixels"):
+        run_benchmark(BenchmarkInputs(small_world / "annotations", None), tmp_path, rows=["classifier"],
+                      options=options, progress=False)

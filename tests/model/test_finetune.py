@@ -21,7 +21,7 @@ TINY = FinetuneConfig(backbone="mobilenet_v2", pretrained=False, crop_size=32, w
 STEPS = TrainConfig(epochs=1, learning_rates=(0.01,), images_per_step=4)
 
 
-def test_finetuning_updates_the_backbone_but_not_batchnorm_statistics(image_world: Path) -> None:
+def test_finetuning_updates_the_backbone_and_batchnorm_weights_but_not_statistics(image_world: Path) -> None:
     train = load_split(image_world / "annotations", "train", images_dir=image_world / "images")
     est = GGNNEstimator(training=STEPS, finetune=TINY, seed=0)
     est._build(train.tasks, None)
@@ -32,6 +32,12 @@ def test_finetuning_updates_the_backbone_but_not_batchnorm_statistics(image_worl
     assert not torch.equal(before["features.18.0.weight"], after["features.18.0.weight"])
     stats = [k for k in before if k.endswith("running_mean")]
     assert stats and all(torch.equal(before[k], after[k]) for k in stats)
+    # BatchNorm affine weights train, as the authors' (only the running statistics are frozen)
+    # (from a random start their gradient is too small to move a float32 1.0: check the gradient and the optimiser)
+    norm = est.modules_[0].backbone.features[18][1]
+    optimised = {id(p) for group in est.optimizers_[0].param_groups for p in group["params"]}
+    assert norm.weight.requires_grad and id(norm.weight) in optimised and id(norm.bias) in optimised
+    assert norm.weight.grad is not None and float(norm.weight.grad.abs().sum()) > 0
     test = load_split(image_world / "annotations", "test", images_dir=image_world / "images")
     proba = est.predict_proba(test)
     assert proba.shape == (test.n_objects, 3) and np.isfinite(proba).all()

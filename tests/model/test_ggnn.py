@@ -95,7 +95,7 @@ def test_every_input_switch_runs(config: GGNNConfig, inputs: str) -> None:
     logits, aux = net(visual, classes, scores, segments, n)
     assert logits.shape == (5, 3) and (aux is None) == (not config.aux_loss)
     if inputs != "phi":
-        assert net.visual is None or net.visual.in_features == 4
+        assert net.visual is None or net.visual[0].in_features == 4
 
 
 def test_class_only_model_ignores_appearance() -> None:
@@ -118,3 +118,62 @@ def test_inconsistent_switches_are_refused(kwargs: dict, message: str) -> None:
         GGNNConfig(**kwargs)
     with pytest.raises(CocoTasksError, match="unknown"):
         GGNNConfig.from_dict({"steps": 2, "layers": 3})
+
+
+def test_class_input_starts_like_a_bias_free_linear_layer() -> None:
+    # U(±1/√90): std 1/√270 = 0.0609 (nn.Embedding's N(0, 1) would give 1.0)
+    torch.manual_seed(0)
+    weight = GGNN(GGNNConfig(), n_outputs=14, feature_dim=6).classes.weight.detach()
+    assert float(weight.abs().max()) <= 1 / 90 ** 0.5
+    assert float(weight.std()) == pytest.approx(1 / 270 ** 0.5, rel=0.03)
+
+
+def test_classifier_head_is_dropout_on_phi_then_one_linear_layer() -> None:
+    from cocotasks.model.presets import PRESETS
+
+    for name in ("classifier", "joint-classifier", "ranker"):
+        net = GGNN(PRESETS[name], n_outputs=1, feature_dim=400)
+        assert net.visual is None and net.classes is None and net.head.in_features == 400, name
+    with torch.no_grad():
+        net.head.weight.fill_(1.0)
+        net.head.bias.zero_()
+    phi, classes, scores, segments, n = _inputs([1], dim=400)
+    phi = torch.ones_like(phi)
+    assert float(net.eval()(phi, classes, scores, segments, n)[0]) == pytest.approx(400.0)  # Σ φ, nothing dropped
+    torch.manual_seed(0)
+    kept = float(net.train()(phi, classes, scores, segments, n)[0]) * 0.75  # Σ of the kept φ (scaled by 1/0.75)
+    assert kept == pytest.approx(round(kept), abs=1e-3) and 0.65 * 400 < kept < 0.85 * 400
+
+
+def test_class_input_classifier_drops_out_h0_before_the_last_layer() -> None:
+    from cocotasks.model.presets import PRESETS
+
+    torch.manual_seed(0)
+    net = GGNN(PRESETS["joint-classifier-class"], n_outputs=2, feature_dim=6)
+    assert net.head.in_features == 128
+    phi, classes, scores, segments, n = _inputs([3])
+    with torch.no_grad():
+        h0 = torch.relu(net.visual(phi)) * torch.relu(net.classes(classes))
+        assert torch.allclose(net.eval()(phi, classes, scores, segments, n)[0], net.head(h0), atol=1e-6)
+        torch.manual_seed(1)
+        trained = net.train()(phi, classes, scores, segments, n)[0]
+        torch.manual_seed(1)
+        assert torch.allclose(trained, net.head(net.drop.train()(h0)), atol=1e-6)
+        assert not torch.allclose(trained, net.head(h0))
+
+
+def test_box_input_is_linear_4_to_16_then_16_to_hidden() -> None:
+    net = GGNN(GGNNConfig(visual_input="box", steps=0, aux_loss=False), n_outputs=1, feature_dim=None).eval()
+    first, second = net.visual
+    assert (first.in_features, first.out_features, first.bias is not None) == (4, 16, True)
+    assert (second.in_features, second.out_features, second.bias is None) == (16, 128, True)
+    with torch.no_grad():
+        first.weight.zero_()
+        first.bias.fill_(1.0)            # code = 16 ones
+        second.weight.fill_(1.0)         # W_φ code = 16 everywhere
+        net.classes.weight.fill_(0.5)    # ReLU(W_c ĉ) = 0.5 -> h⁰ = 8
+        net.head.weight.fill_(1 / 128)
+        net.head.bias.zero_()
+    boxes = torch.tensor([[0.1, 0.2, 0.3, 0.4]])
+    logits, _ = net(boxes, torch.tensor([61]), torch.ones(1), torch.zeros(1, dtype=torch.long), 1)
+    assert float(logits) == pytest.approx(8.0)

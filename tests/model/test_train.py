@@ -12,10 +12,10 @@ import torch
 
 from cocotasks.errors import CocoTasksError
 from cocotasks.model.data import Batch, load_split
-from cocotasks.model.estimator import GGNNEstimator, rank_scores
+from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.model.ggnn import GGNNConfig
 from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
-from cocotasks.model.train import TrainConfig, bce_loss, clip_threshold, object_pairs, pairwise_loss
+from cocotasks.model.train import TrainConfig, bce_loss, clip_threshold
 
 FAST = TrainConfig(epochs=2, learning_rates=(0.05, 0.01), images_per_step=8)
 
@@ -41,28 +41,6 @@ def test_bce_is_per_image_mean_summed_over_member_tasks() -> None:
     logits = torch.tensor([[math.log(3), 0.0], [0.0, 0.0], [0.0, 0.0]])  # p = 0.75 for object 0
     expected = (_bce(0.75, 1) + ln2) / 2 + 2 * ln2
     assert float(bce_loss(logits, batch, "sum")) == pytest.approx(expected)
-
-
-def test_object_pairs_stay_inside_images() -> None:
-    first, second = object_pairs(torch.tensor([0, 0, 0, 1, 2, 2]))
-    pairs = set(zip(first.tolist(), second.tolist(), strict=True))
-    assert pairs == {(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1), (4, 5), (5, 4)}
-
-
-def test_pairwise_loss_targets() -> None:
-    # one image, objects 0 and 1 preferred, 2 not: pairs (0,1) (1,0) target 0.5, (0,2) (1,2) target 1
-    batch = _batch([[1], [1], [0]], [[True]] * 3, [0, 0, 0])
-    r = torch.tensor([[1.0], [0.0], [-1.0]])
-    sig = lambda x: 1 / (1 + math.exp(-x))  # noqa: E731
-    pairs = [(1.0, 0.5), (-1.0, 0.5), (2.0, 1.0), (1.0, 1.0)]
-    expected = sum(-(t * math.log(sig(d)) + (1 - t) * math.log(1 - sig(d))) for d, t in pairs) / 4
-    assert float(pairwise_loss(r, batch, "sum")) == pytest.approx(expected)
-
-
-def test_rank_scores_within_images() -> None:
-    values = np.array([[0.2], [0.9], [0.5], [0.1]])
-    scores = rank_scores(values, np.array([0, 0, 0, 1]))
-    assert scores[:, 0].tolist() == pytest.approx([1 / 3, 1.0, 2 / 3, 1.0])
 
 
 def test_clipping_bound_is_per_image() -> None:

@@ -1,0 +1,53 @@
+"""The authors' gradient clip for steps of many images: each image's gradient clipped on its own.
+
+The authors train one image per step and clip its gradient norm at 15. A step of n images whose
+losses are summed has the sum of their gradients; clipping that sum at 15 × n (``clip = "step"``,
+the default) bounds the images' mean gradient norm, so one image may pass a norm far above 15 when
+the others are small. ``clip = "per-image"`` computes each image's gradient separately (one
+forward and backward pass per image), clips it at 15, and adds (or averages) the clipped gradients:
+exactly the authors' update for one image per step, summed. It costs about one small pass per image
+instead of one batched pass per step (``benchmarks/clip_cost.py`` measures it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import nn
+
+from cocotasks.model.data import Batch
+
+
+def image_batch(batch: Batch, image: int) -> Batch:
+    """The objects of the step's ``image``-th image as a batch of one image (segments are sorted)."""
+    rows = torch.nonzero(batch.segments == image).flatten()
+    start, stop = int(rows[0]), int(rows[-1]) + 1
+    cut = {k: v[start:stop] if isinstance(v, torch.Tensor) else v for k, v in batch.__dict__.items()}
+    cut.update(segments=torch.zeros(stop - start, dtype=batch.segments.dtype, device=batch.segments.device),
+               n_images=1)
+    return Batch(**cut)
+
+
+def per_image_clipped_backward(module: nn.Module, batch: Batch, image_loss: Callable[[Batch], torch.Tensor],
+                               clip_norm: float, reduction: str) -> torch.Tensor:
+    """Set ``.grad`` to the sum (``"sum"``) or mean of the images' gradients, each clipped at ``clip_norm``.
+
+    ``image_loss(one_image_batch)`` is the loss of one image; returns the step's loss (sum or mean).
+    """
+    params = [p for p in module.parameters() if p.requires_grad]
+    total = [torch.zeros_like(p) for p in params]
+    value = torch.zeros((), device=batch.segments.device)
+    for image in range(batch.n_images):
+        loss = image_loss(image_batch(batch, image))
+        grads = torch.autograd.grad(loss, params, allow_unused=True)
+        grads = [torch.zeros_like(p) if g is None else g for g, p in zip(grads, params, strict=True)]
+        norm = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
+        scale = torch.clamp(clip_norm / (norm + 1e-6), max=1.0)
+        for acc, g in zip(total, grads, strict=True):
+            acc.add_(g, alpha=float(scale))
+        value = value + loss.detach()
+    divisor = 1.0 if reduction == "sum" else float(batch.n_images)
+    for p, acc in zip(params, total, strict=True):
+        p.grad = acc / divisor
+    return value / divisor

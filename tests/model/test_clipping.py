@@ -1,0 +1,74 @@
+"""Gradient clipping: what the default step clip bounds, and the exact per-image clip, by hand."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from cocotasks.errors import CocoTasksError
+from cocotasks.model.clipping import image_batch, per_image_clipped_backward
+from cocotasks.model.data import Batch, load_split
+from cocotasks.model.estimator import GGNNEstimator
+from cocotasks.model.presets import preset
+from cocotasks.model.train import TrainConfig, clip_threshold
+from tests.model.test_ranker import hand_split
+
+
+def two_images(phi: list[float]) -> Batch:
+    """Image 0 holds the first object, image 1 the others; φ is one number per object."""
+    n = len(phi)
+    return Batch(rows=torch.arange(n), segments=torch.tensor([0] + [1] * (n - 1)), n_images=2,
+                 classes=torch.zeros(n, dtype=torch.long), boxes=torch.zeros(n, 4), scores=torch.ones(n),
+                 labels=torch.zeros(n, 1), member=torch.ones(n, 1, dtype=torch.bool),
+                 phi=torch.tensor(phi).unsqueeze(1))
+
+
+def linear_loss(module: nn.Linear, batch: Batch) -> torch.Tensor:
+    """loss = Σ w·φ over the batch: an image's gradient is the sum of its φ."""
+    return module(batch.phi).sum()
+
+
+def test_image_batch_cuts_one_image() -> None:
+    one = image_batch(two_images([30.0, 1.0, 2.0]), 1)
+    assert one.n_images == 1 and one.segments.tolist() == [0, 0] and one.phi.flatten().tolist() == [1.0, 2.0]
+
+
+def test_per_image_clip_by_hand() -> None:
+    # image 0: gradient 30 -> clipped to 15; image 1: 1 + 2 = 3 stays; summed 18, averaged 9
+    module = nn.Linear(1, 1, bias=False)
+    batch = two_images([30.0, 1.0, 2.0])
+    per_image_clipped_backward(module, batch, lambda b: linear_loss(module, b), 15.0, "sum")
+    assert float(module.weight.grad) == pytest.approx(18.0, rel=1e-5)
+    per_image_clipped_backward(module, batch, lambda b: linear_loss(module, b), 15.0, "mean")
+    assert float(module.weight.grad) == pytest.approx(9.0, rel=1e-5)
+    # the default step clip bounds the summed gradient 33 at 15 x 2 = 30: image 0 passes 27 of its 30
+    module.weight.grad = None
+    linear_loss(module, batch).backward()
+    nn.utils.clip_grad_norm_(module.parameters(), clip_threshold(TrainConfig(), batch.n_images))
+    assert float(module.weight.grad) == pytest.approx(30.0, rel=1e-5)
+
+
+def test_clip_setting_is_checked() -> None:
+    with pytest.raises(CocoTasksError, match="training.clip"):
+        TrainConfig(clip="global")
+    model, training = preset("ranker")
+    ranker = GGNNEstimator(model=model, training=replace(training, clip="per-image"))
+    with pytest.raises(CocoTasksError, match="the ranker's steps are pairs"):
+        ranker._check_data(hand_split([[(1, 1.0)]], phi=[0.0]))
+
+
+def test_one_image_per_step_is_the_same_under_both_clips(world: Path) -> None:
+    train = load_split(world / "annotations", "train", features=world / "features.h5")
+    one = TrainConfig(epochs=1, learning_rates=(0.05,), images_per_step=1)
+    step = GGNNEstimator(training=one, seed=4).fit(train)
+    exact = GGNNEstimator(training=replace(one, clip="per-image"), seed=4).fit(train)
+    assert step.history_ == exact.history_
+    many = GGNNEstimator(training=replace(one, images_per_step=8, clip="per-image", clip_norm=0.5), seed=4).fit(train)
+    assert np.isfinite(many.history_[0][0])
+    assert many.history_ != GGNNEstimator(training=replace(one, images_per_step=8, clip_norm=0.5), seed=4).fit(
+        train).history_
