@@ -10,8 +10,7 @@ from cocotasks.baselines.detector import DEFAULT_BACKBONE_WEIGHTS, PAPER_DETECTO
 from cocotasks.baselines.rows import EstimatorOptions, parse_rows, rows_help
 from cocotasks.cli_options import parse_task_numbers, tasks_option
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.backbones import BACKBONES
-from cocotasks.model.finetune import FinetuneConfig
+from cocotasks.model import BACKBONES, FinetuneConfig
 
 
 def parse_seeds(text: str) -> list[int]:

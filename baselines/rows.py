@@ -13,10 +13,7 @@ from dataclasses import dataclass, field
 from cocotasks.baselines.detector import TaskDetector
 from cocotasks.baselines.pick_best_class import PickBestClass
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.estimator import GGNNEstimator
-from cocotasks.model.finetune import FinetuneConfig
-from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
-from cocotasks.model.train import TrainConfig
+from cocotasks.model import PRESETS, TABLE_ROWS, FinetuneConfig, GGNNEstimator, TrainConfig, preset
 
 GT, DETECTIONS = "gt", "detections"
 SETTINGS = (GT, DETECTIONS)

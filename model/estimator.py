@@ -23,10 +23,11 @@ import torch
 from torch import nn
 
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import PREFILTER_MIN_SCORE, Batch, SplitData, iter_batches
+from cocotasks.model.data import Batch, iter_batches
 from cocotasks.model.ggnn import GGNN, GGNNConfig
 from cocotasks.model.ranker_pairs import Pairs, iter_pair_batches, pair_steps, preference_pairs, twice
 from cocotasks.model.train import TrainConfig, make_optimizer, train_epoch
+from cocotasks.split import PREFILTER_MIN_SCORE, SplitData
 
 if TYPE_CHECKING:
     from cocotasks.model.finetune import FinetuneConfig

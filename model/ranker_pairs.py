@@ -20,7 +20,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from cocotasks.model.data import Batch, SplitData, make_batch
+from cocotasks.model.data import Batch, make_batch
+from cocotasks.split import SplitData
 
 TARGET_BOTH_PREFERRED = 0.5
 TARGET_PREFERRED_FIRST = 1.0

@@ -12,10 +12,11 @@ from torch import nn
 
 from cocotasks.errors import CocoTasksError
 from cocotasks.model.clipping import image_batch, per_image_clipped_backward
-from cocotasks.model.data import Batch, load_split
+from cocotasks.model.data import Batch
 from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.model.presets import preset
 from cocotasks.model.train import TrainConfig, clip_threshold
+from cocotasks.split import load_split
 from tests.model.test_ranker import hand_split
 
 

@@ -9,9 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from cocotasks.model.data import SplitData, load_split
 from cocotasks.model.estimator import GGNNEstimator, rank_scores
-from cocotasks.model.predictions import task_results
 from cocotasks.model.presets import preset
 from cocotasks.model.ranker_pairs import (
     PairBatch,
@@ -23,6 +21,8 @@ from cocotasks.model.ranker_pairs import (
     twice,
 )
 from cocotasks.model.train import TrainConfig
+from cocotasks.split import SplitData, load_split
+from cocotasks.task_results import task_results
 
 
 def hand_split(images: list[list[tuple[int, float]]], member: list[bool] | None = None,
