@@ -66,7 +66,8 @@ def test_train_resume_predict_and_evaluate(demo: Path) -> None:
     gt = load_json(ann / "task_1_test.json")
     on_gt = load_json(demo / "gt" / "task_1_test.json")
     assert {r["category_id"] for r in on_gt} == {1}
-    assert len(on_gt) == sum(1 for a in gt["annotations"] if not a["iscrowd"])
+    # every object is a candidate, crowd regions too, as in the authors' evaluation
+    assert len(on_gt) == len(gt["annotations"]) and any(a["iscrowd"] for a in gt["annotations"])
     on_det = load_json(demo / "det" / "task_1_test.json")
     detections = load_json(demo / "world" / "detections_test.json")
     images = {i["id"] for i in gt["images"]}

@@ -139,9 +139,10 @@ def test_classifier_head_is_dropout_on_phi_then_one_linear_layer() -> None:
         net.head.bias.zero_()
     phi, classes, scores, segments, n = _inputs([1], dim=400)
     phi = torch.ones_like(phi)
-    assert float(net.eval()(phi, classes, scores, segments, n)[0]) == pytest.approx(400.0)  # Σ φ, nothing dropped
-    torch.manual_seed(0)
-    kept = float(net.train()(phi, classes, scores, segments, n)[0]) * 0.75  # Σ of the kept φ (scaled by 1/0.75)
+    with torch.no_grad():
+        assert float(net.eval()(phi, classes, scores, segments, n)[0]) == pytest.approx(400.0)  # Σ φ, none dropped
+        torch.manual_seed(0)
+        kept = float(net.train()(phi, classes, scores, segments, n)[0]) * 0.75  # Σ of the kept φ (× 1/0.75)
     assert kept == pytest.approx(round(kept), abs=1e-3) and 0.65 * 400 < kept < 0.85 * 400
 
 
