@@ -1,15 +1,16 @@
-"""The estimator every model answers to: ``fit(train_data) -> self``, ``predict_proba(data)``.
+"""The GGNN as an estimator of core's contract (:mod:`cocotasks.estimator`): ``fit``, ``predict_results``.
 
 ``GGNNEstimator(model=GGNNConfig(...), training=TrainConfig(...), seed=0)`` covers the GGNN, its
 ablations and the classifier and ranker baselines (see ``cocotasks.model.presets``). Learned state:
 ``modules_`` (one network, or one per task when ``model.joint`` is False), ``tasks_``,
 ``feature_dim_``, ``history_`` (mean training loss per epoch, per network), ``epochs_done_``.
-``predict_proba`` returns ``(n_objects, len(data.tasks))`` scores for the tasks of ``data``:
+``predict_scores`` returns ``(n_objects, len(data.tasks))`` scores for the tasks of ``data``:
 probabilities, fused with the auxiliary head when ``model.fusion``; for ``loss = "pairwise"`` the
 ranker's score c = 1 − (r − 1) / n (paper §5): the image's candidates with detection score ≥ 0.1
 are ranked (rank r, n of them), the others score 0. Detection scores are not multiplied in here:
-the prediction writer multiplies the probabilities by them, and leaves the ranker's c as it is
-(``scores_are_final``).
+``predict_results`` multiplies the probabilities by them, and leaves the ranker's c as it is
+(``scores_are_final``). With ``warm_start=True``, ``fit`` continues a fitted estimator (e.g. one
+restored with :meth:`GGNNEstimator.load_state_dict`) for the epochs it has left.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import torch
 from torch import nn
 
 from cocotasks.errors import CocoTasksError
+from cocotasks.estimator import CandidateScorer
 from cocotasks.model.data import Batch, iter_batches
 from cocotasks.model.ggnn import GGNN, GGNNConfig
 from cocotasks.model.ranker_pairs import Pairs, iter_pair_batches, pair_steps, preference_pairs, twice
@@ -59,7 +61,7 @@ def rank_scores(values: np.ndarray, image_index: np.ndarray, keep: np.ndarray | 
     return out
 
 
-class GGNNEstimator:
+class GGNNEstimator(CandidateScorer):
     """The GGNN (or an ablation, or the classifier / ranker baselines) as a scikit-learn-style estimator."""
 
     @property
@@ -68,13 +70,15 @@ class GGNNEstimator:
         return self.model.loss == "pairwise"
 
     def __init__(self, model: GGNNConfig | None = None, training: TrainConfig | None = None, seed: int = 0,
-                 device: str = "cpu", finetune: FinetuneConfig | None = None, progress: bool = False) -> None:
+                 device: str = "cpu", finetune: FinetuneConfig | None = None, progress: bool = False,
+                 warm_start: bool = False) -> None:
         self.model = model or GGNNConfig()
         self.training = training or TrainConfig()
         self.seed = seed
         self.device = device
         self.finetune = finetune
         self.progress = progress
+        self.warm_start = warm_start
 
     # -- building -------------------------------------------------------------------------------
     def _build(self, tasks: tuple[int, ...], feature_dim: int | None) -> None:
@@ -128,15 +132,14 @@ class GGNNEstimator:
                                  "(use clip = 'step')")
 
     # -- the contract ---------------------------------------------------------------------------
-    def fit(self, train_data: SplitData, *, callback: Callable[[GGNNEstimator], None] | None = None,
-            resume: dict | None = None) -> GGNNEstimator:
-        """Train for ``training.epochs`` epochs (or the epochs left after ``resume``, a :meth:`state_dict`).
+    def fit(self, train_data: SplitData, *,
+            callback: Callable[[GGNNEstimator], None] | None = None) -> GGNNEstimator:
+        """Train for ``training.epochs`` epochs (with ``warm_start`` and a fitted estimator: the epochs left).
 
         ``callback(self)`` runs after every epoch (the train command saves a checkpoint there).
         """
         self._check_data(train_data)
-        if resume is not None:
-            self.load_state_dict(resume)
+        if self.warm_start and hasattr(self, "modules_"):
             if self.tasks_ != train_data.tasks or self.feature_dim_ != train_data.feature_dim:
                 raise CocoTasksError(f"cannot resume: the saved model has tasks {list(self.tasks_)} and "
                                      f"{self.feature_dim_}-d features, the data {list(train_data.tasks)} and "
@@ -169,7 +172,7 @@ class GGNNEstimator:
         return self
 
     @torch.no_grad()
-    def predict_proba(self, data: SplitData) -> np.ndarray:
+    def predict_scores(self, data: SplitData) -> np.ndarray:
         """Scores ``(n_objects, len(data.tasks))`` for the tasks of ``data`` (all learned by ``fit``)."""
         if not hasattr(self, "modules_"):
             raise CocoTasksError("the estimator is not fitted yet")
@@ -223,14 +226,14 @@ class GGNNEstimator:
         self.epochs_done_ = int(state["epochs_done"])
 
     @classmethod
-    def from_state_dict(cls, state: dict, device: str = "cpu") -> GGNNEstimator:
-        """Rebuild a fitted estimator from :meth:`state_dict` output."""
+    def from_state_dict(cls, state: dict, device: str = "cpu", warm_start: bool = False) -> GGNNEstimator:
+        """Rebuild a fitted estimator from :meth:`state_dict` output (``warm_start``: to train it on)."""
         finetune = None
         if state.get("finetune") is not None:
             from cocotasks.model.finetune import FinetuneConfig
 
             finetune = FinetuneConfig.from_dict(state["finetune"])
         estimator = cls(GGNNConfig.from_dict(state["model"]), TrainConfig.from_dict(state["training"]),
-                        seed=int(state["seed"]), device=device, finetune=finetune)
+                        seed=int(state["seed"]), device=device, finetune=finetune, warm_start=warm_start)
         estimator.load_state_dict(state)
         return estimator

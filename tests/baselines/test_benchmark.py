@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cocotasks.baselines.benchmark import BenchmarkInputs, load_data, run_benchmark, setting_results
-from cocotasks.baselines.rows import DETECTIONS, ROWS, make_estimator
+from cocotasks.baselines.rows import DETECTIONS, make_estimator
 from cocotasks.cli import main
 from cocotasks.errors import CocoTasksError
 from tests.baselines.conftest import write_synthetic_features
@@ -83,7 +83,7 @@ def test_ranker_scores_are_rank_scores_over_detections_from_0_1(small_world: Pat
     test = data.test[DETECTIONS]
     assert test.scores.min() < 0.1  # every row reads the same candidates; the ranker filters itself
     ranker = make_estimator("ranker", 0).fit(data.train)
-    results = setting_results(ranker, ROWS["ranker"], test)[1]
+    results = setting_results(ranker, test)[1]
     by_box = {(r["image_id"], tuple(np.round(r["bbox"], 3))): r["score"] for r in results}
     rows = np.flatnonzero(test.member[:, 0])
     kept = rows[test.scores[rows] >= 0.1]
@@ -93,7 +93,7 @@ def test_ranker_scores_are_rank_scores_over_detections_from_0_1(small_world: Pat
         got = sorted(by_box[(int(test.image_ids[image]), tuple(np.round(test.boxes_xywh[k], 3)))] for k in mine)
         n = len(mine)
         assert got == pytest.approx([1 - (r - 1) / n for r in range(n, 0, -1)])  # c alone, not x detection score
-    picked = setting_results(make_estimator("pick-best-class", 0).fit(data.train), ROWS["pick-best-class"], test)[1]
+    picked = setting_results(make_estimator("pick-best-class", 0).fit(data.train), test)[1]
     assert min(r["score"] for r in picked) >= 0.1
 
 

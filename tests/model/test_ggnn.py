@@ -177,4 +177,4 @@ def test_box_input_is_linear_4_to_16_then_16_to_hidden() -> None:
         net.head.bias.zero_()
     boxes = torch.tensor([[0.1, 0.2, 0.3, 0.4]])
     logits, _ = net(boxes, torch.tensor([61]), torch.ones(1), torch.zeros(1, dtype=torch.long), 1)
-    assert float(logits) == pytest.approx(8.0)
+    assert float(logits.detach()) == pytest.approx(8.0)
