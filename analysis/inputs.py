@@ -6,17 +6,21 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+from pandas.api.types import union_categoricals
 
-from cocotasks.errors import input_error
+from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.io.objects import label_column, object_table, read_split
 from cocotasks.io.positives_only import dataset_format, find_positives_only_files, preferred_objects
 from cocotasks.io.task_files import find_task_files, task_file_path
-from cocotasks.io.votes import read_votes, votes_frame
+from cocotasks.io.votes import VOTE_COLUMNS, read_votes_frame
 
 SPLITS = ("train", "test")
 OBJECT_COLUMNS = ["task", "split", "image_id", "ann_id", "coco_category_id", "preferred"]
 VOTE_KEYS = ["task", "image_id", "annotator", "ann_id"]
+OBJECT_KEYS = ["task", "image_id", "ann_id"]
+IMAGE_KEYS = ["task", "image_id"]
 
 
 @dataclass
@@ -113,70 +117,112 @@ def load_votes(paths: Sequence[str | Path], dataset: Dataset) -> pd.DataFrame:
     """Read one or more raw-votes files and check them against ``dataset``.
 
     Returns one row per vote (``task, image_id, annotator, ann_id, vote``). Votes on images or
-    objects absent from the annotations, the same vote in two files, and annotators who voted on
-    only part of the objects the image's other annotators voted on are errors.
+    objects absent from the annotations, the same vote twice (in one file or two), and annotators who
+    voted on only part of the objects the image's other annotators voted on are errors. The checks
+    work on integer codes: each vote's row in ``dataset.objects`` and its annotator's code.
     """
-    frames = []
-    for number, path in enumerate(paths):
-        frame = votes_frame(read_votes(path))
-        frames.append(frame.assign(source=number))
-    votes = pd.concat(frames, ignore_index=True)
-    votes["annotator"] = votes["annotator"].astype("category")
-    if votes.empty:
-        raise input_error(paths[0], None, "no votes")
+    frames = [read_votes_frame(path) for path in paths]
     names = [str(p) for p in paths]
-    _check_duplicates(votes, names)
-    _check_known(votes, dataset, names)
-    _check_coverage(votes, names)
-    return votes.drop(columns="source")
-
-
-def _where(row: pd.Series, *fields: str) -> str:
-    return ".".join(str(row[f]) for f in fields)
-
-
-def _check_duplicates(votes: pd.DataFrame, names: list[str]) -> None:
-    dup = votes.duplicated(VOTE_KEYS, keep="first")
+    if not sum(len(f) for f in frames):
+        raise input_error(names[0], None, "no votes")
+    source = np.repeat(np.arange(len(frames)), [len(f) for f in frames])
+    votes = pd.DataFrame({c: np.concatenate([f[c].to_numpy() for f in frames]) for c in VOTE_COLUMNS
+                          if c != "annotator"})
+    votes.insert(2, "annotator", union_categoricals([f["annotator"] for f in frames]))
+    where = _Where(votes, names, source)
+    obj = _object_rows(votes, dataset, where)
+    annotator = votes["annotator"].cat.codes.to_numpy().astype(np.int64)
+    n_annotators = len(votes["annotator"].cat.categories)
+    pair = obj * n_annotators + annotator
+    dup = pd.Series(pair).duplicated().to_numpy()
     if dup.any():
-        row = votes[dup].iloc[0]
-        raise input_error(names[row["source"]], _where(row, *VOTE_KEYS),
-                          "this annotator's vote on this object also appears in an earlier votes file")
+        row = int(np.argmax(dup))
+        earlier = source[int(np.argmax(pair == pair[row]))]
+        problem = ("appears twice in this file" if earlier == source[row]
+                   else f"also appears in an earlier votes file ({names[earlier]})")
+        raise where.error(row, VOTE_KEYS, f"this annotator's vote on this object {problem}")
+    _check_coverage(_image_groups(dataset.objects), obj, annotator, n_annotators, where)
+    return votes
 
 
-def _check_known(votes: pd.DataFrame, dataset: Dataset, names: list[str]) -> None:
-    unknown_task = ~votes["task"].isin(dataset.tasks)
+class _Where:
+    """Turns a vote's row number into a one-line error naming its file and its keys."""
+
+    def __init__(self, votes: pd.DataFrame, names: list[str], source: np.ndarray):
+        self.votes, self.names, self.source = votes, names, source
+
+    def error(self, row: int, fields: Sequence[str], problem: str) -> CocoTasksError:
+        values = self.votes.iloc[row]
+        return input_error(self.names[self.source[row]], ".".join(str(values[f]) for f in fields), problem)
+
+
+def _codes(values: np.ndarray, uniques: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position of each value in sorted ``uniques`` and whether it is there."""
+    at = np.searchsorted(uniques, values).clip(0, max(len(uniques) - 1, 0))
+    return at, uniques[at] == values if len(uniques) else np.zeros(len(values), dtype=bool)
+
+
+def _packed_keys(frame: pd.DataFrame, reference: pd.DataFrame, columns: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """One int64 per row of ``frame`` for its ``columns``, ordered as the rows of sorted ``reference``;
+    plus whether every value occurs in ``reference``."""
+    key, found = np.zeros(len(frame), dtype=np.int64), np.ones(len(frame), dtype=bool)
+    for column in columns:
+        uniques = np.sort(pd.unique(reference[column].to_numpy()))
+        at, hit = _codes(frame[column].to_numpy(), uniques)
+        key, found = key * len(uniques) + at, found & hit
+    return key, found
+
+
+def _object_rows(votes: pd.DataFrame, dataset: Dataset, where: _Where) -> np.ndarray:
+    """The row of ``dataset.objects`` each vote is on; votes on anything the annotations lack are errors."""
+    unknown_task = ~np.isin(votes["task"].to_numpy(), dataset.tasks)
     if unknown_task.any():
-        row = votes[unknown_task].iloc[0]
-        raise input_error(names[row["source"]], str(row["task"]),
-                          f"votes for task {row['task']}, which the annotations ({dataset.directory}) lack")
-    keys = votes[["task", "image_id"]].drop_duplicates()
-    hit = keys.merge(dataset.images[["task", "image_id"]], how="left", indicator=True)
-    if (hit["_merge"] == "left_only").any():
-        bad = hit[hit["_merge"] == "left_only"].iloc[0]
-        row = votes[(votes["task"] == bad["task"]) & (votes["image_id"] == bad["image_id"])].iloc[0]
-        raise input_error(names[row["source"]], _where(row, "task", "image_id"),
-                          f"image {row['image_id']} is not among task {row['task']}'s images "
-                          f"in splits {dataset.splits} of {dataset.directory}")
-    objects = votes[["task", "image_id", "ann_id"]].drop_duplicates()
-    hit = objects.merge(dataset.objects[["task", "image_id", "ann_id"]], how="left", indicator=True)
-    if (hit["_merge"] == "left_only").any():
-        bad = hit[hit["_merge"] == "left_only"].iloc[0]
-        row = votes[(votes["task"] == bad["task"]) & (votes["image_id"] == bad["image_id"])
-                    & (votes["ann_id"] == bad["ann_id"])].iloc[0]
-        raise input_error(names[row["source"]], _where(row, "task", "image_id", "annotator", "ann_id"),
-                          f"object {row['ann_id']} is not in task {row['task']}'s annotations of image "
-                          f"{row['image_id']} ({dataset.format} format)")
+        row = int(np.argmax(unknown_task))
+        task = votes["task"].iat[row]
+        raise where.error(row, ["task"], f"votes for task {task}, which the annotations ({dataset.directory}) lack")
+    objects = dataset.objects
+    object_keys, _ = _packed_keys(objects, objects, OBJECT_KEYS)
+    keys, found = _packed_keys(votes, objects, OBJECT_KEYS)
+    at, hit = _codes(keys, object_keys)
+    known = found & hit
+    if not known.all():
+        image_keys, _ = _packed_keys(dataset.images, dataset.images, IMAGE_KEYS)
+        vote_images, image_found = _packed_keys(votes, dataset.images, IMAGE_KEYS)
+        image_known = image_found & _codes(vote_images, np.sort(image_keys))[1]
+        if not image_known.all():
+            row = int(np.argmax(~image_known))
+            task, image = votes["task"].iat[row], votes["image_id"].iat[row]
+            raise where.error(row, IMAGE_KEYS, f"image {image} is not among task {task}'s images "
+                              f"in splits {dataset.splits} of {dataset.directory}")
+        row = int(np.argmax(~known))
+        task, image, ann = (votes[c].iat[row] for c in OBJECT_KEYS)
+        raise where.error(row, VOTE_KEYS, f"object {ann} is not in task {task}'s annotations of image "
+                          f"{image} ({dataset.format} format)")
+    return at
 
 
-def _check_coverage(votes: pd.DataFrame, names: list[str]) -> None:
-    per_image = votes.groupby(["task", "image_id"], sort=False)["ann_id"].nunique().rename("offered")
-    per_annotator = votes.groupby(["task", "image_id", "annotator"], sort=False, observed=True).size().rename("voted")
-    cover = per_annotator.reset_index().join(per_image, on=["task", "image_id"])
-    short = cover[cover["voted"] < cover["offered"]]
-    if not short.empty:
-        bad = short.iloc[0]
-        row = votes[(votes["task"] == bad["task"]) & (votes["image_id"] == bad["image_id"])
-                    & (votes["annotator"] == bad["annotator"])].iloc[0]
-        raise input_error(names[row["source"]], _where(row, "task", "image_id", "annotator"),
-                          f"annotator voted on {bad['voted']} of the {bad['offered']} objects "
-                          "the image's annotators voted on (partial coverage)")
+def _image_groups(objects: pd.DataFrame) -> np.ndarray:
+    """For each row of the sorted object frame, the number of its (task, image)."""
+    task, image = objects["task"].to_numpy(), objects["image_id"].to_numpy()
+    change = np.ones(len(objects), dtype=bool)
+    change[1:] = (task[1:] != task[:-1]) | (image[1:] != image[:-1])
+    return np.cumsum(change) - 1
+
+
+def _check_coverage(object_group: np.ndarray, obj: np.ndarray, annotator: np.ndarray, n_annotators: int,
+                    where: _Where) -> None:
+    """Every annotator of an image voted on every object that any annotator of that image voted on.
+
+    ``object_group`` is each object's (task, image) number, ``obj`` and ``annotator`` each vote's
+    object row and annotator code (no vote twice).
+    """
+    voted_on = np.bincount(obj, minlength=len(object_group)) > 0
+    offered = np.bincount(object_group[voted_on], minlength=int(object_group.max()) + 1)
+    codes, pairs = pd.factorize(object_group[obj] * n_annotators + annotator)  # pairs in order of first vote
+    voted = np.bincount(codes)
+    short = np.flatnonzero(voted < offered[pairs // n_annotators])
+    if len(short):
+        pair = short[0]
+        raise where.error(int(np.argmax(codes == pair)), ["task", "image_id", "annotator"],
+                          f"annotator voted on {voted[pair]} of the {offered[pairs[pair] // n_annotators]} "
+                          "objects the image's annotators voted on (partial coverage)")

@@ -1,4 +1,4 @@
-"""Benchmark ``cocotasks stats`` on a COCO-Tasks-sized input (target: Table 1 + agreement ≤ 30 s).
+"""Benchmark ``cocotasks stats`` on a COCO-Tasks-sized input (target: Table 1 + agreement ≤ 5 s).
 
 Writes a synthetic released-format dataset (≈40,000 images, 14 tasks × 4,500 task-images,
 ≈500,000 task-object rows) and 5 votes per object into a temporary folder (not timed), then times
@@ -26,7 +26,7 @@ from cocotasks.io.task_files import build_task_data, task_file_path, write_task_
 from cocotasks.io.votes import write_votes
 
 TASKS = range(1, 15)
-TARGET_S = 30.0
+TARGET_S = 5.0
 
 
 def write_dataset(root: Path, n_images: int, seed: int = 0) -> tuple[Path, list[Path]]:

@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Collection
 from pathlib import Path
 
+import numpy as np
+
 from cocotasks.errors import input_error
 
 TASK_ANNOTATION_FIELDS = (
@@ -34,8 +36,40 @@ def validate_task_data(data: object, path: str | Path, image_ids: Collection[int
         if allowed is not None and img["id"] not in allowed:
             raise input_error(path, f"images[{i}].id", f"image {img['id']} is absent from the task's image list")
         sizes[img["id"]] = (img["width"], img["height"])
+    if not _annotations_pass(data["annotations"], sizes):
+        _check_annotations(path, data["annotations"], sizes)
+
+
+def _annotations_pass(anns: list, sizes: dict[int, tuple[float, float]]) -> bool:
+    """Whether every annotation passes, checked in bulk; False sends the caller to the item-by-item
+    loop, which names the first failing annotation and field."""
+    required = set(TASK_ANNOTATION_FIELDS)
+    try:
+        if not all(map(required.issubset, anns)):
+            return False
+        ids = [a["id"] for a in anns]
+        labels = [a["category_id"] for a in anns]
+        images = [a["image_id"] for a in anns]
+        if len(set(ids)) != len(ids) or not set(labels) <= {0, 1} or bool in set(map(type, labels)):
+            return False
+        if not set(images) <= sizes.keys():
+            return False
+        boxes = np.array([a["bbox"] for a in anns] or np.zeros((0, 4)))
+        if boxes.ndim != 2 or boxes.shape[1] != 4 or boxes.dtype.kind not in "biuf" or len(boxes) != len(anns):
+            return False
+        width, height = np.array([sizes[i] for i in images], dtype=np.float64).reshape(-1, 2).T
+    except (TypeError, ValueError, OverflowError):
+        return False
+    x, y, w, h = boxes.astype(np.float64).T
+    t = BOX_TOLERANCE
+    return not (w < 0).any() | (h < 0).any() | (x < -t).any() | (y < -t).any() | \
+        (x + w > width + t).any() | (y + h > height + t).any()
+
+
+def _check_annotations(path: str | Path, anns: list, sizes: dict[int, tuple[float, float]]) -> None:
+    """The checks one annotation at a time: the first failing one is the error."""
     seen: set[int] = set()
-    for i, ann in enumerate(data["annotations"]):
+    for i, ann in enumerate(anns):
         where = f"annotations[{i}]"
         if not isinstance(ann, dict):
             raise input_error(path, where, "expected an object")

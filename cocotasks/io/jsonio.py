@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import gc
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,9 +25,26 @@ def load_json(path: str | Path) -> Any:
     if not data.strip():
         raise input_error(path, None, "file is empty")
     try:
-        return orjson.loads(data)
+        with gc_paused():
+            return orjson.loads(data)
     except orjson.JSONDecodeError as exc:
         raise input_error(path, None, f"not valid JSON ({exc})") from None
+
+
+@contextlib.contextmanager
+def gc_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector while building many small containers.
+
+    Building the millions of dicts and lists of a large JSON file triggers collections that rescan
+    every live object; they find nothing (parsed JSON has no cycles) and cost 3-4x the parse itself.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 def require_keys(path: str | Path, where: str, obj: Any, keys: tuple[str, ...]) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from itertools import chain
 from pathlib import Path
 
 import numpy as np
@@ -35,29 +36,34 @@ def object_table(task_data: dict[int, dict]) -> pd.DataFrame:
 
     An object appearing in several tasks must have the same image, class and box in each.
     """
-    frames = []
-    for task, data in task_data.items():
-        anns = data["annotations"]
-        frame = pd.DataFrame({
-            "image_id": np.fromiter((a["image_id"] for a in anns), np.int64, len(anns)),
-            "ann_id": np.fromiter((a["id"] for a in anns), np.int64, len(anns)),
-            "coco_category_id": np.fromiter((a["COCO_category_id"] for a in anns), np.int64, len(anns)),
-            "area": np.fromiter((a["area"] for a in anns), np.float64, len(anns)),
-            "iscrowd": np.fromiter((a["iscrowd"] for a in anns), np.int8, len(anns)),
-            "label": np.fromiter((a["category_id"] for a in anns), np.int8, len(anns)),
-            "task": task,
-        })
-        boxes = np.array([a["bbox"] for a in anns], dtype=np.float64).reshape(-1, 4)
-        frame[["x", "y", "w", "h"]] = boxes
-        frames.append(frame)
-    if not frames:
+    if not task_data:
         return pd.DataFrame(columns=OBJECT_COLUMNS)
-    long = pd.concat(frames, ignore_index=True)
-    objects = long.drop_duplicates(["image_id", "ann_id"])[OBJECT_COLUMNS]
-    labels = long.pivot_table(index=["image_id", "ann_id"], columns="task", values="label", aggfunc="first")
-    labels.columns = [label_column(t) for t in labels.columns]
-    table = objects.set_index(["image_id", "ann_id"]).join(labels.astype("Int8")).reset_index()
-    return table.sort_values(["image_id", "ann_id"], ignore_index=True)
+    anns = [a for data in task_data.values() for a in data["annotations"]]
+    tasks = np.repeat(list(task_data), [len(data["annotations"]) for data in task_data.values()])
+
+    def column(key: str, dtype: type) -> np.ndarray:
+        return np.fromiter((a[key] for a in anns), dtype, len(anns))
+
+    long = pd.DataFrame({
+        "image_id": column("image_id", np.int64), "ann_id": column("id", np.int64),
+        "coco_category_id": column("COCO_category_id", np.int64), "area": column("area", np.float64),
+        "iscrowd": column("iscrowd", np.int8),
+    })
+    label = column("category_id", np.int8)
+    boxes = np.fromiter(chain.from_iterable(a["bbox"] for a in anns), np.float64, 4 * len(anns))
+    long[["x", "y", "w", "h"]] = boxes.reshape(-1, 4)
+    order = np.lexsort((long["ann_id"].to_numpy(), long["image_id"].to_numpy()))
+    long = long.iloc[order]
+    first = ~long.duplicated(["image_id", "ann_id"]).to_numpy()
+    row = np.cumsum(first) - 1  # each long row's object, objects sorted by (image, ann)
+    table = long[first][OBJECT_COLUMNS].reset_index(drop=True)
+    task, label = tasks[order], label[order]
+    for t in sorted(task_data):
+        values = np.full(len(table), -1, dtype=np.int8)
+        mine = task == t
+        values[row[mine]] = label[mine]
+        table[label_column(t)] = pd.arrays.IntegerArray(values, values < 0)  # <NA> off the task
+    return table
 
 
 def image_table(task_data: dict[int, dict]) -> pd.DataFrame:

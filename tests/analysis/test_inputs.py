@@ -99,3 +99,20 @@ def test_votes_spread_over_two_files_are_merged(tmp_path, world):
     write_votes(second, {1: {101: VOTES[1][101]}})
     votes = load_votes([first, second], load_dataset(annotations))
     assert len(votes) == 13 and votes["annotator"].nunique() == 3
+
+
+def test_same_vote_twice_in_one_file(tmp_path, world):
+    annotations, _ = world
+    votes = tmp_path / "bad.json"
+    votes.write_text('{"1": {"101": {"a": {"4": 1, "5": 0, "05": 1}}}}')
+    message = _fails(tmp_path, annotations, [votes], "appears twice in this file")
+    assert message.startswith(f"{votes}: 1.101.a.5:")
+
+
+def test_vote_checks_name_the_first_bad_vote_in_file_order(tmp_path, world):
+    annotations, _ = world
+    first, second = tmp_path / "v1.json", tmp_path / "v2.json"
+    write_votes(first, {1: {100: VOTES[1][100]}})
+    write_votes(second, {1: {101: {"a": {4: 1, 5: 1}, "b": {4: 1, 5: 1}, "c": {5: 0}}}})
+    message = _fails(tmp_path, annotations, [first, second], "annotator voted on 1 of the 2 objects")
+    assert message.startswith(f"{second}: 1.101.c:")
