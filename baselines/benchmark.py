@@ -61,7 +61,7 @@ class BenchmarkInputs:
     """What the benchmark reads: task annotations, the feature cache, and optionally detections and images."""
 
     annotations: str | Path
-    features: str | Path
+    features: str | Path | None
     detections: str | Path | None = None
     images: str | Path | None = None
     tasks: tuple[int, ...] | None = None
@@ -72,7 +72,7 @@ class LoadedData:
     """The splits every row uses, loaded once: train, test candidates per setting, test ground truth."""
 
     train: SplitData
-    test: dict[tuple[str, float], SplitData]
+    test: dict[str, SplitData]
     ground_truth: dict[int, dict]
     notes: list[str] = field(default_factory=list)
 
@@ -138,11 +138,18 @@ def _settings_of(row: Row, inputs: BenchmarkInputs) -> tuple[str, ...]:
     return tuple(s for s, reads in row.reads.items() if reads == GT or inputs.detections is not None)
 
 
-def load_data(inputs: BenchmarkInputs, rows: list[str]) -> LoadedData:
-    """Check every input and load the splits, so that bad input fails before any training starts."""
+def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) -> LoadedData:
+    """Check every input and load the splits, so that bad input fails before any training starts.
+
+    ``finetune``: the learned rows train their backbone from the images (the splits carry image paths).
+    """
     needs_images = [r for r in rows if ROWS[r].needs_images]
+    if finetune and inputs.images is None:
+        raise CocoTasksError("--finetune trains from the pixels: give the images folder (--images DIR)")
     if needs_images and inputs.images is None:
         raise CocoTasksError(f"row {needs_images[0]!r} learns from the pixels: give the images folder (--images DIR)")
+    if inputs.features is None and not finetune:
+        raise CocoTasksError("the learned rows read cached features: give --features FILE (or use --finetune)")
     tasks = list(inputs.tasks) if inputs.tasks else None
     ground_truth = read_split(inputs.annotations, "test", tasks)
     tasks = sorted(ground_truth)
@@ -155,21 +162,17 @@ def load_data(inputs: BenchmarkInputs, rows: list[str]) -> LoadedData:
         note = check_detection_images(inputs.detections, _split_image_ids(inputs.annotations, "test", ground_truth),
                                       _split_image_ids(inputs.annotations, "train", {}))
         notes += [note] if note else []
-    images = inputs.images if needs_images else None
+    images = inputs.images if needs_images or finetune else None
     train = load_split(inputs.annotations, "train", features=inputs.features, tasks=tasks, images_dir=images)
-    test = {(GT, 0.0): load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks,
-                                  images_dir=images)}
-    if inputs.detections is not None:
-        for min_score in sorted({ROWS[r].min_detection_score for r in rows
-                                 if DETECTIONS in ROWS[r].reads.values()}):
-            test[(DETECTIONS, min_score)] = load_split(inputs.annotations, "test", features=inputs.features,
-                                                       tasks=tasks, detections=inputs.detections,
-                                                       min_score=min_score)
+    test = {GT: load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks, images_dir=images)}
+    if inputs.detections is not None and any(DETECTIONS in ROWS[r].reads.values() for r in rows):
+        test[DETECTIONS] = load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks,
+                                      detections=inputs.detections, images_dir=inputs.images if finetune else None)
     return LoadedData(train, test, ground_truth, notes)
 
 
 def _file_stats(inputs: BenchmarkInputs, tasks: list[int]) -> list[list]:
-    files = [Path(inputs.features)] + ([Path(inputs.detections)] if inputs.detections else [])
+    files = [Path(f) for f in (inputs.features, inputs.detections) if f is not None]
     found = find_task_files(inputs.annotations)
     files += [found[(t, s)] for t in tasks for s in ("train", "test") if (t, s) in found]
     stats = []
@@ -208,7 +211,8 @@ def finished_run(path: Path, fingerprint: str) -> dict | None:
 def setting_results(estimator: TaskEstimator, data: SplitData) -> dict[int, list[dict]]:
     """Per-task COCO results of a fitted row on one test setting, without those scoring 0.
 
-    (Pick best class scores the other classes' candidates 0; they are left out.)
+    (Pick best class scores the other classes' candidates 0, pick best class and the ranker the
+    detections scoring under 0.1; they are left out.)
     """
     return {t: [r for r in rows if r["score"] > 0] for t, rows in estimator.predict_results(data).items()}
 
@@ -219,9 +223,7 @@ def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict
 
 
 def _test_data(data: LoadedData, row: Row, setting: str) -> SplitData:
-    if row.reads[setting] == GT:
-        return data.test[(GT, 0.0)]
-    return data.test[(DETECTIONS, row.min_detection_score)]
+    return data.test[row.reads[setting]]
 
 
 def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedData, out: Path,
@@ -262,7 +264,7 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
         raise CocoTasksError("--seeds: give at least one seed")
     options = options or EstimatorOptions()
     out = Path(out)
-    data = load_data(inputs, rows)
+    data = load_data(inputs, rows, finetune=options.finetune is not None)
     notes += data.notes
     stats = _file_stats(inputs, sorted(data.ground_truth))
     jobs, done, reused = [], [], 0

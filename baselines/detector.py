@@ -31,6 +31,9 @@ from cocotasks.estimator import TaskEstimator
 from cocotasks.split import SplitData
 from cocotasks.weights import DEFAULT_WEIGHTS, architecture_of, require_weights_file, weights_named
 
+# the paper's detector row (§5): ResNet-101 Faster R-CNN at 800 px, learning rate lowered to 1e-4
+PAPER_DETECTOR = {"backbone_weights": "ResNet101_Weights.IMAGENET1K_V2", "min_size": 800, "max_size": 1333,
+                  "learning_rate": 1e-4}
 MOBILENET_BLOCKS = 14  # MobileNetV2's blocks up to stride 16 (96 channels): small objects keep a few cells
 MOBILENET_CHANNELS = 128  # those features are mapped to this many channels before the heads
 MOBILENET_HEAD_SIZE = 256

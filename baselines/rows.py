@@ -12,11 +12,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from cocotasks.baselines.detector import TaskDetector
-from cocotasks.baselines.pick_best_class import MIN_DETECTION_SCORE, PickBestClass
+from cocotasks.baselines.pick_best_class import PickBestClass
 from cocotasks.errors import CocoTasksError
 from cocotasks.estimator import TaskEstimator
-from cocotasks.model import TABLE_ROWS, GGNNEstimator, TrainConfig, preset
-from cocotasks.split import DETECTION_MIN_SCORE
+from cocotasks.model import TABLE_ROWS, FinetuneConfig, GGNNEstimator, TrainConfig, preset
 
 GT, DETECTIONS = "gt", "detections"
 SETTINGS = (GT, DETECTIONS)
@@ -25,14 +24,17 @@ SETTING_LABELS = {GT: "ground-truth boxes", DETECTIONS: "detections"}
 
 @dataclass(frozen=True)
 class EstimatorOptions:
-    """Settings shared by every row of a run: device, progress bars, the detector's settings, and
+    """Settings shared by every row of a run: device, progress bars, the detector's settings,
     ``training`` overrides of the learned rows' ``cocotasks.model.TrainConfig`` (e.g.
-    ``{"images_per_step": 8}``; applied on top of each preset)."""
+    ``{"images_per_step": 8}``; applied on top of each preset), and ``finetune``: train the backbone of
+    every learned row that reads φ end to end from the images, as the paper does (rows without visual
+    input, or with the box instead, read no pixels and train as they are)."""
 
     device: str = "cpu"
     progress: bool = False
     detector: dict[str, object] = field(default_factory=dict)
     training: dict[str, object] = field(default_factory=dict)
+    finetune: FinetuneConfig | None = None
 
 
 Factory = Callable[[int, EstimatorOptions], TaskEstimator]
@@ -53,7 +55,8 @@ def _learned(name: str, seed: int, options: EstimatorOptions) -> TaskEstimator:
         training = training.stretched(int(overrides.pop("epochs")))
     if overrides:
         training = TrainConfig.from_dict({**training.to_dict(), **overrides})
-    return GGNNEstimator(model=model, training=training, seed=seed, device=options.device,
+    finetune = options.finetune if model.visual_input == "phi" else None
+    return GGNNEstimator(model=model, training=training, seed=seed, device=options.device, finetune=finetune,
                          progress=options.progress)
 
 
@@ -63,10 +66,10 @@ class Row:
 
     ``paper`` maps a setting to the paper's mAP@0.5 (Faster R-CNN detections); ``make(seed, options)``
     builds the row's estimator; ``reads`` maps each setting the row runs in to the test candidates it
-    is given there: the ground-truth boxes (``gt``) or the detections (``detections``, those scoring
-    above ``min_detection_score``: the paper prefilters at 0.1 for pick best class and the ranker).
-    The object detector reads the ground-truth split in the detections column, for it finds its own
-    boxes in the images. ``needs_images``: the row learns from the pixels; ``single_seed``: trained
+    is given there: the ground-truth boxes (``gt``) or the detections (``detections``: every row gets
+    the same candidates; pick best class and the ranker keep those scoring at least 0.1 themselves, as
+    the paper prefilters). The object detector reads the ground-truth split in the detections column,
+    for it finds its own boxes in the images. ``needs_images``: the row learns from the pixels; ``single_seed``: trained
     once, as in the paper.
     """
 
@@ -75,7 +78,6 @@ class Row:
     paper: dict[str, float]
     make: Factory
     reads: dict[str, str] = field(default_factory=lambda: {GT: GT, DETECTIONS: DETECTIONS})
-    min_detection_score: float = DETECTION_MIN_SCORE
     needs_images: bool = False
     single_seed: bool = False
 
@@ -95,9 +97,8 @@ def _row(name: str, gt: float | None, detections: float, **kwargs: object) -> Ro
 ROWS: dict[str, Row] = {row.name: row for row in (
     _row("detector", None, 0.206, label="object detector", make=_detector, reads={DETECTIONS: GT},
          needs_images=True, single_seed=True),
-    _row("pick-best-class", 0.386, 0.141, label="pick best class", make=_pick_best_class,
-         min_detection_score=MIN_DETECTION_SCORE),
-    _row("ranker", 0.564, 0.091, min_detection_score=MIN_DETECTION_SCORE),
+    _row("pick-best-class", 0.386, 0.141, label="pick best class", make=_pick_best_class),
+    _row("ranker", 0.564, 0.091),
     _row("classifier", 0.616, 0.288),
     _row("joint-classifier", 0.647, 0.302),
     _row("joint-classifier-class", 0.719, 0.301),

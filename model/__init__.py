@@ -32,14 +32,15 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from cocotasks.model.estimator import GGNNEstimator
+    from cocotasks.model.finetune import FinetuneConfig
     from cocotasks.model.ggnn import GGNNConfig
     from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
     from cocotasks.model.train import TrainConfig
 
 # exported name -> module; imported on first use, so that `cocotasks CMD --help` does not load torch
 _EXPORTS = {"GGNNEstimator": "estimator", "GGNNConfig": "ggnn", "TrainConfig": "train", "PRESETS": "presets",
-            "TABLE_ROWS": "presets", "preset": "presets"}
-__all__ = ["GGNNConfig", "GGNNEstimator", "PRESETS", "TABLE_ROWS", "TrainConfig", "preset"]
+            "TABLE_ROWS": "presets", "preset": "presets", "FinetuneConfig": "finetune"}
+__all__ = ["FinetuneConfig", "GGNNConfig", "GGNNEstimator", "PRESETS", "TABLE_ROWS", "TrainConfig", "preset"]
 
 
 def __getattr__(name: str) -> object:
