@@ -87,7 +87,7 @@ def _as_is(item: dict) -> dict:
     return item
 
 
-def _create(out: Path, tag: FeatureTag, work: Work) -> None:
+def create_file(out: Path, tag: FeatureTag, work: Work) -> None:
     with h5py.File(out, "w") as handle:
         handle.attrs.update(tag.to_attrs())
         groups = {"objects": work.objects}
@@ -107,7 +107,7 @@ def _create(out: Path, tag: FeatureTag, work: Work) -> None:
         handle["progress/done"] = np.zeros(len(work.image_ids), dtype=np.uint8)
 
 
-def _open_existing(out: Path, tag: FeatureTag, work: Work) -> np.ndarray:
+def open_existing(out: Path, tag: FeatureTag, work: Work) -> np.ndarray:
     """Check that ``out`` was started for the same backbone and objects; return its done flags."""
     try:
         handle = h5py.File(out, "r")
@@ -151,25 +151,27 @@ def _write(handle: h5py.File, buffer: list[dict], backbone: Backbone, batch_size
     handle.flush()
 
 
-def extract_features(annotations_dir: str | Path, images_dir: str | Path, backbone_name: str, out: str | Path,
-                     device: str = "cpu", detections: str | Path | None = None, crop_size: int = 224,
-                     batch_size: int = 64, workers: int = 2, pretrained: bool = True,
-                     progress: bool = True) -> int:
-    """Fill (or finish) the feature file ``out``; returns the number of images computed in this run."""
-    out = Path(out)
+def prepare(annotations_dir: str | Path, images_dir: str | Path, backbone_name: str, detections: str | Path | None,
+            crop_size: int, pretrained: bool, device: str) -> tuple[Work, Backbone, FeatureTag]:
+    """The work, the backbone (in eval mode on ``device``) and the tag its file will carry."""
     work = collect_work(annotations_dir, images_dir, detections)
     backbone = load_backbone(backbone_name, pretrained)
     backbone.module.eval().to(device)
-    tag = FeatureTag(backbone.name, backbone.weights, backbone.weights_sha256, crop_size, backbone.dim)
+    return work, backbone, FeatureTag(backbone.name, backbone.weights, backbone.weights_sha256, crop_size, backbone.dim)
+
+
+def fill(out: Path, tag: FeatureTag, work: Work, backbone: Backbone, device: str, batch_size: int, workers: int,
+         progress: bool) -> int:
+    """Create (or finish) the feature file ``out`` of ``work``; returns the number of images computed."""
     if out.exists():
-        done = _open_existing(out, tag, work)
+        done = open_existing(out, tag, work)
     else:
         out.parent.mkdir(parents=True, exist_ok=True)
-        _create(out, tag, work)
+        create_file(out, tag, work)
         done = np.zeros(len(work.image_ids), dtype=np.uint8)
     pending = np.flatnonzero(done == 0)
-    loader = DataLoader(ImageCrops(work, pending, crop_size), batch_size=None, shuffle=False, collate_fn=_as_is,
-                        num_workers=workers, pin_memory=device.startswith("cuda"))
+    loader = DataLoader(ImageCrops(work, pending, tag.crop_size), batch_size=None, shuffle=False,
+                        collate_fn=_as_is, num_workers=workers, pin_memory=device.startswith("cuda"))
     with h5py.File(out, "r+") as handle, torch.inference_mode():
         buffer, buffered = [], 0
         for item in tqdm(loader, total=len(pending), desc="features", unit="img", disable=not progress):
@@ -183,3 +185,12 @@ def extract_features(annotations_dir: str | Path, images_dir: str | Path, backbo
         if buffer:
             _write(handle, buffer, backbone, batch_size, device)
     return len(pending)
+
+
+def extract_features(annotations_dir: str | Path, images_dir: str | Path, backbone_name: str, out: str | Path,
+                     device: str = "cpu", detections: str | Path | None = None, crop_size: int = 224,
+                     batch_size: int = 64, workers: int = 2, pretrained: bool = True,
+                     progress: bool = True) -> int:
+    """Fill (or finish) the feature file ``out``; returns the number of images computed in this run."""
+    work, backbone, tag = prepare(annotations_dir, images_dir, backbone_name, detections, crop_size, pretrained, device)
+    return fill(Path(out), tag, work, backbone, device, batch_size, workers, progress)

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import datetime
+import os
+
 import click
+
+RENDEZVOUS_HOURS = 24  # ranks that finish early wait this long at the barrier for the others
 
 
 @click.command("features")
@@ -22,13 +27,43 @@ import click
 @click.option("--random-weights", is_flag=True, help="Random backbone initialisation (pipeline checks only).")
 def features(annotations_dir: str, images_dir: str, backbone: str, out: str, detections: str | None, device: str,
              crop_size: int, batch_size: int, workers: int, threads: int | None, random_weights: bool) -> None:
-    """Compute a vector per COCO annotation id (and per detection); resumes an interrupted run."""
+    """Compute a vector per COCO annotation id (and per detection); resumes an interrupted run.
+
+    Under ``torchrun --nproc-per-node N`` each process computes every N-th image and rank 0 merges
+    the parts into ``--out`` (``cuda`` then means ``cuda:LOCAL_RANK``, modulo the GPUs present).
+    """
     from cocotasks.model.threads import configure_threads
 
     configure_threads(threads)
-    from cocotasks.model.features import extract_features
+    settings = dict(device=device, detections=detections, crop_size=crop_size, batch_size=batch_size,
+                    workers=workers, pretrained=not random_weights)
+    if int(os.environ.get("WORLD_SIZE", "1")) > 1:
+        computed = _run_sharded(annotations_dir, images_dir, backbone, out, settings)
+    else:
+        from cocotasks.model.features import extract_features
 
-    computed = extract_features(annotations_dir, images_dir, backbone, out, device=device, detections=detections,
-                                crop_size=crop_size, batch_size=batch_size, workers=workers,
-                                pretrained=not random_weights)
+        computed = extract_features(annotations_dir, images_dir, backbone, out, **settings)
     click.echo(f"{out}: features of {computed} image(s) computed")
+
+
+def _run_sharded(annotations_dir: str, images_dir: str, backbone: str, out: str, settings: dict) -> int:
+    """This process's part of a torchrun job (rendezvous from torchrun's environment, gloo barrier)."""
+    import torch.distributed as dist
+
+    from cocotasks.model.feature_shards import extract_features_sharded
+
+    dist.init_process_group("gloo", timeout=datetime.timedelta(hours=RENDEZVOUS_HOURS))
+    try:
+        rank, world_size = dist.get_rank(), dist.get_world_size()
+        if settings["device"] == "cuda":
+            import torch
+
+            local = int(os.environ.get("LOCAL_RANK", "0")) % max(torch.cuda.device_count(), 1)
+            settings = {**settings, "device": f"cuda:{local}"}
+        computed = extract_features_sharded(annotations_dir, images_dir, backbone, out, rank, world_size,
+                                            dist.barrier, **settings)
+        if rank == 0:
+            click.echo(f"{out}: merged the parts of {world_size} processes")
+        return computed
+    finally:
+        dist.destroy_process_group()
