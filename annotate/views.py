@@ -2,24 +2,27 @@
 
 from __future__ import annotations
 
-from flask import Blueprint, abort, jsonify, render_template, request, send_file
+from flask import Blueprint, abort, jsonify, render_template, request, send_file, session
 
-from cocotasks.annotate.app import current_user, get_db
-from cocotasks.annotate.store import SubmitError
+from cocotasks.annotate.context import current_user, get_db
+from cocotasks.annotate.job_json import job_json
+from cocotasks.annotate.submissions import SubmitError, is_id
 
 bp = Blueprint("views", __name__)
 
 
 @bp.get("/")
 def annotate():
-    """The annotation page; its script asks for the next job."""
-    return render_template("annotate.html", review=None)
+    """The annotation page; its script asks for the next job (and opens the policy on a session's first)."""
+    first = not session.get("policy_shown")
+    session["policy_shown"] = True
+    return render_template("annotate.html", review=None, show_policy=first)
 
 
 @bp.get("/review/<int:task>/<int:image_id>")
 def review(task: int, image_id: int):
     """The annotation page opened on one of the annotator's own finished (or leased) jobs, to edit it."""
-    if get_db().job(current_user(), task, image_id) is None:
+    if get_db().item_of(current_user(), task, image_id) is None:
         abort(404)
     return render_template("annotate.html", review={"task": task, "image": image_id})
 
@@ -40,7 +43,7 @@ def image(image_id: int):
     if path is None or not store.may_see_image(current_user(), image_id):
         abort(404)
     if not path.is_file():
-        abort(410, description=f"image file {path} is gone")
+        abort(410)
     response = send_file(path, max_age=3600, conditional=True)
     response.cache_control.public = False  # behind a login: browsers may keep it, shared caches not
     response.cache_control.private = True
@@ -52,19 +55,20 @@ def api_next():
     """Lease the next job: ``{"job": {...}}`` or ``{"job": null, "progress": ...}`` when nothing is left."""
     user = current_user()
     store = get_db()
-    job = store.next_job(user.id)
-    if job is None:
+    item = store.next_job(user.id)
+    if item is None:
         return jsonify(job=None, progress=store.progress_of(user.id))
-    return jsonify(job=job)
+    return jsonify(job=job_json(store, user.id, item))
 
 
 @bp.get("/api/job/<int:task>/<int:image_id>")
 def api_job(task: int, image_id: int):
     """One job of this annotator (leased or done), with their own earlier choice if any."""
-    job = get_db().job(current_user(), task, image_id)
-    if job is None:
+    user, store = current_user(), get_db()
+    item = store.item_of(user, task, image_id)
+    if item is None:
         return jsonify(error="no such job of yours"), 404
-    return jsonify(job=job)
+    return jsonify(job=job_json(store, user.id, item))
 
 
 @bp.post("/api/submit")
@@ -74,7 +78,7 @@ def api_submit():
     if not isinstance(body, dict):
         return jsonify(error="expected a JSON object"), 400
     task, image_id = body.get("task"), body.get("image_id")
-    if not all(isinstance(v, int) and not isinstance(v, bool) for v in (task, image_id)):
+    if not (is_id(task) and is_id(image_id)):
         return jsonify(error="task and image_id must be integers"), 400
     try:
         result = get_db().submit(current_user().id, task, image_id, body.get("selected"), body.get("none", False))
