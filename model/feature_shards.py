@@ -18,7 +18,7 @@ import pandas as pd
 
 from cocotasks.atomic import atomic_path
 from cocotasks.errors import input_error
-from cocotasks.model.feature_cache import FeatureTag
+from cocotasks.io.feature_file import FeatureTag
 from cocotasks.model.features import Work, create_file, fill, open_existing, prepare
 
 MERGE_ROWS = 16_384  # vectors copied per read, to bound memory on large files

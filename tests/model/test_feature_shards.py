@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from cocotasks.errors import CocoTasksError
+from cocotasks.io.feature_file import FeatureCache
 from cocotasks.model import feature_shards, features
-from cocotasks.model.feature_cache import FeatureCache
 
 SETTINGS = dict(crop_size=32, batch_size=16, workers=0, pretrained=False, progress=False)
 
