@@ -12,11 +12,11 @@ from sqlalchemy import Engine, text
 from tqdm import tqdm
 
 from cocotasks.annotate.db import write_tx
-from cocotasks.annotate.masks import MaskError, display_polygons
 from cocotasks.catalogue import Catalogue, load_catalogue
 from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.io.image_lists import SPLITS, find_image_list_tasks, image_list_path, read_image_list
 from cocotasks.io.instances import load_instances
+from cocotasks.overlays import MaskError, display_polygons
 
 
 @dataclass

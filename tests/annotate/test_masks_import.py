@@ -10,9 +10,9 @@ import pytest
 from pycocotools import mask as mask_utils
 from sqlalchemy import text
 
-from cocotasks.annotate.masks import MaskError, display_polygons
 from cocotasks.annotate.store import Store
 from cocotasks.errors import CocoTasksError
+from cocotasks.overlays import MaskError, display_polygons
 from tests.annotate.conftest import import_world
 
 

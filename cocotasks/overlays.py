@@ -1,4 +1,4 @@
-"""COCO segmentations (polygons or RLE) turned into polygon outlines a browser can draw."""
+"""COCO segmentations (polygons or RLE) as overlays: polygon outlines for browsers, binary masks for figures."""
 
 from __future__ import annotations
 
@@ -39,7 +39,17 @@ def _checked_polygons(polygons: list) -> list[list[float]]:
     return out
 
 
-def _rle_polygons(rle: dict, height: int, width: int) -> list[list[float]]:
+def binary_mask(segmentation: object, height: int, width: int) -> np.ndarray:
+    """The ``(height, width)`` uint8 0/1 mask of a COCO segmentation (polygons or RLE), checked as above."""
+    if isinstance(segmentation, list):
+        polygons = _checked_polygons(segmentation)
+        return mask_utils.decode(mask_utils.merge(mask_utils.frPyObjects(polygons, height, width)))
+    if isinstance(segmentation, dict):
+        return _decoded_rle(segmentation, height, width)
+    raise MaskError(f"expected a list of polygons or an RLE object, got {type(segmentation).__name__}")
+
+
+def _decoded_rle(rle: dict, height: int, width: int) -> np.ndarray:
     size, counts = rle.get("size"), rle.get("counts")
     if not (isinstance(size, list) and len(size) == 2 and all(isinstance(v, int) for v in size)):
         raise MaskError("RLE size must be [height, width]")
@@ -61,6 +71,11 @@ def _rle_polygons(rle: dict, height: int, width: int) -> list[list[float]]:
         raise MaskError(f"cannot decode RLE ({exc})") from None
     if binary.shape[:2] != (height, width):
         raise MaskError(f"RLE decodes to a {binary.shape[0]}×{binary.shape[1]} mask, not {height}×{width}")
+    return binary
+
+
+def _rle_polygons(rle: dict, height: int, width: int) -> list[list[float]]:
+    binary = _decoded_rle(rle, height, width)
     contours, _ = cv2.findContours(
         np.ascontiguousarray(binary, dtype=np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
     )
