@@ -63,22 +63,55 @@ def check_results(results: object, image_ids: set[int], path: str | Path) -> lis
     return results
 
 
-def ap50(gt: dict, results: list[dict], cat_id: int = PREFERRED) -> float:
-    """COCOeval's ``stats[1]`` (bbox AP at IoU 0.5, all areas, 100 detections) of one category.
-
-    Only that threshold, area range and detection limit are evaluated (about 5x faster than the full
-    summary); each is computed independently in COCOeval, so the figure is the same.
-    """
+def _evaluated_at_50(gt: dict, results: list[dict], cat_id: int) -> COCOeval:
+    """COCOeval per image for ``cat_id`` at IoU 0.5 only, all areas, 100 detections (as ``stats[1]``)."""
     evaluator = _quiet_evaluator(gt, results, "bbox")
     params = evaluator.params
     params.catIds, params.iouThrs, params.maxDets = [cat_id], np.array([0.5]), [100]
     params.areaRng, params.areaRngLbl = params.areaRng[:1], params.areaRngLbl[:1]
     with contextlib.redirect_stdout(io.StringIO()):
         evaluator.evaluate()
+    return evaluator
+
+
+def ap50(gt: dict, results: list[dict], cat_id: int = PREFERRED) -> float:
+    """COCOeval's ``stats[1]`` (bbox AP at IoU 0.5, all areas, 100 detections) of one category.
+
+    Only that threshold, area range and detection limit are evaluated (about 5x faster than the full
+    summary); each is computed independently in COCOeval, so the figure is the same.
+    """
+    evaluator = _evaluated_at_50(gt, results, cat_id)
+    with contextlib.redirect_stdout(io.StringIO()):
         evaluator.accumulate()
     precision = evaluator.eval["precision"][0, :, 0, 0, 0]
     precision = precision[precision > -1]
     return float(precision.mean()) if precision.size else -1.0
+
+
+def match_results(gt: dict, results: list[dict], cat_id: int = PREFERRED) -> pd.DataFrame:
+    """How the evaluator (COCOeval at IoU 0.5, all areas, 100 per image) matched each result of ``cat_id``.
+
+    One row per entry of ``results`` (``result`` = its position): ``image_id``, ``score``, ``outcome``
+    (``tp`` matched to a preferred object, ``fp``, ``ignored`` matched to a crowd region, ``unevaluated``
+    beyond an image's 100 best, ``other category``) and ``ann_id`` of the matched object (-1 when none). Matching is
+    greedy by score per image, so a result's outcome depends only on the better-scored results.
+    """
+    frame = pd.DataFrame({"result": np.arange(len(results), dtype=np.int64),
+                          "image_id": np.array([r["image_id"] for r in results], dtype=np.int64),
+                          "score": np.array([r["score"] for r in results], dtype=np.float64),
+                          "outcome": "unevaluated", "ann_id": np.int64(-1)})
+    wanted = [i for i, r in enumerate(results) if r["category_id"] == cat_id]
+    frame.loc[~frame.index.isin(wanted), "outcome"] = "other category"
+    if not wanted:
+        return frame
+    evaluator = _evaluated_at_50(gt, [results[i] for i in wanted], cat_id)
+    for image in filter(None, evaluator.evalImgs):
+        rows = np.asarray(wanted)[np.asarray(image["dtIds"], dtype=np.int64) - 1]  # loadRes numbers results 1..n
+        matched = np.asarray(image["dtMatches"][0], dtype=np.int64)
+        ignored = np.asarray(image["dtIgnore"][0], dtype=bool)
+        frame.loc[rows, "outcome"] = np.where(ignored, "ignored", np.where(matched > 0, "tp", "fp"))
+        frame.loc[rows, "ann_id"] = np.where(matched > 0, matched, -1)
+    return frame
 
 
 def evaluate_task(gt: dict, results: list[dict]) -> float | None:

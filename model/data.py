@@ -40,6 +40,7 @@ import torch
 from cocotasks.categories import NUM_CLASS_SLOTS
 from cocotasks.errors import input_error
 from cocotasks.io.detections import read_detections
+from cocotasks.io.image_files import resolve_image_paths
 from cocotasks.io.objects import image_table, label_column, object_table, read_split
 
 DETECTION_MIN_SCORE = 0.02
@@ -177,24 +178,6 @@ def iter_batches(data: SplitData, images_per_batch: int, shuffle: bool = False, 
         order = (rng or np.random.default_rng()).permutation(data.n_images)
     for start in range(0, data.n_images, images_per_batch):
         yield make_batch(data, order[start:start + images_per_batch], max_objects_per_image, rng)
-
-
-def resolve_image_paths(images_dir: str | Path, file_names: list[str]) -> tuple[Path, ...]:
-    """Find each image in ``images_dir`` or one folder below it (e.g. ``train2014/``)."""
-    images_dir = Path(images_dir)
-    if not images_dir.is_dir():
-        raise input_error(images_dir, None, "images directory not found")
-    found: dict[str, Path] = {}
-    for folder in [images_dir, *sorted(p for p in images_dir.iterdir() if p.is_dir())]:
-        for p in folder.iterdir():
-            found.setdefault(p.name, p)
-    paths = []
-    for name in file_names:
-        path = images_dir / name if (images_dir / name).is_file() else found.get(Path(name).name)
-        if path is None:
-            raise input_error(images_dir, None, f"image {name!r} not found (nor one folder below)")
-        paths.append(path)
-    return tuple(paths)
 
 
 def _ground_truth_objects(task_data: dict[int, dict], tasks: list[int]) -> pd.DataFrame:

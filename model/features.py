@@ -18,11 +18,12 @@ from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
 from cocotasks.errors import input_error
+from cocotasks.io.image_files import resolve_image_paths
 from cocotasks.io.objects import image_table, object_table, read_split
 from cocotasks.io.task_files import find_task_files
 from cocotasks.model.backbones import Backbone, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
-from cocotasks.model.data import resolve_image_paths, select_detections
+from cocotasks.model.data import select_detections
 from cocotasks.model.feature_cache import FeatureTag
 
 
