@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import math
 
 import numpy as np
@@ -10,6 +9,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from cocotasks.categories import category_by_id
+from cocotasks.figure_files import figure_bytes
 
 HISTOGRAM_CAP = 10  # counts at or above this share one bar labelled "≥10"
 
@@ -129,9 +129,4 @@ def annotator_figure(annotators: pd.DataFrame, flagged: int = 5) -> Figure:
 
 def render(fig: Figure) -> dict[str, bytes]:
     """The figure as PNG (150 dpi) and PDF bytes."""
-    out = {}
-    for fmt in ("png", "pdf"):
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format=fmt, dpi=150)
-        out[fmt] = buffer.getvalue()
-    return out
+    return {fmt: figure_bytes(fig, fmt) for fmt in ("png", "pdf")}

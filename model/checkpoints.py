@@ -16,8 +16,10 @@ import torch
 from cocotasks.atomic import atomic_path
 from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import coco_categories
-from cocotasks.errors import input_error
+from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.model.data import SplitData, load_split
 from cocotasks.model.estimator import STATE_FORMAT, GGNNEstimator
+from cocotasks.model.feature_cache import FeatureCache, FeatureTag
 
 CHECKPOINT_RE = re.compile(r"^checkpoint_epoch(\d+)\.pt$")
 
@@ -63,3 +65,22 @@ def load_checkpoint(path: str | Path) -> dict:
     if not isinstance(payload, dict) or payload.get("format") != STATE_FORMAT:
         raise input_error(path, "format", f"not a {STATE_FORMAT} checkpoint")
     return payload
+
+
+def load_fitted(checkpoint: str | Path, annotations: str | Path, split: str, features: str | Path | None = None,
+                detections: str | Path | None = None, images_dir: str | Path | None = None,
+                device: str = "cpu") -> tuple[SplitData, GGNNEstimator]:
+    """A checkpoint's fitted estimator and the split it should read (its tasks, checked features)."""
+    state = load_checkpoint(checkpoint)
+    finetuned = state.get("finetune") is not None
+    if state.get("feature_tag") is not None:
+        if features is None:
+            raise CocoTasksError(f"{checkpoint}: the model reads cached features; give --features")
+        FeatureCache(features).check_tag(FeatureTag(**state["feature_tag"]), f"checkpoint {checkpoint}")
+    else:
+        features = None
+    if finetuned and images_dir is None:
+        raise CocoTasksError(f"{checkpoint}: the backbone was fine-tuned; give --images")
+    data = load_split(annotations, split, features=features, tasks=state["tasks"], detections=detections,
+                      images_dir=images_dir if finetuned else None)
+    return data, GGNNEstimator.from_state_dict(state, device=device)

@@ -32,10 +32,15 @@ STATE_FORMAT = "cocotasks-ggnn/1"
 PREDICT_IMAGES_PER_BATCH = 256
 
 
+def graph_inputs(module: nn.Module, batch: Batch) -> tuple:
+    """The arguments of a :class:`GGNN` for a batch of cached features (or boxes, or nothing, per its config)."""
+    visual = {"phi": batch.phi, "box": batch.boxes, "none": None}[module.config.visual_input]
+    return visual, batch.classes, batch.scores, batch.segments, batch.n_images
+
+
 def forward_features(module: nn.Module, batch: Batch) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Run a :class:`GGNN` on a batch of cached features (or boxes, or nothing, per its config)."""
-    visual = {"phi": batch.phi, "box": batch.boxes, "none": None}[module.config.visual_input]
-    return module(visual, batch.classes, batch.scores, batch.segments, batch.n_images)
+    return module(*graph_inputs(module, batch))
 
 
 def rank_scores(values: np.ndarray, image_index: np.ndarray) -> np.ndarray:
@@ -166,6 +171,32 @@ class GGNNEstimator:
         if self.model.loss == "pairwise":
             learned = rank_scores(learned, data.image_index)
         return learned[:, [self.tasks_.index(t) for t in data.tasks]]
+
+    @torch.no_grad()
+    def node_states(self, data: SplitData, task: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """h⁰ and hᵀ of every object of ``data``, two ``(n_objects, hidden)`` arrays (see :meth:`GGNN.node_states`).
+
+        They come from the network that scores ``task``: the one joint network when ``model.joint``
+        (``task`` may be None), else that task's own. Needs a model on cached features (not fine-tuned).
+        """
+        if not hasattr(self, "modules_"):
+            raise CocoTasksError("the estimator is not fitted yet")
+        if self.finetune is not None:
+            raise CocoTasksError("node states need a model on cached features; this one fine-tuned its backbone")
+        groups = [k for k, g in enumerate(self.task_groups_) if task is None or task in g]
+        if not groups or (task is None and len(groups) > 1):
+            raise CocoTasksError(f"the model has no network for task {task}" if task is not None
+                                 else "the model has one network per task: name the task")
+        self._check_data(data)
+        module = self.modules_[groups[0]]
+        module.eval()
+        h0 = np.zeros((data.n_objects, self.model.hidden), dtype=np.float32)
+        hT = np.zeros_like(h0)
+        for batch in self._batches(data, PREDICT_IMAGES_PER_BATCH, train=False, seed=0):
+            rows = batch.rows.numpy()
+            first, last = module.node_states(*graph_inputs(module, batch.to(self.device)))
+            h0[rows], hT[rows] = first.cpu().numpy(), last.cpu().numpy()
+        return h0, hT
 
     # -- state ----------------------------------------------------------------------------------
     def state_dict(self) -> dict:

@@ -97,21 +97,28 @@ class GGNN(nn.Module):
         ``visual`` is φ or the normalised boxes (None without visual input), ``classes`` the class
         slots (id − 1), ``scores`` the detection scores d, ``segments`` the image of each object.
         """
+        h0, h = self.node_states(visual, classes, scores, segments, n_images)
+        logits = self.head(h0) if self.config.steps == 0 else self.head(torch.cat([h0, h], dim=1))
+        aux = self.aux(visual) if self.aux is not None else None
+        return logits, aux
+
+    def node_states(self, visual: torch.Tensor | None, classes: torch.Tensor, scores: torch.Tensor,
+                    segments: torch.Tensor, n_images: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The hidden node representations h⁰ (before propagation) and hᵀ (after T steps), ``(n_objects, hidden)``.
+
+        Arguments as for :meth:`forward`; with ``steps = 0`` hᵀ is h⁰. The main head reads [h⁰; hᵀ];
+        the scene-context analysis (``cocotasks context``) compares neighbours by each.
+        """
         h0 = torch.relu(self.visual(visual)) if self.visual is not None else None
         if self.classes is not None:
             c = torch.relu(self.classes(classes))
             h0 = c if h0 is None else h0 * c
-        if self.config.steps == 0:
-            logits = self.head(h0)
-        else:
-            d = scores.unsqueeze(1) if self.config.weighted_aggregation else None
-            h = h0
-            for _ in range(self.config.steps):
-                m = self.message(h)
-                if d is not None:
-                    m = m * d
-                x = segment_sum(m, segments, n_images)[segments] - m
-                h = self.gru(self.drop(x), h)
-            logits = self.head(torch.cat([h0, h], dim=1))
-        aux = self.aux(visual) if self.aux is not None else None
-        return logits, aux
+        d = scores.unsqueeze(1) if self.config.weighted_aggregation else None
+        h = h0
+        for _ in range(self.config.steps):
+            m = self.message(h)
+            if d is not None:
+                m = m * d
+            x = segment_sum(m, segments, n_images)[segments] - m
+            h = self.gru(self.drop(x), h)
+        return h0, h

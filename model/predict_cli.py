@@ -26,26 +26,10 @@ def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, fea
     from cocotasks.model.threads import configure_threads
 
     configure_threads(threads)
-    from cocotasks.errors import CocoTasksError
-    from cocotasks.model.checkpoints import load_checkpoint
-    from cocotasks.model.data import load_split
-    from cocotasks.model.estimator import GGNNEstimator
-    from cocotasks.model.feature_cache import FeatureCache, FeatureTag
+    from cocotasks.model.checkpoints import load_fitted
     from cocotasks.model.predictions import write_predictions
 
-    state = load_checkpoint(checkpoint)
-    finetuned = state.get("finetune") is not None
-    if state.get("feature_tag") is not None:
-        if features is None:
-            raise CocoTasksError(f"{checkpoint}: the model reads cached features; give --features")
-        FeatureCache(features).check_tag(FeatureTag(**state["feature_tag"]), f"checkpoint {checkpoint}")
-    else:
-        features = None
-    if finetuned and images_dir is None:
-        raise CocoTasksError(f"{checkpoint}: the backbone was fine-tuned; give --images")
-    data = load_split(annotations_dir, split, features=features, tasks=state["tasks"], detections=detections,
-                      images_dir=images_dir if finetuned else None)
-    estimator = GGNNEstimator.from_state_dict(state, device=device)
+    data, estimator = load_fitted(checkpoint, annotations_dir, split, features, detections, images_dir, device)
     paths = write_predictions(data, estimator.predict_proba(data), out_dir, split)
     where = "detections" if detections else "ground-truth boxes"
     click.echo(f"{Path(out_dir)}: {len(paths)} task file(s) on {data.n_objects} {where} of {data.n_images} images")

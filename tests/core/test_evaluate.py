@@ -3,7 +3,14 @@ import pytest
 
 from cocotasks.cli import main
 from cocotasks.errors import CocoTasksError
-from cocotasks.evaluate import coco_eval_stats, evaluate_predictions, evaluate_task, evaluation_frame
+from cocotasks.evaluate import (
+    ap50,
+    coco_eval_stats,
+    evaluate_predictions,
+    evaluate_task,
+    evaluation_frame,
+    match_results,
+)
 from cocotasks.io.task_files import task_file_path, write_task_file
 
 from .fixtures import image, obj, task_data
@@ -82,3 +89,34 @@ def test_evaluate_cli_writes_csv_and_json(tmp_path, capsys):
     assert lines[4].startswith("mean,mAP@0.5,0.25,")
     doc = orjson.loads((out / "evaluation.json").read_bytes())
     assert doc["mean_ap50"] == 0.25 and doc["tasks"][1]["ap50"] is None
+
+
+def matching_case():
+    """Preferred A, B and not-preferred C in image 1; a preferred crowd region D in image 2."""
+    data = task_data([obj(1, 1, 62, 0, 0, 10, 1), obj(2, 1, 62, 20, 0, 10, 1), obj(3, 1, 62, 40, 0, 10, 0),
+                      obj(4, 2, 62, 0, 0, 50, 1, crowd=1)], [image(1), image(2)])
+    results = [result(1, [0, 0, 10, 10], 0.9),    # on A: tp
+               result(1, [1, 0, 10, 10], 0.8),    # on A again, A taken: fp
+               result(1, [40, 0, 10, 10], 0.7),   # on C (not preferred): fp
+               result(1, [22, 0, 10, 10], 0.6),   # on B, IoU 80/120: tp
+               result(1, [25, 0, 10, 10], 0.5),   # near B, IoU 50/150: fp
+               result(2, [0, 0, 20, 20], 0.95),   # inside the crowd region: ignored
+               {"image_id": 1, "category_id": 0, "bbox": [0, 0, 10, 10], "score": 1.0}]
+    return data, results
+
+
+def test_matching_is_the_evaluators_greedy_iou_half_assignment():
+    data, results = matching_case()
+    matched = match_results(data, results)
+    assert matched["outcome"].tolist() == ["tp", "fp", "fp", "tp", "fp", "ignored", "other category"]
+    assert matched["ann_id"].tolist() == [1, -1, -1, 2, -1, 4, -1]
+    # the AP of that ranking by hand: precision 1 up to recall 1/2, then 2/4; 101-point interpolation
+    assert ap50(data, results) == pytest.approx((51 * 1.0 + 50 * 0.5) / 101)
+
+
+def test_matching_leaves_an_images_results_beyond_100_unevaluated():
+    data = task_data([obj(1, 1, 62, 0, 0, 10, 1)], [image(1)])
+    results = [result(1, [50, 50, 10, 10], 0.5 + i / 1000) for i in range(101)] + [result(1, [0, 0, 10, 10], 0.1)]
+    matched = match_results(data, results)
+    assert (matched["outcome"] == "fp").sum() == 100
+    assert matched["outcome"].iloc[0] == "unevaluated" and matched["outcome"].iloc[-1] == "unevaluated"

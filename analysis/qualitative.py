@@ -1,0 +1,174 @@
+"""One task's split read for looking at: objects, majority choice, votes and predictions matched as the evaluator does.
+
+:class:`TaskView` is what ``cocotasks show`` draws and ``cocotasks view`` serves. Predictions are
+the rows of ``task_{t}_{split}.json`` with their COCOeval outcome (IoU 0.5); the *shown*
+predictions of an image are those scored at least ``min_score``. Matching is greedy by score, so
+the shown ones keep the outcome they have in the evaluation; a preferred object that none of them
+matched is *missed*.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cocotasks.agreement import pair_agreement, tally
+from cocotasks.catalogue import load_catalogue
+from cocotasks.errors import input_error
+from cocotasks.evaluate import check_results, match_results
+from cocotasks.io.jsonio import load_json
+from cocotasks.io.task_files import read_task_file, task_file_path
+from cocotasks.io.votes import read_votes
+
+DEFAULT_MIN_SCORE = 0.5
+IMAGE_COLUMNS = ["image_id", "objects", "preferred", "tp", "fp", "missed", "f1", "split", "intra_class"]
+
+
+@dataclass
+class TaskView:
+    """One task and split: the task file's images and objects, and what votes and predictions add.
+
+    ``images`` has one row per image (:data:`IMAGE_COLUMNS`): ``tp``, ``fp``, ``missed`` count the
+    shown predictions' outcomes and ``f1`` = 2tp / (2tp + fp + missed) (1 when all three are 0);
+    ``split`` sums 1 − pairwise agreement over the image's voted objects (NaN without votes);
+    ``intra_class`` counts objects of classes of which some but not all instances were chosen.
+    """
+
+    task: int
+    name: str
+    split: str
+    data: dict
+    images: pd.DataFrame
+    votes: dict[int, tuple[int, int]] | None
+    predictions: pd.DataFrame | None
+    min_score: float
+
+    def image(self, image_id: int) -> dict:
+        """The COCO image record of ``image_id``."""
+        return self._images[image_id]
+
+    def objects(self, image_id: int) -> list[dict]:
+        """The task file's objects of ``image_id``."""
+        return self._objects.get(image_id, [])
+
+    def shown(self, image_id: int) -> pd.DataFrame:
+        """The image's predictions scored at least ``min_score``, best first (empty without predictions)."""
+        if self.predictions is None:
+            return pd.DataFrame(columns=["bbox", "score", "outcome", "ann_id"])
+        rows = self.predictions[(self.predictions["image_id"] == image_id)
+                                & (self.predictions["score"] >= self.min_score)]
+        return rows.sort_values("score", ascending=False, kind="stable")
+
+    def missed(self, image_id: int) -> list[int]:
+        """Preferred (non-crowd) objects of the image that no shown prediction matched."""
+        hit = set(self.shown(image_id).query("outcome == 'tp'")["ann_id"])
+        return [a["id"] for a in self.objects(image_id)
+                if a["category_id"] == 1 and not a.get("iscrowd") and a["id"] not in hit]
+
+    def __post_init__(self) -> None:
+        self._images = {img["id"]: img for img in self.data["images"]}
+        self._objects: dict[int, list[dict]] = {}
+        for ann in self.data["annotations"]:
+            self._objects.setdefault(ann["image_id"], []).append(ann)
+
+
+def load_task_view(annotations: str | Path, task: int, split: str = "test", predictions: str | Path | None = None,
+                   votes: str | Path | None = None, min_score: float = DEFAULT_MIN_SCORE) -> TaskView:
+    """Read ``task_{task}_{split}.json`` and, when given, the raw votes and the task's prediction file."""
+    path = task_file_path(annotations, task, split)
+    if not path.is_file():
+        raise input_error(path, None, f"no annotations for task {task} ({split})")
+    data = read_task_file(path)
+    catalogue = load_catalogue()
+    name = catalogue[task].name if task in catalogue.numbers else f"task {task}"
+    counts = _task_votes(votes, task, data) if votes is not None else None
+    matched = _matched_predictions(predictions, task, split, data) if predictions is not None else None
+    view = TaskView(task, name, split, data, pd.DataFrame(columns=IMAGE_COLUMNS), counts, matched, min_score)
+    view.images = _image_summary(view)
+    return view
+
+
+def _task_votes(path: str | Path, task: int, data: dict) -> dict[int, tuple[int, int]]:
+    image_ids = {img["id"] for img in data["images"]}
+    counts = tally({i: b for i, b in read_votes(path).get(task, {}).items() if i in image_ids})
+    known = {a["id"] for a in data["annotations"]}
+    unknown = sorted(set(counts) - known)
+    if unknown:
+        raise input_error(path, f"{task}", f"votes on object {unknown[0]}, which is not in task {task}'s annotations")
+    return counts
+
+
+def _matched_predictions(directory: str | Path, task: int, split: str, data: dict) -> pd.DataFrame:
+    path = Path(directory) / f"task_{task}_{split}.json"
+    if not path.is_file():
+        raise input_error(path, None, f"no predictions for task {task} ({split})")
+    results = check_results(load_json(path), {img["id"] for img in data["images"]}, path)
+    matched = match_results(data, results)
+    matched["bbox"] = [list(map(float, r["bbox"])) for r in results]
+    return matched[matched["outcome"].isin(["tp", "fp", "ignored"])].reset_index(drop=True)
+
+
+def _image_summary(view: TaskView) -> pd.DataFrame:
+    rows = []
+    for image_id in sorted(view._images):
+        objects = view.objects(image_id)
+        preferred = sum(a["category_id"] == 1 for a in objects)
+        outcomes = view.shown(image_id)["outcome"].value_counts()
+        tp, fp = int(outcomes.get("tp", 0)), int(outcomes.get("fp", 0))
+        missed = len(view.missed(image_id)) if view.predictions is not None else 0
+        wrong = fp + missed
+        f1 = 2 * tp / (2 * tp + wrong) if tp + wrong else 1.0
+        rows.append([image_id, len(objects), preferred, tp, fp, missed, f1, _split(view.votes, objects),
+                     _intra_class(objects)])
+    frame = pd.DataFrame(rows, columns=IMAGE_COLUMNS)
+    if view.predictions is None:
+        frame[["tp", "fp", "missed", "f1"]] = np.nan
+    return frame
+
+
+def _split(votes: dict[int, tuple[int, int]] | None, objects: list[dict]) -> float:
+    if votes is None:
+        return float("nan")
+    counts = np.array([votes[a["id"]] for a in objects if a["id"] in votes], dtype=np.int64).reshape(-1, 2)
+    disagreement = 1.0 - pair_agreement(counts[:, 1], counts[:, 0])
+    return float(np.nansum(disagreement))
+
+
+def _intra_class(objects: list[dict]) -> int:
+    chosen: dict[int, list[int]] = {}
+    for a in objects:
+        chosen.setdefault(a["COCO_category_id"], []).append(a["category_id"])
+    return sum(len(labels) for labels in chosen.values() if 0 < sum(labels) < len(labels))
+
+
+def gallery_rows(view: TaskView, limit: int) -> dict[str, list[int]]:
+    """Image ids per gallery row: the model's best and worst images, and where annotators split most.
+
+    Best: highest ``f1`` (then most true positives), worst: lowest (then most errors), both among
+    images with a preferred object or a shown prediction. Without predictions and votes: the
+    images with the most choices within a class.
+    """
+    images = view.images
+    rows: dict[str, list[int]] = {}
+    if view.predictions is not None:
+        busy = images[images["tp"] + images["fp"] + images["missed"] > 0]  # something to get right or wrong
+        images = busy if len(busy) else images
+        right = images.assign(key=-images["f1"], tie=-images["tp"])
+        wrong = images.assign(key=images["f1"], tie=-(images["fp"] + images["missed"]))
+        rows["model gets most right"] = _top(right, limit)
+        rows["model gets most wrong"] = _top(wrong[~wrong["image_id"].isin(rows["model gets most right"])], limit)
+    images = view.images
+    if view.votes is not None:
+        rows["annotators split most"] = _top(images.assign(key=-images["split"], tie=-images["preferred"]), limit)
+    if not rows:
+        rows["choices within a class"] = _top(images.assign(key=-images["intra_class"], tie=-images["preferred"]),
+                                              limit)
+    return rows
+
+
+def _top(frame: pd.DataFrame, limit: int) -> list[int]:
+    ordered = frame.sort_values(["key", "tie", "image_id"], kind="stable")
+    return [int(i) for i in ordered["image_id"].head(limit)]

@@ -1,0 +1,43 @@
+"""``cocotasks context``: the paper's scene-context analysis (neighbours by h⁰ against hᵀ) of a checkpoint."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+
+@click.command("context")
+@click.option("--checkpoint", required=True, type=click.Path(dir_okay=False), help="checkpoint_epoch{N}.pt")
+@click.option("--annotations", "annotations_dir", required=True, type=click.Path(file_okay=False),
+              help="Directory of task_{t}_{split}.json files.")
+@click.option("--features", type=click.Path(dir_okay=False), help="Feature file (same backbone as in training).")
+@click.option("--split", default="test", show_default=True, type=click.Choice(["train", "test"]))
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for context.csv and context.png / .pdf.")
+@click.option("--neighbours", default=5, show_default=True, type=click.IntRange(1), help="Objects retrieved per query.")
+@click.option("--threads", type=click.IntRange(1), help="Torch CPU threads (default: torch's choice).")
+@click.option("--device", default="cpu", show_default=True)
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def context(checkpoint: str, annotations_dir: str, features: str | None, split: str, out_dir: Path, neighbours: int,
+            threads: int | None, device: str, quiet: bool) -> None:
+    """For each task and object, retrieve the nearest objects of other images by h⁰ and by hᵀ and
+    predict the classes of their scenes from the query's; write the accuracies and a bar chart."""
+    from cocotasks.model.threads import configure_threads
+
+    configure_threads(threads)
+    from cocotasks.atomic import write_text_atomic
+    from cocotasks.catalogue import load_catalogue
+    from cocotasks.figure_files import write_figure
+    from cocotasks.model.checkpoints import load_fitted
+    from cocotasks.model.context import context_figure, scene_context
+
+    data, estimator = load_fitted(checkpoint, annotations_dir, split, features, device=device)
+    table = scene_context(estimator, data, neighbours, progress=not quiet)
+    catalogue = load_catalogue()
+    names = {t: catalogue[t].name for t in table["task"] if t in catalogue.numbers}
+    write_text_atomic(out_dir / "context.csv", table.to_csv(index=False, float_format="%.6f"))
+    write_figure(context_figure(table, names), out_dir / "context", ("png", "pdf"))
+    for row in table.itertuples(index=False):
+        click.echo(f"task {row.task:2d}: accuracy by h0 {row.accuracy_h0:.4f}, by hT {row.accuracy_hT:.4f}")
+    click.echo(f"{out_dir}: context.csv, context.png, context.pdf")
