@@ -33,7 +33,7 @@ class TaskView:
 
     ``images`` has one row per image (:data:`IMAGE_COLUMNS`): ``tp``, ``fp``, ``missed`` count the
     shown predictions' outcomes and ``f1`` = 2tp / (2tp + fp + missed) (1 when all three are 0);
-    ``split`` sums 1 − pairwise agreement over the image's voted objects (NaN without votes);
+    ``split`` sums 1 − pairwise agreement over the image's voted objects (NaN when none was voted on);
     ``intra_class`` counts objects of classes of which some but not all instances were chosen.
     """
 
@@ -45,6 +45,10 @@ class TaskView:
     votes: dict[int, tuple[int, int]] | None
     predictions: pd.DataFrame | None
     min_score: float
+
+    def has_image(self, image_id: int) -> bool:
+        """Whether ``image_id`` is one of the task's images."""
+        return image_id in self._images
 
     def image(self, image_id: int) -> dict:
         """The COCO image record of ``image_id``."""
@@ -85,7 +89,8 @@ def load_task_view(annotations: str | Path, task: int, split: str = "test", pred
     catalogue = load_catalogue()
     name = catalogue[task].name if task in catalogue.numbers else f"task {task}"
     counts = _task_votes(votes, task, data) if votes is not None else None
-    matched = _matched_predictions(predictions, task, split, data) if predictions is not None else None
+    wanted = predictions is not None and bool(data["images"])  # a task without images needs no predictions
+    matched = _matched_predictions(predictions, task, split, data) if wanted else None
     view = TaskView(task, name, split, data, pd.DataFrame(columns=IMAGE_COLUMNS), counts, matched, min_score)
     view.images = _image_summary(view)
     return view
@@ -133,6 +138,8 @@ def _split(votes: dict[int, tuple[int, int]] | None, objects: list[dict]) -> flo
     if votes is None:
         return float("nan")
     counts = np.array([votes[a["id"]] for a in objects if a["id"] in votes], dtype=np.int64).reshape(-1, 2)
+    if not len(counts):
+        return float("nan")  # nobody voted on this image
     disagreement = 1.0 - pair_agreement(counts[:, 1], counts[:, 0])
     return float(np.nansum(disagreement))
 

@@ -15,7 +15,7 @@ Submissions go through the same checks as the HTTP submit (objects of the image,
 most K annotators per item).
 
 Rooms: ``db`` (engines, transactions) and ``schema`` (the SQL schema); the store's parts ``accounts``,
-``queue`` (leases), ``submissions``, ``audit``, joined in ``store``; ``importer`` and ``masks`` (campaign
+``queue`` (leases), ``submissions``, ``audit``, joined in ``store``; ``importer`` and ``cocotasks.overlays`` (campaign
 import), ``export`` (majority, votes files); the web app ``app`` (factory), ``context`` (the request's
 store and user), the blueprints ``auth``, ``views`` (with ``job_json``, the job the page draws) and
 ``admin``; ``serve`` (gunicorn) and ``cli``.
