@@ -14,8 +14,8 @@ from tqdm import tqdm
 from cocotasks.atomic import write_bytes_atomic
 from cocotasks.errors import input_error
 from cocotasks.figure_files import figure_bytes
-from cocotasks.io.image_files import resolve_image_paths
 from cocotasks.io.task_files import find_task_files
+from cocotasks.split import resolve_image_paths
 
 from .drawing import CHOSEN, FALSE_POSITIVE, MISSED, display_scale, draw_choice, draw_predictions
 from .qualitative import DEFAULT_MIN_SCORE, TaskView, gallery_rows, load_task_view

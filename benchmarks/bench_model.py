@@ -24,7 +24,7 @@ TASKS = tuple(range(1, 15))
 
 def synthetic_split(n_images: int, objects_per_image: float, dim: int, seed: int = 0):
     """A COCO-Tasks-sized training split (SplitData) with random features, classes, labels, task lists."""
-    from cocotasks.model.data import SplitData
+    from cocotasks.split import SplitData
 
     rng = np.random.default_rng(seed)
     counts = np.clip(rng.poisson(objects_per_image - 1, n_images) + 1, 1, 90)
@@ -69,9 +69,9 @@ def bench_features(args: argparse.Namespace) -> None:
     import torch
 
     from cocotasks.demo.world import generate_world
+    from cocotasks.io.feature_file import FeatureCache
     from cocotasks.model.backbones import load_backbone, weights_file
     from cocotasks.model.crops import normalise
-    from cocotasks.model.feature_cache import FeatureCache
     from cocotasks.model.features import extract_features
 
     pretrained = weights_file("mobilenet_v2").is_file()
@@ -108,11 +108,10 @@ def bench_quality(args: argparse.Namespace) -> None:
     from cocotasks.evaluate import evaluate_task
     from cocotasks.io.jsonio import load_json
     from cocotasks.model.backbones import weights_file
-    from cocotasks.model.data import load_split
     from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.model.features import extract_features
-    from cocotasks.model.predictions import task_results
     from cocotasks.model.presets import TABLE_ROWS, preset
+    from cocotasks.split import load_split
 
     rows = ["joint-classifier-class", "joint-ggnn-class", "weighted-aggregation", "proposed", "proposed-fusion"]
     root = Path(args.work)
@@ -140,8 +139,8 @@ def bench_quality(args: argparse.Namespace) -> None:
         for seed in range(args.seeds):
             est = GGNNEstimator(model=model, training=training, seed=seed).fit(train)
             for setting, data in tests.items():
-                proba = est.predict_proba(data)
-                aps = [evaluate_task(truth[t], task_results(data, proba[:, k], t)) for k, t in enumerate(data.tasks)]
+                results = est.predict_results(data)
+                aps = [evaluate_task(truth[t], results[t]) for t in data.tasks]
                 scores.setdefault((name, setting), []).append(float(np.mean([a for a in aps if a is not None])))
     print(f"{'row':32s} {'gt boxes':>16s} {'detections':>16s}")
     for name in rows:

@@ -17,9 +17,9 @@ from cocotasks.atomic import atomic_path
 from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import coco_categories
 from cocotasks.errors import CocoTasksError, input_error
-from cocotasks.model.data import SplitData, load_split
+from cocotasks.io.feature_file import FeatureCache, FeatureTag
 from cocotasks.model.estimator import STATE_FORMAT, GGNNEstimator
-from cocotasks.model.feature_cache import FeatureCache, FeatureTag
+from cocotasks.split import SplitData, load_split
 
 CHECKPOINT_RE = re.compile(r"^checkpoint_epoch(\d+)\.pt$")
 
@@ -73,14 +73,14 @@ def load_fitted(checkpoint: str | Path, annotations: str | Path, split: str, fea
     """A checkpoint's fitted estimator and the split it should read (its tasks, checked features)."""
     state = load_checkpoint(checkpoint)
     finetuned = state.get("finetune") is not None
+    cache = None
     if state.get("feature_tag") is not None:
         if features is None:
             raise CocoTasksError(f"{checkpoint}: the model reads cached features; give --features")
-        FeatureCache(features).check_tag(FeatureTag(**state["feature_tag"]), f"checkpoint {checkpoint}")
-    else:
-        features = None
+        cache = FeatureCache(features)
+        cache.check_tag(FeatureTag(**state["feature_tag"]), f"checkpoint {checkpoint}")
     if finetuned and images_dir is None:
         raise CocoTasksError(f"{checkpoint}: the backbone was fine-tuned; give --images")
-    data = load_split(annotations, split, features=features, tasks=state["tasks"], detections=detections,
+    data = load_split(annotations, split, features=cache, tasks=state["tasks"], detections=detections,
                       images_dir=images_dir if finetuned else None)
     return data, GGNNEstimator.from_state_dict(state, device=device)

@@ -18,8 +18,8 @@ from tqdm import tqdm
 
 from cocotasks.categories import coco_categories
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import SplitData
 from cocotasks.model.estimator import GGNNEstimator
+from cocotasks.split import SplitData
 
 NEIGHBOURS = 5
 CONTEXT_COLUMNS = ["task", "accuracy_h0", "accuracy_hT"]

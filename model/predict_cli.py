@@ -27,9 +27,9 @@ def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, fea
 
     configure_threads(threads)
     from cocotasks.model.checkpoints import load_fitted
-    from cocotasks.model.predictions import write_predictions
+    from cocotasks.task_results import write_results
 
     data, estimator = load_fitted(checkpoint, annotations_dir, split, features, detections, images_dir, device)
-    paths = write_predictions(data, estimator.predict_proba(data), out_dir, split)
+    paths = write_results(estimator.predict_results(data), out_dir, split)
     where = "detections" if detections else "ground-truth boxes"
     click.echo(f"{Path(out_dir)}: {len(paths)} task file(s) on {data.n_objects} {where} of {data.n_images} images")

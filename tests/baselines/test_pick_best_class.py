@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cocotasks.baselines.pick_best_class import PickBestClass, split_object_table
+from cocotasks.baselines.pick_best_class import PickBestClass, split_labels
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.data import SplitData
+from cocotasks.split import SplitData
 
 CHAIR, COUCH, TABLE, CUP = 62, 63, 67, 47
 
@@ -49,27 +49,26 @@ def test_only_the_best_class_present_is_kept() -> None:
         [(TABLE, 0, 1.0), (CUP, 0, 1.0)],                    # table; the cup is never ranked
         [(CUP, 0, 1.0)],                                       # nothing kept
     ])
-    proba = PickBestClass().fit(TRAIN).predict_proba(test)
+    proba = PickBestClass().fit(TRAIN).predict_scores(test)
     assert proba[:, 0].tolist() == [0, 1, 1, 1, 0, 0]
 
 
 def test_low_confidence_detections_do_not_count() -> None:
     test = make_split([[(CHAIR, 0, 0.05), (TABLE, 0, 0.1), (TABLE, 0, 0.9)]])
-    proba = PickBestClass().fit(TRAIN).predict_proba(test)
+    proba = PickBestClass().fit(TRAIN).predict_scores(test)
     assert proba[:, 0].tolist() == [0, 1, 1]
 
 
 def test_images_outside_the_task_do_not_count_in_training() -> None:
     train = make_split([[(CUP, 1, 1.0)], [(CHAIR, 1, 1.0)]], member=[False, True])
-    table = split_object_table(train)
-    assert table["task_1"].isna().tolist() == [True, False]
+    assert split_labels(train).to_dict("list") == {"task": [1], "coco_category_id": [CHAIR], "preferred": [1]}
     assert PickBestClass().fit(train).class_ranks_[1] == {CHAIR: 0}
 
 
 def test_unfitted_and_unknown_tasks_are_errors() -> None:
     with pytest.raises(CocoTasksError, match="not fitted"):
-        PickBestClass().predict_proba(TRAIN)
+        PickBestClass().predict_scores(TRAIN)
     other = make_split([[(CHAIR, 0, 1.0)]])
     other = SplitData(**{**other.__dict__, "tasks": (7,)})
     with pytest.raises(CocoTasksError, match=r"tasks \[7\]"):
-        PickBestClass().fit(TRAIN).predict_proba(other)
+        PickBestClass().fit(TRAIN).predict_scores(other)

@@ -10,9 +10,9 @@ import pytest
 
 from cocotasks.model import GGNNEstimator
 from cocotasks.model.context import nearest_other_images, retrieval_accuracy, scene_context
-from cocotasks.model.data import load_split
 from cocotasks.model.ggnn import GGNNConfig
 from cocotasks.model.train import TrainConfig
+from cocotasks.split import load_split
 
 
 def test_neighbours_skip_the_querys_own_image():
