@@ -15,9 +15,7 @@ import pandas as pd
 from cocotasks.class_priors import class_priors
 from cocotasks.errors import CocoTasksError
 from cocotasks.estimator import CandidateScorer
-from cocotasks.split import SplitData
-
-MIN_DETECTION_SCORE = 0.1
+from cocotasks.split import PREFILTER_MIN_SCORE, SplitData
 
 
 def split_labels(data: SplitData) -> pd.DataFrame:
@@ -30,7 +28,7 @@ def split_labels(data: SplitData) -> pd.DataFrame:
 class PickBestClass(CandidateScorer):
     """Scores 1 for the candidates of the best-ranked class present in their image, 0 otherwise."""
 
-    def __init__(self, min_score: float = MIN_DETECTION_SCORE) -> None:
+    def __init__(self, min_score: float = PREFILTER_MIN_SCORE) -> None:
         self.min_score = min_score
 
     def fit(self, train: SplitData) -> PickBestClass:

@@ -22,7 +22,8 @@ import click
 @click.option("--device", default="cpu", show_default=True)
 def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, features: str | None,
             detections: str | None, images_dir: str | None, threads: int | None, device: str) -> None:
-    """Score every candidate for every task of the checkpoint; score = p (× detection score)."""
+    """Score every candidate for every task of the checkpoint; score = p (× detection score), or for the
+    ranker its rank score 1 - (r - 1)/n among the image's detections scoring at least 0.1."""
     from cocotasks.model.threads import configure_threads
 
     configure_threads(threads)
