@@ -213,7 +213,8 @@
 
   function cycle(step) {
     if (objects.length === 0) return;
-    focus = (focus + step + objects.length) % objects.length;
+    const n = objects.length;
+    focus = focus < 0 ? (step > 0 ? 0 : n - 1) : (focus + step + n) % n;
     paint();
   }
 
