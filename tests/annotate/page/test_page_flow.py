@@ -69,8 +69,10 @@ def test_layout_side_by_side_or_stacked_and_the_list_scrolls(kite_server, page, 
         # the page itself does not scroll: the object list does
         assert page.evaluate("document.documentElement.scrollHeight") <= viewport["height"]
     assert page.evaluate("document.documentElement.scrollWidth") <= width
-    scroll = page.evaluate("(() => { const l = document.getElementById('object-list'); "
-                           "return [l.scrollHeight, l.clientHeight, getComputedStyle(l).overflowY]; })()")
+    scroll = page.evaluate(
+        "(() => { const l = document.getElementById('object-list'); "
+        "return [l.scrollHeight, l.clientHeight, getComputedStyle(l).overflowY]; })()"
+    )
     assert scroll[0] > scroll[1] and scroll[2] == "auto"
     page.keyboard.press("k")  # K from no focus goes to the last row, which scrolls into view
     expect(page.locator("#object-list li:last-child")).to_have_class(re.compile(r"\bfocus\b"))

@@ -72,7 +72,9 @@ def test_zoom_and_pan_keep_the_outlines_on_the_picture(live_server, page, viewpo
     after = geometry(page, square)
     assert after["image"]["x"] == pytest.approx(before["image"]["x"] - 60, abs=0.5)
     assert after["image"]["y"] == pytest.approx(before["image"]["y"] - 60, abs=0.5)
-    assert after["shape"]["x"] - after["image"]["x"] == pytest.approx(before["shape"]["x"] - before["image"]["x"], abs=0.5)
+    assert after["shape"]["x"] - after["image"]["x"] == pytest.approx(
+        before["shape"]["x"] - before["image"]["x"], abs=0.5
+    )
 
     # a drag pans and is no click: nothing gets chosen
     start = geometry(page, square)
@@ -97,9 +99,7 @@ def test_zoom_and_pan_keep_the_outlines_on_the_picture(live_server, page, viewpo
 
 
 def test_touchpad_and_touch_pinch_zoom(live_server, chromium, viewport, artefacts):
-    context = chromium.new_context(
-        viewport={"width": viewport["width"], "height": viewport["height"]}, has_touch=True
-    )
+    context = chromium.new_context(viewport={"width": viewport["width"], "height": viewport["height"]}, has_touch=True)
     try:
         page = context.new_page()
         open_job(page, live_server, "alice")
