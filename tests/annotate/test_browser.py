@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import re
 
-import orjson
 import pytest
 from sqlalchemy import text
 
 from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, PASSWORD, serve_in_thread
+from tests.annotate.page.actions import leased, submissions
 
 pytestmark = [
     pytest.mark.browser,
@@ -21,24 +21,6 @@ def live_server(app):
     """The app served on a free loopback port in a background thread."""
     with serve_in_thread(app) as url:
         yield url
-
-
-def _submissions(store) -> list[tuple[int, int, list[int], int]]:
-    with store.engine.connect() as conn:
-        rows = conn.execute(
-            text(
-                "SELECT i.task, i.image_id, s.selected, s.none_suitable FROM submissions s "
-                "JOIN items i ON i.id = s.item_id ORDER BY s.id"
-            )
-        ).all()
-    return [(t, i, orjson.loads(sel), n) for t, i, sel, n in rows]
-
-
-def _leased(store) -> tuple[int, int]:
-    with store.engine.connect() as conn:
-        return tuple(
-            conn.execute(text("SELECT i.task, i.image_id FROM leases l JOIN items i ON i.id = l.item_id")).one()
-        )
 
 
 def _objects(store, image_id: int) -> list[tuple[int, int]]:
@@ -64,7 +46,7 @@ def test_annotate_in_a_real_browser(live_server, store, artefacts):
             expect(page.locator("#policy")).to_be_visible()  # shown on the session's first job
             page.keyboard.press("Escape")
             expect(page.locator("#policy")).to_be_hidden()
-            task, image_id = _leased(store)
+            task, image_id = leased(store)
             objects = _objects(store, image_id)
             selectable = [a for a, crowd in objects if not crowd]
             crowd = [a for a, c in objects if c]
@@ -89,9 +71,9 @@ def test_annotate_in_a_real_browser(live_server, store, artefacts):
 
             page.keyboard.press("Enter")
             page.wait_for_function("n => document.querySelectorAll('.shapes g.object.selected').length === n", arg=0)
-            assert _submissions(store) == [(task, image_id, sorted(selectable[:2]), 0)]
+            assert submissions(store) == [(task, image_id, sorted(selectable[:2]), 0)]
 
-            next_task, next_image = _leased(store)
+            next_task, next_image = leased(store)
             first = [a for a, c in _objects(store, next_image) if not c][0]
             page.keyboard.press("Enter")  # nothing selected: refused with a hint, nothing sent
             expect(page.locator("#message")).to_contain_text("None suitable")
@@ -104,7 +86,7 @@ def test_annotate_in_a_real_browser(live_server, store, artefacts):
             page.wait_for_function("n => document.querySelectorAll('.shapes g.object.selected').length === n", arg=0)
             page.keyboard.press("n")  # the third job: none suitable
             expect(page.locator("#progress-text")).to_contain_text("3 done")
-            rows = _submissions(store)
+            rows = submissions(store)
             assert rows[1] == (next_task, next_image, [first], 0)
             assert rows[2][2:] == ([], 1)
 
@@ -114,7 +96,7 @@ def test_annotate_in_a_real_browser(live_server, store, artefacts):
             page.keyboard.press("n")  # clears the choice and asks; the second N submits
             page.keyboard.press("n")
             page.wait_for_url("**/jobs")
-            assert _submissions(store)[0] == (task, image_id, [], 1)
+            assert submissions(store)[0] == (task, image_id, [], 1)
             page.screenshot(path=str(artefacts / "jobs.png"))
         finally:
             browser.close()

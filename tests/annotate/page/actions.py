@@ -1,8 +1,11 @@
-"""What the page tests do in the browser: log in, open the first job, take screenshots, read geometry."""
+"""What the browser tests do and read: log in, open the first job, screenshots, geometry, the stored votes."""
 
 from __future__ import annotations
 
 from pathlib import Path
+
+import orjson
+from sqlalchemy import text
 
 from tests.annotate.conftest import PASSWORD
 
@@ -41,6 +44,31 @@ GEOMETRY = """id => {
 }"""
 
 
+def box(page, selector: str) -> dict:
+    """The screen box of the first element matching ``selector``."""
+    return page.locator(selector).bounding_box()
+
+
 def geometry(page, ann_id: int) -> dict:
     """Screen boxes of the picture, the object's first outline and its badge, the svg, and the zoom text."""
     return page.evaluate(GEOMETRY, ann_id)
+
+
+def submissions(store) -> list[tuple[int, int, list[int], int]]:
+    """Every stored vote as (task, image id, chosen object ids, none suitable), oldest first."""
+    with store.engine.connect() as conn:
+        rows = conn.execute(
+            text(
+                "SELECT i.task, i.image_id, s.selected, s.none_suitable FROM submissions s "
+                "JOIN items i ON i.id = s.item_id ORDER BY s.id"
+            )
+        ).all()
+    return [(t, i, orjson.loads(sel), n) for t, i, sel, n in rows]
+
+
+def leased(store) -> tuple[int, int]:
+    """(task, image id) of the one open lease."""
+    with store.engine.connect() as conn:
+        return tuple(
+            conn.execute(text("SELECT i.task, i.image_id FROM leases l JOIN items i ON i.id = l.item_id")).one()
+        )

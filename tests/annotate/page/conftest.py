@@ -4,12 +4,10 @@
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import pytest
 
-from cocotasks.annotate.app import create_app
 from cocotasks.annotate.store import Store
 from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, PASSWORD, serve_in_thread
 
@@ -20,9 +18,9 @@ SECOND_IMAGE = 257  # a street scene, the second job of the kite campaign
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed")
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def chromium():
-    """One headless Debian Chromium for the session."""
+    """One headless Debian Chromium per test module (closed before other modules start their own)."""
     if not CHROMIUM.exists():
         pytest.skip("Debian's chromium is not installed (apt-get install chromium)")
     from playwright.sync_api import sync_playwright
@@ -57,7 +55,10 @@ def live_server(app):
 
 @pytest.fixture(scope="session")
 def kite_template(shared_data, tmp_path_factory) -> Path:
-    """A campaign of task 1 on COCO128's kite field, then a street scene; annotator ``ann``, admin ``root``."""
+    """A campaign of task 1 on COCO128's kite field, then a street scene; annotator ``alice``, admin ``root``.
+
+    A test module uses it in place of the generated world by overriding ``campaign_template`` with it.
+    """
     root = shared_data / "coco128"
     lists = tmp_path_factory.mktemp("kite_lists")
     (lists / "imgIds_task_1_train.txt").write_text(f"{KITE_IMAGE}\n{SECOND_IMAGE}\n")
@@ -66,29 +67,10 @@ def kite_template(shared_data, tmp_path_factory) -> Path:
     store.import_campaign(
         [root / "annotations" / "instances_train2017.json"], lists, root / "images" / "train2017", progress=False
     )
-    store.add_user("ann", "annotator", PASSWORD)
+    store.add_user("alice", "annotator", PASSWORD)
     store.add_user("root", "admin", PASSWORD)
     store.close()
     return db
-
-
-@pytest.fixture
-def kite_store(kite_template, tmp_path) -> Store:
-    """A fresh copy of the kite campaign."""
-    shutil.copy(kite_template, tmp_path / "kite.db")
-    campaign = Store.open(str(tmp_path / "kite.db"))
-    yield campaign
-    campaign.close()
-
-
-@pytest.fixture
-def kite_server(kite_store, tmp_path):
-    """The kite campaign's app served on a free loopback port."""
-    app = create_app(
-        {"DATABASE_URL": str(tmp_path / "kite.db"), "SECRET_KEY": "kite", "INSTANCE_PATH": str(tmp_path / "instance")}
-    )
-    with serve_in_thread(app) as url:
-        yield url
 
 
 @pytest.fixture(scope="session")

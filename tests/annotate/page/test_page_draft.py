@@ -3,36 +3,17 @@ reload, a lost session (401 → login → the same job) and a database that cann
 
 from __future__ import annotations
 
-import orjson
 import pytest
 from playwright.sync_api import expect
-from sqlalchemy import event, text
+from sqlalchemy import event
 
 from cocotasks.annotate.context import STORE_KEY
 from tests.annotate.conftest import PASSWORD
-from tests.annotate.page.actions import open_job, shot
+from tests.annotate.page.actions import leased, open_job, shot, submissions
 
-pytestmark = pytest.mark.browser
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 DRAFTS = "Object.keys(sessionStorage).filter(k => k.startsWith('cocotasks:draft:'))"
-
-
-def _submissions(store) -> list[tuple[int, int, list[int], int]]:
-    with store.engine.connect() as conn:
-        rows = conn.execute(
-            text(
-                "SELECT i.task, i.image_id, s.selected, s.none_suitable "
-                "FROM submissions s JOIN items i ON i.id = s.item_id"
-            )
-        ).all()
-    return [(t, i, orjson.loads(sel), n) for t, i, sel, n in rows]
-
-
-def _leased(store) -> tuple[int, int]:
-    with store.engine.connect() as conn:
-        return tuple(
-            conn.execute(text("SELECT i.task, i.image_id FROM leases l JOIN items i ON i.id = l.item_id")).one()
-        )
 
 
 def _choose_two(page) -> list[int]:
@@ -46,7 +27,7 @@ def _choose_two(page) -> list[int]:
 def test_a_reload_keeps_the_unsaved_choice(live_server, store, page, viewport, artefacts):
     open_job(page, live_server, "alice")
     chosen = _choose_two(page)
-    job = _leased(store)
+    job = leased(store)
     assert page.evaluate(DRAFTS) == [f"cocotasks:draft:{job[0]}:{job[1]}"]
     page.reload()
     page.wait_for_selector(".shapes g.object polygon")
@@ -55,19 +36,19 @@ def test_a_reload_keeps_the_unsaved_choice(live_server, store, page, viewport, a
     shot(page, artefacts, viewport, "draft_restored")
     page.keyboard.press("Enter")
     expect(page.locator("#progress-text")).to_contain_text("1 done")
-    assert _submissions(store) == [(*job, chosen, 0)]
+    assert submissions(store) == [(*job, chosen, 0)]
     assert page.evaluate(DRAFTS) == []  # acknowledged: forgotten
 
 
 def test_a_lost_session_logs_in_again_and_returns_to_the_same_job(live_server, store, page, viewport, artefacts):
     open_job(page, live_server, "alice")
     chosen = _choose_two(page)
-    job = _leased(store)
+    job = leased(store)
     page.context.clear_cookies()  # the session is gone (expired, revoked, or the cookie was lost)
     page.keyboard.press("Enter")
     page.wait_for_url("**/login?next=/")
     shot(page, artefacts, viewport, "session_lost_login")
-    assert _submissions(store) == []
+    assert submissions(store) == []
     page.fill("input[name=name]", "alice")
     page.fill("input[name=password]", PASSWORD)
     page.click("button[type=submit]")
@@ -75,17 +56,17 @@ def test_a_lost_session_logs_in_again_and_returns_to_the_same_job(live_server, s
     page.locator("#policy").evaluate("d => d.close()")  # a new session's first job shows the policy
     expect(page.locator(".shapes g.object.selected")).to_have_count(2)
     expect(page.locator("#message")).to_contain_text("unsaved choice is back")
-    assert _leased(store) == job
+    assert leased(store) == job
     page.keyboard.press("Enter")
     expect(page.locator("#progress-text")).to_contain_text("1 done")
-    assert _submissions(store) == [(*job, chosen, 0)]
+    assert submissions(store) == [(*job, chosen, 0)]
     assert page.evaluate(DRAFTS) == []
 
 
 def test_a_lost_session_on_a_review_page_comes_back_to_it(live_server, store, page, viewport):
     open_job(page, live_server, "alice")
     chosen = _choose_two(page)
-    task, image = _leased(store)
+    task, image = leased(store)
     page.keyboard.press("Enter")
     expect(page.locator("#progress-text")).to_contain_text("1 done")
     page.goto(live_server + f"/review/{task}/{image}")
@@ -102,7 +83,7 @@ def test_a_lost_session_on_a_review_page_comes_back_to_it(live_server, store, pa
     expect(page.locator(".shapes g.object.selected")).to_have_count(3)
     page.keyboard.press("Enter")
     page.wait_for_url("**/jobs")
-    assert _submissions(store) == [(task, image, sorted([*chosen, third]), 0)]
+    assert submissions(store) == [(task, image, sorted([*chosen, third]), 0)]
 
 
 def test_a_database_that_cannot_be_written_keeps_the_choice_for_a_retry(
@@ -110,7 +91,7 @@ def test_a_database_that_cannot_be_written_keeps_the_choice_for_a_retry(
 ):
     open_job(page, live_server, "alice")
     chosen = _choose_two(page)
-    job = _leased(store)
+    job = leased(store)
     engine = app.extensions[STORE_KEY].engine
 
     def read_only(dbapi_connection, _record) -> None:
@@ -124,12 +105,12 @@ def test_a_database_that_cannot_be_written_keeps_the_choice_for_a_retry(
     expect(message).to_contain_text("kept in this browser")
     expect(page.locator(".shapes g.object.selected")).to_have_count(2)
     shot(page, artefacts, viewport, "database_unavailable")
-    assert _submissions(store) == []
+    assert submissions(store) == []
     assert page.evaluate(DRAFTS) == [f"cocotasks:draft:{job[0]}:{job[1]}"]
 
     event.remove(engine, "connect", read_only)
     engine.dispose()  # writable again
     page.keyboard.press("Enter")  # the retry
     expect(page.locator("#progress-text")).to_contain_text("1 done")
-    assert _submissions(store) == [(*job, chosen, 0)]
+    assert submissions(store) == [(*job, chosen, 0)]
     assert page.evaluate(DRAFTS) == []

@@ -14,7 +14,7 @@ from playwright.sync_api import expect
 
 from tests.annotate.page.actions import geometry, open_job, shot
 
-pytestmark = pytest.mark.browser
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
 WIDTH = 160  # the world's image size in pixels
 
 
