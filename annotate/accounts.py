@@ -81,10 +81,10 @@ class Accounts:
             return [dict(r) for r in rows]
 
     def authenticate(self, name: str, password: str) -> User | None:
-        """The user when ``password`` matches, else None."""
+        """The user when ``password`` matches and they are not suspended, else None."""
         with read_tx(self.engine) as conn:
             row = conn.execute(
-                sql("SELECT id, name, role, password_hash FROM users WHERE name = :n"), {"n": name}
+                sql("SELECT id, name, role, password_hash FROM users WHERE name = :n AND suspended = 0"), {"n": name}
             ).first()
         if row is None or row.password_hash == UNUSABLE_PASSWORD:
             check_password_hash(_decoy_hash(), password)  # as slow as a real check: names cannot be probed
@@ -92,12 +92,17 @@ class Accounts:
         return User(row.id, row.name, row.role) if check_password_hash(row.password_hash, password) else None
 
     def user(self, user_id: int) -> User | None:
-        """The user with this id, or None (looked up at most every ``USER_CACHE_SECONDS`` per process)."""
+        """The user with this id; None when there is none or they are suspended.
+
+        Looked up at most every ``USER_CACHE_SECONDS`` per process: a suspension ends sessions within that time.
+        """
         cached = self._users.get(user_id)
         if cached is not None and cached[0] > time.monotonic():
             return cached[1]
         with read_tx(self.engine) as conn:
-            row = conn.execute(sql("SELECT id, name, role FROM users WHERE id = :i"), {"i": user_id}).first()
+            row = conn.execute(
+                sql("SELECT id, name, role FROM users WHERE id = :i AND suspended = 0"), {"i": user_id}
+            ).first()
         user = None if row is None else User(row.id, row.name, row.role)
         self._users[user_id] = (time.monotonic() + USER_CACHE_SECONDS, user)
         return user

@@ -9,12 +9,15 @@ from pathlib import Path
 
 import click
 
+from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.accounts import ROLES
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
+from cocotasks.annotate.redundancy import set_redundancy
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
 from cocotasks.annotate.store import Store
 from cocotasks.cli_options import parse_task_numbers
 from cocotasks.errors import CocoTasksError
+from cocotasks.quality import FLAG_RULE
 
 db_option = click.option(
     "--db",
@@ -27,7 +30,7 @@ db_option = click.option(
 
 @click.group()
 def annotate() -> None:
-    """Run an annotation campaign: init, import, add-user, users, serve, status, export."""
+    """Run an annotation campaign: init, import, import-gold, add-user, suspend, serve, status, quality, export."""
 
 
 @annotate.command()
@@ -38,10 +41,29 @@ def annotate() -> None:
     show_default=True,
     help="K: annotators per (task, image); set when the campaign is created.",
 )
-def init(db_url: str, annotators_per_item: int) -> None:
-    """Create the campaign database, or upgrade an existing one to this version's schema."""
+@click.option(
+    "--max-annotators-per-item",
+    "max_annotators",
+    type=int,
+    default=None,
+    help="M: adaptive redundancy gives an unsettled item more annotators, up to M in all [default: K, off].",
+)
+@click.option(
+    "--agreement-target",
+    type=float,
+    default=None,
+    help="A: after its votes, an item whose least-agreed object has a majority share below A gets one more "
+    "annotator (up to M); e.g. 0.65 reopens every 3-2 split [default: 0, off].",
+)
+def init(db_url: str, annotators_per_item: int, max_annotators: int | None, agreement_target: float | None) -> None:
+    """Create the campaign database, or upgrade an existing one to this version's schema.
+
+    M and A may be changed later by running init again with them.
+    """
     store = Store.create(db_url, annotators_per_item)
-    click.echo(f"campaign database ready ({store.annotators_per_item} annotators per item)")
+    most, target = set_redundancy(store.engine, store.annotators_per_item, max_annotators, agreement_target)
+    click.echo(f"campaign database ready ({store.annotators_per_item} annotators per item; adaptive redundancy "
+               + (f"up to {most} below agreement {target:g})" if target > 0 else "off)"))
 
 
 @annotate.command("import")
@@ -102,6 +124,65 @@ def add_user(db_url: str, name: str, role: str, password_stdin: bool) -> None:
         password = click.prompt("Password", hide_input=True, confirmation_prompt=True)
     user = store.add_user(name, role, password)
     click.echo(f"added {user.role} {user.name}")
+
+
+@annotate.command()
+@db_option
+@click.argument("name")
+def suspend(db_url: str, name: str) -> None:
+    """Suspend an annotator: no login, their votes leave aggregation and the K count, their items reopen."""
+    from cocotasks.annotate.suspension import set_suspended
+
+    items = set_suspended(Store.open(db_url).engine, name, True)
+    click.echo(f"suspended {name}: {items} items recounted without their votes")
+
+
+@annotate.command()
+@db_option
+@click.argument("name")
+def unsuspend(db_url: str, name: str) -> None:
+    """Restore a suspended annotator: login and votes count again (an item may then hold more than K votes)."""
+    from cocotasks.annotate.suspension import set_suspended
+
+    items = set_suspended(Store.open(db_url).engine, name, False)
+    click.echo(f"restored {name}: {items} items recounted with their votes")
+
+
+@annotate.command("import-gold")
+@db_option
+@click.option("--annotations", "annotations_dir", required=True, type=click.Path(path_type=Path),
+              help="Folder of released-format task files task_{t}_{split}.json: the known answers.")
+@click.option("--images", "images_dir", default=None, type=click.Path(path_type=Path),
+              help="Folder of the image files, for gold images not yet in the campaign.")
+@click.option("--rate", default=0.05, show_default=True, type=float,
+              help="Share of each annotator's jobs that are gold items.")
+def import_gold(db_url: str, annotations_dir: Path, images_dir: Path | None, rate: float) -> None:
+    """Import gold items: served like any job at --rate, scored in `quality`, never exported."""
+    from cocotasks.annotate.gold import import_gold as run_import
+
+    added = run_import(Store.open(db_url).engine, annotations_dir, images_dir, rate)
+    click.echo(", ".join(f"{n} {what}" for what, n in added.items()) + f" imported; gold rate {rate:g}")
+
+
+@annotate.command(epilog=FLAG_RULE)
+@db_option
+@click.option("--out", "out_file", default=None, type=click.Path(path_type=Path), help="Also write the table as CSV.")
+def quality(db_url: str, out_file: Path | None) -> None:
+    """Per-annotator quality: agreement with the others, Dawid–Skene sensitivity and specificity, gold accuracy.
+
+    Columns: annotator, jobs, agreement (with the majority of the other annotators of the same objects,
+    ties left out), ds_sensitivity and ds_specificity (one Dawid–Skene model over the whole campaign),
+    gold_accuracy (share of gold objects answered right; empty without gold), seconds_per_job (median
+    time between consecutive submissions), flagged.
+    """
+    from cocotasks.annotate.quality import campaign_quality
+    from cocotasks.atomic import write_text_atomic
+    from cocotasks.quality import quality_csv
+
+    text = quality_csv(campaign_quality(Store.open(db_url).engine))
+    click.echo(text, nl=False)
+    if out_file is not None:
+        write_text_atomic(out_file, text)
 
 
 @annotate.command()
@@ -180,7 +261,11 @@ def status(db_url: str) -> None:
     from cocotasks.annotate.export import campaign_report
 
     report = campaign_report(Store.open(db_url))
+    budget = report["budget"]
     click.echo(f"{report['annotators_per_item']} annotators per item, {report['leases']} jobs leased now")
+    click.echo(f"votes spent {budget['spent']} of a budget of {budget['budget']} ({budget['items']} items × "
+               f"{budget['max_annotators_per_item']}; {budget['base']} at K): {budget['gold']} on gold, "
+               f"{budget['suspended']} by suspended annotators")
     click.echo("task  name                          items  complete   votes/wanted  agreement")
     for t in report["tasks"]:
         agreement = "-" if t["agreement"] is None else f"{t['agreement']:.3f}"
@@ -198,11 +283,18 @@ def status(db_url: str) -> None:
 @click.option("--out", "out_dir", required=True, type=click.Path(path_type=Path), help="Output folder.")
 @click.option("--min-votes", default=3, show_default=True, type=int, help="Votes needed for 'preferred'.")
 @click.option("--require-complete", is_flag=True, help="Fail unless every item has all its annotators.")
-def export(db_url: str, out_dir: Path, min_votes: int, require_complete: bool) -> None:
-    """Write task_{t}_{split}.json by majority, votes_{split}.json and completion.csv."""
+@click.option("--aggregate", type=click.Choice(AGGREGATIONS), default="majority", show_default=True,
+              help="majority: >= --min-votes (the paper); dawid-skene: one model over the whole campaign.")
+def export(db_url: str, out_dir: Path, min_votes: int, require_complete: bool, aggregate: str) -> None:
+    """Write task_{t}_{split}.json, soft_labels_{split}.json, votes_{split}.json and completion.csv.
+
+    Soft labels are {task: {image_id: {ann_id: p_preferred}}}: the vote share, or the Dawid–Skene
+    posterior with --aggregate dawid-skene. Gold items and suspended annotators' votes are left out.
+    """
     from cocotasks.annotate.export import export_campaign
 
-    summary = export_campaign(Store.open(db_url), out_dir, min_votes=min_votes, require_complete=require_complete)
+    summary = export_campaign(Store.open(db_url), out_dir, min_votes=min_votes, require_complete=require_complete,
+                              aggregate=aggregate)
     click.echo(f"wrote {len(summary['files'])} files to {out_dir}")
     if summary["incomplete"]:
         click.echo(f"warning: {summary['incomplete']} of {summary['items']} items are not complete yet", err=True)

@@ -1,4 +1,4 @@
-"""From votes to the dataset: raw votes, majority labels, agreement, progress, and the export files."""
+"""From votes to the dataset: raw votes, labels (majority or Dawid–Skene), soft labels, progress, the export files."""
 
 from __future__ import annotations
 
@@ -10,10 +10,13 @@ from pathlib import Path
 import orjson
 from sqlalchemy import Connection, text
 
-from cocotasks.agreement import majority_labels, task_agreement
+from cocotasks.aggregation import AGGREGATIONS, VoteTable, nested
+from cocotasks.aggregation import aggregate as aggregate_votes
+from cocotasks.agreement import task_agreement
 from cocotasks.annotate import db
+from cocotasks.annotate.redundancy import redundancy_settings
 from cocotasks.annotate.store import Store
-from cocotasks.atomic import write_text_atomic
+from cocotasks.atomic import write_json_atomic, write_text_atomic
 from cocotasks.errors import CocoTasksError
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import Votes, write_votes
@@ -21,10 +24,12 @@ from cocotasks.io.votes import Votes, write_votes
 DEFAULT_MIN_VOTES = 3
 
 
-def collect_votes(conn: Connection) -> dict[str, Votes]:
+def collect_votes(conn: Connection, gold: bool = False, suspended: bool = False) -> dict[str, Votes]:
     """Raw votes per split, ``{split: {task: {image_id: {annotator: {ann_id: 0|1}}}}}``.
 
     Every submission votes on every selectable (non-crowd) object of its image: 1 chosen, 0 not.
+    Campaign items only, from annotators who are not suspended; ``gold``: the gold items' votes instead
+    (split ``gold``); ``suspended``: suspended annotators' votes too.
     """
     selectable: dict[int, list[int]] = defaultdict(list)
     for ann_id, image_id in conn.execute(text("SELECT id, image_id FROM objects WHERE iscrowd = 0 ORDER BY id")):
@@ -34,6 +39,7 @@ def collect_votes(conn: Connection) -> dict[str, Votes]:
         text(
             "SELECT i.split, i.task, i.image_id, u.name, s.selected FROM submissions s "
             "JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id "
+            f"WHERE i.split {'=' if gold else '<>'} 'gold' {'' if suspended else 'AND u.suspended = 0'} "
             "ORDER BY i.split, i.task, i.position, u.name"
         )
     )
@@ -62,8 +68,9 @@ def campaign_report(store: Store) -> dict:
             for r in conn.execute(
                 text(
                     "SELECT i.task, t.name, COUNT(*) AS items, "
-                    "SUM(CASE WHEN i.done_count >= :k THEN 1 ELSE 0 END) AS complete, "
-                    "SUM(i.done_count) AS votes FROM items i JOIN tasks t ON t.number = i.task "
+                    "SUM(CASE WHEN i.done_count >= :k + i.extra THEN 1 ELSE 0 END) AS complete, "
+                    "SUM(i.done_count) AS votes, SUM(:k + i.extra) AS wanted FROM items i "
+                    "JOIN tasks t ON t.number = i.task WHERE i.split <> 'gold' "
                     "GROUP BY i.task, t.name ORDER BY i.task"
                 ),
                 {"k": k},
@@ -71,33 +78,57 @@ def campaign_report(store: Store) -> dict:
         ]
         agreement = {task: task_agreement(images) for task, images in merge_splits(collect_votes(conn)).items()}
         leased = conn.execute(text("SELECT COUNT(*) FROM leases")).scalar_one()
+        budget = vote_budget(conn, k)
     for row in per_task:
-        row["wanted"] = row["items"] * k
         row["agreement"] = agreement.get(row["task"])
-    return {"annotators_per_item": k, "tasks": per_task, "annotators": store.users(), "leases": leased}
+    return {"annotators_per_item": k, "tasks": per_task, "annotators": store.users(), "leases": leased,
+            "budget": budget}
+
+
+def vote_budget(conn: Connection, k: int) -> dict:
+    """Votes spent (campaign, gold, of suspended annotators) against the budget of M votes per campaign item."""
+    most, target = redundancy_settings(conn, k)
+    row = conn.execute(text(
+        "SELECT COUNT(*) AS spent, SUM(CASE WHEN i.split = 'gold' THEN 1 ELSE 0 END) AS gold, "
+        "SUM(CASE WHEN u.suspended = 1 AND i.split <> 'gold' THEN 1 ELSE 0 END) AS suspended "
+        "FROM submissions s JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id")).one()
+    items = conn.execute(text("SELECT COUNT(*) FROM items WHERE split <> 'gold'")).scalar_one()
+    return {"spent": row.spent, "gold": row.gold or 0, "suspended": row.suspended or 0, "items": items,
+            "budget": items * most, "base": items * k, "max_annotators_per_item": most, "agreement_target": target}
 
 
 def completion_rows(conn: Connection, k: int) -> list[dict]:
     """Per (task, split, image): how many annotators finished it and whether it is complete."""
     return [
-        {"task": t, "split": s, "image_id": i, "votes": n, "complete": int(n >= k)}
-        for t, s, i, n in conn.execute(
-            text("SELECT task, split, image_id, done_count FROM items ORDER BY task, split, position")
+        {"task": t, "split": s, "image_id": i, "votes": n, "complete": int(n >= wanted)}
+        for t, s, i, n, wanted in conn.execute(
+            text("SELECT task, split, image_id, done_count, :k + extra AS wanted FROM items "
+                 "WHERE split <> 'gold' ORDER BY task, split, position"),
+            {"k": k},
         )
     ]
 
 
 def export_campaign(
-    store: Store, out_dir: str | Path, min_votes: int = DEFAULT_MIN_VOTES, require_complete: bool = False
+    store: Store,
+    out_dir: str | Path,
+    min_votes: int = DEFAULT_MIN_VOTES,
+    require_complete: bool = False,
+    aggregate: str = "majority",
 ) -> dict:
-    """Write ``task_{t}_{split}.json`` (majority labels), ``votes_{split}.json`` and ``completion.csv``.
+    """Write ``task_{t}_{split}.json``, ``soft_labels_{split}.json``, ``votes_{split}.json`` and ``completion.csv``.
 
-    An object is preferred (``category_id`` 1) when at least ``min_votes`` annotators chose it. Returns
-    a summary: files written, items and incomplete items.
+    ``majority`` (the paper): an object is preferred (``category_id`` 1) when at least ``min_votes``
+    annotators chose it (one more for every two annotators beyond K); its soft label is the vote share.
+    ``dawid-skene``: the most probable class of one Dawid–Skene model fitted over the whole campaign
+    (every (task, image, object) an item); its soft label is the posterior. Gold items and suspended
+    annotators' votes are left out. Returns a summary: files written, items and incomplete items.
     """
     k = store.annotators_per_item
     if not 1 <= min_votes <= k:
         raise CocoTasksError(f"--min-votes must be between 1 and {k} (annotators per item), got {min_votes}")
+    if aggregate not in AGGREGATIONS:
+        raise CocoTasksError(f"--aggregate must be one of {', '.join(AGGREGATIONS)}, got {aggregate!r}")
     out_dir = Path(out_dir)
     with db.read_tx(store.engine) as conn:
         completion = completion_rows(conn, k)
@@ -107,19 +138,31 @@ def export_campaign(
         if require_complete and incomplete:
             raise CocoTasksError(f"{incomplete} of {len(completion)} items have fewer than {k} annotators")
         votes_by_split = collect_votes(conn)
-        task_files = _task_files(conn, votes_by_split, min_votes)
+        table = VoteTable.from_votes(merge_splits(votes_by_split))
+        labels, soft = aggregate_votes(table, aggregate, min_votes, k)
+        task_files = _task_files(conn, nested(table.keys, labels))
+    how = (f"majority of {k} annotators, preferred with ≥{min_votes} votes" if aggregate == "majority"
+           else f"Dawid–Skene over the campaign's votes ({k} annotators per item)")
     written = []
     for (task, split), data in task_files.items():
         path = task_file_path(out_dir, task, split)
         data["info"] = {
-            "description": f"COCO-Tasks task {task} ({split}): majority of {k} annotators, "
-            f"preferred with ≥{min_votes} votes",
+            "description": f"COCO-Tasks task {task} ({split}): {how}",
             "task": task,
             "split": split,
             "annotators_per_item": k,
             "min_votes": min_votes,
+            "aggregate": aggregate,
         }
         write_task_file(path, data)
+        written.append(path)
+    shares = nested(table.keys, soft)
+    for split in sorted({split for _, split in task_files}):
+        members = {(t, i) for t, images in votes_by_split.get(split, {}).items() for i in images}
+        path = out_dir / f"soft_labels_{split}.json"
+        write_json_atomic(path, {str(t): {str(i): {str(a): round(p, 6) for a, p in anns.items()}
+                                          for i, anns in images.items() if (t, i) in members}
+                                 for t, images in shares.items()})
         written.append(path)
     for split, votes in votes_by_split.items():
         path = out_dir / f"votes_{split}.json"
@@ -134,7 +177,7 @@ def export_campaign(
     return {"files": written, "items": len(completion), "incomplete": incomplete}
 
 
-def _task_files(conn: Connection, votes_by_split: dict[str, Votes], min_votes: int) -> dict[tuple[int, str], dict]:
+def _task_files(conn: Connection, labels: dict[int, dict[int, dict[int, float]]]) -> dict[tuple[int, str], dict]:
     images: dict[int, dict] = {}
     anns_by_image: dict[int, list[dict]] = defaultdict(list)
     for image_id, coco in conn.execute(text("SELECT id, coco FROM images")):
@@ -143,12 +186,12 @@ def _task_files(conn: Connection, votes_by_split: dict[str, Votes], min_votes: i
         anns_by_image[image_id].append(orjson.loads(coco))
     members: dict[tuple[int, str], list[int]] = defaultdict(list)
     for task, split, image_id in conn.execute(
-        text("SELECT task, split, image_id FROM items ORDER BY task, split, position")
+        text("SELECT task, split, image_id FROM items WHERE split <> 'gold' ORDER BY task, split, position")
     ):
         members[(task, split)].append(image_id)
     out = {}
     for (task, split), image_ids in members.items():
-        labels = majority_labels(votes_by_split.get(split, {}).get(task, {}), min_votes)
+        chosen = {a: int(v) for i in image_ids for a, v in labels.get(task, {}).get(i, {}).items()}
         annotations = [ann for i in image_ids for ann in anns_by_image[i]]
-        out[(task, split)] = build_task_data([images[i] for i in image_ids], annotations, labels)
+        out[(task, split)] = build_task_data([images[i] for i in image_ids], annotations, chosen)
     return out

@@ -10,6 +10,7 @@ from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.accounts import User
 from cocotasks.annotate.db import is_postgres, lock_item, read_tx, sql, write_tx
+from cocotasks.annotate.gold import claim_gold
 
 DEFAULT_LEASE_SECONDS = 15 * 60
 CANDIDATES_PER_TRY = 8
@@ -46,7 +47,9 @@ class Queue:
                 sql("UPDATE leases SET expires_at = :e WHERE user_id = :u RETURNING item_id"),
                 {"e": now + self.lease_seconds, "u": user_id},
             ).scalar()
-            item_id = renewed if renewed is not None else self._claim(conn, user_id, now)
+            item_id = renewed if renewed is not None else claim_gold(conn, user_id, now, self.lease_seconds)
+            if item_id is None:
+                item_id = self._claim(conn, user_id, now)
         if item_id is None:
             return None
         with read_tx(self.engine) as conn:
@@ -128,9 +131,9 @@ def progress(conn: Connection, user_id: int, k: int) -> dict:
     row = conn.execute(
         sql(
             "SELECT (SELECT COUNT(*) FROM submissions WHERE user_id = :u) AS done, "
-            "(SELECT COUNT(*) FROM items WHERE done_count < :k) - "
+            "(SELECT COUNT(*) FROM items WHERE done_count < :k + extra AND split <> 'gold') - "
             "(SELECT COUNT(*) FROM submissions s JOIN items i ON i.id = s.item_id "
-            "WHERE s.user_id = :u AND i.done_count < :k) AS remaining"
+            "WHERE s.user_id = :u AND i.done_count < :k + i.extra AND i.split <> 'gold') AS remaining"
         ),
         {"k": k, "u": user_id},
     ).one()
@@ -148,9 +151,9 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> list[int]
             sql(
                 "SELECT i.id FROM items i "
                 "LEFT JOIN (SELECT item_id, COUNT(*) AS n FROM leases GROUP BY item_id) l ON l.item_id = i.id "
-                "WHERE i.id IN (SELECT id FROM items WHERE done_count > 0 AND done_count < :k "
+                "WHERE i.id IN (SELECT id FROM items WHERE done_count > 0 AND done_count < :k + extra "
                 "UNION SELECT item_id FROM leases) "
-                "AND i.done_count + COALESCE(l.n, 0) < :k "
+                "AND i.done_count + COALESCE(l.n, 0) < :k + i.extra AND i.split <> 'gold' "
                 "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "
                 "ORDER BY i.done_count + COALESCE(l.n, 0) DESC, i.id LIMIT :limit"
             ),
@@ -160,7 +163,7 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> list[int]
     if len(started) < limit:
         started += conn.execute(
             sql(
-                "SELECT i.id FROM items i WHERE i.done_count = 0 "
+                "SELECT i.id FROM items i WHERE i.done_count = 0 AND i.split <> 'gold' "
                 "AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id) "
                 "ORDER BY i.id LIMIT :limit"
             ),
@@ -176,14 +179,14 @@ def _has_room(conn: Connection, item_id: int, user_id: int, k: int, now: float) 
     """
     row = conn.execute(
         sql(
-            "SELECT i.done_count, "
+            "SELECT i.done_count, i.extra, "
             "(SELECT COUNT(*) FROM leases l WHERE l.item_id = i.id AND l.expires_at > :now) AS leased, "
             "(SELECT COUNT(*) FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) AS mine "
             "FROM items i WHERE i.id = :i"
         ),
         {"i": item_id, "u": user_id, "now": now},
     ).one()
-    return row.mine == 0 and row.done_count + row.leased < k
+    return row.mine == 0 and row.done_count + row.leased < k + row.extra
 
 
 def _is_theirs(conn: Connection, user_id: int, item_id: int) -> bool:

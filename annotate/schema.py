@@ -8,7 +8,7 @@ from sqlalchemy.exc import OperationalError
 from cocotasks.annotate.db import is_postgres, read_tx, sql, write_tx
 from cocotasks.errors import CocoTasksError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 DEFAULT_ANNOTATORS_PER_ITEM = 5
 
 # {serial}: an auto-numbered integer key (SERIAL on PostgreSQL; INTEGER, the rowid, on SQLite)
@@ -21,7 +21,8 @@ TABLES = {
         name VARCHAR(120) NOT NULL UNIQUE,
         role VARCHAR(16) NOT NULL,
         password_hash TEXT NOT NULL,
-        created_at FLOAT NOT NULL)""",
+        created_at FLOAT NOT NULL,
+        suspended INTEGER NOT NULL DEFAULT 0)""",
     "tasks": """CREATE TABLE IF NOT EXISTS tasks (
         number INTEGER NOT NULL PRIMARY KEY,
         name TEXT NOT NULL,
@@ -46,7 +47,9 @@ TABLES = {
         split VARCHAR(8) NOT NULL,
         position INTEGER NOT NULL,
         done_count INTEGER NOT NULL,
-        CONSTRAINT uq_items_task_image UNIQUE (task, image_id))""",  # position: order in the task's image list
+        extra INTEGER NOT NULL DEFAULT 0,
+        CONSTRAINT uq_items_task_image UNIQUE (task, image_id))""",  # position: order in the task's image list;
+    # split "gold": a gold item (known answers, never exported); extra: annotators beyond K (adaptive redundancy)
     "leases": """CREATE TABLE IF NOT EXISTS leases (
         id {serial} NOT NULL PRIMARY KEY,
         item_id INTEGER NOT NULL REFERENCES items (id),
@@ -62,7 +65,14 @@ TABLES = {
         created_at FLOAT NOT NULL,
         updated_at FLOAT NOT NULL,
         CONSTRAINT uq_submissions_user_item UNIQUE (user_id, item_id))""",  # selected: sorted ids (JSON list)
+    "gold_answers": """CREATE TABLE IF NOT EXISTS gold_answers (
+        item_id INTEGER NOT NULL REFERENCES items (id),
+        ann_id INTEGER NOT NULL REFERENCES objects (id),
+        label INTEGER NOT NULL,
+        PRIMARY KEY (item_id, ann_id))""",
 }
+# columns added since version 1: (table, column, definition), added in place by an upgrade
+ADDED_COLUMNS = (("users", "suspended", "INTEGER NOT NULL DEFAULT 0"), ("items", "extra", "INTEGER NOT NULL DEFAULT 0"))
 INDEXES = (
     "ix_objects_image_id ON objects (image_id)",
     "ix_items_done ON items (done_count, id)",
@@ -91,18 +101,27 @@ def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PE
                 f"the database has schema version {version}, newer than this cocotasks ({SCHEMA_VERSION})"
             )
     serial = "SERIAL" if is_postgres(engine) else "INTEGER"
+    missing = [] if fresh else _missing_columns(engine)
     with write_tx(engine) as conn:
         for statement in TABLES.values():  # IF NOT EXISTS: adds any table a newer schema introduced
             conn.exec_driver_sql(statement.format(serial=serial))
+        for table, column, definition in missing:
+            conn.exec_driver_sql(f"ALTER TABLE {table} ADD COLUMN {column} {definition}")
         for index in INDEXES:
             conn.exec_driver_sql(f"CREATE INDEX IF NOT EXISTS {index}")
-        _set(conn, "schema_version", str(SCHEMA_VERSION))
+        set_setting(conn, "schema_version", str(SCHEMA_VERSION))
         if fresh:
-            _set(conn, "annotators_per_item", str(annotators_per_item))
+            set_setting(conn, "annotators_per_item", str(annotators_per_item))
     return "created" if fresh else "up to date"
 
 
-def _set(conn: Connection, key: str, value: str) -> None:
+def _missing_columns(engine: Engine) -> list[tuple[str, str, str]]:
+    inspector = inspect(engine)
+    return [(t, c, d) for t, c, d in ADDED_COLUMNS if c not in {col["name"] for col in inspector.get_columns(t)}]
+
+
+def set_setting(conn: Connection, key: str, value: str) -> None:
+    """Store a campaign setting."""
     updated = conn.execute(sql('UPDATE settings SET value = :v WHERE "key" = :k'), {"k": key, "v": value})
     if updated.rowcount == 0:
         conn.execute(sql('INSERT INTO settings ("key", value) VALUES (:k, :v)'), {"k": key, "v": value})

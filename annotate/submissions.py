@@ -10,6 +10,7 @@ from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
 from cocotasks.annotate.db import lock_item, read_tx, sql, write_tx
+from cocotasks.annotate.redundancy import GOLD, extend_if_unsettled
 
 MAX_ID = 2**63 - 1  # the largest id a database integer holds
 
@@ -95,7 +96,7 @@ class Submissions:
         encoded = orjson.dumps(chosen).decode()
         row = conn.execute(
             sql(
-                "SELECT i.done_count, s.id AS submission, s.selected, s.none_suitable, "
+                "SELECT i.done_count, i.extra, i.split, s.id AS submission, s.selected, s.none_suitable, "
                 "(SELECT COUNT(*) FROM leases l "
                 "WHERE l.item_id = i.id AND l.user_id = :u AND l.expires_at > :now) AS mine, "
                 "(SELECT COUNT(*) FROM leases l "
@@ -113,8 +114,8 @@ class Submissions:
                 )
             return
         k = self.annotators_per_item
-        if not row.mine and row.done_count + row.others >= k:
-            raise SubmitError(409, f"task {task} image {image_id} already has its {k} annotators")
+        if not row.mine and (row.split == GOLD or row.done_count + row.others >= k + row.extra):
+            raise SubmitError(409, f"task {task} image {image_id} already has its {k + row.extra} annotators")
         conn.execute(
             sql(
                 "INSERT INTO submissions (item_id, user_id, selected, none_suitable, created_at, updated_at) "
@@ -123,6 +124,7 @@ class Submissions:
             {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now},
         )
         conn.execute(sql("UPDATE items SET done_count = done_count + 1 WHERE id = :i"), {"i": item_id})
+        extend_if_unsettled(conn, item_id, k)
         if row.held:
             conn.execute(sql("DELETE FROM leases WHERE item_id = :i AND user_id = :u"), {"i": item_id, "u": user_id})
 

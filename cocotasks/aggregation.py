@@ -75,10 +75,17 @@ class VoteTable:
         yes, total = self.counts()
         return yes / np.maximum(total, 1)
 
-    def majority(self, min_votes: int | None = None) -> np.ndarray:
-        """Per item: 1 when at least ``min_votes`` annotators chose it (default: more than half)."""
+    def majority(self, min_votes: int | None = None, k: int | None = None) -> np.ndarray:
+        """Per item: 1 when at least ``min_votes`` annotators chose it (default: more than half).
+
+        With ``k`` (the planned annotators per item), an item voted on by n > k annotators needs one
+        more vote for every two beyond k (rounded up): ≥3 of 5 stays a strict majority of 6, 7, 8 or 9.
+        """
         yes, total = self.counts()
-        return (2 * yes > total if min_votes is None else yes >= min_votes).astype(np.int8)
+        if min_votes is None:
+            return (2 * yes > total).astype(np.int8)
+        needed = min_votes + (0 if k is None else (np.maximum(total - k, 0) + 1) // 2)
+        return (yes >= needed).astype(np.int8)
 
     def by_task(self) -> Iterator[tuple[int, slice, VoteTable]]:
         """Per task: its number, its slice of the items, and its votes (items renumbered from 0)."""
@@ -130,6 +137,8 @@ class DawidSkene:
 
 def dawid_skene(table: VoteTable, n_iter: int = DEFAULT_ITERATIONS, tol: float = DEFAULT_TOLERANCE) -> DawidSkene:
     """Fit Dawid–Skene by EM on every vote of ``table`` at once (crowd-kit's algorithm, vectorised)."""
+    if not table.n_items:
+        return DawidSkene(np.zeros(0), np.full(2, 0.5), np.full((table.n_workers, 2, 2), 0.5), 0)
     columns = 2 * table.worker + table.label  # one column per (worker, vote)
     onehot = sparse.csr_matrix((np.ones(len(columns)), (table.item, columns)),
                                shape=(table.n_items, 2 * table.n_workers))
@@ -138,7 +147,7 @@ def dawid_skene(table: VoteTable, n_iter: int = DEFAULT_ITERATIONS, tol: float =
     per_item = np.asarray(onehot.sum(axis=1)).reshape(-1)
     share = np.asarray(onehot[:, 1::2].sum(axis=1)).reshape(-1) / np.maximum(per_item, 1)
     probas = np.column_stack([1 - share, share])  # the majority-vote start
-    prior = probas.mean(axis=0) if len(probas) else np.full(2, 0.5)
+    prior = probas.mean(axis=0)
     errors = _m_step(onehot_t, probas, table.n_workers)
     loss, iterations = -np.inf, 0
     for iterations in range(1, n_iter + 1):  # noqa: B007 - the count is the fit's result
@@ -171,10 +180,12 @@ def _evidence_lower_bound(onehot: sparse.csr_matrix, per_item: np.ndarray, proba
     return float((probas * expected).sum() - (np.log(clipped) * clipped).sum())
 
 
-def aggregate(table: VoteTable, method: str, min_votes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Per item: (label, p_preferred) by ``majority`` (>= ``min_votes``; p = vote share) or ``dawid-skene``."""
+def aggregate(table: VoteTable, method: str, min_votes: int | None = None,
+              k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per item: (label, p_preferred) by ``majority`` (see :meth:`VoteTable.majority`; p = the vote share)
+    or ``dawid-skene`` (fitted once over every item; p = the posterior)."""
     if method == "majority":
-        return table.majority(min_votes), table.vote_share()
+        return table.majority(min_votes, k), table.vote_share()
     if method == "dawid-skene":
         fit = dawid_skene(table)
         return fit.labels, fit.posterior

@@ -29,6 +29,8 @@ def test_vote_table_counts_majority_and_shares_by_hand():
     assert yes.tolist() == [3, 1, 3, 2, 2, 1] and total.tolist() == [5, 5, 5, 5, 3, 3]
     assert table.majority(3).tolist() == [1, 0, 1, 0, 0, 0]
     assert table.majority().tolist() == [1, 0, 1, 0, 1, 0]
+    assert table.majority(3, k=5).tolist() == [1, 0, 1, 0, 0, 0]  # five votes: the threshold stays 3
+    assert table.majority(2, k=3).tolist() == [1, 0, 1, 0, 1, 0]  # 5 votes, k 3: one more needed (3 of 5)
     assert table.vote_share().tolist() == pytest.approx([0.6, 0.2, 0.6, 0.4, 2 / 3, 1 / 3])
     without = table.without({"e"})
     assert without.counts()[0].tolist() == [3, 0, 3, 1, 2, 0] and without.n_items == 6

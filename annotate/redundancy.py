@@ -1,0 +1,62 @@
+"""Adaptive redundancy: an item whose least-agreed object is still unsettled after its votes gets one more annotator.
+
+After K (+ extra) votes, an item whose least-agreed object has a majority share below the agreement
+target A gets one more annotator, up to M in all (``init --max-annotators-per-item M --agreement-target A``).
+"""
+
+from __future__ import annotations
+
+import orjson
+from sqlalchemy import Connection, Engine
+
+from cocotasks.aggregation import least_agreed_share
+from cocotasks.annotate.db import sql, write_tx
+from cocotasks.annotate.schema import set_setting, setting
+from cocotasks.errors import CocoTasksError
+
+GOLD = "gold"  # the split of gold items
+
+
+def redundancy_settings(conn: Connection, k: int) -> tuple[int, float]:
+    """(M, A): most annotators an item may get, and the agreement target (0: adaptive redundancy off)."""
+    return int(setting(conn, "max_annotators_per_item", str(k))), float(setting(conn, "agreement_target", "0"))
+
+
+def item_ballots(conn: Connection, item_id: int) -> dict[str, dict[int, int]]:
+    """The counted votes on one item (suspended annotators left out): ``{annotator: {ann_id: 0|1}}``."""
+    image_id = conn.execute(sql("SELECT image_id FROM items WHERE id = :i"), {"i": item_id}).scalar_one()
+    objects = conn.execute(
+        sql("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0"), {"i": image_id}).scalars().all()
+    ballots = {}
+    for name, selected in conn.execute(
+        sql("SELECT u.name, s.selected FROM submissions s JOIN users u ON u.id = s.user_id "
+            "WHERE s.item_id = :i AND u.suspended = 0"), {"i": item_id}):
+        chosen = set(orjson.loads(selected))
+        ballots[name] = {a: int(a in chosen) for a in objects}
+    return ballots
+
+
+def extend_if_unsettled(conn: Connection, item_id: int, k: int) -> bool:
+    """After a new vote: give the item one more annotator when it is full but unsettled; whether it did."""
+    row = conn.execute(sql("SELECT done_count, extra, split FROM items WHERE id = :i"), {"i": item_id}).one()
+    if row.split == GOLD or row.done_count < k + row.extra:
+        return False
+    most, target = redundancy_settings(conn, k)
+    if k + row.extra >= most or target <= 0 or least_agreed_share(item_ballots(conn, item_id)) >= target:
+        return False
+    conn.execute(sql("UPDATE items SET extra = extra + 1 WHERE id = :i"), {"i": item_id})
+    return True
+
+
+def set_redundancy(engine: Engine, k: int, most: int | None, target: float | None) -> tuple[int, float]:
+    """Store M and A where given (checked: K <= M, 0 <= A <= 1); returns the settings now in force."""
+    if most is not None and most < k:
+        raise CocoTasksError(f"--max-annotators-per-item must be at least K ({k}), got {most}")
+    if target is not None and not 0 <= target <= 1:
+        raise CocoTasksError(f"--agreement-target must be between 0 and 1, got {target}")
+    with write_tx(engine) as conn:
+        if most is not None:
+            set_setting(conn, "max_annotators_per_item", str(most))
+        if target is not None:
+            set_setting(conn, "agreement_target", repr(target))
+        return redundancy_settings(conn, k)

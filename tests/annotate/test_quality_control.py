@@ -1,0 +1,187 @@
+"""Quality control in the campaign store: suspension, adaptive redundancy, gold items, Dawid–Skene export."""
+
+from __future__ import annotations
+
+import shutil
+
+import orjson
+import pytest
+from click.testing import CliRunner
+
+from cocotasks.annotate.cli import annotate
+from cocotasks.annotate.db import read_tx, sql
+from cocotasks.annotate.export import campaign_report, export_campaign
+from cocotasks.annotate.gold import import_gold
+from cocotasks.annotate.quality import campaign_quality
+from cocotasks.annotate.redundancy import set_redundancy
+from cocotasks.annotate.store import Store
+from cocotasks.annotate.suspension import set_suspended
+from cocotasks.errors import CocoTasksError
+from cocotasks.io.jsonio import load_json
+from cocotasks.io.task_files import build_task_data, read_task_file, task_file_path, write_task_file
+from cocotasks.io.votes import read_votes
+from tests.annotate.conftest import PASSWORD, import_world, selectable
+
+
+def _work(store, user, picks) -> list:
+    """``user`` takes jobs until none is left, choosing ``picks(selectable ids)``; returns the items done."""
+    done = []
+    while (item := store.next_job(user.id)) is not None:
+        chosen = picks(selectable(store, item))
+        store.submit(user.id, item.task, item.image_id, chosen, not chosen)
+        done.append(item)
+    return done
+
+
+def _votes_per_item(store) -> list[int]:
+    with read_tx(store.engine) as conn:
+        return conn.execute(sql("SELECT done_count FROM items WHERE split <> 'gold' ORDER BY id")).scalars().all()
+
+
+def test_a_suspended_annotators_items_are_served_again(store, tmp_path):
+    eve = store.add_user("eve", "annotator", PASSWORD)
+    assert len(_work(store, eve, lambda ids: ids[:1])) == 12
+    others = store.add_annotators(4, prefix="sim")
+    for user in others:
+        _work(store, user, lambda ids: ids[1:2])
+    late = store.add_user("late", "annotator")
+    assert store.next_job(late.id) is None  # every item has its 5
+    assert set_suspended(store.engine, "eve", True) == 12
+    assert store.authenticate("eve", PASSWORD) is None and store.user(eve.id) is None
+    assert _votes_per_item(store) == [4] * 12
+    assert len(_work(store, late, lambda ids: ids[2:3])) == 12  # every one of eve's items, re-served
+    assert _votes_per_item(store) == [5] * 12
+    export_campaign(store, tmp_path / "out")
+    votes = read_votes(tmp_path / "out" / "votes_train.json")
+    assert all("eve" not in ballots and "late" in ballots for images in votes.values() for ballots in images.values())
+    soft = load_json(tmp_path / "out" / "soft_labels_train.json")
+    first = next(iter(next(iter(soft.values())).values()))
+    assert list(first.values()) == [0.0, 0.8, 0.2, 0.0]  # sim1-4 chose the second object, late the third
+    set_suspended(store.engine, "eve", False)
+    assert store.authenticate("eve", PASSWORD) is not None and _votes_per_item(store) == [6] * 12
+    with pytest.raises(CocoTasksError, match="no user named 'nobody'"):
+        set_suspended(store.engine, "nobody", True)
+
+
+def _campaign(tmp_path, world, k: int) -> Store:
+    campaign = Store.create(str(tmp_path / "adaptive.db"), annotators_per_item=k)
+    import_world(campaign, world)
+    return campaign
+
+
+def test_the_adaptive_queue_never_exceeds_m(tmp_path, world):
+    store = _campaign(tmp_path, world, k=3)
+    assert set_redundancy(store.engine, 3, 5, 0.7) == (5, 0.7)
+    users = store.add_annotators(8)
+    # annotators take turns choosing the first object or not: 2-1 after 3 votes (share 0.67 < 0.7: one more),
+    # 2-2 after 4 (one more), 3-2 after 5 = M: the queue stops there
+    counts = [len(_work(store, user, lambda ids, n=n: ids[:1] if n % 2 == 0 else [])) for n, user in enumerate(users)]
+    assert counts == [12, 12, 12, 12, 12, 0, 0, 0]
+    assert _votes_per_item(store) == [5] * 12
+    budget = campaign_report(store)["budget"]
+    assert (budget["spent"], budget["budget"], budget["base"]) == (60, 60, 36)
+    with pytest.raises(CocoTasksError, match="at least K"):
+        set_redundancy(store.engine, 3, 2, None)
+    store.close()
+
+
+def test_settled_items_get_no_more_annotators(tmp_path, world):
+    store = _campaign(tmp_path, world, k=3)
+    set_redundancy(store.engine, 3, 5, 0.7)
+    users = store.add_annotators(4)
+    assert [len(_work(store, u, lambda ids: ids[:1])) for u in users] == [12, 12, 12, 0]  # 3-0 is settled
+    assert _votes_per_item(store) == [3] * 12
+    store.close()
+
+
+def _gold_files(world, folder):
+    """Task 5 on images 101 and 102 (not campaign items): the first object of each preferred."""
+    instances = load_json(world / "instances.json")
+    images = [i for i in instances["images"] if i["id"] in (101, 102)]
+    anns = [a for a in instances["annotations"] if a["image_id"] in (101, 102)]
+    firsts = {min(a["id"] for a in anns if a["image_id"] == i["id"]) for i in images}
+    write_task_file(task_file_path(folder, 5, "test"), build_task_data(images, anns, {a: 1 for a in firsts}))
+    return firsts
+
+
+def test_gold_items_are_served_at_the_rate_scored_and_never_exported(store, world, tmp_path):
+    _gold_files(world, tmp_path / "gold")
+    assert import_gold(store.engine, tmp_path / "gold", rate=0.25) == {"gold items": 2, "answers": 8, "images": 0}
+    right = store.add_user("right", "annotator")
+    served = _work(store, right, lambda ids: ids[:1])
+    # gold is due while gold jobs < 0.25 × (jobs + 1): the 1st and the 5th job, then the pool is empty
+    assert [n for n, item in enumerate(served) if item.task == 5] == [0, 4] and len(served) == 14
+    wrong = store.add_user("wrong", "annotator")
+    _work(store, wrong, lambda ids: ids[1:])
+    export_campaign(store, tmp_path / "out")
+    out = tmp_path / "out"
+    assert not list(out.glob("task_5_*")) and not list(out.glob("*gold*"))
+    for name in ("votes_train.json", "votes_test.json", "soft_labels_train.json", "soft_labels_test.json"):
+        assert "5" not in load_json(out / name)
+    assert all(r.split(",")[0] != "5" for r in (out / "completion.csv").read_text().splitlines())
+    quality = campaign_quality(store.engine).set_index("annotator")
+    assert quality.loc["right", "gold_accuracy"] == 1.0 and quality.loc["right", "jobs"] == 12
+    assert quality.loc["wrong", "gold_accuracy"] == 0.0  # picks every object but the preferred one
+    with pytest.raises(CocoTasksError, match="task 1 image 101 is a campaign item"):
+        write_task_file(task_file_path(tmp_path / "clash", 1, "train"),
+                        read_task_file(tmp_path / "gold" / "task_5_test.json"))
+        import_gold(store.engine, tmp_path / "clash")
+
+
+def test_dawid_skene_export_outvotes_a_contrarian_majority(store, tmp_path):
+    # three careful annotators choose the first object; a second pair of contrarians chooses the rest.
+    # Dawid–Skene, fitted once over all 12 items, learns who is careful from the objects they agree on
+    careful = store.add_annotators(3, prefix="careful")
+    for user in careful:
+        _work(store, user, lambda ids: ids[:1])
+    for user in store.add_annotators(2, prefix="contrary"):
+        _work(store, user, lambda ids: ids[1:])
+    export_campaign(store, tmp_path / "maj")
+    export_campaign(store, tmp_path / "ds", aggregate="dawid-skene")
+    majority = read_task_file(tmp_path / "maj" / "task_1_train.json")["annotations"]
+    ds = read_task_file(tmp_path / "ds" / "task_1_train.json")
+    assert [a["category_id"] for a in majority[:5]] == [1, 0, 0, 0, 0]
+    assert [a["category_id"] for a in ds["annotations"][:5]] == [1, 0, 0, 0, 0]
+    assert ds["info"]["aggregate"] == "dawid-skene"
+    soft = orjson.loads((tmp_path / "ds" / "soft_labels_train.json").read_bytes())
+    probabilities = [p for images in soft.values() for anns in images.values() for p in anns.values()]
+    assert all(p > 0.99 or p < 0.01 for p in probabilities)
+    quality = campaign_quality(store.engine).set_index("annotator")
+    assert quality.loc["contrary1", "flagged"] and not quality.loc["careful1", "flagged"]
+    assert quality.loc["contrary1", "agreement"] == pytest.approx(0.0)
+
+
+def test_cli_init_quality_suspend_and_status(tmp_path, world, store):
+    _work(store, store.add_user("ann", "annotator"), lambda ids: ids[:1])
+    db = str(tmp_path / "campaign.db")
+    runner = CliRunner()
+    result = runner.invoke(annotate, ["init", "--db", db, "--max-annotators-per-item", "7", "--agreement-target",
+                                      "0.65"])
+    assert result.exit_code == 0 and "up to 7 below agreement 0.65" in result.output
+    result = runner.invoke(annotate, ["quality", "--db", db, "--out", str(tmp_path / "q.csv")])
+    assert result.exit_code == 0, result.output
+    lines = (tmp_path / "q.csv").read_text().splitlines()
+    assert lines[0] == "annotator,jobs,agreement,ds_sensitivity,ds_specificity,gold_accuracy,seconds_per_job,flagged"
+    assert lines[1].startswith("ann,12,,") and lines[1].endswith(",false")  # alone: nobody to agree with
+    assert "sensitivity + specificity <= 1.2" in runner.invoke(annotate, ["quality", "--help"]).output
+    result = runner.invoke(annotate, ["suspend", "--db", db, "ann"])
+    assert result.exit_code == 0 and "12 items recounted" in result.output
+    result = runner.invoke(annotate, ["status", "--db", db])
+    assert "votes spent 12 of a budget of 84 (12 items × 7; 60 at K): 0 on gold, 12 by suspended" in result.output
+
+
+def test_a_version_1_campaign_is_upgraded_in_place(tmp_path, campaign_template):
+    import sqlite3
+
+    path = tmp_path / "old.db"
+    shutil.copy(campaign_template, path)
+    with sqlite3.connect(path) as conn:  # back to the schema of version 1
+        conn.execute("ALTER TABLE users DROP COLUMN suspended")
+        conn.execute("ALTER TABLE items DROP COLUMN extra")
+        conn.execute("DROP TABLE gold_answers")
+        conn.execute("UPDATE settings SET value = '1' WHERE key = 'schema_version'")
+    with pytest.raises(CocoTasksError, match="schema version 1, this cocotasks needs 2"):
+        Store.open(str(path))
+    upgraded = Store.create(str(path))
+    assert _votes_per_item(upgraded) == [0] * 12 and upgraded.authenticate("alice", PASSWORD) is not None
+    upgraded.close()
