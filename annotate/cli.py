@@ -126,26 +126,26 @@ def add_user(db_url: str, name: str, role: str, password_stdin: bool) -> None:
     click.echo(f"added {user.role} {user.name}")
 
 
-@annotate.command()
-@db_option
-@click.argument("name")
-def suspend(db_url: str, name: str) -> None:
-    """Suspend an annotator: no login, their votes leave aggregation and the K count, their items reopen."""
-    from cocotasks.annotate.suspension import set_suspended
+def _suspension_command(suspended: bool, summary: str) -> click.Command:
+    @annotate.command("suspend" if suspended else "unsuspend", help=summary)
+    @db_option
+    @click.argument("name")
+    def command(db_url: str, name: str) -> None:
+        from cocotasks.annotate.suspension import set_suspended
 
-    items = set_suspended(Store.open(db_url).engine, name, True)
-    click.echo(f"suspended {name}: {items} items recounted without their votes")
+        items = set_suspended(Store.open(db_url).engine, name, suspended)
+        verb, how = ("suspended", "without") if suspended else ("restored", "with")
+        click.echo(f"{verb} {name}: {items} items recounted {how} their votes")
+
+    return command
 
 
-@annotate.command()
-@db_option
-@click.argument("name")
-def unsuspend(db_url: str, name: str) -> None:
-    """Restore a suspended annotator: login and votes count again (an item may then hold more than K votes)."""
-    from cocotasks.annotate.suspension import set_suspended
-
-    items = set_suspended(Store.open(db_url).engine, name, False)
-    click.echo(f"restored {name}: {items} items recounted with their votes")
+suspend = _suspension_command(
+    True, "Suspend an annotator: no login, their votes leave aggregation and the K count, their items reopen."
+)
+unsuspend = _suspension_command(
+    False, "Restore a suspended annotator: login and votes count again (an item may then hold more than K votes)."
+)
 
 
 @annotate.command("import-gold")
