@@ -14,9 +14,8 @@ import pandas as pd
 
 from cocotasks.class_priors import class_priors
 from cocotasks.errors import CocoTasksError
-from cocotasks.split import SplitData
-
-MIN_DETECTION_SCORE = 0.1
+from cocotasks.estimator import CandidateScorer
+from cocotasks.split import PREFILTER_MIN_SCORE, SplitData
 
 
 def split_labels(data: SplitData) -> pd.DataFrame:
@@ -26,10 +25,10 @@ def split_labels(data: SplitData) -> pd.DataFrame:
                          "preferred": (data.labels[rows, cols] > 0.5).astype(np.int64)})
 
 
-class PickBestClass:
+class PickBestClass(CandidateScorer):
     """Scores 1 for the candidates of the best-ranked class present in their image, 0 otherwise."""
 
-    def __init__(self, min_score: float = MIN_DETECTION_SCORE) -> None:
+    def __init__(self, min_score: float = PREFILTER_MIN_SCORE) -> None:
         self.min_score = min_score
 
     def fit(self, train: SplitData) -> PickBestClass:
@@ -41,7 +40,7 @@ class PickBestClass:
                              for task, group in ranked.groupby("task")}
         return self
 
-    def predict_proba(self, data: SplitData) -> np.ndarray:
+    def predict_scores(self, data: SplitData) -> np.ndarray:
         """``(n_objects, len(data.tasks))``: 1 where the candidate belongs to its image's winning class."""
         if not hasattr(self, "class_ranks_"):
             raise CocoTasksError("the estimator is not fitted yet")
