@@ -3,10 +3,12 @@
 A synthetic instances file the size of COCO train2014 (82,783 images, about 605,000 objects, the 80
 classes, COCO-like objects per image, polygon masks and a few crowd RLEs) is generated once into
 ``--cache`` and reused. Each command runs as its own subprocess; wall time and peak resident memory
-(``os.wait4``) are printed with the ratios ours / pycocotools'. Targets: time ratio <= 1.0, memory
-ratio <= 2.0.
+(``os.wait4``) are printed with the ratios ours / pycocotools'. Two fixtures, both run: ``coco-like``
+polygons (about 23 points) and ``few-points`` (about 8), since the masks are most of the file and
+pycocotools' load time grows with them. Every mask of a fixture is checked with the annotation
+importer's validator when it is generated. Targets: time ratio <= 0.3, memory ratio <= 2.0.
 
-    python benchmarks/bench_sampling.py [--cache /tmp/cocotasks-bench] [--images 82783]
+    python benchmarks/bench_sampling.py [--cache /tmp/cocotasks-bench] [--images 82783] [--kinds coco-like]
 """
 
 from __future__ import annotations
@@ -24,10 +26,14 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from cocotasks.annotate.masks import MaskError, display_polygons
 from cocotasks.categories import coco_categories
+from cocotasks.io.jsonio import load_json
 
 TRAIN2014_IMAGES = 82_783
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2  # 2: crowd RLEs are valid masks; files checked by the importer's mask validator
+TIME_TARGET = 0.3  # ours / pycocotools' load, on every fixture
+POLYGON_POINTS = {"coco-like": 23.0, "few-points": 8.0}  # mean vertices per polygon of each fixture
 
 
 def class_weights(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -69,20 +75,37 @@ def object_categories(rng: np.random.Generator, ids: np.ndarray, weights: np.nda
     return np.repeat(chosen, counts).tolist()
 
 
-def annotation_record(ann_id: int, image: dict, category: int, rng: np.random.Generator) -> dict:
-    """An object with a polygon mask (or, for about 1 %, an uncompressed crowd RLE) of COCO-like length."""
+def crowd_rle(x: float, y: float, bw: float, bh: float, height: int, width: int,
+              rng: np.random.Generator) -> dict:
+    """A valid uncompressed crowd RLE inside the box: one run of ones per column (counts sum to h × w)."""
+    x0, x1 = int(x), min(width, int(np.ceil(x + bw)))
+    y0, y1 = int(y), min(height, int(np.ceil(y + bh)))
+    mask = np.zeros((height, width), dtype=bool)
+    for col in range(x0, x1):
+        top, bottom = sorted(rng.integers(y0, y1 + 1, size=2))
+        mask[top : max(bottom, top + 1), col] = True
+    flat = mask.ravel(order="F")  # COCO runs go down the columns
+    changes = np.flatnonzero(flat[1:] != flat[:-1]) + 1
+    bounds = np.concatenate([[0], changes, [flat.size]])
+    counts = np.diff(bounds).tolist()
+    if flat[0]:
+        counts = [0, *counts]
+    return {"counts": counts, "size": [height, width]}
+
+
+def annotation_record(ann_id: int, image: dict, category: int, rng: np.random.Generator, points: float) -> dict:
+    """An object with a polygon mask of about ``points`` vertices (or, for about 1 %, a crowd RLE)."""
     w, h = image["width"], image["height"]
     bw, bh = float(rng.uniform(5, w / 2)), float(rng.uniform(5, h / 2))
     x, y = float(rng.uniform(0, w - bw)), float(rng.uniform(0, h - bh))
     crowd = rng.random() < 0.01
     if crowd:
-        runs = rng.integers(1, 400, size=int(rng.integers(100, 700)))
-        segmentation: object = {"counts": runs.tolist(), "size": [h, w]}
+        segmentation: object = crowd_rle(x, y, bw, bh, h, w, rng)
     else:
         polygons = []
         for _ in range(1 + int(rng.random() < 0.12) + int(rng.random() < 0.05)):
-            points = 6 + int(rng.poisson(17))
-            xy = np.column_stack([rng.uniform(x, x + bw, points), rng.uniform(y, y + bh, points)])
+            n = 3 + int(rng.poisson(points - 3))
+            xy = np.column_stack([rng.uniform(x, x + bw, n), rng.uniform(y, y + bh, n)])
             polygons.append(np.round(xy.ravel(), 2).tolist())
         segmentation = polygons
     return {
@@ -96,8 +119,20 @@ def annotation_record(ann_id: int, image: dict, category: int, rng: np.random.Ge
     }
 
 
-def generate_instances(path: Path, images: int, seed: int = 0) -> None:
-    """Write a synthetic COCO instances file, streamed in chunks, formatted like COCO's (", " and ": ")."""
+def check_masks(path: Path) -> None:
+    """Check every mask of an instances file with the annotation importer's mask validator."""
+    data = load_json(path)
+    sizes = {image["id"]: (image["height"], image["width"]) for image in data["images"]}
+    for index, ann in enumerate(tqdm(data["annotations"], desc="checking masks", unit="obj")):
+        try:
+            display_polygons(ann["segmentation"], *sizes[ann["image_id"]])
+        except MaskError as exc:
+            raise SystemExit(f"{path}: annotations[{index}].segmentation: {exc}") from None
+
+
+def generate_instances(path: Path, images: int, points: float, seed: int = 0) -> None:
+    """Write a synthetic COCO instances file, streamed in chunks, formatted like COCO's (", " and ": "),
+    and check its masks before it takes its place."""
     rng = np.random.default_rng(seed)
     ids, weights = class_weights(rng)
     image_ids = np.sort(rng.choice(np.arange(1, 581_930), size=images, replace=False))
@@ -115,12 +150,13 @@ def generate_instances(path: Path, images: int, seed: int = 0) -> None:
             chunk = []
             for image in records[start : start + 2000]:
                 for category in object_categories(rng, ids, weights):
-                    chunk.append(json.dumps(annotation_record(ann_id, image, category, rng)))
+                    chunk.append(json.dumps(annotation_record(ann_id, image, category, rng, points)))
                     ann_id += 1
             if chunk:
                 f.write(("" if first else ", ") + ", ".join(chunk))
                 first = False
         f.write('], "categories": ' + json.dumps(list(coco_categories())) + "}")
+    check_masks(tmp)
     os.replace(tmp, path)
 
 
@@ -140,32 +176,34 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "cocotasks-bench")
     parser.add_argument("--images", type=int, default=TRAIN2014_IMAGES)
+    parser.add_argument("--kinds", default=",".join(POLYGON_POINTS), help="fixtures to run, of: "
+                        + ", ".join(f"{k} ({v:.0f} points per polygon)" for k, v in POLYGON_POINTS.items()))
     args = parser.parse_args()
 
     args.cache.mkdir(parents=True, exist_ok=True)
-    instances = args.cache / f"instances_synthetic_{args.images}_v{GENERATOR_VERSION}.json"
-    if not instances.exists():
-        generate_instances(instances, args.images)
-    size_mb = instances.stat().st_size / 1e6
-    print(f"instances file: {instances} ({size_mb:.0f} MB)")
-
+    cocotasks = shutil.which("cocotasks")
+    command = [cocotasks] if cocotasks else [sys.executable, "-m", "cocotasks.cli"]
     load_only = "import sys; from pycocotools.coco import COCO; COCO(sys.argv[1])"
-    pycocotools = [sys.executable, "-c", load_only, str(instances)]
-    base_s, base_mb = measure(pycocotools)
-    out = Path(tempfile.mkdtemp(prefix="bench-sample-"))
-    cocotasks = shutil.which("cocotasks") or sys.executable
-    command = [cocotasks] if cocotasks != sys.executable else [sys.executable, "-m", "cocotasks.cli"]
-    ours_s, ours_mb = measure(
-        [*command, "sample", "--instances", str(instances), "--split", "train", "--per-task", "3600",
-         "--seed", "0", "--out", str(out)]
-    )
-    lists = sorted(out.glob("imgIds_task_*_train.txt"))
-    shutil.rmtree(out)
-
-    print(f"pycocotools COCO(file) load : {base_s:7.2f} s  peak {base_mb:7.0f} MiB")
-    print(f"cocotasks sample (14 x 3600): {ours_s:7.2f} s  peak {ours_mb:7.0f} MiB  ({len(lists)} lists written)")
-    print(f"time ratio   {ours_s / base_s:.2f}  (target <= 1.0)")
-    print(f"memory ratio {ours_mb / base_mb:.2f}  (target <= 2.0)")
+    rows = []
+    for kind in args.kinds.split(","):
+        points = POLYGON_POINTS[kind]
+        instances = args.cache / f"instances_synthetic_{args.images}_{kind}_v{GENERATOR_VERSION}.json"
+        if not instances.exists():
+            generate_instances(instances, args.images, points)
+        print(f"{kind} instances file: {instances} ({instances.stat().st_size / 1e6:.0f} MB)")
+        base_s, base_mb = measure([sys.executable, "-c", load_only, str(instances)])
+        out = Path(tempfile.mkdtemp(prefix="bench-sample-"))
+        ours_s, ours_mb = measure([*command, "sample", "--instances", str(instances), "--split", "train",
+                                   "--per-task", "3600", "--seed", "0", "--out", str(out)])
+        lists = len(list(out.glob("imgIds_task_*_train.txt")))
+        shutil.rmtree(out)
+        rows.append((kind, base_s, base_mb, ours_s, ours_mb, lists))
+    for kind, base_s, base_mb, ours_s, ours_mb, lists in rows:
+        print(f"[{kind}] pycocotools COCO(file) load : {base_s:7.2f} s  peak {base_mb:7.0f} MiB")
+        print(f"[{kind}] cocotasks sample (14 x 3600): {ours_s:7.2f} s  peak {ours_mb:7.0f} MiB  "
+              f"({lists} lists written)")
+        print(f"[{kind}] time ratio   {ours_s / base_s:.2f}  (target <= {TIME_TARGET})")
+        print(f"[{kind}] memory ratio {ours_mb / base_mb:.2f}  (target <= 2.0)")
 
 
 if __name__ == "__main__":

@@ -7,14 +7,14 @@ Python API of ``cocotasks sample``::
     table = check_image_lists("lists", "instances_train2014.json")
 """
 
-from cocotasks.sampling.api import (
+from cocotasks.sampling.draw import SHORTFALL_RULE, StratumDraw, TaskSample, sample_task_images
+from cocotasks.sampling.lists import (
     DEFAULT_PER_TASK,
     SamplingResult,
     check_image_lists,
     sample_image_lists,
     union_of_lists,
 )
-from cocotasks.sampling.draw import SHORTFALL_RULE, StratumDraw, TaskSample, sample_task_images
 from cocotasks.sampling.pool import ImagePool, merge_pools, read_pool
 from cocotasks.sampling.strata import DEFAULT_MIX, IMAGE_CLASSES, STRATA, classify_images
 

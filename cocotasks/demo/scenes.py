@@ -277,9 +277,26 @@ def _uncompressed_rle(mask: np.ndarray) -> dict:
     return {"counts": counts, "size": [int(mask.shape[0]), int(mask.shape[1])]}
 
 
-def _polygon_geometry(polys: list[list[float]], height: int, width: int) -> tuple[float, list[float]]:
-    rle = mask_utils.merge(mask_utils.frPyObjects(polys, height, width))
-    return float(mask_utils.area(rle)), [float(v) for v in mask_utils.toBbox(rle)]
+PIXEL_CENTRE = 0.5  # traced outlines run through boundary pixels' centres
+
+
+def _polygon_geometry(polys: list[list[float]], height: int,
+                      width: int) -> tuple[list[list[float]], float, list[float]]:
+    """Polygons fitted to their mask's box, the mask's area and its tight box (as COCO's boxes are).
+
+    A traced 1-pixel-wide line or sliver rasterises to no pixel, so it would reach past the box of the
+    mask; vertices beyond the box (by more than the half pixel of the pixel-centre outline) are pulled
+    onto it, which changes no pixel inside it, until the box holds.
+    """
+    while True:
+        rle = mask_utils.merge(mask_utils.frPyObjects(polys, height, width))
+        x, y, w, h = (float(v) for v in mask_utils.toBbox(rle))
+        m = PIXEL_CENTRE
+        fitted = [np.column_stack([np.clip(p[0::2], x - m, x + w + m), np.clip(p[1::2], y - m, y + h + m)])
+                  .ravel().tolist() for p in map(np.asarray, polys)]
+        if fitted == polys:
+            return polys, float(mask_utils.area(rle)), [x, y, w, h]
+        polys = fitted
 
 
 def render_scene(rng: np.random.Generator, scene: Scene) -> RenderedScene:
@@ -325,7 +342,7 @@ def render_scene(rng: np.random.Generator, scene: Scene) -> RenderedScene:
         if obj.instance.state == "damaged":
             _crack(rng, img, full[i], obj.points)
         visible, polys = kept[i]
-        area, bbox = _polygon_geometry(polys, h, w)
+        polys, area, bbox = _polygon_geometry(polys, h, w)
         out.append(DrawnObject(obj.object_class.category_id, polys, area, bbox, 0, obj.instance,
                                round(float(visible.sum()) / float(full[i].sum()), 3)))
     image = np.clip(img, 0, 255).astype(np.uint8)

@@ -16,6 +16,7 @@ from pycocotools.coco import COCO
 from cocotasks.categories import category_id_by_name
 from cocotasks.cli import main
 from cocotasks.demo.preferences import Instance, preferred
+from cocotasks.demo.scenes import _polygon_geometry, _polygons
 from cocotasks.demo.world import generate_world
 from cocotasks.io.detections import read_detections
 from cocotasks.io.image_lists import read_image_list
@@ -85,7 +86,25 @@ def test_masks_match_boxes_and_areas(small_world: Path) -> None:
                 assert isinstance(ann["segmentation"], dict) and "counts" in ann["segmentation"]
             else:
                 assert isinstance(ann["segmentation"], list) and all(len(p) >= 6 for p in ann["segmentation"])
+                points = np.concatenate([np.reshape(p, (-1, 2)) for p in ann["segmentation"]])
+                x, y, w, h = ann["bbox"]
+                past = [x - points[:, 0].min(), y - points[:, 1].min(),
+                        points[:, 0].max() - (x + w), points[:, 1].max() - (y + h)]
+                assert max(past) <= 1, (ann["id"], past)  # no polygon reaches more than 1 px past its box
     assert crowds >= 1
+
+
+def test_traced_line_is_pulled_onto_the_mask_box() -> None:
+    # a 4x3 block with a 1-pixel line running 5 pixels to the right of its middle row; the outline runs
+    # through pixel centres (2.5 .. 10.5) and pycocotools rasterises 3x2 of the block plus 1 pixel of the
+    # line (x 3..7, y 3..5); the line's tip moves from 10.5 to the box edge plus half a pixel
+    visible = np.zeros((8, 16), dtype=bool)
+    visible[2:5, 2:6] = True
+    visible[3, 6:11] = True
+    polys, area, box = _polygon_geometry(_polygons(visible), 8, 16)
+    assert box == [3.0, 3.0, 4.0, 2.0] and area == 7.0
+    assert polys == [[2.5, 2.5, 2.5, 4.5, 5.5, 4.5, 6.5, 3.5, 7.5, 3.5, 6.5, 3.5, 5.5, 2.5]]
+
 
 
 def test_task_files_load_and_match_lists_and_instances(small_world: Path) -> None:

@@ -1,4 +1,4 @@
-"""Python API of ``cocotasks sample``: draw per-task image lists, and check the strata of existing ones."""
+"""Per-task image lists: draw them (``cocotasks sample``) and check the strata of existing ones."""
 
 from __future__ import annotations
 
