@@ -12,29 +12,51 @@ from cocotasks.errors import input_error
 from cocotasks.io.detections import read_detections
 from cocotasks.io.image_lists import image_list_path, read_image_list, write_image_list
 from cocotasks.io.instances import load_instances
-from cocotasks.io.positives_only import find_positives_only_files, read_positives_only
+from cocotasks.io.positives_only import (
+    POSITIVES_CATEGORY_NAMES,
+    find_positives_only_files,
+    positives_only_data,
+    positives_only_path,
+    read_positives_only,
+    write_positives_only,
+)
 from cocotasks.io.task_files import find_task_files, read_task_file, task_file_path, write_task_file
 from cocotasks.io.votes import read_votes
 from cocotasks.validate import validate_task_data
 
 
 @click.command()
-@click.option("--positives", required=True, type=click.Path(exists=True, file_okay=False),
-              help="Folder of positives-only files coco_task_{split}{t}.json.")
-@click.option("--instances", required=True, type=click.Path(dir_okay=False),
-              help="COCO instances file holding the images' objects (any COCO year).")
+@click.option("--to", "target", default="released", show_default=True,
+              type=click.Choice(["released", "positives-only"]),
+              help="released: from positives-only files and COCO instances; positives-only: from released task files.")
+@click.option("--positives", type=click.Path(exists=True, file_okay=False),
+              help="Folder of positives-only files coco_task_{split}{t}.json (--to released).")
+@click.option("--instances", type=click.Path(dir_okay=False),
+              help="COCO instances file holding the images' objects, any COCO year (--to released).")
+@click.option("--annotations", type=click.Path(exists=True, file_okay=False),
+              help="Folder of released task files task_{t}_{split}.json (--to positives-only).")
 @click.option("--out", required=True, type=click.Path(file_okay=False),
-              help="Output folder: task_{t}_{split}.json and image_lists/.")
+              help="Output folder: task_{t}_{split}.json and image_lists/, or coco_task_{split}{t}.json.")
 @click.option("--split", default=None, type=click.Choice(["train", "test"]), help="Only this split.")
 @tasks_option
-def convert(positives: str, instances: str, out: str, split: str | None, tasks: str | None) -> None:
-    """Rebuild released-format task files from positives-only files and COCO instances.
+def convert(target: str, positives: str | None, instances: str | None, annotations: str | None, out: str,
+            split: str | None, tasks: str | None) -> None:
+    """Convert between the released task files and the positives-only variant (TOIST, CoTDet).
 
-    Images of the positives-only files that the instances file lacks are skipped (and counted);
-    every COCO object of a kept image is written, preferred ones with category_id 1.
+    --to released: images of the positives-only files that the instances file lacks are skipped (and
+    counted); every COCO object of a kept image is written, preferred ones with category_id 1.
+    --to positives-only: each task file becomes coco_task_{split}{t}.json with all its images and only
+    its preferred objects, category_id = task index 0..13, ids renumbered.
     """
-    found = find_positives_only_files(positives, split)
     wanted = parse_task_numbers(tasks)
+    if target == "positives-only":
+        if annotations is None or positives or instances:
+            raise click.UsageError("--to positives-only takes --annotations (and not --positives, --instances)")
+        _to_positives_only(annotations, out, split, wanted)
+        return
+    if positives is None or instances is None or annotations:
+        raise click.UsageError("--to released takes --positives and --instances (and not --annotations)")
+    found = find_positives_only_files(positives, split)
     if wanted is not None:
         found = {k: v for k, v in found.items() if k[0] in wanted}
     if not found:
@@ -50,6 +72,20 @@ def convert(positives: str, instances: str, out: str, split: str | None, tasks: 
         write_image_list(image_list_path(out_dir / "image_lists", task, sp), [img["id"] for img in data["images"]])
         click.echo(f"task {task:>2} {sp}: {report.images} images ({report.skipped_images} not in instances), "
                    f"{report.objects} objects, {report.preferred} preferred")
+
+
+def _to_positives_only(annotations: str, out: str, split: str | None, wanted: list[int] | None) -> None:
+    found = {k: v for k, v in find_task_files(annotations, split).items() if wanted is None or k[0] in wanted}
+    if not found:
+        raise input_error(annotations, None, "no task_{t}_{split}.json files to convert")
+    beyond = [key for key in found if key[0] > len(POSITIVES_CATEGORY_NAMES)]
+    if beyond:
+        raise input_error(found[beyond[0]], None,
+                          f"the positives-only variant holds tasks 1..{len(POSITIVES_CATEGORY_NAMES)} only")
+    converted = {key: positives_only_data(read_task_file(path), key[0]) for key, path in found.items()}
+    for (task, sp), data in converted.items():
+        write_positives_only(positives_only_path(out, task, sp), data)
+        click.echo(f"task {task:>2} {sp}: {len(data['images'])} images, {len(data['annotations'])} preferred objects")
 
 
 @click.command()

@@ -6,16 +6,26 @@ Each file holds all images of one task and split but only its preferred objects,
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
 import pandas as pd
 
+from cocotasks.atomic import write_text_atomic
 from cocotasks.errors import input_error
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import find_task_files, read_task_file
 
 POSITIVES_FILE_RE = re.compile(r"^coco_task_(train|test)(\d+)\.json$")
+POSITIVES_INFO = "COCO-Tasks Dataset"
+# the variant's category per task index 0..13: the task's verb phrase, as its files spell it
+POSITIVES_CATEGORY_NAMES = (
+    "step on ", "sit comfortably on ", "place flowers in ", "get potatoes out of fire with ", "water plant with ",
+    "get lemon out of tea with ", "dig hole with ", "open bottle of beer with ", "open parcel with ",
+    "serve wine with ", "pour sugar with ", "smear butter with ", "extinguish fire with ", "pound carpet with ",
+)
+POSITIVES_ANNOTATION_KEYS = ("segmentation", "area", "iscrowd", "image_id", "bbox", "COCO_category_id")
 PREFERRED_COLUMNS = ["task", "split", "image_id", "ann_id", "coco_category_id"]
 
 
@@ -44,6 +54,28 @@ def read_positives_only(path: str | Path, task: int) -> dict:
             raise input_error(path, f"annotations[{i}].category_id",
                               f"expected task index {task - 1} for task {task}, got {ann['category_id']!r}")
     return data
+
+
+def positives_only_path(directory: str | Path, task: int, split: str) -> Path:
+    """Path of the positives-only file of ``task`` and ``split`` in ``directory``."""
+    return Path(directory) / f"coco_task_{split}{task}.json"
+
+
+def positives_only_data(data: dict, task: int) -> dict:
+    """A released-format task file as the variant holds it: every image, the preferred objects only
+    (in COCO annotation-id order, renumbered from 0), ``category_id`` = task index."""
+    preferred = sorted((a for a in data["annotations"] if a["category_id"] == 1), key=lambda a: a["id"])
+    annotations = [{**{k: a[k] for k in POSITIVES_ANNOTATION_KEYS}, "category_id": task - 1, "id": n}
+                   for n, a in enumerate(preferred)]
+    categories = [{"supercategory": "object", "id": i, "name": name}
+                  for i, name in enumerate(POSITIVES_CATEGORY_NAMES)]
+    return {"info": POSITIVES_INFO, "images": data["images"], "licenses": "", "annotations": annotations,
+            "categories": categories}
+
+
+def write_positives_only(path: str | Path, data: dict) -> None:
+    """Write a positives-only file atomically, formatted as the variant's files are (``json.dumps``)."""
+    write_text_atomic(path, json.dumps(data))
 
 
 def dataset_format(directory: str | Path) -> str:

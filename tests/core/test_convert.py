@@ -1,3 +1,5 @@
+import graphlib
+
 import orjson
 import pytest
 from pycocotools.coco import COCO
@@ -6,7 +8,7 @@ from cocotasks.cli import main
 from cocotasks.convert import convert_positives_only
 from cocotasks.errors import CocoTasksError
 from cocotasks.io.jsonio import load_json
-from cocotasks.io.positives_only import find_positives_only_files, read_positives_only
+from cocotasks.io.positives_only import find_positives_only_files, positives_only_data, read_positives_only
 from cocotasks.io.task_files import read_task_file
 
 from .fixtures import image, obj
@@ -71,3 +73,65 @@ def test_real_released_test_split_on_coco128(shared_data, tmp_path):
         zeros = sum(1 for a in ours["annotations"] if a["category_id"] == 0 and not a["iscrowd"])
         assert zeros == noncrowd - len(expected)
     assert images_total == 85 and positives_with_objects == 26
+
+
+def test_positives_only_keeps_preferred_objects_in_id_order(tmp_path):
+    released = {"images": [image(2), image(1)],
+                "annotations": [{**obj(30, 1, 62, 0, 0, 5), "COCO_category_id": 62, "category_id": 1},
+                                {**obj(12, 2, 44, 0, 0, 5), "COCO_category_id": 44, "category_id": 0},
+                                {**obj(7, 2, 44, 9, 9, 5), "COCO_category_id": 44, "category_id": 1}]}
+    data = positives_only_data(released, task=4)
+    assert [(a["id"], a["image_id"], a["COCO_category_id"], a["category_id"]) for a in data["annotations"]] == [
+        (0, 2, 44, 3), (1, 1, 62, 3)]
+    assert [img["id"] for img in data["images"]] == [2, 1] and data["licenses"] == ""
+    assert [c["id"] for c in data["categories"]] == list(range(14)) and data["categories"][3]["name"].startswith("get")
+    assert list(data["annotations"][0]) == ["segmentation", "area", "iscrowd", "image_id", "bbox",
+                                            "COCO_category_id", "category_id", "id"]
+
+
+def _instances_for(positives_dir, out):
+    """COCO instances holding the preferred objects of the positives-only files and, per image, a
+    non-preferred object of the same class 1 px beside one. An object preferred in several tasks is
+    one COCO object; ids ascend in an order that keeps every file's object order (COCO id order)."""
+    images, objects, follows = {}, {}, {}
+    for path in positives_dir.glob("coco_task_test*.json"):
+        data = load_json(path)
+        images.update({img["id"]: img for img in data["images"]})
+        previous = None
+        for ann in data["annotations"]:
+            coco = {k: v for k, v in ann.items() if k not in ("COCO_category_id", "category_id", "id")}
+            key = orjson.dumps(coco)
+            objects[key] = {**coco, "category_id": ann["COCO_category_id"]}
+            follows.setdefault(key, set())
+            if previous is not None:
+                follows[key].add(previous)
+            previous = key
+    order = list(graphlib.TopologicalSorter(follows).static_order())
+    annotations = [objects[key] for key in order]
+    shifted = [{**a, "bbox": [a["bbox"][0] + 1, *a["bbox"][1:]],
+                "segmentation": [[v + 1 if i % 2 == 0 else v for i, v in enumerate(p)] for p in a["segmentation"]]}
+               for a in {a["image_id"]: a for a in annotations}.values()]
+    everything = [{**a, "id": 100 + n} for n, a in enumerate(annotations + shifted)]
+    out.write_bytes(orjson.dumps({"images": list(images.values()), "annotations": everything, "categories": []}))
+
+
+@pytest.mark.slow
+def test_positives_only_round_trip_on_the_real_files(shared_data, tmp_path):
+    # the released test split's positives-only files -> released format -> positives-only: byte for byte
+    original = shared_data / "coco-tasks" / "test_preferred"
+    _instances_for(original, tmp_path / "instances.json")
+    main(["convert", "--positives", str(original), "--instances", str(tmp_path / "instances.json"),
+          "--out", str(tmp_path / "released")])
+    main(["convert", "--to", "positives-only", "--annotations", str(tmp_path / "released"),
+          "--out", str(tmp_path / "again")])
+    for task in range(1, 15):
+        name = f"coco_task_test{task}.json"
+        assert (tmp_path / "again" / name).read_bytes() == (original / name).read_bytes(), name
+    released = read_task_file(tmp_path / "released" / "task_3_test.json")
+    assert sum(a["category_id"] for a in released["annotations"]) == 824  # every preferred object found
+
+
+def test_convert_directions_refuse_the_other_direction_options(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["convert", "--to", "positives-only", "--out", str(tmp_path)])
+    assert "--to positives-only takes --annotations" in capsys.readouterr().err
