@@ -38,12 +38,19 @@ class TaskEstimator:
 
 
 class CandidateScorer(TaskEstimator):
-    """An estimator that scores the split's candidates; its results are those candidates' boxes."""
+    """An estimator that scores the split's candidates; its results are those candidates' boxes.
+
+    ``scores_are_final``: the task score is already the final confidence (the ranker's rank score), so
+    the detection score is not multiplied in.
+    """
+
+    scores_are_final = False
 
     def predict_scores(self, test: SplitData) -> np.ndarray:
         """``(n_objects, len(test.tasks))`` task scores of the candidates (detection scores not applied)."""
         raise NotImplementedError
 
     def predict_results(self, test: SplitData) -> dict[int, list[dict]]:
-        """The candidates of each task's images, score = task score × detection score."""
-        return results_by_task(test, self.predict_scores(test))
+        """The candidates of each task's images, score = task score × detection score (or, where
+        ``scores_are_final``, the task score)."""
+        return results_by_task(test, self.predict_scores(test), final=self.scores_are_final)

@@ -17,8 +17,13 @@ deeper); the split they work on is core's :mod:`cocotasks.split`::
 Modules: ``data`` (batches with segment ids), ``crops`` (square 1.2× crops), ``backbones``
 (torchvision weights, offline), ``features`` (extraction into core's feature file), ``ggnn``
 (GGNNConfig + network), ``train`` (TrainConfig, losses, the loop), ``estimator``, ``presets``,
-``checkpoints``, ``run_config`` (the TOML run file), ``finetune`` (end to end), and the
-``features`` / ``train`` / ``predict`` commands in ``*_cli`` modules.
+``checkpoints``, ``run_config`` (the TOML run file), ``finetune`` (end to end), ``context`` (the
+scene-context analysis of §5), and the ``features`` / ``train`` / ``predict`` / ``context`` commands
+in ``*_cli`` modules.
+
+Node states for analyses: ``GGNNEstimator.node_states(split, task=None) -> (h0, hT)``, two
+``(n_objects, hidden)`` arrays (``GGNN.node_states`` on one batch); ``scene_context(estimator, split)``
+gives the §5 table.
 
 Training settings: the paper's three epochs suit COCO-Tasks (30k images, ~940 steps of 32 images
 per epoch). On a small set such as the demo world (~1.1k training images) three batched epochs
@@ -31,15 +36,20 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from cocotasks.model.backbones import BACKBONES
+    from cocotasks.model.context import scene_context
     from cocotasks.model.estimator import GGNNEstimator
-    from cocotasks.model.ggnn import GGNNConfig
+    from cocotasks.model.finetune import FinetuneConfig
+    from cocotasks.model.ggnn import GGNN, GGNNConfig
     from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
     from cocotasks.model.train import TrainConfig
 
 # exported name -> module; imported on first use, so that `cocotasks CMD --help` does not load torch
 _EXPORTS = {"GGNNEstimator": "estimator", "GGNNConfig": "ggnn", "TrainConfig": "train", "PRESETS": "presets",
-            "TABLE_ROWS": "presets", "preset": "presets"}
-__all__ = ["GGNNConfig", "GGNNEstimator", "PRESETS", "TABLE_ROWS", "TrainConfig", "preset"]
+            "TABLE_ROWS": "presets", "preset": "presets", "FinetuneConfig": "finetune", "BACKBONES": "backbones",
+            "GGNN": "ggnn", "scene_context": "context"}
+__all__ = ["BACKBONES", "FinetuneConfig", "GGNN", "GGNNConfig", "GGNNEstimator", "PRESETS", "TABLE_ROWS", "TrainConfig",
+           "preset", "scene_context"]
 
 
 def __getattr__(name: str) -> object:
