@@ -12,8 +12,8 @@ from statsmodels.stats.inter_rater import fleiss_kappa
 from tqdm import tqdm
 
 from cocotasks.aggregation import VoteTable, dawid_skene
-from cocotasks.agreement import pair_agreement
 from cocotasks.quality import others_majority
+from cocotasks.vote_tally import pair_agreement
 
 OBJECT_KEYS = ["task", "image_id", "ann_id"]
 AGREEMENT_COLUMNS = ["voted_objects", "annotation_consistency", "fleiss_kappa", "fleiss_objects",

@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cocotasks.agreement import pair_agreement, tally
 from cocotasks.catalogue import load_catalogue
 from cocotasks.errors import input_error
 from cocotasks.evaluate import check_results, match_results
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import read_task_file, task_file_path
 from cocotasks.io.votes import read_votes
+from cocotasks.vote_tally import pair_agreement, tally
 
 DEFAULT_MIN_SCORE = 0.5
 IMAGE_COLUMNS = ["image_id", "objects", "preferred", "tp", "fp", "missed", "f1", "split", "intra_class"]

@@ -10,7 +10,6 @@ from .inputs import Dataset
 
 TABLE1_COLUMNS = ["task", "name", "selected_categories", "objects_of_selected_categories", "objects_chosen",
                   "intra_class_differentiations", "annotation_consistency", "fleiss_kappa", "krippendorff_alpha"]
-COUNT_COLUMNS = TABLE1_COLUMNS[2:6]
 AGREEMENT_COLUMNS = TABLE1_COLUMNS[6:]
 OVERALL = "overall"
 

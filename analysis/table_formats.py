@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from cocotasks.text_tables import latex_escape, markdown_table
+from cocotasks.text_tables import latex_table, markdown_table
 
 NOT_COMPUTABLE = "not computable"
 HEADERS = {
@@ -14,7 +14,6 @@ HEADERS = {
     "annotation_consistency": "Annotation consistency", "fleiss_kappa": "Fleiss' κ",
     "krippendorff_alpha": "Krippendorff's α",
 }
-LATEX_HEADERS = {**HEADERS, "fleiss_kappa": r"Fleiss' $\kappa$", "krippendorff_alpha": r"Krippendorff's $\alpha$"}
 
 def cell(value: object, digits: int = 3) -> str:
     """One value as text: floats with ``digits`` decimals, missing as ``not computable``."""
@@ -30,26 +29,22 @@ def to_csv(table: pd.DataFrame) -> str:
     return table.to_csv(index=False, na_rep=NOT_COMPUTABLE, float_format="%.4f", lineterminator="\n")
 
 
+def _left_columns(table: pd.DataFrame) -> int:
+    return sum(c in ("task", "name") for c in table.columns)
+
+
 def _rows(table: pd.DataFrame) -> list[list[str]]:
     return [[cell(v) for v in row] for row in table.astype(object).itertuples(index=False)]
 
 
 def to_markdown(table: pd.DataFrame, notes: list[str] | None = None) -> str:
     """A GitHub-flavoured Markdown table, numbers right-aligned, with notes as a list below."""
-    left = sum(c in ("task", "name") for c in table.columns)
-    text = markdown_table([HEADERS.get(c, c) for c in table.columns], _rows(table), left)
+    text = markdown_table([HEADERS.get(c, c) for c in table.columns], _rows(table), _left_columns(table))
     return text + "".join(["\n"] + [f"- {note}\n" for note in notes]) if notes else text
 
 
 def to_latex(table: pd.DataFrame) -> str:
     """A ``tabular`` (booktabs rules) ready to ``\\input``; the overall row below a mid rule."""
-    spec = "".join("l" if c in ("task", "name") else "r" for c in table.columns)
-    head = " & ".join(LATEX_HEADERS.get(c, latex_escape(c)) for c in table.columns)
-    body = []
-    for row in _rows(table):
-        if row[0] == "overall":
-            body.append(r"\midrule")
-        body.append(" & ".join(latex_escape(v) for v in row) + r" \\")
-    lines = [rf"\begin{{tabular}}{{{spec}}}", r"\toprule", head + r" \\", r"\midrule", *body,
-             r"\bottomrule", r"\end{tabular}"]
-    return "\n".join(lines) + "\n"
+    rows = _rows(table)
+    return latex_table([HEADERS.get(c, c) for c in table.columns], rows, _left_columns(table),
+                       rule_before={i for i, row in enumerate(rows) if row[0] == "overall"})

@@ -12,7 +12,6 @@ from sqlalchemy import Connection, text
 
 from cocotasks.aggregation import AGGREGATIONS, VoteTable, nested
 from cocotasks.aggregation import aggregate as aggregate_votes
-from cocotasks.agreement import task_agreement
 from cocotasks.annotate import db
 from cocotasks.annotate.redundancy import redundancy_settings
 from cocotasks.annotate.store import Store
@@ -20,6 +19,7 @@ from cocotasks.atomic import write_json_atomic, write_text_atomic
 from cocotasks.errors import CocoTasksError
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import Votes, write_votes
+from cocotasks.vote_tally import task_agreement
 
 DEFAULT_MIN_VOTES = 3
 

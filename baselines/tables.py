@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from cocotasks.atomic import atomic_path, write_text_atomic
 from cocotasks.baselines.rows import ROWS, SETTING_LABELS, SETTINGS, TABLE2_ROWS, TABLE3_ROWS
-from cocotasks.text_tables import latex_escape, markdown_table
+from cocotasks.text_tables import latex_table, markdown_table
 
 DASH = "–"
 TABLE_TITLES = {"table2": "Table 2: comparison to baselines, mAP@0.5",
@@ -118,13 +118,6 @@ def _paper_cells(frame: pd.DataFrame, pm: str) -> tuple[list[str], list[list[str
     return head, body
 
 
-def _latex(head: list[str], body: list[list[str]]) -> str:
-    lines = [rf"\begin{{tabular}}{{l{'r' * (len(head) - 1)}}}", r"\toprule",
-             " & ".join(latex_escape(h) for h in head) + r" \\", r"\midrule"]
-    lines += [" & ".join(latex_escape(c).replace("±", r"$\pm$") for c in row) + r" \\" for row in body]
-    return "\n".join(lines + [r"\bottomrule", r"\end{tabular}"]) + "\n"
-
-
 def paper_table_markdown(frame: pd.DataFrame) -> str:
     """A Table 2/3 frame as Markdown, ours as mean ± std."""
     return markdown_table(*_paper_cells(frame, "±"))
@@ -132,7 +125,7 @@ def paper_table_markdown(frame: pd.DataFrame) -> str:
 
 def paper_table_latex(frame: pd.DataFrame) -> str:
     """A Table 2/3 frame as a booktabs ``tabular``."""
-    return _latex(*_paper_cells(frame, "±"))
+    return latex_table(*_paper_cells(frame, "±"))
 
 
 def _per_task_cells(frame: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
@@ -184,7 +177,7 @@ def write_tables(tables: BenchmarkTables, out: str | Path) -> list[Path]:
         stem = out / f"per_task_{setting}"
         written[stem.with_suffix(".md")] = per_task_markdown(frame)
         written[stem.with_suffix(".csv")] = frame.to_csv(index=False, float_format="%.4f", lineterminator="\n")
-        written[stem.with_suffix(".tex")] = _latex(*_per_task_cells(frame))
+        written[stem.with_suffix(".tex")] = latex_table(*_per_task_cells(frame))
     written[out / "report.md"] = "# Benchmark\n\n![ours against the paper](benchmark.png)\n\n" + tables.markdown
     for path, text in written.items():
         write_text_atomic(path, text)

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from scipy import sparse
 
-from cocotasks.agreement import TaskVotes
+from cocotasks.vote_tally import TaskVotes
 
 EPS = 1e-10  # crowd-kit's floor for probabilities before taking logs
 DEFAULT_ITERATIONS = 100

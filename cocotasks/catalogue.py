@@ -9,7 +9,7 @@ from pathlib import Path
 
 from cocotasks.categories import coco_categories, supercategories
 from cocotasks.errors import input_error
-from cocotasks.io.jsonio import load_json
+from cocotasks.io.jsonio import load_json, require_keys
 
 CATALOGUE_FORMAT = "cocotasks-catalogue/1"
 
@@ -84,11 +84,7 @@ def parse_catalogue(data: dict, source: str) -> Catalogue:
     tasks, seen = [], set()
     for i, t in enumerate(data["tasks"]):
         where = f"tasks[{i}]"
-        if not isinstance(t, dict):
-            raise input_error(source, where, "expected an object")
-        for key in ("number", "name", "prompt", "supercategories"):
-            if key not in t:
-                raise input_error(source, f"{where}.{key}", "missing field")
+        require_keys(source, where, t, ("number", "name", "prompt", "supercategories"))
         if not isinstance(t["number"], int) or t["number"] < 1:
             raise input_error(source, f"{where}.number", f"expected a positive integer, got {t['number']!r}")
         if t["number"] in seen:

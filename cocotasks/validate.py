@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from cocotasks.errors import input_error
+from cocotasks.io.jsonio import require_keys
 
 TASK_ANNOTATION_FIELDS = (
     "id", "image_id", "bbox", "segmentation", "area", "iscrowd", "COCO_category_id", "category_id",
@@ -28,9 +29,7 @@ def validate_task_data(data: object, path: str | Path, image_ids: Collection[int
     sizes: dict[int, tuple[float, float]] = {}
     allowed = set(image_ids) if image_ids is not None else None
     for i, img in enumerate(data["images"]):
-        for key in ("id", "width", "height"):
-            if not isinstance(img, dict) or key not in img:
-                raise input_error(path, f"images[{i}].{key}", "missing field")
+        require_keys(path, f"images[{i}]", img, ("id", "width", "height"))
         if img["id"] in sizes:
             raise input_error(path, f"images[{i}].id", f"duplicate image id {img['id']}")
         if allowed is not None and img["id"] not in allowed:
@@ -71,11 +70,7 @@ def _check_annotations(path: str | Path, anns: list, sizes: dict[int, tuple[floa
     seen: set[int] = set()
     for i, ann in enumerate(anns):
         where = f"annotations[{i}]"
-        if not isinstance(ann, dict):
-            raise input_error(path, where, "expected an object")
-        for key in TASK_ANNOTATION_FIELDS:
-            if key not in ann:
-                raise input_error(path, f"{where}.{key}", "missing field")
+        require_keys(path, where, ann, TASK_ANNOTATION_FIELDS)
         if ann["id"] in seen:
             raise input_error(path, f"{where}.id", f"duplicate annotation id {ann['id']}")
         seen.add(ann["id"])

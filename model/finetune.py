@@ -22,7 +22,7 @@ from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.model.data import Batch, make_batch
 from cocotasks.model.ggnn import GGNN, GGNNConfig
 from cocotasks.model.ranker_pairs import Pairs, make_pair_batch
-from cocotasks.model.settings import RunSection
+from cocotasks.model.run_section import RunSection
 from cocotasks.split import SplitData
 from cocotasks.weights import DEFAULT_WEIGHTS, weights_named
 

@@ -25,7 +25,7 @@ from torch import nn
 from cocotasks.categories import NUM_CLASS_SLOTS
 from cocotasks.errors import CocoTasksError
 from cocotasks.model.dropout import ByteDropout
-from cocotasks.model.settings import RunSection
+from cocotasks.model.run_section import RunSection
 
 VISUAL_INPUTS = ("phi", "box", "none")
 BOX_CODE = 16  # the authors' box input: Linear(4 -> 16, with bias), then the bias-free W_φ (16 -> hidden)

@@ -20,7 +20,7 @@ from cocotasks.errors import CocoTasksError
 from cocotasks.model.clipping import per_image_clipped_backward
 from cocotasks.model.data import Batch
 from cocotasks.model.ranker_pairs import pairwise_loss
-from cocotasks.model.settings import RunSection
+from cocotasks.model.run_section import RunSection
 
 OPTIMIZERS = ("sgd", "adam")
 REDUCTIONS = ("sum", "mean")

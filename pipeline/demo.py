@@ -129,7 +129,7 @@ def stage_sampling(run: DemoRun) -> None:
 def stage_annotation(run: DemoRun) -> None:
     """A campaign in the annotation store: import, five simulated annotators submit, majority export."""
     from cocotasks.annotate import Store, export_campaign
-    from cocotasks.demo.annotators import WorldPanel
+    from cocotasks.demo.world_panel import WorldPanel
     from cocotasks.io.image_lists import find_image_list_tasks, read_image_list
     from cocotasks.io.jsonio import load_json
 

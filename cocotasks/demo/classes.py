@@ -187,8 +187,3 @@ CROWD_CLASSES = ("person", "book", "banana")
 def demo_classes() -> dict[str, ObjectClass]:
     """Every class of the demo world by COCO name."""
     return {c.name: c for c in _CLASSES}
-
-
-def demo_class_by_id(category_id: int) -> ObjectClass:
-    """The demo class with a given COCO category id."""
-    return {c.category_id: c for c in _CLASSES}[category_id]

@@ -1,6 +1,6 @@
 """Quality-control trial on a demo world, whose truth is known: how right is each aggregation, at what cost.
 
-A crowd of careful and unreliable annotators (see :func:`~cocotasks.demo.panel.make_panel`) votes on
+A crowd of careful and unreliable annotators (see :func:`~cocotasks.demo.simulated_annotators.make_panel`) votes on
 every (task, image) of the world's lists; each item is served to the crowd in its own random order,
 so "5 votes" means the first five of that order, as a campaign queue would hand it out. The same
 crowd with its unreliable members replaced by careful ones is the clean reference. A share of the
@@ -18,8 +18,8 @@ import numpy as np
 from tqdm import tqdm
 
 from cocotasks.aggregation import VoteTable, dawid_skene, least_agreed_share
-from cocotasks.demo.annotators import WorldPanel
-from cocotasks.demo.panel import Annotator, make_panel
+from cocotasks.demo.simulated_annotators import Annotator, make_panel
+from cocotasks.demo.world_panel import WorldPanel
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.quality import gold_accuracy, gold_flagged
 

@@ -12,18 +12,18 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from cocotasks.agreement import majority_labels, task_agreement
 from cocotasks.atomic import write_json_atomic
 from cocotasks.categories import coco_categories
-from cocotasks.demo.annotators import vote_on_image
 from cocotasks.demo.detector import detect_image
-from cocotasks.demo.panel import Annotator, make_panel
 from cocotasks.demo.preferences import PREFERENCES, Instance, candidate_classes
 from cocotasks.demo.scenes import DrawnObject, render_scene, sample_scene
+from cocotasks.demo.simulated_annotators import Annotator, make_panel
+from cocotasks.demo.world_panel import vote_on_image
 from cocotasks.errors import CocoTasksError
 from cocotasks.io.image_lists import image_list_path, write_image_list
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import Votes, write_votes
+from cocotasks.vote_tally import majority_labels, task_agreement
 
 DEFAULT_IMAGES = 1500
 SMALL_IMAGES = 48
@@ -139,7 +139,7 @@ def generate_world(out_dir: str | Path, images: int | None = None, seed: int = 0
 
     ``images`` defaults to 1,500 (48 with ``small``). ``annotators`` careful annotators vote on every
     item, and ``unreliable`` more (a random clicker, a contrarian, in turns; see
-    :func:`~cocotasks.demo.panel.make_panel`). The same arguments always give the same files.
+    :func:`~cocotasks.demo.simulated_annotators.make_panel`). The same arguments always give the same files.
     Everything is written to a temporary folder first; a previous demo world in ``out_dir`` is replaced,
     other files there are left alone.
     """

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from cocotasks.errors import input_error
-from cocotasks.io.jsonio import load_json
+from cocotasks.io.jsonio import load_json, require_keys
 
 DETECTION_COLUMNS = ["det_id", "image_id", "category_id", "x", "y", "w", "h", "score"]
 
@@ -20,11 +20,7 @@ def parse_detections(data: object, path: str | Path) -> pd.DataFrame:
     rows = []
     for i, det in enumerate(data):
         where = f"[{i}]"
-        if not isinstance(det, dict):
-            raise input_error(path, where, "expected an object")
-        for key in ("image_id", "category_id", "bbox", "score"):
-            if key not in det:
-                raise input_error(path, f"{where}.{key}", "missing field")
+        require_keys(path, where, det, ("image_id", "category_id", "bbox", "score"))
         bbox = det["bbox"]
         if not isinstance(bbox, list) or len(bbox) != 4:
             raise input_error(path, f"{where}.bbox", "expected [x, y, width, height]")

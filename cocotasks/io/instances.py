@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from cocotasks.errors import input_error
-from cocotasks.io.jsonio import load_json
+from cocotasks.io.jsonio import load_json, require_keys
 
 IMAGE_FIELDS = ("id", "width", "height", "file_name")
 ANNOTATION_FIELDS = ("id", "image_id", "category_id", "bbox", "iscrowd")
@@ -22,21 +22,13 @@ def check_instances(data: object, path: str | Path) -> dict:
         raise input_error(path, "images", "no images")
     image_ids: set[int] = set()
     for i, img in enumerate(data["images"]):
-        if not isinstance(img, dict):
-            raise input_error(path, f"images[{i}]", "expected an object")
-        for key in IMAGE_FIELDS:
-            if key not in img:
-                raise input_error(path, f"images[{i}].{key}", "missing field")
+        require_keys(path, f"images[{i}]", img, IMAGE_FIELDS)
         if img["id"] in image_ids:
             raise input_error(path, f"images[{i}].id", f"duplicate image id {img['id']}")
         image_ids.add(img["id"])
     ann_ids: set[int] = set()
     for i, ann in enumerate(data["annotations"]):
-        if not isinstance(ann, dict):
-            raise input_error(path, f"annotations[{i}]", "expected an object")
-        for key in ANNOTATION_FIELDS:
-            if key not in ann:
-                raise input_error(path, f"annotations[{i}].{key}", "missing field")
+        require_keys(path, f"annotations[{i}]", ann, ANNOTATION_FIELDS)
         if ann["id"] in ann_ids:
             raise input_error(path, f"annotations[{i}].id", f"duplicate annotation id {ann['id']}")
         ann_ids.add(ann["id"])

@@ -14,7 +14,7 @@ import pandas as pd
 
 from cocotasks.atomic import write_text_atomic
 from cocotasks.errors import input_error
-from cocotasks.io.jsonio import load_json
+from cocotasks.io.jsonio import load_json, require_keys
 from cocotasks.io.task_files import find_task_files, read_task_file
 
 POSITIVES_FILE_RE = re.compile(r"^coco_task_(train|test)(\d+)\.json$")
@@ -39,6 +39,9 @@ def find_positives_only_files(directory: str | Path, split: str | None = None) -
     return dict(sorted(found.items()))
 
 
+POSITIVES_ANNOTATION_FIELDS = ("image_id", "bbox", "segmentation", "COCO_category_id", "category_id")
+
+
 def read_positives_only(path: str | Path, task: int) -> dict:
     """Read one positives-only file and check that its objects carry the task's index."""
     data = load_json(path)
@@ -47,9 +50,7 @@ def read_positives_only(path: str | Path, task: int) -> dict:
     if not isinstance(data.get("annotations"), list):
         raise input_error(path, "annotations", "missing field or not a list")
     for i, ann in enumerate(data["annotations"]):
-        for key in ("image_id", "bbox", "segmentation", "COCO_category_id", "category_id"):
-            if not isinstance(ann, dict) or key not in ann:
-                raise input_error(path, f"annotations[{i}].{key}", "missing field")
+        require_keys(path, f"annotations[{i}]", ann, POSITIVES_ANNOTATION_FIELDS)
         if ann["category_id"] != task - 1:
             raise input_error(path, f"annotations[{i}].category_id",
                               f"expected task index {task - 1} for task {task}, got {ann['category_id']!r}")

@@ -8,7 +8,6 @@ import pandas as pd
 import pytest
 from statsmodels.stats.inter_rater import aggregate_raters, fleiss_kappa
 
-from cocotasks.agreement import pair_agreement
 from cocotasks.analysis.agreement import (
     annotator_agreement,
     consistency,
@@ -17,6 +16,7 @@ from cocotasks.analysis.agreement import (
     krippendorff_alpha,
     object_votes,
 )
+from cocotasks.vote_tally import pair_agreement
 
 
 def _votes(matrix: np.ndarray, task: int = 1) -> pd.DataFrame:

@@ -6,7 +6,8 @@ import io
 
 import pandas as pd
 
-from cocotasks.analysis.table_formats import NOT_COMPUTABLE, cell, latex_escape, to_csv, to_latex, to_markdown
+from cocotasks.analysis.table_formats import NOT_COMPUTABLE, cell, to_csv, to_latex, to_markdown
+from cocotasks.text_tables import latex_escape
 
 
 def _table() -> pd.DataFrame:

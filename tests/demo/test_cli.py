@@ -24,10 +24,10 @@ def test_small_world_from_the_command_line(tmp_path: Path, capsys: pytest.Captur
 
 
 def test_unreliable_annotators_join_the_panel(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from cocotasks.agreement import majority_labels
-    from cocotasks.demo.annotators import WorldPanel
+    from cocotasks.demo.world_panel import WorldPanel
     from cocotasks.io.jsonio import load_json
     from cocotasks.io.votes import read_votes
+    from cocotasks.vote_tally import majority_labels
 
     out = tmp_path / "w"
     main(["demo-world", "--out", str(out), "--images", "16", "--unreliable", "2", "--quiet"])

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from cocotasks.agreement import majority_labels
 from cocotasks.cli import main
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.io.votes import read_votes
 from cocotasks.pipeline.demo import STAGES, DemoSettings, run_demo
+from cocotasks.vote_tally import majority_labels
 from cocotasks.weights import MOBILENET_FILE, hub_checkpoints_dir
 
 TINY = DemoSettings(images=60, train_per_task=12, test_per_task=6, crop_size=32,

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from cocotasks.agreement import majority_labels, pair_agreement, tally, task_agreement
+from cocotasks.vote_tally import majority_labels, pair_agreement, tally, task_agreement
 
 
 def test_pair_agreement_by_hand():

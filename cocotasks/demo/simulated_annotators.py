@@ -1,4 +1,4 @@
-"""Simulated annotators who vote per object (majority and agreement: :mod:`cocotasks.agreement`)."""
+"""Simulated annotators who vote per object (majority and agreement: :mod:`cocotasks.vote_tally`)."""
 
 from __future__ import annotations
 

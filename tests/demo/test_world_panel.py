@@ -1,4 +1,4 @@
-from cocotasks.demo.annotators import WorldPanel
+from cocotasks.demo.world_panel import WorldPanel
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.votes import read_votes
 

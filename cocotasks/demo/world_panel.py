@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from cocotasks.demo.classes import demo_classes
-from cocotasks.demo.panel import Annotator, cast_votes
 from cocotasks.demo.preferences import Instance, decision_gap, preferred
+from cocotasks.demo.simulated_annotators import Annotator, cast_votes
 from cocotasks.errors import input_error
 from cocotasks.io.jsonio import load_json
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from cocotasks.demo.panel import Annotator, cast_votes, flip_probability, make_panel
+from cocotasks.demo.simulated_annotators import Annotator, cast_votes, flip_probability, make_panel
 
 
 def test_panel_error_rates_and_flips() -> None:
