@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import io
+import math
 import tempfile
 import zipfile
 from pathlib import Path
 
 from flask import Blueprint, render_template, request, send_file
 
+from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.auth import admin_required
 from cocotasks.annotate.context import get_db
 from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, export_campaign
+from cocotasks.annotate.quality import campaign_quality
+from cocotasks.quality import FLAG_RULE
 
 bp = Blueprint("admin", __name__, url_prefix="/admin")
 
@@ -19,8 +23,17 @@ bp = Blueprint("admin", __name__, url_prefix="/admin")
 @bp.get("/")
 @admin_required
 def overview():
-    """Progress per task and annotator, and the pairwise agreement per task."""
-    return render_template("admin.html", report=campaign_report(get_db()), min_votes=DEFAULT_MIN_VOTES)
+    """Progress per task and annotator, the pairwise agreement per task, and the annotators' quality."""
+    store = get_db()
+    return render_template("admin.html", report=campaign_report(store), min_votes=DEFAULT_MIN_VOTES,
+                           quality=quality_rows(store), flag_rule=FLAG_RULE)
+
+
+def quality_rows(store) -> list[dict]:
+    """The quality table (``annotate quality``) as template rows; unknown values are None."""
+    frame = campaign_quality(store.engine)
+    return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+            for row in frame.to_dict("records")]
 
 
 @bp.post("/export")
@@ -31,13 +44,15 @@ def export():
     k = store.annotators_per_item
     raw = request.form.get("min_votes", str(DEFAULT_MIN_VOTES)).strip()
     min_votes = int(raw) if raw.isascii() and raw.isdigit() else 0
-    if not 1 <= min_votes <= k:
-        error = f"Min votes must be a whole number between 1 and {k} (the annotators per item)."
+    aggregate = request.form.get("aggregate", "majority")
+    if not 1 <= min_votes <= k or aggregate not in AGGREGATIONS:
+        error = (f"Min votes must be a whole number between 1 and {k} (the annotators per item), and the "
+                 f"aggregation one of {', '.join(AGGREGATIONS)}.")
         return render_template(
             "admin.html", report=campaign_report(store), min_votes=DEFAULT_MIN_VOTES, error=error
         ), 400
     with tempfile.TemporaryDirectory(prefix="cocotasks-export-") as tmp:
-        summary = export_campaign(store, tmp, min_votes=min_votes)
+        summary = export_campaign(store, tmp, min_votes=min_votes, aggregate=aggregate)
         buffer = io.BytesIO()
         with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
             for path in summary["files"]:

@@ -185,3 +185,22 @@ def test_a_version_1_campaign_is_upgraded_in_place(tmp_path, campaign_template):
     upgraded = Store.create(str(path))
     assert _votes_per_item(upgraded) == [0] * 12 and upgraded.authenticate("alice", PASSWORD) is not None
     upgraded.close()
+
+
+def test_admin_page_shows_quality_and_suspension_ends_the_session(browser, store, monkeypatch):
+    from cocotasks.annotate import accounts
+
+    monkeypatch.setattr(accounts, "USER_CACHE_SECONDS", 0.0)  # no cached user: the next request sees the change
+    alice, bob = browser("alice"), browser("bob")
+    for client in (alice, bob):
+        job = client.next_job()
+        ids = [o["id"] for o in job["objects"] if not o["crowd"]]
+        response = client.post_json("/api/submit", {"task": job["task"]["number"], "image_id": job["image"]["id"],
+                                                    "selected": ids[:1], "none": False})
+        assert response.status_code == 200, response.get_data(as_text=True)
+    page = browser("root").client.get("/admin/").get_data(as_text=True)
+    assert "Annotator quality" in page and "<td>alice</td><td>1</td>" in page and "Flagged: Dawid–Skene" in page
+    set_suspended(store.engine, "alice", True)
+    assert alice.post_json("/api/next").status_code == 401
+    assert browser().login("alice").status_code != 302  # cannot log in again
+    assert bob.post_json("/api/next").status_code == 200
