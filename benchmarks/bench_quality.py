@@ -40,9 +40,8 @@ def main() -> None:
             print(f"demo world of {args.images} images in {time.perf_counter() - start:.0f} s (not timed)")
         start = time.perf_counter()
         items = trial_items(world, settings, progress=True)
-        names = [a.name for a in crowd(settings, args.seed)[0]]
-        rows = run_trial(items, settings, names)
-        rows.insert(-1, run_trial(items, replace(settings, max_annotators_per_item=7), names)[-2])
+        rows = run_trial(items, settings)
+        rows.insert(-1, run_trial(items, replace(settings, max_annotators_per_item=7))[-2])
         curve = majority_curve(items, settings, [3, 5, 7, 9])
         seconds = time.perf_counter() - start
     kinds = [a.kind for a in crowd(settings, args.seed)[0]]

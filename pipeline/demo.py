@@ -159,12 +159,40 @@ def stage_annotation(run: DemoRun) -> None:
         summary = export_campaign(store, run.dataset / "annotations", require_complete=True)
     finally:
         store.close()
-    for name in ("votes_train.json", "votes_test.json", "completion.csv"):
+    for name in ("votes_train.json", "votes_test.json", "soft_labels_train.json", "soft_labels_test.json",
+                 "completion.csv"):
         (run.dataset / "annotations" / name).replace(run.dataset / name)
     run.sections.append(Section("Annotation campaign", (
         f"{summary['items']} (task, image) items imported into the campaign store (`campaign.db`); "
         f"{ANNOTATORS} simulated annotators submitted through the store's checks; majority (≥3 of 5) "
         f"exported to `dataset/annotations/` in the released format, raw votes to `dataset/votes_*.json`.\n")))
+
+
+def stage_quality(run: DemoRun) -> None:
+    """Annotator quality of the campaign, and a trial of quality control with unreliable annotators."""
+    from cocotasks.annotate.quality import campaign_quality
+    from cocotasks.annotate.store import Store
+    from cocotasks.pipeline.quality_stage import TRIAL, accuracy_plot, quality_markdown, trial_rows
+    from cocotasks.quality import FLAG_RULE
+
+    store = Store.open(str(run.out / "campaign.db"))
+    try:
+        table = campaign_quality(store.engine)
+    finally:
+        store.close()
+    rows, curve = trial_rows(run.world, TRIAL)
+    figure = run.figure(accuracy_plot(rows, curve, run.out / "quality" / "accuracy_vs_votes.png"))
+    trial = markdown_table(["method", "accuracy", "votes per item"],
+                           [[r.method, f"{r.accuracy:.4f}", f"{r.votes_per_item:.2f}"] for r in rows])
+    run.sections.append(Section("Quality control", (
+        f"Per-annotator quality of the campaign (`cocotasks annotate quality`; {FLAG_RULE}; the simulated "
+        f"annotators submit all their jobs at once, hence 0 seconds per job):\n\n"
+        f"{quality_markdown(table)}\n"
+        f"A trial on the same world, whose truth is known: a crowd of {TRIAL.careful} careful annotators and "
+        f"{TRIAL.unreliable} unreliable ones (random clickers and contrarians, 2 in 7) votes on every (task, image) "
+        f"of the world's lists, each item served in its own random order; {TRIAL.gold_rate:.0%} of the items are "
+        f"gold. Accuracy is object by object against the hidden truth (`benchmarks/bench_quality.py`).\n\n"
+        f"{trial}\n"), [figure]))
 
 
 def stage_stats(run: DemoRun) -> None:
@@ -233,6 +261,7 @@ STAGES: list[tuple[str, Callable[[DemoRun], None]]] = [
     ("world", stage_world),
     ("sampling", stage_sampling),
     ("annotation", stage_annotation),
+    ("quality", stage_quality),
     ("statistics", stage_stats),
     ("features", stage_features),
     ("benchmark", stage_benchmark),

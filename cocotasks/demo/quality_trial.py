@@ -139,8 +139,9 @@ def split_gold(items: list[TrialItem], settings: TrialSettings) -> tuple[list[Tr
             [i for i, g in zip(items, is_gold, strict=True) if g])
 
 
-def run_trial(items: list[TrialItem], settings: TrialSettings, names: list[str]) -> list[TrialRow]:
+def run_trial(items: list[TrialItem], settings: TrialSettings) -> list[TrialRow]:
     """Accuracy and votes per item of each quality-control method on the campaign (non-gold) items."""
+    names = sorted(items[0].order) if items else []
     items, gold = split_gold(items, settings)
     k, size = settings.annotators_per_item, len(names)
     first = [i.order[:k] for i in items]

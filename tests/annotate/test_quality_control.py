@@ -204,3 +204,24 @@ def test_admin_page_shows_quality_and_suspension_ends_the_session(browser, store
     assert alice.post_json("/api/next").status_code == 401
     assert browser().login("alice").status_code != 302  # cannot log in again
     assert bob.post_json("/api/next").status_code == 200
+
+
+@pytest.mark.postgres
+def test_suspension_adaptive_and_gold_on_postgres(pg_url, world, tmp_path):
+    store = Store.create(pg_url, annotators_per_item=3)
+    import_world(store, world)
+    set_redundancy(store.engine, 3, 4, 0.7)
+    _gold_files(world, tmp_path / "gold")
+    import_gold(store.engine, tmp_path / "gold", rate=0.1)
+    users = store.add_annotators(4)
+    for n, user in enumerate(users):  # 2-1 after three votes asks for a fourth; 2-2 stops at M = 4
+        _work(store, user, lambda ids, n=n: ids[:1] if n % 2 == 0 else [])
+    assert _votes_per_item(store) == [4] * 12
+    set_suspended(store.engine, "annotator1", True)
+    assert _votes_per_item(store) == [3] * 12
+    late = store.add_user("late", "annotator")
+    assert len([i for i in _work(store, late, lambda ids: ids[:1]) if i.task != 5]) == 12
+    assert _votes_per_item(store) == [4] * 12
+    quality = campaign_quality(store.engine).set_index("annotator")
+    assert quality.loc["late", "jobs"] == 12 and quality.loc["late", "gold_accuracy"] == 1.0
+    store.close()

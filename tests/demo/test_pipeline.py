@@ -28,10 +28,14 @@ def demo_out(tmp_path_factory):
 def test_report_has_every_stage(demo_out):
     text = (demo_out / "report" / "report.md").read_text()
     assert "synthetic world" in text
-    for title in ("Demo world", "Sampling", "Annotation campaign", "Dataset statistics (Table 1)", "Features",
+    for title in ("Demo world", "Sampling", "Annotation campaign", "Quality control", "Dataset statistics (Table 1)",
+                  "Features",
                   "Baselines, ablations and GGNN (Tables 2 and 3)", "Timings"):
         assert f"## {title}" in text
     assert "32 px instead of the paper's 224 px" in text
+    assert "| annotator1 |" in text and "majority of 5, suspension by gold" in text
+    assert (demo_out / "report" / "figures" / "quality_accuracy_vs_votes.png").is_file()
+    assert (demo_out / "dataset" / "soft_labels_train.json").is_file()
     html = (demo_out / "report" / "report.html").read_text()
     assert "<table>" in html and "<img" in html
     for line in text.splitlines():

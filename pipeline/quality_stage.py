@@ -1,0 +1,50 @@
+"""The demo's quality-control section: the campaign's quality table and a trial with unreliable annotators."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cocotasks.demo.quality_trial import TrialRow, TrialSettings, majority_curve, run_trial, trial_items
+from cocotasks.text_tables import markdown_table
+
+TRIAL = TrialSettings(careful=10, unreliable=4, agreement_target=0.65)  # 2 unreliable in 7, adaptive 5→9
+
+
+def quality_markdown(table) -> str:
+    """The quality table (``annotate quality``) as Markdown."""
+    rows = [[r.annotator, str(r.jobs), *(("–" if np.isnan(v) else f"{v:.3f}") for v in
+                                    (r.agreement, r.ds_sensitivity, r.ds_specificity, r.gold_accuracy)),
+             "–" if np.isnan(r.seconds_per_job) else f"{r.seconds_per_job:.1f}", "yes" if r.flagged else "no"]
+            for r in table.itertuples()]
+    return markdown_table(["annotator", "jobs", "agreement", "DS sensitivity", "DS specificity", "gold accuracy",
+                           "s/job", "flagged"], rows)
+
+
+def trial_rows(world: Path, settings: TrialSettings = TRIAL) -> tuple[list[TrialRow], list[TrialRow]]:
+    """The methods' rows and the majority-of-n curve of a trial on ``world``."""
+    items = trial_items(world, settings)
+    return run_trial(items, settings), majority_curve(items, settings, [3, 5, 7, 9])
+
+
+def accuracy_plot(rows: list[TrialRow], curve: list[TrialRow], path: Path) -> Path:
+    """Accuracy against votes per item: the majority of n as a line, each method as a labelled point."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    ax.plot([r.votes_per_item for r in curve], [r.accuracy for r in curve], "o-", color="0.6", label="majority of n")
+    for n, row in enumerate(rows):
+        ax.plot(row.votes_per_item, row.accuracy, "s", color=f"C{n}", label=row.method)
+    ax.set_xlabel("votes per item (gold and discarded votes included)")
+    ax.set_ylabel("accuracy against the hidden truth")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
