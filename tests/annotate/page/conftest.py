@@ -15,7 +15,6 @@ VIEWPORTS = {"1280x720": {"width": 1280, "height": 720}, "400x800": {"width": 40
 KITE_IMAGE = 149  # COCO128's kite field: 12 people, 6 kites and 4 cars, most of them a few pixels tall
 SECOND_IMAGE = 257  # a street scene, the second job of the kite campaign
 
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed")
 
 
 @pytest.fixture(scope="module")
