@@ -6,11 +6,12 @@ import click
 import torch
 
 from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
-from cocotasks.baselines.detector import DEFAULT_BACKBONE_WEIGHTS, PAPER_DETECTOR
+from cocotasks.baselines.detector import PAPER_DETECTOR
 from cocotasks.baselines.rows import EstimatorOptions, parse_rows, rows_help
 from cocotasks.cli_options import parse_task_numbers, tasks_option
 from cocotasks.errors import CocoTasksError
-from cocotasks.model import BACKBONES, FinetuneConfig
+from cocotasks.model import FinetuneConfig
+from cocotasks.weights import DEFAULT_WEIGHTS
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -51,7 +52,7 @@ def parse_seeds(text: str) -> list[int]:
               help="Training iterations of each task's detector.")
 @click.option("--detector-size", default=320, show_default=True, type=click.IntRange(32),
               help="Shorter image side for the detector (the paper's Faster R-CNN: 800).")
-@click.option("--detector-weights", default=DEFAULT_BACKBONE_WEIGHTS, show_default=True,
+@click.option("--detector-weights", default=DEFAULT_WEIGHTS, show_default=True,
               help="torchvision weights naming the detector's backbone, e.g. ResNet101_Weights.IMAGENET1K_V2.")
 @click.option("--detector-paper", is_flag=True,
               help="The paper's detector settings in one switch: ResNet-101 (ResNet101_Weights.IMAGENET1K_V2), "
@@ -59,8 +60,8 @@ def parse_seeds(text: str) -> list[int]:
 @click.option("--finetune", is_flag=True,
               help="Train every learned row end to end from the images, as the paper (backbone BatchNorm "
                    "statistics frozen, affine weights trained; needs --images; for a GPU, --device cuda).")
-@click.option("--finetune-backbone", default="resnet101", show_default=True, type=click.Choice(sorted(BACKBONES)),
-              help="Backbone trained with --finetune (ImageNet weights from torch's hub cache).")
+@click.option("--finetune-weights", default="ResNet101_Weights.IMAGENET1K_V2", show_default=True,
+              help="Backbone trained with --finetune, by its torchvision weights (file from torch's hub cache).")
 @click.option("--crop-size", default=224, show_default=True, type=click.IntRange(16),
               help="Crop side in pixels with --finetune (the paper: 224).")
 @click.option("--threads", type=click.IntRange(1), default=None,
@@ -70,7 +71,7 @@ def benchmark(annotations: str, features: str | None, detections: str | None, im
               rows_text: str | None, seeds_text: str, tasks: str | None, out: str, device: str,
               images_per_step: int | None, epochs: int | None,
               detector_iterations: int, detector_size: int, detector_weights: str, detector_paper: bool,
-              finetune: bool, finetune_backbone: str, crop_size: int, threads: int | None, progress: bool) -> None:
+              finetune: bool, finetune_weights: str, crop_size: int, threads: int | None, progress: bool) -> None:
     """Train and evaluate baselines and ablations over seeds; write Tables 2 and 3, per-task tables, chart.
 
     Every row is trained on the train split's ground-truth boxes and evaluated on the test split's
@@ -87,7 +88,7 @@ def benchmark(annotations: str, features: str | None, detections: str | None, im
         device=device, progress=progress, detector={**detector, **(PAPER_DETECTOR if detector_paper else {})},
         training={key: value for key, value in (("images_per_step", images_per_step), ("epochs", epochs))
                   if value is not None},
-        finetune=FinetuneConfig(backbone=finetune_backbone, crop_size=crop_size) if finetune else None)
+        finetune=FinetuneConfig(weights=finetune_weights, crop_size=crop_size) if finetune else None)
     inputs = BenchmarkInputs(annotations, features, detections, images, tuple(parse_task_numbers(tasks) or ()))
     report = run_benchmark(inputs, out, rows, seeds, options, progress=progress)
     click.echo(report.markdown)

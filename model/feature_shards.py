@@ -80,7 +80,7 @@ def merge_parts(out: Path, tag: FeatureTag, work: Work, parts: list[Path]) -> No
         part.unlink()
 
 
-def extract_features_sharded(annotations_dir: str | Path, images_dir: str | Path, backbone_name: str,
+def extract_features_sharded(annotations_dir: str | Path, images_dir: str | Path, weights: str,
                              out: str | Path, rank: int, world_size: int, barrier: Callable[[], None],
                              device: str = "cpu", detections: str | Path | None = None, crop_size: int = 224,
                              batch_size: int = 64, workers: int = 2, pretrained: bool = True,
@@ -91,7 +91,7 @@ def extract_features_sharded(annotations_dir: str | Path, images_dir: str | Path
     incomplete one (from a single-process run) must be finished by a single process.
     """
     out = Path(out)
-    work, backbone, tag = prepare(annotations_dir, images_dir, backbone_name, detections, crop_size, pretrained,
+    work, backbone, tag = prepare(annotations_dir, images_dir, weights, detections, crop_size, pretrained,
                                   device)
     if out.exists():
         if open_existing(out, tag, work).all():

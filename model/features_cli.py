@@ -7,6 +7,8 @@ import os
 
 import click
 
+from cocotasks.weights import DEFAULT_WEIGHTS
+
 RENDEZVOUS_HOURS = 24  # ranks that finish early wait this long at the barrier for the others
 
 
@@ -15,8 +17,9 @@ RENDEZVOUS_HOURS = 24  # ranks that finish early wait this long at the barrier f
               help="Directory of task_{t}_{split}.json files (all their objects get a vector).")
 @click.option("--images", "images_dir", required=True, type=click.Path(file_okay=False),
               help="Directory of the images (or one folder above them, e.g. with train2014/).")
-@click.option("--backbone", default="mobilenet_v2", show_default=True,
-              help="torchvision backbone: mobilenet_v2 (offline default) or resnet101 (the paper's).")
+@click.option("--weights", default=DEFAULT_WEIGHTS, show_default=True,
+              help="Backbone, by its torchvision weights: MobileNet_V2_Weights.IMAGENET1K_V1 (offline default) or "
+                   "ResNet101_Weights.IMAGENET1K_V2 / _V1 (ResNet-101, the paper's backbone).")
 @click.option("--out", required=True, type=click.Path(dir_okay=False), help="HDF5 feature file to write or finish.")
 @click.option("--detections", type=click.Path(dir_okay=False), help="COCO results file: also cache its detections.")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N.")
@@ -25,7 +28,7 @@ RENDEZVOUS_HOURS = 24  # ranks that finish early wait this long at the barrier f
 @click.option("--workers", type=click.IntRange(0), default=2, show_default=True, help="Image-loading processes.")
 @click.option("--threads", type=click.IntRange(1), help="Torch CPU threads (default: torch's choice).")
 @click.option("--random-weights", is_flag=True, help="Random backbone initialisation (pipeline checks only).")
-def features(annotations_dir: str, images_dir: str, backbone: str, out: str, detections: str | None, device: str,
+def features(annotations_dir: str, images_dir: str, weights: str, out: str, detections: str | None, device: str,
              crop_size: int, batch_size: int, workers: int, threads: int | None, random_weights: bool) -> None:
     """Compute a vector per COCO annotation id (and per detection); resumes an interrupted run.
 
@@ -38,15 +41,15 @@ def features(annotations_dir: str, images_dir: str, backbone: str, out: str, det
     settings = dict(device=device, detections=detections, crop_size=crop_size, batch_size=batch_size,
                     workers=workers, pretrained=not random_weights)
     if int(os.environ.get("WORLD_SIZE", "1")) > 1:
-        computed = _run_sharded(annotations_dir, images_dir, backbone, out, settings)
+        computed = _run_sharded(annotations_dir, images_dir, weights, out, settings)
     else:
         from cocotasks.model.features import extract_features
 
-        computed = extract_features(annotations_dir, images_dir, backbone, out, **settings)
+        computed = extract_features(annotations_dir, images_dir, weights, out, **settings)
     click.echo(f"{out}: features of {computed} image(s) computed")
 
 
-def _run_sharded(annotations_dir: str, images_dir: str, backbone: str, out: str, settings: dict) -> int:
+def _run_sharded(annotations_dir: str, images_dir: str, weights: str, out: str, settings: dict) -> int:
     """This process's part of a torchrun job (rendezvous from torchrun's environment, gloo barrier)."""
     import torch.distributed as dist
 
@@ -60,7 +63,7 @@ def _run_sharded(annotations_dir: str, images_dir: str, backbone: str, out: str,
 
             local = int(os.environ.get("LOCAL_RANK", "0")) % max(torch.cuda.device_count(), 1)
             settings = {**settings, "device": f"cuda:{local}"}
-        computed = extract_features_sharded(annotations_dir, images_dir, backbone, out, rank, world_size,
+        computed = extract_features_sharded(annotations_dir, images_dir, weights, out, rank, world_size,
                                             dist.barrier, **settings)
         if rank == 0:
             click.echo(f"{out}: merged the parts of {world_size} processes")
