@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cocotasks.annotate.masks import MaskError, display_polygons
 from cocotasks.categories import coco_categories
 from cocotasks.io.jsonio import load_json
+from cocotasks.overlays import MaskError, display_polygons
 
 TRAIN2014_IMAGES = 82_783
 GENERATOR_VERSION = 2  # 2: crowd RLEs are valid masks; files checked by the importer's mask validator

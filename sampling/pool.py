@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import mmap
+import os
 import re
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,15 +18,18 @@ from tqdm import tqdm
 
 from cocotasks.categories import category_by_id
 from cocotasks.errors import input_error
-from cocotasks.io.jsonio import load_json
+from cocotasks.io.jsonio import gc_paused, load_json
 
 # Masks are most of an instances file and sampling never needs them: a segmentation value that is a
 # polygon list of plain numbers, or an uncompressed RLE {"counts": [...], "size": [h, w]}, is replaced
 # by 0 before parsing. Anything else (compressed RLE strings, odd layouts) is parsed as it stands.
-_NUMBERS = rb"[-+0-9.eE,\s]*"
-_POLYGONS = rb"\[\s*\[" + _NUMBERS + rb"\](?:\s*,\s*\[" + _NUMBERS + rb"\])*\s*\]"
-_RLE = rb'\{\s*"counts"\s*:\s*\[[0-9,\s]*\]\s*,\s*"size"\s*:\s*\[[0-9,\s]*\]\s*\}'
-_SEGMENTATION = re.compile(rb'"segmentation"\s*:\s*(?:' + _POLYGONS + rb"|" + _RLE + rb")")
+_WS = rb"[ \t\r\n]*"  # JSON's whitespace (narrower, and faster to scan, than \s)
+_NUMBERS = rb"[-+0-9.eE, \t\r\n]*"
+_POLYGONS = (rb"\[" + _WS + rb"\[" + _NUMBERS + rb"\](?:" + _WS + rb"," + _WS + rb"\[" + _NUMBERS + rb"\])*"
+             + _WS + rb"\]")
+_RLE = (rb'\{' + _WS + rb'"counts"' + _WS + rb":" + _WS + rb"\[[0-9, \t\r\n]*\]" + _WS + rb"," + _WS
+        + rb'"size"' + _WS + rb":" + _WS + rb"\[[0-9, \t\r\n]*\]" + _WS + rb"\}")
+_SEGMENTATION = re.compile(rb'"segmentation"' + _WS + rb":" + _WS + rb"(?:" + _POLYGONS + rb"|" + _RLE + rb")")
 
 
 @dataclass(frozen=True)
@@ -103,20 +111,22 @@ def merge_pools(pools: list[ImagePool]) -> ImagePool:
 def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
     """Read the images and object classes of a COCO instances file (masks are skipped unparsed)."""
     path = Path(path)
-    with tqdm(total=4, desc=f"reading {path.name}", unit="step", disable=None if progress else True) as bar:
-        raw = _read_bytes(path)
-        digest = hashlib.sha256(raw).hexdigest()
+    with tqdm(total=4, desc=f"reading {path.name}", unit="step", disable=None if progress else True) as bar, \
+            ThreadPoolExecutor(max_workers=1) as hasher:
+        with _mapped(path) as raw:  # the page cache itself: no copy of the file
+            digest = hasher.submit(_sha256, raw)  # hashlib lets go of the GIL: hashing overlaps the strip
+            bar.update()
+            text = _SEGMENTATION.sub(b'"segmentation":0', raw)
+            sha256 = digest.result()
         bar.update()
-        text = _SEGMENTATION.sub(b'"segmentation":0', raw)
-        del raw  # free the file before the parse builds its objects: lowers peak memory
-        bar.update()
-        try:
-            data = orjson.loads(text)
-        except orjson.JSONDecodeError:
-            data = load_json(path)  # the error, with its position in the file as it stands
-        del text
-        bar.update()
-        pool = pool_from_instances(data, path, digest)
+        with gc_paused():  # the parse builds a million containers and holds no cycle
+            try:
+                data = orjson.loads(text)
+            except orjson.JSONDecodeError:
+                data = load_json(path)  # the error, with its position in the file as it stands
+            del text
+            bar.update()
+            pool = pool_from_instances(data, path, sha256)
         bar.update()
     return pool
 
@@ -167,16 +177,23 @@ def pool_from_instances(data: object, path: str | Path, sha256: str = "") -> Ima
     )
 
 
-def _read_bytes(path: Path) -> bytes:
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+@contextlib.contextmanager
+def _mapped(path: Path) -> Iterator[mmap.mmap]:
+    """The file mapped read-only; a missing or empty file is a one-line error."""
     try:
-        raw = path.read_bytes()
+        with open(path, "rb") as f:
+            if os.fstat(f.fileno()).st_size == 0:
+                raise input_error(path, None, "file is empty")
+            with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mapped:
+                yield mapped  # a blank file fails the parse, and load_json then names it empty
     except FileNotFoundError:
         raise input_error(path, None, "file not found") from None
     except IsADirectoryError:
         raise input_error(path, None, "is a directory, expected a COCO instances JSON file") from None
-    if not raw.strip():
-        raise input_error(path, None, "file is empty")
-    return raw
 
 
 def _int_column(rows: list, key: str, path: str | Path, section: str) -> np.ndarray:
