@@ -36,7 +36,6 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from cocotasks.model.backbones import BACKBONES
     from cocotasks.model.context import scene_context
     from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.model.finetune import FinetuneConfig
@@ -46,10 +45,10 @@ if TYPE_CHECKING:
 
 # exported name -> module; imported on first use, so that `cocotasks CMD --help` does not load torch
 _EXPORTS = {"GGNNEstimator": "estimator", "GGNNConfig": "ggnn", "TrainConfig": "train", "PRESETS": "presets",
-            "TABLE_ROWS": "presets", "preset": "presets", "FinetuneConfig": "finetune", "BACKBONES": "backbones",
-            "GGNN": "ggnn", "scene_context": "context"}
-__all__ = ["BACKBONES", "FinetuneConfig", "GGNN", "GGNNConfig", "GGNNEstimator", "PRESETS", "TABLE_ROWS", "TrainConfig",
-           "preset", "scene_context"]
+            "TABLE_ROWS": "presets", "preset": "presets", "FinetuneConfig": "finetune", "GGNN": "ggnn",
+            "scene_context": "context"}
+__all__ = ["FinetuneConfig", "GGNN", "GGNNConfig", "GGNNEstimator", "PRESETS", "TABLE_ROWS", "TrainConfig", "preset",
+           "scene_context"]
 
 
 def __getattr__(name: str) -> object:

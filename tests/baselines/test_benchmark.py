@@ -196,7 +196,7 @@ def test_finetune_trains_the_learned_rows_from_the_images(small_world: Path, tmp
     from cocotasks.baselines.rows import EstimatorOptions
     from cocotasks.model.finetune import FinetuneConfig
 
-    tiny = FinetuneConfig(backbone="mobilenet_v2", pretrained=False, crop_size=32, workers=0)
+    tiny = FinetuneConfig(weights="MobileNet_V2_Weights.IMAGENET1K_V1", pretrained=False, crop_size=32, workers=0)
     options = EstimatorOptions(training={"epochs": 1, "images_per_step": 16}, finetune=tiny)
     assert make_estimator("classifier", 0, options).finetune == tiny
     assert make_estimator("ranker", 0, options).finetune == tiny
