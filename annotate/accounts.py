@@ -1,4 +1,4 @@
-"""Campaign users: adding them with hashed passwords, checking a login, looking a user up."""
+"""Campaign users: adding them with hashed passwords, changing a password, checking a login."""
 
 from __future__ import annotations
 
@@ -14,13 +14,19 @@ from cocotasks.annotate.db import read_tx, sql, write_tx
 from cocotasks.errors import CocoTasksError
 
 ROLES = ("annotator", "admin")
-USER_CACHE_SECONDS = 10.0
+MIN_PASSWORD_LENGTH = 8
 UNUSABLE_PASSWORD = "!"  # never matches a hash: users made for simulations cannot log in
 
 
 @functools.cache
 def _decoy_hash() -> str:
     return generate_password_hash("decoy password of no user")
+
+
+def _hashed(password: str) -> str:
+    if len(password) < MIN_PASSWORD_LENGTH:
+        raise CocoTasksError(f"password must be at least {MIN_PASSWORD_LENGTH} characters")
+    return generate_password_hash(password)
 
 
 @dataclass(frozen=True)
@@ -41,7 +47,6 @@ class Accounts:
     """The store's users (a part of :class:`~cocotasks.annotate.store.Store`)."""
 
     engine: Engine
-    _users: dict[int, tuple[float, User | None]]
 
     def add_user(self, name: str, role: str = "annotator", password: str | None = None) -> User:
         """Add a user; the password is stored hashed (``None``: a user that cannot log in)."""
@@ -50,9 +55,7 @@ class Accounts:
             raise CocoTasksError("user name must be 1 to 120 characters")
         if role not in ROLES:
             raise CocoTasksError(f"role must be one of {', '.join(ROLES)}, got {role!r}")
-        if password is not None and len(password) < 8:
-            raise CocoTasksError("password must be at least 8 characters")
-        hashed = UNUSABLE_PASSWORD if password is None else generate_password_hash(password)
+        hashed = UNUSABLE_PASSWORD if password is None else _hashed(password)
         try:
             with write_tx(self.engine) as conn:
                 user_id = conn.execute(
@@ -64,6 +67,20 @@ class Accounts:
         except IntegrityError:
             raise CocoTasksError(f"user {name!r} already exists") from None
         return User(user_id, name, role)
+
+    def set_password(self, name: str, password: str) -> User:
+        """Give the user a new password; every session of theirs ends and their failed logins are forgotten."""
+        hashed = _hashed(password)
+        with write_tx(self.engine) as conn:
+            row = conn.execute(
+                sql("UPDATE users SET password_hash = :h WHERE name = :n RETURNING id, name, role"),
+                {"h": hashed, "n": name},
+            ).first()
+            if row is None:
+                raise CocoTasksError(f"no user named {name!r}")
+            conn.execute(sql("DELETE FROM sessions WHERE user_id = :u"), {"u": row.id})
+            conn.execute(sql("DELETE FROM login_failures WHERE name = :n"), {"n": name})
+        return User(row.id, row.name, row.role)
 
     def add_annotators(self, count: int, prefix: str = "annotator") -> list[User]:
         """Add ``count`` simulated annotators (``prefix1``, ``prefix2``, ...) without passwords."""
@@ -90,14 +107,3 @@ class Accounts:
             check_password_hash(_decoy_hash(), password)  # as slow as a real check: names cannot be probed
             return None
         return User(row.id, row.name, row.role) if check_password_hash(row.password_hash, password) else None
-
-    def user(self, user_id: int) -> User | None:
-        """The user with this id, or None (looked up at most every ``USER_CACHE_SECONDS`` per process)."""
-        cached = self._users.get(user_id)
-        if cached is not None and cached[0] > time.monotonic():
-            return cached[1]
-        with read_tx(self.engine) as conn:
-            row = conn.execute(sql("SELECT id, name, role FROM users WHERE id = :i"), {"i": user_id}).first()
-        user = None if row is None else User(row.id, row.name, row.role)
-        self._users[user_id] = (time.monotonic() + USER_CACHE_SECONDS, user)
-        return user

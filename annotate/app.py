@@ -10,18 +10,22 @@ from typing import Any
 import orjson
 from flask import Flask
 from flask.json.provider import JSONProvider
+from werkzeug.middleware.proxy_fix import ProxyFix
 from werkzeug.routing import IntegerConverter
 
 from cocotasks.annotate import admin, auth, guards, views
 from cocotasks.annotate.context import STORE_KEY
+from cocotasks.annotate.db import MAX_ID
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
+from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_SECONDS
 from cocotasks.annotate.store import Store
-from cocotasks.annotate.submissions import MAX_ID
 from cocotasks.errors import CocoTasksError
 
 SECRET_ENV = "COCOTASKS_SECRET_KEY"
 DB_ENV = "COCOTASKS_DB"
 INSTANCE_ENV = "COCOTASKS_INSTANCE"
+SECURE_COOKIES_ENV = "COCOTASKS_SECURE_COOKIES"
+PROXIES_ENV = "COCOTASKS_PROXIES"
 
 
 class IdConverter(IntegerConverter):
@@ -44,10 +48,14 @@ class OrjsonProvider(JSONProvider):
 
 def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     """Build the app. Configuration, later entries winning: defaults, ``<instance>/config.py``,
-    the environment (``COCOTASKS_DB``, ``COCOTASKS_SECRET_KEY``), then ``config``.
+    the environment (``COCOTASKS_DB``, ``COCOTASKS_SECRET_KEY``, ``COCOTASKS_SECURE_COOKIES=1``,
+    ``COCOTASKS_PROXIES=N``), then ``config``.
 
     The instance folder is ``config["INSTANCE_PATH"]``, ``$COCOTASKS_INSTANCE`` or ``./instance``.
-    Without a ``SECRET_KEY`` or a ``DATABASE_URL`` the app refuses to start.
+    Without a ``SECRET_KEY`` or a ``DATABASE_URL`` the app refuses to start. ``SESSION_COOKIE_SECURE``
+    sends the cookie over HTTPS only; ``TRUSTED_PROXIES`` (N) trusts the ``X-Forwarded-*`` headers of
+    N reverse proxies in front (werkzeug's ProxyFix); ``SESSION_IDLE_SECONDS`` and
+    ``SESSION_LIFETIME_SECONDS`` end sessions.
     """
     config = dict(config or {})
     instance = Path(config.pop("INSTANCE_PATH", None) or os.environ.get(INSTANCE_ENV) or "instance").resolve()
@@ -58,6 +66,10 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
         LEASE_SECONDS=DEFAULT_LEASE_SECONDS,
         SESSION_COOKIE_HTTPONLY=True,
         SESSION_COOKIE_SAMESITE="Lax",
+        SESSION_COOKIE_SECURE=False,
+        SESSION_IDLE_SECONDS=DEFAULT_IDLE_SECONDS,
+        SESSION_LIFETIME_SECONDS=DEFAULT_LIFETIME_SECONDS,
+        TRUSTED_PROXIES=0,
         WTF_CSRF_TIME_LIMIT=None,  # the token lives as long as the login session
         MAX_CONTENT_LENGTH=1 << 20,
     )
@@ -66,12 +78,24 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
         app.config["DATABASE_URL"] = os.environ[DB_ENV]
     if os.environ.get(SECRET_ENV):
         app.config["SECRET_KEY"] = os.environ[SECRET_ENV]
+    if os.environ.get(SECURE_COOKIES_ENV):
+        app.config["SESSION_COOKIE_SECURE"] = os.environ[SECURE_COOKIES_ENV].lower() in ("1", "true", "yes", "on")
+    if os.environ.get(PROXIES_ENV):
+        app.config["TRUSTED_PROXIES"] = _count(os.environ[PROXIES_ENV], f"${PROXIES_ENV}")
     app.config.update(config)
     if not app.config.get("SECRET_KEY"):
         raise CocoTasksError(f"no secret key: set ${SECRET_ENV} or SECRET_KEY in {instance / 'config.py'}")
     if not app.config.get("DATABASE_URL"):
         raise CocoTasksError(f"no database: pass --db URL, set ${DB_ENV} or DATABASE_URL in {instance / 'config.py'}")
-    app.extensions[STORE_KEY] = Store.open(app.config["DATABASE_URL"], app.config["LEASE_SECONDS"])
+    app.extensions[STORE_KEY] = Store.open(
+        app.config["DATABASE_URL"],
+        app.config["LEASE_SECONDS"],
+        session_idle_seconds=app.config["SESSION_IDLE_SECONDS"],
+        session_lifetime_seconds=app.config["SESSION_LIFETIME_SECONDS"],
+    )
+    proxies = _count(app.config["TRUSTED_PROXIES"], "TRUSTED_PROXIES")
+    if proxies:
+        app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies, x_host=proxies, x_port=proxies)
     guards.install(app)
     app.url_map.converters["int"] = IdConverter
     app.register_blueprint(auth.bp)
@@ -79,6 +103,16 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     app.register_blueprint(admin.bp)
     app.after_request(_security_headers)
     return app
+
+
+def _count(value: object, name: str) -> int:
+    try:
+        count = int(value)
+    except (TypeError, ValueError):
+        count = -1
+    if count < 0:
+        raise CocoTasksError(f"{name} must be a whole number of proxies (0 or more), got {value!r}")
+    return count
 
 
 def _security_headers(response):

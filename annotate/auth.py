@@ -1,13 +1,14 @@
-"""Login and logout, and the decorator that keeps annotators out of admin routes."""
+"""Login (throttled) and logout of server-side sessions, and the decorator that keeps annotators out of admin routes."""
 
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 
 from flask import Blueprint, abort, flash, redirect, render_template, request, session, url_for
 
-from cocotasks.annotate.context import current_user, get_db
+from cocotasks.annotate.context import SESSION_KEY, current_user, get_db
 from cocotasks.annotate.guards import safe_next
 
 bp = Blueprint("auth", __name__)
@@ -17,19 +18,28 @@ bp = Blueprint("auth", __name__)
 def login():
     """Show the login form; on valid credentials start a fresh session."""
     if request.method == "POST":
-        user = get_db().authenticate(request.form.get("name", ""), request.form.get("password", ""))
+        store = get_db()
+        name, address = request.form.get("name", ""), request.remote_addr or ""
+        wait = store.login_retry_after(name, address)
+        if wait is not None:
+            flash(f"Too many failed logins: try again in {math.ceil(wait / 60)} minutes.")
+            return render_template("login.html"), 429, {"Retry-After": str(wait)}
+        user = store.authenticate(name, request.form.get("password", ""))
         if user is None:
+            store.record_failed_login(name, address)
             flash("Wrong name or password.")
             return render_template("login.html"), 401
+        store.clear_failed_logins(name)
         session.clear()  # no session fixation: a new session for the new identity
-        session["user_id"] = user.id
+        session[SESSION_KEY] = store.start_session(user.id)
         return redirect(safe_next(request.args.get("next")) or url_for("views.annotate"))
     return render_template("login.html")
 
 
 @bp.route("/logout", methods=["POST"])
 def logout():
-    """End the session."""
+    """End the session, on the server as in the browser."""
+    get_db().end_session(session[SESSION_KEY])
     session.clear()
     return redirect(url_for("auth.login"))
 

@@ -27,7 +27,7 @@ db_option = click.option(
 
 @click.group()
 def annotate() -> None:
-    """Run an annotation campaign: init, import, add-user, users, serve, status, export."""
+    """Run an annotation campaign: init, import, add-user, set-password, users, serve, status, export."""
 
 
 @annotate.command()
@@ -96,12 +96,25 @@ def import_(
 def add_user(db_url: str, name: str, role: str, password_stdin: bool) -> None:
     """Add a user; the password comes from a prompt or stdin, never from the command line."""
     store = Store.open(db_url)
-    if password_stdin:
-        password = sys.stdin.readline().rstrip("\r\n")
-    else:
-        password = click.prompt("Password", hide_input=True, confirmation_prompt=True)
-    user = store.add_user(name, role, password)
+    user = store.add_user(name, role, _read_password(password_stdin))
     click.echo(f"added {user.role} {user.name}")
+
+
+@annotate.command("set-password")
+@db_option
+@click.argument("name")
+@click.option("--password-stdin", is_flag=True, help="Read the password from the first line of standard input.")
+def set_password(db_url: str, name: str, password_stdin: bool) -> None:
+    """Give a user a new password; every session of theirs ends at once."""
+    user = Store.open(db_url).set_password(name, _read_password(password_stdin))
+    click.echo(f"new password for {user.name}; their sessions have ended")
+
+
+def _read_password(from_stdin: bool) -> str:
+    """A password from a hidden prompt (asked twice) or the first line of stdin, never from the command line."""
+    if from_stdin:
+        return sys.stdin.readline().rstrip("\r\n")
+    return click.prompt("Password", hide_input=True, confirmation_prompt=True)
 
 
 @annotate.command()
@@ -137,6 +150,26 @@ def users(db_url: str) -> None:
     type=float,
     help="How long a job stays reserved for the annotator who got it.",
 )
+@click.option(
+    "--secure-cookies",
+    is_flag=True,
+    envvar="COCOTASKS_SECURE_COOKIES",
+    help="Send the session cookie over HTTPS only (served over TLS, e.g. behind a reverse proxy) "
+    "(env COCOTASKS_SECURE_COOKIES=1).",
+)
+@click.option(
+    "--proxies",
+    default=None,
+    type=click.IntRange(min=0),
+    envvar="COCOTASKS_PROXIES",
+    help="Reverse proxies in front whose X-Forwarded-For/-Proto/-Host to trust [default: 0] (env COCOTASKS_PROXIES).",
+)
+@click.option(
+    "--control-socket",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="gunicorn's control socket for this server (default: none, so servers never share one).",
+)
 @click.option("--dev", is_flag=True, help="Development: allow a throwaway secret key when none is configured.")
 def serve(
     db_url: str,
@@ -146,9 +179,12 @@ def serve(
     threads: int,
     instance: Path | None,
     lease_seconds: float,
+    secure_cookies: bool,
+    proxies: int | None,
+    control_socket: Path | None,
     dev: bool,
 ) -> None:
-    """Serve the annotation app (gunicorn; never in debug mode)."""
+    """Serve the annotation app (gunicorn; never in debug mode) on a database it can write."""
     from cocotasks.annotate.app import create_app
     from cocotasks.annotate.context import STORE_KEY
     from cocotasks.annotate.db import database_url
@@ -158,6 +194,10 @@ def serve(
         workers = 1 if database_url(db_url).startswith("sqlite") else max(2, os.cpu_count() or 2)
 
     config: dict = {"DATABASE_URL": db_url, "LEASE_SECONDS": lease_seconds}
+    if proxies is not None:
+        config["TRUSTED_PROXIES"] = proxies
+    if secure_cookies:
+        config["SESSION_COOKIE_SECURE"] = True
     if instance is not None:
         config["INSTANCE_PATH"] = str(instance)
     if workers < 1 or threads < 1:
@@ -170,7 +210,7 @@ def serve(
                 raise
             config["SECRET_KEY"] = secrets.token_hex(32)
             click.echo("dev mode: using a throwaway secret key; sessions end when the server stops", err=True)
-    run_server(config, host, port, workers, threads)
+    run_server(config, host, port, workers, threads, control_socket)
 
 
 @annotate.command()

@@ -8,6 +8,7 @@ from cocotasks.annotate.accounts import User
 from cocotasks.annotate.store import Store
 
 STORE_KEY = "cocotasks_store"
+SESSION_KEY = "sid"  # the cookie's session token (see :mod:`cocotasks.annotate.sessions`)
 
 
 def get_db() -> Store:
@@ -16,8 +17,8 @@ def get_db() -> Store:
 
 
 def current_user() -> User | None:
-    """The logged-in user of this request, or None."""
+    """The user of this request's live session (looked up in the campaign database), or None."""
     if "user" not in g:
-        user_id = session.get("user_id")
-        g.user = get_db().user(user_id) if isinstance(user_id, int) else None
+        token = session.get(SESSION_KEY)
+        g.user = get_db().session_user(token) if isinstance(token, str) else None
     return g.user

@@ -13,6 +13,13 @@ from sqlalchemy.exc import ArgumentError
 
 from cocotasks.errors import CocoTasksError
 
+MAX_ID = 2**63 - 1  # the largest integer a database column holds (SQLite INTEGER, PostgreSQL BIGINT)
+
+
+def is_id(value: object) -> bool:
+    """Whether ``value`` is an integer id a database can hold (0 to 2⁶³ - 1; not a bool)."""
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= MAX_ID
+
 
 @functools.lru_cache(maxsize=256)
 def sql(statement: str) -> TextClause:

@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath, PureWindowsPath
 
 import orjson
 from PIL import Image, UnidentifiedImageError
 from sqlalchemy import Engine, text
 from tqdm import tqdm
 
-from cocotasks.annotate.db import write_tx
+from cocotasks.annotate.db import is_id, write_tx
 from cocotasks.annotate.masks import MaskError, display_polygons
 from cocotasks.catalogue import Catalogue, load_catalogue
+from cocotasks.categories import category_by_id
 from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.io.image_lists import SPLITS, find_image_list_tasks, image_list_path, read_image_list
 from cocotasks.io.instances import load_instances
@@ -101,6 +104,7 @@ def _read_instances(
     for path in paths:
         data = load_instances(path)
         for i, image in enumerate(data["images"]):
+            _check_image(image, path, i)
             if image["id"] in coco_images and coco_images[image["id"]][1] != image:
                 raise input_error(
                     path,
@@ -109,6 +113,7 @@ def _read_instances(
                 )
             coco_images[image["id"]] = (path, image)
         for i, ann in enumerate(data["annotations"]):
+            _check_annotation(ann, path, i)
             if ann["id"] in ann_source:
                 raise input_error(
                     path, f"annotations[{i}].id", f"annotation {ann['id']} is also in {ann_source[ann['id']]}"
@@ -118,8 +123,38 @@ def _read_instances(
     return coco_images, anns_by_image
 
 
+def _check_image(image: dict, path: Path, index: int) -> None:
+    """The fields of ``images[index]`` the campaign stores: integer id and size, a file name inside the folder."""
+    where = f"images[{index}]"
+    if not is_id(image["id"]):
+        raise input_error(path, f"{where}.id", f"expected a non-negative integer, got {image['id']!r}")
+    for key in ("width", "height"):
+        if not (is_id(image[key]) and image[key] > 0):
+            raise input_error(path, f"{where}.{key}", f"expected a positive integer, got {image[key]!r}")
+    name = image["file_name"]
+    if not isinstance(name, str) or not name.strip():
+        raise input_error(path, f"{where}.file_name", f"expected a file name, got {name!r}")
+    if PurePosixPath(name).is_absolute() or PureWindowsPath(name).is_absolute() or ".." in re.split(r"[/\\]", name):
+        raise input_error(path, f"{where}.file_name", f"{name!r} lies outside the image folder")
+
+
+def _check_annotation(ann: dict, path: Path, index: int) -> None:
+    """The fields of ``annotations[index]`` the campaign stores: integer ids, a COCO class, crowd 0/1, a box."""
+    where = f"annotations[{index}]"
+    if not is_id(ann["id"]):
+        raise input_error(path, f"{where}.id", f"expected a non-negative integer, got {ann['id']!r}")
+    category = ann["category_id"]
+    if not is_id(category) or category not in category_by_id():
+        raise input_error(path, f"{where}.category_id", f"{category!r} is not a COCO category id")
+    if type(ann["iscrowd"]) is not int or ann["iscrowd"] not in (0, 1):
+        raise input_error(path, f"{where}.iscrowd", f"must be 0 or 1, got {ann['iscrowd']!r}")
+    box = ann["bbox"]
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in box):
+        raise input_error(path, f"{where}.bbox", f"expected 4 non-negative numbers [x, y, width, height], got {box!r}")
+
+
 def _image_row(image: dict, images_dir: Path, source: Path) -> dict:
-    name = str(image["file_name"])
+    name = image["file_name"]
     path = images_dir / name
     if not path.is_file():
         path = images_dir / Path(name).name
@@ -152,8 +187,8 @@ def _object_row(ann: dict, image: dict, source: Path, index: int) -> dict:
     return {
         "id": ann["id"],
         "image_id": ann["image_id"],
-        "category_id": int(ann["category_id"]),
-        "iscrowd": 1 if ann["iscrowd"] else 0,
+        "category_id": ann["category_id"],
+        "iscrowd": ann["iscrowd"],
         "polygons": orjson.dumps(polygons).decode(),
         "coco": orjson.dumps(ann).decode(),
     }

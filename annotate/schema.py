@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from sqlalchemy import Connection, Engine, inspect
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import InternalError, OperationalError
 
 from cocotasks.annotate.db import is_postgres, read_tx, sql, write_tx
 from cocotasks.errors import CocoTasksError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 DEFAULT_ANNOTATORS_PER_ITEM = 5
 
 # {serial}: an auto-numbered integer key (SERIAL on PostgreSQL; INTEGER, the rowid, on SQLite)
@@ -33,7 +33,7 @@ TABLES = {
         height INTEGER NOT NULL,
         coco TEXT NOT NULL)""",  # coco: the COCO image record, as imported (JSON)
     "objects": """CREATE TABLE IF NOT EXISTS objects (
-        id INTEGER NOT NULL PRIMARY KEY,
+        id BIGINT NOT NULL PRIMARY KEY,
         image_id INTEGER NOT NULL REFERENCES images (id),
         category_id INTEGER NOT NULL,
         iscrowd INTEGER NOT NULL,
@@ -62,6 +62,16 @@ TABLES = {
         created_at FLOAT NOT NULL,
         updated_at FLOAT NOT NULL,
         CONSTRAINT uq_submissions_user_item UNIQUE (user_id, item_id))""",  # selected: sorted ids (JSON list)
+    "sessions": """CREATE TABLE IF NOT EXISTS sessions (
+        id VARCHAR(64) NOT NULL PRIMARY KEY,
+        user_id INTEGER NOT NULL REFERENCES users (id),
+        created_at FLOAT NOT NULL,
+        last_seen FLOAT NOT NULL)""",  # id: SHA-256 of the cookie's token
+    "login_failures": """CREATE TABLE IF NOT EXISTS login_failures (
+        id {serial} NOT NULL PRIMARY KEY,
+        name VARCHAR(120) NOT NULL,
+        address VARCHAR(64) NOT NULL,
+        at FLOAT NOT NULL)""",
 }
 INDEXES = (
     "ix_objects_image_id ON objects (image_id)",
@@ -71,7 +81,14 @@ INDEXES = (
     "ix_leases_expires_at ON leases (expires_at)",
     "ix_submissions_item_id ON submissions (item_id)",
     "ix_submissions_user_id ON submissions (user_id)",
+    "ix_sessions_user_id ON sessions (user_id)",
+    "ix_login_failures_name ON login_failures (name, at)",
+    "ix_login_failures_address ON login_failures (address, at)",
+    "ix_login_failures_at ON login_failures (at)",
 )
+UPGRADES = {  # schema version -> what brings a PostgreSQL database of that version up (new tables come anyway)
+    1: ("ALTER TABLE objects ALTER COLUMN id TYPE BIGINT",),  # COCO crowd annotations have ids above 2³¹
+}
 
 
 def _table_names(engine: Engine) -> set[str]:
@@ -84,18 +101,21 @@ def _table_names(engine: Engine) -> set[str]:
 def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PER_ITEM) -> str:
     """Create the schema or bring an older one up to date; returns ``"created"`` or ``"up to date"``."""
     fresh = "settings" not in _table_names(engine)
-    if not fresh:
-        version = schema_version(engine)
-        if version > SCHEMA_VERSION:
-            raise CocoTasksError(
-                f"the database has schema version {version}, newer than this cocotasks ({SCHEMA_VERSION})"
-            )
+    version = SCHEMA_VERSION if fresh else schema_version(engine)
+    if version > SCHEMA_VERSION:
+        raise CocoTasksError(
+            f"the database has schema version {version}, newer than this cocotasks ({SCHEMA_VERSION})"
+        )
     serial = "SERIAL" if is_postgres(engine) else "INTEGER"
     with write_tx(engine) as conn:
         for statement in TABLES.values():  # IF NOT EXISTS: adds any table a newer schema introduced
             conn.exec_driver_sql(statement.format(serial=serial))
         for index in INDEXES:
             conn.exec_driver_sql(f"CREATE INDEX IF NOT EXISTS {index}")
+        if is_postgres(engine):
+            for old in range(version, SCHEMA_VERSION):
+                for statement in UPGRADES.get(old, ()):
+                    conn.exec_driver_sql(statement)
         _set(conn, "schema_version", str(SCHEMA_VERSION))
         if fresh:
             _set(conn, "annotators_per_item", str(annotators_per_item))
@@ -126,6 +146,16 @@ def check_schema(engine: Engine) -> None:
             f"the database has schema version {version}, this cocotasks needs {SCHEMA_VERSION}: "
             "run `cocotasks annotate init --db URL` to upgrade it"
         )
+
+
+def check_writable(engine: Engine) -> None:
+    """Fail with a clear message unless the campaign database takes a write (a server needs that)."""
+    try:
+        with write_tx(engine) as conn:
+            conn.execute(sql("""UPDATE settings SET value = value WHERE "key" = 'schema_version'"""))
+    except (OperationalError, InternalError) as exc:
+        reason = str(exc.orig).strip().splitlines()[0]
+        raise CocoTasksError(f"the database cannot be written ({reason}): a server needs it writable") from None
 
 
 def setting(conn: Connection, key: str, default: str) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from gunicorn.app.base import BaseApplication
@@ -27,9 +28,19 @@ class AnnotationServer(BaseApplication):
         return create_app(self.app_config)
 
 
-def serve(app_config: Mapping[str, Any], host: str, port: int, workers: int, threads: int) -> None:
-    """Check the configuration once, then run gunicorn on ``host:port`` until interrupted."""
-    create_app(app_config).extensions[STORE_KEY].close()  # fail here, before forking, on bad config
+def serve(
+    app_config: Mapping[str, Any], host: str, port: int, workers: int, threads: int, control_socket: Path | None = None
+) -> None:
+    """Check the configuration and that the database takes writes, then run gunicorn on ``host:port``.
+
+    ``control_socket``: where gunicorn's control socket goes; None: no socket (two servers on one
+    machine would otherwise share ``~/.gunicorn/gunicorn.ctl``, and stopping one removes the other's).
+    """
+    store = create_app(app_config).extensions[STORE_KEY]  # fail here, before forking, on bad config
+    try:
+        store.check_writable()
+    finally:
+        store.close()
     options = {
         "bind": f"{host}:{port}",
         "workers": workers,
@@ -40,5 +51,6 @@ def serve(app_config: Mapping[str, Any], host: str, port: int, workers: int, thr
         "graceful_timeout": 10,
         "accesslog": "-",
         "loglevel": "info",
+        **({"control_socket": str(control_socket)} if control_socket else {"control_socket_disable": True}),
     }
     AnnotationServer(app_config, options).run()

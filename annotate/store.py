@@ -1,7 +1,8 @@
 """The campaign store: one object over the campaign database, shared by the web app, CLI and demo.
 
-Its parts live by concern: users in :mod:`.accounts`, leases in :mod:`.queue`, choices in
-:mod:`.submissions`, the integrity check in :mod:`.audit`. Rules kept whatever calls them: an item
+Its parts live by concern: users in :mod:`.accounts`, login sessions in :mod:`.sessions`, failed
+logins in :mod:`.throttle`, leases in :mod:`.queue`, choices in :mod:`.submissions`, the integrity
+check in :mod:`.audit`. Rules kept whatever calls them: an item
 never gets more than K annotators (done + leased); a submission is one transaction, idempotent per
 (annotator, item), and names only selectable objects of the item's image; an annotator only ever
 sees their own votes.
@@ -14,35 +15,53 @@ from pathlib import Path
 
 from sqlalchemy import Engine
 
-from cocotasks.annotate.accounts import Accounts, User
+from cocotasks.annotate.accounts import Accounts
 from cocotasks.annotate.audit import CampaignAudit, audit_campaign
 from cocotasks.annotate.db import make_engine, read_tx
 from cocotasks.annotate.importer import apply_import, plan_import
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS, Queue
-from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, check_schema, init_schema, setting
+from cocotasks.annotate.schema import (
+    DEFAULT_ANNOTATORS_PER_ITEM,
+    check_schema,
+    check_writable,
+    init_schema,
+    setting,
+)
+from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_SECONDS, Sessions
 from cocotasks.annotate.submissions import Submissions
+from cocotasks.annotate.throttle import LoginThrottle
 from cocotasks.catalogue import Catalogue
 from cocotasks.errors import CocoTasksError
 
 
-class Store(Accounts, Queue, Submissions):
+class Store(Accounts, Sessions, LoginThrottle, Queue, Submissions):
     """The campaign database behind one engine; every method is one transaction."""
 
-    def __init__(self, engine: Engine, lease_seconds: float = DEFAULT_LEASE_SECONDS) -> None:
+    def __init__(
+        self,
+        engine: Engine,
+        lease_seconds: float = DEFAULT_LEASE_SECONDS,
+        session_idle_seconds: float = DEFAULT_IDLE_SECONDS,
+        session_lifetime_seconds: float = DEFAULT_LIFETIME_SECONDS,
+    ) -> None:
         """Wrap an engine whose database holds the schema (see :meth:`open` and :meth:`create`)."""
         self.engine = engine
         self.lease_seconds = lease_seconds
-        self._users: dict[int, tuple[float, User | None]] = {}
+        self.session_idle_seconds = session_idle_seconds
+        self.session_lifetime_seconds = session_lifetime_seconds
         with read_tx(engine) as conn:
             k = setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM))
         self.annotators_per_item = int(k)  # K: how many annotators each (task, image) item gets
 
     @classmethod
-    def open(cls, url: str, lease_seconds: float = DEFAULT_LEASE_SECONDS) -> Store:
-        """Open the campaign at ``url`` (an SQLAlchemy URL or an SQLite file path) made by ``init``."""
+    def open(cls, url: str, lease_seconds: float = DEFAULT_LEASE_SECONDS, **session_seconds: float) -> Store:
+        """Open the campaign at ``url`` (an SQLAlchemy URL or an SQLite file path) made by ``init``.
+
+        ``session_seconds``: ``session_idle_seconds`` and ``session_lifetime_seconds`` (see :mod:`.sessions`).
+        """
         engine = make_engine(url)
         check_schema(engine)
-        return cls(engine, lease_seconds)
+        return cls(engine, lease_seconds, **session_seconds)
 
     @classmethod
     def create(cls, url: str, annotators_per_item: int = DEFAULT_ANNOTATORS_PER_ITEM) -> Store:
@@ -69,6 +88,10 @@ class Store(Accounts, Queue, Submissions):
         """Import images, objects and items from instances files, image lists and an image folder."""
         plan = plan_import(instances, lists_dir, images_dir, tasks=tasks, catalogue=catalogue, progress=progress)
         return apply_import(self.engine, plan)
+
+    def check_writable(self) -> None:
+        """Fail with a clear message unless the database takes a write."""
+        check_writable(self.engine)
 
     def audit(self) -> CampaignAudit:
         """What an integrity check compares: votes per item, open leases, every stored choice."""

@@ -9,9 +9,7 @@ import orjson
 from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
-from cocotasks.annotate.db import lock_item, read_tx, sql, write_tx
-
-MAX_ID = 2**63 - 1  # the largest id a database integer holds
+from cocotasks.annotate.db import is_id, lock_item, read_tx, sql, write_tx
 
 
 class SubmitError(Exception):
@@ -40,8 +38,10 @@ class Submissions:
     ) -> dict:
         """Record (or replace) this annotator's choice for (task, image) in one transaction.
 
-        Returns ``{"task", "image_id", "selected", "none"}``, the same for a repeated identical
-        submission. Raises :class:`SubmitError` (400 bad choice, 404 no such item, 409 item full).
+        A first choice needs the annotator's live lease on the item (see :meth:`next_job`); a later one
+        edits their own earlier choice. Returns ``{"task", "image_id", "selected", "none"}``, the same
+        for a repeated identical submission. Raises :class:`SubmitError` (400 bad choice, 404 no such
+        item, 409 not leased to this annotator).
         """
         chosen = check_choice(selected, none_suitable)
         now = time.time() if now is None else now
@@ -49,10 +49,10 @@ class Submissions:
             item_id = _checked_item(conn, task, image_id, chosen)
         try:
             with write_tx(self.engine) as conn:
-                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now)
+                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now, leased=True)
         except IntegrityError:  # a concurrent twin of this very submission won the race: compare with it
             with write_tx(self.engine) as conn:
-                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now)
+                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now, leased=True)
         return {"task": task, "image_id": image_id, "selected": chosen, "none": none_suitable}
 
     def submit_many(
@@ -60,7 +60,9 @@ class Submissions:
     ) -> int:
         """Submit many (task, image, selected) choices of one annotator in one transaction (empty: none suitable).
 
-        The same checks as :meth:`submit` apply to every choice; one bad choice writes nothing.
+        For simulations and bulk loads from Python (the web app has no such route): no lease is needed,
+        but the other checks of :meth:`submit` apply to every choice, K included; one bad choice writes
+        nothing.
         """
         now = time.time() if now is None else now
         count = 0
@@ -75,7 +77,7 @@ class Submissions:
                 if item_id is None:
                     raise SubmitError(404, f"no item for task {task} and image {image_id}")
                 _check_objects(chosen, selectable.get(image_id, set()), image_id)
-                self._record(conn, user_id, item_id, task, image_id, chosen, not chosen, now)
+                self._record(conn, user_id, item_id, task, image_id, chosen, not chosen, now, leased=False)
                 count += 1
         return count
 
@@ -89,8 +91,12 @@ class Submissions:
         chosen: list[int],
         none_suitable: bool,
         now: float,
+        leased: bool,
     ) -> None:
-        """Insert, replace or confirm the submission, under the item's lock; K is never exceeded."""
+        """Insert, replace or confirm the submission, under the item's lock; K is never exceeded.
+
+        ``leased``: a first submission needs this user's live lease on the item.
+        """
         lock_item(conn, item_id, skip_locked=False)
         encoded = orjson.dumps(chosen).decode()
         row = conn.execute(
@@ -112,6 +118,8 @@ class Submissions:
                     {"s": encoded, "n": int(none_suitable), "t": now, "id": row.submission},
                 )
             return
+        if leased and not row.mine:
+            raise SubmitError(409, f"task {task} image {image_id} is not leased to you (or its lease ran out)")
         k = self.annotators_per_item
         if not row.mine and row.done_count + row.others >= k:
             raise SubmitError(409, f"task {task} image {image_id} already has its {k} annotators")
@@ -175,11 +183,6 @@ def _check_objects(chosen: list[int], selectable: set[int], image_id: int) -> No
     foreign = [a for a in chosen if a not in selectable]
     if foreign:
         raise SubmitError(400, f"objects {foreign} are not selectable objects of image {image_id}")
-
-
-def is_id(value: object) -> bool:
-    """Whether ``value`` is an integer id a database can hold (0 to 2⁶³ - 1; not a bool)."""
-    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= MAX_ID
 
 
 def check_choice(selected: object, none_suitable: object) -> list[int]:

@@ -5,8 +5,9 @@ from __future__ import annotations
 from flask import Blueprint, abort, jsonify, render_template, request, send_file, session
 
 from cocotasks.annotate.context import current_user, get_db
+from cocotasks.annotate.db import is_id
 from cocotasks.annotate.job_json import job_json
-from cocotasks.annotate.submissions import SubmitError, is_id
+from cocotasks.annotate.submissions import SubmitError
 
 bp = Blueprint("views", __name__)
 

@@ -17,20 +17,14 @@ queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotat
 from __future__ import annotations
 
 import argparse
-import http.client
 import json
 import multiprocessing
 import multiprocessing.synchronize
-import os
 import random
-import re
-import socket
-import subprocess
 import sys
 import tempfile
 import threading
 import time
-import urllib.parse
 from collections import defaultdict
 from pathlib import Path
 
@@ -42,58 +36,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from cocotasks.annotate.export import export_campaign  # noqa: E402
 from cocotasks.annotate.store import Store  # noqa: E402
 from cocotasks.io.task_files import read_task_file  # noqa: E402
+from tests.annotate.live import Client, gunicorn  # noqa: E402
 from tests.annotate.pg import fresh_database, postgres_available, postgres_server  # noqa: E402
 from tests.annotate.world import make_world  # noqa: E402
 
 PASSWORD = "benchmark password"
 TARGET_P95_MS = 50.0
-CSRF_RE = re.compile(r'name="csrf-token" content="([^"]+)"')
-
-
-class Client:
-    """One annotator's keep-alive HTTP connection with its session cookie and CSRF token."""
-
-    def __init__(self, port: int) -> None:
-        self.conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
-        self.cookies: dict[str, str] = {}
-        self.token = ""
-
-    def request(self, method: str, path: str, body: bytes | None = None, headers: dict | None = None):
-        headers = dict(headers or {})
-        if self.cookies:
-            headers["Cookie"] = "; ".join(f"{k}={v}" for k, v in self.cookies.items())
-        try:
-            self.conn.request(method, path, body=body, headers=headers)
-            response = self.conn.getresponse()
-        except (ConnectionError, http.client.RemoteDisconnected):
-            # the server closed an idle keep-alive connection: reconnect once, as browsers do
-            # (every call here is safe to repeat: next job renews the same lease, submit is idempotent)
-            self.conn.close()
-            self.conn.request(method, path, body=body, headers=headers)
-            response = self.conn.getresponse()
-        data = response.read()
-        for name, value in response.getheaders():
-            if name.lower() == "set-cookie":
-                key, _, rest = value.partition("=")
-                self.cookies[key] = rest.split(";", 1)[0]
-        return response.status, data
-
-    def login(self, name: str) -> None:
-        _, page = self.request("GET", "/login")
-        token = CSRF_RE.search(page.decode()).group(1)
-        form = urllib.parse.urlencode({"name": name, "password": PASSWORD, "csrf_token": token}).encode()
-        status, _ = self.request("POST", "/login", form, {"Content-Type": "application/x-www-form-urlencoded"})
-        if status != 302:
-            raise RuntimeError(f"login of {name} failed: HTTP {status}")
-        _, page = self.request("GET", "/")
-        self.token = CSRF_RE.search(page.decode()).group(1)
-
-    def post_json(self, path: str, payload: dict) -> tuple[int, dict, float]:
-        start = time.perf_counter()
-        status, data = self.request(
-            "POST", path, json.dumps(payload).encode(), {"Content-Type": "application/json", "X-CSRFToken": self.token}
-        )
-        return status, json.loads(data), time.perf_counter() - start
 
 
 def choose(rng: random.Random, job: dict) -> list[int]:
@@ -117,7 +65,7 @@ def annotate_loop(
     rng = random.Random(seed)
     client = Client(port)
     try:
-        client.login(name)
+        client.login(name, PASSWORD)
     finally:
         start.wait()
     requests = 0
@@ -179,59 +127,6 @@ def client_process(
     results.put(log)
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start_server(db_url: str, workdir: Path, workers: int, threads: int) -> tuple[subprocess.Popen, int]:
-    """gunicorn with the app factory on a free loopback port; returns once it answers."""
-    port = free_port()
-    env = {
-        **os.environ,
-        "COCOTASKS_DB": db_url,
-        "COCOTASKS_SECRET_KEY": os.urandom(16).hex(),
-        "COCOTASKS_INSTANCE": str(workdir / "instance"),
-    }
-    command = [
-        sys.executable,
-        "-m",
-        "gunicorn",
-        "--workers",
-        str(workers),
-        "--threads",
-        str(threads),
-        "--worker-class",
-        "gthread",
-        "--keep-alive",
-        "30",
-        "--bind",
-        f"127.0.0.1:{port}",
-        "--log-level",
-        "warning",
-        "--access-logfile",
-        str(workdir / "access.log"),
-        "--access-logformat",
-        "%(m)s %(U)s %(s)s %(D)s",
-        "cocotasks.annotate.app:create_app()",
-    ]
-    with open(workdir / "gunicorn.log", "w") as log:  # the child keeps its own copy of the descriptor
-        server = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=log)
-    for _ in range(300):
-        if server.poll() is not None:
-            raise RuntimeError(f"gunicorn exited: {(workdir / 'gunicorn.log').read_text()[-2000:]}")
-        try:
-            conn = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
-            conn.request("GET", "/login")
-            if conn.getresponse().status == 200:
-                return server, port
-        except OSError:
-            time.sleep(0.1)
-    server.terminate()
-    raise RuntimeError("gunicorn did not answer within 30 s")
-
-
 def server_times(access_log: Path) -> dict[str, np.ndarray]:
     """Milliseconds the server spent per request (gunicorn's %(D)s), per API endpoint."""
     times: dict[str, list[float]] = defaultdict(list)
@@ -261,35 +156,9 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, args: argpar
     workers, threads = (
         (args.sqlite_workers, args.sqlite_threads) if name == "sqlite" else (args.pg_workers, args.pg_threads)
     )
-    server, port = start_server(db_url, workdir, workers, threads)
-    deadline = time.monotonic() + args.time_limit  # the login phase counts against the limit too
     items = _count_items(store)
-    # the simulated browsers run in several processes, so that client-side Python does not queue
-    # every response behind one interpreter lock
-    context = multiprocessing.get_context("spawn")
-    barrier = context.Barrier(len(names) + 1)
-    results = context.Queue()
-    groups = [list(enumerate(names))[g :: args.client_processes] for g in range(args.client_processes)]
-    clients = [
-        context.Process(
-            target=client_process,
-            args=(port, group, barrier, deadline, 4 * items + 10, args.think_ms / 1000, results),
-        )
-        for group in groups
-        if group
-    ]
-    for c in clients:
-        c.start()
-    try:
-        barrier.wait(timeout=args.time_limit)  # logins (password hashing) are not part of the timed campaign
-        began = time.perf_counter()
-        logs = [results.get(timeout=max(1.0, deadline - time.monotonic() + 30)) for _ in clients]
-        wall = time.perf_counter() - began
-    finally:
-        for c in clients:
-            c.join(timeout=30)
-        server.terminate()
-        server.wait(timeout=30)
+    with gunicorn(db_url, workdir, workers, threads) as port:
+        logs, wall = run_clients(port, names, items, args)
     log = {key: [v for part in logs for v in part[key]] for key in ("next", "submit", "sent", "finished", "errors")}
     if log["errors"]:
         raise RuntimeError(f"{name}: {len(log['errors'])} client errors, first: {log['errors'][0]}")
@@ -322,6 +191,35 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, args: argpar
         **{f"{e}_server_p50_ms": float(np.percentile(v, 50)) for e, v in served.items()},
         "server": f"gunicorn {workers} workers × {threads} threads",
     }
+
+
+def run_clients(port: int, names: list[str], items: int, args: argparse.Namespace) -> tuple[list[dict], float]:
+    """Simulated browsers against the server on ``port``; their logs and the campaign's wall time."""
+    deadline = time.monotonic() + args.time_limit  # the login phase counts against the limit too
+    # the simulated browsers run in several processes, so that client-side Python does not queue
+    # every response behind one interpreter lock
+    context = multiprocessing.get_context("spawn")
+    barrier = context.Barrier(len(names) + 1)
+    results = context.Queue()
+    groups = [list(enumerate(names))[g :: args.client_processes] for g in range(args.client_processes)]
+    clients = [
+        context.Process(
+            target=client_process,
+            args=(port, group, barrier, deadline, 4 * items + 10, args.think_ms / 1000, results),
+        )
+        for group in groups
+        if group
+    ]
+    for c in clients:
+        c.start()
+    try:
+        barrier.wait(timeout=args.time_limit)  # logins (password hashing) are not part of the timed campaign
+        began = time.perf_counter()
+        logs = [results.get(timeout=max(1.0, deadline - time.monotonic() + 30)) for _ in clients]
+        return logs, time.perf_counter() - began
+    finally:
+        for c in clients:
+            c.join(timeout=30)
 
 
 def _count_items(store: Store) -> int:

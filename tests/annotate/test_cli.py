@@ -135,6 +135,21 @@ def test_serve_refuses_without_a_secret_key(tmp_path, store, monkeypatch):
     assert result.returncode == 2 and "no secret key" in result.stderr
 
 
+def test_serve_refuses_a_database_it_cannot_write(tmp_path, store, capsys):
+    read_only = f"sqlite:///file:{tmp_path / 'campaign.db'}?mode=ro&uri=true"
+    code, _, err = run(["annotate", "serve", "--db", read_only, "--dev", "--instance", str(tmp_path / "i")], capsys)
+    assert code == 2 and err.splitlines()[-1].startswith("error: the database cannot be written")
+    assert "the database cannot be written (attempt to write a readonly database)" in err
+
+
+def test_set_password_of_an_unknown_user_is_an_error(tmp_path, store, capsys, monkeypatch):
+    code, _, err = run(
+        ["annotate", "set-password", "--db", str(tmp_path / "campaign.db"), "mallory", "--password-stdin"],
+        capsys, "a long password\n", monkeypatch,
+    )
+    assert code == 2 and "no user named 'mallory'" in err
+
+
 @pytest.mark.parametrize("option", ["--debug", "--reload"])
 def test_serve_has_no_debug_switch(option, tmp_path, capsys):
     code, _, err = run(["annotate", "serve", "--db", str(tmp_path / "c.db"), option], capsys)
@@ -147,7 +162,9 @@ def test_serve_runs_gunicorn_on_loopback(dev, tmp_path, store):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    env = {k: v for k, v in os.environ.items() if k != "COCOTASKS_SECRET_KEY"}
+    env = {k: v for k, v in os.environ.items() if k not in ("COCOTASKS_SECRET_KEY", "XDG_RUNTIME_DIR")}
+    env["HOME"] = str(tmp_path / "home")  # where gunicorn would put its shared control socket
+    socket_path = tmp_path / "own.ctl"
     if not dev:
         env["COCOTASKS_SECRET_KEY"] = "serve-test"
     command = [
@@ -162,7 +179,7 @@ def test_serve_runs_gunicorn_on_loopback(dev, tmp_path, store):
         str(port),
         "--instance",
         str(tmp_path / "inst"),
-        *(["--dev"] if dev else []),
+        *(["--dev", "--control-socket", str(socket_path)] if dev else []),
     ]
     server = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
@@ -181,6 +198,8 @@ def test_serve_runs_gunicorn_on_loopback(dev, tmp_path, store):
             except OSError:
                 time.sleep(0.1)
         assert status == 302 and "/login" in location and "gunicorn" in server_name
+        assert not (tmp_path / "home" / ".gunicorn").exists()  # never the shared default socket
+        assert socket_path.is_socket() == dev  # its own socket when asked for one
     finally:
         server.terminate()
         _, err = server.communicate(timeout=30)

@@ -124,3 +124,32 @@ def test_a_task_outside_the_catalogue_is_an_error(empty, world, tmp_path):
 def test_commands_need_an_initialised_database(tmp_path):
     with pytest.raises(CocoTasksError, match="not initialised"):
         Store.open(str(tmp_path / "nothing.db"))
+
+
+@pytest.mark.parametrize(
+    ("section", "index", "field", "value", "message"),
+    [
+        ("annotations", 2, "category_id", "abc", r"annotations\[2\]\.category_id: 'abc' is not a COCO category id"),
+        ("annotations", 2, "category_id", 999, r"annotations\[2\]\.category_id: 999 is not a COCO category id"),
+        ("annotations", 3, "id", "1003", r"annotations\[3\]\.id: expected a non-negative integer, got '1003'"),
+        ("annotations", 4, "bbox", [1, 2, "3", 4], r"annotations\[4\]\.bbox: expected 4 non-negative numbers"),
+        ("annotations", 4, "bbox", [1, 2, -3, 4], r"annotations\[4\]\.bbox: expected 4 non-negative numbers"),
+        ("annotations", 0, "iscrowd", "no", r"annotations\[0\]\.iscrowd: must be 0 or 1, got 'no'"),
+        ("annotations", 0, "iscrowd", 2, r"annotations\[0\]\.iscrowd: must be 0 or 1, got 2"),
+        ("images", 1, "file_name", "/etc/passwd", r"images\[1\]\.file_name: '/etc/passwd' lies outside the image"),
+        ("images", 1, "file_name", "../world/images/000000000102.jpg", r"images\[1\]\.file_name: .* lies outside"),
+        ("images", 0, "width", "160", r"images\[0\]\.width: expected a positive integer, got '160'"),
+        ("annotations", 1, "id", -5, r"annotations\[1\]\.id: expected a non-negative integer, got -5"),
+    ],
+)
+def test_a_bad_field_is_one_line_naming_file_and_field_with_nothing_written(
+    empty, world, tmp_path, section, index, field, value, message
+):
+    broken = _broken_world(world, tmp_path)
+    data = json.loads((broken / "instances.json").read_text())
+    data[section][index][field] = value
+    (broken / "instances.json").write_text(json.dumps(data))
+    with pytest.raises(CocoTasksError, match=r"instances\.json: " + message) as error:
+        import_world(empty, broken)
+    assert "\n" not in str(error.value)
+    assert all(_count(empty, t) == 0 for t in ("images", "objects", "items", "tasks"))

@@ -1,0 +1,81 @@
+"""Login sessions kept in the campaign database, so that they can end: idle expiry, a lifetime, revocation.
+
+The browser's (signed) cookie holds only a random token; the database holds its SHA-256, the user, and
+when the session began and was last used. Every request looks its session up: a session past its idle
+time or its lifetime, ended by logout, or revoked (password change, suspension) is gone at once, in
+every worker and on every server of the campaign.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import secrets
+import time
+
+from sqlalchemy import Engine
+
+from cocotasks.annotate.accounts import User
+from cocotasks.annotate.db import read_tx, sql, write_tx
+
+DEFAULT_IDLE_SECONDS = 8 * 3600
+DEFAULT_LIFETIME_SECONDS = 24 * 3600
+TOUCH_EVERY_SECONDS = 60.0  # how stale "last used" may get before a request writes it again
+
+
+def _key(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+class Sessions:
+    """Session records (a part of :class:`~cocotasks.annotate.store.Store`)."""
+
+    engine: Engine
+    session_idle_seconds: float
+    session_lifetime_seconds: float
+
+    def start_session(self, user_id: int, now: float | None = None) -> str:
+        """Open a session for the user; returns the token for the cookie (sessions long over are swept)."""
+        now = time.time() if now is None else now
+        token = secrets.token_urlsafe(32)
+        with write_tx(self.engine) as conn:
+            conn.execute(
+                sql("DELETE FROM sessions WHERE last_seen <= :idle OR created_at <= :born"),
+                {"idle": now - self.session_idle_seconds, "born": now - self.session_lifetime_seconds},
+            )
+            conn.execute(
+                sql("INSERT INTO sessions (id, user_id, created_at, last_seen) VALUES (:k, :u, :t, :t)"),
+                {"k": _key(token), "u": user_id, "t": now},
+            )
+        return token
+
+    def session_user(self, token: str, now: float | None = None) -> User | None:
+        """The user of a live session (its last use recorded), or None: unknown, ended, idle or too old."""
+        now = time.time() if now is None else now
+        key = _key(token)
+        with read_tx(self.engine) as conn:
+            row = conn.execute(
+                sql(
+                    "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
+                    "JOIN users u ON u.id = s.user_id WHERE s.id = :k"
+                ),
+                {"k": key},
+            ).first()
+        if row is None:
+            return None
+        if now - row.last_seen >= self.session_idle_seconds or now - row.created_at >= self.session_lifetime_seconds:
+            self.end_session(token)
+            return None
+        if now - row.last_seen >= TOUCH_EVERY_SECONDS:
+            with write_tx(self.engine) as conn:
+                conn.execute(sql("UPDATE sessions SET last_seen = :t WHERE id = :k"), {"t": now, "k": key})
+        return User(row.id, row.name, row.role)
+
+    def end_session(self, token: str) -> None:
+        """End one session (logout)."""
+        with write_tx(self.engine) as conn:
+            conn.execute(sql("DELETE FROM sessions WHERE id = :k"), {"k": _key(token)})
+
+    def revoke_sessions(self, user_id: int) -> int:
+        """End every session of the user (password change, suspension); returns how many there were."""
+        with write_tx(self.engine) as conn:
+            return conn.execute(sql("DELETE FROM sessions WHERE user_id = :u"), {"u": user_id}).rowcount

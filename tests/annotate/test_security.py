@@ -1,0 +1,158 @@
+"""A campaign that holds against its annotators: votes under one's own lease, sessions that end, throttled logins."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+from sqlalchemy import text
+
+from cocotasks.annotate.app import create_app
+from cocotasks.annotate.throttle import MAX_FAILURES, WINDOW_SECONDS
+from cocotasks.cli import main
+from tests.annotate.conftest import PASSWORD, Browser
+
+
+def _payload(task: int, image: int) -> dict:
+    return {"task": task, "image_id": image, "selected": [], "none": True}
+
+
+def _submissions(store) -> int:
+    with store.engine.connect() as conn:
+        return conn.execute(text("SELECT COUNT(*) FROM submissions")).scalar()
+
+
+def test_a_vote_needs_the_voters_own_live_lease(browser, store):
+    alice, bob = browser("alice"), browser("bob")
+    job = alice.next_job()
+    mine = (job["task"]["number"], job["image"]["id"])
+    with store.engine.connect() as conn:
+        never_leased = tuple(
+            conn.execute(
+                text("SELECT task, image_id FROM items WHERE NOT (task = :t AND image_id = :i) LIMIT 1"),
+                {"t": mine[0], "i": mine[1]},
+            ).one()
+        )
+    for key in (never_leased, mine):  # an item nobody leased to bob, and alice's item
+        response = bob.post_json("/api/submit", _payload(*key))
+        assert response.status_code == 409 and "not leased to you" in response.get_json()["error"]
+    assert _submissions(store) == 0
+    assert alice.post_json("/api/submit", _payload(*mine)).status_code == 200  # under her lease
+    edit = {**_payload(*mine), "selected": [o["id"] for o in job["objects"] if not o["crowd"]][:1], "none": False}
+    assert alice.post_json("/api/submit", edit).status_code == 200  # her lease is gone: an edit of her own vote
+    assert _submissions(store) == 1
+
+
+def test_an_expired_lease_is_refused_and_goes_back_to_the_queue(store):
+    alice, bob = store.add_annotators(2, prefix="late")
+    now = 1_000_000.0
+    item = store.next_job(alice.id, now=now)
+    later = now + store.lease_seconds + 1
+    assert store.next_job(bob.id, now=later) == item  # the queue gave the place to bob
+    with pytest.raises(Exception, match="not leased to you"):
+        store.submit(alice.id, item.task, item.image_id, [], True, now=later)
+    assert store.submit(bob.id, item.task, item.image_id, [], True, now=later)["none"] is True
+
+
+def _cookie(b: Browser) -> str:
+    return b.client.get_cookie("session").value
+
+
+def _replay(b: Browser, cookie: str):
+    b.client.set_cookie("session", cookie)
+    return b.client.post("/api/next", json={}, headers={"X-CSRFToken": b.token})
+
+
+def test_logout_ends_the_session_on_the_server(browser):
+    alice = browser("alice")
+    saved = _cookie(alice)
+    assert _replay(alice, saved).status_code == 200
+    assert alice.client.post("/logout", data={"csrf_token": alice.token}).status_code == 302
+    response = _replay(alice, saved)  # the cookie saved before logout no longer gets jobs
+    assert response.status_code == 401 and response.get_json()["error"] == "session expired"
+    assert alice.client.get("/jobs").status_code == 302
+
+
+def test_a_password_change_and_a_revocation_end_every_session(browser, store, capsys, monkeypatch, tmp_path):
+    laptop, phone = browser("alice"), browser("alice")
+    saved = _cookie(laptop), _cookie(phone)
+    monkeypatch.setattr("sys.stdin", io.StringIO("a brand new password\n"))
+    main(["annotate", "set-password", "--db", str(tmp_path / "campaign.db"), "alice", "--password-stdin"])
+    assert "sessions have ended" in capsys.readouterr().out
+    assert _replay(laptop, saved[0]).status_code == 401 and _replay(phone, saved[1]).status_code == 401
+    assert browser().login("alice").status_code == 401  # the old password is gone
+    again = browser()
+    assert again.login("alice", "a brand new password").status_code == 302
+    bob = browser("bob")
+    assert store.revoke_sessions(store.authenticate("bob", PASSWORD).id) == 1  # what suspension calls
+    assert bob.post_json("/api/next").status_code == 401
+    assert again.post_json("/api/next").status_code == 200
+
+
+def test_sessions_end_after_idle_time_and_after_their_lifetime(store):
+    alice = store.authenticate("alice", PASSWORD)
+    idle, life = store.session_idle_seconds, store.session_lifetime_seconds
+    assert (idle, life) == (8 * 3600, 24 * 3600)
+    t0 = 1_000_000.0
+    token = store.start_session(alice.id, now=t0)
+    assert store.session_user(token, now=t0 + idle - 1) == alice  # in use: the idle clock starts again
+    assert store.session_user(token, now=t0 + 2 * idle - 2) == alice
+    assert store.session_user(token, now=t0 + 2 * idle - 2 + idle) is None  # idle for 8 h
+    kept = store.start_session(alice.id, now=t0)
+    for hour in range(1, 24):
+        assert store.session_user(kept, now=t0 + hour * 3600) == alice
+    assert store.session_user(kept, now=t0 + life) is None  # used every hour, still over after 24 h
+    assert store.session_user("no such token", now=t0) is None
+
+
+def test_the_cookie_is_secure_when_served_over_tls(tmp_path, store, monkeypatch):
+    monkeypatch.setenv("COCOTASKS_SECURE_COOKIES", "1")
+    app = create_app({"DATABASE_URL": str(tmp_path / "campaign.db"), "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path)})
+    b = Browser(app.test_client())
+    token = b.page_token("/login")
+    response = b.client.post("/login", data={"name": "alice", "password": PASSWORD, "csrf_token": token})
+    assert "Secure" in response.headers["Set-Cookie"] and "HttpOnly" in response.headers["Set-Cookie"]
+
+
+def _attempt(b: Browser, name: str, password: str, address: str, forwarded: str | None = None):
+    token = b.page_token("/login")
+    headers = {"X-Forwarded-For": forwarded} if forwarded else {}
+    return b.client.post(
+        "/login",
+        data={"name": name, "password": password, "csrf_token": token},
+        environ_base={"REMOTE_ADDR": address},
+        headers=headers,
+    )
+
+
+def test_ten_failures_for_one_account_lock_it_for_fifteen_minutes(browser, store):
+    b = browser()
+    for n in range(MAX_FAILURES):
+        assert _attempt(b, "alice", "wrong password", f"10.0.0.{n}").status_code == 401
+    locked = _attempt(b, "alice", PASSWORD, "10.0.1.1")  # the right password, from a new address
+    assert locked.status_code == 429 and 0 < int(locked.headers["Retry-After"]) <= WINDOW_SECONDS
+    assert _attempt(b, "bob", PASSWORD, "10.0.1.2").status_code == 302  # other accounts are not locked
+    assert store.login_retry_after("alice", "10.9.9.9") is not None
+    with store.engine.begin() as conn:  # 15 minutes later
+        conn.execute(text("UPDATE login_failures SET at = at - :w"), {"w": WINDOW_SECONDS})
+    assert _attempt(browser(), "alice", PASSWORD, "10.0.1.1").status_code == 302
+
+
+def test_ten_failures_from_one_address_lock_it(browser, store):
+    b = browser()
+    for n in range(MAX_FAILURES):
+        assert _attempt(b, f"nobody{n}", "wrong password", "10.0.0.7").status_code == 401
+    assert _attempt(b, "alice", PASSWORD, "10.0.0.7").status_code == 429
+    assert _attempt(b, "alice", PASSWORD, "10.0.0.8").status_code == 302
+
+
+def test_behind_a_proxy_the_forwarded_address_is_throttled(tmp_path, store):
+    app = create_app(
+        {"DATABASE_URL": str(tmp_path / "campaign.db"), "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path),
+         "TRUSTED_PROXIES": 1}
+    )
+    b = Browser(app.test_client())
+    for n in range(MAX_FAILURES):
+        assert _attempt(b, f"nobody{n}", "wrong", "127.0.0.1", forwarded="203.0.113.9").status_code == 401
+    assert _attempt(b, "alice", PASSWORD, "127.0.0.1", forwarded="203.0.113.9").status_code == 429
+    assert _attempt(b, "alice", PASSWORD, "127.0.0.1", forwarded="203.0.113.10").status_code == 302
