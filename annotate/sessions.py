@@ -49,14 +49,14 @@ class Sessions:
         return token
 
     def session_user(self, token: str, now: float | None = None) -> User | None:
-        """The user of a live session (its last use recorded), or None: unknown, ended, idle or too old."""
+        """The user of a live session (its last use recorded), or None: unknown, ended, idle, too old, suspended."""
         now = time.time() if now is None else now
         key = _key(token)
         with read_tx(self.engine) as conn:
             row = conn.execute(
                 sql(
                     "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
-                    "JOIN users u ON u.id = s.user_id WHERE s.id = :k"
+                    "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended = 0"
                 ),
                 {"k": key},
             ).first()

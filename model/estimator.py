@@ -1,13 +1,16 @@
-"""The estimator every model answers to: ``fit(train_data) -> self``, ``predict_proba(data)``.
+"""The GGNN as an estimator of core's contract (:mod:`cocotasks.estimator`): ``fit``, ``predict_results``.
 
 ``GGNNEstimator(model=GGNNConfig(...), training=TrainConfig(...), seed=0)`` covers the GGNN, its
 ablations and the classifier and ranker baselines (see ``cocotasks.model.presets``). Learned state:
 ``modules_`` (one network, or one per task when ``model.joint`` is False), ``tasks_``,
 ``feature_dim_``, ``history_`` (mean training loss per epoch, per network), ``epochs_done_``.
-``predict_proba`` returns ``(n_objects, len(data.tasks))`` scores for the tasks of ``data``:
+``predict_scores`` returns ``(n_objects, len(data.tasks))`` scores for the tasks of ``data``:
 probabilities, fused with the auxiliary head when ``model.fusion``; for ``loss = "pairwise"`` the
-ranker's score 1 − (rank − 1) / n within each image. Detection scores are not multiplied in here
-(the prediction writer does that).
+ranker's score c = 1 − (r − 1) / n (paper §5): the image's candidates with detection score ≥ 0.1
+are ranked (rank r, n of them), the others score 0. Detection scores are not multiplied in here:
+``predict_results`` multiplies the probabilities by them, and leaves the ranker's c as it is
+(``scores_are_final``). With ``warm_start=True``, ``fit`` continues a fitted estimator (e.g. one
+restored with :meth:`GGNNEstimator.load_state_dict`) for the epochs it has left.
 """
 
 from __future__ import annotations
@@ -21,10 +24,12 @@ import torch
 from torch import nn
 
 from cocotasks.errors import CocoTasksError
+from cocotasks.estimator import CandidateScorer
 from cocotasks.model.data import Batch, iter_batches
 from cocotasks.model.ggnn import GGNN, GGNNConfig
+from cocotasks.model.ranker_pairs import Pairs, iter_pair_batches, pair_steps, preference_pairs, twice
 from cocotasks.model.train import TrainConfig, make_optimizer, train_epoch
-from cocotasks.split import SplitData
+from cocotasks.split import PREFILTER_MIN_SCORE, SplitData
 
 if TYPE_CHECKING:
     from cocotasks.model.finetune import FinetuneConfig
@@ -33,36 +38,52 @@ STATE_FORMAT = "cocotasks-ggnn/1"
 PREDICT_IMAGES_PER_BATCH = 256
 
 
+def graph_inputs(module: nn.Module, batch: Batch) -> tuple:
+    """The arguments of a :class:`GGNN` for a batch of cached features (or boxes, or nothing, per its config)."""
+    visual = {"phi": batch.phi, "box": batch.boxes, "none": None}[module.config.visual_input]
+    return visual, batch.classes, batch.scores, batch.segments, batch.n_images
+
+
 def forward_features(module: nn.Module, batch: Batch) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Run a :class:`GGNN` on a batch of cached features (or boxes, or nothing, per its config)."""
-    visual = {"phi": batch.phi, "box": batch.boxes, "none": None}[module.config.visual_input]
-    return module(visual, batch.classes, batch.scores, batch.segments, batch.n_images)
+    return module(*graph_inputs(module, batch))
 
 
-def rank_scores(values: np.ndarray, image_index: np.ndarray) -> np.ndarray:
-    """Per image and column: 1 − (rank − 1) / n, rank 1 = the highest value, n = objects in the image."""
-    out = np.empty_like(values, dtype=np.float32)
-    counts = np.bincount(image_index)
-    n = counts[image_index]
+def rank_scores(values: np.ndarray, image_index: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
+    """Per image and column: 1 − (r − 1) / n over the kept objects (rank r = 1 the highest value,
+    n = kept objects in the image); objects not kept score 0."""
+    keep = np.ones(len(values), dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
+    out = np.zeros(values.shape, dtype=np.float32)
+    rows = np.flatnonzero(keep)
+    index = image_index[rows]
+    counts = np.bincount(index, minlength=int(image_index.max(initial=-1)) + 1)
+    n = counts[index]
     for col in range(values.shape[1]):
-        order = np.lexsort((-values[:, col], image_index))
-        first = (np.cumsum(counts) - counts)[image_index[order]]
+        order = np.lexsort((-values[rows, col], index))
+        first = (np.cumsum(counts) - counts)[index[order]]
         ranks = np.arange(len(order)) - first + 1
-        out[order, col] = 1.0 - (ranks - 1) / n[order]
+        out[rows[order], col] = 1.0 - (ranks - 1) / n[order]
     return out
 
 
-class GGNNEstimator:
+class GGNNEstimator(CandidateScorer):
     """The GGNN (or an ablation, or the classifier / ranker baselines) as a scikit-learn-style estimator."""
 
+    @property
+    def scores_are_final(self) -> bool:
+        """The ranker's c is the final confidence; probabilities are multiplied by the detection score."""
+        return self.model.loss == "pairwise"
+
     def __init__(self, model: GGNNConfig | None = None, training: TrainConfig | None = None, seed: int = 0,
-                 device: str = "cpu", finetune: FinetuneConfig | None = None, progress: bool = False) -> None:
+                 device: str = "cpu", finetune: FinetuneConfig | None = None, progress: bool = False,
+                 warm_start: bool = False) -> None:
         self.model = model or GGNNConfig()
         self.training = training or TrainConfig()
         self.seed = seed
         self.device = device
         self.finetune = finetune
         self.progress = progress
+        self.warm_start = warm_start
 
     # -- building -------------------------------------------------------------------------------
     def _build(self, tasks: tuple[int, ...], feature_dim: int | None) -> None:
@@ -99,22 +120,31 @@ class GGNNEstimator:
         return iter_crop_batches(data, self.finetune, images_per_batch, shuffle=train, seed=seed,
                                  max_objects_per_image=cap)
 
+    def _pair_batches(self, data: SplitData, pairs: Pairs, seed: int) -> Iterator[Batch]:
+        if self.finetune is None:
+            return iter_pair_batches(data, pairs, self.training.pairs_per_step, seed)
+        from cocotasks.model.finetune import iter_crop_pair_batches
+
+        return iter_crop_pair_batches(data, pairs, self.finetune, self.training.pairs_per_step, seed)
+
     def _check_data(self, data: SplitData) -> None:
         if self.model.visual_input == "phi" and self.finetune is None and data.features is None:
             raise CocoTasksError("visual_input = 'phi' needs features: load the split with a feature file")
         if self.finetune is not None and data.image_paths is None:
             raise CocoTasksError("fine-tuning needs the images: load the split with an images directory")
+        if self.model.loss == "pairwise" and self.training.clip == "per-image":
+            raise CocoTasksError("training.clip = 'per-image' clips images; the ranker's steps are pairs "
+                                 "(use clip = 'step')")
 
     # -- the contract ---------------------------------------------------------------------------
-    def fit(self, train_data: SplitData, *, callback: Callable[[GGNNEstimator], None] | None = None,
-            resume: dict | None = None) -> GGNNEstimator:
-        """Train for ``training.epochs`` epochs (or the epochs left after ``resume``, a :meth:`state_dict`).
+    def fit(self, train_data: SplitData, *,
+            callback: Callable[[GGNNEstimator], None] | None = None) -> GGNNEstimator:
+        """Train for ``training.epochs`` epochs (with ``warm_start`` and a fitted estimator: the epochs left).
 
         ``callback(self)`` runs after every epoch (the train command saves a checkpoint there).
         """
         self._check_data(train_data)
-        if resume is not None:
-            self.load_state_dict(resume)
+        if self.warm_start and hasattr(self, "modules_"):
             if self.tasks_ != train_data.tasks or self.feature_dim_ != train_data.feature_dim:
                 raise CocoTasksError(f"cannot resume: the saved model has tasks {list(self.tasks_)} and "
                                      f"{self.feature_dim_}-d features, the data {list(train_data.tasks)} and "
@@ -123,16 +153,23 @@ class GGNNEstimator:
             self._build(train_data.tasks, train_data.feature_dim)
         forward = self._forward()
         parts = [train_data.select_tasks(list(g)) for g in self.task_groups_]
+        pairs = None
+        if self.model.loss == "pairwise":
+            pairs, forward = [preference_pairs(p) for p in parts], twice(forward)
         step = self.training.images_per_step
         for epoch in range(self.epochs_done_, self.training.epochs):
             losses = []
             for k, (module, optimizer, part) in enumerate(zip(self.modules_, self.optimizers_, parts, strict=True)):
                 seed = self.seed * 1_000_003 + epoch * 1009 + k
                 torch.manual_seed(seed)
-                batches = self._batches(part, step, train=True, seed=seed)
+                if pairs is None:
+                    batches, total = self._batches(part, step, train=True, seed=seed), -(-part.n_images // step)
+                else:
+                    batches = self._pair_batches(part, pairs[k], seed)
+                    total = pair_steps(pairs[k], self.training.pairs_per_step)
                 losses.append(train_epoch(module, optimizer, batches, forward, self.model.loss, self.training,
-                                          epoch, self.device, total=-(-part.n_images // step),
-                                          progress=self.progress, desc=f"tasks {self.task_groups_[k]}"))
+                                          epoch, self.device, total=total, progress=self.progress,
+                                          desc=f"tasks {self.task_groups_[k]}"))
             self.history_.append(losses)
             self.epochs_done_ = epoch + 1
             if callback is not None:
@@ -140,7 +177,7 @@ class GGNNEstimator:
         return self
 
     @torch.no_grad()
-    def predict_proba(self, data: SplitData) -> np.ndarray:
+    def predict_scores(self, data: SplitData) -> np.ndarray:
         """Scores ``(n_objects, len(data.tasks))`` for the tasks of ``data`` (all learned by ``fit``)."""
         if not hasattr(self, "modules_"):
             raise CocoTasksError("the estimator is not fitted yet")
@@ -165,8 +202,34 @@ class GGNNEstimator:
                 learned[rows, column:column + len(group)] = values.cpu().numpy()
             column += len(group)
         if self.model.loss == "pairwise":
-            learned = rank_scores(learned, data.image_index)
+            learned = rank_scores(learned, data.image_index, keep=data.scores >= PREFILTER_MIN_SCORE)
         return learned[:, [self.tasks_.index(t) for t in data.tasks]]
+
+    @torch.no_grad()
+    def node_states(self, data: SplitData, task: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """h⁰ and hᵀ of every object of ``data``, two ``(n_objects, hidden)`` arrays (see :meth:`GGNN.node_states`).
+
+        They come from the network that scores ``task``: the one joint network when ``model.joint``
+        (``task`` may be None), else that task's own. Needs a model on cached features (not fine-tuned).
+        """
+        if not hasattr(self, "modules_"):
+            raise CocoTasksError("the estimator is not fitted yet")
+        if self.finetune is not None:
+            raise CocoTasksError("node states need a model on cached features; this one fine-tuned its backbone")
+        groups = [k for k, g in enumerate(self.task_groups_) if task is None or task in g]
+        if not groups or (task is None and len(groups) > 1):
+            raise CocoTasksError(f"the model has no network for task {task}" if task is not None
+                                 else "the model has one network per task: name the task")
+        self._check_data(data)
+        module = self.modules_[groups[0]]
+        module.eval()
+        h0 = np.zeros((data.n_objects, self.model.hidden), dtype=np.float32)
+        hT = np.zeros_like(h0)
+        for batch in self._batches(data, PREDICT_IMAGES_PER_BATCH, train=False, seed=0):
+            rows = batch.rows.numpy()
+            first, last = module.node_states(*graph_inputs(module, batch.to(self.device)))
+            h0[rows], hT[rows] = first.cpu().numpy(), last.cpu().numpy()
+        return h0, hT
 
     # -- state ----------------------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -194,14 +257,14 @@ class GGNNEstimator:
         self.epochs_done_ = int(state["epochs_done"])
 
     @classmethod
-    def from_state_dict(cls, state: dict, device: str = "cpu") -> GGNNEstimator:
-        """Rebuild a fitted estimator from :meth:`state_dict` output."""
+    def from_state_dict(cls, state: dict, device: str = "cpu", warm_start: bool = False) -> GGNNEstimator:
+        """Rebuild a fitted estimator from :meth:`state_dict` output (``warm_start``: to train it on)."""
         finetune = None
         if state.get("finetune") is not None:
             from cocotasks.model.finetune import FinetuneConfig
 
             finetune = FinetuneConfig.from_dict(state["finetune"])
         estimator = cls(GGNNConfig.from_dict(state["model"]), TrainConfig.from_dict(state["training"]),
-                        seed=int(state["seed"]), device=device, finetune=finetune)
+                        seed=int(state["seed"]), device=device, finetune=finetune, warm_start=warm_start)
         estimator.load_state_dict(state)
         return estimator
