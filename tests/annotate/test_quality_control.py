@@ -46,8 +46,9 @@ def test_a_suspended_annotators_items_are_served_again(store, tmp_path):
         _work(store, user, lambda ids: ids[1:2])
     late = store.add_user("late", "annotator")
     assert store.next_job(late.id) is None  # every item has its 5
+    session = store.start_session(eve.id)
     assert set_suspended(store.engine, "eve", True) == 12
-    assert store.authenticate("eve", PASSWORD) is None and store.user(eve.id) is None
+    assert store.authenticate("eve", PASSWORD) is None and store.session_user(session) is None
     assert _votes_per_item(store) == [4] * 12
     assert len(_work(store, late, lambda ids: ids[2:3])) == 12  # every one of eve's items, re-served
     assert _votes_per_item(store) == [5] * 12
@@ -179,8 +180,10 @@ def test_a_version_1_campaign_is_upgraded_in_place(tmp_path, campaign_template):
         conn.execute("ALTER TABLE users DROP COLUMN suspended")
         conn.execute("ALTER TABLE items DROP COLUMN extra")
         conn.execute("DROP TABLE gold_answers")
+        conn.execute("DROP TABLE sessions")
+        conn.execute("DROP TABLE login_failures")
         conn.execute("UPDATE settings SET value = '1' WHERE key = 'schema_version'")
-    with pytest.raises(CocoTasksError, match="schema version 1, this cocotasks needs 2"):
+    with pytest.raises(CocoTasksError, match="schema version 1, this cocotasks needs 3"):
         Store.open(str(path))
     upgraded = Store.create(str(path))
     assert _votes_per_item(upgraded) == [0] * 12 and upgraded.authenticate("alice", PASSWORD) is not None
