@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import secrets
 import sys
 from pathlib import Path
@@ -218,7 +217,7 @@ def users(db_url: str) -> None:
     help="gunicorn worker processes [default: 1 for SQLite, whose writes queue in one process; "
     "one per CPU core otherwise].",
 )
-@click.option("--threads", default=8, show_default=True, type=int, help="Threads per worker.")
+@click.option("--threads", default=None, type=int, help="Threads per worker [default: measured, see the README].")
 @click.option(
     "--instance",
     type=click.Path(path_type=Path),
@@ -258,7 +257,7 @@ def serve(
     host: str,
     port: int,
     workers: int | None,
-    threads: int,
+    threads: int | None,
     instance: Path | None,
     lease_seconds: float,
     secure_cookies: bool,
@@ -269,11 +268,12 @@ def serve(
     """Serve the annotation app (gunicorn; never in debug mode) on a database it can write."""
     from cocotasks.annotate.app import create_app
     from cocotasks.annotate.context import STORE_KEY
-    from cocotasks.annotate.db import database_url
     from cocotasks.annotate.serve import serve as run_server
+    from cocotasks.annotate.serve import serve_shape
 
-    if workers is None:
-        workers = 1 if database_url(db_url).startswith("sqlite") else max(2, os.cpu_count() or 2)
+    if (workers is not None and workers < 1) or (threads is not None and threads < 1):
+        raise CocoTasksError("--workers and --threads must be at least 1")
+    workers, threads = serve_shape(db_url, workers, threads)
 
     config: dict = {"DATABASE_URL": db_url, "LEASE_SECONDS": lease_seconds}
     if proxies is not None:
@@ -282,8 +282,6 @@ def serve(
         config["SESSION_COOKIE_SECURE"] = True
     if instance is not None:
         config["INSTANCE_PATH"] = str(instance)
-    if workers < 1 or threads < 1:
-        raise CocoTasksError("--workers and --threads must be at least 1")
     if dev:
         try:
             create_app(config).extensions[STORE_KEY].close()

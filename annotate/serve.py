@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -10,6 +11,11 @@ from gunicorn.app.base import BaseApplication
 
 from cocotasks.annotate.app import create_app
 from cocotasks.annotate.context import STORE_KEY
+from cocotasks.annotate.db import database_url
+
+# default gunicorn shapes, chosen from benchmarks/bench_annotate.py's sweep (see the README)
+SQLITE_SHAPE = (1, 8)  # one worker: SQLite's writes queue in one process
+THREADS_PER_WORKER = 8
 
 
 class AnnotationServer(BaseApplication):
@@ -26,6 +32,18 @@ class AnnotationServer(BaseApplication):
 
     def load(self):
         return create_app(self.app_config)
+
+
+def serve_shape(db_url: str, workers: int | None = None, threads: int | None = None) -> tuple[int, int]:
+    """(workers, threads) to serve ``db_url`` with: those given, else the measured defaults for its database.
+
+    SQLite: one worker; PostgreSQL: one worker per CPU core (at least 2).
+    """
+    if database_url(db_url).startswith("sqlite"):
+        shape = SQLITE_SHAPE
+    else:
+        shape = (max(2, os.cpu_count() or 2), THREADS_PER_WORKER)
+    return workers or shape[0], threads or shape[1]
 
 
 def serve(

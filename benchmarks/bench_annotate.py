@@ -7,8 +7,17 @@ database holds exactly what the clients sent (nothing lost or duplicated; some s
 on purpose), and the export equals a majority computed here from the clients' own records.
 Printed: p50/p95 latency of next-job and submit, submits per second, against the 50 ms p95 target.
 
+In the same run, for every gunicorn shape of ``--configs`` (workers × threads), the framework floor:
+a trivial Flask endpoint (``floor_app.py``) under the same gunicorn settings, hit by the same client
+processes with as many requests as the campaign took; the sweep table puts the annotation server's
+requests per second beside the floor's (goal: at least half). The latency table shows each backend
+under the shape ``cocotasks annotate serve`` picks by default. ``--servers 2`` runs two gunicorn
+instances (distinct ports, no control socket) against the one database, annotators spread over both;
+the invariants are checked the same way. The server's CPU time per job gives how many annotators at
+the run's pace one core serves.
+
     python benchmarks/bench_annotate.py [--annotators 32] [--images 60] [--tasks 4] [--backends sqlite,postgres]
-                                        [--think-ms 0] [--time-limit 180]
+                                        [--think-ms 0] [--time-limit 180] [--configs 1x4,1x8,2x8] [--servers 1]
 
 ``--think-ms 0`` (the default) sends requests back to back: a saturation test whose latency is
 queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotator.
@@ -17,31 +26,45 @@ queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotat
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import json
 import multiprocessing
 import multiprocessing.synchronize
+import os
 import random
 import sys
 import tempfile
 import threading
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from sqlalchemy import text
+from tqdm import tqdm
+from werkzeug.security import generate_password_hash
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cocotasks.annotate.export import export_campaign  # noqa: E402
+from cocotasks.annotate.serve import serve_shape  # noqa: E402
 from cocotasks.annotate.store import Store  # noqa: E402
 from cocotasks.io.task_files import read_task_file  # noqa: E402
-from tests.annotate.live import Client, gunicorn  # noqa: E402
+from tests.annotate.live import Client, gunicorn_server  # noqa: E402
 from tests.annotate.pg import fresh_database, postgres_available, postgres_server  # noqa: E402
 from tests.annotate.world import make_world  # noqa: E402
 
 PASSWORD = "benchmark password"
 TARGET_P95_MS = 50.0
+SWEEP = ((1, 8), (1, 16), (2, 8))  # gunicorn workers × threads tried by default
+
+
+@functools.cache
+def password_hash() -> str:
+    """The stored hash of :data:`PASSWORD`, made once."""
+    return generate_password_hash(PASSWORD)
 
 
 def choose(rng: random.Random, job: dict) -> list[int]:
@@ -101,8 +124,29 @@ def annotate_loop(
         log["sent"].append((name, payload["task"], payload["image_id"], sorted(chosen)))
 
 
-def client_process(
+def floor_loop(
     port: int,
+    name: str,
+    seed: int,
+    start: threading.Barrier,
+    deadline: float,
+    max_requests: int,
+    think: float,
+    log: dict,
+) -> None:
+    """The same client against the floor app: ``max_requests`` back-to-back JSON posts, no login."""
+    client = Client(port)
+    start.wait()
+    for _ in range(max_requests):
+        status, body, seconds = client.post_json("/api/next", {})
+        if status != 200:
+            raise RuntimeError(f"{name}: the floor answered HTTP {status}: {body}")
+        log["next"].append(seconds)
+
+
+def client_process(
+    loop: Callable,
+    ports: list[int],
     annotators: list[tuple[int, str]],
     start: multiprocessing.synchronize.Barrier,
     deadline: float,
@@ -110,12 +154,15 @@ def client_process(
     think: float,
     results: multiprocessing.Queue,
 ) -> None:
-    """One process of simulated browsers, a thread each; puts its log (latencies, what was sent) on ``results``."""
+    """One process of simulated browsers, a thread each, annotator n on ``ports[n % len(ports)]``.
+
+    ``loop``: :func:`annotate_loop` or :func:`floor_loop`. Puts its log (latencies, what was sent) on ``results``.
+    """
     log: dict[str, list] = {"next": [], "submit": [], "sent": [], "finished": [], "errors": []}
 
     def guarded(seed: int, name: str) -> None:
         try:
-            annotate_loop(port, name, seed, start, deadline, max_requests, think, log)
+            loop(ports[seed % len(ports)], name, seed, start, deadline, max_requests, think, log)
         except BaseException as exc:  # reported by the parent
             log["errors"].append(f"{name}: {exc!r}")
 
@@ -127,10 +174,24 @@ def client_process(
     results.put(log)
 
 
-def server_times(access_log: Path) -> dict[str, np.ndarray]:
-    """Milliseconds the server spent per request (gunicorn's %(D)s), per API endpoint."""
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` and its children so far (gunicorn's master and workers)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # the process ended meanwhile
+            continue
+        if int(stat.parent.name) == pid or int(fields[1]) == pid:
+            total += (int(fields[11]) + int(fields[12])) / tick
+    return total
+
+
+def server_times(workdir: Path) -> dict[str, np.ndarray]:
+    """Milliseconds the servers spent per request (gunicorn's %(D)s), per API endpoint."""
     times: dict[str, list[float]] = defaultdict(list)
-    for line in access_log.read_text().splitlines():
+    for line in _access_lines(workdir):
         method, path, _status, micros = line.split()
         if method == "POST" and path in ("/api/next", "/api/submit"):
             times[path.rsplit("/", 1)[1]].append(int(micros) / 1000)
@@ -147,27 +208,57 @@ def independent_majority(sent: list, instances: dict, min_votes: int) -> dict[tu
     return {(t, a["id"]): int(yes[(t, a["id"])] >= min_votes) for t in tasks for a in instances["annotations"]}
 
 
-def run_backend(name: str, db_url: str, world: Path, workdir: Path, args: argparse.Namespace) -> dict:
+def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple[int, int], args) -> dict:
+    """The floor, then the campaign on a fresh database, both under gunicorn ``shape`` (workers, threads)."""
     store = Store.create(db_url)
     store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
     names = [f"annotator{n:02d}" for n in range(1, args.annotators + 1)]
     for user in names:
-        store.add_user(user, "annotator", PASSWORD)
-    workers, threads = (
-        (args.sqlite_workers, args.sqlite_threads) if name == "sqlite" else (args.pg_workers, args.pg_threads)
-    )
+        store.add_user(user, "annotator", None)
+    with store.engine.begin() as conn:  # one hash for all: hashing costs ~0.5 s a user on this machine
+        conn.execute(text("UPDATE users SET password_hash = :h"), {"h": password_hash()})
     items = _count_items(store)
-    with gunicorn(db_url, workdir, workers, threads) as port:
-        logs, wall = run_clients(port, names, items, args)
+    k = store.annotators_per_item
+    with servers(db_url, workdir / "campaign", shape, args.servers) as (ports, pids):
+        cpu_before = sum(cpu_seconds(pid) for pid in pids)
+        logs, wall = run_clients(annotate_loop, ports, names, 4 * items + 10, args)
+        cpu = sum(cpu_seconds(pid) for pid in pids) - cpu_before
     log = {key: [v for part in logs for v in part[key]] for key in ("next", "submit", "sent", "finished", "errors")}
     if log["errors"]:
         raise RuntimeError(f"{name}: {len(log['errors'])} client errors, first: {log['errors'][0]}")
-    k = store.annotators_per_item
     check_invariants(store, log["sent"], k, items)
+    check_export(store, log["sent"], world, workdir, items, name)
+    store.close()
+    requests = sum(line.startswith("POST /api/") for line in _access_lines(workdir / "campaign"))
+    floor = run_floor(workdir / "floor", shape, names, requests, args)
+    ms = {endpoint: np.array(log[endpoint]) * 1000 for endpoint in ("next", "submit")}
+    served = server_times(workdir / "campaign")
+    return {
+        "backend": name if args.servers == 1 else f"{name}×{args.servers}",
+        "shape": shape,
+        "items": items,
+        "submits": len(log["sent"]),
+        "wall_s": wall,
+        "submits_per_s": len(log["sent"]) / wall,
+        "requests_per_s": requests / wall,
+        "floor_per_s": floor,
+        "cpu_ms_per_job": 1000 * cpu / len(log["sent"]),
+        "cycle_s": wall * args.annotators / len(log["sent"]),
+        "finished_clients": len(log["finished"]),
+        **{f"{e}_p50_ms": float(np.percentile(v, 50)) for e, v in ms.items()},
+        **{f"{e}_p95_ms": float(np.percentile(v, 95)) for e, v in ms.items()},
+        **{f"{e}_server_p95_ms": float(np.percentile(v, 95)) for e, v in served.items()},
+        **{f"{e}_server_p50_ms": float(np.percentile(v, 50)) for e, v in served.items()},
+        "server": f"{args.servers} × gunicorn {shape[0]} workers × {shape[1]} threads",
+    }
+
+
+def check_export(store: Store, sent: list, world: Path, workdir: Path, items: int, name: str) -> None:
+    """The export equals a majority computed here from the clients' own records."""
     out = workdir / "export"
     export_campaign(store, out)
     instances = json.loads((world / "instances.json").read_text())
-    expected = independent_majority(log["sent"], instances, 3)
+    expected = independent_majority(sent, instances, 3)
     exported = {}
     for path in out.glob("task_*_*.json"):
         task = int(path.name.split("_")[1])
@@ -175,26 +266,39 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, args: argpar
             exported[(task, ann["id"])] = ann["category_id"]
     if exported != {key: v for key, v in expected.items() if key in exported} or len(exported) != 5 * items:
         raise RuntimeError(f"{name}: the export differs from the independent majority")
-    store.close()
-    ms = {endpoint: np.array(log[endpoint]) * 1000 for endpoint in ("next", "submit")}
-    served = server_times(workdir / "access.log")
-    return {
-        "backend": name,
-        "items": items,
-        "submits": len(log["sent"]),
-        "wall_s": wall,
-        "submits_per_s": len(log["sent"]) / wall,
-        "finished_clients": len(log["finished"]),
-        **{f"{e}_p50_ms": float(np.percentile(v, 50)) for e, v in ms.items()},
-        **{f"{e}_p95_ms": float(np.percentile(v, 95)) for e, v in ms.items()},
-        **{f"{e}_server_p95_ms": float(np.percentile(v, 95)) for e, v in served.items()},
-        **{f"{e}_server_p50_ms": float(np.percentile(v, 50)) for e, v in served.items()},
-        "server": f"gunicorn {workers} workers × {threads} threads",
-    }
 
 
-def run_clients(port: int, names: list[str], items: int, args: argparse.Namespace) -> tuple[list[dict], float]:
-    """Simulated browsers against the server on ``port``; their logs and the campaign's wall time."""
+@contextlib.contextmanager
+def servers(db_url: str, workdir: Path, shape: tuple[int, int], count: int, floor: bool = False):
+    """``count`` gunicorn instances of the app (or of the floor app) on distinct ports; yields (ports, pids)."""
+    app = {"app": "floor_app:app", "pythonpath": Path(__file__).parent} if floor else {}
+    with contextlib.ExitStack() as stack:
+        running = []
+        for n in range(count):
+            folder = workdir / f"server{n + 1}"
+            folder.mkdir(parents=True)
+            running.append(stack.enter_context(gunicorn_server(db_url, folder, *shape, **app)))
+        yield [s.port for s in running], [s.process.pid for s in running]
+
+
+def run_floor(workdir: Path, shape: tuple[int, int], names: list[str], requests: int, args) -> float:
+    """Requests per second of the floor app under the same gunicorn shape and clients, ``requests`` in all."""
+    with servers("unused://", workdir, shape, args.servers, floor=True) as (ports, _):
+        logs, wall = run_clients(floor_loop, ports, names, -(-requests // len(names)), args)
+    errors = [e for part in logs for e in part["errors"]]
+    if errors:
+        raise RuntimeError(f"floor: {len(errors)} client errors, first: {errors[0]}")
+    return sum(len(part["next"]) for part in logs) / wall
+
+
+def _access_lines(workdir: Path) -> list[str]:
+    return [line for log in sorted(workdir.glob("server*/access.log")) for line in log.read_text().splitlines()]
+
+
+def run_clients(
+    loop: Callable, ports: list[int], names: list[str], max_requests: int, args
+) -> tuple[list[dict], float]:
+    """Simulated browsers running ``loop`` against the servers on ``ports``; their logs and the wall time."""
     deadline = time.monotonic() + args.time_limit  # the login phase counts against the limit too
     # the simulated browsers run in several processes, so that client-side Python does not queue
     # every response behind one interpreter lock
@@ -205,7 +309,7 @@ def run_clients(port: int, names: list[str], items: int, args: argparse.Namespac
     clients = [
         context.Process(
             target=client_process,
-            args=(port, group, barrier, deadline, 4 * items + 10, args.think_ms / 1000, results),
+            args=(loop, ports, group, barrier, deadline, max_requests, args.think_ms / 1000, results),
         )
         for group in groups
         if group
@@ -239,12 +343,23 @@ def check_invariants(store: Store, sent: list, k: int, items: int) -> None:
         raise RuntimeError("the stored submissions differ from what the clients sent")
 
 
+def parse_shapes(value: str) -> list[tuple[int, int]]:
+    """``"1x8,2x8"`` → [(1, 8), (2, 8)]: gunicorn workers × threads."""
+    try:
+        shapes = [tuple(int(n) for n in part.lower().split("x")) for part in value.split(",")]
+    except ValueError:
+        shapes = []
+    if not shapes or any(len(s) != 2 or min(s) < 1 for s in shapes):
+        raise argparse.ArgumentTypeError(f"expected WORKERSxTHREADS[,...], e.g. 1x8,2x8; got {value!r}")
+    return shapes
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--annotators", type=int, default=32)
     parser.add_argument("--images", type=int, default=60)
     parser.add_argument("--tasks", type=int, default=4, help="tasks per image (items = images × tasks)")
-    parser.add_argument("--time-limit", type=float, default=180.0, help="seconds per backend")
+    parser.add_argument("--time-limit", type=float, default=180.0, help="seconds per campaign")
     parser.add_argument("--backends", default="sqlite,postgres")
     parser.add_argument(
         "--think-ms",
@@ -252,37 +367,50 @@ def main() -> None:
         default=0.0,
         help="mean pause before each answer (0: back-to-back requests, the saturation test)",
     )
-    parser.add_argument("--sqlite-workers", type=int, default=1, help="1: SQLite writes queue in one process")
-    parser.add_argument("--sqlite-threads", type=int, default=16)
-    parser.add_argument("--pg-workers", type=int, default=2)
-    parser.add_argument("--pg-threads", type=int, default=8)
+    parser.add_argument(
+        "--configs",
+        type=parse_shapes,
+        default=parse_shapes(",".join(f"{w}x{t}" for w, t in SWEEP)),
+        help="gunicorn shapes WORKERSxTHREADS to sweep, each with its own floor",
+    )
+    parser.add_argument("--servers", type=int, default=1, help="gunicorn instances against the one database")
     parser.add_argument("--client-processes", type=int, default=4, help="processes the simulated browsers run in")
     args = parser.parse_args()
+    if args.servers < 1:
+        parser.error("--servers must be at least 1")
+    load = os.getloadavg()[0]
     results = []
     with tempfile.TemporaryDirectory(prefix="bench-annotate-") as tmp:
         root = Path(tmp)
         make_world(root / "world", images=args.images, tasks=tuple(range(1, args.tasks + 1)))
         for backend in args.backends.split(","):
-            workdir = root / backend
-            workdir.mkdir()
-            if backend == "sqlite":
-                results.append(run_backend("sqlite", str(workdir / "campaign.db"), root / "world", workdir, args))
-            elif backend == "postgres":
-                if not postgres_available():
-                    print("postgres: skipped (no server binaries and no COCOTASKS_TEST_PG_URL)")
-                    continue
-                with postgres_server() as server_url:
-                    results.append(run_backend("postgres", fresh_database(server_url), root / "world", workdir, args))
-            else:
+            if backend not in ("sqlite", "postgres"):
                 parser.error(f"unknown backend {backend!r}")
+            if backend == "postgres" and not postgres_available():
+                print("postgres: skipped (no server binaries and no COCOTASKS_TEST_PG_URL)")
+                continue
+            with contextlib.ExitStack() as stack:
+                server_url = stack.enter_context(postgres_server()) if backend == "postgres" else None
+                for workers, threads in tqdm(args.configs, desc=backend, unit="shape"):
+                    workdir = root / f"{backend}-{workers}x{threads}"
+                    workdir.mkdir()
+                    url = fresh_database(server_url) if server_url else str(workdir / "campaign.db")
+                    results.append(run_backend(backend, url, root / "world", workdir, (workers, threads), args))
+    report(results, args, load)
+
+
+def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
+    """Print the latency table (each backend under serve's default shape), the sweep and the summary lines."""
     pace = f"think time ≈{args.think_ms:.0f} ms per job" if args.think_ms else "no think time (saturation)"
     print(f"\n{args.annotators} concurrent annotators, loopback, K=5, {pace}; target p95 ≤ {TARGET_P95_MS:.0f} ms")
+    print(f"load average at the start: {load:.1f} on {os.cpu_count()} cores")
     print("latency as the clients see it (queueing included) | time spent in the server (gunicorn %(D)s)")
     print(
         f"{'backend':<9} {'items':>5} {'submits':>7} {'next p50/p95':>13} {'submit p50/p95':>15} "
         f"{'| server next':>14} {'server submit':>14} {'submits/s':>9}  target  server"
     )
-    for r in results:
+    defaults = [r for r in results if r["shape"] == default_shape(r["backend"])] or results
+    for r in defaults:
         met = r["next_p95_ms"] <= TARGET_P95_MS and r["submit_p95_ms"] <= TARGET_P95_MS
         print(
             f"{r['backend']:<9} {r['items']:>5} {r['submits']:>7} "
@@ -291,7 +419,31 @@ def main() -> None:
             f"{r['submit_server_p50_ms']:>6.1f}/{r['submit_server_p95_ms']:<6.1f} {r['submits_per_s']:>9.1f}  "
             f"{'met' if met else 'MISSED':<6}  {r['server']}"
         )
+    print("\nsweep: the annotation server's API requests/s beside the floor's (trivial Flask endpoint, same gunicorn,")
+    print("same clients, as many requests); goal: at least half the floor")
+    print(
+        f"{'backend':<11} {'shape':>6} {'floor req/s':>11} {'app req/s':>9} {'of floor':>8} "
+        f"{'next p95':>8} {'submit p95':>10} {'CPU ms/job':>10}"
+    )
+    for r in results:
+        print(
+            f"{r['backend']:<11} {r['shape'][0]:>2}x{r['shape'][1]:<3} {r['floor_per_s']:>11.1f} "
+            f"{r['requests_per_s']:>9.1f} {r['requests_per_s'] / r['floor_per_s']:>7.2f}x "
+            f"{r['next_p95_ms']:>8.1f} {r['submit_p95_ms']:>10.1f} {r['cpu_ms_per_job']:>10.1f}"
+        )
+    for r in defaults:
+        print(
+            f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}: {r['requests_per_s'] / r['floor_per_s']:.2f}x the "
+            f"floor's throughput; {r['cpu_ms_per_job']:.1f} ms server CPU per job, so one core serves "
+            f"{1000 * r['cycle_s'] / r['cpu_ms_per_job']:.0f} annotators at this run's pace "
+            f"(a job every {r['cycle_s']:.2f} s each)"
+        )
     print("invariants: every item exactly 5 votes, stored == sent, export == independent majority: OK")
+
+
+def default_shape(backend: str) -> tuple[int, int]:
+    """The workers × threads ``cocotasks annotate serve`` picks for this backend on this machine."""
+    return serve_shape("sqlite:///x" if backend == "sqlite" else "postgresql://x")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ import time
 import urllib.parse
 from collections.abc import Iterator
 from pathlib import Path
+from typing import NamedTuple
 
 CSRF_RE = re.compile(r'name="csrf-token" content="([^"]+)"')
 
@@ -25,6 +26,16 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+APP = "cocotasks.annotate.app:create_app()"
+
+
+class Server(NamedTuple):
+    """A running gunicorn: its loopback port and its master process."""
+
+    port: int
+    process: subprocess.Popen
+
+
 @contextlib.contextmanager
 def gunicorn(
     db_url: str, workdir: Path, workers: int, threads: int, access_format: str = "%(m)s %(U)s %(s)s %(D)s"
@@ -32,6 +43,24 @@ def gunicorn(
     """gunicorn with the app factory on a free loopback port, stopped afterwards; yields the port once it answers.
 
     Its access log (``access_format``) goes to ``workdir/access.log``, its errors to ``workdir/gunicorn.log``.
+    """
+    with gunicorn_server(db_url, workdir, workers, threads, access_format) as server:
+        yield server.port
+
+
+@contextlib.contextmanager
+def gunicorn_server(
+    db_url: str,
+    workdir: Path,
+    workers: int,
+    threads: int,
+    access_format: str = "%(m)s %(U)s %(s)s %(D)s",
+    app: str = APP,
+    pythonpath: Path | None = None,
+) -> Iterator[Server]:
+    """:func:`gunicorn` serving the WSGI ``app`` (``module:callable``, also looked up on ``pythonpath``).
+
+    Yields the server (port and master process).
     """
     port = free_port()
     env = {
@@ -51,13 +80,14 @@ def gunicorn(
         "--log-level", "warning",
         "--access-logfile", str(workdir / "access.log"),
         "--access-logformat", access_format,
-        "cocotasks.annotate.app:create_app()",
+        *(["--pythonpath", str(pythonpath)] if pythonpath else []),
+        app,
     ]  # fmt: skip
     with open(workdir / "gunicorn.log", "w") as log:  # the child keeps its own copy of the descriptor
         server = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=log)
     try:
         _wait_until_up(server, port, workdir)
-        yield port
+        yield Server(port, server)
     finally:
         server.terminate()
         try:
