@@ -165,7 +165,8 @@ def test_detector_row_trains_once_and_fills_the_detections_column(small_world: P
     code, stdout, stderr = run_cli(args, capsys)
     assert code == 0, stderr
     assert [p.name for p in out.glob("runs/detector/*.json")] == ["detections_seed0.json"]
-    assert "| object detector | – | – |" in stdout and "| 0.206 |" in stdout
+    ours = json.loads((out / "runs/detector/detections_seed0.json").read_text())["map50"]
+    assert f"| object detector | – | – | {ours:.3f} | 0.206 |" in stdout
     results = json.loads((out / "predictions/detector/detections/seed0/task_2_test.json").read_text())
     assert all(r["category_id"] == 1 for r in results)
 

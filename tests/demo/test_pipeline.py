@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from cocotasks.cli import main
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.io.votes import read_votes
-from cocotasks.pipeline.demo import STAGES, DemoSettings, run_demo
+from cocotasks.pipeline.demo import DemoSettings, run_demo
 from cocotasks.vote_tally import majority_labels
 from cocotasks.weights import MOBILENET_FILE, hub_checkpoints_dir
 
@@ -41,7 +43,19 @@ def test_report_has_every_stage(demo_out):
     for line in text.splitlines():
         if line.startswith("![") and "](" in line:
             assert (demo_out / "report" / line.split("](")[1].rstrip(")")).is_file()
-    assert [name for name, _ in STAGES][-1] == "benchmark"
+
+
+@pytest.mark.slow
+def test_report_tables_are_the_stages_own_figures(demo_out):
+    """Table 1 counts the exported dataset's preferred objects; Table 2 shows the benchmark's own mAP."""
+    text = (demo_out / "report" / "report.md").read_text()
+    files = find_task_files(demo_out / "dataset" / "annotations")
+    chosen = sum(a["category_id"] == 1 for path in files.values() for a in read_task_file(path)["annotations"])
+    overall = next(line for line in text.splitlines() if line.startswith("| overall |"))
+    assert overall.split("|")[5].strip() == str(chosen)
+    runs = demo_out / "benchmark" / "runs" / "pick-best-class"
+    gt, det = (json.loads((runs / f"{s}_seed0.json").read_text())["map50"] for s in ("gt", "detections"))
+    assert f"| pick best class | {gt:.3f} | 0.386 | {det:.3f} | 0.141 |" in text
 
 
 @pytest.mark.slow

@@ -102,10 +102,18 @@ def test_resume_gives_the_uninterrupted_result(splits: tuple) -> None:
         wrong.fit(train.select_tasks([1, 2]))
 
 
-def test_one_image_per_step_is_the_authors_scheme(splits: tuple) -> None:
-    train, _ = splits
-    est = GGNNEstimator(training=replace(FAST, epochs=1, learning_rates=(0.01,), images_per_step=1)).fit(train)
-    assert len(est.history_) == 1 and np.isfinite(est.history_[0][0])
+def test_one_image_per_step_is_the_authors_scheme(splits: tuple, monkeypatch: pytest.MonkeyPatch) -> None:
+    train, test = splits
+    steps: list[int] = []
+    step = torch.optim.SGD.step
+    monkeypatch.setattr(torch.optim.SGD, "step", lambda self, *a, **k: (steps.append(1), step(self, *a, **k))[1])
+    one = replace(FAST, epochs=1, learning_rates=(0.01,), images_per_step=1)
+    single = GGNNEstimator(training=one).fit(train)
+    assert len(steps) == train.n_images  # one optimiser step per training image
+    steps.clear()
+    batched = GGNNEstimator(training=replace(one, images_per_step=8)).fit(train)
+    assert len(steps) == -(-train.n_images // 8)
+    assert not np.allclose(single.predict_scores(test), batched.predict_scores(test))
 
 
 def test_single_task_models_and_predict_on_fewer_tasks(splits: tuple) -> None:
@@ -125,9 +133,25 @@ def test_every_table_row_fits_and_predicts(splits: tuple) -> None:
     train, test = splits
     assert set(PRESETS) == set(TABLE_ROWS)
     short = TrainConfig(epochs=1, learning_rates=(0.01,), images_per_step=16)
+    same_class_pairs = [(i, j) for i in range(test.n_objects) for j in range(i + 1, test.n_objects)
+                        if test.image_index[i] == test.image_index[j] and test.class_ids[i] == test.class_ids[j]]
+    assert same_class_pairs
     for name, model in PRESETS.items():
-        proba = GGNNEstimator(model=model, training=short).fit(train).predict_scores(test)
-        assert proba.shape == (test.n_objects, 3) and np.isfinite(proba).all(), name
+        est = GGNNEstimator(model=model, training=short).fit(train)
+        scores = est.predict_scores(test)
+        assert len(est.modules_) == (1 if model.joint else 3), name
+        if model.loss == "pairwise":  # per image, the ranks 1..n as 1 - (r - 1) / n
+            for k in range(test.n_images):
+                rows = test.image_index == k
+                n = int(rows.sum())
+                for col in range(3):
+                    assert np.allclose(np.sort(scores[rows, col])[::-1], 1 - np.arange(n) / n), name
+        else:
+            assert ((scores > 0) & (scores < 1)).all(), name
+        if model.visual_input == "none":  # same class in the same image: nothing to tell them apart
+            assert all(np.allclose(scores[i], scores[j]) for i, j in same_class_pairs), name
+        else:
+            assert not all(np.allclose(scores[i], scores[j]) for i, j in same_class_pairs), name
 
 
 def test_fusion_averages_main_and_auxiliary(splits: tuple) -> None:
