@@ -190,10 +190,7 @@ def test_a_version_1_campaign_is_upgraded_in_place(tmp_path, campaign_template):
     upgraded.close()
 
 
-def test_admin_page_shows_quality_and_suspension_ends_the_session(browser, store, monkeypatch):
-    from cocotasks.annotate import accounts
-
-    monkeypatch.setattr(accounts, "USER_CACHE_SECONDS", 0.0)  # no cached user: the next request sees the change
+def test_admin_page_shows_quality_and_suspension_ends_the_session(browser, store):
     alice, bob = browser("alice"), browser("bob")
     for client in (alice, bob):
         job = client.next_job()
