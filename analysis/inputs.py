@@ -12,8 +12,8 @@ from pandas.api.types import union_categoricals
 
 from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.io.objects import label_column, object_table, read_split
-from cocotasks.io.positives_only import dataset_format, find_positives_only_files, preferred_objects
-from cocotasks.io.task_files import find_task_files, task_file_path
+from cocotasks.io.positives_only import dataset_files, preferred_objects
+from cocotasks.io.task_files import task_file_path
 from cocotasks.io.votes import VOTE_COLUMNS, read_votes_frame
 
 SPLITS = ("train", "test")
@@ -49,8 +49,7 @@ def load_dataset(directory: str | Path, splits: Sequence[str] | None = None) -> 
     directory = Path(directory)
     if not directory.is_dir():
         raise input_error(directory, None, "annotations folder not found")
-    fmt = dataset_format(directory)
-    found = find_task_files(directory) if fmt == "released" else find_positives_only_files(directory)
+    fmt, found = dataset_files(directory)
     present = [s for s in SPLITS if any(sp == s for _, sp in found)]
     wanted = list(splits) if splits else present
     unknown = [s for s in wanted if s not in SPLITS]
@@ -61,14 +60,14 @@ def load_dataset(directory: str | Path, splits: Sequence[str] | None = None) -> 
         raise input_error(directory, None, f"no task files for split(s) {absent} ({fmt} format)")
     tasks = sorted({t for t, sp in found if sp in wanted})
     if fmt == "released":
-        return _load_released(directory, wanted, tasks)
+        return _load_released(directory, wanted, tasks, found)
     return _load_positives_only(directory, wanted, tasks, found)
 
 
-def _load_released(directory: Path, splits: list[str], tasks: list[int]) -> Dataset:
+def _load_released(directory: Path, splits: list[str], tasks: list[int], found: dict) -> Dataset:
     objects, images = [], []
     for split in splits:
-        task_data = read_split(directory, split, tasks)
+        task_data = read_split(directory, split, tasks, files=found)
         for task, data in task_data.items():
             ids = [img["id"] for img in data["images"]]
             _require_images(task_file_path(directory, task, split), task, ids)
@@ -87,7 +86,7 @@ def _load_positives_only(directory: Path, splits: list[str], tasks: list[int], f
         missing = [t for t in tasks if (t, split) not in found]
         if missing:
             raise input_error(directory, None, f"missing coco_task_{split}{{t}}.json files for tasks {missing}")
-        preferred, image_ids = preferred_objects(directory, split)
+        preferred, image_ids = preferred_objects(directory, split, files=("positives-only", found))
         for (task, sp), ids in image_ids.items():
             _require_images(found[(task, sp)], task, ids)
             images.append(pd.DataFrame({"task": task, "split": sp, "image_id": ids}))

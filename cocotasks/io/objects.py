@@ -19,10 +19,14 @@ def label_column(task: int) -> str:
     return f"task_{task}"
 
 
-def read_split(directory: str | Path, split: str, tasks: list[int] | None = None) -> dict[int, dict]:
-    """Read the task files of one split, ``{task: coco_dict}``; missing files are an error."""
-    found = find_task_files(directory, split)
-    wanted = tasks if tasks is not None else sorted(t for t, _ in found)
+def read_split(directory: str | Path, split: str, tasks: list[int] | None = None,
+               files: dict[tuple[int, str], Path] | None = None) -> dict[int, dict]:
+    """Read the task files of one split, ``{task: coco_dict}``; missing files are an error.
+
+    ``files`` is the folder's :func:`find_task_files` when the caller has it already.
+    """
+    found = find_task_files(directory, split) if files is None else files
+    wanted = tasks if tasks is not None else sorted(t for t, s in found if s == split)
     if not wanted:
         raise input_error(directory, None, f"no task_*_{split}.json files")
     missing = [t for t in wanted if (t, split) not in found]

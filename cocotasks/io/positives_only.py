@@ -79,30 +79,37 @@ def write_positives_only(path: str | Path, data: dict) -> None:
     write_text_atomic(path, json.dumps(data))
 
 
-def dataset_format(directory: str | Path) -> str:
-    """``"released"`` (task_{t}_{split}.json) or ``"positives-only"`` (coco_task_{split}{t}.json)."""
-    if find_task_files(directory):
-        return "released"
-    if find_positives_only_files(directory):
-        return "positives-only"
+def dataset_files(directory: str | Path) -> tuple[str, dict[tuple[int, str], Path]]:
+    """The folder's format and its task files, from one scan: ``"released"`` (task_{t}_{split}.json)
+    or ``"positives-only"`` (coco_task_{split}{t}.json), and ``{(task, split): path}``."""
+    found = find_task_files(directory)
+    if found:
+        return "released", found
+    found = find_positives_only_files(directory)
+    if found:
+        return "positives-only", found
     raise input_error(directory, None, "no task_{t}_{split}.json nor coco_task_{split}{t}.json files")
 
 
-def preferred_objects(directory: str | Path, split: str | None = None) -> tuple[pd.DataFrame, dict]:
+def preferred_objects(directory: str | Path, split: str | None = None,
+                      files: tuple[str, dict[tuple[int, str], Path]] | None = None) -> tuple[pd.DataFrame, dict]:
     """Preferred objects of a dataset folder in either format, and the image ids per (task, split).
 
     Returns a frame with columns ``task, split, image_id, ann_id, coco_category_id`` and
-    ``{(task, split): [image ids]}``.
+    ``{(task, split): [image ids]}``. ``files`` is the folder's :func:`dataset_files` when the caller
+    has it already.
     """
+    fmt, found = dataset_files(directory) if files is None else files
+    found = {key: path for key, path in found.items() if split is None or key[1] == split}
     rows, images = [], {}
-    if dataset_format(directory) == "released":
-        for (task, sp), path in find_task_files(directory, split).items():
+    if fmt == "released":
+        for (task, sp), path in found.items():
             data = read_task_file(path)
             images[(task, sp)] = [img["id"] for img in data["images"]]
             rows += [(task, sp, a["image_id"], a["id"], a["COCO_category_id"])
                      for a in data["annotations"] if a["category_id"] == 1]
     else:
-        for (task, sp), path in find_positives_only_files(directory, split).items():
+        for (task, sp), path in found.items():
             data = read_positives_only(path, task)
             images[(task, sp)] = [img["id"] for img in data["images"]]
             rows += [(task, sp, a["image_id"], a.get("id"), a["COCO_category_id"]) for a in data["annotations"]]
