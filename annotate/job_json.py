@@ -15,10 +15,11 @@ def job_json(store: Store, user_id: int, item: Item) -> dict:
     with read_tx(store.engine) as conn:
         row = conn.execute(
             sql(
-                "SELECT t.name, t.prompt, im.width, im.height FROM tasks t, images im "
-                "WHERE t.number = :t AND im.id = :i"
+                "SELECT t.name, t.prompt, im.width, im.height, s.selected, s.none_suitable FROM tasks t "
+                "JOIN images im ON im.id = :i "
+                "LEFT JOIN submissions s ON s.user_id = :u AND s.item_id = :item WHERE t.number = :t"
             ),
-            {"t": item.task, "i": item.image_id},
+            {"t": item.task, "i": item.image_id, "u": user_id, "item": item.id},
         ).one()
         names = category_by_id()
         objects = [
@@ -34,16 +35,12 @@ def job_json(store: Store, user_id: int, item: Item) -> dict:
                 {"i": item.image_id},
             )
         ]
-        mine = conn.execute(
-            sql("SELECT selected, none_suitable FROM submissions WHERE user_id = :u AND item_id = :i"),
-            {"u": user_id, "i": item.id},
-        ).first()
         return {
             "task": {"number": item.task, "name": row.name, "prompt": row.prompt},
             "image": {"id": item.image_id, "width": row.width, "height": row.height},
             "objects": objects,
             "submitted": None
-            if mine is None
-            else {"selected": orjson.loads(mine.selected), "none": bool(mine.none_suitable)},
+            if row.selected is None
+            else {"selected": orjson.loads(row.selected), "none": bool(row.none_suitable)},
             "progress": progress(conn, user_id, store.annotators_per_item),
         }

@@ -50,9 +50,8 @@ class Queue:
             item_id = renewed if renewed is not None else claim_gold(conn, user_id, now, self.lease_seconds)
             if item_id is None:
                 item_id = self._claim(conn, user_id, now)
-        if item_id is None:
-            return None
-        with read_tx(self.engine) as conn:
+            if item_id is None:
+                return None
             row = conn.execute(sql("SELECT task, image_id FROM items WHERE id = :i"), {"i": item_id}).one()
         return Item(item_id, row.task, row.image_id)
 

@@ -7,7 +7,7 @@ target A gets one more annotator, up to M in all (``init --max-annotators-per-it
 from __future__ import annotations
 
 import orjson
-from sqlalchemy import Connection, Engine
+from sqlalchemy import Connection, Engine, Row
 
 from cocotasks.aggregation import least_agreed_share
 from cocotasks.annotate.db import sql, write_tx
@@ -36,9 +36,11 @@ def item_ballots(conn: Connection, item_id: int) -> dict[str, dict[int, int]]:
     return ballots
 
 
-def extend_if_unsettled(conn: Connection, item_id: int, k: int) -> bool:
-    """After a new vote: give the item one more annotator when it is full but unsettled; whether it did."""
-    row = conn.execute(sql("SELECT done_count, extra, split FROM items WHERE id = :i"), {"i": item_id}).one()
+def extend_if_unsettled(conn: Connection, item_id: int, k: int, row: Row) -> bool:
+    """After a new vote: give the item one more annotator when it is full but unsettled; whether it did.
+
+    ``row``: the item's ``done_count, extra, split`` after the vote (as its UPDATE returned them).
+    """
     if row.split == GOLD or row.done_count < k + row.extra:
         return False
     most, target = redundancy_settings(conn, k)

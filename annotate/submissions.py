@@ -131,8 +131,11 @@ class Submissions:
             ),
             {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now},
         )
-        conn.execute(sql("UPDATE items SET done_count = done_count + 1 WHERE id = :i"), {"i": item_id})
-        extend_if_unsettled(conn, item_id, k)
+        counted = conn.execute(
+            sql("UPDATE items SET done_count = done_count + 1 WHERE id = :i RETURNING done_count, extra, split"),
+            {"i": item_id},
+        ).one()
+        extend_if_unsettled(conn, item_id, k, counted)
         if row.held:
             conn.execute(sql("DELETE FROM leases WHERE item_id = :i AND user_id = :u"), {"i": item_id, "u": user_id})
 
@@ -171,14 +174,17 @@ def selectable_objects(conn: Connection, image_id: int) -> list[int]:
 
 def _checked_item(conn: Connection, task: int, image_id: int, chosen: list[int]) -> int:
     """The item of (task, image), after checking that every chosen id is a selectable object of its image."""
-    item_id = conn.execute(
-        sql("SELECT id FROM items WHERE task = :t AND image_id = :i"), {"t": task, "i": image_id}
-    ).scalar()
-    if item_id is None:
+    rows = conn.execute(
+        sql(
+            "SELECT i.id, o.id AS object FROM items i "
+            "LEFT JOIN objects o ON o.image_id = i.image_id AND o.iscrowd = 0 WHERE i.task = :t AND i.image_id = :i"
+        ),
+        {"t": task, "i": image_id},
+    ).all()
+    if not rows:
         raise SubmitError(404, f"no item for task {task} and image {image_id}")
-    if chosen:
-        _check_objects(chosen, set(selectable_objects(conn, image_id)), image_id)
-    return item_id
+    _check_objects(chosen, {r.object for r in rows}, image_id)
+    return rows[0].id
 
 
 def _check_objects(chosen: list[int], selectable: set[int], image_id: int) -> None:
