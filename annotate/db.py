@@ -103,6 +103,20 @@ def read_tx(engine: Engine) -> Iterator[Connection]:
         yield conn
 
 
+@contextlib.contextmanager
+def read_one(engine: Engine) -> Iterator[Connection]:
+    """A connection for one read statement: autocommit on PostgreSQL, sparing the BEGIN and COMMIT round trips
+    (one statement sees one snapshot anyway); a read transaction on SQLite, whose BEGIN costs no round trip.
+    """
+    if not is_postgres(engine):
+        with read_tx(engine) as conn:
+            yield conn
+        return
+    with engine.connect() as conn:
+        conn.execution_options(isolation_level="AUTOCOMMIT")
+        yield conn
+
+
 def lock_item(conn: Connection, item_id: int, skip_locked: bool) -> bool:
     """Lock the item's row on PostgreSQL (SQLite's write transaction is already exclusive).
 

@@ -15,7 +15,7 @@ import time
 from sqlalchemy import Engine
 
 from cocotasks.annotate.accounts import User
-from cocotasks.annotate.db import read_tx, sql, write_tx
+from cocotasks.annotate.db import read_one, sql, write_tx
 
 DEFAULT_IDLE_SECONDS = 8 * 3600
 DEFAULT_LIFETIME_SECONDS = 24 * 3600
@@ -52,7 +52,7 @@ class Sessions:
         """The user of a live session (its last use recorded), or None: unknown, ended, idle, too old, suspended."""
         now = time.time() if now is None else now
         key = _key(token)
-        with read_tx(self.engine) as conn:
+        with read_one(self.engine) as conn:  # one indexed lookup on every request
             row = conn.execute(
                 sql(
                     "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "

@@ -58,7 +58,7 @@ from tests.annotate.world import make_world  # noqa: E402
 
 PASSWORD = "benchmark password"
 TARGET_P95_MS = 50.0
-SWEEP = ((1, 8), (1, 16), (2, 8))  # gunicorn workers × threads tried by default
+SWEEP = ((1, 4), (1, 8), (2, 4), (2, 8))  # gunicorn workers × threads tried by default
 
 
 @functools.cache
