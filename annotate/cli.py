@@ -215,9 +215,9 @@ def users(db_url: str) -> None:
     default=None,
     type=int,
     help="gunicorn worker processes [default: 1 for SQLite, whose writes queue in one process; "
-    "one per CPU core otherwise].",
+    "one per two CPU cores otherwise (measured, see the README)].",
 )
-@click.option("--threads", default=None, type=int, help="Threads per worker [default: measured, see the README].")
+@click.option("--threads", default=None, type=int, help="Threads per worker [default: 8, measured, see the README].")
 @click.option(
     "--instance",
     type=click.Path(path_type=Path),

@@ -428,17 +428,22 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
     for r in results:
         print(
             f"{r['backend']:<11} {r['shape'][0]:>2}x{r['shape'][1]:<3} {r['floor_per_s']:>11.1f} "
-            f"{r['requests_per_s']:>9.1f} {r['requests_per_s'] / r['floor_per_s']:>7.2f}x "
+            f"{r['requests_per_s']:>9.1f} {ratio(r, args):>8} "
             f"{r['next_p95_ms']:>8.1f} {r['submit_p95_ms']:>10.1f} {r['cpu_ms_per_job']:>10.1f}"
         )
     for r in defaults:
         print(
-            f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}: {r['requests_per_s'] / r['floor_per_s']:.2f}x the "
+            f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}: {ratio(r, args)} the "
             f"floor's throughput; {r['cpu_ms_per_job']:.1f} ms server CPU per job, so one core serves "
             f"{1000 * r['cycle_s'] / r['cpu_ms_per_job']:.0f} annotators at this run's pace "
             f"(a job every {r['cycle_s']:.2f} s each)"
         )
     print("invariants: every item exactly 5 votes, stored == sent, export == independent majority: OK")
+
+
+def ratio(result: dict, args: argparse.Namespace) -> str:
+    """The campaign's requests per second over the floor's; none with think time (the floor is back to back)."""
+    return "n/a (paced)" if args.think_ms else f"{result['requests_per_s'] / result['floor_per_s']:.2f}x"
 
 
 def default_shape(backend: str) -> tuple[int, int]:
