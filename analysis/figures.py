@@ -12,6 +12,7 @@ from cocotasks.categories import category_by_id
 from cocotasks.figure_files import figure_bytes
 
 HISTOGRAM_CAP = 10  # counts at or above this share one bar labelled "≥10"
+PIE_LABEL_SHARE = 0.06  # slices at least this wide carry their percentage
 
 
 def _grid(count: int, width: float, height: float) -> tuple[Figure, list]:
@@ -39,7 +40,7 @@ def chosen_by_class_figure(objects: pd.DataFrame, tasks: list[int], names: dict[
                            other_share: float = 0.03) -> Figure:
     """One pie per task: the share of each COCO class among the task's chosen objects."""
     chosen = objects[objects["preferred"] == 1]
-    fig, axes = _grid(len(tasks), 5.5, 4.8)
+    fig, axes = _grid(len(tasks), 6.5, 4.2)
     for ax, task in zip(axes, tasks, strict=True):
         shares = class_shares(chosen, task, other_share)
         ax.set_title(f"Task {task}: {names[task]}\n{int(shares.sum())} chosen objects", fontsize=11)
@@ -47,10 +48,15 @@ def chosen_by_class_figure(objects: pd.DataFrame, tasks: list[int], names: dict[
             ax.text(0.5, 0.5, "no chosen objects", ha="center", va="center", transform=ax.transAxes)
             ax.set_axis_off()
             continue
-        labels = [f"{name} ({count / shares.sum():.0%})" for name, count in shares.items()]
+        fractions = shares.to_numpy() / shares.sum()
+        labels = [f"{name} ({share:.0%})" for name, share in zip(shares.index, fractions, strict=True)]
         colors = ["0.75" if name == "other" else f"C{i % 10}" for i, name in enumerate(shares.index)]
-        ax.pie(shares.to_numpy(), labels=labels, colors=colors, startangle=90, counterclock=False, labeldistance=1.08,
-               textprops={"fontsize": 9}, wedgeprops={"edgecolor": "white", "linewidth": 1})
+        # percentages only on slices wide enough to hold them; every class named in the legend beside
+        wedges, _, _ = ax.pie(shares.to_numpy(), colors=colors, startangle=90, counterclock=False,
+                              autopct=lambda pct: f"{pct:.0f}%" if pct >= PIE_LABEL_SHARE * 100 else "",
+                              pctdistance=0.72, textprops={"fontsize": 8},
+                              wedgeprops={"edgecolor": "white", "linewidth": 1})
+        ax.legend(wedges, labels, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
         ax.set_aspect("equal")
     return fig
 

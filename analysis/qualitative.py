@@ -46,6 +46,12 @@ class TaskView:
     predictions: pd.DataFrame | None
     min_score: float
 
+    def summary(self, image_id: int) -> pd.Series:
+        """The image's row of ``images``."""
+        if self._summaries is None:
+            self._summaries = self.images.set_index("image_id")
+        return self._summaries.loc[image_id]
+
     def has_image(self, image_id: int) -> bool:
         """Whether ``image_id`` is one of the task's images."""
         return image_id in self._images
@@ -60,11 +66,7 @@ class TaskView:
 
     def shown(self, image_id: int) -> pd.DataFrame:
         """The image's predictions scored at least ``min_score``, best first (empty without predictions)."""
-        if self.predictions is None:
-            return pd.DataFrame(columns=["bbox", "score", "outcome", "ann_id"])
-        rows = self.predictions[(self.predictions["image_id"] == image_id)
-                                & (self.predictions["score"] >= self.min_score)]
-        return rows.sort_values("score", ascending=False, kind="stable")
+        return self._shown.get(image_id, self._no_predictions)
 
     def missed(self, image_id: int) -> list[int]:
         """Preferred (non-crowd) objects of the image that no shown prediction matched."""
@@ -77,6 +79,13 @@ class TaskView:
         self._objects: dict[int, list[dict]] = {}
         for ann in self.data["annotations"]:
             self._objects.setdefault(ann["image_id"], []).append(ann)
+        self._summaries: pd.DataFrame | None = None
+        self._no_predictions = pd.DataFrame(columns=["image_id", "bbox", "score", "outcome", "ann_id"])
+        self._shown: dict[int, pd.DataFrame] = {}
+        if self.predictions is not None:
+            shown = self.predictions[self.predictions["score"] >= self.min_score]
+            shown = shown.sort_values("score", ascending=False, kind="stable")
+            self._shown = {int(i): rows for i, rows in shown.groupby("image_id", sort=False)}
 
 
 def load_task_view(annotations: str | Path, task: int, split: str = "test", predictions: str | Path | None = None,

@@ -66,7 +66,7 @@ def _legend(fig: Figure, view: TaskView) -> None:
 
 
 def _outcome_text(view: TaskView, image_id: int) -> str:
-    row = view.images.set_index("image_id").loc[image_id]
+    row = view.summary(image_id)
     return f"{int(row.tp)} TP, {int(row.fp)} FP, {int(row.missed)} missed"
 
 
@@ -88,7 +88,7 @@ def image_figure(view: TaskView, image_id: int, pixels: np.ndarray) -> Figure:
 
 
 def _cell_title(view: TaskView, row_name: str, image_id: int) -> str:
-    summary = view.images.set_index("image_id").loc[image_id]
+    summary = view.summary(image_id)
     if row_name.startswith("model"):
         return f"{image_id}: {_outcome_text(view, image_id)}"
     if row_name.startswith("annotators"):

@@ -10,14 +10,19 @@ neighbour) pairs. h⁰ sees one object; hᵀ has received messages from the whol
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import torch
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
+from cocotasks.atomic import write_text_atomic
+from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import coco_categories
 from cocotasks.errors import CocoTasksError
+from cocotasks.figure_files import write_figure
 from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.split import SplitData
 
@@ -57,7 +62,10 @@ def retrieval_accuracy(states: np.ndarray, image_index: np.ndarray, scenes: np.n
 
 def scene_context(estimator: GGNNEstimator, data: SplitData, k: int = NEIGHBOURS,
                   progress: bool = False) -> pd.DataFrame:
-    """Per task of ``data``: retrieval accuracy by h⁰ and by hᵀ (:data:`CONTEXT_COLUMNS`)."""
+    """Per task of ``data``: retrieval accuracy by h⁰ and by hᵀ (:data:`CONTEXT_COLUMNS`).
+
+    A task whose images hold ``k`` or fewer objects, or one image only, gets NaN (nothing to retrieve).
+    """
     if estimator.model.steps == 0:
         raise CocoTasksError("the model has no propagation steps (steps = 0): h⁰ and hᵀ are the same")
     scenes = scene_classes(data)
@@ -71,7 +79,8 @@ def scene_context(estimator: GGNNEstimator, data: SplitData, k: int = NEIGHBOURS
         members = np.flatnonzero(data.member[:, data.task_column(task)])
         images = data.image_index[members]
         if len(np.unique(images)) < 2 or len(members) <= k:
-            raise CocoTasksError(f"task {task}: too few objects in other images to retrieve {k} neighbours")
+            rows.append([task, np.nan, np.nan])  # too few objects in other images to retrieve k neighbours
+            continue
         rows.append([task, retrieval_accuracy(h0[members], images, scenes, k),
                      retrieval_accuracy(hT[members], images, scenes, k)])
     return pd.DataFrame(rows, columns=CONTEXT_COLUMNS)
@@ -85,14 +94,23 @@ def context_figure(table: pd.DataFrame, names: dict[int, str]) -> Figure:
     ax.bar(x - 0.2, table["accuracy_h0"], width=0.4, label="neighbours by $h^0$", color="0.6")
     ax.bar(x + 0.2, table["accuracy_hT"], width=0.4, label="neighbours by $h^T$", color="tab:blue")
     values = table[["accuracy_h0", "accuracy_hT"]].to_numpy()
-    low = float(values.min())
+    low = float(np.nanmin(values)) if np.isfinite(values).any() else 0.0
     ax.set_ylim(max(0.0, low - (1.0 - low) * 0.5), 1.0)
     ax.set_xticks(x, [str(t) for t in table["task"]])
     ax.set_xlabel("task")
     ax.set_ylabel("accuracy of the predicted scene classes")
     ax.set_title("Scene context: classes of a neighbour's scene predicted from the query's")
-    ax.legend(loc="lower right")
+    ax.legend(loc="upper left", ncols=2)
     ax.grid(axis="y", alpha=0.3)
     labels = [f"{t}: {names.get(int(t), '')}" for t in table["task"]]
     ax.text(1.01, 1.0, "\n".join(labels), transform=ax.transAxes, fontsize=7, va="top")
     return fig
+
+
+def write_context(table: pd.DataFrame, out: str | Path) -> list[Path]:
+    """Write ``context.csv`` and the bar chart ``context.png`` / ``context.pdf`` into ``out``."""
+    catalogue = load_catalogue()
+    names = {t: catalogue[t].name for t in table["task"] if t in catalogue.numbers}
+    csv = Path(out) / "context.csv"
+    write_text_atomic(csv, table.to_csv(index=False, float_format="%.6f"))
+    return [csv, *write_figure(context_figure(table, names), Path(out) / "context", ("png", "pdf"))]

@@ -26,18 +26,12 @@ def context(checkpoint: str, annotations_dir: str, features: str | None, split: 
     from cocotasks.model.threads import configure_threads
 
     configure_threads(threads)
-    from cocotasks.atomic import write_text_atomic
-    from cocotasks.catalogue import load_catalogue
-    from cocotasks.figure_files import write_figure
     from cocotasks.model.checkpoints import load_fitted
-    from cocotasks.model.context import context_figure, scene_context
+    from cocotasks.model.context import scene_context, write_context
 
     data, estimator = load_fitted(checkpoint, annotations_dir, split, features, device=device)
     table = scene_context(estimator, data, neighbours, progress=not quiet)
-    catalogue = load_catalogue()
-    names = {t: catalogue[t].name for t in table["task"] if t in catalogue.numbers}
-    write_text_atomic(out_dir / "context.csv", table.to_csv(index=False, float_format="%.6f"))
-    write_figure(context_figure(table, names), out_dir / "context", ("png", "pdf"))
+    write_context(table, out_dir)
     for row in table.itertuples(index=False):
         click.echo(f"task {row.task:2d}: accuracy by h0 {row.accuracy_h0:.4f}, by hT {row.accuracy_hT:.4f}")
     click.echo(f"{out_dir}: context.csv, context.png, context.pdf")

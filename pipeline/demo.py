@@ -229,6 +229,58 @@ def stage_benchmark(run: DemoRun) -> None:
         f"{report.markdown}\n{notes}"), figures))
 
 
+GALLERY_ROWS = ("proposed-fusion", "proposed")  # the first one benchmarked shows its test predictions
+GALLERY_TASKS = (1, 10)          # galleries shown in the report; every task's is written
+
+
+def stage_galleries(run: DemoRun) -> None:
+    """Qualitative figures (paper Fig. 3): each task's best and worst images for the GGNN, and annotators' splits."""
+    from cocotasks.analysis.show import run_show
+    from cocotasks.baselines.benchmark import predictions_dir
+
+    row = next((r for r in GALLERY_ROWS if r in run.settings.benchmark_rows), None)
+    seed = run.settings.benchmark_seeds[0]
+    predictions = predictions_dir(run.out / "benchmark", row, "gt", seed) if row else None
+    out = run.out / "galleries"
+    written = run_show(run.dataset / "annotations", run.world / "images", out, predictions=predictions,
+                       votes=run.dataset / "votes_test.json", limit=4, progress=False)
+    shown = [p for p in written if p.stem in {f"gallery_task_{t}" for t in GALLERY_TASKS}]
+    model = f"with the predictions of the {row} row (seed {seed}, ground-truth boxes)" if row else "(no GGNN row run)"
+    run.sections.append(Section("Qualitative results (Fig. 3)", (
+        f"`cocotasks show` on the test split {model}: per task, the images the model gets most right "
+        f"and most wrong (true positives green, false positives red, missed preferred objects orange; predictions "
+        f"scored ≥ 0.5, matched at IoU 0.5 as the evaluator does), and the images where the annotators split most "
+        f"(majority's choice green, yes/all votes tagged). Tasks {', '.join(map(str, GALLERY_TASKS))} below; all "
+        f"{len(written)} galleries are in `galleries/`.\n"), [run.figure(p) for p in shown]))
+
+
+def stage_context(run: DemoRun) -> None:
+    """Scene context (paper §5): the proposed GGNN's neighbours by h⁰ against hᵀ."""
+    from dataclasses import replace
+
+    from cocotasks.model import GGNNEstimator, preset, scene_context
+    from cocotasks.model.context import write_context
+    from cocotasks.split import load_split
+
+    model, training = preset("proposed")
+    training = replace(training.stretched(EPOCHS), images_per_step=IMAGES_PER_STEP)
+    annotations = run.dataset / "annotations"
+    estimator = GGNNEstimator(model, training, seed=run.settings.benchmark_seeds[0])
+    estimator.fit(load_split(annotations, "train", features=run.features))
+    table = scene_context(estimator, load_split(annotations, "test", features=run.features))
+    out = run.out / "context"
+    write_context(table, out)
+    wins = int((table["accuracy_hT"] > table["accuracy_h0"]).sum())  # NaN rows (too few objects) never win
+    rows = [[int(r.task), f"{r.accuracy_h0:.4f}", f"{r.accuracy_hT:.4f}"] for r in table.itertuples(index=False)]
+    run.sections.append(Section("Scene context learned by the GGNN (§5)", (
+        f"For each task and test object, the 5 nearest objects of other test images by h⁰ and by hᵀ of the proposed "
+        f"GGNN (trained as in the benchmark, seed {run.settings.benchmark_seeds[0]}); the COCO classes in the query's "
+        f"image predict those in each neighbour's image (`cocotasks context`). hᵀ is above h⁰ for **{wins} of "
+        f"{len(table)}** tasks. A small world (`--quick`) gives few test objects per task and a weak, noisy "
+        f"effect.\n\n" + markdown_table(["task", "accuracy by h⁰", "accuracy by hᵀ"], rows)),
+        [run.figure(out / "context.png")]))
+
+
 STAGES: list[tuple[str, Callable[[DemoRun], None]]] = [
     ("world", stage_world),
     ("sampling", stage_sampling),
@@ -236,6 +288,8 @@ STAGES: list[tuple[str, Callable[[DemoRun], None]]] = [
     ("statistics", stage_stats),
     ("features", stage_features),
     ("benchmark", stage_benchmark),
+    ("galleries", stage_galleries),
+    ("context", stage_context),
 ]
 
 

@@ -68,7 +68,7 @@ class Catalog:
                       for row in view.images.itertuples(index=False)]
 
     def _item(self, view: TaskView, image_id: int) -> Item:
-        summary = view.images.set_index("image_id").loc[image_id]
+        summary = view.summary(image_id)
         split = float(summary["split"])
         agreement = None if math.isnan(split) else ("split" if split > 0 else "unanimous")
         known = view.predictions is not None

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-ROOMS = ("sampling", "annotate", "analysis", "model", "baselines", "pipeline")
+ROOMS = ("sampling", "annotate", "analysis", "model", "baselines", "pipeline", "viewer")
 
 
 def imported_modules(folder: Path, root: Path) -> dict[str, set[str]]:
@@ -38,7 +38,7 @@ def test_core_imports_no_room() -> None:
     assert offending("cocotasks", tuple(f"cocotasks.{room}" for room in ROOMS)) == []
 
 
-@pytest.mark.parametrize("room", ["analysis", "sampling"])
+@pytest.mark.parametrize("room", ["analysis", "sampling", "viewer"])
 def test_analysis_and_sampling_import_neither_model_nor_baselines(room: str) -> None:
     assert offending(room, ("cocotasks.model", "cocotasks.baselines", "cocotasks.pipeline")) == []
 

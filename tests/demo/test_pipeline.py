@@ -29,7 +29,8 @@ def test_report_has_every_stage(demo_out):
     text = (demo_out / "report" / "report.md").read_text()
     assert "synthetic world" in text
     for title in ("Demo world", "Sampling", "Annotation campaign", "Dataset statistics (Table 1)", "Features",
-                  "Baselines, ablations and GGNN (Tables 2 and 3)", "Timings"):
+                  "Baselines, ablations and GGNN (Tables 2 and 3)", "Qualitative results (Fig. 3)",
+                  "Scene context learned by the GGNN (§5)", "Timings"):
         assert f"## {title}" in text
     assert "32 px instead of the paper's 224 px" in text
     html = (demo_out / "report" / "report.html").read_text()
@@ -37,7 +38,9 @@ def test_report_has_every_stage(demo_out):
     for line in text.splitlines():
         if line.startswith("![") and "](" in line:
             assert (demo_out / "report" / line.split("](")[1].rstrip(")")).is_file()
-    assert [name for name, _ in STAGES][-1] == "benchmark"
+    assert [name for name, _ in STAGES][-3:] == ["benchmark", "galleries", "context"]
+    assert "figures/galleries_gallery_task_1.png" in text and "figures/context_context.png" in text
+    assert "with the predictions of the proposed row" in text
 
 
 @pytest.mark.slow
