@@ -23,7 +23,6 @@ from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import read_task_file, task_file_path
 from cocotasks.io.votes import read_votes
 
-DEFAULT_MIN_SCORE = 0.5
 IMAGE_COLUMNS = ["image_id", "objects", "preferred", "tp", "fp", "missed", "f1", "split", "intra_class"]
 
 
@@ -44,7 +43,14 @@ class TaskView:
     images: pd.DataFrame
     votes: dict[int, tuple[int, int]] | None
     predictions: pd.DataFrame | None
-    min_score: float
+    min_score: float | None = None
+
+    @property
+    def shown_rule(self) -> str:
+        """Which predictions are shown, in words."""
+        if self.min_score is None:
+            return "each image's top k predictions, k = objects the majority chose (at least 1)"
+        return f"predictions scored ≥ {self.min_score:g}"
 
     def summary(self, image_id: int) -> pd.Series:
         """The image's row of ``images``."""
@@ -65,7 +71,7 @@ class TaskView:
         return self._objects.get(image_id, [])
 
     def shown(self, image_id: int) -> pd.DataFrame:
-        """The image's predictions scored at least ``min_score``, best first (empty without predictions)."""
+        """The image's shown predictions (see the module), best first (empty without predictions)."""
         return self._shown.get(image_id, self._no_predictions)
 
     def missed(self, image_id: int) -> list[int]:
@@ -83,13 +89,16 @@ class TaskView:
         self._no_predictions = pd.DataFrame(columns=["image_id", "bbox", "score", "outcome", "ann_id"])
         self._shown: dict[int, pd.DataFrame] = {}
         if self.predictions is not None:
-            shown = self.predictions[self.predictions["score"] >= self.min_score]
-            shown = shown.sort_values("score", ascending=False, kind="stable")
-            self._shown = {int(i): rows for i, rows in shown.groupby("image_id", sort=False)}
+            ranked = self.predictions.sort_values("score", ascending=False, kind="stable")
+            if self.min_score is not None:
+                ranked = ranked[ranked["score"] >= self.min_score]
+            for image_id, rows in ranked.groupby("image_id", sort=False):
+                k = max(1, sum(a["category_id"] == 1 for a in self.objects(int(image_id))))
+                self._shown[int(image_id)] = rows if self.min_score is not None else rows.head(k)
 
 
 def load_task_view(annotations: str | Path, task: int, split: str = "test", predictions: str | Path | None = None,
-                   votes: str | Path | None = None, min_score: float = DEFAULT_MIN_SCORE) -> TaskView:
+                   votes: str | Path | None = None, min_score: float | None = None) -> TaskView:
     """Read ``task_{task}_{split}.json`` and, when given, the raw votes and the task's prediction file."""
     path = task_file_path(annotations, task, split)
     if not path.is_file():

@@ -17,11 +17,13 @@ from cocotasks.figure_files import figure_bytes
 from cocotasks.io.task_files import find_task_files
 from cocotasks.split import resolve_image_paths
 
-from .drawing import CHOSEN, FALSE_POSITIVE, MISSED, display_scale, draw_choice, draw_predictions
-from .qualitative import DEFAULT_MIN_SCORE, TaskView, gallery_rows, load_task_view
+from .drawing import CHOSEN, DISPLAY_SIZE, FALSE_POSITIVE, MISSED, display_scale, draw_choice, draw_predictions
+from .qualitative import TaskView, gallery_rows, load_task_view
 
 PANEL_INCHES = 6.4
 CELL_INCHES = 3.2
+GALLERY_DPI = 150
+CELL_PIXELS = round(CELL_INCHES * GALLERY_DPI)  # gallery images are drawn at their size on the page
 
 
 def read_rgb(path: Path) -> np.ndarray:
@@ -41,15 +43,15 @@ def _image_pixels(view: TaskView, image_id: int, path: Path) -> np.ndarray:
     return pixels
 
 
-def choice_panel(view: TaskView, image_id: int, pixels: np.ndarray) -> np.ndarray:
-    """The annotators' side: majority's choice in green, others faint, vote counts when read."""
-    scale = display_scale(*pixels.shape[:2])
+def choice_panel(view: TaskView, image_id: int, pixels: np.ndarray, size: int = DISPLAY_SIZE) -> np.ndarray:
+    """The annotators' side: majority's choice in green, others faint, vote counts when read (long side ``size``)."""
+    scale = display_scale(*pixels.shape[:2], size)
     return draw_choice(pixels, view.objects(image_id), view.votes, scale)
 
 
-def prediction_panel(view: TaskView, image_id: int, pixels: np.ndarray) -> np.ndarray:
+def prediction_panel(view: TaskView, image_id: int, pixels: np.ndarray, size: int = DISPLAY_SIZE) -> np.ndarray:
     """The model's side: shown predictions with scores, true/false positives and missed objects apart."""
-    scale = display_scale(*pixels.shape[:2])
+    scale = display_scale(*pixels.shape[:2], size)
     return draw_predictions(pixels, view.objects(image_id), view.shown(image_id), view.missed(image_id), scale)
 
 
@@ -59,7 +61,7 @@ def _legend(fig: Figure, view: TaskView) -> None:
     if view.predictions is not None:
         handles += [Patch(color=np.array(FALSE_POSITIVE) / 255, label="false positive"),
                     Patch(color=np.array(MISSED) / 255, label="missed preferred object")]
-    note = f"predictions scored ≥ {view.min_score:g}, matched at IoU 0.5 as in the evaluator" \
+    note = f"{view.shown_rule}, matched at IoU 0.5 as in the evaluator" \
         if view.predictions is not None else None
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=9, frameon=False,
                title=note, title_fontsize=8)
@@ -108,7 +110,7 @@ def gallery_figure(view: TaskView, rows: dict[str, list[int]], pixels: dict[int,
             ax.set_axis_off()
         for ax, image_id in zip(axes, ids, strict=False):
             draw = prediction_panel if row_name.startswith("model") else choice_panel
-            ax.imshow(draw(view, image_id, pixels[image_id]), interpolation="antialiased")
+            ax.imshow(draw(view, image_id, pixels[image_id], CELL_PIXELS), interpolation="nearest")
             ax.set_title(_cell_title(view, row_name, image_id), fontsize=8)
         if not ids:
             axes[0].text(0.5, 0.5, "no images", ha="center", va="center", transform=axes[0].transAxes)
@@ -140,13 +142,13 @@ def show_task(view: TaskView, images_dir: str | Path, out: str | Path, ids: Sequ
     paths = _paths(view, wanted, images_dir)
     pixels = {i: _image_pixels(view, i, paths[i]) for i in wanted}
     target = out / f"gallery_task_{view.task}.png"
-    write_bytes_atomic(target, figure_bytes(gallery_figure(view, rows, pixels)))
+    write_bytes_atomic(target, figure_bytes(gallery_figure(view, rows, pixels), dpi=GALLERY_DPI))
     return [target]
 
 
 def run_show(annotations: str | Path, images_dir: str | Path, out: str | Path, tasks: Sequence[int] | None = None,
              split: str = "test", predictions: str | Path | None = None, votes: str | Path | None = None,
-             ids: Sequence[int] | None = None, limit: int = 4, min_score: float = DEFAULT_MIN_SCORE,
+             ids: Sequence[int] | None = None, limit: int = 4, min_score: float | None = None,
              progress: bool = True) -> list[Path]:
     """Figures for each task of ``tasks`` (default: every task of ``split`` with images); the written paths."""
     found = [t for t, _ in find_task_files(annotations, split)]

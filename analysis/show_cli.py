@@ -9,7 +9,6 @@ import click
 from cocotasks.cli_options import task_numbers_callback
 from cocotasks.errors import CocoTasksError
 
-from .qualitative import DEFAULT_MIN_SCORE
 from .show import run_show
 
 
@@ -37,15 +36,17 @@ def _ids(ctx: click.Context, param: click.Parameter, value: str | None) -> list[
 @click.option("--limit", default=4, show_default=True, type=click.IntRange(1, 20),
               help="Images per gallery row (without --ids).")
 @click.option("--split", default="test", show_default=True, type=click.Choice(["train", "test"]))
-@click.option("--min-score", default=DEFAULT_MIN_SCORE, show_default=True, type=click.FloatRange(0, 1),
-              help="Predictions scored at least this are drawn (and counted as the model's choice).")
+@click.option("--min-score", type=click.FloatRange(0, 1),
+              help="Draw the predictions scored at least this as the model's choice (default: each image's top k, "
+                   "k = the objects the majority chose there, at least 1).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def show(annotations: Path, images_dir: Path, tasks: list[int] | None, out: Path, predictions: Path | None,
-         votes: Path | None, ids: list[int] | None, limit: int, split: str, min_score: float, quiet: bool) -> None:
+         votes: Path | None, ids: list[int] | None, limit: int, split: str, min_score: float | None,
+         quiet: bool) -> None:
     """Figures like the paper's Fig. 3: the majority's choice in green, other objects faint.
 
-    With --votes each object's yes/all count; with --predictions the shown predictions with their
-    scores, true positives, false positives and missed preferred objects drawn apart (IoU 0.5, as
+    With --votes each object's yes/all count; with --predictions the model's top predictions with
+    their scores, true positives, false positives and missed preferred objects drawn apart (IoU 0.5, as
     the evaluator matches). Without --ids one gallery per task: the images the model gets most
     right and most wrong, and where annotators split most.
     """

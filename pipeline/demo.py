@@ -248,9 +248,10 @@ def stage_galleries(run: DemoRun) -> None:
     model = f"with the predictions of the {row} row (seed {seed}, ground-truth boxes)" if row else "(no GGNN row run)"
     run.sections.append(Section("Qualitative results (Fig. 3)", (
         f"`cocotasks show` on the test split {model}: per task, the images the model gets most right "
-        f"and most wrong (true positives green, false positives red, missed preferred objects orange; predictions "
-        f"scored ≥ 0.5, matched at IoU 0.5 as the evaluator does), and the images where the annotators split most "
-        f"(majority's choice green, yes/all votes tagged). Tasks {', '.join(map(str, GALLERY_TASKS))} below; all "
+        f"and most wrong (true positives green, false positives red, missed preferred objects orange; each "
+        f"image's top k predictions, k = the objects the majority chose, matched at IoU 0.5 as the evaluator "
+        f"does), and the images where the annotators split most (majority's choice green, yes/all votes "
+        f"tagged). Tasks {', '.join(map(str, GALLERY_TASKS))} below; all "
         f"{len(written)} galleries are in `galleries/`.\n"), [run.figure(p) for p in shown]))
 
 

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from cocotasks.analysis.qualitative import DEFAULT_MIN_SCORE, TaskView, load_task_view
+from cocotasks.analysis.qualitative import TaskView, load_task_view
 from cocotasks.categories import category_by_id
 from cocotasks.errors import input_error
 from cocotasks.io.task_files import find_task_files
@@ -52,7 +52,7 @@ class Catalog:
 
     def __init__(self, annotations: str | Path, images_dir: str | Path, split: str = "test",
                  predictions: str | Path | None = None, votes: str | Path | None = None,
-                 min_score: float = DEFAULT_MIN_SCORE) -> None:
+                 min_score: float | None = None) -> None:
         tasks = [t for t, _ in find_task_files(annotations, split)]
         if not tasks:
             raise input_error(annotations, None, f"no task_*_{split}.json files")
@@ -131,4 +131,4 @@ class Catalog:
                 "image": {"id": image_id, "width": record["width"], "height": record["height"],
                           "file_name": record["file_name"]},
                 "objects": objects, "predictions": predictions if view.predictions is not None else None,
-                "min_score": view.min_score}
+                "shown": view.shown_rule}

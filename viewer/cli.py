@@ -20,14 +20,15 @@ LOOPBACK = ("127.0.0.1", "localhost", "::1")
               help="Folder of task_{t}_{split}.json predictions: filter and draw by outcome.")
 @click.option("--votes", type=click.Path(dir_okay=False, path_type=Path), help="Raw-votes file of the split.")
 @click.option("--split", default="test", show_default=True, type=click.Choice(["train", "test"]))
-@click.option("--min-score", default=0.5, show_default=True, type=click.FloatRange(0, 1),
-              help="Predictions scored at least this are drawn and count as the model's choice.")
+@click.option("--min-score", type=click.FloatRange(0, 1),
+              help="Draw the predictions scored at least this as the model's choice (default: each image's top k, "
+                   "k = the objects the majority chose there, at least 1).")
 @click.option("--host", default="127.0.0.1", show_default=True, help="Address to listen on.")
 @click.option("--port", default=8050, show_default=True, type=click.IntRange(0, 65535))
 @click.option("--allow-remote", is_flag=True,
               help="Listen on an address other than loopback: anyone who reaches it sees the dataset (no login).")
 def view(annotations: Path, images_dir: Path, predictions: Path | None, votes: Path | None, split: str,
-         min_score: float, host: str, port: int, allow_remote: bool) -> None:
+         min_score: float | None, host: str, port: int, allow_remote: bool) -> None:
     """A read-only page: filter by task, COCO class, agreement and prediction outcome; step with the
     keyboard; the address bar links to the image and task shown. No database and no login."""
     if host not in LOOPBACK and not allow_remote:

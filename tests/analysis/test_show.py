@@ -110,6 +110,8 @@ def test_outcomes_of_shown_predictions_are_the_evaluators(tmp_path: Path):
     # disagreement: 1 − agreement of 4/5 (0.6) and of 2/5 (0.4) -> 0.4 + 0.6
     assert row.split == pytest.approx(1.0)
     assert row.intra_class == 3  # chairs A, B chosen, C not
+    view = load_task_view(annotations, 1, "test", predictions)  # the top k = 2 (A and B were chosen)
+    assert view.shown(7)["score"].tolist() == [0.9, 0.8] and view.missed(7) == [2]
     view = load_task_view(annotations, 1, "test", predictions, min_score=0.2)
     assert view.shown(7)["outcome"].tolist() == ["tp", "fp", "fp", "tp"] and view.missed(7) == []
     assert list(gallery_rows(view, 2)) == ["model gets most right", "model gets most wrong"]

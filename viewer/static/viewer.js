@@ -168,7 +168,7 @@
     if (data.predictions) {
       const count = (k) => data.predictions.filter((p) => p.outcome === k).length;
       const missed = data.objects.filter((o) => o.missed).length;
-      summary += `; model (score ≥ ${data.min_score}): ${count("tp")} TP, ${count("fp")} FP, ${missed} missed`;
+      summary += `; model (${data.shown}): ${count("tp")} TP, ${count("fp")} FP, ${missed} missed`;
       for (const p of data.predictions) {
         const row = document.createElement("li");
         row.className = p.outcome;
