@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from sqlalchemy import Connection, Engine, inspect
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import InternalError, OperationalError
 
 from cocotasks.annotate.db import is_postgres, read_tx, sql, write_tx
 from cocotasks.errors import CocoTasksError
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 3
 DEFAULT_ANNOTATORS_PER_ITEM = 5
 
 # {serial}: an auto-numbered integer key (SERIAL on PostgreSQL; INTEGER, the rowid, on SQLite)
@@ -21,7 +21,8 @@ TABLES = {
         name VARCHAR(120) NOT NULL UNIQUE,
         role VARCHAR(16) NOT NULL,
         password_hash TEXT NOT NULL,
-        created_at FLOAT NOT NULL)""",
+        created_at FLOAT NOT NULL,
+        suspended INTEGER NOT NULL DEFAULT 0)""",
     "tasks": """CREATE TABLE IF NOT EXISTS tasks (
         number INTEGER NOT NULL PRIMARY KEY,
         name TEXT NOT NULL,
@@ -33,7 +34,7 @@ TABLES = {
         height INTEGER NOT NULL,
         coco TEXT NOT NULL)""",  # coco: the COCO image record, as imported (JSON)
     "objects": """CREATE TABLE IF NOT EXISTS objects (
-        id INTEGER NOT NULL PRIMARY KEY,
+        id BIGINT NOT NULL PRIMARY KEY,
         image_id INTEGER NOT NULL REFERENCES images (id),
         category_id INTEGER NOT NULL,
         iscrowd INTEGER NOT NULL,
@@ -46,7 +47,9 @@ TABLES = {
         split VARCHAR(8) NOT NULL,
         position INTEGER NOT NULL,
         done_count INTEGER NOT NULL,
-        CONSTRAINT uq_items_task_image UNIQUE (task, image_id))""",  # position: order in the task's image list
+        extra INTEGER NOT NULL DEFAULT 0,
+        CONSTRAINT uq_items_task_image UNIQUE (task, image_id))""",  # position: order in the task's image list;
+    # split "gold": a gold item (known answers, never exported); extra: annotators beyond K (adaptive redundancy)
     "leases": """CREATE TABLE IF NOT EXISTS leases (
         id {serial} NOT NULL PRIMARY KEY,
         item_id INTEGER NOT NULL REFERENCES items (id),
@@ -62,7 +65,24 @@ TABLES = {
         created_at FLOAT NOT NULL,
         updated_at FLOAT NOT NULL,
         CONSTRAINT uq_submissions_user_item UNIQUE (user_id, item_id))""",  # selected: sorted ids (JSON list)
+    "sessions": """CREATE TABLE IF NOT EXISTS sessions (
+        id VARCHAR(64) NOT NULL PRIMARY KEY,
+        user_id INTEGER NOT NULL REFERENCES users (id),
+        created_at FLOAT NOT NULL,
+        last_seen FLOAT NOT NULL)""",  # id: SHA-256 of the cookie's token
+    "login_failures": """CREATE TABLE IF NOT EXISTS login_failures (
+        id {serial} NOT NULL PRIMARY KEY,
+        name VARCHAR(120) NOT NULL,
+        address VARCHAR(64) NOT NULL,
+        at FLOAT NOT NULL)""",
+    "gold_answers": """CREATE TABLE IF NOT EXISTS gold_answers (
+        item_id INTEGER NOT NULL REFERENCES items (id),
+        ann_id BIGINT NOT NULL REFERENCES objects (id),
+        label INTEGER NOT NULL,
+        PRIMARY KEY (item_id, ann_id))""",
 }
+# columns added since version 1: (table, column, definition), added in place by an upgrade
+ADDED_COLUMNS = (("users", "suspended", "INTEGER NOT NULL DEFAULT 0"), ("items", "extra", "INTEGER NOT NULL DEFAULT 0"))
 INDEXES = (
     "ix_objects_image_id ON objects (image_id)",
     "ix_items_done ON items (done_count, id)",
@@ -71,7 +91,14 @@ INDEXES = (
     "ix_leases_expires_at ON leases (expires_at)",
     "ix_submissions_item_id ON submissions (item_id)",
     "ix_submissions_user_id ON submissions (user_id)",
+    "ix_sessions_user_id ON sessions (user_id)",
+    "ix_login_failures_name ON login_failures (name, at)",
+    "ix_login_failures_address ON login_failures (address, at)",
+    "ix_login_failures_at ON login_failures (at)",
 )
+# columns of annotation ids, BIGINT since version 3 (COCO's crowd annotations have ids above 2³¹), widened
+# in place on PostgreSQL (SQLite's INTEGER holds 64 bits already)
+BIGINT_COLUMNS = (("objects", "id"), ("gold_answers", "ann_id"))
 
 
 def _table_names(engine: Engine) -> set[str]:
@@ -84,25 +111,36 @@ def _table_names(engine: Engine) -> set[str]:
 def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PER_ITEM) -> str:
     """Create the schema or bring an older one up to date; returns ``"created"`` or ``"up to date"``."""
     fresh = "settings" not in _table_names(engine)
-    if not fresh:
-        version = schema_version(engine)
-        if version > SCHEMA_VERSION:
-            raise CocoTasksError(
-                f"the database has schema version {version}, newer than this cocotasks ({SCHEMA_VERSION})"
-            )
+    version = SCHEMA_VERSION if fresh else schema_version(engine)
+    if version > SCHEMA_VERSION:
+        raise CocoTasksError(
+            f"the database has schema version {version}, newer than this cocotasks ({SCHEMA_VERSION})"
+        )
     serial = "SERIAL" if is_postgres(engine) else "INTEGER"
+    missing = [] if fresh else _missing_columns(engine)
     with write_tx(engine) as conn:
         for statement in TABLES.values():  # IF NOT EXISTS: adds any table a newer schema introduced
             conn.exec_driver_sql(statement.format(serial=serial))
+        for table, column, definition in missing:
+            conn.exec_driver_sql(f"ALTER TABLE {table} ADD COLUMN {column} {definition}")
         for index in INDEXES:
             conn.exec_driver_sql(f"CREATE INDEX IF NOT EXISTS {index}")
-        _set(conn, "schema_version", str(SCHEMA_VERSION))
+        if is_postgres(engine) and version < 3:
+            for table, column in BIGINT_COLUMNS:
+                conn.exec_driver_sql(f"ALTER TABLE {table} ALTER COLUMN {column} TYPE BIGINT")
+        set_setting(conn, "schema_version", str(SCHEMA_VERSION))
         if fresh:
-            _set(conn, "annotators_per_item", str(annotators_per_item))
+            set_setting(conn, "annotators_per_item", str(annotators_per_item))
     return "created" if fresh else "up to date"
 
 
-def _set(conn: Connection, key: str, value: str) -> None:
+def _missing_columns(engine: Engine) -> list[tuple[str, str, str]]:
+    inspector = inspect(engine)
+    return [(t, c, d) for t, c, d in ADDED_COLUMNS if c not in {col["name"] for col in inspector.get_columns(t)}]
+
+
+def set_setting(conn: Connection, key: str, value: str) -> None:
+    """Store a campaign setting."""
     updated = conn.execute(sql('UPDATE settings SET value = :v WHERE "key" = :k'), {"k": key, "v": value})
     if updated.rowcount == 0:
         conn.execute(sql('INSERT INTO settings ("key", value) VALUES (:k, :v)'), {"k": key, "v": value})
@@ -126,6 +164,16 @@ def check_schema(engine: Engine) -> None:
             f"the database has schema version {version}, this cocotasks needs {SCHEMA_VERSION}: "
             "run `cocotasks annotate init --db URL` to upgrade it"
         )
+
+
+def check_writable(engine: Engine) -> None:
+    """Fail with a clear message unless the campaign database takes a write (a server needs that)."""
+    try:
+        with write_tx(engine) as conn:
+            conn.execute(sql("""UPDATE settings SET value = value WHERE "key" = 'schema_version'"""))
+    except (OperationalError, InternalError) as exc:
+        reason = str(exc.orig).strip().splitlines()[0]
+        raise CocoTasksError(f"the database cannot be written ({reason}): a server needs it writable") from None
 
 
 def setting(conn: Connection, key: str, default: str) -> str:
