@@ -301,7 +301,7 @@ def stage_context(run: DemoRun) -> None:
     out = run.out / "context"
     write_context(table, out)
     wins = int((table["accuracy_hT"] > table["accuracy_h0"]).sum())  # NaN rows (too few objects) never win
-    rows = [[int(r.task), f"{r.accuracy_h0:.4f}", f"{r.accuracy_hT:.4f}"] for r in table.itertuples(index=False)]
+    rows = [[str(r.task), f"{r.accuracy_h0:.4f}", f"{r.accuracy_hT:.4f}"] for r in table.itertuples(index=False)]
     run.sections.append(Section("Scene context learned by the GGNN (§5)", (
         f"For each task and test object, the 5 nearest objects of other test images by h⁰ and by hᵀ of the proposed "
         f"GGNN (trained as in the benchmark, seed {run.settings.benchmark_seeds[0]}); the COCO classes in the query's "
