@@ -1,6 +1,7 @@
 """Benchmarks of the GGNN model (issue 7): training speed, feature extraction speed, quality.
 
     python benchmarks/bench_model.py speed      # epoch on 30,000 synthetic images: batched vs 1 image/step
+    python benchmarks/bench_model.py speed --against main   # the same, this tree and main's in turn, ABBA
     python benchmarks/bench_model.py features   # crops/s of `cocotasks features` vs the bare backbone
     python benchmarks/bench_model.py quality    # demo world, 3 seeds: GGNN vs classifier, weighted aggregation
 
@@ -10,8 +11,15 @@ Each prints its figures and the ratio the issue asks for, measured in one run.
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import resource
+import shutil
+import subprocess
+import sys
 import tempfile
 import time
+import tomllib
 from dataclasses import replace
 from pathlib import Path
 
@@ -52,16 +60,70 @@ def bench_speed(args: argparse.Namespace) -> None:
     print(f"train split: {data.n_images} images, {data.n_objects} objects, {len(TASKS)} tasks, "
           f"{args.dim}-d features; torch threads {torch.get_num_threads()}")
     one_epoch = TrainConfig(epochs=1, learning_rates=(1e-2,), images_per_step=args.images_per_step)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     GGNNEstimator(training=one_epoch, seed=0).fit(data)
     batched = time.perf_counter() - start
-    print(f"batched ({args.images_per_step} images/step): {batched:.1f} s per epoch")
+    print(f"batched ({args.images_per_step} images/step): {batched:.1f} s per epoch "
+          f"({time.process_time() - cpu:.1f} s CPU)")
     subset = data.select_images(np.arange(data.n_images) < args.per_image_images)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     GGNNEstimator(training=replace(one_epoch, images_per_step=1), seed=0).fit(subset)
-    per_image = (time.perf_counter() - start) * data.n_images / subset.n_images
-    print(f"one image per step: {per_image:.1f} s per epoch (timed on {subset.n_images} images, scaled)")
+    scale = data.n_images / subset.n_images
+    per_image = (time.perf_counter() - start) * scale
+    print(f"one image per step: {per_image:.1f} s per epoch (timed on {subset.n_images} images, scaled; "
+          f"{(time.process_time() - cpu) * scale:.1f} s CPU)")
     print(f"speed-up {per_image / batched:.1f}x (target >= 10x); batched epoch target <= 30 s")
+
+
+SUMMARY = re.compile(r"batched .*: ([0-9.]+) s per epoch|one image per step: ([0-9.]+) s per epoch")
+
+
+def revision_tree(rev: str, root: Path) -> Path:
+    """Revision ``rev`` of this repository exported under ``root``, importable as ``cocotasks`` from ``root/site``."""
+    repo = Path(__file__).resolve().parents[1]
+    tree, site = root / "tree", root / "site"
+    tree.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(repo), "archive", rev], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    package_dirs = tomllib.loads((tree / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
+    for package, folder in sorted(package_dirs.items()):
+        shutil.copytree(tree / folder, site.joinpath(*package.split(".")), dirs_exist_ok=True)
+    return site
+
+
+def speed_run(bench: Path, site: Path | None, args: argparse.Namespace) -> tuple[float, float, float]:
+    """``bench speed`` in a fresh process (on the code under ``site``, or this tree's): its two epoch
+    figures and the CPU seconds of the whole process."""
+    env = {**os.environ, **({"PYTHONPATH": str(site)} if site else {})}
+    command = [sys.executable, str(bench), "speed", "--images", str(args.images), "--dim", str(args.dim),
+               "--images-per-step", str(args.images_per_step), "--per-image-images", str(args.per_image_images)]
+    if args.threads:
+        command += ["--threads", str(args.threads)]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    output = subprocess.run(command, env=env, check=True, capture_output=True, text=True).stdout
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    print("    " + output.strip().replace("\n", "\n    "), flush=True)
+    found = [float(a or b) for a, b in SUMMARY.findall(output)]
+    return found[0], found[1], after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+
+
+def bench_speed_against(args: argparse.Namespace) -> None:
+    """This tree's speed benchmark and revision ``args.against``'s, in turn (ABBA), each in its own process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        site = revision_tree(args.against, Path(tmp))
+        trees = {"this tree": (Path(__file__), None), args.against: (site.parent / "tree" / "benchmarks" /
+                                                                     Path(__file__).name, site)}
+        runs: dict[str, list[tuple[float, float, float]]] = {name: [] for name in trees}
+        for round_ in range(args.rounds):
+            for name in list(trees) if round_ % 2 == 0 else list(trees)[::-1]:
+                print(f"{name}, round {round_ + 1}: (load average {os.getloadavg()[0]:.1f})", flush=True)
+                runs[name].append(speed_run(*trees[name], args))
+    means = {name: np.mean(values, axis=0) for name, values in runs.items()}
+    for name, (batched, per_image, cpu) in means.items():
+        print(f"{name}: batched {batched:.1f} s per epoch, one image per step {per_image:.1f} s per epoch, "
+              f"speed-up {per_image / batched:.1f}x; {cpu:.1f} s CPU per run (mean of {args.rounds})")
+    wall, cpu = (means[args.against][k] / means["this tree"][k] for k in (0, 2))
+    print(f"{args.against} / this tree: batched epoch {wall:.2f}, CPU of the whole run {cpu:.2f}")
 
 
 def bench_features(args: argparse.Namespace) -> None:
@@ -165,8 +227,13 @@ def main() -> None:
                         help="quality: epochs (more than 3: 1e-2 until the last two, then 1e-3, 1e-4)")
     parser.add_argument("--work", default="/tmp/bench_model", help="quality: folder for the world and features")
     parser.add_argument("--threads", type=int, help="torch threads (default: torch's choice)")
+    parser.add_argument("--against", metavar="REV", help="speed: also time git revision REV, in turn with this tree")
+    parser.add_argument("--rounds", type=int, default=2, help="speed --against: runs of each (ABBA order)")
     args = parser.parse_args()
     configure_threads(args.threads)
+    if args.what == "speed" and args.against:
+        bench_speed_against(args)
+        return
     {"speed": bench_speed, "features": bench_features, "quality": bench_quality}[args.what](args)
 
 
