@@ -31,3 +31,14 @@ def test_other_rates_fall_back_and_gradients_flow():
     assert torch.equal(x.grad == 0, out == 0)
     with pytest.raises(ValueError):
         ByteDropout(1.0)
+
+
+def test_mask_keeps_exactly_the_bytes_at_or_above_the_threshold():
+    torch.manual_seed(5)
+    mask = ByteDropout(0.25).mask((64, 40), torch.zeros(1))
+    torch.manual_seed(5)
+    words = torch.randint(-(2**63), 2**63 - 1, (64 * 40 // 8,), dtype=torch.int64)
+    levels = words.view(torch.uint8).view(64, 40)
+    assert torch.equal(mask != 0, levels >= 64) and {0, 63, 64, 255} <= set(levels.flatten().tolist())
+    assert torch.equal(mask[mask != 0], torch.full_like(mask[mask != 0], 4 / 3))
+    assert ByteDropout(0.25).eval().mask((3, 3), torch.zeros(1)) is None
