@@ -151,11 +151,11 @@ def _write(handle: h5py.File, buffer: list[dict], backbone: Backbone, batch_size
     handle.flush()
 
 
-def prepare(annotations_dir: str | Path, images_dir: str | Path, backbone_name: str, detections: str | Path | None,
+def prepare(annotations_dir: str | Path, images_dir: str | Path, weights: str, detections: str | Path | None,
             crop_size: int, pretrained: bool, device: str) -> tuple[Work, Backbone, FeatureTag]:
     """The work, the backbone (in eval mode on ``device``) and the tag its file will carry."""
     work = collect_work(annotations_dir, images_dir, detections)
-    backbone = load_backbone(backbone_name, pretrained)
+    backbone = load_backbone(weights, pretrained)
     backbone.module.eval().to(device)
     return work, backbone, FeatureTag(backbone.name, backbone.weights, backbone.weights_sha256, crop_size, backbone.dim)
 
@@ -187,10 +187,13 @@ def fill(out: Path, tag: FeatureTag, work: Work, backbone: Backbone, device: str
     return len(pending)
 
 
-def extract_features(annotations_dir: str | Path, images_dir: str | Path, backbone_name: str, out: str | Path,
+def extract_features(annotations_dir: str | Path, images_dir: str | Path, weights: str, out: str | Path,
                      device: str = "cpu", detections: str | Path | None = None, crop_size: int = 224,
                      batch_size: int = 64, workers: int = 2, pretrained: bool = True,
                      progress: bool = True) -> int:
-    """Fill (or finish) the feature file ``out``; returns the number of images computed in this run."""
-    work, backbone, tag = prepare(annotations_dir, images_dir, backbone_name, detections, crop_size, pretrained, device)
+    """Fill (or finish) the feature file ``out`` with the backbone of torchvision ``weights``.
+
+    Returns the number of images computed in this run.
+    """
+    work, backbone, tag = prepare(annotations_dir, images_dir, weights, detections, crop_size, pretrained, device)
     return fill(Path(out), tag, work, backbone, device, batch_size, workers, progress)

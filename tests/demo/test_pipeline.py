@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
-from cocotasks.agreement import majority_labels
 from cocotasks.cli import main
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.io.votes import read_votes
-from cocotasks.pipeline.demo import STAGES, DemoSettings, run_demo
+from cocotasks.pipeline.demo import DemoSettings, run_demo
+from cocotasks.vote_tally import majority_labels
 from cocotasks.weights import MOBILENET_FILE, hub_checkpoints_dir
 
 TINY = DemoSettings(images=60, train_per_task=12, test_per_task=6, crop_size=32,
@@ -28,16 +30,32 @@ def demo_out(tmp_path_factory):
 def test_report_has_every_stage(demo_out):
     text = (demo_out / "report" / "report.md").read_text()
     assert "synthetic world" in text
-    for title in ("Demo world", "Sampling", "Annotation campaign", "Dataset statistics (Table 1)", "Features",
+    for title in ("Demo world", "Sampling", "Annotation campaign", "Quality control", "Dataset statistics (Table 1)",
+                  "Features",
                   "Baselines, ablations and GGNN (Tables 2 and 3)", "Timings"):
         assert f"## {title}" in text
     assert "32 px instead of the paper's 224 px" in text
+    assert "| annotator1 |" in text and "majority of 5, suspension by gold" in text
+    assert (demo_out / "report" / "figures" / "quality_accuracy_vs_votes.png").is_file()
+    assert (demo_out / "dataset" / "soft_labels_train.json").is_file()
     html = (demo_out / "report" / "report.html").read_text()
     assert "<table>" in html and "<img" in html
     for line in text.splitlines():
         if line.startswith("![") and "](" in line:
             assert (demo_out / "report" / line.split("](")[1].rstrip(")")).is_file()
-    assert [name for name, _ in STAGES][-1] == "benchmark"
+
+
+@pytest.mark.slow
+def test_report_tables_are_the_stages_own_figures(demo_out):
+    """Table 1 counts the exported dataset's preferred objects; Table 2 shows the benchmark's own mAP."""
+    text = (demo_out / "report" / "report.md").read_text()
+    files = find_task_files(demo_out / "dataset" / "annotations")
+    chosen = sum(a["category_id"] == 1 for path in files.values() for a in read_task_file(path)["annotations"])
+    overall = next(line for line in text.splitlines() if line.startswith("| overall |"))
+    assert overall.split("|")[5].strip() == str(chosen)
+    runs = demo_out / "benchmark" / "runs" / "pick-best-class"
+    gt, det = (json.loads((runs / f"{s}_seed0.json").read_text())["map50"] for s in ("gt", "detections"))
+    assert f"| pick best class | {gt:.3f} | 0.386 | {det:.3f} | 0.141 |" in text
 
 
 @pytest.mark.slow

@@ -19,7 +19,7 @@ SETTINGS = dict(crop_size=32, batch_size=16, workers=0, pretrained=False, progre
 
 
 def _inputs(world: Path) -> tuple:
-    return world / "annotations", world / "images", "mobilenet_v2"
+    return world / "annotations", world / "images", "MobileNet_V2_Weights.IMAGENET1K_V1"
 
 
 @pytest.fixture(scope="module")
@@ -90,8 +90,8 @@ def test_torchrun_with_two_gloo_processes_equals_one_process(image_world: Path, 
                str(Path(sys.executable).parent / "cocotasks"), "features",
                "--annotations", str(image_world / "annotations"), "--images", str(image_world / "images"),
                "--out", str(out), "--detections", str(image_world / "detections_test.json"),
-               "--backbone", "mobilenet_v2", "--random-weights", "--crop-size", "32", "--workers", "0",
-               "--batch-size", "16", "--threads", "1"]
+               "--weights", "MobileNet_V2_Weights.IMAGENET1K_V1", "--random-weights", "--crop-size", "32",
+               "--workers", "0", "--batch-size", "16", "--threads", "1"]
     env = {**os.environ, "GLOO_SOCKET_IFNAME": "lo", "OMP_NUM_THREADS": "1"}
     result = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr
