@@ -20,7 +20,7 @@ from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.task_results import prediction_path
 
 PREFERRED = 1
-EVALUATION_COLUMNS = ["task", "name", "ap50", "images", "preferred"]
+EVALUATION_COLUMNS = ["task", "name", "ap50", "mask_ap50", "images", "preferred"]
 
 
 def coco_from_dict(data: dict) -> COCO:
@@ -64,9 +64,9 @@ def check_results(results: object, image_ids: set[int], path: str | Path) -> lis
     return results
 
 
-def _evaluated_at_50(gt: dict, results: list[dict], cat_id: int) -> COCOeval:
+def _evaluated_at_50(gt: dict, results: list[dict], cat_id: int, iou_type: str = "bbox") -> COCOeval:
     """COCOeval per image for ``cat_id`` at IoU 0.5 only, all areas, 100 detections (as ``stats[1]``)."""
-    evaluator = _quiet_evaluator(gt, results, "bbox")
+    evaluator = _quiet_evaluator(gt, results, iou_type)
     params = evaluator.params
     params.catIds, params.iouThrs, params.maxDets = [cat_id], np.array([0.5]), [100]
     params.areaRng, params.areaRngLbl = params.areaRng[:1], params.areaRngLbl[:1]
@@ -75,13 +75,14 @@ def _evaluated_at_50(gt: dict, results: list[dict], cat_id: int) -> COCOeval:
     return evaluator
 
 
-def ap50(gt: dict, results: list[dict], cat_id: int = PREFERRED) -> float:
-    """COCOeval's ``stats[1]`` (bbox AP at IoU 0.5, all areas, 100 detections) of one category.
+def ap50(gt: dict, results: list[dict], cat_id: int = PREFERRED, iou_type: str = "bbox") -> float:
+    """COCOeval's ``stats[1]`` (AP at IoU 0.5, all areas, 100 detections) of one category; ``iou_type``
+    ``"segm"`` compares the results' ``segmentation`` (RLE or polygons) with the objects' masks.
 
     Only that threshold, area range and detection limit are evaluated (about 5x faster than the full
     summary); each is computed independently in COCOeval, so the figure is the same.
     """
-    evaluator = _evaluated_at_50(gt, results, cat_id)
+    evaluator = _evaluated_at_50(gt, results, cat_id, iou_type)
     with contextlib.redirect_stdout(io.StringIO()):
         evaluator.accumulate()
     precision = evaluator.eval["precision"][0, :, 0, 0, 0]
@@ -115,14 +116,24 @@ def match_results(gt: dict, results: list[dict], cat_id: int = PREFERRED) -> pd.
     return frame
 
 
-def evaluate_task(gt: dict, results: list[dict]) -> float | None:
-    """AP@0.5 (COCOeval ``stats[1]``, category 1) or None when ``gt`` has no preferred object."""
+def evaluate_task(gt: dict, results: list[dict], iou_type: str = "bbox") -> float | None:
+    """AP@0.5 (COCOeval ``stats[1]``, category 1; box or, with ``"segm"``, mask) or None when ``gt``
+    has no preferred object."""
     if not any(a["category_id"] == PREFERRED for a in gt["annotations"]):
         return None
     preferred_results = [r for r in results if r["category_id"] == PREFERRED]
     if not preferred_results:
         return 0.0
-    return ap50(gt, preferred_results)
+    return ap50(gt, preferred_results, iou_type=iou_type)
+
+
+def carry_masks(results: list[dict], path: str | Path) -> bool:
+    """Whether results carry ``segmentation``: all of them or none, else an error naming the first without."""
+    with_mask = [isinstance(r.get("segmentation"), list | dict) for r in results]
+    if any(with_mask) and not all(with_mask):
+        i = with_mask.index(False)
+        raise input_error(path, f"[{i}].segmentation", "missing: some results carry masks, so every one must")
+    return bool(results) and all(with_mask)
 
 
 @dataclass
@@ -135,6 +146,7 @@ class TaskEvaluation:
     images: int
     preferred: int
     note: str = ""
+    mask_ap50: float | None = None  # only when the predictions carry masks
 
 
 def evaluate_predictions(
@@ -157,14 +169,16 @@ def evaluate_predictions(
     for task in wanted:
         gt = read_task_file(found[(task, split)])
         pred_path = prediction_path(predictions_dir, task, split)
-        results = None
+        results, masks = None, False
         if pred_path.exists():
             results = check_results(load_json(pred_path), {img["id"] for img in gt["images"]}, pred_path)
-        checked.append((task, gt, results))
-    return [_evaluate_one(task, gt, results, catalogue) for task, gt, results in checked]
+            masks = carry_masks(results, pred_path)
+        checked.append((task, gt, results, masks))
+    return [_evaluate_one(task, gt, results, catalogue, masks) for task, gt, results, masks in checked]
 
 
-def _evaluate_one(task: int, gt: dict, results: list[dict] | None, catalogue: Catalogue) -> TaskEvaluation:
+def _evaluate_one(task: int, gt: dict, results: list[dict] | None, catalogue: Catalogue,
+                  masks: bool = False) -> TaskEvaluation:
     name = catalogue[task].name if task in catalogue.numbers else f"task {task}"
     preferred = sum(a["category_id"] == PREFERRED for a in gt["annotations"])
     row = TaskEvaluation(task, name, None, len(gt["images"]), preferred)
@@ -172,6 +186,8 @@ def _evaluate_one(task: int, gt: dict, results: list[dict] | None, catalogue: Ca
         row.note = "no preferred object in the ground truth: no AP, left out of the mean"
         return row
     row.ap50 = evaluate_task(gt, results or [])
+    if masks:
+        row.mask_ap50 = evaluate_task(gt, results, "segm")
     if results is None:
         row.note = "no prediction file: scored 0"
     elif not results:
@@ -183,7 +199,11 @@ def evaluation_frame(rows: list[TaskEvaluation]) -> pd.DataFrame:
     """Rows per task plus a ``mean`` row (the mean of the tasks that have an AP)."""
     frame = pd.DataFrame([{c: getattr(r, c) for c in EVALUATION_COLUMNS} for r in rows], columns=EVALUATION_COLUMNS)
     frame["task"] = frame["task"].astype(object)
-    scored = frame["ap50"].dropna()
-    mean = {"task": "mean", "name": "mAP@0.5", "ap50": scored.mean() if len(scored) else None,
+    mean = {"task": "mean", "name": "mAP@0.5", "ap50": _mean(frame["ap50"]), "mask_ap50": _mean(frame["mask_ap50"]),
             "images": int(frame["images"].sum()), "preferred": int(frame["preferred"].sum())}
     return pd.concat([frame, pd.DataFrame([mean])], ignore_index=True)
+
+
+def _mean(column: pd.Series) -> float | None:
+    scored = column.dropna()
+    return float(scored.mean()) if len(scored) else None

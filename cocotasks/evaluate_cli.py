@@ -14,10 +14,10 @@ from cocotasks.evaluate import evaluate_predictions, evaluation_frame
 
 def format_table(frame) -> str:
     """A plain-text table of an evaluation frame; tasks without AP show an empty cell."""
-    lines = [f"{'task':>5}  {'name':<26} {'AP@0.5':>7} {'images':>7} {'preferred':>9}"]
+    lines = [f"{'task':>5}  {'name':<26} {'AP@0.5':>7} {'mask AP':>7} {'images':>7} {'preferred':>9}"]
     for r in frame.itertuples(index=False):
-        ap = "" if r.ap50 is None or r.ap50 != r.ap50 else f"{r.ap50:.3f}"
-        lines.append(f"{r.task!s:>5}  {r.name:<26} {ap:>7} {r.images:>7} {r.preferred:>9}")
+        ap, mask = (("" if v is None or v != v else f"{v:.3f}") for v in (r.ap50, r.mask_ap50))
+        lines.append(f"{r.task!s:>5}  {r.name:<26} {ap:>7} {mask:>7} {r.images:>7} {r.preferred:>9}")
     return "\n".join(lines)
 
 
@@ -31,7 +31,8 @@ def format_table(frame) -> str:
 @catalogue_option
 def evaluate(annotations: str, predictions: str, split: str, out: str, tasks: str | None,
              catalogue_path: str | None) -> None:
-    """AP@0.5 per task (pycocotools COCOeval, preferred objects as ground truth) and the mean."""
+    """AP@0.5 per task (pycocotools COCOeval, preferred objects as ground truth) and the mean; mask AP@0.5
+    too (iouType segm) when the predictions carry segmentation."""
     rows = evaluate_predictions(annotations, predictions, split, parse_task_numbers(tasks),
                                 load_catalogue(catalogue_path))
     frame = evaluation_frame(rows)
@@ -42,5 +43,6 @@ def evaluate(annotations: str, predictions: str, split: str, out: str, tasks: st
     out_dir = Path(out)
     write_text_atomic(out_dir / "evaluation.csv", frame.to_csv(index=False))
     doc = {"split": split, "annotations": str(annotations), "predictions": str(predictions),
-           "tasks": [vars(r) for r in rows], "mean_ap50": frame["ap50"].iloc[-1]}
+           "tasks": [vars(r) for r in rows], "mean_ap50": frame["ap50"].iloc[-1],
+           "mean_mask_ap50": frame["mask_ap50"].iloc[-1]}
     write_json_atomic(out_dir / "evaluation.json", doc, indent=True)

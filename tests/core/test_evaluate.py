@@ -83,12 +83,46 @@ def test_evaluate_cli_writes_csv_and_json(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "note: task 3: no prediction file: scored 0" in captured.err
     lines = (out / "evaluation.csv").read_text().splitlines()
-    assert lines[0] == "task,name,ap50,images,preferred"
-    assert lines[1] == "1,step on something,0.5,1,1"
-    assert lines[2] == "2,sit comfortably,,1,0"
+    assert lines[0] == "task,name,ap50,mask_ap50,images,preferred"
+    assert lines[1] == "1,step on something,0.5,,1,1"  # no masks in the predictions: empty mask cell
+    assert lines[2] == "2,sit comfortably,,,1,0"
     assert lines[4].startswith("mean,mAP@0.5,0.25,")
     doc = orjson.loads((out / "evaluation.json").read_bytes())
     assert doc["mean_ap50"] == 0.25 and doc["tasks"][1]["ap50"] is None
+    assert doc["mean_mask_ap50"] is None and doc["tasks"][0]["mask_ap50"] is None
+
+
+def mask_case():
+    """Two preferred squares; result 1 has the first's box but a mask over its left 8 px only (mask IoU
+    0.4), result 2 a box off every object but the second's exact mask."""
+    data = task_data([obj(1, 1, 62, 10, 10, 20, 1), obj(2, 1, 62, 50, 40, 20, 1)], [image(1)])
+    results = [{**result(1, [10, 10, 20, 20], 0.9), "segmentation": [[10, 10, 18, 10, 18, 30, 10, 30]]},
+               {**result(1, [80, 80, 20, 20], 0.8), "segmentation": data["annotations"][1]["segmentation"]}]
+    return data, results
+
+
+def test_mask_ap_against_pycocotools():
+    data, results = mask_case()
+    # box: tp then fp, recall 1/2 at precision 1; mask: fp then tp, recall 1/2 at precision 1/2
+    assert evaluate_task(data, results) == pytest.approx(51 / 101)
+    assert evaluate_task(data, results, "segm") == pytest.approx(0.5 * 51 / 101)
+    assert evaluate_task(data, results, "segm") == pytest.approx(coco_eval_stats(data, results, "segm", [1])[1])
+
+
+def test_evaluate_reports_mask_ap_when_predictions_carry_masks(tmp_path, capsys):
+    data, results = mask_case()
+    write_task_file(task_file_path(tmp_path / "ann", 1, "test"), data)
+    (tmp_path / "pred").mkdir()
+    (tmp_path / "pred" / "task_1_test.json").write_bytes(orjson.dumps(results))
+    main(["evaluate", "--annotations", str(tmp_path / "ann"), "--predictions", str(tmp_path / "pred"),
+          "--out", str(tmp_path / "out")])
+    lines = (tmp_path / "out" / "evaluation.csv").read_text().splitlines()
+    assert [float(v) for v in lines[1].split(",")[2:4]] == pytest.approx([51 / 101, 0.5 * 51 / 101])
+    assert orjson.loads((tmp_path / "out" / "evaluation.json").read_bytes())["mean_mask_ap50"] == pytest.approx(
+        0.5 * 51 / 101)
+    (tmp_path / "pred" / "task_1_test.json").write_bytes(orjson.dumps([results[0], result(1, [0, 0, 5, 5], 0.1)]))
+    with pytest.raises(CocoTasksError, match=r"task_1_test\.json: \[1\]\.segmentation: missing"):
+        evaluate_predictions(tmp_path / "ann", tmp_path / "pred", "test")
 
 
 def matching_case():
