@@ -1,8 +1,9 @@
 """Per-task COCO results ``task_{t}_{split}.json``: where they live, and how candidates' scores become them.
 
-Each result is ``{image_id, category_id: 1, bbox, score}`` for a candidate of an image in the task's
-list, with score = task score × detection score (the detection score is 1 on ground-truth boxes), or
-the task score alone where it is already the final confidence (the ranker's rank score).
+Each result is ``{image_id, category_id: 1, bbox, score}`` (plus ``segmentation`` with
+:func:`with_masks`) for a candidate of an image in the task's list, with score = task score ×
+detection score (the detection score is 1 on ground-truth boxes), or the task score alone where it is
+already the final confidence (the ranker's rank score).
 """
 
 from __future__ import annotations
@@ -10,9 +11,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from pycocotools import mask as mask_utils
 
 from cocotasks.atomic import write_json_atomic
 from cocotasks.errors import CocoTasksError
+from cocotasks.io.jsonio import load_json
+from cocotasks.io.objects import read_split
 from cocotasks.split import SplitData
 
 
@@ -30,6 +34,46 @@ def task_results(data: SplitData, scores: np.ndarray, task: int, final: bool = F
     boxes = data.boxes_xywh[rows]
     return [{"image_id": int(i), "category_id": 1, "bbox": [float(v) for v in b], "score": float(s)}
             for i, b, s in zip(image_ids, boxes, confidence, strict=True)]
+
+
+def candidate_masks(data: SplitData, annotations_dir: str | Path, split: str,
+                    detections: str | Path | None = None) -> list[dict | None]:
+    """Each candidate's mask as compressed RLE (``{"size": [h, w], "counts": str}``), in ``data``'s order.
+
+    On ground-truth boxes it is the object's mask from the task files; on detections, the detection's own
+    ``segmentation`` as its results file gives it (None where it has none).
+    """
+    if detections is not None:
+        entries = load_json(detections)
+        return [entries[int(i)].get("segmentation") for i in data.object_ids]
+    masks: dict[int, dict] = {}
+    for task_data in read_split(annotations_dir, split, list(data.tasks)).values():
+        sizes = {img["id"]: (img["height"], img["width"]) for img in task_data["images"]}
+        for ann in task_data["annotations"]:
+            if ann["id"] not in masks:
+                masks[ann["id"]] = _compressed_rle(ann["segmentation"], *sizes[ann["image_id"]])
+    return [masks[int(i)] for i in data.object_ids]
+
+
+def _compressed_rle(segmentation: list | dict, height: int, width: int) -> dict:
+    if isinstance(segmentation, dict) and isinstance(segmentation.get("counts"), str):
+        return segmentation
+    encoded = mask_utils.frPyObjects(segmentation, height, width)
+    rle = mask_utils.merge(encoded) if isinstance(encoded, list) else encoded
+    return {"size": [int(v) for v in rle["size"]], "counts": rle["counts"].decode("ascii")}
+
+
+def with_masks(results: dict[int, list[dict]], data: SplitData, masks: list[dict | None]) -> dict[int, list[dict]]:
+    """``results`` (as :func:`results_by_task` orders them) with each candidate's ``segmentation``;
+    unchanged when no candidate has a mask."""
+    if all(m is None for m in masks):
+        return results
+    out = {}
+    for task, rows in results.items():
+        candidates = np.flatnonzero(data.member[:, data.task_column(task)])
+        out[task] = [{**r, "segmentation": masks[c]} if masks[c] is not None else r
+                     for r, c in zip(rows, candidates, strict=True)]
+    return out
 
 
 def results_by_task(data: SplitData, scores: np.ndarray, final: bool = False) -> dict[int, list[dict]]:

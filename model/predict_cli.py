@@ -23,14 +23,16 @@ import click
 def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, features: str | None,
             detections: str | None, images_dir: str | None, threads: int | None, device: str) -> None:
     """Score every candidate for every task of the checkpoint; score = p (× detection score), or for the
-    ranker its rank score 1 - (r - 1)/n among the image's detections scoring at least 0.1."""
+    ranker its rank score 1 - (r - 1)/n among the image's detections scoring at least 0.1. Each result
+    carries its candidate's mask (the object's, as RLE; a detection's own segmentation, if it has one)."""
     from cocotasks.model.threads import configure_threads
 
     configure_threads(threads)
     from cocotasks.model.checkpoints import load_fitted
-    from cocotasks.task_results import write_results
+    from cocotasks.task_results import candidate_masks, with_masks, write_results
 
     data, estimator = load_fitted(checkpoint, annotations_dir, split, features, detections, images_dir, device)
-    paths = write_results(estimator.predict_results(data), out_dir, split)
+    masks = candidate_masks(data, annotations_dir, split, detections)
+    paths = write_results(with_masks(estimator.predict_results(data), data, masks), out_dir, split)
     where = "detections" if detections else "ground-truth boxes"
     click.echo(f"{Path(out_dir)}: {len(paths)} task file(s) on {data.n_objects} {where} of {data.n_images} images")

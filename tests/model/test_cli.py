@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from pycocotools import mask as mask_utils
 
 from cocotasks.cli import cli, main
-from cocotasks.evaluate import evaluate_task
+from cocotasks.evaluate import coco_from_dict, evaluate_task
 from cocotasks.io.jsonio import load_json
 
 
@@ -68,6 +69,11 @@ def test_train_resume_predict_and_evaluate(demo: Path) -> None:
     assert {r["category_id"] for r in on_gt} == {1}
     # every object is a candidate, crowd regions too, as in the authors' evaluation
     assert len(on_gt) == len(gt["annotations"]) and any(a["iscrowd"] for a in gt["annotations"])
+    # each result on a ground-truth box carries that object's mask as compressed RLE
+    coco = coco_from_dict(gt)
+    object_masks = sorted((a["bbox"], int(coco.annToMask(a).sum())) for a in gt["annotations"])
+    assert all(isinstance(r["segmentation"]["counts"], str) for r in on_gt)
+    assert sorted((r["bbox"], int(mask_utils.area(r["segmentation"]))) for r in on_gt) == object_masks
     on_det = load_json(demo / "det" / "task_1_test.json")
     detections = load_json(demo / "world" / "detections_test.json")
     images = {i["id"] for i in gt["images"]}
@@ -80,7 +86,8 @@ def test_train_resume_predict_and_evaluate(demo: Path) -> None:
         assert ap is None or 0.0 <= ap <= 1.0
     _run(["evaluate", "--annotations", str(ann), "--predictions", str(demo / "gt"), "--split", "test",
           "--out", str(demo / "evaluation")])
-    assert (demo / "evaluation").is_dir()
+    rows = {r["task"]: r for r in load_json(demo / "evaluation" / "evaluation.json")["tasks"]}
+    assert all((r["mask_ap50"] is None) == (r["ap50"] is None) for r in rows.values())
 
 
 def test_changed_settings_in_a_run_directory_are_refused(demo: Path, capsys: pytest.CaptureFixture) -> None:
