@@ -48,7 +48,7 @@ from cocotasks.io.detections import read_detections
 from cocotasks.io.objects import read_split
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.split import SplitData, load_split
-from cocotasks.task_results import write_results
+from cocotasks.task_results import candidate_masks, with_masks, write_results
 
 RUN_FORMAT = "cocotasks-benchmark-run/1"
 REDUCED_ROWS = ("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion")
@@ -75,6 +75,7 @@ class LoadedData:
     test: dict[str, SplitData]
     ground_truth: dict[int, dict]
     notes: list[str] = field(default_factory=list)
+    masks: dict[str, list] = field(default_factory=dict)  # per test split, each candidate's mask (or None)
 
 
 @dataclass
@@ -168,7 +169,9 @@ def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) 
     if inputs.detections is not None and any(DETECTIONS in ROWS[r].reads.values() for r in rows):
         test[DETECTIONS] = load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks,
                                       detections=inputs.detections, images_dir=inputs.images if finetune else None)
-    return LoadedData(train, test, ground_truth, notes)
+    masks = {key: candidate_masks(split, inputs.annotations, "test", inputs.detections if key == DETECTIONS else None)
+             for key, split in test.items()}
+    return LoadedData(train, test, ground_truth, notes, masks)
 
 
 def _file_stats(inputs: BenchmarkInputs, tasks: list[int]) -> list[list]:
@@ -208,18 +211,28 @@ def finished_run(path: Path, fingerprint: str) -> dict | None:
     return doc
 
 
-def setting_results(estimator: TaskEstimator, data: SplitData) -> dict[int, list[dict]]:
-    """Per-task COCO results of a fitted row on one test setting, without those scoring 0.
+def setting_results(estimator: TaskEstimator, data: SplitData, masks: list | None = None) -> dict[int, list[dict]]:
+    """Per-task COCO results of a fitted row on one test setting (with each candidate's mask, when
+    ``masks`` are given), without those scoring 0.
 
     (Pick best class scores the other classes' candidates 0, pick best class and the ranker the
     detections scoring under 0.1; they are left out.)
     """
-    return {t: [r for r in rows if r["score"] > 0] for t, rows in estimator.predict_results(data).items()}
+    results = estimator.predict_results(data)
+    if masks is not None:
+        results = with_masks(results, data, masks)
+    return {t: [r for r in rows if r["score"] > 0] for t, rows in results.items()}
 
 
-def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict]]) -> dict[int, float | None]:
-    """AP@0.5 per task (None for a task without preferred test objects)."""
-    return {t: evaluate_task(gt, results.get(t, [])) for t, gt in ground_truth.items()}
+def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict]],
+                     iou_type: str = "bbox") -> dict[int, float | None]:
+    """AP@0.5 per task, of boxes or (``"segm"``) masks (None for a task without preferred test objects)."""
+    return {t: evaluate_task(gt, results.get(t, []), iou_type) for t, gt in ground_truth.items()}
+
+
+def _mean_ap(ap: dict[int, float | None]) -> float | None:
+    scored = [v for v in ap.values() if v is not None]
+    return float(np.mean(scored)) if scored else None
 
 
 def _test_data(data: LoadedData, row: Row, setting: str) -> SplitData:
@@ -233,14 +246,18 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
     fit_seconds = time.perf_counter() - started
     for setting, path in pending:
         started = time.perf_counter()
-        results = setting_results(estimator, _test_data(data, row, setting))
+        # masks go with results that score the setting's own candidates (not the detector's own boxes)
+        masks = data.masks.get(setting) if row.reads[setting] == setting else None
+        results = setting_results(estimator, _test_data(data, row, setting), masks)
         write_results(results, predictions_dir(out, row.name, setting, seed), "test")
         ap = evaluate_results(data.ground_truth, results)
-        scored = [v for v in ap.values() if v is not None]
+        masked = all("segmentation" in r for rows in results.values() for r in rows) and any(results.values())
+        mask_ap = evaluate_results(data.ground_truth, results, "segm") if masked else {}
         write_json_atomic(path, {
             "format": RUN_FORMAT, "row": row.name, "label": row.label, "setting": setting, "seed": seed,
-            "fingerprint": fingerprint, "ap50": {str(t): v for t, v in ap.items()},
-            "map50": float(np.mean(scored)) if scored else None, "fit_seconds": round(fit_seconds, 2),
+            "fingerprint": fingerprint, "ap50": {str(t): v for t, v in ap.items()}, "map50": _mean_ap(ap),
+            "mask_ap50": {str(t): v for t, v in mask_ap.items()}, "mask_map50": _mean_ap(mask_ap),
+            "fit_seconds": round(fit_seconds, 2),
             "predict_seconds": round(time.perf_counter() - started, 2)}, indent=True)
 
 

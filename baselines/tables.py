@@ -11,12 +11,16 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from cocotasks.atomic import atomic_path, write_text_atomic
-from cocotasks.baselines.rows import ROWS, SETTING_LABELS, SETTINGS, TABLE2_ROWS, TABLE3_ROWS
+from cocotasks.baselines.rows import DETECTIONS, ROWS, SETTING_LABELS, SETTINGS, TABLE2_ROWS, TABLE3_ROWS
 from cocotasks.text_tables import latex_escape, markdown_table
 
 DASH = "–"
 TABLE_TITLES = {"table2": "Table 2: comparison to baselines, mAP@0.5",
-                "table3": "Table 3: ablations, mAP@0.5"}
+                "table3": "Table 3: ablations, mAP@0.5",
+                "masks": "Box and mask mAP@0.5, beside the published figures of later work"}
+# box and mask mAP@0.5 over the 14 tasks as published (CoTDet's table), on COCO-Tasks with detections
+PUBLISHED = (("GGNN (Sawatzky et al., CVPR 2019)", 0.326, 0.324), ("TOIST (NeurIPS 2022)", 0.441, 0.388),
+             ("CoTDet (ICCV 2023), paper", 0.569, 0.536), ("CoTDet (ICCV 2023), released weights", 0.598, 0.560))
 
 
 @dataclass
@@ -27,6 +31,7 @@ class BenchmarkTables:
     table2: pd.DataFrame
     table3: pd.DataFrame
     per_task: dict[str, pd.DataFrame]
+    masks: pd.DataFrame
 
     @property
     def markdown(self) -> str:
@@ -36,6 +41,7 @@ class BenchmarkTables:
             frame = getattr(self, key)
             if len(frame):
                 parts.append(f"## {TABLE_TITLES[key]}\n\n{paper_table_markdown(frame)}")
+        parts.append(f"## {TABLE_TITLES['masks']}\n\n{mask_table_markdown(self.masks)}")
         for setting, frame in self.per_task.items():
             parts.append(f"## Per-task AP@0.5, {SETTING_LABELS[setting]} (mean over seeds)\n\n"
                          f"{per_task_markdown(frame)}")
@@ -56,10 +62,38 @@ def summarise(runs: list[dict]) -> pd.DataFrame:
     records = []
     for (row, setting), group in pd.DataFrame(runs).groupby(["row", "setting"], sort=False):
         maps = group["map50"].astype(float).to_numpy()
+        masks = np.array([np.nan if v is None else v for v in group.get("mask_map50", [None] * len(group))], float)
         records.append({"row": row, "label": ROWS[row].label, "setting": setting, "mean": maps.mean(),
                         "std": maps.std(ddof=1) if len(maps) > 1 else np.nan, "seeds": len(maps),
-                        "paper": ROWS[row].paper.get(setting, np.nan)})
-    return pd.DataFrame(records, columns=["row", "label", "setting", "mean", "std", "seeds", "paper"])
+                        "paper": ROWS[row].paper.get(setting, np.nan), **_spread("mask", masks)})
+    return pd.DataFrame(records, columns=["row", "label", "setting", "mean", "std", "seeds", "paper",
+                                          "mask_mean", "mask_std"])
+
+
+def _spread(name: str, values: np.ndarray) -> dict[str, float]:
+    """Mean and sample std of ``values`` over seeds; NaN where a seed has none (no masks)."""
+    if not len(values) or np.isnan(values).any():
+        return {f"{name}_mean": np.nan, f"{name}_std": np.nan}
+    return {f"{name}_mean": values.mean(), f"{name}_std": values.std(ddof=1) if len(values) > 1 else np.nan}
+
+
+def mask_table(summary: pd.DataFrame) -> pd.DataFrame:
+    """Box and mask mAP@0.5: the published rows (``source`` published), then ours per row and setting."""
+    published = [{"method": m, "setting": SETTING_LABELS[DETECTIONS], "source": "published", "box_mean": box,
+                  "box_std": np.nan, "mask_mean": mask, "mask_std": np.nan} for m, box, mask in PUBLISHED]
+    ours = [{"method": r.label, "setting": SETTING_LABELS[r.setting], "source": "ours", "box_mean": r.mean,
+             "box_std": r.std, "mask_mean": r.mask_mean, "mask_std": r.mask_std}
+            for r in summary.itertuples(index=False)]
+    return pd.DataFrame(published + ours, columns=["method", "setting", "source", "box_mean", "box_std",
+                                                   "mask_mean", "mask_std"])
+
+
+def mask_table_markdown(frame: pd.DataFrame) -> str:
+    """The box and mask table as Markdown (– where a row has no masks)."""
+    head = ["Method", "Boxes", "Source", "box mAP@0.5", "mask mAP@0.5"]
+    body = [[r.method, r.setting, r.source, _ours(r.box_mean, r.box_std), _ours(r.mask_mean, r.mask_std)]
+            for r in frame.itertuples(index=False)]
+    return markdown_table(head, body)
 
 
 def paper_table(summary: pd.DataFrame, rows: list[str]) -> pd.DataFrame:
@@ -96,7 +130,8 @@ def build_tables(runs: list[dict], rows: list[str], tasks: list[int]) -> Benchma
     frame = run_frame(runs)
     per_task = {s: per_task_table(frame, s, ran, tasks) for s in SETTINGS if (frame["setting"] == s).any()}
     return BenchmarkTables(summary, paper_table(summary, [r for r in TABLE2_ROWS if r in ran]),
-                           paper_table(summary, [r for r in TABLE3_ROWS if r in ran]), per_task)
+                           paper_table(summary, [r for r in TABLE3_ROWS if r in ran]), per_task,
+                           mask_table(summary))
 
 
 def _number(value: float) -> str:
@@ -180,6 +215,8 @@ def write_tables(tables: BenchmarkTables, out: str | Path) -> list[Path]:
             written[out / f"{key}.md"] = f"# {TABLE_TITLES[key]}\n\n{paper_table_markdown(frame)}"
             written[out / f"{key}.csv"] = frame.to_csv(index=False, float_format="%.4f", lineterminator="\n")
             written[out / f"{key}.tex"] = paper_table_latex(frame)
+    written[out / "masks.md"] = f"# {TABLE_TITLES['masks']}\n\n{mask_table_markdown(tables.masks)}"
+    written[out / "masks.csv"] = tables.masks.to_csv(index=False, float_format="%.4f", lineterminator="\n")
     for setting, frame in tables.per_task.items():
         stem = out / f"per_task_{setting}"
         written[stem.with_suffix(".md")] = per_task_markdown(frame)

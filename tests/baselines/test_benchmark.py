@@ -44,6 +44,10 @@ def test_tables_printed_and_finished_results_reused(small_world: Path, tmp_path:
     assert len(runs) == 8  # 2 rows x 2 settings x 2 seeds
     doc = json.loads((out / "runs/pick-best-class/detections_seed1.json").read_text())
     assert set(doc["ap50"]) == {str(t) for t in range(1, 15)} and doc["setting"] == "detections"
+    assert doc["mask_map50"] is None  # the demo detector's results carry no masks
+    on_gt = json.loads((out / "runs/pick-best-class/gt_seed1.json").read_text())
+    assert on_gt["mask_ap50"].keys() == on_gt["ap50"].keys() and 0 < on_gt["mask_map50"] <= 1
+    assert "Box and mask mAP@0.5, beside the published figures" in stdout and "| published |" in stdout
     assert (out / "predictions/pick-best-class/gt/seed0/task_1_test.json").is_file()
     assert "8 results computed, 0 reused" in stderr
 

@@ -65,3 +65,17 @@ def test_files_in_three_formats_and_a_chart(tmp_path: Path) -> None:
     csv = pd.read_csv(tmp_path / "table3.csv")
     assert csv.loc[0, "gt_mean"] == 0.6 and csv.loc[0, "gt_paper"] == 0.616
     assert "![ours against the paper](benchmark.png)" in (tmp_path / "report.md").read_text()
+
+
+def test_mask_figures_beside_the_published_rows() -> None:
+    masked = [{**r, "mask_map50": m} for r, m in zip(RUNS[:2], (0.3, 0.5), strict=True)] + RUNS[2:]
+    tables = build_tables(masked, ["detector", "classifier"], [1, 2])
+    table = tables.masks
+    assert table["source"].tolist()[:4] == ["published"] * 4
+    assert table.iloc[3][["box_mean", "mask_mean"]].tolist() == [0.598, 0.560]  # CoTDet, released weights
+    ours = table[table["source"] == "ours"]
+    (gt,) = [r for _, r in ours.iterrows() if r["setting"] == "ground-truth boxes"]  # the classifier's
+    assert math.isclose(gt["mask_mean"], 0.4) and math.isclose(gt["mask_std"], math.sqrt(0.02))
+    assert ours["mask_mean"].isna().sum() == 2  # runs without masks: no mask figure, not 0
+    md = tables.markdown
+    assert "| GGNN (Sawatzky et al., CVPR 2019) |" in md and "| published | 0.326 | 0.324 |" in md
