@@ -46,8 +46,9 @@ def test_a_suspended_annotators_items_are_served_again(store, tmp_path):
         _work(store, user, lambda ids: ids[1:2])
     late = store.add_user("late", "annotator")
     assert store.next_job(late.id) is None  # every item has its 5
+    session = store.start_session(eve.id)
     assert set_suspended(store.engine, "eve", True) == 12
-    assert store.authenticate("eve", PASSWORD) is None and store.user(eve.id) is None
+    assert store.authenticate("eve", PASSWORD) is None and store.session_user(session) is None
     assert _votes_per_item(store) == [4] * 12
     assert len(_work(store, late, lambda ids: ids[2:3])) == 12  # every one of eve's items, re-served
     assert _votes_per_item(store) == [5] * 12
@@ -179,9 +180,48 @@ def test_a_version_1_campaign_is_upgraded_in_place(tmp_path, campaign_template):
         conn.execute("ALTER TABLE users DROP COLUMN suspended")
         conn.execute("ALTER TABLE items DROP COLUMN extra")
         conn.execute("DROP TABLE gold_answers")
+        conn.execute("DROP TABLE sessions")
+        conn.execute("DROP TABLE login_failures")
         conn.execute("UPDATE settings SET value = '1' WHERE key = 'schema_version'")
-    with pytest.raises(CocoTasksError, match="schema version 1, this cocotasks needs 2"):
+    with pytest.raises(CocoTasksError, match="schema version 1, this cocotasks needs 3"):
         Store.open(str(path))
     upgraded = Store.create(str(path))
     assert _votes_per_item(upgraded) == [0] * 12 and upgraded.authenticate("alice", PASSWORD) is not None
     upgraded.close()
+
+
+def test_admin_page_shows_quality_and_suspension_ends_the_session(browser, store):
+    alice, bob = browser("alice"), browser("bob")
+    for client in (alice, bob):
+        job = client.next_job()
+        ids = [o["id"] for o in job["objects"] if not o["crowd"]]
+        response = client.post_json("/api/submit", {"task": job["task"]["number"], "image_id": job["image"]["id"],
+                                                    "selected": ids[:1], "none": False})
+        assert response.status_code == 200, response.get_data(as_text=True)
+    page = browser("root").client.get("/admin/").get_data(as_text=True)
+    assert "Annotator quality" in page and "<td>alice</td><td>1</td>" in page and "Flagged: Dawid–Skene" in page
+    set_suspended(store.engine, "alice", True)
+    assert alice.post_json("/api/next").status_code == 401
+    assert browser().login("alice").status_code != 302  # cannot log in again
+    assert bob.post_json("/api/next").status_code == 200
+
+
+@pytest.mark.postgres
+def test_suspension_adaptive_and_gold_on_postgres(pg_url, world, tmp_path):
+    store = Store.create(pg_url, annotators_per_item=3)
+    import_world(store, world)
+    set_redundancy(store.engine, 3, 4, 0.7)
+    _gold_files(world, tmp_path / "gold")
+    import_gold(store.engine, tmp_path / "gold", rate=0.1)
+    users = store.add_annotators(4)
+    for n, user in enumerate(users):  # 2-1 after three votes asks for a fourth; 2-2 stops at M = 4
+        _work(store, user, lambda ids, n=n: ids[:1] if n % 2 == 0 else [])
+    assert _votes_per_item(store) == [4] * 12
+    set_suspended(store.engine, "annotator1", True)
+    assert _votes_per_item(store) == [3] * 12
+    late = store.add_user("late", "annotator")
+    assert len([i for i in _work(store, late, lambda ids: ids[:1]) if i.task != 5]) == 12
+    assert _votes_per_item(store) == [4] * 12
+    quality = campaign_quality(store.engine).set_index("annotator")
+    assert quality.loc["late", "jobs"] == 12 and quality.loc["late", "gold_accuracy"] == 1.0
+    store.close()
