@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import json
+import shutil
 import threading
 
 import pytest
+from sqlalchemy import text
 
 from cocotasks.annotate.app import create_app
 from cocotasks.annotate.context import STORE_KEY
+from cocotasks.annotate.job_json import job_json
+from cocotasks.annotate.queue import Item
 from cocotasks.annotate.store import Store
 from tests.annotate.conftest import PASSWORD, Browser, import_world, selectable
 
@@ -79,4 +84,27 @@ def test_web_app_on_postgres(pg_url, world, tmp_path):
     finally:
         if app is not None:
             app.extensions[STORE_KEY].close()
+        store.close()
+
+
+@pytest.mark.postgres
+def test_coco_annotation_ids_beyond_32_bits_on_postgres(pg_url, world, tmp_path):
+    copy = tmp_path / "world"
+    shutil.copytree(world, copy)
+    data = json.loads((copy / "instances.json").read_text())
+    big = data["annotations"][0]
+    big["id"] = 900100000000  # COCO numbers its crowd regions so
+    (copy / "instances.json").write_text(json.dumps(data))
+    store = Store.create(pg_url)
+    try:
+        import_world(store, copy)
+        with store.engine.connect() as conn:
+            item_id, task = conn.execute(
+                text("SELECT id, task FROM items WHERE image_id = :i ORDER BY id LIMIT 1"), {"i": big["image_id"]}
+            ).one()
+        item = Item(item_id, task, big["image_id"])
+        assert big["id"] in selectable(store, item)
+        user = store.add_annotators(1)[0]
+        assert job_json(store, user.id, item)["objects"][-1]["id"] == big["id"]
+    finally:
         store.close()
