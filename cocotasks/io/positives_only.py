@@ -14,7 +14,7 @@ import pandas as pd
 
 from cocotasks.atomic import write_text_atomic
 from cocotasks.errors import input_error
-from cocotasks.io.jsonio import load_json
+from cocotasks.io.jsonio import load_json, require_keys
 from cocotasks.io.task_files import find_task_files, read_task_file
 
 POSITIVES_FILE_RE = re.compile(r"^coco_task_(train|test)(\d+)\.json$")
@@ -39,6 +39,9 @@ def find_positives_only_files(directory: str | Path, split: str | None = None) -
     return dict(sorted(found.items()))
 
 
+POSITIVES_ANNOTATION_FIELDS = ("image_id", "bbox", "segmentation", "COCO_category_id", "category_id")
+
+
 def read_positives_only(path: str | Path, task: int) -> dict:
     """Read one positives-only file and check that its objects carry the task's index."""
     data = load_json(path)
@@ -47,9 +50,7 @@ def read_positives_only(path: str | Path, task: int) -> dict:
     if not isinstance(data.get("annotations"), list):
         raise input_error(path, "annotations", "missing field or not a list")
     for i, ann in enumerate(data["annotations"]):
-        for key in ("image_id", "bbox", "segmentation", "COCO_category_id", "category_id"):
-            if not isinstance(ann, dict) or key not in ann:
-                raise input_error(path, f"annotations[{i}].{key}", "missing field")
+        require_keys(path, f"annotations[{i}]", ann, POSITIVES_ANNOTATION_FIELDS)
         if ann["category_id"] != task - 1:
             raise input_error(path, f"annotations[{i}].category_id",
                               f"expected task index {task - 1} for task {task}, got {ann['category_id']!r}")
@@ -78,30 +79,37 @@ def write_positives_only(path: str | Path, data: dict) -> None:
     write_text_atomic(path, json.dumps(data))
 
 
-def dataset_format(directory: str | Path) -> str:
-    """``"released"`` (task_{t}_{split}.json) or ``"positives-only"`` (coco_task_{split}{t}.json)."""
-    if find_task_files(directory):
-        return "released"
-    if find_positives_only_files(directory):
-        return "positives-only"
+def dataset_files(directory: str | Path) -> tuple[str, dict[tuple[int, str], Path]]:
+    """The folder's format and its task files, from one scan: ``"released"`` (task_{t}_{split}.json)
+    or ``"positives-only"`` (coco_task_{split}{t}.json), and ``{(task, split): path}``."""
+    found = find_task_files(directory)
+    if found:
+        return "released", found
+    found = find_positives_only_files(directory)
+    if found:
+        return "positives-only", found
     raise input_error(directory, None, "no task_{t}_{split}.json nor coco_task_{split}{t}.json files")
 
 
-def preferred_objects(directory: str | Path, split: str | None = None) -> tuple[pd.DataFrame, dict]:
+def preferred_objects(directory: str | Path, split: str | None = None,
+                      files: tuple[str, dict[tuple[int, str], Path]] | None = None) -> tuple[pd.DataFrame, dict]:
     """Preferred objects of a dataset folder in either format, and the image ids per (task, split).
 
     Returns a frame with columns ``task, split, image_id, ann_id, coco_category_id`` and
-    ``{(task, split): [image ids]}``.
+    ``{(task, split): [image ids]}``. ``files`` is the folder's :func:`dataset_files` when the caller
+    has it already.
     """
+    fmt, found = dataset_files(directory) if files is None else files
+    found = {key: path for key, path in found.items() if split is None or key[1] == split}
     rows, images = [], {}
-    if dataset_format(directory) == "released":
-        for (task, sp), path in find_task_files(directory, split).items():
+    if fmt == "released":
+        for (task, sp), path in found.items():
             data = read_task_file(path)
             images[(task, sp)] = [img["id"] for img in data["images"]]
             rows += [(task, sp, a["image_id"], a["id"], a["COCO_category_id"])
                      for a in data["annotations"] if a["category_id"] == 1]
     else:
-        for (task, sp), path in find_positives_only_files(directory, split).items():
+        for (task, sp), path in found.items():
             data = read_positives_only(path, task)
             images[(task, sp)] = [img["id"] for img in data["images"]]
             rows += [(task, sp, a["image_id"], a.get("id"), a["COCO_category_id"]) for a in data["annotations"]]
