@@ -37,6 +37,8 @@ def gc_paused() -> Iterator[None]:
 
     Building the millions of dicts and lists of a large JSON file triggers collections that rescan
     every live object; they find nothing (parsed JSON has no cycles) and cost 3-4x the parse itself.
+    On the way out the new objects go straight to the oldest generation (freeze, then unfreeze), so
+    the first young collection after the pause does not walk them all once more.
     """
     was_enabled = gc.isenabled()
     gc.disable()
@@ -44,7 +46,9 @@ def gc_paused() -> Iterator[None]:
         yield
     finally:
         if was_enabled:
+            gc.freeze()
             gc.enable()
+            gc.unfreeze()
 
 
 def require_keys(path: str | Path, where: str, obj: Any, keys: tuple[str, ...]) -> None:
