@@ -18,7 +18,6 @@
   let selected = new Set();
   let history = [];
   let focus = -1;
-  let hovered = null;
   let busy = false;
   let askedNone = false; // N cleared a selection and waits for a second N
 
@@ -144,7 +143,6 @@
   }
 
   function hover(annId, on) {
-    hovered = on ? annId : hovered === annId ? null : hovered;
     overlay.mark(annId, "hover", on);
     for (const row of rows(annId)) row.classList.toggle("hover", on);
   }
@@ -160,10 +158,6 @@
         row.setAttribute("aria-selected", String(isSelected));
       }
     });
-    if (focus >= 0 && focus < objects.length) {
-      const row = rows(objects[focus].id)[0];
-      if (row) row.scrollIntoView({ block: "nearest" });
-    }
     warn();
     el("submit").disabled = busy || !job;
     el("none").disabled = busy || !job;
@@ -216,6 +210,8 @@
     const n = objects.length;
     focus = focus < 0 ? (step > 0 ? 0 : n - 1) : (focus + step + n) % n;
     paint();
+    const row = rows(objects[focus].id)[0];
+    if (row) row.scrollIntoView({ block: "nearest" });
   }
 
   function showProgress(progress) {
@@ -231,7 +227,6 @@
     selected = new Set(job.submitted ? job.submitted.selected : []);
     history = [];
     focus = -1;
-    hovered = null;
     askedNone = false;
     message("");
     render();
