@@ -5,10 +5,15 @@ runs under gunicorn on 127.0.0.1; client threads log in and loop next job → su
 bounded by a time limit and a request count. Checked afterwards: every item has exactly K votes, the
 database holds exactly what the clients sent (nothing lost or duplicated; some submits are sent twice
 on purpose), and the export equals a majority computed here from the clients' own records.
-Printed: p50/p95 latency of next-job and submit, submits per second, against the 50 ms p95 target.
+Printed: p50/p95 latency of next-job and submit, submits per second, against the 50 ms p95 target; and,
+in the same run, the framework floor (a trivial Flask endpoint under the same gunicorn, called by the
+same clients) with each backend's throughput as a share of it.
 
     python benchmarks/bench_annotate.py [--annotators 32] [--images 60] [--tasks 4] [--backends sqlite,postgres]
-                                        [--think-ms 0] [--time-limit 180]
+                                        [--think-ms 0] [--time-limit 180] [--servers 1] [--sweep 1x8,1x16,2x8]
+
+``--servers 2`` runs two app servers (gunicorn instances) on the one database, annotators split between
+them; ``--sweep`` measures several workers × threads shapes on every backend.
 
 ``--think-ms 0`` (the default) sends requests back to back: a saturation test whose latency is
 queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotator.
@@ -17,9 +22,11 @@ queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotat
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import multiprocessing
 import multiprocessing.synchronize
+import os
 import random
 import sys
 import tempfile
@@ -42,6 +49,7 @@ from tests.annotate.world import make_world  # noqa: E402
 
 PASSWORD = "benchmark password"
 TARGET_P95_MS = 50.0
+HUMAN_SECONDS_PER_JOB = 10.0  # looking at an image and clicking its objects
 
 
 def choose(rng: random.Random, job: dict) -> list[int]:
@@ -102,7 +110,7 @@ def annotate_loop(
 
 
 def client_process(
-    port: int,
+    ports: list[int],
     annotators: list[tuple[int, str]],
     start: multiprocessing.synchronize.Barrier,
     deadline: float,
@@ -110,12 +118,15 @@ def client_process(
     think: float,
     results: multiprocessing.Queue,
 ) -> None:
-    """One process of simulated browsers, a thread each; puts its log (latencies, what was sent) on ``results``."""
+    """One process of simulated browsers, a thread each; puts its log (latencies, what was sent) on ``results``.
+
+    Annotator ``n`` talks to the server on ``ports[n % len(ports)]``.
+    """
     log: dict[str, list] = {"next": [], "submit": [], "sent": [], "finished": [], "errors": []}
 
     def guarded(seed: int, name: str) -> None:
         try:
-            annotate_loop(port, name, seed, start, deadline, max_requests, think, log)
+            annotate_loop(ports[seed % len(ports)], name, seed, start, deadline, max_requests, think, log)
         except BaseException as exc:  # reported by the parent
             log["errors"].append(f"{name}: {exc!r}")
 
@@ -127,10 +138,10 @@ def client_process(
     results.put(log)
 
 
-def server_times(access_log: Path) -> dict[str, np.ndarray]:
-    """Milliseconds the server spent per request (gunicorn's %(D)s), per API endpoint."""
+def server_times(access_logs: list[Path]) -> dict[str, np.ndarray]:
+    """Milliseconds the servers spent per request (gunicorn's %(D)s), per API endpoint."""
     times: dict[str, list[float]] = defaultdict(list)
-    for line in access_log.read_text().splitlines():
+    for line in (line for log in access_logs for line in log.read_text().splitlines()):
         method, path, _status, micros = line.split()
         if method == "POST" and path in ("/api/next", "/api/submit"):
             times[path.rsplit("/", 1)[1]].append(int(micros) / 1000)
@@ -147,18 +158,23 @@ def independent_majority(sent: list, instances: dict, min_votes: int) -> dict[tu
     return {(t, a["id"]): int(yes[(t, a["id"])] >= min_votes) for t in tasks for a in instances["annotations"]}
 
 
-def run_backend(name: str, db_url: str, world: Path, workdir: Path, args: argparse.Namespace) -> dict:
+def run_backend(
+    name: str, db_url: str, world: Path, workdir: Path, args: argparse.Namespace, shape: tuple[int, int]
+) -> dict:
+    """One campaign on one database through ``args.servers`` servers of ``shape`` (workers, threads)."""
     store = Store.create(db_url)
     store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
     names = [f"annotator{n:02d}" for n in range(1, args.annotators + 1)]
     for user in names:
         store.add_user(user, "annotator", PASSWORD)
-    workers, threads = (
-        (args.sqlite_workers, args.sqlite_threads) if name == "sqlite" else (args.pg_workers, args.pg_threads)
-    )
+    workers, threads = shape
     items = _count_items(store)
-    with gunicorn(db_url, workdir, workers, threads) as port:
-        logs, wall = run_clients(port, names, items, args)
+    with contextlib.ExitStack() as stack:
+        ports = [
+            stack.enter_context(gunicorn(db_url, _folder(workdir / f"server{n}"), workers, threads))
+            for n in range(1, args.servers + 1)
+        ]
+        logs, wall = run_clients(ports, names, items, args)
     log = {key: [v for part in logs for v in part[key]] for key in ("next", "submit", "sent", "finished", "errors")}
     if log["errors"]:
         raise RuntimeError(f"{name}: {len(log['errors'])} client errors, first: {log['errors'][0]}")
@@ -177,7 +193,7 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, args: argpar
         raise RuntimeError(f"{name}: the export differs from the independent majority")
     store.close()
     ms = {endpoint: np.array(log[endpoint]) * 1000 for endpoint in ("next", "submit")}
-    served = server_times(workdir / "access.log")
+    served = server_times(sorted(workdir.glob("server*/access.log")))
     return {
         "backend": name,
         "items": items,
@@ -189,12 +205,18 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, args: argpar
         **{f"{e}_p95_ms": float(np.percentile(v, 95)) for e, v in ms.items()},
         **{f"{e}_server_p95_ms": float(np.percentile(v, 95)) for e, v in served.items()},
         **{f"{e}_server_p50_ms": float(np.percentile(v, 50)) for e, v in served.items()},
-        "server": f"gunicorn {workers} workers × {threads} threads",
+        "requests_per_s": (len(log["next"]) + len(log["submit"])) / wall,
+        "server": f"{args.servers} × gunicorn {workers} workers × {threads} threads",
     }
 
 
-def run_clients(port: int, names: list[str], items: int, args: argparse.Namespace) -> tuple[list[dict], float]:
-    """Simulated browsers against the server on ``port``; their logs and the campaign's wall time."""
+def _folder(path: Path) -> Path:
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def run_clients(ports: list[int], names: list[str], items: int, args: argparse.Namespace) -> tuple[list[dict], float]:
+    """Simulated browsers against the servers on ``ports``; their logs and the campaign's wall time."""
     deadline = time.monotonic() + args.time_limit  # the login phase counts against the limit too
     # the simulated browsers run in several processes, so that client-side Python does not queue
     # every response behind one interpreter lock
@@ -205,7 +227,7 @@ def run_clients(port: int, names: list[str], items: int, args: argparse.Namespac
     clients = [
         context.Process(
             target=client_process,
-            args=(port, group, barrier, deadline, 4 * items + 10, args.think_ms / 1000, results),
+            args=(ports, group, barrier, deadline, 4 * items + 10, args.think_ms / 1000, results),
         )
         for group in groups
         if group
@@ -220,6 +242,56 @@ def run_clients(port: int, names: list[str], items: int, args: argparse.Namespac
     finally:
         for c in clients:
             c.join(timeout=30)
+
+
+def floor_process(
+    port: int, threads: int, requests: int, start: multiprocessing.synchronize.Barrier, results: multiprocessing.Queue
+) -> None:
+    """``threads`` keep-alive clients sending ``requests`` back-to-back calls each; latencies go on ``results``."""
+    seconds: list[float] = []
+
+    def loop() -> None:
+        client = Client(port)
+        start.wait()
+        for _ in range(requests):
+            status, _, took = client.post_json("/api/next", {})
+            if status != 200:
+                raise RuntimeError(f"the trivial endpoint answered HTTP {status}")
+            seconds.append(took)
+
+    pool = [threading.Thread(target=loop) for _ in range(threads)]
+    for t in pool:
+        t.start()
+    for t in pool:
+        t.join()
+    results.put(seconds)
+
+
+def run_floor(workdir: Path, workers: int, threads: int, args: argparse.Namespace) -> dict:
+    """The framework floor: a trivial Flask endpoint under the same gunicorn, called by the same client processes."""
+    context = multiprocessing.get_context("spawn")
+    per_process = [len(range(g, args.annotators, args.client_processes)) for g in range(args.client_processes)]
+    per_process = [n for n in per_process if n]
+    barrier = context.Barrier(sum(per_process) + 1)
+    results = context.Queue()
+    with gunicorn("sqlite://", _folder(workdir), workers, threads, app="floor_app:app", ready_path="/api/next") as port:
+        clients = [
+            context.Process(target=floor_process, args=(port, n, args.floor_requests, barrier, results))
+            for n in per_process
+        ]
+        for c in clients:
+            c.start()
+        try:
+            barrier.wait(timeout=args.time_limit)
+            began = time.perf_counter()
+            latencies = [s for _ in clients for s in results.get(timeout=args.time_limit)]
+            wall = time.perf_counter() - began
+        finally:
+            for c in clients:
+                c.join(timeout=30)
+    ms = np.array(latencies) * 1000
+    return {"requests_per_s": len(latencies) / wall, "p50_ms": float(np.percentile(ms, 50)),
+            "p95_ms": float(np.percentile(ms, 95)), "server": f"gunicorn {workers} workers × {threads} threads"}
 
 
 def _count_items(store: Store) -> int:
@@ -253,28 +325,43 @@ def main() -> None:
         help="mean pause before each answer (0: back-to-back requests, the saturation test)",
     )
     parser.add_argument("--sqlite-workers", type=int, default=1, help="1: SQLite writes queue in one process")
-    parser.add_argument("--sqlite-threads", type=int, default=16)
+    parser.add_argument("--sqlite-threads", type=int, default=4, help="4: best of 1x4, 1x16, 2x8 in a --sweep")
     parser.add_argument("--pg-workers", type=int, default=2)
-    parser.add_argument("--pg-threads", type=int, default=8)
+    parser.add_argument("--pg-threads", type=int, default=8, help="2x8: best of 1x4, 1x16, 2x8 in a --sweep")
     parser.add_argument("--client-processes", type=int, default=4, help="processes the simulated browsers run in")
+    parser.add_argument("--servers", type=int, default=1, help="app servers (gunicorn instances) on one database")
+    parser.add_argument(
+        "--sweep", default=None, help="workers×threads shapes to measure on every backend, e.g. 1x8,1x16,2x8"
+    )
+    parser.add_argument(
+        "--floor-requests", type=int, default=100, help="calls per client to the trivial endpoint (0: no floor)"
+    )
     args = parser.parse_args()
     results = []
+    floor = None
     with tempfile.TemporaryDirectory(prefix="bench-annotate-") as tmp:
         root = Path(tmp)
+        if args.floor_requests:
+            floor = run_floor(root / "floor", args.sqlite_workers, args.sqlite_threads, args)
         make_world(root / "world", images=args.images, tasks=tuple(range(1, args.tasks + 1)))
         for backend in args.backends.split(","):
-            workdir = root / backend
-            workdir.mkdir()
-            if backend == "sqlite":
-                results.append(run_backend("sqlite", str(workdir / "campaign.db"), root / "world", workdir, args))
-            elif backend == "postgres":
-                if not postgres_available():
-                    print("postgres: skipped (no server binaries and no COCOTASKS_TEST_PG_URL)")
-                    continue
-                with postgres_server() as server_url:
-                    results.append(run_backend("postgres", fresh_database(server_url), root / "world", workdir, args))
-            else:
+            if backend not in ("sqlite", "postgres"):
                 parser.error(f"unknown backend {backend!r}")
+            if backend == "postgres" and not postgres_available():
+                print("postgres: skipped (no server binaries and no COCOTASKS_TEST_PG_URL)")
+                continue
+            default = f"{args.sqlite_workers}x{args.sqlite_threads}" if backend == "sqlite" else (
+                f"{args.pg_workers}x{args.pg_threads}"
+            )
+            for shape in (args.sweep or default).split(","):
+                workers, threads = (int(v) for v in shape.split("x"))
+                workdir = _folder(root / f"{backend}-{workers}x{threads}")
+                with contextlib.ExitStack() as stack:
+                    if backend == "sqlite":
+                        url = str(workdir / "campaign.db")
+                    else:
+                        url = fresh_database(stack.enter_context(postgres_server()))
+                    results.append(run_backend(backend, url, root / "world", workdir, args, (workers, threads)))
     pace = f"think time ≈{args.think_ms:.0f} ms per job" if args.think_ms else "no think time (saturation)"
     print(f"\n{args.annotators} concurrent annotators, loopback, K=5, {pace}; target p95 ≤ {TARGET_P95_MS:.0f} ms")
     print("latency as the clients see it (queueing included) | time spent in the server (gunicorn %(D)s)")
@@ -292,6 +379,19 @@ def main() -> None:
             f"{'met' if met else 'MISSED':<6}  {r['server']}"
         )
     print("invariants: every item exactly 5 votes, stored == sent, export == independent majority: OK")
+    if floor is not None:
+        print(
+            f"framework floor (trivial Flask endpoint, {floor['server']}, same clients): "
+            f"{floor['requests_per_s']:.0f} requests/s, p50/p95 {floor['p50_ms']:.1f}/{floor['p95_ms']:.1f} ms"
+        )
+        for r in results:
+            share = r["requests_per_s"] / floor["requests_per_s"]
+            per_core = r["requests_per_s"] / (os.cpu_count() or 1) * HUMAN_SECONDS_PER_JOB / 2
+            print(
+                f"{r['backend']} ({r['server']}): {r['requests_per_s']:.0f} requests/s = {share:.2f}× the floor "
+                f"(goal ≥ 0.5×); at a human pace of one job per {HUMAN_SECONDS_PER_JOB:.0f} s (2 requests), "
+                f"≈{per_core:.0f} annotators per core"
+            )
 
 
 if __name__ == "__main__":

@@ -27,11 +27,18 @@ def free_port() -> int:
 
 @contextlib.contextmanager
 def gunicorn(
-    db_url: str, workdir: Path, workers: int, threads: int, access_format: str = "%(m)s %(U)s %(s)s %(D)s"
+    db_url: str,
+    workdir: Path,
+    workers: int,
+    threads: int,
+    access_format: str = "%(m)s %(U)s %(s)s %(D)s",
+    app: str = "cocotasks.annotate.app:create_app()",
+    ready_path: str = "/login",
 ) -> Iterator[int]:
-    """gunicorn with the app factory on a free loopback port, stopped afterwards; yields the port once it answers.
+    """gunicorn with ``app`` (the app factory) on a free loopback port, stopped afterwards; yields the port.
 
-    Its access log (``access_format``) goes to ``workdir/access.log``, its errors to ``workdir/gunicorn.log``.
+    It is yielded once ``GET ready_path`` answers. The access log (``access_format``) goes to
+    ``workdir/access.log``, errors to ``workdir/gunicorn.log``.
     """
     port = free_port()
     env = {
@@ -51,12 +58,13 @@ def gunicorn(
         "--log-level", "warning",
         "--access-logfile", str(workdir / "access.log"),
         "--access-logformat", access_format,
-        "cocotasks.annotate.app:create_app()",
+        "--pythonpath", str(Path(__file__).resolve().parents[2] / "benchmarks"),
+        app,
     ]  # fmt: skip
     with open(workdir / "gunicorn.log", "w") as log:  # the child keeps its own copy of the descriptor
         server = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=log)
     try:
-        _wait_until_up(server, port, workdir)
+        _wait_until_up(server, port, workdir, ready_path)
         yield port
     finally:
         server.terminate()
@@ -67,14 +75,14 @@ def gunicorn(
             server.wait()
 
 
-def _wait_until_up(server: subprocess.Popen, port: int, workdir: Path) -> None:
+def _wait_until_up(server: subprocess.Popen, port: int, workdir: Path, path: str) -> None:
     for _ in range(300):
         if server.poll() is not None:
             raise RuntimeError(f"gunicorn exited: {(workdir / 'gunicorn.log').read_text()[-2000:]}")
         try:
             conn = http.client.HTTPConnection("127.0.0.1", port, timeout=2)
-            conn.request("GET", "/login")
-            if conn.getresponse().status == 200:
+            conn.request("GET", path)
+            if conn.getresponse().status in (200, 405):
                 return
         except OSError:
             time.sleep(0.1)
