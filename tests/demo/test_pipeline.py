@@ -9,7 +9,7 @@ import pytest
 from cocotasks.cli import main
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.io.votes import read_votes
-from cocotasks.pipeline.demo import DemoSettings, run_demo
+from cocotasks.pipeline.demo import STAGES, DemoSettings, run_demo
 from cocotasks.vote_tally import majority_labels
 from cocotasks.weights import MOBILENET_FILE, hub_checkpoints_dir
 
@@ -31,8 +31,8 @@ def test_report_has_every_stage(demo_out):
     text = (demo_out / "report" / "report.md").read_text()
     assert "synthetic world" in text
     for title in ("Demo world", "Sampling", "Annotation campaign", "Quality control", "Dataset statistics (Table 1)",
-                  "Features",
-                  "Baselines, ablations and GGNN (Tables 2 and 3)", "Timings"):
+                  "Features", "Baselines, ablations and GGNN (Tables 2 and 3)", "Qualitative results (Fig. 3)",
+                  "Scene context learned by the GGNN (§5)", "Timings"):
         assert f"## {title}" in text
     assert "32 px instead of the paper's 224 px" in text
     assert "| annotator1 |" in text and "majority of 5, suspension by gold" in text
@@ -43,6 +43,9 @@ def test_report_has_every_stage(demo_out):
     for line in text.splitlines():
         if line.startswith("![") and "](" in line:
             assert (demo_out / "report" / line.split("](")[1].rstrip(")")).is_file()
+    assert [name for name, _ in STAGES][-3:] == ["benchmark", "galleries", "context"]
+    assert "figures/galleries_gallery_task_1.png" in text and "figures/context_context.png" in text
+    assert "with the predictions of the proposed row" in text
 
 
 @pytest.mark.slow
