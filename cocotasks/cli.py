@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 import click
@@ -58,6 +59,9 @@ def cli() -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point: user errors become one line on stderr and exit status 2."""
+    # before any command loads torch: idle OpenMP threads sleep instead of spinning on shared cores
+    # (cocotasks.model.threads; the benchmark command loads torch when its module is imported)
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     try:
         cli.main(args=argv, prog_name="cocotasks", standalone_mode=False)
     except CocoTasksError as exc:

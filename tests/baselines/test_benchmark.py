@@ -213,3 +213,29 @@ def test_finetune_trains_the_learned_rows_from_the_images(small_world: Path, tmp
     with pytest.raises(CocoTasksError, match="--finetune trains from the pixels"):
         run_benchmark(BenchmarkInputs(small_world / "annotations", None), tmp_path, rows=["classifier"],
                       options=options, progress=False)
+
+
+def test_paper_switches_reach_the_estimators(small_world: Path, tmp_path: Path, capsys: pytest.CaptureFixture,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    import cocotasks.baselines.benchmark_cli as cli_module
+
+    seen = {}
+
+    def capture(inputs: BenchmarkInputs, out: str, rows: object, seeds: object, options: object,
+                progress: bool) -> None:
+        seen.update(inputs=inputs, options=options)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(cli_module, "run_benchmark", capture)
+    args = ["benchmark", "--annotations", str(small_world / "annotations"), "--images", str(small_world / "images"),
+            "--out", str(tmp_path), "--detector-paper", "--finetune", "--finetune-backbone", "mobilenet_v2",
+            "--crop-size", "64"]
+    assert run_cli(args, capsys)[0] == 0
+    options = seen["options"]
+    assert options.detector["backbone_weights"] == "ResNet101_Weights.IMAGENET1K_V2"
+    assert (options.detector["min_size"], options.detector["learning_rate"]) == (800, 1e-4)
+    assert (options.finetune.backbone, options.finetune.crop_size) == ("mobilenet_v2", 64)
+    assert seen["inputs"].features is None
+    detector = make_estimator("detector", 0, options)
+    assert (detector.backbone_weights, detector.min_size, detector.learning_rate) == (
+        "ResNet101_Weights.IMAGENET1K_V2", 800, 1e-4)

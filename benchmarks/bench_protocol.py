@@ -1,0 +1,104 @@
+"""Effect, on the demo world, of each deviation from the authors' protocol that the toolkit keeps by choice.
+
+    python benchmarks/bench_protocol.py --dataset demo-out/dataset --features demo-out/features.h5 --out OUT
+
+Each variant trains a row over 3 seeds with the demo's schedule (10 epochs, 8 images per step) and
+prints mAP@0.5 mean ± std on ground-truth boxes and on detections beside the toolkit's choice, with
+the fit time ratio (for the per-image clip, its cost):
+
+* ``clip``: the exact per-image gradient clip (``training.clip = "per-image"``) vs the default step clip;
+* ``one-image``: one image per step (the authors' scheme) vs 8;
+* ``box-swap``: row (h) with the authors' box normalisation (x and w by the image height, y and h by
+  its width) vs ours (x/W, y/H);
+* ``no-crowd``: crowd regions left out of the candidates vs kept (as the authors).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from cocotasks.model.threads import configure_threads
+
+SEEDS = (0, 1, 2)
+SCHEDULE = {"images_per_step": 8, "epochs": 10}
+
+
+def swap_box_normalisation(data):
+    """The split with the authors' box features: x, w divided by the height and y, h by the width."""
+    wh = data.image_sizes[data.image_index]
+    hw = np.concatenate([wh[:, ::-1], wh[:, ::-1]], axis=1)
+    return replace(data, boxes=(data.boxes_xywh / hw).astype(np.float32))
+
+
+def measure(row: str, training: dict, train, tests: dict, ground_truth: dict) -> dict:
+    """mAP@0.5 per setting over the seeds, and the mean fit seconds."""
+    from cocotasks.baselines.benchmark import evaluate_results, setting_results
+    from cocotasks.baselines.rows import EstimatorOptions, make_estimator
+
+    scores = {setting: [] for setting in tests}
+    seconds = []
+    for seed in SEEDS:
+        started = time.perf_counter()
+        estimator = make_estimator(row, seed, EstimatorOptions(training=training)).fit(train)
+        seconds.append(time.perf_counter() - started)
+        for setting, test in tests.items():
+            ap = [v for v in evaluate_results(ground_truth, setting_results(estimator, test)).values() if v is not None]
+            scores[setting].append(float(np.mean(ap)))
+    return {"map50": {s: (float(np.mean(v)), float(np.std(v))) for s, v in scores.items()},
+            "fit_seconds": float(np.mean(seconds))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dataset", type=Path, required=True, help="folder with annotations/ and detections_test.json")
+    parser.add_argument("--features", type=Path, required=True)
+    parser.add_argument("--out", type=Path, required=True, help="where protocol.json goes")
+    parser.add_argument("--variants", default="clip,one-image,box-swap,no-crowd")
+    args = parser.parse_args()
+    configure_threads(None)
+    from cocotasks.io.objects import read_split
+    from cocotasks.split import load_split
+
+    annotations, detections = args.dataset / "annotations", args.dataset / "detections_test.json"
+    ground_truth = read_split(annotations, "test")
+
+    def splits(crowd: bool = True) -> tuple:
+        train = load_split(annotations, "train", features=args.features, crowd=crowd)
+        return train, {"gt": load_split(annotations, "test", features=args.features, crowd=crowd),
+                       "detections": load_split(annotations, "test", features=args.features, detections=detections)}
+
+    train, tests = splits()
+    toolkit = functools.cache(lambda row: measure(row, SCHEDULE, train, tests, ground_truth))
+    variants = {
+        "clip": ("proposed-fusion", lambda: measure("proposed-fusion", {**SCHEDULE, "clip": "per-image"}, train,
+                                                    tests, ground_truth)),
+        "one-image": ("proposed-fusion", lambda: measure("proposed-fusion", {**SCHEDULE, "images_per_step": 1},
+                                                         train, tests, ground_truth)),
+        "box-swap": ("no-visual-box", lambda: measure("no-visual-box", SCHEDULE, swap_box_normalisation(train),
+                                                      {s: swap_box_normalisation(t) for s, t in tests.items()},
+                                                      ground_truth)),
+        "no-crowd": ("proposed-fusion", lambda: measure("proposed-fusion", SCHEDULE, *splits(crowd=False),
+                                                        ground_truth)),
+    }
+    report = {}
+    for name in args.variants.split(","):
+        row, run = variants[name]
+        ours, theirs = toolkit(row), run()
+        report[name] = {"row": row, "toolkit": ours, "variant": theirs}
+        line = "  ".join(f"{s}: {ours['map50'][s][0]:.3f} ± {ours['map50'][s][1]:.3f} -> "
+                         f"{theirs['map50'][s][0]:.3f} ± {theirs['map50'][s][1]:.3f}" for s in ours["map50"])
+        print(f"{name} ({row}, seeds {SEEDS}): {line}; fit {ours['fit_seconds']:.1f} s -> "
+              f"{theirs['fit_seconds']:.1f} s ({theirs['fit_seconds'] / ours['fit_seconds']:.2f}x)", flush=True)
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "protocol.json").write_text(json.dumps(report, indent=1))
+
+
+if __name__ == "__main__":
+    main()
