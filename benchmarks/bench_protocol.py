@@ -10,12 +10,18 @@ the fit time ratio (for the per-image clip, its cost):
 * ``one-image``: one image per step (the authors' scheme) vs 8;
 * ``box-swap``: row (h) with the authors' box normalisation (x and w by the image height, y and h by
   its width) vs ours (x/W, y/H);
-* ``no-crowd``: crowd regions left out of the candidates vs kept (as the authors).
+* ``no-crowd``: crowd regions left out of the candidates vs kept (as the authors);
+* ``normal-class-init``: the class input initialised N(0, 1) (``nn.Embedding``'s default, the toolkit
+  before it followed the authors) vs U(±1/√90).
+
+``--reference BENCH`` reads the toolkit's figures for a row from a ``cocotasks benchmark`` folder run
+with the same schedule and seeds (``BENCH/runs/{row}/{setting}_seed{s}.json``) instead of training them.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import time
@@ -55,12 +61,43 @@ def measure(row: str, training: dict, train, tests: dict, ground_truth: dict) ->
             "fit_seconds": float(np.mean(seconds))}
 
 
+def from_benchmark(folder: Path, row: str) -> dict:
+    """The figures of ``row`` in a benchmark folder, in :func:`measure`'s form."""
+    docs = {s: [json.loads((folder / "runs" / row / f"{s}_seed{seed}.json").read_text()) for seed in SEEDS]
+            for s in ("gt", "detections")}
+    return {"map50": {s: (float(np.mean([d["map50"] for d in v])), float(np.std([d["map50"] for d in v])))
+                      for s, v in docs.items()},
+            "fit_seconds": float(np.mean([d["fit_seconds"] for d in docs["gt"]]))}
+
+
+@contextlib.contextmanager
+def normal_class_init():
+    """Build networks whose class table starts N(0, 1), as a plain ``nn.Embedding``."""
+    from torch import nn
+
+    from cocotasks.categories import NUM_CLASS_SLOTS
+    from cocotasks.model import ggnn
+
+    kept = ggnn.class_encoder
+    ggnn.class_encoder = lambda hidden: nn.Embedding(NUM_CLASS_SLOTS, hidden)
+    try:
+        yield
+    finally:
+        ggnn.class_encoder = kept
+
+
+def with_normal_class_init(row: str, train, tests: dict, ground_truth: dict) -> dict:
+    with normal_class_init():
+        return measure(row, SCHEDULE, train, tests, ground_truth)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dataset", type=Path, required=True, help="folder with annotations/ and detections_test.json")
     parser.add_argument("--features", type=Path, required=True)
     parser.add_argument("--out", type=Path, required=True, help="where protocol.json goes")
-    parser.add_argument("--variants", default="clip,one-image,box-swap,no-crowd")
+    parser.add_argument("--variants", default="clip,one-image,box-swap,no-crowd,normal-class-init")
+    parser.add_argument("--reference", type=Path, help="benchmark folder with the toolkit's figures")
     args = parser.parse_args()
     configure_threads(None)
     from cocotasks.io.objects import read_split
@@ -75,7 +112,8 @@ def main() -> None:
                        "detections": load_split(annotations, "test", features=args.features, detections=detections)}
 
     train, tests = splits()
-    toolkit = functools.cache(lambda row: measure(row, SCHEDULE, train, tests, ground_truth))
+    toolkit = functools.cache(lambda row: from_benchmark(args.reference, row) if args.reference
+                              else measure(row, SCHEDULE, train, tests, ground_truth))
     variants = {
         "clip": ("proposed-fusion", lambda: measure("proposed-fusion", {**SCHEDULE, "clip": "per-image"}, train,
                                                     tests, ground_truth)),
@@ -86,6 +124,8 @@ def main() -> None:
                                                       ground_truth)),
         "no-crowd": ("proposed-fusion", lambda: measure("proposed-fusion", SCHEDULE, *splits(crowd=False),
                                                         ground_truth)),
+        "normal-class-init": ("proposed-fusion", lambda: with_normal_class_init("proposed-fusion", train, tests,
+                                                                                ground_truth)),
     }
     report = {}
     for name in args.variants.split(","):
