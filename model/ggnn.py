@@ -25,7 +25,7 @@ from torch import nn
 from cocotasks.categories import NUM_CLASS_SLOTS
 from cocotasks.errors import CocoTasksError
 from cocotasks.model.dropout import ByteDropout
-from cocotasks.model.settings import RunSection
+from cocotasks.model.run_section import RunSection
 
 VISUAL_INPUTS = ("phi", "box", "none")
 BOX_CODE = 16  # the authors' box input: Linear(4 -> 16, with bias), then the bias-free W_φ (16 -> hidden)
@@ -120,20 +120,29 @@ class GGNN(nn.Module):
         aux = self.aux(visual) if self.aux is not None else None
         if self.direct:
             return self.head(self.drop(visual)), aux
+        h0, h = self.node_states(visual, classes, scores, segments, n_images)
+        logits = self.head(self.drop(h0)) if self.config.steps == 0 else self.head(torch.cat([h0, h], dim=1))
+        return logits, aux
+
+    def node_states(self, visual: torch.Tensor | None, classes: torch.Tensor, scores: torch.Tensor,
+                    segments: torch.Tensor, n_images: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The hidden node representations h⁰ (before propagation) and hᵀ (after T steps), ``(n_objects, hidden)``.
+
+        Arguments as for :meth:`forward`; with ``steps = 0`` hᵀ is h⁰. The main head reads [h⁰; hᵀ];
+        the scene-context analysis (``cocotasks context``) compares neighbours by each.
+        """
+        if self.direct:
+            raise CocoTasksError("this model (no steps, no class input) has no hidden node states")
         h0 = torch.relu(self.visual(visual)) if self.visual is not None else None
         if self.classes is not None:
             c = torch.relu(self.classes(classes))
             h0 = c if h0 is None else h0 * c
-        if self.config.steps == 0:
-            logits = self.head(self.drop(h0))
-        else:
-            d = scores.unsqueeze(1) if self.config.weighted_aggregation else None
-            h = h0
-            for _ in range(self.config.steps):
-                m = self.message(h)
-                if d is not None:
-                    m = m * d
-                x = segment_sum(m, segments, n_images)[segments] - m
-                h = self.gru(self.drop(x), h)
-            logits = self.head(torch.cat([h0, h], dim=1))
-        return logits, aux
+        d = scores.unsqueeze(1) if self.config.weighted_aggregation else None
+        h = h0
+        for _ in range(self.config.steps):
+            m = self.message(h)
+            if d is not None:
+                m = m * d
+            x = segment_sum(m, segments, n_images)[segments] - m
+            h = self.gru(self.drop(x), h)
+        return h0, h

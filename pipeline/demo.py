@@ -129,7 +129,7 @@ def stage_sampling(run: DemoRun) -> None:
 def stage_annotation(run: DemoRun) -> None:
     """A campaign in the annotation store: import, five simulated annotators submit, majority export."""
     from cocotasks.annotate import Store, export_campaign
-    from cocotasks.demo.annotators import WorldPanel
+    from cocotasks.demo.world_panel import WorldPanel
     from cocotasks.io.image_lists import find_image_list_tasks, read_image_list
     from cocotasks.io.jsonio import load_json
 
@@ -159,12 +159,40 @@ def stage_annotation(run: DemoRun) -> None:
         summary = export_campaign(store, run.dataset / "annotations", require_complete=True)
     finally:
         store.close()
-    for name in ("votes_train.json", "votes_test.json", "completion.csv"):
+    for name in ("votes_train.json", "votes_test.json", "soft_labels_train.json", "soft_labels_test.json",
+                 "completion.csv"):
         (run.dataset / "annotations" / name).replace(run.dataset / name)
     run.sections.append(Section("Annotation campaign", (
         f"{summary['items']} (task, image) items imported into the campaign store (`campaign.db`); "
         f"{ANNOTATORS} simulated annotators submitted through the store's checks; majority (≥3 of 5) "
         f"exported to `dataset/annotations/` in the released format, raw votes to `dataset/votes_*.json`.\n")))
+
+
+def stage_quality(run: DemoRun) -> None:
+    """Annotator quality of the campaign, and a trial of quality control with unreliable annotators."""
+    from cocotasks.annotate.quality import campaign_quality
+    from cocotasks.annotate.store import Store
+    from cocotasks.pipeline.quality_stage import TRIAL, accuracy_plot, quality_markdown, trial_rows
+    from cocotasks.quality import FLAG_RULE
+
+    store = Store.open(str(run.out / "campaign.db"))
+    try:
+        table = campaign_quality(store.engine)
+    finally:
+        store.close()
+    rows, curve = trial_rows(run.world, TRIAL)
+    figure = run.figure(accuracy_plot(rows, curve, run.out / "quality" / "accuracy_vs_votes.png"))
+    trial = markdown_table(["method", "accuracy", "votes per item"],
+                           [[r.method, f"{r.accuracy:.4f}", f"{r.votes_per_item:.2f}"] for r in rows])
+    run.sections.append(Section("Quality control", (
+        f"Per-annotator quality of the campaign (`cocotasks annotate quality`; {FLAG_RULE}; the simulated "
+        f"annotators submit all their jobs at once, hence 0 seconds per job):\n\n"
+        f"{quality_markdown(table)}\n"
+        f"A trial on the same world, whose truth is known: a crowd of {TRIAL.careful} careful annotators and "
+        f"{TRIAL.unreliable} unreliable ones (random clickers and contrarians, 2 in 7) votes on every (task, image) "
+        f"of the world's lists, each item served in its own random order; {TRIAL.gold_rate:.0%} of the items are "
+        f"gold. Accuracy is object by object against the hidden truth (`benchmarks/bench_quality.py`).\n\n"
+        f"{trial}\n"), [figure]))
 
 
 def stage_stats(run: DemoRun) -> None:
@@ -186,6 +214,7 @@ def stage_features(run: DemoRun) -> None:
     from cocotasks.io.detections import detections_to_results, read_detections
     from cocotasks.io.task_files import find_task_files, read_task_file
     from cocotasks.model.features import extract_features
+    from cocotasks.weights import DEFAULT_WEIGHTS
 
     test_images = {img["id"] for path in find_task_files(run.dataset / "annotations", "test").values()
                    for img in read_task_file(path)["images"]}
@@ -194,7 +223,7 @@ def stage_features(run: DemoRun) -> None:
     write_json_atomic(run.dataset / "detections_test.json", detections_to_results(detections))
     if run.features.exists():
         run.features.unlink()
-    extract_features(run.dataset / "annotations", run.world / "images", "mobilenet_v2", run.features,
+    extract_features(run.dataset / "annotations", run.world / "images", DEFAULT_WEIGHTS, run.features,
                      detections=run.dataset / "detections_test.json", crop_size=run.settings.crop_size,
                      workers=1, progress=run.progress)
     run.sections.append(Section("Features", (
@@ -229,13 +258,69 @@ def stage_benchmark(run: DemoRun) -> None:
         f"{report.markdown}\n{notes}"), figures))
 
 
+GALLERY_ROWS = ("proposed-fusion", "proposed")  # the first one benchmarked shows its test predictions
+GALLERY_TASKS = (1, 10)          # galleries shown in the report; every task's is written
+
+
+def stage_galleries(run: DemoRun) -> None:
+    """Qualitative figures (paper Fig. 3): each task's best and worst images for the GGNN, and annotators' splits."""
+    from cocotasks.analysis.show import run_show
+    from cocotasks.baselines.benchmark import predictions_dir
+
+    row = next((r for r in GALLERY_ROWS if r in run.settings.benchmark_rows), None)
+    seed = run.settings.benchmark_seeds[0]
+    predictions = predictions_dir(run.out / "benchmark", row, "gt", seed) if row else None
+    out = run.out / "galleries"
+    written = run_show(run.dataset / "annotations", run.world / "images", out, predictions=predictions,
+                       votes=run.dataset / "votes_test.json", limit=4, progress=False)
+    shown = [p for p in written if p.stem in {f"gallery_task_{t}" for t in GALLERY_TASKS}]
+    model = f"with the predictions of the {row} row (seed {seed}, ground-truth boxes)" if row else "(no GGNN row run)"
+    run.sections.append(Section("Qualitative results (Fig. 3)", (
+        f"`cocotasks show` on the test split {model}: per task, the images the model gets most right "
+        f"and most wrong (true positives green, false positives red, missed preferred objects orange; each "
+        f"image's top k predictions, k = the objects the majority chose, matched at IoU 0.5 as the evaluator "
+        f"does), and the images where the annotators split most (majority's choice green, yes/all votes "
+        f"tagged). Tasks {', '.join(map(str, GALLERY_TASKS))} below; all "
+        f"{len(written)} galleries are in `galleries/`.\n"), [run.figure(p) for p in shown]))
+
+
+def stage_context(run: DemoRun) -> None:
+    """Scene context (paper §5): the proposed GGNN's neighbours by h⁰ against hᵀ."""
+    from dataclasses import replace
+
+    from cocotasks.model import GGNNEstimator, preset, scene_context
+    from cocotasks.model.context import write_context
+    from cocotasks.split import load_split
+
+    model, training = preset("proposed")
+    training = replace(training.stretched(EPOCHS), images_per_step=IMAGES_PER_STEP)
+    annotations = run.dataset / "annotations"
+    estimator = GGNNEstimator(model, training, seed=run.settings.benchmark_seeds[0])
+    estimator.fit(load_split(annotations, "train", features=run.features))
+    table = scene_context(estimator, load_split(annotations, "test", features=run.features))
+    out = run.out / "context"
+    write_context(table, out)
+    wins = int((table["accuracy_hT"] > table["accuracy_h0"]).sum())  # NaN rows (too few objects) never win
+    rows = [[str(r.task), f"{r.accuracy_h0:.4f}", f"{r.accuracy_hT:.4f}"] for r in table.itertuples(index=False)]
+    run.sections.append(Section("Scene context learned by the GGNN (§5)", (
+        f"For each task and test object, the 5 nearest objects of other test images by h⁰ and by hᵀ of the proposed "
+        f"GGNN (trained as in the benchmark, seed {run.settings.benchmark_seeds[0]}); the COCO classes in the query's "
+        f"image predict those in each neighbour's image (`cocotasks context`). hᵀ is above h⁰ for **{wins} of "
+        f"{len(table)}** tasks. A small world (`--quick`) gives few test objects per task and a weak, noisy "
+        f"effect.\n\n" + markdown_table(["task", "accuracy by h⁰", "accuracy by hᵀ"], rows)),
+        [run.figure(out / "context.png")]))
+
+
 STAGES: list[tuple[str, Callable[[DemoRun], None]]] = [
     ("world", stage_world),
     ("sampling", stage_sampling),
     ("annotation", stage_annotation),
+    ("quality", stage_quality),
     ("statistics", stage_stats),
     ("features", stage_features),
     ("benchmark", stage_benchmark),
+    ("galleries", stage_galleries),
+    ("context", stage_context),
 ]
 
 
