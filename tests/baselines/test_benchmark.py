@@ -233,13 +233,14 @@ def test_paper_switches_reach_the_estimators(small_world: Path, tmp_path: Path, 
 
     monkeypatch.setattr(cli_module, "run_benchmark", capture)
     args = ["benchmark", "--annotations", str(small_world / "annotations"), "--images", str(small_world / "images"),
-            "--out", str(tmp_path), "--detector-paper", "--finetune", "--finetune-backbone", "mobilenet_v2",
+            "--out", str(tmp_path), "--detector-paper", "--finetune", "--finetune-weights",
+            "MobileNet_V2_Weights.IMAGENET1K_V1",
             "--crop-size", "64"]
     assert run_cli(args, capsys)[0] == 0
     options = seen["options"]
     assert options.detector["backbone_weights"] == "ResNet101_Weights.IMAGENET1K_V2"
     assert (options.detector["min_size"], options.detector["learning_rate"]) == (800, 1e-4)
-    assert (options.finetune.backbone, options.finetune.crop_size) == ("mobilenet_v2", 64)
+    assert (options.finetune.weights, options.finetune.crop_size) == ("MobileNet_V2_Weights.IMAGENET1K_V1", 64)
     assert seen["inputs"].features is None
     detector = make_estimator("detector", 0, options)
     assert (detector.backbone_weights, detector.min_size, detector.learning_rate) == (
