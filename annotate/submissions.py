@@ -9,7 +9,7 @@ import orjson
 from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
-from cocotasks.annotate.db import is_id, lock_item, read_tx, sql, write_tx
+from cocotasks.annotate.db import is_id, lock_item, read_one, read_tx, sql, write_tx
 from cocotasks.annotate.redundancy import GOLD, extend_if_unsettled
 
 
@@ -46,7 +46,7 @@ class Submissions:
         """
         chosen = check_choice(selected, none_suitable)
         now = time.time() if now is None else now
-        with read_tx(self.engine) as conn:  # items and objects never change: check outside the write lock
+        with read_one(self.engine) as conn:  # items and objects never change: check outside the write lock
             item_id = _checked_item(conn, task, image_id, chosen)
         try:
             with write_tx(self.engine) as conn:
