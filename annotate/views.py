@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from flask import Blueprint, abort, jsonify, render_template, request, send_file, session
+from flask import Blueprint, abort, jsonify, render_template, request, send_file, session, url_for
 
 from cocotasks.annotate.context import current_user, get_db
 from cocotasks.annotate.db import is_id
@@ -53,13 +53,18 @@ def image(image_id: int):
 
 @bp.post("/api/next")
 def api_next():
-    """Lease the next job: ``{"job": {...}}`` or ``{"job": null, "progress": ...}`` when nothing is left."""
+    """Lease the next job: ``{"job": {...}}`` or ``{"job": null, "progress": ...}`` when nothing is left.
+
+    The job's ``next_image`` is the picture of the job most likely to follow (for the page to preload), or null.
+    """
     user = current_user()
     store = get_db()
     item = store.next_job(user.id)
     if item is None:
         return jsonify(job=None, progress=store.progress_of(user.id))
-    return jsonify(job=job_json(store, user.id, item))
+    upcoming = store.peek_next(user.id, item.id)
+    next_image = None if upcoming is None else url_for("views.image", image_id=upcoming.image_id)
+    return jsonify(job=job_json(store, user.id, item) | {"next_image": next_image})
 
 
 @bp.get("/api/job/<int:task>/<int:image_id>")

@@ -20,11 +20,13 @@
   let focus = -1;
   let busy = false;
   let askedNone = false; // N cleared a selection and waits for a second N
+  let upcoming = null; // the picture of the job most likely next (the server's hint), fetched once this one shows
+  let preloaded = null; // its Image, kept so the browser keeps it at hand
 
   const overlay = CocoOverlay.create(el("canvas"), {
     onHover: (id, on) => hover(id, on),
     onClick: (id) => toggle(id),
-    onImage: () => performance.mark("cocotasks:image"),
+    onImage: () => { performance.mark("cocotasks:image"); preload(); },
     onView: (scale) => { el("zoom-level").textContent = Math.round(scale * 100) + " %"; },
   });
 
@@ -222,8 +224,16 @@
     el("progress-text").textContent = `${progress.done} done · ${progress.remaining} to go`;
   }
 
+  function preload() {
+    if (!upcoming) return;
+    preloaded = new Image();
+    preloaded.src = upcoming;
+    upcoming = null;
+  }
+
   function load(newJob) {
     job = newJob;
+    upcoming = job.next_image || null;
     selected = new Set(job.submitted ? job.submitted.selected : []);
     history = [];
     focus = -1;
