@@ -199,6 +199,10 @@ def test_serve_runs_gunicorn_on_loopback(dev, tmp_path, store):
                 time.sleep(0.1)
         assert status == 302 and "/login" in location and "gunicorn" in server_name
         assert not (tmp_path / "home" / ".gunicorn").exists()  # never the shared default socket
+        for _ in range(100 if dev else 0):  # gunicorn binds its control socket after the first answer
+            if socket_path.is_socket():
+                break
+            time.sleep(0.1)
         assert socket_path.is_socket() == dev  # its own socket when asked for one
     finally:
         server.terminate()
