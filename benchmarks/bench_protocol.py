@@ -2,7 +2,8 @@
 
     python benchmarks/bench_protocol.py --dataset demo-out/dataset --features demo-out/features.h5 --out OUT
 
-Each variant trains a row over 3 seeds with the demo's schedule (10 epochs, 8 images per step) and
+Each variant trains a row over 3 seeds with 10 epochs of 8 images per step (the demo's schedule until
+it moved to 20) and
 prints mAP@0.5 mean ± std on ground-truth boxes and on detections beside the toolkit's choice, with
 the fit time ratio (for the per-image clip, its cost):
 

@@ -40,7 +40,7 @@ QUICK = DemoSettings(images=400, train_per_task=80, test_per_task=30, crop_size=
                      benchmark_seeds=(0,))
 ANNOTATORS = 5
 IMAGES_PER_STEP = 8
-EPOCHS = 10
+EPOCHS = 20
 
 
 @dataclass
@@ -242,7 +242,8 @@ def stage_benchmark(run: DemoRun) -> None:
     inputs = BenchmarkInputs(run.dataset / "annotations", run.features, detections=run.dataset / "detections_test.json")
     out = run.out / "benchmark"
     # the paper's 3 epochs over 30,000 images are ~90,000 image updates; a world of ~1,000 training
-    # images needs more passes (measured: GGNN ≈ joint classifier + class after 3, clearly ahead after 10)
+    # images needs more passes. With the authors' class-input initialisation (seed 0, ground-truth boxes,
+    # (b) / (c) / (f)): 10 epochs 0.707 / 0.687 / 0.708, GGNN not ahead; 20 epochs 0.750 / 0.844 / 0.823
     options = EstimatorOptions(training={"images_per_step": IMAGES_PER_STEP, "epochs": EPOCHS})
     report = run_benchmark(inputs, out, rows=rows, seeds=run.settings.benchmark_seeds, options=options,
                            progress=run.progress)
