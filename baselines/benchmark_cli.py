@@ -47,7 +47,7 @@ def parse_seeds(text: str) -> list[int]:
                    "Small datasets need small values to train enough steps.")
 @click.option("--epochs", type=click.IntRange(1), default=None,
               help="Epochs of every learned row, each row's learning-rate schedule stretched by holding its first "
-                   "rate longer (default: the paper's 3; a dataset of ~1,000 images needs about 10).")
+                   "rate longer (default: the paper's 3; a dataset of ~1,000 images needs about 20, as the demo uses).")
 @click.option("--detector-iterations", default=150, show_default=True, type=click.IntRange(1),
               help="Training iterations of each task's detector.")
 @click.option("--detector-size", default=320, show_default=True, type=click.IntRange(32),
