@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import functools
 import json
 import multiprocessing
@@ -74,15 +75,18 @@ def choose(rng: random.Random, job: dict) -> list[int]:
     return [a for a, p in zip(ids, odds, strict=False) if rng.random() < p]
 
 
+@dataclasses.dataclass(frozen=True)
+class Pace:
+    """What every simulated browser of one run shares: the start barrier and when to stop."""
+
+    start: multiprocessing.synchronize.Barrier
+    deadline: float  # time.monotonic() after which no new request is made
+    max_requests: int  # per client
+    think: float  # mean seconds spent looking at a job before answering
+
+
 def annotate_loop(
-    port: int,
-    name: str,
-    seed: int,
-    start: threading.Barrier,
-    deadline: float,
-    max_requests: int,
-    think: float,
-    log: dict,
+    port: int, name: str, seed: int, pace: Pace, log: dict
 ) -> None:
     """Log in, wait for every client, then do jobs until none is left (or the deadline or request budget)."""
     rng = random.Random(seed)
@@ -90,9 +94,9 @@ def annotate_loop(
     try:
         client.login(name, PASSWORD)
     finally:
-        start.wait()
+        pace.start.wait()
     requests = 0
-    while time.monotonic() < deadline and requests < max_requests:
+    while time.monotonic() < pace.deadline and requests < pace.max_requests:
         status, body, seconds = client.post_json("/api/next", {})
         requests += 1
         if status != 200:
@@ -102,8 +106,8 @@ def annotate_loop(
         if job is None:
             log["finished"].append(name)
             return
-        if think:  # looking at the image before answering
-            time.sleep(rng.uniform(0.5, 1.5) * think)
+        if pace.think:  # looking at the image before answering
+            time.sleep(rng.uniform(0.5, 1.5) * pace.think)
         chosen = choose(rng, job)
         payload = {
             "task": job["task"]["number"],
@@ -125,19 +129,12 @@ def annotate_loop(
 
 
 def floor_loop(
-    port: int,
-    name: str,
-    seed: int,
-    start: threading.Barrier,
-    deadline: float,
-    max_requests: int,
-    think: float,
-    log: dict,
+    port: int, name: str, seed: int, pace: Pace, log: dict
 ) -> None:
     """The same client against the floor app: ``max_requests`` back-to-back JSON posts, no login."""
     client = Client(port)
-    start.wait()
-    for _ in range(max_requests):
+    pace.start.wait()
+    for _ in range(pace.max_requests):
         status, body, seconds = client.post_json("/api/next", {})
         if status != 200:
             raise RuntimeError(f"{name}: the floor answered HTTP {status}: {body}")
@@ -148,10 +145,7 @@ def client_process(
     loop: Callable,
     ports: list[int],
     annotators: list[tuple[int, str]],
-    start: multiprocessing.synchronize.Barrier,
-    deadline: float,
-    max_requests: int,
-    think: float,
+    pace: Pace,
     results: multiprocessing.Queue,
 ) -> None:
     """One process of simulated browsers, a thread each, annotator n on ``ports[n % len(ports)]``.
@@ -162,7 +156,7 @@ def client_process(
 
     def guarded(seed: int, name: str) -> None:
         try:
-            loop(ports[seed % len(ports)], name, seed, start, deadline, max_requests, think, log)
+            loop(ports[seed % len(ports)], name, seed, pace, log)
         except BaseException as exc:  # reported by the parent
             log["errors"].append(f"{name}: {exc!r}")
 
@@ -306,13 +300,9 @@ def run_clients(
     barrier = context.Barrier(len(names) + 1)
     results = context.Queue()
     groups = [list(enumerate(names))[g :: args.client_processes] for g in range(args.client_processes)]
+    pace = Pace(barrier, deadline, max_requests, args.think_ms / 1000)
     clients = [
-        context.Process(
-            target=client_process,
-            args=(loop, ports, group, barrier, deadline, max_requests, args.think_ms / 1000, results),
-        )
-        for group in groups
-        if group
+        context.Process(target=client_process, args=(loop, ports, group, pace, results)) for group in groups if group
     ]
     for c in clients:
         c.start()
