@@ -343,11 +343,8 @@
     el("outline").title = `Outline colours: ${outline} (O)`;
   }
 
-  let solo = false;
   function toggleSolo() {
-    solo = !solo;
-    overlay.setSolo(solo);
-    el("solo").setAttribute("aria-pressed", String(solo));
+    el("solo").setAttribute("aria-pressed", String(overlay.toggleSolo()));
   }
 
   function setOpacity() {

@@ -29,7 +29,7 @@
 //   overlay.setOpacity(v)            mask fill opacity, 0 to 1
 //   overlay.cycleOutline() -> name   next outline colour scheme: "light" (light line on a dark halo),
 //                                    "dark" (dark line on a light halo), "signal" (magenta on black)
-//   overlay.setSolo(on)              show only the objects marked "hover" or "focus"
+//   overlay.toggleSolo() -> on       show only the objects marked "hover" or "focus", or all again
 //   overlay.handleKey(event) -> bool the view keys: + or = zoom in, - zoom out, 0 reset,
 //                                    Shift+arrows pan; true when the key was one of them
 //   overlay.toImage(x, y) -> {x, y}  a client point in image pixels
@@ -323,7 +323,7 @@
       show, clear, mark, zoomBy, panBy, reset, cycleOutline, handleKey, toImage,
       get scale() { return view.scale; },
       setOpacity(value) { svg.style.setProperty("--mask-opacity", String(clamp(value, 0, 1))); },
-      setSolo(on) { svg.classList.toggle("solo", on); },
+      toggleSolo() { return svg.classList.toggle("solo"); },
     };
   }
 

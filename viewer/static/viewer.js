@@ -184,11 +184,8 @@
     for (const row of el("object-list").querySelectorAll(`[data-ann="${id}"]`)) row.classList.toggle("hover", on);
   }
 
-  let solo = false;
   function toggleSolo() {
-    solo = !solo;
-    overlay.setSolo(solo);
-    el("solo").setAttribute("aria-pressed", String(solo));
+    el("solo").setAttribute("aria-pressed", String(overlay.toggleSolo()));
   }
 
   function step(delta) {
