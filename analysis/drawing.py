@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from cocotasks.errors import CocoTasksError
-from cocotasks.overlays import MaskError, binary_mask
+from cocotasks.overlays import MaskError, binary_mask, outer_contours
 
 CHOSEN = (44, 160, 44)        # green: the majority's choice, and true positives
 FALSE_POSITIVE = (214, 39, 40)
@@ -55,12 +55,6 @@ def _mask(obj: dict, image_shape: tuple[int, int], out_shape: tuple[int, ...]) -
     return mask
 
 
-def _contours(mask: np.ndarray) -> Sequence[np.ndarray]:
-    contours, _ = cv2.findContours(np.ascontiguousarray(mask, dtype=np.uint8), cv2.RETR_EXTERNAL,
-                                   cv2.CHAIN_APPROX_SIMPLE)
-    return contours
-
-
 def _blend(canvas: np.ndarray, layer: np.ndarray, where: np.ndarray, alpha: float) -> None:
     canvas[where] = (canvas[where] * (1 - alpha) + layer[where] * alpha).astype(np.uint8)
 
@@ -68,7 +62,7 @@ def _blend(canvas: np.ndarray, layer: np.ndarray, where: np.ndarray, alpha: floa
 def _faint(canvas: np.ndarray, masks: list[np.ndarray]) -> None:
     layer = np.zeros_like(canvas)
     for mask in masks:
-        cv2.drawContours(layer, _contours(mask), -1, FAINT, 1)
+        cv2.drawContours(layer, outer_contours(mask), -1, FAINT, 1)
     _blend(canvas, layer, layer.any(axis=2), FAINT_ALPHA)
 
 
@@ -76,7 +70,7 @@ def _fill(canvas: np.ndarray, mask: np.ndarray, colour: tuple[int, int, int]) ->
     layer = np.empty_like(canvas)
     layer[:] = colour
     _blend(canvas, layer, mask.astype(bool), MASK_ALPHA)
-    cv2.drawContours(canvas, _contours(mask), -1, colour, 1)
+    cv2.drawContours(canvas, outer_contours(mask), -1, colour, 1)
 
 
 def draw_box(canvas: np.ndarray, bbox: Sequence[float], colour: tuple[int, int, int], scale: float = 1.0) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numbers
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -74,13 +75,16 @@ def _decoded_rle(rle: dict, height: int, width: int) -> np.ndarray:
     return binary
 
 
+def outer_contours(mask: np.ndarray) -> Sequence[np.ndarray]:
+    """OpenCV outer contours (simple chain) of a 0/1 mask."""
+    contours, _ = cv2.findContours(np.ascontiguousarray(mask, dtype=np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_SIMPLE)
+    return contours
+
+
 def _rle_polygons(rle: dict, height: int, width: int) -> list[list[float]]:
-    binary = _decoded_rle(rle, height, width)
-    contours, _ = cv2.findContours(
-        np.ascontiguousarray(binary, dtype=np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
-    )
     out = []
-    for contour in contours:
+    for contour in outer_contours(_decoded_rle(rle, height, width)):
         if len(contour) < 3:
             continue
         approx = cv2.approxPolyDP(contour, 0.7, True) if len(contour) > 40 else contour
