@@ -52,7 +52,7 @@ from cocotasks.annotate.export import export_campaign  # noqa: E402
 from cocotasks.annotate.serve import serve_shape  # noqa: E402
 from cocotasks.annotate.store import Store  # noqa: E402
 from cocotasks.io.task_files import read_task_file  # noqa: E402
-from tests.annotate.live import Client, gunicorn_server  # noqa: E402
+from tests.annotate.live import Client, gunicorn  # noqa: E402
 from tests.annotate.pg import fresh_database, postgres_available, postgres_server  # noqa: E402
 from tests.annotate.world import make_world  # noqa: E402
 
@@ -277,7 +277,7 @@ def servers(db_url: str, workdir: Path, shape: tuple[int, int], count: int, floo
         for n in range(count):
             folder = workdir / f"server{n + 1}"
             folder.mkdir(parents=True)
-            running.append(stack.enter_context(gunicorn_server(db_url, folder, *shape, **app)))
+            running.append(stack.enter_context(gunicorn(db_url, folder, *shape, **app)))
         yield [s.port for s in running], [s.process.pid for s in running]
 
 

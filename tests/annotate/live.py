@@ -44,31 +44,13 @@ def gunicorn(
     threads: int,
     access_format: str = "%(m)s %(U)s %(s)s %(D)s",
     app: str = APP,
-    ready_path: str = "/login",
-) -> Iterator[int]:
-    """gunicorn with ``app`` (the app factory) on a free loopback port, stopped afterwards; yields the port.
-
-    It is yielded once ``GET ready_path`` answers. The access log (``access_format``) goes to
-    ``workdir/access.log``, errors to ``workdir/gunicorn.log``.
-    """
-    with gunicorn_server(db_url, workdir, workers, threads, access_format, app, ready_path=ready_path) as server:
-        yield server.port
-
-
-@contextlib.contextmanager
-def gunicorn_server(
-    db_url: str,
-    workdir: Path,
-    workers: int,
-    threads: int,
-    access_format: str = "%(m)s %(U)s %(s)s %(D)s",
-    app: str = APP,
     pythonpath: Path | None = None,
     ready_path: str = "/login",
 ) -> Iterator[Server]:
-    """:func:`gunicorn` serving the WSGI ``app`` (``module:callable``, also looked up on ``pythonpath``).
+    """gunicorn serving the WSGI ``app`` (``module:callable``, also looked up on ``pythonpath``) on a free
+    loopback port, stopped afterwards; yields the server (port and master process) once ``GET ready_path`` answers.
 
-    Yields the server (port and master process).
+    The access log (``access_format``) goes to ``workdir/access.log``, errors to ``workdir/gunicorn.log``.
     """
     port = free_port()
     env = {

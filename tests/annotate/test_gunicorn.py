@@ -15,7 +15,7 @@ pytestmark = pytest.mark.slow
 
 def test_the_login_throttle_holds_across_workers(tmp_path, store):
     db, pid_first = str(tmp_path / "campaign.db"), "%(p)s %(m)s %(U)s %(s)s"
-    with gunicorn(db, tmp_path, workers=2, threads=2, access_format=pid_first) as port:
+    with gunicorn(db, tmp_path, workers=2, threads=2, access_format=pid_first) as (port, _):
         for _ in range(MAX_FAILURES):
             status, _ = Client(port).try_login("alice", "wrong password")  # a new connection each time
             assert status == 401
@@ -34,7 +34,7 @@ def test_a_database_turned_read_only_answers_503_in_every_worker(pg_url, world, 
     name = pg_url.rsplit("/", 1)[1]
     admin_url = pg_url.replace("postgresql+psycopg://", "postgresql://").rsplit("/", 1)[0] + "/postgres"
     try:
-        with gunicorn(pg_url, tmp_path, workers=2, threads=2) as port:
+        with gunicorn(pg_url, tmp_path, workers=2, threads=2) as (port, _):
             alice = Client(port)
             alice.login("alice", PASSWORD)
             status, body, _ = alice.post_json("/api/next", {})

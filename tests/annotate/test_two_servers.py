@@ -36,7 +36,7 @@ def test_two_servers_share_one_queue(pg_url, world, tmp_path):
         ports = []
         for n in (1, 2):
             (tmp_path / f"s{n}").mkdir()
-            ports.append(stack.enter_context(gunicorn(pg_url, tmp_path / f"s{n}", workers=1, threads=2)))
+            ports.append(stack.enter_context(gunicorn(pg_url, tmp_path / f"s{n}", workers=1, threads=2)).port)
         threads = [threading.Thread(target=finish, args=(ports[i % 2], name, sent)) for i, name in enumerate(names)]
         for t in threads:
             t.start()
