@@ -52,6 +52,11 @@ class Section:
     figures: list[str] = field(default_factory=list)
 
 
+def _under(name: str) -> property:
+    """A read-only property: the path `name` inside the run's output folder."""
+    return property(lambda run: run.out / name, doc=f"<out>/{name}")
+
+
 @dataclass
 class DemoRun:
     """Where one demo run writes, and what its stages have reported so far."""
@@ -63,25 +68,11 @@ class DemoRun:
     sections: list[Section] = field(default_factory=list)
     timings: list[tuple[str, float]] = field(default_factory=list)
 
-    @property
-    def world(self) -> Path:
-        return self.out / "world"
-
-    @property
-    def lists(self) -> Path:
-        return self.out / "image_lists"
-
-    @property
-    def dataset(self) -> Path:
-        return self.out / "dataset"
-
-    @property
-    def report(self) -> Path:
-        return self.out / "report"
-
-    @property
-    def features(self) -> Path:
-        return self.out / "features.h5"
+    world = _under("world")
+    lists = _under("image_lists")
+    dataset = _under("dataset")
+    report = _under("report")
+    features = _under("features.h5")
 
     def figure(self, source: Path) -> str:
         """Copy a figure into the report folder; return its path relative to the report."""
