@@ -21,6 +21,7 @@ from cocotasks.evaluate import check_results, match_results
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import read_task_file, task_file_path
 from cocotasks.io.votes import read_votes
+from cocotasks.task_results import prediction_path
 from cocotasks.vote_tally import pair_agreement, tally
 
 IMAGE_COLUMNS = ["image_id", "objects", "preferred", "tp", "fp", "missed", "f1", "split", "intra_class"]
@@ -125,7 +126,7 @@ def _task_votes(path: str | Path, task: int, data: dict) -> dict[int, tuple[int,
 
 
 def _matched_predictions(directory: str | Path, task: int, split: str, data: dict) -> pd.DataFrame:
-    path = Path(directory) / f"task_{task}_{split}.json"
+    path = prediction_path(directory, task, split)
     if not path.is_file():
         raise input_error(path, None, f"no predictions for task {task} ({split})")
     results = check_results(load_json(path), {img["id"] for img in data["images"]}, path)
