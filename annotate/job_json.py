@@ -3,15 +3,20 @@
 from __future__ import annotations
 
 import orjson
+from flask import url_for
 
 from cocotasks.annotate.db import read_tx, sql
-from cocotasks.annotate.queue import Item, progress
+from cocotasks.annotate.queue import Item, peek, progress
 from cocotasks.annotate.store import Store
 from cocotasks.categories import category_by_id
 
 
-def job_json(store: Store, user_id: int, item: Item) -> dict:
-    """``{"task", "image", "objects", "submitted", "progress"}`` of ``item``, with this annotator's own vote only."""
+def job_json(store: Store, user_id: int, item: Item, foresee: bool = False) -> dict:
+    """``{"task", "image", "objects", "submitted", "progress"}`` of ``item``, with this annotator's own vote only.
+
+    With ``foresee``, also ``next_image``: the URL of the picture of the job most likely to follow (read in
+    the same transaction, for the page to preload), or None.
+    """
     with read_tx(store.engine) as conn:
         row = conn.execute(
             sql(
@@ -35,7 +40,7 @@ def job_json(store: Store, user_id: int, item: Item) -> dict:
                 {"i": item.image_id},
             )
         ]
-        return {
+        job = {
             "task": {"number": item.task, "name": row.name, "prompt": row.prompt},
             "image": {"id": item.image_id, "width": row.width, "height": row.height},
             "objects": objects,
@@ -44,3 +49,7 @@ def job_json(store: Store, user_id: int, item: Item) -> dict:
             else {"selected": orjson.loads(row.selected), "none": bool(row.none_suitable)},
             "progress": progress(conn, user_id, store.annotators_per_item),
         }
+        if foresee:
+            upcoming = peek(conn, user_id, store.annotators_per_item, item.id)
+            job["next_image"] = None if upcoming is None else url_for("views.image", image_id=upcoming.image_id)
+        return job

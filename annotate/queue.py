@@ -98,17 +98,9 @@ class Queue:
                 return None
         return Item(item_id, task, image_id)
 
-    def peek_next(self, user_id: int, current: int) -> Item | None:
-        """The item :meth:`next_job` would most likely lease this annotator after ``current``; takes no lease.
-
-        The same ordering as a claim, read only; gold items are never foreseen (None when nothing is left).
-        """
-        with read_tx(self.engine) as conn:
-            return _peek(conn, user_id, self.annotators_per_item, current)
-
     def may_see_image(self, user: User, image_id: int) -> bool:
         """Whether the user may load this image: an admin, one of their leased or done items shows it, or
-        it is the picture of the item :meth:`peek_next` foresees after their lease (to preload it)."""
+        it is the picture of the item :func:`peek` foresees after their lease (to preload it)."""
         if user.is_admin:
             return True
         with read_tx(self.engine) as conn:
@@ -123,7 +115,7 @@ class Queue:
             if row is not None:
                 return True
             lease = conn.execute(sql("SELECT item_id FROM leases WHERE user_id = :u"), {"u": user.id}).scalar()
-            foreseen = None if lease is None else _peek(conn, user.id, self.annotators_per_item, lease)
+            foreseen = None if lease is None else peek(conn, user.id, self.annotators_per_item, lease)
         return foreseen is not None and foreseen.image_id == image_id
 
     def image_path(self, image_id: int) -> Path | None:
@@ -184,8 +176,12 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> list[int]
     return started
 
 
-def _peek(conn: Connection, user_id: int, k: int, current: int) -> Item | None:
-    """The best candidate (see :func:`_candidates`) other than ``current``."""
+def peek(conn: Connection, user_id: int, k: int, current: int) -> Item | None:
+    """The item :meth:`Queue.next_job` would most likely lease this annotator after ``current``; takes no lease.
+
+    The best candidate (see :func:`_candidates`) other than ``current``, read only; gold items are never
+    foreseen (None when nothing is left).
+    """
     item_id = next((i for i in _candidates(conn, user_id, k, 2) if i != current), None)
     if item_id is None:
         return None

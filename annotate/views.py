@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from flask import Blueprint, abort, jsonify, render_template, request, send_file, session, url_for
+from flask import Blueprint, abort, jsonify, render_template, request, send_file, session
 
 from cocotasks.annotate.context import current_user, get_db
 from cocotasks.annotate.db import is_id
@@ -62,9 +62,7 @@ def api_next():
     item = store.next_job(user.id)
     if item is None:
         return jsonify(job=None, progress=store.progress_of(user.id))
-    upcoming = store.peek_next(user.id, item.id)
-    next_image = None if upcoming is None else url_for("views.image", image_id=upcoming.image_id)
-    return jsonify(job=job_json(store, user.id, item) | {"next_image": next_image})
+    return jsonify(job=job_json(store, user.id, item, foresee=True))
 
 
 @bp.get("/api/job/<int:task>/<int:image_id>")
