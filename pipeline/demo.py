@@ -73,6 +73,7 @@ class DemoRun:
     dataset = _under("dataset")
     report = _under("report")
     features = _under("features.h5")
+    campaign = _under("campaign.db")
 
     def figure(self, source: Path) -> str:
         """Copy a figure into the report folder; return its path relative to the report."""
@@ -124,10 +125,9 @@ def stage_annotation(run: DemoRun) -> None:
     from cocotasks.io.image_lists import find_image_list_tasks, read_image_list
     from cocotasks.io.jsonio import load_json
 
-    db_path = run.out / "campaign.db"
-    if db_path.exists():
-        db_path.unlink()
-    store = Store.create(f"sqlite:///{db_path}")
+    if run.campaign.exists():
+        run.campaign.unlink()
+    store = Store.create(f"sqlite:///{run.campaign}")
     try:
         instances = [run.world / "instances_train.json", run.world / "instances_val.json"]
         store.import_campaign(instances, run.lists, run.world / "images", progress=False)
@@ -166,7 +166,7 @@ def stage_quality(run: DemoRun) -> None:
     from cocotasks.pipeline.quality_stage import TRIAL, accuracy_plot, quality_markdown, trial_rows
     from cocotasks.quality import FLAG_RULE
 
-    store = Store.open(str(run.out / "campaign.db"))
+    store = Store.open(str(run.campaign))
     try:
         table = campaign_quality(store.engine)
     finally:
