@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from scipy import sparse
 
-from cocotasks.vote_tally import TaskVotes
+from cocotasks.vote_tally import TaskVotes, tally
 
 EPS = 1e-10  # crowd-kit's floor for probabilities before taking logs
 DEFAULT_ITERATIONS = 100
@@ -205,10 +205,4 @@ def least_agreed_share(ballots: Mapping[str, Mapping[int, int]]) -> float:
 
     1.0 when there are no objects or no votes (nothing left to settle).
     """
-    yes: dict[int, int] = {}
-    total: dict[int, int] = {}
-    for ballot in ballots.values():
-        for ann, vote in ballot.items():
-            yes[ann] = yes.get(ann, 0) + int(vote)
-            total[ann] = total.get(ann, 0) + 1
-    return min((max(yes[a], total[a] - yes[a]) / total[a] for a in total), default=1.0)
+    return min((max(yes, total - yes) / total for yes, total in tally({0: ballots}).values()), default=1.0)
