@@ -21,7 +21,7 @@ from cocotasks.model.backbones import freeze_batchnorm, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.model.data import Batch, make_batch
 from cocotasks.model.ggnn import GGNN, GGNNConfig
-from cocotasks.model.ranker_pairs import Pairs, make_pair_batch
+from cocotasks.model.ranker_pairs import Pairs, make_pair_batch, pair_steps
 from cocotasks.model.run_section import RunSection
 from cocotasks.split import SplitData
 from cocotasks.weights import DEFAULT_WEIGHTS, weights_named
@@ -95,7 +95,7 @@ class CropPairBatches(Dataset):
         self.order = np.random.default_rng(seed).permutation(len(pairs))
 
     def __len__(self) -> int:
-        return -(-len(self.order) // self.step)
+        return pair_steps(self.pairs, self.step)
 
     def __getitem__(self, k: int) -> Batch:
         batch = make_pair_batch(self.data, self.pairs.take(self.order[k * self.step:(k + 1) * self.step]))
