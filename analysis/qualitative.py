@@ -20,7 +20,7 @@ from cocotasks.errors import input_error
 from cocotasks.evaluate import check_results, match_results
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import read_task_file, task_file_path
-from cocotasks.io.votes import read_votes
+from cocotasks.io.votes import Votes, read_votes
 from cocotasks.task_results import prediction_path
 from cocotasks.vote_tally import pair_agreement, tally
 
@@ -98,9 +98,21 @@ class TaskView:
                 self._shown[int(image_id)] = rows if self.min_score is not None else rows.head(k)
 
 
+@dataclass(frozen=True)
+class VoteFile:
+    """A raw-votes file read once for every task: its path (for error messages) and its votes."""
+
+    path: Path
+    votes: Votes
+
+    @classmethod
+    def read(cls, path: str | Path) -> VoteFile:
+        return cls(Path(path), read_votes(path))
+
+
 def load_task_view(annotations: str | Path, task: int, split: str = "test", predictions: str | Path | None = None,
-                   votes: str | Path | None = None, min_score: float | None = None) -> TaskView:
-    """Read ``task_{task}_{split}.json`` and, when given, the raw votes and the task's prediction file."""
+                   votes: VoteFile | None = None, min_score: float | None = None) -> TaskView:
+    """Read ``task_{task}_{split}.json`` and, when given, the task's votes and prediction file."""
     path = task_file_path(annotations, task, split)
     if not path.is_file():
         raise input_error(path, None, f"no annotations for task {task} ({split})")
@@ -115,13 +127,14 @@ def load_task_view(annotations: str | Path, task: int, split: str = "test", pred
     return view
 
 
-def _task_votes(path: str | Path, task: int, data: dict) -> dict[int, tuple[int, int]]:
+def _task_votes(votes: VoteFile, task: int, data: dict) -> dict[int, tuple[int, int]]:
     image_ids = {img["id"] for img in data["images"]}
-    counts = tally({i: b for i, b in read_votes(path).get(task, {}).items() if i in image_ids})
+    counts = tally({i: b for i, b in votes.votes.get(task, {}).items() if i in image_ids})
     known = {a["id"] for a in data["annotations"]}
     unknown = sorted(set(counts) - known)
     if unknown:
-        raise input_error(path, f"{task}", f"votes on object {unknown[0]}, which is not in task {task}'s annotations")
+        raise input_error(votes.path, f"{task}",
+                          f"votes on object {unknown[0]}, which is not in task {task}'s annotations")
     return counts
 
 

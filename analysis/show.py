@@ -18,7 +18,7 @@ from cocotasks.io.task_files import find_task_files
 from cocotasks.split import resolve_image_paths
 
 from .drawing import CHOSEN, DISPLAY_SIZE, FALSE_POSITIVE, MISSED, display_scale, draw_choice, draw_predictions
-from .qualitative import TaskView, gallery_rows, load_task_view
+from .qualitative import TaskView, VoteFile, gallery_rows, load_task_view
 
 PANEL_INCHES = 6.4
 CELL_INCHES = 3.2
@@ -157,7 +157,8 @@ def run_show(annotations: str | Path, images_dir: str | Path, out: str | Path, t
     missing = [t for t in tasks or [] if t not in found]
     if missing:
         raise input_error(annotations, None, f"no {split} annotations for task {missing[0]}")
-    views = [load_task_view(annotations, t, split, predictions, votes, min_score)
+    vote_file = VoteFile.read(votes) if votes is not None else None
+    views = [load_task_view(annotations, t, split, predictions, vote_file, min_score)
              for t in tqdm(tasks or found, desc="read", unit="task", disable=not progress, leave=False)]
     views = [v for v in views if not v.images.empty]
     if not views:

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from cocotasks.analysis.qualitative import TaskView, load_task_view
+from cocotasks.analysis.qualitative import TaskView, VoteFile, load_task_view
 from cocotasks.categories import category_by_id
 from cocotasks.errors import input_error
 from cocotasks.io.task_files import find_task_files
@@ -56,7 +56,8 @@ class Catalog:
         tasks = [t for t, _ in find_task_files(annotations, split)]
         if not tasks:
             raise input_error(annotations, None, f"no task_*_{split}.json files")
-        views = [load_task_view(annotations, t, split, predictions, votes, min_score) for t in tasks]
+        vote_file = VoteFile.read(votes) if votes is not None else None
+        views = [load_task_view(annotations, t, split, predictions, vote_file, min_score) for t in tasks]
         self.views: dict[int, TaskView] = {v.task: v for v in views if not v.images.empty}
         self.split, self.has_votes, self.has_predictions = split, votes is not None, predictions is not None
         self.images_root = Path(images_dir).resolve()

@@ -10,7 +10,7 @@ import orjson
 import pytest
 
 from cocotasks.analysis.drawing import CHOSEN, FALSE_POSITIVE, MISSED, box_corners, draw_choice, draw_predictions
-from cocotasks.analysis.qualitative import gallery_rows, load_task_view
+from cocotasks.analysis.qualitative import VoteFile, gallery_rows, load_task_view
 from cocotasks.analysis.show import read_rgb
 from cocotasks.cli import main
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
@@ -100,7 +100,8 @@ def write_predictions(directory: Path) -> Path:
 def test_outcomes_of_shown_predictions_are_the_evaluators(tmp_path: Path):
     annotations, _ = write_case(tmp_path)
     predictions = write_predictions(tmp_path / "preds")
-    view = load_task_view(annotations, 1, "test", predictions, tmp_path / "votes_test.json", min_score=0.5)
+    votes = VoteFile.read(tmp_path / "votes_test.json")
+    view = load_task_view(annotations, 1, "test", predictions, votes, min_score=0.5)
     assert view.shown(7)["outcome"].tolist() == ["tp", "fp", "fp"]
     assert view.missed(7) == [2]
     row = view.images.iloc[0]
