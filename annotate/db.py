@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import re
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy import Connection, Engine, TextClause, create_engine, event, text
-from sqlalchemy.exc import ArgumentError
+from sqlalchemy.exc import ArgumentError, DBAPIError
 
 from cocotasks.errors import CocoTasksError
 
@@ -65,8 +67,7 @@ def _configure_sqlite(engine: Engine) -> None:
 
     @event.listens_for(engine, "begin")
     def _on_begin(conn: Connection) -> None:
-        mode = "IMMEDIATE" if conn.get_execution_options().get("write") else "DEFERRED"
-        conn.exec_driver_sql(f"BEGIN {mode}")
+        run(conn, "BEGIN IMMEDIATE" if conn.get_execution_options().get("write") else "BEGIN DEFERRED")
 
 
 def is_postgres(engine: Engine) -> bool:
@@ -117,6 +118,54 @@ def read_one(engine: Engine) -> Iterator[Connection]:
         yield conn
 
 
+Params = Mapping[str, Any] | tuple  # a statement's bind values by name (``()``: none)
+_BIND = re.compile(r"(?<![:\w]):(\w+)")
+
+
+@functools.lru_cache(maxsize=256)
+def _pyformat(statement: str) -> str:
+    """``:name`` binds as psycopg's ``%(name)s`` (a literal ``%`` doubled)."""
+    return _BIND.sub(r"%(\1)s", statement.replace("%", "%%"))
+
+
+def _driver_execute(conn: Connection, statement: str, params: Params) -> Any:
+    """Run ``statement`` (``:name`` binds) on the connection's DBAPI connection; its cursor.
+
+    DBAPI errors come out as SQLAlchemy's (``IntegrityError``, ``OperationalError``, ...), as from ``execute``.
+    """
+    dialect = conn.dialect
+    native = statement if dialect.name == "sqlite" else _pyformat(statement)
+    try:
+        return conn.connection.driver_connection.execute(native, params)
+    except dialect.loaded_dbapi.Error as exc:
+        raise DBAPIError.instance(statement, params, exc, dialect.loaded_dbapi.Error, dialect=dialect) from None
+
+
+def rows(conn: Connection, statement: str, params: Params = ()) -> list[tuple]:
+    """Every row of one statement, as tuples, run on the driver inside ``conn``'s transaction.
+
+    The hot path's statements go this way: SQLAlchemy's ``execute`` costs about 60 µs a statement in
+    Python, the driver about 5 (benchmarks/bench_annotate.py).
+    """
+    return _driver_execute(conn, statement, params).fetchall()
+
+
+def first(conn: Connection, statement: str, params: Params = ()) -> tuple | None:
+    """The first row of one statement (see :func:`rows`), or None."""
+    return _driver_execute(conn, statement, params).fetchone()
+
+
+def scalar(conn: Connection, statement: str, params: Params = ()) -> Any:
+    """The first column of the first row of one statement (see :func:`rows`), or None."""
+    row = _driver_execute(conn, statement, params).fetchone()
+    return None if row is None else row[0]
+
+
+def run(conn: Connection, statement: str, params: Params = ()) -> int:
+    """Run one statement that returns no rows (see :func:`rows`); the count of rows it changed."""
+    return _driver_execute(conn, statement, params).rowcount
+
+
 def lock_item(conn: Connection, item_id: int, skip_locked: bool) -> bool:
     """Lock the item's row on PostgreSQL (SQLite's write transaction is already exclusive).
 
@@ -125,4 +174,4 @@ def lock_item(conn: Connection, item_id: int, skip_locked: bool) -> bool:
     if not is_postgres(conn.engine):
         return True
     suffix = " FOR UPDATE SKIP LOCKED" if skip_locked else " FOR UPDATE"
-    return conn.execute(sql("SELECT id FROM items WHERE id = :i" + suffix), {"i": item_id}).first() is not None
+    return first(conn, "SELECT id FROM items WHERE id = :i" + suffix, {"i": item_id}) is not None

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from sqlalchemy import Connection, Engine
 
-from cocotasks.annotate.db import read_tx, sql, write_tx
+from cocotasks.annotate.db import first, read_tx, run, scalar, sql, write_tx
 from cocotasks.annotate.importer import ImportPlan, _image_row, _object_row, apply_import
 from cocotasks.annotate.redundancy import GOLD
 from cocotasks.annotate.schema import set_setting, setting
@@ -82,18 +82,16 @@ def claim_gold(conn: Connection, user_id: int, now: float, lease_seconds: float)
     rate = float(setting(conn, "gold_rate", "0"))
     if rate <= 0:
         return None
-    row = conn.execute(
-        sql("SELECT COUNT(*) AS done, SUM(CASE WHEN i.split = :g THEN 1 ELSE 0 END) AS gold FROM submissions s "
-            "JOIN items i ON i.id = s.item_id WHERE s.user_id = :u"), {"u": user_id, "g": GOLD}).one()
-    if (row.gold or 0) >= rate * (row.done + 1):
+    done, gold = first(conn, "SELECT COUNT(*), SUM(CASE WHEN i.split = :g THEN 1 ELSE 0 END) FROM submissions s "
+                       "JOIN items i ON i.id = s.item_id WHERE s.user_id = :u", {"u": user_id, "g": GOLD})
+    if (gold or 0) >= rate * (done + 1):
         return None
-    item_id = conn.execute(
-        sql("SELECT i.id FROM items i WHERE i.split = :g "
-            "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "
-            "ORDER BY (i.id * 7919 + :u * 104729) % 1000003, i.id LIMIT 1"), {"g": GOLD, "u": user_id}).scalar()
+    item_id = scalar(conn, "SELECT i.id FROM items i WHERE i.split = :g "
+                     "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "
+                     "ORDER BY (i.id * 7919 + :u * 104729) % 1000003, i.id LIMIT 1", {"g": GOLD, "u": user_id})
     if item_id is not None:
-        conn.execute(sql("INSERT INTO leases (item_id, user_id, expires_at) VALUES (:i, :u, :e)"),
-                     {"i": item_id, "u": user_id, "e": now + lease_seconds})
+        run(conn, "INSERT INTO leases (item_id, user_id, expires_at) VALUES (:i, :u, :e)",
+            {"i": item_id, "u": user_id, "e": now + lease_seconds})
     return item_id
 
 

@@ -13,7 +13,9 @@ from PIL import Image, UnidentifiedImageError
 from sqlalchemy import Engine, text
 from tqdm import tqdm
 
+from cocotasks.annotate.counters import add_open_items
 from cocotasks.annotate.db import is_id, write_tx
+from cocotasks.annotate.redundancy import GOLD
 from cocotasks.catalogue import Catalogue, load_catalogue
 from cocotasks.categories import category_by_id
 from cocotasks.errors import CocoTasksError, input_error
@@ -240,4 +242,5 @@ def apply_import(engine: Engine, plan: ImportPlan) -> dict[str, int]:
                 new_items,
             )
         added["items"] = len(new_items)
+        add_open_items(conn, sum(item["split"] != GOLD for item in new_items))  # no votes yet: all open
     return added

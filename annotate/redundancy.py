@@ -7,10 +7,10 @@ target A gets one more annotator, up to M in all (``init --max-annotators-per-it
 from __future__ import annotations
 
 import orjson
-from sqlalchemy import Connection, Engine, Row
+from sqlalchemy import Connection, Engine
 
 from cocotasks.aggregation import least_agreed_share
-from cocotasks.annotate.db import sql, write_tx
+from cocotasks.annotate.db import run, sql, write_tx
 from cocotasks.annotate.schema import set_setting, setting
 from cocotasks.errors import CocoTasksError
 
@@ -36,17 +36,18 @@ def item_ballots(conn: Connection, item_id: int) -> dict[str, dict[int, int]]:
     return ballots
 
 
-def extend_if_unsettled(conn: Connection, item_id: int, k: int, row: Row) -> bool:
+def extend_if_unsettled(conn: Connection, item_id: int, k: int, counted: tuple[int, int, str]) -> bool:
     """After a new vote: give the item one more annotator when it is full but unsettled; whether it did.
 
-    ``row``: the item's ``done_count, extra, split`` after the vote (as its UPDATE returned them).
+    ``counted``: the item's ``(done_count, extra, split)`` after the vote (as its UPDATE returned them).
     """
-    if row.split == GOLD or row.done_count < k + row.extra:
+    done_count, extra, split = counted
+    if split == GOLD or done_count < k + extra:
         return False
     most, target = redundancy_settings(conn, k)
-    if k + row.extra >= most or target <= 0 or least_agreed_share(item_ballots(conn, item_id)) >= target:
+    if k + extra >= most or target <= 0 or least_agreed_share(item_ballots(conn, item_id)) >= target:
         return False
-    conn.execute(sql("UPDATE items SET extra = extra + 1 WHERE id = :i"), {"i": item_id})
+    run(conn, "UPDATE items SET extra = extra + 1 WHERE id = :i", {"i": item_id})
     return True
 
 

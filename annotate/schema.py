@@ -5,10 +5,11 @@ from __future__ import annotations
 from sqlalchemy import Connection, Engine, inspect
 from sqlalchemy.exc import InternalError, OperationalError
 
-from cocotasks.annotate.db import is_postgres, read_tx, sql, write_tx
+from cocotasks.annotate.counters import recount_open_items
+from cocotasks.annotate.db import is_postgres, read_tx, run, scalar, sql, write_tx
 from cocotasks.errors import CocoTasksError
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 DEFAULT_ANNOTATORS_PER_ITEM = 5
 
 # {serial}: an auto-numbered integer key (SERIAL on PostgreSQL; INTEGER, the rowid, on SQLite)
@@ -80,6 +81,9 @@ TABLES = {
         ann_id BIGINT NOT NULL REFERENCES objects (id),
         label INTEGER NOT NULL,
         PRIMARY KEY (item_id, ann_id))""",
+    "counters": """CREATE TABLE IF NOT EXISTS counters (
+        name VARCHAR(32) NOT NULL PRIMARY KEY,
+        value BIGINT NOT NULL)""",  # stored counts (see counters.py), since version 4
 }
 # columns added since version 1: (table, column, definition), added in place by an upgrade
 ADDED_COLUMNS = (("users", "suspended", "INTEGER NOT NULL DEFAULT 0"), ("items", "extra", "INTEGER NOT NULL DEFAULT 0"))
@@ -131,6 +135,7 @@ def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PE
         set_setting(conn, "schema_version", str(SCHEMA_VERSION))
         if fresh:
             set_setting(conn, "annotators_per_item", str(annotators_per_item))
+        recount_open_items(conn, int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM))))
     return "created" if fresh else "up to date"
 
 
@@ -141,9 +146,8 @@ def _missing_columns(engine: Engine) -> list[tuple[str, str, str]]:
 
 def set_setting(conn: Connection, key: str, value: str) -> None:
     """Store a campaign setting."""
-    updated = conn.execute(sql('UPDATE settings SET value = :v WHERE "key" = :k'), {"k": key, "v": value})
-    if updated.rowcount == 0:
-        conn.execute(sql('INSERT INTO settings ("key", value) VALUES (:k, :v)'), {"k": key, "v": value})
+    if not run(conn, 'UPDATE settings SET value = :v WHERE "key" = :k', {"k": key, "v": value}):
+        run(conn, 'INSERT INTO settings ("key", value) VALUES (:k, :v)', {"k": key, "v": value})
 
 
 def schema_version(engine: Engine) -> int:
@@ -178,5 +182,5 @@ def check_writable(engine: Engine) -> None:
 
 def setting(conn: Connection, key: str, default: str) -> str:
     """A campaign setting stored in the database."""
-    value = conn.execute(sql('SELECT value FROM settings WHERE "key" = :k'), {"k": key}).scalar()
+    value = scalar(conn, 'SELECT value FROM settings WHERE "key" = :k', {"k": key})
     return default if value is None else value

@@ -15,7 +15,7 @@ import time
 from sqlalchemy import Engine
 
 from cocotasks.annotate.accounts import User
-from cocotasks.annotate.db import read_one, sql, write_tx
+from cocotasks.annotate.db import first, read_one, run, sql, write_tx
 
 DEFAULT_IDLE_SECONDS = 8 * 3600
 DEFAULT_LIFETIME_SECONDS = 24 * 3600
@@ -53,22 +53,22 @@ class Sessions:
         now = time.time() if now is None else now
         key = _key(token)
         with read_one(self.engine) as conn:  # one indexed lookup on every request
-            row = conn.execute(
-                sql(
-                    "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
-                    "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended = 0"
-                ),
+            row = first(
+                conn,
+                "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
+                "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended = 0",
                 {"k": key},
-            ).first()
+            )
         if row is None:
             return None
-        if now - row.last_seen >= self.session_idle_seconds or now - row.created_at >= self.session_lifetime_seconds:
+        created_at, last_seen, user_id, name, role = row
+        if now - last_seen >= self.session_idle_seconds or now - created_at >= self.session_lifetime_seconds:
             self.end_session(token)
             return None
-        if now - row.last_seen >= TOUCH_EVERY_SECONDS:
+        if now - last_seen >= TOUCH_EVERY_SECONDS:
             with write_tx(self.engine) as conn:
-                conn.execute(sql("UPDATE sessions SET last_seen = :t WHERE id = :k"), {"t": now, "k": key})
-        return User(row.id, row.name, row.role)
+                run(conn, "UPDATE sessions SET last_seen = :t WHERE id = :k", {"t": now, "k": key})
+        return User(user_id, name, role)
 
     def end_session(self, token: str) -> None:
         """End one session (logout)."""

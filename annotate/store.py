@@ -18,6 +18,7 @@ from sqlalchemy import Engine
 from cocotasks.annotate.accounts import Accounts
 from cocotasks.annotate.audit import CampaignAudit, audit_campaign
 from cocotasks.annotate.db import make_engine, read_tx
+from cocotasks.annotate.imported import ImportedRows
 from cocotasks.annotate.importer import apply_import, plan_import
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS, Queue
 from cocotasks.annotate.schema import (
@@ -52,6 +53,7 @@ class Store(Accounts, Sessions, LoginThrottle, Queue, Submissions):
         with read_tx(engine) as conn:
             k = setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM))
         self.annotators_per_item = int(k)  # K: how many annotators each (task, image) item gets
+        self.imported = ImportedRows()
 
     @classmethod
     def open(cls, url: str, lease_seconds: float = DEFAULT_LEASE_SECONDS, **session_seconds: float) -> Store:

@@ -9,7 +9,9 @@ import orjson
 from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
-from cocotasks.annotate.db import is_id, lock_item, read_one, read_tx, sql, write_tx
+from cocotasks.annotate.counters import add_open_items
+from cocotasks.annotate.db import first, is_id, lock_item, read_one, read_tx, rows, run, sql, write_tx
+from cocotasks.annotate.imported import ImportedRows
 from cocotasks.annotate.redundancy import GOLD, extend_if_unsettled
 
 
@@ -27,6 +29,7 @@ class Submissions:
 
     engine: Engine
     annotators_per_item: int
+    imported: ImportedRows
 
     def submit(
         self,
@@ -46,8 +49,10 @@ class Submissions:
         """
         chosen = check_choice(selected, none_suitable)
         now = time.time() if now is None else now
-        with read_one(self.engine) as conn:  # items and objects never change: check outside the write lock
-            item_id = _checked_item(conn, task, image_id, chosen)
+        item_id = self.imported.known_item(task, image_id, chosen)
+        if item_id is None:  # items and objects never change (objects may be added): check outside the write lock
+            with read_one(self.engine) as conn:
+                item_id = self._checked_item(conn, task, image_id, chosen)
         try:
             with write_tx(self.engine) as conn:
                 self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now, leased=True)
@@ -100,44 +105,60 @@ class Submissions:
         """
         lock_item(conn, item_id, skip_locked=False)
         encoded = orjson.dumps(chosen).decode()
-        row = conn.execute(
-            sql(
-                "SELECT i.done_count, i.extra, i.split, s.id AS submission, s.selected, s.none_suitable, "
-                "(SELECT COUNT(*) FROM leases l "
-                "WHERE l.item_id = i.id AND l.user_id = :u AND l.expires_at > :now) AS mine, "
-                "(SELECT COUNT(*) FROM leases l "
-                "WHERE l.item_id = i.id AND l.user_id <> :u AND l.expires_at > :now) AS others, "
-                "(SELECT COUNT(*) FROM leases l WHERE l.item_id = i.id AND l.user_id = :u) AS held "
-                "FROM items i LEFT JOIN submissions s ON s.item_id = i.id AND s.user_id = :u WHERE i.id = :i"
-            ),
+        done_count, extra, split, submission, stored, stored_none, mine, others, held = first(
+            conn,
+            "SELECT i.done_count, i.extra, i.split, s.id AS submission, s.selected, s.none_suitable, "
+            "(SELECT COUNT(*) FROM leases l "
+            "WHERE l.item_id = i.id AND l.user_id = :u AND l.expires_at > :now) AS mine, "
+            "(SELECT COUNT(*) FROM leases l "
+            "WHERE l.item_id = i.id AND l.user_id <> :u AND l.expires_at > :now) AS others, "
+            "(SELECT COUNT(*) FROM leases l WHERE l.item_id = i.id AND l.user_id = :u) AS held "
+            "FROM items i LEFT JOIN submissions s ON s.item_id = i.id AND s.user_id = :u WHERE i.id = :i",
             {"i": item_id, "u": user_id, "now": now},
-        ).one()
-        if row.submission is not None:
-            if row.selected != encoded or bool(row.none_suitable) != none_suitable:
-                conn.execute(
-                    sql("UPDATE submissions SET selected = :s, none_suitable = :n, updated_at = :t WHERE id = :id"),
-                    {"s": encoded, "n": int(none_suitable), "t": now, "id": row.submission},
+        )
+        if submission is not None:
+            if stored != encoded or bool(stored_none) != none_suitable:
+                run(
+                    conn,
+                    "UPDATE submissions SET selected = :s, none_suitable = :n, updated_at = :t WHERE id = :id",
+                    {"s": encoded, "n": int(none_suitable), "t": now, "id": submission},
                 )
             return
-        if leased and not row.mine:
+        if leased and not mine:
             raise SubmitError(409, f"task {task} image {image_id} is not leased to you (or its lease ran out)")
         k = self.annotators_per_item
-        if not row.mine and (row.split == GOLD or row.done_count + row.others >= k + row.extra):
-            raise SubmitError(409, f"task {task} image {image_id} already has its {k + row.extra} annotators")
-        conn.execute(
-            sql(
-                "INSERT INTO submissions (item_id, user_id, selected, none_suitable, created_at, updated_at) "
-                "VALUES (:i, :u, :s, :n, :t, :t)"
-            ),
+        if not mine and (split == GOLD or done_count + others >= k + extra):
+            raise SubmitError(409, f"task {task} image {image_id} already has its {k + extra} annotators")
+        run(
+            conn,
+            "INSERT INTO submissions (item_id, user_id, selected, none_suitable, created_at, updated_at) "
+            "VALUES (:i, :u, :s, :n, :t, :t)",
             {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now},
         )
-        counted = conn.execute(
-            sql("UPDATE items SET done_count = done_count + 1 WHERE id = :i RETURNING done_count, extra, split"),
+        counted = rows(
+            conn, "UPDATE items SET done_count = done_count + 1 WHERE id = :i RETURNING done_count, extra, split",
             {"i": item_id},
-        ).one()
-        extend_if_unsettled(conn, item_id, k, counted)
-        if row.held:
-            conn.execute(sql("DELETE FROM leases WHERE item_id = :i AND user_id = :u"), {"i": item_id, "u": user_id})
+        )[0]
+        full = counted[2] != GOLD and counted[0] == k + counted[1]  # this vote closed the item
+        reopened = extend_if_unsettled(conn, item_id, k, counted) and full  # (an over-full one stays closed)
+        add_open_items(conn, int(reopened) - int(full))
+        if held:
+            run(conn, "DELETE FROM leases WHERE item_id = :i AND user_id = :u", {"i": item_id, "u": user_id})
+
+    def _checked_item(self, conn: Connection, task: int, image_id: int, chosen: list[int]) -> int:
+        """The item of (task, image), after checking that every chosen id is a selectable object of its image."""
+        found = rows(
+            conn,
+            "SELECT i.id, o.id AS object FROM items i LEFT JOIN objects o ON o.image_id = i.image_id "
+            "AND o.iscrowd = 0 WHERE i.task = :t AND i.image_id = :i",
+            {"t": task, "i": image_id},
+        )
+        if not found:
+            raise SubmitError(404, f"no item for task {task} and image {image_id}")
+        selectable = frozenset(ann_id for _, ann_id in found if ann_id is not None)
+        self.imported.remember_item(task, image_id, found[0][0], selectable)
+        _check_objects(chosen, selectable, image_id)
+        return found[0][0]
 
     def my_submissions(self, user_id: int) -> list[dict]:
         """This annotator's finished jobs, newest first (their own choices only)."""
@@ -170,21 +191,6 @@ def selectable_objects(conn: Connection, image_id: int) -> list[int]:
             sql("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0 ORDER BY id"), {"i": image_id}
         ).scalars()
     )
-
-
-def _checked_item(conn: Connection, task: int, image_id: int, chosen: list[int]) -> int:
-    """The item of (task, image), after checking that every chosen id is a selectable object of its image."""
-    rows = conn.execute(
-        sql(
-            "SELECT i.id, o.id AS object FROM items i "
-            "LEFT JOIN objects o ON o.image_id = i.image_id AND o.iscrowd = 0 WHERE i.task = :t AND i.image_id = :i"
-        ),
-        {"t": task, "i": image_id},
-    ).all()
-    if not rows:
-        raise SubmitError(404, f"no item for task {task} and image {image_id}")
-    _check_objects(chosen, {r.object for r in rows}, image_id)
-    return rows[0].id
 
 
 def _check_objects(chosen: list[int], selectable: set[int], image_id: int) -> None:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from sqlalchemy import Engine
+from sqlalchemy import Connection, Engine
 
-from cocotasks.annotate.db import is_postgres, sql, write_tx
+from cocotasks.annotate.counters import OPEN_ITEM_FILTER, add_open_items
+from cocotasks.annotate.db import is_postgres, scalar, sql, write_tx
+from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, setting
 from cocotasks.errors import CocoTasksError
 
 
@@ -28,10 +30,19 @@ def set_suspended(engine: Engine, name: str, suspended: bool) -> int:
         if is_postgres(engine) and items:  # lock first: the recount below then sees every committed vote
             conn.execute(sql("SELECT id FROM items WHERE id IN (SELECT item_id FROM submissions WHERE user_id = :u) "
                              "ORDER BY id FOR UPDATE"), {"u": user_id})
+        k = int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
+        open_before = _open_among_theirs(conn, user_id, k)
         conn.execute(
             sql("UPDATE items SET done_count = (SELECT COUNT(*) FROM submissions s JOIN users u ON u.id = s.user_id "
                 "WHERE s.item_id = items.id AND u.suspended = 0) "
                 "WHERE id IN (SELECT item_id FROM submissions WHERE user_id = :u)"),
             {"u": user_id},
         )
+        add_open_items(conn, _open_among_theirs(conn, user_id, k) - open_before)
     return len(items)
+
+
+def _open_among_theirs(conn: Connection, user_id: int, k: int) -> int:
+    """How many of the items the user voted on are open (see :mod:`.counters`)."""
+    return scalar(conn, f"SELECT COUNT(*) FROM items WHERE {OPEN_ITEM_FILTER} "
+                  "AND id IN (SELECT item_id FROM submissions WHERE user_id = :u)", {"k": k, "u": user_id})

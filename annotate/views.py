@@ -6,7 +6,7 @@ from flask import Blueprint, abort, jsonify, render_template, request, send_file
 
 from cocotasks.annotate.context import current_user, get_db
 from cocotasks.annotate.db import is_id
-from cocotasks.annotate.job_json import job_json
+from cocotasks.annotate.job_json import job_json, next_job_json
 from cocotasks.annotate.submissions import SubmitError
 
 bp = Blueprint("views", __name__)
@@ -57,12 +57,7 @@ def api_next():
 
     The job's ``next_image`` is the picture of the job most likely to follow (for the page to preload), or null.
     """
-    user = current_user()
-    store = get_db()
-    item = store.next_job(user.id)
-    if item is None:
-        return jsonify(job=None, progress=store.progress_of(user.id))
-    return jsonify(job=job_json(store, user.id, item, foresee=True))
+    return jsonify(next_job_json(get_db(), current_user().id))
 
 
 @bp.get("/api/job/<int:task>/<int:image_id>")

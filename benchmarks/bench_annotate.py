@@ -322,13 +322,16 @@ def _count_items(store: Store) -> int:
 
 
 def check_invariants(store: Store, sent: list, k: int, items: int) -> None:
-    """Exactly K votes per item, no lease left, and the database equals what the clients sent."""
+    """Exactly K votes per item, no lease left, no open item (stored count and a recount), and the database
+    equals what the clients sent."""
     audit = store.audit()
     per_item = audit.votes_per_item
     if len(per_item) != items or any(done != k or n != k for done, n in per_item):
         raise RuntimeError(f"not every item has exactly {k} votes: {sorted(set(per_item))}")
     if audit.leases:
         raise RuntimeError(f"{audit.leases} leases left over")
+    if audit.open_items != (0, 0):
+        raise RuntimeError(f"open items (stored, counted) at the end: {audit.open_items}, expected (0, 0)")
     if audit.choices != sorted(sent):
         raise RuntimeError("the stored submissions differ from what the clients sent")
 

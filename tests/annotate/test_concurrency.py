@@ -46,7 +46,7 @@ def _race(store: Store, annotators: int) -> list[tuple]:
 
 def _check(store: Store, sent: list[tuple]) -> None:
     audit = store.audit()
-    assert audit.leases == 0
+    assert audit.leases == 0 and audit.open_items == (0, 0)
     assert len(audit.votes_per_item) == 12 and all(done == n == 5 for done, n in audit.votes_per_item)
     assert audit.choices == sent
 

@@ -76,7 +76,7 @@ def test_a_crash_is_a_json_500_or_a_plain_page(app, browser, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("secret internals /srv/campaign.db")
 
-    monkeypatch.setattr(store, "next_job", broken)
+    monkeypatch.setattr(store, "lease_next", broken)
     monkeypatch.setattr(store, "my_submissions", broken)
     response = alice.post_json("/api/next")
     assert response.status_code == 500 and response.get_json() == {"error": "internal server error"}

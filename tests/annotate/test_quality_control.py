@@ -182,8 +182,9 @@ def test_a_version_1_campaign_is_upgraded_in_place(tmp_path, campaign_template):
         conn.execute("DROP TABLE gold_answers")
         conn.execute("DROP TABLE sessions")
         conn.execute("DROP TABLE login_failures")
+        conn.execute("DROP TABLE counters")
         conn.execute("UPDATE settings SET value = '1' WHERE key = 'schema_version'")
-    with pytest.raises(CocoTasksError, match="schema version 1, this cocotasks needs 3"):
+    with pytest.raises(CocoTasksError, match="schema version 1, this cocotasks needs 4"):
         Store.open(str(path))
     upgraded = Store.create(str(path))
     assert _votes_per_item(upgraded) == [0] * 12 and upgraded.authenticate("alice", PASSWORD) is not None

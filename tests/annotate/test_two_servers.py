@@ -45,7 +45,7 @@ def test_two_servers_share_one_queue(pg_url, world, tmp_path):
     audit = store.audit()
     assert audit.votes_per_item and all(pair == (2, 2) for pair in audit.votes_per_item)
     assert len(sent) == 2 * len(audit.votes_per_item) == len(set(sent))
-    assert audit.leases == 0
+    assert audit.leases == 0 and audit.open_items == (0, 0)
     assert audit.choices == sorted((name, task, image, []) for name, task, image in sent)  # stored == sent
     served = {name for name, _, _ in sent}
     assert served & {"ann1", "ann3"} and served & {"ann2", "ann4"}  # the annotators of both servers worked
