@@ -106,15 +106,13 @@ def read_tx(engine: Engine) -> Iterator[Connection]:
 
 @contextlib.contextmanager
 def read_one(engine: Engine) -> Iterator[Connection]:
-    """A connection for one read statement: autocommit on PostgreSQL, sparing the BEGIN and COMMIT round trips
-    (one statement sees one snapshot anyway); a read transaction on SQLite, whose BEGIN costs no round trip.
+    """A connection for one read statement, outside a transaction (one statement sees one snapshot anyway),
+    sparing BEGIN and COMMIT: autocommit on PostgreSQL (their round trips); on SQLite a statement run with
+    :func:`first` or :func:`rows` autocommits (``conn.execute`` would open a read transaction).
     """
-    if not is_postgres(engine):
-        with read_tx(engine) as conn:
-            yield conn
-        return
     with engine.connect() as conn:
-        conn.execution_options(isolation_level="AUTOCOMMIT")
+        if is_postgres(engine):
+            conn.execution_options(isolation_level="AUTOCOMMIT")
         yield conn
 
 

@@ -13,7 +13,7 @@ processes with as many requests as the campaign took; the sweep table puts the a
 requests per second beside the floor's (goal: at least half). The latency table shows each backend
 under the shape ``cocotasks annotate serve`` picks by default. ``--servers 2`` runs two gunicorn
 instances (distinct ports, no control socket) against the one database, annotators spread over both;
-the invariants are checked the same way. The server's CPU time per job gives how many annotators at
+the invariants are checked the same way. The server's CPU time per job (logins left out) gives how many annotators at
 the run's pace one core serves.
 
     python benchmarks/bench_annotate.py [--annotators 32] [--images 60] [--tasks 4] [--backends sqlite,postgres]
@@ -39,7 +39,7 @@ import tempfile
 import threading
 import time
 from collections import defaultdict
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -214,9 +214,7 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
     items = _count_items(store)
     k = store.annotators_per_item
     with servers(db_url, workdir / "campaign", shape, args.servers) as (ports, pids):
-        cpu_before = sum(cpu_seconds(pid) for pid in pids)
-        logs, wall = run_clients(annotate_loop, ports, names, 4 * items + 10, args)
-        cpu = sum(cpu_seconds(pid) for pid in pids) - cpu_before
+        logs, wall, cpu = run_clients(annotate_loop, ports, names, 4 * items + 10, args, pids)
     log = {key: [v for part in logs for v in part[key]] for key in ("next", "submit", "sent", "finished", "errors")}
     if log["errors"]:
         raise RuntimeError(f"{name}: {len(log['errors'])} client errors, first: {log['errors'][0]}")
@@ -278,7 +276,7 @@ def servers(db_url: str, workdir: Path, shape: tuple[int, int], count: int, floo
 def run_floor(workdir: Path, shape: tuple[int, int], names: list[str], requests: int, args) -> float:
     """Requests per second of the floor app under the same gunicorn shape and clients, ``requests`` in all."""
     with servers("unused://", workdir, shape, args.servers, floor=True) as (ports, _):
-        logs, wall = run_clients(floor_loop, ports, names, -(-requests // len(names)), args)
+        logs, wall, _ = run_clients(floor_loop, ports, names, -(-requests // len(names)), args)
     errors = [e for part in logs for e in part["errors"]]
     if errors:
         raise RuntimeError(f"floor: {len(errors)} client errors, first: {errors[0]}")
@@ -290,9 +288,10 @@ def _access_lines(workdir: Path) -> list[str]:
 
 
 def run_clients(
-    loop: Callable, ports: list[int], names: list[str], max_requests: int, args
-) -> tuple[list[dict], float]:
-    """Simulated browsers running ``loop`` against the servers on ``ports``; their logs and the wall time."""
+    loop: Callable, ports: list[int], names: list[str], max_requests: int, args, pids: Sequence[int] = ()
+) -> tuple[list[dict], float, float]:
+    """Simulated browsers running ``loop`` against the servers on ``ports``: their logs, the wall time and the
+    CPU seconds of the server processes ``pids``, both from the moment every browser has logged in."""
     deadline = time.monotonic() + args.time_limit  # the login phase counts against the limit too
     # the simulated browsers run in several processes, so that client-side Python does not queue
     # every response behind one interpreter lock
@@ -308,9 +307,9 @@ def run_clients(
         c.start()
     try:
         barrier.wait(timeout=args.time_limit)  # logins (password hashing) are not part of the timed campaign
-        began = time.perf_counter()
+        began, cpu_began = time.perf_counter(), sum(cpu_seconds(pid) for pid in pids)
         logs = [results.get(timeout=max(1.0, deadline - time.monotonic() + 30)) for _ in clients]
-        return logs, time.perf_counter() - began
+        return logs, time.perf_counter() - began, sum(cpu_seconds(pid) for pid in pids) - cpu_began
     finally:
         for c in clients:
             c.join(timeout=30)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from sqlalchemy.exc import IntegrityError
 
-from cocotasks.annotate.db import make_engine, read_one, sql, write_tx
+from cocotasks.annotate.db import make_engine, read_one, scalar, sql, write_tx
 from cocotasks.annotate.schema import init_schema
 
 
@@ -26,8 +26,13 @@ def test_a_write_after_a_one_statement_read_is_still_one_transaction(pg_url):
         assert conn.execute(sql("SELECT COUNT(*) FROM tasks WHERE number = 99")).scalar() == 0
 
 
-def test_sqlite_reads_stay_in_a_read_transaction(tmp_path):
+def test_sqlite_one_statement_reads_leave_no_transaction_open(tmp_path):
     engine = make_engine(str(tmp_path / "c.db"))
     init_schema(engine)
     with read_one(engine) as conn:
+        assert scalar(conn, 'SELECT value FROM settings WHERE "key" = :k', {"k": "schema_version"}) == "4"
+        assert not conn.connection.dbapi_connection.in_transaction  # autocommitted: no BEGIN, no COMMIT
+        assert conn.execute(sql("SELECT COUNT(*) FROM settings")).scalar() > 0
+        assert conn.connection.dbapi_connection.in_transaction  # through SQLAlchemy: a read transaction
+    with write_tx(engine) as conn:  # the pooled connection takes a write transaction again
         assert conn.connection.dbapi_connection.in_transaction
