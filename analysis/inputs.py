@@ -8,13 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from pandas.api.types import union_categoricals
 
 from cocotasks.errors import CocoTasksError, input_error
-from cocotasks.io.objects import label_column, object_table, read_split
+from cocotasks.io.objects import split_files
 from cocotasks.io.positives_only import dataset_files, preferred_objects
-from cocotasks.io.task_files import task_file_path
-from cocotasks.io.votes import VOTE_COLUMNS, read_votes_frame
+from cocotasks.io.task_columns import TaskColumns, read_task_columns
+from cocotasks.io.votes import read_vote_columns, votes_table
 
 SPLITS = ("train", "test")
 OBJECT_COLUMNS = ["task", "split", "image_id", "ann_id", "coco_category_id", "preferred"]
@@ -67,17 +66,42 @@ def load_dataset(directory: str | Path, splits: Sequence[str] | None = None) -> 
 def _load_released(directory: Path, splits: list[str], tasks: list[int], found: dict) -> Dataset:
     objects, images = [], []
     for split in splits:
-        task_data = read_split(directory, split, tasks, files=found)
-        for task, data in task_data.items():
-            ids = [img["id"] for img in data["images"]]
-            _require_images(task_file_path(directory, task, split), task, ids)
-            images.append(pd.DataFrame({"task": task, "split": split, "image_id": ids}))
-        table = object_table(task_data)
-        for task in tasks:
-            labels = table[label_column(task)]
-            rows = table.loc[labels.notna(), ["image_id", "ann_id", "coco_category_id"]]
-            objects.append(rows.assign(task=task, split=split, preferred=labels[labels.notna()].astype("int8")))
-    return Dataset(directory, "released", splits, tasks, _frame(objects), _image_frame(images))
+        paths = split_files(directory, split, tasks, files=found)
+        columns = {task: read_task_columns(path) for task, path in paths.items()}
+        for task, part in columns.items():
+            _require_images(paths[task], task, part.image_ids)
+        images.append({"task": np.repeat(tasks, [len(part.image_ids) for part in columns.values()]),
+                       "image_id": np.concatenate([part.image_ids for part in columns.values()])})
+        objects.append(_split_objects(columns))
+    return Dataset(directory, "released", splits, tasks, _split_frame(objects, splits, OBJECT_COLUMNS, True),
+                   _split_frame(images, splits, ["task", "split", "image_id"], False))
+
+
+def _split_objects(columns: dict[int, TaskColumns]) -> dict[str, np.ndarray]:
+    """The columns of :attr:`Dataset.objects` (but ``split``) of one split's files, one row per (task,
+    object); an object in several tasks takes its COCO class from the first task that has it."""
+    parts = list(columns.values())
+    task = np.repeat(list(columns), [len(part.ann_id) for part in parts])
+    image, ann, coco, label = (np.concatenate([getattr(part, c) for part in parts])
+                               for c in ("image_id", "ann_id", "coco_category_id", "label"))
+    order = np.lexsort((ann, image))  # stable: an object's rows in task order
+    image_sorted, ann_sorted = image[order], ann[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = (image_sorted[1:] != image_sorted[:-1]) | (ann_sorted[1:] != ann_sorted[:-1])
+    coco[order] = coco[order][first][np.cumsum(first) - 1]
+    return {"task": task, "image_id": image, "ann_id": ann, "coco_category_id": coco, "preferred": label}
+
+
+def _split_frame(parts: list[dict[str, np.ndarray]], splits: list[str], columns: list[str],
+                 by_object: bool) -> pd.DataFrame:
+    """One frame of the splits' columns with a ``split`` column, in split order or, ``by_object``,
+    stably sorted by (task, image, object)."""
+    joined = {c: np.concatenate([part[c] for part in parts]) for c in parts[0]}
+    joined["split"] = np.repeat(np.array(splits, dtype=object), [len(part["task"]) for part in parts])
+    if by_object:
+        rows = np.lexsort((joined["ann_id"], joined["image_id"], joined["task"]))
+        joined = {c: values[rows] for c, values in joined.items()}
+    return pd.DataFrame({c: joined[c] for c in columns}, copy=False)
 
 
 def _load_positives_only(directory: Path, splits: list[str], tasks: list[int], found: dict) -> Dataset:
@@ -94,8 +118,8 @@ def _load_positives_only(directory: Path, splits: list[str], tasks: list[int], f
     return Dataset(directory, "positives-only", splits, tasks, _frame(objects), _image_frame(images))
 
 
-def _require_images(path: Path, task: int, image_ids: list[int]) -> None:
-    if not image_ids:
+def _require_images(path: Path, task: int, image_ids: Sequence[int] | np.ndarray) -> None:
+    if not len(image_ids):
         raise input_error(path, "images", f"task {task} has no images")
 
 
@@ -115,30 +139,37 @@ def load_votes(paths: Sequence[str | Path], dataset: Dataset) -> pd.DataFrame:
     Returns one row per vote (``task, image_id, annotator, ann_id, vote``). Votes on images or
     objects absent from the annotations, the same vote twice (in one file or two), and annotators who
     voted on only part of the objects the image's other annotators voted on are errors. The checks
-    work on integer codes: each vote's row in ``dataset.objects`` and its annotator's code.
+    work on integer codes: each vote's row in ``dataset.objects`` and its annotator's code, and, where
+    a whole (task, image, annotator) group shares a key, once per group instead of once per vote.
     """
-    frames = [read_votes_frame(path) for path in paths]
+    parts = [read_vote_columns(path) for path in paths]
     names = [str(p) for p in paths]
-    if not sum(len(f) for f in frames):
+    counts = [len(part.ann_id) for part in parts]
+    if not sum(counts):
         raise input_error(names[0], None, "no votes")
-    source = np.repeat(np.arange(len(frames)), [len(f) for f in frames])
-    votes = pd.DataFrame({c: np.concatenate([f[c].to_numpy() for f in frames]) for c in VOTE_COLUMNS
-                          if c != "annotator"})
-    votes.insert(2, "annotator", union_categoricals([f["annotator"] for f in frames]))
+    source = np.repeat(np.arange(len(parts)), counts)
+    votes = votes_table(parts)
     where = _Where(votes, names, source)
-    obj = _object_rows(votes, dataset, where)
+    size = np.concatenate([part.size for part in parts])
+    group = _Groups(votes, size)
+    obj, object_group = _object_rows(votes, group, dataset, where)
     annotator = votes["annotator"].cat.codes.to_numpy().astype(np.int64)
     n_annotators = len(votes["annotator"].cat.categories)
-    pair = obj * n_annotators + annotator
-    dup = pd.Series(pair).duplicated().to_numpy()
-    if dup.any():
-        row = int(np.argmax(dup))
-        earlier = source[int(np.argmax(pair == pair[row]))]
-        problem = ("appears twice in this file" if earlier == source[row]
-                   else f"also appears in an earlier votes file ({names[earlier]})")
-        raise where.error(row, VOTE_KEYS, f"this annotator's vote on this object {problem}")
-    _check_coverage(_image_groups(dataset.objects), obj, annotator, n_annotators, where)
+    codes, pairs = pd.factorize(object_group[obj[group.first]] * n_annotators + annotator[group.first])
+    if len(pairs) < len(group.first) or not all(part.distinct for part in parts):
+        _check_duplicates(obj * n_annotators + annotator, source, names, where)
+    _check_coverage(object_group, obj, codes, pairs, n_annotators, group, where)
     return votes
+
+
+class _Groups:
+    """The (task, image, annotator) groups that hold votes: each one's first vote row, number of votes,
+    task and image."""
+
+    def __init__(self, votes: pd.DataFrame, size: np.ndarray):
+        self.first, self.size = (np.cumsum(size) - size)[size > 0], size[size > 0]
+        self.task = votes["task"].to_numpy()[self.first]
+        self.image = votes["image_id"].to_numpy()[self.first]
 
 
 class _Where:
@@ -152,73 +183,84 @@ class _Where:
         return input_error(self.names[self.source[row]], ".".join(str(values[f]) for f in fields), problem)
 
 
-def _codes(values: np.ndarray, uniques: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Position of each value in sorted ``uniques`` and whether it is there."""
-    at = np.searchsorted(uniques, values).clip(0, max(len(uniques) - 1, 0))
-    return at, uniques[at] == values if len(uniques) else np.zeros(len(values), dtype=bool)
+def _pair_codes(task: np.ndarray, image: np.ndarray, tasks: pd.Index, images: pd.Index) -> np.ndarray:
+    """One int64 per (task, image) from their positions in ``tasks`` and ``images``; -1 where absent."""
+    t, i = tasks.get_indexer(task), images.get_indexer(image)
+    return np.where((t >= 0) & (i >= 0), t * len(images) + i, -1)
 
 
-def _packed_keys(frame: pd.DataFrame, reference: pd.DataFrame, columns: list[str]) -> tuple[np.ndarray, np.ndarray]:
-    """One int64 per row of ``frame`` for its ``columns``, ordered as the rows of sorted ``reference``;
-    plus whether every value occurs in ``reference``."""
-    key, found = np.zeros(len(frame), dtype=np.int64), np.ones(len(frame), dtype=bool)
-    for column in columns:
-        uniques = np.sort(pd.unique(reference[column].to_numpy()))
-        at, hit = _codes(frame[column].to_numpy(), uniques)
-        key, found = key * len(uniques) + at, found & hit
-    return key, found
-
-
-def _object_rows(votes: pd.DataFrame, dataset: Dataset, where: _Where) -> np.ndarray:
-    """The row of ``dataset.objects`` each vote is on; votes on anything the annotations lack are errors."""
-    unknown_task = ~np.isin(votes["task"].to_numpy(), dataset.tasks)
+def _object_rows(votes: pd.DataFrame, group: _Groups, dataset: Dataset,
+                 where: _Where) -> tuple[np.ndarray, np.ndarray]:
+    """The row of ``dataset.objects`` each vote is on, and each object row's (task, image) number;
+    votes on anything the annotations lack are errors."""
+    unknown_task = ~np.isin(group.task, dataset.tasks)
     if unknown_task.any():
-        row = int(np.argmax(unknown_task))
+        row = int(group.first[np.argmax(unknown_task)])
         task = votes["task"].iat[row]
         raise where.error(row, ["task"], f"votes for task {task}, which the annotations ({dataset.directory}) lack")
     objects = dataset.objects
-    object_keys, _ = _packed_keys(objects, objects, OBJECT_KEYS)
-    keys, found = _packed_keys(votes, objects, OBJECT_KEYS)
-    at, hit = _codes(keys, object_keys)
-    known = found & hit
-    if not known.all():
-        image_keys, _ = _packed_keys(dataset.images, dataset.images, IMAGE_KEYS)
-        vote_images, image_found = _packed_keys(votes, dataset.images, IMAGE_KEYS)
-        image_known = image_found & _codes(vote_images, np.sort(image_keys))[1]
-        if not image_known.all():
-            row = int(np.argmax(~image_known))
-            task, image = votes["task"].iat[row], votes["image_id"].iat[row]
-            raise where.error(row, IMAGE_KEYS, f"image {image} is not among task {task}'s images "
-                              f"in splits {dataset.splits} of {dataset.directory}")
-        row = int(np.argmax(~known))
-        task, image, ann = (votes[c].iat[row] for c in OBJECT_KEYS)
-        raise where.error(row, VOTE_KEYS, f"object {ann} is not in task {task}'s annotations of image "
-                          f"{image} ({dataset.format} format)")
-    return at
-
-
-def _image_groups(objects: pd.DataFrame) -> np.ndarray:
-    """For each row of the sorted object frame, the number of its (task, image)."""
     task, image = objects["task"].to_numpy(), objects["image_id"].to_numpy()
-    change = np.ones(len(objects), dtype=bool)
-    change[1:] = (task[1:] != task[:-1]) | (image[1:] != image[:-1])
-    return np.cumsum(change) - 1
+    starts = np.ones(len(objects), dtype=bool)
+    starts[1:] = (task[1:] != task[:-1]) | (image[1:] != image[:-1])
+    object_group = np.cumsum(starts) - 1  # objects are sorted by (task, image, ann)
+    tasks, images = pd.Index(dataset.tasks), pd.Index(np.unique(image))
+    segment = pd.Index(_pair_codes(task[starts], image[starts], tasks, images))
+    vote_group = np.repeat(segment.get_indexer(_pair_codes(group.task, group.image, tasks, images)),
+                           group.size)
+    ann_ids, ann_code = np.unique(objects["ann_id"].to_numpy(), return_inverse=True)
+    object_key = object_group * len(ann_ids) + ann_code
+    vote_ann = pd.Index(ann_ids).get_indexer(votes["ann_id"].to_numpy())
+    first = np.ones(len(objects), dtype=bool)  # a (task, image, ann) in two splits: its first row
+    first[1:] = object_key[1:] != object_key[:-1]
+    at = pd.Index(object_key[first]).get_indexer(np.where((vote_group >= 0) & (vote_ann >= 0),
+                                                          vote_group * len(ann_ids) + vote_ann, -1))
+    if (at < 0).any():
+        _raise_unknown(votes, group, at, dataset, where)
+    return np.flatnonzero(first)[at], object_group
 
 
-def _check_coverage(object_group: np.ndarray, obj: np.ndarray, annotator: np.ndarray, n_annotators: int,
-                    where: _Where) -> None:
+def _raise_unknown(votes: pd.DataFrame, group: _Groups, at: np.ndarray, dataset: Dataset, where: _Where) -> None:
+    """The error for the first vote on an image or an object the annotations lack."""
+    listed = dataset.images
+    tasks, images = pd.Index(dataset.tasks), pd.Index(np.unique(listed["image_id"].to_numpy()))
+    known = pd.Index(np.unique(_pair_codes(listed["task"].to_numpy(), listed["image_id"].to_numpy(), tasks, images)))
+    image_known = known.get_indexer(_pair_codes(group.task, group.image, tasks, images)) >= 0
+    if not image_known.all():
+        row = int(group.first[np.argmax(~image_known)])
+        task, image = votes["task"].iat[row], votes["image_id"].iat[row]
+        raise where.error(row, IMAGE_KEYS, f"image {image} is not among task {task}'s images "
+                          f"in splits {dataset.splits} of {dataset.directory}")
+    row = int(np.argmax(at < 0))
+    task, image, ann = (votes[c].iat[row] for c in OBJECT_KEYS)
+    raise where.error(row, VOTE_KEYS, f"object {ann} is not in task {task}'s annotations of image "
+                      f"{image} ({dataset.format} format)")
+
+
+def _check_duplicates(pair: np.ndarray, source: np.ndarray, names: list[str], where: _Where) -> None:
+    """No (object, annotator) ``pair`` twice, in one file or across files."""
+    dup = pd.Series(pair).duplicated().to_numpy()
+    if dup.any():
+        row = int(np.argmax(dup))
+        earlier = source[int(np.argmax(pair == pair[row]))]
+        problem = ("appears twice in this file" if earlier == source[row]
+                   else f"also appears in an earlier votes file ({names[earlier]})")
+        raise where.error(row, VOTE_KEYS, f"this annotator's vote on this object {problem}")
+
+
+def _check_coverage(object_group: np.ndarray, obj: np.ndarray, codes: np.ndarray, pairs: np.ndarray,
+                    n_annotators: int, group: _Groups, where: _Where) -> None:
     """Every annotator of an image voted on every object that any annotator of that image voted on.
 
-    ``object_group`` is each object's (task, image) number, ``obj`` and ``annotator`` each vote's
-    object row and annotator code (no vote twice).
+    ``object_group`` is each object's (task, image) number, ``obj`` each vote's object row (no vote
+    twice); ``codes`` number each group's (image, annotator) pair in ``pairs`` (in order of first
+    vote).
     """
     voted_on = np.bincount(obj, minlength=len(object_group)) > 0
     offered = np.bincount(object_group[voted_on], minlength=int(object_group.max()) + 1)
-    codes, pairs = pd.factorize(object_group[obj] * n_annotators + annotator)  # pairs in order of first vote
-    voted = np.bincount(codes)
+    voted = np.bincount(codes, weights=group.size).astype(np.int64)
     short = np.flatnonzero(voted < offered[pairs // n_annotators])
     if len(short):
         pair = short[0]
-        raise where.error(int(np.argmax(codes == pair)), ["task", "image_id", "annotator"],
+        raise where.error(int(group.first[np.argmax(codes == pair)]), ["task", "image_id", "annotator"],
                           f"annotator voted on {voted[pair]} of the {offered[pairs[pair] // n_annotators]} "
                           "objects the image's annotators voted on (partial coverage)")

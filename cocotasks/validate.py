@@ -59,7 +59,31 @@ def _annotations_pass(anns: list, sizes: dict[int, tuple[float, float]]) -> bool
         width, height = np.array([sizes[i] for i in images], dtype=np.float64).reshape(-1, 2).T
     except (TypeError, ValueError, OverflowError):
         return False
-    x, y, w, h = boxes.astype(np.float64).T
+    return _boxes_inside(boxes.astype(np.float64), width, height)
+
+
+def columns_pass(image_ids: np.ndarray, sizes: np.ndarray, ann_ids: np.ndarray, ann_images: np.ndarray,
+                 boxes: np.ndarray) -> bool:
+    """Whether a task file given as typed columns passes the checks of :func:`validate_task_data`:
+    unique image ids (``sizes`` their width and height) and annotation ids, every annotation on one
+    of the images, every box inside its image. False sends the caller to the item-by-item checks."""
+    order = np.argsort(image_ids, kind="stable")
+    known, ids = image_ids[order], np.sort(ann_ids)
+    if (known[1:] == known[:-1]).any() or (ids[1:] == ids[:-1]).any():
+        return False
+    if not len(known):
+        return not len(ann_ids)
+    at = np.searchsorted(known, ann_images).clip(0, len(known) - 1)
+    if not (known[at] == ann_images).all():
+        return False
+    width, height = sizes[order[at]].T
+    return _boxes_inside(boxes, width, height)
+
+
+def _boxes_inside(boxes: np.ndarray, width: np.ndarray, height: np.ndarray) -> bool:
+    """Whether every ``[x, y, w, h]`` row has no negative side and lies inside its image (with
+    :data:`BOX_TOLERANCE`)."""
+    x, y, w, h = boxes.T
     t = BOX_TOLERANCE
     return not (w < 0).any() | (h < 0).any() | (x < -t).any() | (y < -t).any() | \
         (x + w > width + t).any() | (y + h > height + t).any()

@@ -15,14 +15,23 @@ from cocotasks.errors import input_error
 
 def load_json(path: str | Path) -> Any:
     """Load a JSON file; a missing, empty or malformed file is a :class:`CocoTasksError`."""
+    return parse_json(read_json_bytes(path), path)
+
+
+def read_json_bytes(path: str | Path) -> bytes:
+    """The bytes of a JSON file; a missing file or a folder is a :class:`CocoTasksError`."""
     path = Path(path)
     try:
-        data = path.read_bytes()
+        return path.read_bytes()
     except FileNotFoundError:
         raise input_error(path, None, "file not found") from None
     except IsADirectoryError:
         raise input_error(path, None, "is a directory, expected a JSON file") from None
-    if not data.strip():
+
+
+def parse_json(data: bytes, path: str | Path) -> Any:
+    """Parse the bytes read from ``path``; empty or malformed bytes are a :class:`CocoTasksError`."""
+    if not data or data.isspace():  # not data.strip(), which would copy a large file
         raise input_error(path, None, "file is empty")
     try:
         with gc_paused():

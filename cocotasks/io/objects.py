@@ -25,6 +25,12 @@ def read_split(directory: str | Path, split: str, tasks: list[int] | None = None
 
     ``files`` is the folder's :func:`find_task_files` when the caller has it already.
     """
+    return {t: read_task_file(path) for t, path in split_files(directory, split, tasks, files).items()}
+
+
+def split_files(directory: str | Path, split: str, tasks: list[int] | None = None,
+                files: dict[tuple[int, str], Path] | None = None) -> dict[int, Path]:
+    """The task files of one split, ``{task: path}`` (see :func:`read_split`); missing files are an error."""
     found = find_task_files(directory, split) if files is None else files
     wanted = tasks if tasks is not None else sorted(t for t, s in found if s == split)
     if not wanted:
@@ -32,7 +38,7 @@ def read_split(directory: str | Path, split: str, tasks: list[int] | None = None
     missing = [t for t in wanted if (t, split) not in found]
     if missing:
         raise input_error(directory, None, f"missing task files for split {split}: tasks {missing}")
-    return {t: read_task_file(found[(t, split)]) for t in wanted}
+    return {t: found[(t, split)] for t in wanted}
 
 
 def object_table(task_data: dict[int, dict]) -> pd.DataFrame:

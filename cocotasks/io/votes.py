@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
+from typing import Literal
 
+import msgspec
 import numpy as np
 import pandas as pd
 
 from cocotasks.atomic import write_json_atomic
 from cocotasks.errors import input_error
-from cocotasks.io.jsonio import gc_paused, load_json
+from cocotasks.io.jsonio import gc_paused, parse_json, read_json_bytes
 
 Votes = dict[int, dict[int, dict[str, dict[int, int]]]]
 VOTE_COLUMNS = ["task", "image_id", "annotator", "ann_id", "vote"]
+_TYPED_VOTES = msgspec.json.Decoder(dict[int, dict[int, dict[str, dict[int, Literal[0, 1]]]]])
 
 
 def _groups(data: object, path: str | Path) -> Iterator[tuple[int, int, str, dict]]:
@@ -58,8 +63,10 @@ def _as_int(path: str | Path, where: str, key: object) -> int:
 
 
 def read_votes(path: str | Path) -> Votes:
-    """Read a raw-votes file."""
-    return parse_votes(load_json(path), path)
+    """Read a raw-votes file (msgspec's typed decoding when it accepts the file, else :func:`parse_votes`)."""
+    data = read_json_bytes(path)
+    typed = _decode_typed(data)
+    return typed if typed is not None else parse_votes(parse_json(data, path), path)
 
 
 def write_votes(path: str | Path, votes: Votes) -> None:
@@ -72,43 +79,134 @@ def write_votes(path: str | Path, votes: Votes) -> None:
 
 
 def read_votes_frame(path: str | Path) -> pd.DataFrame:
-    """Read a raw-votes file straight into one row per vote (see :func:`votes_frame`)."""
-    return votes_frame(load_json(path), path)
+    """Read a raw-votes file straight into one row per vote (see :func:`votes_table`)."""
+    return votes_table([read_vote_columns(path)])
 
 
 def votes_frame(votes: object, path: str | Path = "votes") -> pd.DataFrame:
-    """One row per vote, ``task, image_id, annotator`` (categorical), ``ann_id, vote``, checked as
-    :func:`parse_votes` checks, from parsed :data:`Votes` or the raw JSON document.
+    """One row per vote (see :func:`votes_table`) from parsed :data:`Votes` or the raw JSON document,
+    checked as :func:`parse_votes` checks."""
+    return votes_table([vote_columns(votes, path)])
 
-    One walk over the (task, image, annotator) groups collects flat lists; ids and votes are then
-    converted in bulk, and only a failed bulk conversion goes back to find the offending entry.
+
+@dataclass(frozen=True)
+class VoteColumns:
+    """One file's votes as arrays in file order: per (task, image, annotator) group its keys and its
+    number of votes (``size``), per vote its object and its value. ``distinct``: no group is known to
+    hold an object twice (msgspec's int keys are distinct; ``"5"`` and ``"05"`` are not)."""
+
+    task: np.ndarray
+    image_id: np.ndarray
+    annotator: np.ndarray
+    size: np.ndarray
+    ann_id: np.ndarray
+    vote: np.ndarray
+    distinct: bool
+
+
+def read_vote_columns(path: str | Path) -> VoteColumns:
+    """Read a raw-votes file into :class:`VoteColumns`, checked as :func:`parse_votes` checks.
+
+    msgspec decodes and type-checks the file in one pass; a file it refuses (a non-canonical id such
+    as ``"05"``, a vote ``true``, a bad entry) goes the per-item way, :func:`vote_columns`, which
+    accepts what :func:`parse_votes` accepts and names the first bad entry.
     """
-    tasks, images, annotators, sizes, ann_ids, values = [], [], [], [], [], []
+    data = read_json_bytes(path)
+    typed = _decode_typed(data)
+    if typed is not None:
+        try:
+            return _typed_columns(typed)
+        except OverflowError:  # an id beyond int64: the per-item way decides
+            pass
+    return vote_columns(parse_json(data, path), path)
+
+
+def _decode_typed(data: bytes) -> Votes | None:
+    """The votes with int keys and 0/1 values when msgspec accepts the bytes as such, else None.
+
+    A key ``"-0"`` next to ``"0"`` would be one key here but two for :func:`parse_votes` (which then
+    reports the vote twice), so any ``"-0`` sends the file the per-item way.
+    """
+    if b'"-0' in data:
+        return None
+    try:
+        with gc_paused():
+            return _TYPED_VOTES.decode(data)
+    except msgspec.DecodeError:  # malformed JSON or a type error (msgspec.ValidationError)
+        return None
+
+
+def _typed_columns(votes: Votes) -> VoteColumns:
+    """Columns of votes whose keys and values msgspec has converted and checked."""
+    keys, per_image, annotators, groups = [], [], [], []
+    for task, images in votes.items():
+        for image, by_annotator in images.items():
+            keys.append((task, image))
+            per_image.append(len(by_annotator))
+            annotators.extend(by_annotator)
+            groups.extend(by_annotator.values())
+    size = _sizes(groups)
+    total = int(size.sum())
+    ann = np.fromiter(chain.from_iterable(groups), np.int64, total)
+    vote = np.fromiter(chain.from_iterable(map(dict.values, groups)), np.int8, total)
+    return _assemble(keys, per_image, annotators, size, ann, vote, distinct=True)
+
+
+def vote_columns(votes: object, path: str | Path = "votes") -> VoteColumns:
+    """:class:`VoteColumns` from parsed :data:`Votes` or the raw JSON document, checked per item.
+
+    One walk over the (task, image, annotator) groups checks the shape and collects them; ids and
+    votes are then converted in bulk, and only a failed bulk conversion goes back to find the
+    offending entry.
+    """
+    keys, annotators, groups = [], [], []
     with gc_paused():
         for t, i, annotator, group in _groups(votes, path):
-            tasks.append(t)
-            images.append(i)
+            keys.append((t, i))
             annotators.append(annotator)
-            sizes.append(len(group))
-            ann_ids.extend(group.keys())
-            values.extend(group.values())
-    sizes = np.asarray(sizes, dtype=np.int64)
+            groups.append(group)
+    size = _sizes(groups)
+    total = int(size.sum())
     try:
-        ann = np.fromiter(map(int, ann_ids), np.int64, len(ann_ids))
-        vote = np.asarray(values)
-        valid = not values or (vote.dtype.kind in "biu" and bool(np.isin(vote, (0, 1)).all()))
+        ann = np.fromiter(map(int, chain.from_iterable(groups)), np.int64, total)
+        vote = np.asarray(list(chain.from_iterable(map(dict.values, groups))))
+        valid = not total or (vote.dtype.kind in "biu" and bool(np.isin(vote, (0, 1)).all()))
     except (TypeError, ValueError, OverflowError):
         valid = False
     if not valid:
         _raise_first_bad_vote(votes, path)
-    codes, names = pd.factorize(np.asarray(annotators, dtype=object))
+    return _assemble(keys, [1] * len(keys), annotators, size, ann, vote.astype(np.int8), distinct=False)
+
+
+def _sizes(groups: list[dict]) -> np.ndarray:
+    return np.fromiter(map(len, groups), np.int64, len(groups))
+
+
+def _assemble(keys: list[tuple[int, int]], per_key: list[int], annotators: list[str], size: np.ndarray,
+              ann: np.ndarray, vote: np.ndarray, distinct: bool) -> VoteColumns:
+    """Per-group columns from ``(task, image)`` keys each covering ``per_key`` consecutive groups."""
+    task_image = np.array(keys, dtype=np.int64).reshape(-1, 2)
+    repeat = np.asarray(per_key, dtype=np.int64)
+    return VoteColumns(np.repeat(task_image[:, 0], repeat), np.repeat(task_image[:, 1], repeat),
+                       np.array(annotators, dtype=object), size, ann, vote, distinct)
+
+
+def votes_table(parts: Sequence[VoteColumns]) -> pd.DataFrame:
+    """One row per vote of ``parts`` in order: ``task, image_id, annotator`` (categorical, annotators in
+    order of first appearance), ``ann_id, vote``."""
+    size = np.concatenate([p.size for p in parts])
+    codes, names = pd.factorize(np.concatenate([p.annotator for p in parts]))
+
+    def per_vote(column: str) -> np.ndarray:
+        return np.repeat(np.concatenate([getattr(p, column) for p in parts]), size)
+
     return pd.DataFrame({
-        "task": np.repeat(np.asarray(tasks, dtype=np.int64), sizes),
-        "image_id": np.repeat(np.asarray(images, dtype=np.int64), sizes),
-        "annotator": pd.Categorical.from_codes(np.repeat(codes, sizes), categories=pd.Index(names, dtype=object)),
-        "ann_id": ann,
-        "vote": vote.astype(np.int8),
-    }, columns=VOTE_COLUMNS)
+        "task": per_vote("task"),
+        "image_id": per_vote("image_id"),
+        "annotator": pd.Categorical.from_codes(np.repeat(codes, size), categories=pd.Index(names, dtype=object)),
+        "ann_id": np.concatenate([p.ann_id for p in parts]),
+        "vote": np.concatenate([p.vote for p in parts]),
+    }, columns=VOTE_COLUMNS, copy=False)  # fresh arrays: no copy into one block
 
 
 def _raise_first_bad_vote(votes: object, path: str | Path) -> None:

@@ -116,3 +116,46 @@ def test_vote_checks_name_the_first_bad_vote_in_file_order(tmp_path, world):
     write_votes(second, {1: {101: {"a": {4: 1, 5: 1}, "b": {4: 1, 5: 1}, "c": {5: 0}}}})
     message = _fails(tmp_path, annotations, [first, second], "annotator voted on 1 of the 2 objects")
     assert message.startswith(f"{second}: 1.101.c:")
+
+
+def test_one_annotators_votes_on_an_image_split_over_two_files(tmp_path, world):
+    annotations, _ = world
+    first, second = tmp_path / "v1.json", tmp_path / "v2.json"
+    write_votes(first, {1: {100: {"a": {1: 1, 2: 0}, "b": {1: 1, 2: 1, 3: 0}}}})
+    write_votes(second, {1: {100: {"a": {3: 0}}}})
+    votes = load_votes([first, second], load_dataset(annotations))
+    assert votes[["annotator", "ann_id"]].values.tolist() == [["a", 1], ["a", 2], ["b", 1], ["b", 2], ["b", 3],
+                                                             ["a", 3]]
+    write_votes(second, {1: {100: {"c": {3: 0}}}})
+    message = _fails(tmp_path, annotations, [first, second], "annotator voted on 2 of the 3 objects")
+    assert message.startswith(f"{first}: 1.100.a:")
+
+
+def test_annotator_without_votes_is_no_error(tmp_path, world):
+    annotations, _ = world
+    votes = tmp_path / "v.json"
+    write_votes(votes, {1: {100: {**VOTES[1][100], "d": {}}, 101: {"d": {}}}})
+    frame = load_votes([votes], load_dataset(annotations))
+    assert len(frame) == 9 and set(frame["annotator"]) == {"a", "b", "c"}
+
+
+def test_object_in_two_tasks_keeps_the_first_tasks_class(tmp_path):
+    annotations = write_world(tmp_path)
+    path = annotations / "task_2_train.json"
+    doc = json.loads(path.read_text())
+    doc["annotations"][0]["COCO_category_id"] = 99  # object 1, a chair in task 1's file
+    path.write_text(json.dumps(doc))
+    objects = load_dataset(annotations).objects
+    assert objects.loc[objects["ann_id"] == 1, ["task", "coco_category_id"]].values.tolist() == [[1, 62], [2, 62]]
+
+
+def test_image_in_both_splits_of_a_task(tmp_path):
+    labels = {**LABELS, (1, "test"): {200: {6: 0, 7: 0}, 101: {4: 0, 5: 1}}}
+    annotations = write_world(tmp_path, labels)
+    dataset = load_dataset(annotations)
+    task_1 = dataset.objects[(dataset.objects["task"] == 1) & (dataset.objects["image_id"] == 101)]
+    assert task_1[["split", "ann_id", "preferred"]].values.tolist() == [["train", 4, 1], ["test", 4, 0],
+                                                                     ["train", 5, 1], ["test", 5, 1]]
+    votes = tmp_path / "v.json"
+    write_votes(votes, VOTES)
+    assert len(load_votes([votes], dataset)) == 13

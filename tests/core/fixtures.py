@@ -28,3 +28,22 @@ def image(image_id: int, w: int = 100, h: int = 80) -> dict:
 def task_data(annotations: list[dict], images: list[dict]) -> dict:
     return {"info": {"description": "test"}, "images": images, "annotations": annotations,
             "categories": [{"id": 0, "name": "not preferred"}, {"id": 1, "name": "preferred"}]}
+
+
+# Changes that make a task file bad (annotations 0 and 1 on image 1 of 100 x 80), and the error's field.
+BAD_TASK_FILES = [
+    (lambda d: d["annotations"][0].pop("bbox"), r"annotations\[0\]\.bbox: missing field"),
+    (lambda d: d["annotations"][0].pop("segmentation"), r"annotations\[0\]\.segmentation: missing field"),
+    (lambda d: d["annotations"][1].pop("area"), r"annotations\[1\]\.area: missing field"),
+    (lambda d: d["annotations"][1].update(id=7), r"annotations\[1\]\.id: duplicate annotation id 7"),
+    (lambda d: d["annotations"][0].update(category_id=2), r"annotations\[0\]\.category_id: must be 0 or 1"),
+    (lambda d: d["annotations"][1].update(category_id=True), r"annotations\[1\]\.category_id: must be 0 or 1"),
+    (lambda d: d["annotations"][0].update(bbox=[90, 5, 20, 20]), r"annotations\[0\]\.bbox: box .* outside"),
+    (lambda d: d["annotations"][1].update(bbox=[5, 5, -1, 2]), r"annotations\[1\]\.bbox: box .* outside"),
+    (lambda d: d["annotations"][0].update(bbox=[1, 2, 3]), r"annotations\[0\]\.bbox: expected \[x, y"),
+    (lambda d: d["annotations"][0].update(image_id=3), r"annotations\[0\]\.image_id: image 3 is not in images"),
+    (lambda d: d["images"].append(image(1)), r"images\[1\]\.id: duplicate image id 1"),
+    (lambda d: d["images"][0].pop("height"), r"images\[0\]\.height: missing field"),
+    (lambda d: d.pop("categories"), "categories: missing field"),
+    (lambda d: d.update(annotations={}), "annotations: missing field or not a list"),
+]

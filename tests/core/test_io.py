@@ -9,7 +9,7 @@ from cocotasks.io.task_files import find_task_files, read_task_file, task_file_p
 from cocotasks.io.votes import read_votes, read_votes_frame, votes_frame, write_votes
 from cocotasks.validate import validate_task_data
 
-from .fixtures import image, obj, task_data
+from .fixtures import BAD_TASK_FILES, image, obj, task_data
 
 
 def test_image_list_round_trip(tmp_path):
@@ -49,15 +49,7 @@ def test_task_file_loads_in_pycocotools(tmp_path):
     assert coco.getAnnIds(catIds=[1]) == [7]
 
 
-@pytest.mark.parametrize("mutate, message", [
-    (lambda d: d["annotations"][0].pop("bbox"), r"annotations\[0\]\.bbox: missing field"),
-    (lambda d: d["annotations"][1].update(id=7), r"annotations\[1\]\.id: duplicate annotation id 7"),
-    (lambda d: d["annotations"][0].update(category_id=2), r"annotations\[0\]\.category_id: must be 0 or 1"),
-    (lambda d: d["annotations"][0].update(bbox=[90, 5, 20, 20]), r"annotations\[0\]\.bbox: box .* outside"),
-    (lambda d: d["annotations"][0].update(image_id=3), r"annotations\[0\]\.image_id: image 3 is not in images"),
-    (lambda d: d["images"].append(image(1)), r"images\[1\]\.id: duplicate image id 1"),
-    (lambda d: d.pop("categories"), "categories: missing field"),
-])
+@pytest.mark.parametrize("mutate, message", BAD_TASK_FILES)
 def test_validation_errors_name_file_and_field(mutate, message):
     data = task_data([obj(7, 1, 62, 10, 5, 20, 1), obj(8, 1, 47, 50, 40, 10, 0)], [image(1)])
     mutate(data)
