@@ -6,30 +6,44 @@ import contextlib
 import hashlib
 import mmap
 import os
-import re
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from operator import attrgetter
 from pathlib import Path
 
+import msgspec
 import numpy as np
-import orjson
 from tqdm import tqdm
 
 from cocotasks.categories import category_by_id
 from cocotasks.errors import input_error
-from cocotasks.io.jsonio import gc_paused, load_json
+from cocotasks.io.jsonio import load_json
 
-# Masks are most of an instances file and sampling never needs them: a segmentation value that is a
-# polygon list of plain numbers, or an uncompressed RLE {"counts": [...], "size": [h, w]}, is replaced
-# by 0 before parsing. Anything else (compressed RLE strings, odd layouts) is parsed as it stands.
-_WS = rb"[ \t\r\n]*"  # JSON's whitespace (narrower, and faster to scan, than \s)
-_NUMBERS = rb"[-+0-9.eE, \t\r\n]*"
-_POLYGONS = (rb"\[" + _WS + rb"\[" + _NUMBERS + rb"\](?:" + _WS + rb"," + _WS + rb"\[" + _NUMBERS + rb"\])*"
-             + _WS + rb"\]")
-_RLE = (rb'\{' + _WS + rb'"counts"' + _WS + rb":" + _WS + rb"\[[0-9, \t\r\n]*\]" + _WS + rb"," + _WS
-        + rb'"size"' + _WS + rb":" + _WS + rb"\[[0-9, \t\r\n]*\]" + _WS + rb"\}")
-_SEGMENTATION = re.compile(rb'"segmentation"' + _WS + rb":" + _WS + rb"(?:" + _POLYGONS + rb"|" + _RLE + rb")")
+
+class _Image(msgspec.Struct, gc=False):
+    """The one field of an image that sampling reads."""
+
+    id: int
+
+
+class _Object(msgspec.Struct, gc=False):
+    """The fields of an annotation that sampling reads; masks, boxes and the rest are skipped unbuilt."""
+
+    image_id: int
+    category_id: int
+    iscrowd: int
+
+
+class _Instances(msgspec.Struct, gc=False):
+    """What sampling reads of an instances file: checked against these types while it is scanned."""
+
+    images: list[_Image]
+    annotations: list[_Object]
+    categories: object = msgspec.field(default_factory=list)
+
+
+_DECODER = msgspec.json.Decoder(_Instances)
 
 
 @dataclass(frozen=True)
@@ -109,26 +123,46 @@ def merge_pools(pools: list[ImagePool]) -> ImagePool:
 
 
 def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
-    """Read the images and object classes of a COCO instances file (masks are skipped unparsed)."""
+    """Read the images and object classes of a COCO instances file (masks are skipped unbuilt).
+
+    One typed scan of the file builds only the fields sampling needs. A file that does not fit
+    those types is read again in full, so that the error names the file and the exact field.
+    """
     path = Path(path)
-    with tqdm(total=4, desc=f"reading {path.name}", unit="step", disable=None if progress else True) as bar, \
+    with tqdm(total=3, desc=f"reading {path.name}", unit="step", disable=None if progress else True) as bar, \
             ThreadPoolExecutor(max_workers=1) as hasher:
         with _mapped(path) as raw:  # the page cache itself: no copy of the file
-            digest = hasher.submit(_sha256, raw)  # hashlib lets go of the GIL: hashing overlaps the strip
+            digest = hasher.submit(_sha256, raw)  # hashlib lets go of the GIL: hashing overlaps the scan
             bar.update()
-            text = _SEGMENTATION.sub(b'"segmentation":0', raw)
+            columns = _scan(raw)
             sha256 = digest.result()
         bar.update()
-        with gc_paused():  # the parse builds a million containers and holds no cycle
-            try:
-                data = orjson.loads(text)
-            except orjson.JSONDecodeError:
-                data = load_json(path)  # the error, with its position in the file as it stands
-            del text
-            bar.update()
-            pool = pool_from_instances(data, path, sha256)
+        if columns is None:
+            pool = pool_from_instances(load_json(path), path, sha256)
+        else:
+            pool = _pool_from_columns(path, sha256, *columns)
         bar.update()
     return pool
+
+
+def _scan(raw: mmap.mmap) -> tuple[object, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Categories and the id columns of :func:`_pool_from_columns` from a typed scan; None when the
+    file does not fit :class:`_Instances` or an id does not fit in 64 bits."""
+    try:
+        doc = _DECODER.decode(raw)
+        return (
+            doc.categories,
+            _attribute_column(doc.images, "id"),
+            _attribute_column(doc.annotations, "image_id"),
+            _attribute_column(doc.annotations, "category_id"),
+            _attribute_column(doc.annotations, "iscrowd"),
+        )
+    except (msgspec.DecodeError, msgspec.ValidationError, OverflowError):
+        return None
+
+
+def _attribute_column(rows: list, name: str) -> np.ndarray:
+    return np.fromiter(map(attrgetter(name), rows), dtype=np.int64, count=len(rows))
 
 
 def pool_from_instances(data: object, path: str | Path, sha256: str = "") -> ImagePool:
@@ -139,11 +173,30 @@ def pool_from_instances(data: object, path: str | Path, sha256: str = "") -> Ima
         if not isinstance(data.get(key), list):
             raise input_error(path, key, "missing field or not a list")
     images, annotations = data["images"], data["annotations"]
-    if not images:
-        raise input_error(path, "images", "no images")
-    _check_categories(data.get("categories", []), path)
+    return _pool_from_columns(
+        path,
+        sha256,
+        data.get("categories", []),
+        _int_column(images, "id", path, "images"),
+        _int_column(annotations, "image_id", path, "annotations"),
+        _int_column(annotations, "category_id", path, "annotations"),
+        _int_column(annotations, "iscrowd", path, "annotations"),
+    )
 
-    image_ids = _int_column(images, "id", path, "images")
+
+def _pool_from_columns(
+    path: str | Path,
+    sha256: str,
+    categories: object,
+    image_ids: np.ndarray,
+    ann_image: np.ndarray,
+    ann_category: np.ndarray,
+    ann_crowd: np.ndarray,
+) -> ImagePool:
+    """Build a pool from the id columns, checking what sampling relies on (rows named by index)."""
+    if not image_ids.size:
+        raise input_error(path, "images", "no images")
+    _check_categories(categories, path)
     order = np.argsort(image_ids, kind="stable")
     sorted_ids = image_ids[order]
     dup = np.flatnonzero(sorted_ids[1:] == sorted_ids[:-1])
@@ -151,9 +204,6 @@ def pool_from_instances(data: object, path: str | Path, sha256: str = "") -> Ima
         where = int(order[dup[0] + 1])
         raise input_error(path, f"images[{where}].id", f"duplicate image id {int(sorted_ids[dup[0]])}")
 
-    ann_image = _int_column(annotations, "image_id", path, "annotations")
-    ann_category = _int_column(annotations, "category_id", path, "annotations")
-    ann_crowd = _int_column(annotations, "iscrowd", path, "annotations")
     bad_crowd = np.flatnonzero((ann_crowd != 0) & (ann_crowd != 1))
     if bad_crowd.size:
         i = int(bad_crowd[0])
