@@ -28,6 +28,8 @@ import numpy as np
 from cocotasks.model.threads import configure_threads
 
 TASKS = tuple(range(1, 15))
+EPOCH_TARGET_S = 12  # issue 16: batched epoch, and its speed-up over one image per step
+SPEED_UP_TARGET = 20
 
 
 def synthetic_split(n_images: int, objects_per_image: float, dim: int, seed: int = 0):
@@ -58,7 +60,9 @@ def bench_speed(args: argparse.Namespace) -> None:
 
     data = synthetic_split(args.images, 7.0, args.dim)
     print(f"train split: {data.n_images} images, {data.n_objects} objects, {len(TASKS)} tasks, "
-          f"{args.dim}-d features; torch threads {torch.get_num_threads()}")
+          f"{args.dim}-d features; torch threads {torch.get_num_threads()}, idle OpenMP threads "
+          f"{args.openmp_wait} (OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
+          f"GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')}; load average {os.getloadavg()[0]:.1f})")
     one_epoch = TrainConfig(epochs=1, learning_rates=(1e-2,), images_per_step=args.images_per_step)
     start, cpu = time.perf_counter(), time.process_time()
     GGNNEstimator(training=one_epoch, seed=0).fit(data)
@@ -72,7 +76,8 @@ def bench_speed(args: argparse.Namespace) -> None:
     per_image = (time.perf_counter() - start) * scale
     print(f"one image per step: {per_image:.1f} s per epoch (timed on {subset.n_images} images, scaled; "
           f"{(time.process_time() - cpu) * scale:.1f} s CPU)")
-    print(f"speed-up {per_image / batched:.1f}x (target >= 10x); batched epoch target <= 30 s")
+    print(f"speed-up {per_image / batched:.1f}x (target >= {SPEED_UP_TARGET}x); "
+          f"batched epoch target <= {EPOCH_TARGET_S} s")
 
 
 SUMMARY = re.compile(r"batched .*: ([0-9.]+) s per epoch|one image per step: ([0-9.]+) s per epoch")
@@ -231,7 +236,7 @@ def main() -> None:
     parser.add_argument("--against", metavar="REV", help="speed: also time git revision REV, in turn with this tree")
     parser.add_argument("--rounds", type=int, default=2, help="speed --against: runs of each (ABBA order)")
     args = parser.parse_args()
-    configure_threads(args.threads)
+    args.openmp_wait = configure_threads(args.threads)
     if args.what == "speed" and args.against:
         bench_speed_against(args)
         return

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import importlib
-import os
 import sys
 
 import click
 
 from cocotasks import __version__
 from cocotasks.errors import CocoTasksError
+from cocotasks.openmp_wait import set_openmp_wait_policy
 
 # name -> ("module:attribute" of a click command, one-line help); modules import only when used.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -62,9 +62,7 @@ def cli() -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point: user errors become one line on stderr and exit status 2."""
-    # before any command loads torch: idle OpenMP threads sleep instead of spinning on shared cores
-    # (cocotasks.model.threads; the benchmark command loads torch when its module is imported)
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    set_openmp_wait_policy()  # before any command loads torch (the benchmark command loads it on import)
     try:
         cli.main(args=argv, prog_name="cocotasks", standalone_mode=False)
     except CocoTasksError as exc:

@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
-import os
+from cocotasks.openmp_wait import set_openmp_wait_policy
 
 
-def configure_threads(threads: int | None) -> None:
-    """Let idle OpenMP threads sleep rather than spin, and optionally fix torch's thread count.
+def configure_threads(threads: int | None) -> str:
+    """Choose how idle OpenMP threads wait (:mod:`cocotasks.openmp_wait`), and optionally fix torch's
+    thread count; returns the wait policy (``spin``, ``sleep`` or ``environment``).
 
-    Spinning threads fight other jobs for shared cores: measured here, an epoch with 2 threads on a
-    busy 2-core machine took 18× longer than with 1 thread, and as long as 1 thread once they sleep.
-    ``OMP_WAIT_POLICY`` is read when torch loads, so call this first; a value already set is kept.
+    The wait policy is read when torch loads, so call this first. On a busy machine ``threads = 1``
+    is often fastest: measured here, an epoch with 2 spinning threads on a busy 2-core machine took
+    18× longer than with 1 thread, and as long as 1 thread once they sleep.
     """
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    policy = set_openmp_wait_policy()
     if threads:
         import torch
 
         torch.set_num_threads(threads)
+    return policy

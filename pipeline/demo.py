@@ -358,7 +358,7 @@ def run_demo(out: str | Path, quick: bool = False, seed: int = 0, progress: bool
     """Run every stage into ``out`` and return the report path."""
     from cocotasks.model.threads import configure_threads
 
-    configure_threads(None)  # before torch loads: idle OpenMP threads sleep instead of spinning
+    configure_threads(None)  # before torch loads: how idle OpenMP threads wait
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise CocoTasksError(f"{out}: exists and is not a folder")
