@@ -3,7 +3,7 @@
 A GGNN step is hundreds of small operations; between two of them an idle thread either spins or
 sleeps. Measured on a 2-core machine (``benchmarks/bench_model.py speed``): on an idle machine a
 short spin halves the epoch (10.9 s against 21.8 s sleeping, since waking a sleeping thread costs
-more than most operations), while on a busy one any spin makes steps 2–4× slower than sleeping,
+more than most operations), while on a busy one a spin of 20,000 made steps 2–5× slower than sleeping,
 because the spinning thread takes the core from the thread it waits for. So threads spin briefly
 when the machine was idle when the command started, and sleep otherwise. Either way the arithmetic,
 and so every result, is the same. A policy set in the environment (``OMP_WAIT_POLICY`` or
