@@ -337,19 +337,7 @@
     else dialog.showModal();
   }
 
-  let outline = "light";
-  function cycleOutline() {
-    outline = overlay.cycleOutline();
-    el("outline").title = `Outline colours: ${outline} (O)`;
-  }
-
-  function toggleSolo() {
-    el("solo").setAttribute("aria-pressed", String(overlay.toggleSolo()));
-  }
-
-  function setOpacity() {
-    overlay.setOpacity(Number(el("opacity").value) / 100);
-  }
+  const tools = overlay.bindTools(el);
 
   document.addEventListener("keydown", (event) => {
     const dialog = el("policy");
@@ -375,8 +363,8 @@
     else if (key === "n" || key === "N") none();
     else if (key === "u" || key === "U") undo();
     else if (key === "p" || key === "P" || key === "?") togglePolicy();
-    else if (key === "o" || key === "O") cycleOutline();
-    else if (key === "h" || key === "H") toggleSolo();
+    else if (key === "o" || key === "O") tools.cycleOutline();
+    else if (key === "h" || key === "H") tools.toggleSolo();
     else return;
     event.preventDefault();
   });
@@ -385,13 +373,6 @@
   el("none").addEventListener("click", none);
   el("undo").addEventListener("click", undo);
   el("policy-toggle").addEventListener("click", togglePolicy);
-  el("zoom-in").addEventListener("click", () => overlay.zoomBy(1.25));
-  el("zoom-out").addEventListener("click", () => overlay.zoomBy(0.8));
-  el("zoom-reset").addEventListener("click", () => overlay.reset());
-  el("outline").addEventListener("click", cycleOutline);
-  el("solo").addEventListener("click", toggleSolo);
-  el("opacity").addEventListener("input", setOpacity);
-  setOpacity();
   if (app.dataset.showPolicy) el("policy").showModal();
 
   if (review) {

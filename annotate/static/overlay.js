@@ -319,13 +319,32 @@
     });
     new ResizeObserver(refreshSizes).observe(svg);
 
+    function setOpacity(value) { svg.style.setProperty("--mask-opacity", String(clamp(value, 0, 1))); }
+    function toggleSolo() { return svg.classList.toggle("solo"); }
+
+    // the view tools of _overlay_stage.html (found by id); returns the two that keys also press
+    function bindTools(byId) {
+      const outline = byId("outline"), solo = byId("solo"), opacity = byId("opacity");
+      const tools = {
+        cycleOutline() { outline.title = `Outline colours: ${cycleOutline()} (O)`; },
+        toggleSolo() { solo.setAttribute("aria-pressed", String(toggleSolo())); },
+      };
+      byId("zoom-in").addEventListener("click", () => zoomBy(KEY_ZOOM));
+      byId("zoom-out").addEventListener("click", () => zoomBy(1 / KEY_ZOOM));
+      byId("zoom-reset").addEventListener("click", reset);
+      outline.addEventListener("click", tools.cycleOutline);
+      solo.addEventListener("click", tools.toggleSolo);
+      const readOpacity = () => setOpacity(Number(opacity.value) / 100);
+      opacity.addEventListener("input", readOpacity);
+      readOpacity();
+      return tools;
+    }
+
     return {
-      show, clear, mark, zoomBy, panBy, reset, cycleOutline, handleKey, toImage,
+      show, clear, mark, zoomBy, panBy, reset, cycleOutline, handleKey, toImage, setOpacity, toggleSolo, bindTools,
       get scale() { return view.scale; },
-      setOpacity(value) { svg.style.setProperty("--mask-opacity", String(clamp(value, 0, 1))); },
-      toggleSolo() { return svg.classList.toggle("solo"); },
     };
   }
 
-  window.CocoOverlay = { create };
+  window.CocoOverlay = { create, node };
 })();

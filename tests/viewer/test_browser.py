@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from cocotasks.viewer.app import create_app
@@ -62,6 +64,25 @@ def test_filters_keys_and_deep_links_reach_the_expected_image(dataset):
             other.goto(url + "/?task=1&image=12")
             expect(other.locator("#title")).to_have_text("Task 1: step on something — image 12")
             assert page.evaluate("document.querySelector('#canvas image').getAttribute('href')") == "/image/11"
+            # the stage's view tools (overlay.js bindTools): zoom, outline colours, the hovered object alone
+            boxes = page.locator("#canvas .boxes g")
+            assert boxes.count() >= 1
+            for k in range(boxes.count()):
+                expect(boxes.nth(k).locator("text")).to_have_text(re.compile(r"^[01]\.\d\d$"))
+                assert float(boxes.nth(k).locator("rect").get_attribute("width")) > 0
+            page.click("#zoom-in")
+            expect(page.locator("#zoom-level")).to_have_text("125 %")
+            page.click("#zoom-reset")
+            expect(page.locator("#zoom-level")).to_have_text("100 %")
+            page.click("#outline")
+            expect(page.locator("#outline")).to_have_attribute("title", "Outline colours: dark (O)")
+            page.locator("#canvas").focus()
+            page.keyboard.press("o")
+            expect(page.locator("#outline")).to_have_attribute("title", "Outline colours: signal (O)")
+            page.keyboard.press("h")
+            expect(page.locator("#solo")).to_have_attribute("aria-pressed", "true")
+            page.click("#solo")
+            expect(page.locator("#solo")).to_have_attribute("aria-pressed", "false")
             assert not errors
         finally:
             browser.close()

@@ -4,7 +4,7 @@
 (function () {
   const app = document.getElementById("app");
   if (!app) return;
-  const SVG = "http://www.w3.org/2000/svg";
+  const node = CocoOverlay.node;
   const el = (id) => document.getElementById(id);
   const FILTERS = ["task", "category", "agreement", "outcome"];
   const svg = el("canvas");
@@ -119,24 +119,14 @@
   function drawBoxes(data) {
     svg.querySelector(".boxes")?.remove();
     if (!data.predictions) return;
-    const layer = document.createElementNS(SVG, "g");
-    layer.setAttribute("class", "boxes");
+    const layer = node("g", { class: "boxes" }, svg);
     const font = Math.max(data.image.width, data.image.height) / 40;
     for (const p of data.predictions) {
       const [x, y, w, h] = p.bbox;
-      const group = document.createElementNS(SVG, "g");
-      group.setAttribute("class", p.outcome);
-      const rect = document.createElementNS(SVG, "rect");
-      for (const [k, v] of Object.entries({ x, y, width: w, height: h })) rect.setAttribute(k, v);
-      const text = document.createElementNS(SVG, "text");
-      text.setAttribute("x", x + font * 0.2);
-      text.setAttribute("y", y + font);
-      text.setAttribute("font-size", font);
-      text.textContent = p.score.toFixed(2);
-      group.append(rect, text);
-      layer.appendChild(group);
+      const group = node("g", { class: p.outcome }, layer);
+      node("rect", { x, y, width: w, height: h }, group);
+      node("text", { x: x + font * 0.2, y: y + font, "font-size": font }, group).textContent = p.score.toFixed(2);
     }
-    svg.appendChild(layer);
   }
 
   function listObjects(data) {
@@ -184,10 +174,6 @@
     for (const row of el("object-list").querySelectorAll(`[data-ann="${id}"]`)) row.classList.toggle("hover", on);
   }
 
-  function toggleSolo() {
-    el("solo").setAttribute("aria-pressed", String(overlay.toggleSolo()));
-  }
-
   function step(delta) {
     if (items.length === 0) return;
     const at = index < 0 ? 0 : Math.min(Math.max(index + delta, 0), items.length - 1);
@@ -197,12 +183,7 @@
   el("filters").addEventListener("change", () => { current = null; refresh(null); });
   el("prev").addEventListener("click", () => step(-1));
   el("next").addEventListener("click", () => step(1));
-  el("zoom-in").addEventListener("click", () => overlay.zoomBy(1.25));
-  el("zoom-out").addEventListener("click", () => overlay.zoomBy(0.8));
-  el("zoom-reset").addEventListener("click", () => overlay.reset());
-  el("outline").addEventListener("click", () => overlay.cycleOutline());
-  el("solo").addEventListener("click", toggleSolo);
-  el("opacity").addEventListener("input", (e) => overlay.setOpacity(e.target.value / 100));
+  const tools = overlay.bindTools(el);
 
   document.addEventListener("keydown", (event) => {
     if (event.target instanceof HTMLSelectElement || event.target instanceof HTMLInputElement) return;
@@ -215,9 +196,9 @@
       if (Number.isFinite(delta)) step(delta);
       else step(delta < 0 ? -items.length : items.length);
     } else if (event.key === "o" || event.key === "O") {
-      overlay.cycleOutline();
+      tools.cycleOutline();
     } else if (event.key === "h" || event.key === "H") {
-      toggleSolo();
+      tools.toggleSolo();
     }
   });
 
