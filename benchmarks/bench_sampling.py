@@ -3,9 +3,10 @@
 A synthetic instances file the size of COCO train2014 (82,783 images, about 605,000 objects, the 80
 classes, COCO-like objects per image, polygon masks and a few crowd RLEs) is generated once into
 ``--cache`` and reused. Each command runs as its own subprocess; wall time and peak resident memory
-(``os.wait4``) are printed with the ratios ours / pycocotools'. Two fixtures, both run: ``coco-like``
-polygons (about 23 points) and ``few-points`` (about 8), since the masks are most of the file and
-pycocotools' load time grows with them. Every mask of a fixture is checked with the annotation
+(``os.wait4``) are printed with the ratios ours / pycocotools', and CPU time (all threads) as a check
+on a busy machine. Two fixtures, both run: ``coco-like`` polygons (about 23 points) and
+``few-points`` (about 8), since the masks are most of the file and pycocotools' load time grows with
+them. Every mask of a fixture is checked with the annotation
 importer's validator when it is generated. Targets: time ratio <= 0.3, memory ratio <= 2.0.
 
     python benchmarks/bench_sampling.py [--cache /tmp/cocotasks-bench] [--images 82783] [--kinds coco-like]
@@ -160,8 +161,8 @@ def generate_instances(path: Path, images: int, points: float, seed: int = 0) ->
     os.replace(tmp, path)
 
 
-def measure(command: list[str]) -> tuple[float, float]:
-    """Wall seconds and peak resident memory (MiB) of one subprocess."""
+def measure(command: list[str]) -> tuple[float, float, float]:
+    """Wall seconds, CPU seconds (user + system, all threads) and peak resident memory (MiB) of one subprocess."""
     start = time.perf_counter()
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     _, status, usage = os.wait4(proc.pid, 0)
@@ -169,7 +170,7 @@ def measure(command: list[str]) -> tuple[float, float]:
     stderr = proc.stderr.read().decode() if proc.stderr else ""
     if os.waitstatus_to_exitcode(status) != 0:
         raise SystemExit(f"command failed: {' '.join(command)}\n{stderr}")
-    return seconds, usage.ru_maxrss / 1024
+    return seconds, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
 
 
 def main() -> None:
@@ -191,19 +192,21 @@ def main() -> None:
         if not instances.exists():
             generate_instances(instances, args.images, points)
         print(f"{kind} instances file: {instances} ({instances.stat().st_size / 1e6:.0f} MB)")
-        base_s, base_mb = measure([sys.executable, "-c", load_only, str(instances)])
+        base_s, base_cpu, base_mb = measure([sys.executable, "-c", load_only, str(instances)])
         out = Path(tempfile.mkdtemp(prefix="bench-sample-"))
-        ours_s, ours_mb = measure([*command, "sample", "--instances", str(instances), "--split", "train",
+        ours_s, ours_cpu, ours_mb = measure([*command, "sample", "--instances", str(instances), "--split", "train",
                                    "--per-task", "3600", "--seed", "0", "--out", str(out)])
         lists = len(list(out.glob("imgIds_task_*_train.txt")))
         shutil.rmtree(out)
-        rows.append((kind, base_s, base_mb, ours_s, ours_mb, lists))
-    for kind, base_s, base_mb, ours_s, ours_mb, lists in rows:
+        rows.append((kind, base_s, base_cpu, base_mb, ours_s, ours_cpu, ours_mb, lists))
+    for kind, base_s, base_cpu, base_mb, ours_s, ours_cpu, ours_mb, lists in rows:
         print(f"[{kind}] pycocotools COCO(file) load : {base_s:7.2f} s  peak {base_mb:7.0f} MiB")
         print(f"[{kind}] cocotasks sample (14 x 3600): {ours_s:7.2f} s  peak {ours_mb:7.0f} MiB  "
               f"({lists} lists written)")
         print(f"[{kind}] time ratio   {ours_s / base_s:.2f}  (target <= {TIME_TARGET})")
         print(f"[{kind}] memory ratio {ours_mb / base_mb:.2f}  (target <= 2.0)")
+        print(f"[{kind}] cpu ratio    {ours_cpu / base_cpu:.2f}  ({ours_cpu:.2f} s / {base_cpu:.2f} s, "
+              "less sensitive than wall time to the load of a shared machine)")
 
 
 if __name__ == "__main__":
