@@ -4,7 +4,9 @@ Each (row, setting, seed) result is one small JSON file ``OUT/runs/{row}/{settin
 written atomically, with a fingerprint of the inputs and of the row's hyperparameters; a rerun skips
 the results whose fingerprint still matches, so an interrupted run resumes where it stopped. The
 per-task predictions go to ``OUT/predictions/{row}/{setting}/seed{seed}/task_{t}_test.json`` (the
-format ``cocotasks evaluate`` reads). Every row is an estimator of core's contract
+format ``cocotasks evaluate`` reads). The fitted models of the rows named in ``save_models`` are kept as
+the checkpoint the train command writes, ``OUT/models/{row}/seed{seed}/checkpoint_epoch{N}.pt`` (what
+``cocotasks context`` and ``cocotasks predict`` read). Every row is an estimator of core's contract
 (:mod:`cocotasks.estimator`); the splits come from :mod:`cocotasks.split`, AP@0.5 from
 :mod:`cocotasks.evaluate`.
 
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+from collections.abc import Collection
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 
@@ -45,8 +48,10 @@ from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.estimator import TaskEstimator
 from cocotasks.evaluate import evaluate_task
 from cocotasks.io.detections import read_detections
+from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.objects import read_split
 from cocotasks.io.task_files import find_task_files, read_task_file
+from cocotasks.model import GGNNEstimator, load_checkpoint, save_checkpoint
 from cocotasks.split import SplitData, load_split
 from cocotasks.task_results import candidate_masks, with_masks, write_results
 
@@ -76,6 +81,7 @@ class LoadedData:
     ground_truth: dict[int, dict]
     notes: list[str] = field(default_factory=list)
     masks: dict[str, list] = field(default_factory=dict)  # per test split, each candidate's mask (or None)
+    feature_tag: dict | None = None  # the feature file's tag, as a checkpoint records it
 
 
 @dataclass
@@ -87,6 +93,7 @@ class BenchmarkReport:
     computed: int
     reused: int
     notes: list[str] = field(default_factory=list)
+    models: dict[tuple[str, int], Path] = field(default_factory=dict)  # (row, seed) -> checkpoint of save_models
 
     @property
     def markdown(self) -> str:
@@ -102,6 +109,22 @@ def run_path(out: str | Path, row: str, setting: str, seed: int) -> Path:
 def predictions_dir(out: str | Path, row: str, setting: str, seed: int) -> Path:
     """Folder of the per-task prediction files of one (row, setting, seed)."""
     return Path(out) / "predictions" / row / setting / f"seed{seed}"
+
+
+def model_dir(out: str | Path, row: str, seed: int) -> Path:
+    """Folder of the saved fitted model (one train-command checkpoint) of one (row, seed)."""
+    return Path(out) / "models" / row / f"seed{seed}"
+
+
+def _checkpoint_in(folder: Path) -> Path | None:
+    found = list(folder.glob("checkpoint_epoch*.pt"))
+    return found[0] if len(found) == 1 else None
+
+
+def saved_model(out: str | Path, row: str, seed: int, fingerprint: str) -> Path | None:
+    """The checkpoint saved for (row, seed) when it was fitted on the same inputs and settings."""
+    path = _checkpoint_in(model_dir(out, row, seed))
+    return path if path and load_checkpoint(path)["run"].get("fingerprint") == fingerprint else None
 
 
 def check_detection_images(path: str | Path, test_ids: set[int], train_ids: set[int]) -> str | None:
@@ -164,14 +187,15 @@ def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) 
                                       _split_image_ids(inputs.annotations, "train", {}))
         notes += [note] if note else []
     images = inputs.images if needs_images or finetune else None
-    train = load_split(inputs.annotations, "train", features=inputs.features, tasks=tasks, images_dir=images)
-    test = {GT: load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks, images_dir=images)}
+    cache = FeatureCache(inputs.features) if inputs.features is not None else None
+    train = load_split(inputs.annotations, "train", features=cache, tasks=tasks, images_dir=images)
+    test = {GT: load_split(inputs.annotations, "test", features=cache, tasks=tasks, images_dir=images)}
     if inputs.detections is not None and any(DETECTIONS in ROWS[r].reads.values() for r in rows):
-        test[DETECTIONS] = load_split(inputs.annotations, "test", features=inputs.features, tasks=tasks,
+        test[DETECTIONS] = load_split(inputs.annotations, "test", features=cache, tasks=tasks,
                                       detections=inputs.detections, images_dir=inputs.images if finetune else None)
     masks = {key: candidate_masks(split, inputs.annotations, "test", inputs.detections if key == DETECTIONS else None)
              for key, split in test.items()}
-    return LoadedData(train, test, ground_truth, notes, masks)
+    return LoadedData(train, test, ground_truth, notes, masks, asdict(cache.tag) if cache is not None else None)
 
 
 def _file_stats(inputs: BenchmarkInputs, tasks: list[int]) -> list[list]:
@@ -239,11 +263,24 @@ def _test_data(data: LoadedData, row: Row, setting: str) -> SplitData:
     return data.test[row.reads[setting]]
 
 
+def _save_model(estimator: GGNNEstimator, out: Path, row: str, seed: int, fingerprint: str,
+                feature_tag: dict | None) -> None:
+    """Keep a fitted learned row as the train command's checkpoint, in place of any older one."""
+    folder = model_dir(out, row, seed)
+    for old in folder.glob("checkpoint_epoch*.pt"):
+        old.unlink()
+    reads_features = estimator.model.visual_input == "phi" and estimator.finetune is None
+    run = {"benchmark_row": row, "seed": seed, "fingerprint": fingerprint}
+    save_checkpoint(folder, estimator, run, feature_tag if reads_features else None)
+
+
 def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedData, out: Path,
-             options: EstimatorOptions, fingerprint: str) -> None:
+             options: EstimatorOptions, fingerprint: str, save: bool) -> None:
     started = time.perf_counter()
     estimator = make_estimator(row.name, seed, options).fit(data.train)
     fit_seconds = time.perf_counter() - started
+    if save:  # before the results: a result beside a missing or older model refits it
+        _save_model(estimator, out, row.name, seed, fingerprint, data.feature_tag)
     for setting, path in pending:
         started = time.perf_counter()
         # masks go with results that score the setting's own candidates (not the detector's own boxes)
@@ -263,11 +300,12 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
 
 def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tuple[str, ...] | None = None,
                   seeds: list[int] | tuple[int, ...] = (0, 1, 2), options: EstimatorOptions | None = None,
-                  progress: bool = True) -> BenchmarkReport:
+                  progress: bool = True, save_models: Collection[str] = ()) -> BenchmarkReport:
     """Train and evaluate ``rows`` for ``seeds``; write results, tables and the chart.
 
     By default every row the inputs allow runs (the detector only with ``inputs.images``).
     Rows marked ``single_seed`` (the object detector, trained once as in the paper) use the first seed.
+    ``save_models``: learned rows among those run whose fitted models are kept (``report.models``).
     """
     notes = []
     if rows:
@@ -280,6 +318,9 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     if not seeds:
         raise CocoTasksError("--seeds: give at least one seed")
     options = options or EstimatorOptions()
+    for name in save_models:
+        if name not in rows or not isinstance(make_estimator(name, 0, options), GGNNEstimator):
+            raise CocoTasksError(f"--save-models: {name!r} is not a learned row of this run ({', '.join(rows)})")
     out = Path(out)
     data = load_data(inputs, rows, finetune=options.finetune is not None)
     notes += data.notes
@@ -288,25 +329,23 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     for name in rows:
         row = ROWS[name]
         fingerprint = row_fingerprint(name, options, stats)
+        save = name in save_models
         for seed in (seeds[:1] if row.single_seed else seeds):
-            pending = []
-            for setting in _settings_of(row, inputs):
-                path = run_path(out, name, setting, seed)
-                doc = finished_run(path, fingerprint)
-                if doc is None:
-                    pending.append((setting, path))
-                else:
-                    reused += 1
-                done.append(path)
+            paths = [(setting, run_path(out, name, setting, seed)) for setting in _settings_of(row, inputs)]
+            refit = save and saved_model(out, name, seed, fingerprint) is None
+            pending = [(s, p) for s, p in paths if refit or finished_run(p, fingerprint) is None]
+            reused += len(paths) - len(pending)
+            done += [p for _, p in paths]
             if pending:
-                jobs.append((row, seed, pending, fingerprint))
+                jobs.append((row, seed, pending, fingerprint, save))
     bar = tqdm(jobs, desc="benchmark", unit="run", disable=not progress)
-    for row, seed, pending, fingerprint in bar:
+    for row, seed, pending, fingerprint, save in bar:
         bar.set_postfix_str(f"{row.name} seed {seed}")
-        _run_one(row, seed, pending, data, out, options, fingerprint)
+        _run_one(row, seed, pending, data, out, options, fingerprint, save)
+    models = {(name, seed): _checkpoint_in(model_dir(out, name, seed)) for name in save_models for seed in seeds}
     runs = [orjson.loads(p.read_bytes()) for p in done]
     tables = build_tables(runs, rows, sorted(data.ground_truth))
     files = write_tables(tables, out)
     notes += [f"{r}: {s} not run (needs --detections)" for r in rows for s in ROWS[r].settings
               if s not in _settings_of(ROWS[r], inputs)]
-    return BenchmarkReport(tables, files, sum(len(j[2]) for j in jobs), reused, notes)
+    return BenchmarkReport(tables, files, sum(len(j[2]) for j in jobs), reused, notes, models)

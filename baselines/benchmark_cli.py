@@ -66,12 +66,16 @@ def parse_seeds(text: str) -> list[int]:
               help="Crop side in pixels with --finetune (the paper: 224).")
 @click.option("--threads", type=click.IntRange(1), default=None,
               help="torch CPU threads (default: torch's choice; 1 is fastest on a busy shared machine).")
+@click.option("--save-models", "save_text", default=None, metavar="LIST",
+              help="Learned rows whose fitted models to keep, as train-command checkpoints in "
+                   "OUT/models/{row}/seed{seed}/ (for `cocotasks context` or `cocotasks predict`).")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Show progress bars.")
 def benchmark(annotations: str, features: str | None, detections: str | None, images: str | None,
               rows_text: str | None, seeds_text: str, tasks: str | None, out: str, device: str,
               images_per_step: int | None, epochs: int | None,
               detector_iterations: int, detector_size: int, detector_weights: str, detector_paper: bool,
-              finetune: bool, finetune_weights: str, crop_size: int, threads: int | None, progress: bool) -> None:
+              finetune: bool, finetune_weights: str, crop_size: int, threads: int | None, save_text: str | None,
+              progress: bool) -> None:
     """Train and evaluate baselines and ablations over seeds; write Tables 2 and 3, per-task tables, chart.
 
     Every row is trained on the train split's ground-truth boxes and evaluated on the test split's
@@ -90,7 +94,8 @@ def benchmark(annotations: str, features: str | None, detections: str | None, im
                   if value is not None},
         finetune=FinetuneConfig(weights=finetune_weights, crop_size=crop_size) if finetune else None)
     inputs = BenchmarkInputs(annotations, features, detections, images, tuple(parse_task_numbers(tasks) or ()))
-    report = run_benchmark(inputs, out, rows, seeds, options, progress=progress)
+    report = run_benchmark(inputs, out, rows, seeds, options, progress=progress,
+                           save_models=parse_rows(save_text) if save_text else ())
     click.echo(report.markdown)
     for note in report.notes:
         click.echo(f"note: {note}", err=True)

@@ -36,6 +36,7 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from cocotasks.model.checkpoints import load_checkpoint, save_checkpoint
     from cocotasks.model.context import scene_context
     from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.model.finetune import FinetuneConfig
@@ -46,9 +47,9 @@ if TYPE_CHECKING:
 # exported name -> module; imported on first use, so that `cocotasks CMD --help` does not load torch
 _EXPORTS = {"GGNNEstimator": "estimator", "GGNNConfig": "ggnn", "TrainConfig": "train", "PRESETS": "presets",
             "TABLE_ROWS": "presets", "preset": "presets", "FinetuneConfig": "finetune", "GGNN": "ggnn",
-            "scene_context": "context"}
+            "scene_context": "context", "save_checkpoint": "checkpoints", "load_checkpoint": "checkpoints"}
 __all__ = ["FinetuneConfig", "GGNN", "GGNNConfig", "GGNNEstimator", "PRESETS", "TABLE_ROWS", "TrainConfig", "preset",
-           "scene_context"]
+           "scene_context", "save_checkpoint", "load_checkpoint"]
 
 
 def __getattr__(name: str) -> object:

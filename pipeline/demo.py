@@ -41,6 +41,11 @@ QUICK = DemoSettings(images=400, train_per_task=80, test_per_task=30, crop_size=
 ANNOTATORS = 5
 IMAGES_PER_STEP = 8
 EPOCHS = 20
+# the paper's 3 epochs over 30,000 images are ~90,000 image updates; a world of ~1,000 training
+# images needs more passes. With the authors' class-input initialisation (seed 0, ground-truth boxes,
+# (b) / (c) / (f)): 10 epochs 0.707 / 0.687 / 0.708, GGNN not ahead; 20 epochs 0.750 / 0.844 / 0.823
+TRAINING = {"images_per_step": IMAGES_PER_STEP, "epochs": EPOCHS}  # every learned row's overrides
+CONTEXT_ROW = "proposed"  # the GGNN whose node states the context stage reads
 
 
 @dataclass
@@ -67,6 +72,7 @@ class DemoRun:
     progress: bool
     sections: list[Section] = field(default_factory=list)
     timings: list[tuple[str, float]] = field(default_factory=list)
+    models: dict[tuple[str, int], Path] = field(default_factory=dict)  # the benchmark's saved (row, seed) models
 
     world = _under("world")
     lists = _under("image_lists")
@@ -232,12 +238,10 @@ def stage_benchmark(run: DemoRun) -> None:
     rows = run.settings.benchmark_rows
     inputs = BenchmarkInputs(run.dataset / "annotations", run.features, detections=run.dataset / "detections_test.json")
     out = run.out / "benchmark"
-    # the paper's 3 epochs over 30,000 images are ~90,000 image updates; a world of ~1,000 training
-    # images needs more passes. With the authors' class-input initialisation (seed 0, ground-truth boxes,
-    # (b) / (c) / (f)): 10 epochs 0.707 / 0.687 / 0.708, GGNN not ahead; 20 epochs 0.750 / 0.844 / 0.823
-    options = EstimatorOptions(training={"images_per_step": IMAGES_PER_STEP, "epochs": EPOCHS})
-    report = run_benchmark(inputs, out, rows=rows, seeds=run.settings.benchmark_seeds, options=options,
-                           progress=run.progress)
+    report = run_benchmark(inputs, out, rows=rows, seeds=run.settings.benchmark_seeds,
+                           options=EstimatorOptions(training=TRAINING), progress=run.progress,
+                           save_models=[CONTEXT_ROW] if CONTEXT_ROW in rows else [])
+    run.models.update(report.models)
     notes = "".join(f"- {n}\n" for n in report.notes)
     seeds = ", ".join(map(str, run.settings.benchmark_seeds))
     figures = [run.figure(out / "benchmark.png")] if (out / "benchmark.png").exists() else []
@@ -278,17 +282,19 @@ def stage_galleries(run: DemoRun) -> None:
 
 def stage_context(run: DemoRun) -> None:
     """Scene context (paper §5): the proposed GGNN's neighbours by h⁰ against hᵀ."""
-    from dataclasses import replace
-
-    from cocotasks.model import GGNNEstimator, preset, scene_context
+    from cocotasks.baselines.rows import EstimatorOptions, make_estimator
+    from cocotasks.model import GGNNEstimator, load_checkpoint, scene_context
     from cocotasks.model.context import write_context
     from cocotasks.split import load_split
 
-    model, training = preset("proposed")
-    training = replace(training.stretched(EPOCHS), images_per_step=IMAGES_PER_STEP)
+    seed = run.settings.benchmark_seeds[0]
     annotations = run.dataset / "annotations"
-    estimator = GGNNEstimator(model, training, seed=run.settings.benchmark_seeds[0])
-    estimator.fit(load_split(annotations, "train", features=run.features))
+    saved = run.models.get((CONTEXT_ROW, seed))
+    if saved is not None:  # the benchmark's own fit of the same row, seed and settings
+        estimator = GGNNEstimator.from_state_dict(load_checkpoint(saved))
+    else:
+        estimator = make_estimator(CONTEXT_ROW, seed, EstimatorOptions(training=TRAINING))
+        estimator.fit(load_split(annotations, "train", features=run.features))
     table = scene_context(estimator, load_split(annotations, "test", features=run.features))
     out = run.out / "context"
     write_context(table, out)
@@ -296,7 +302,7 @@ def stage_context(run: DemoRun) -> None:
     rows = [[str(r.task), f"{r.accuracy_h0:.4f}", f"{r.accuracy_hT:.4f}"] for r in table.itertuples(index=False)]
     run.sections.append(Section("Scene context learned by the GGNN (§5)", (
         f"For each task and test object, the 5 nearest objects of other test images by h⁰ and by hᵀ of the proposed "
-        f"GGNN (trained as in the benchmark, seed {run.settings.benchmark_seeds[0]}); the COCO classes in the query's "
+        f"GGNN (trained as in the benchmark, seed {seed}); the COCO classes in the query's "
         f"image predict those in each neighbour's image (`cocotasks context`). hᵀ is above h⁰ for **{wins} of "
         f"{len(table)}** tasks. A small world (`--quick`) gives few test objects per task and a weak, noisy "
         f"effect.\n\n" + markdown_table(["task", "accuracy by h⁰", "accuracy by hᵀ"], rows)),

@@ -196,6 +196,48 @@ def test_an_interrupted_run_resumes(small_world: Path, tmp_path: Path, monkeypat
     assert (report.computed, report.reused) == (1, 3)
 
 
+def test_saved_model_is_the_fit_that_made_the_results(small_world: Path, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    """`--save-models` keeps the benchmark's fit as a train checkpoint: `cocotasks predict` on it writes the
+    benchmark's own prediction files byte for byte; a rerun reuses it, a missing one is refitted."""
+    from cocotasks.model import GGNNEstimator
+
+    out = tmp_path / "bench"
+    args = bench_args(small_world, out, "--rows", "pick-best-class,proposed", "--seeds", "0", "--tasks", "1,2",
+                      "--save-models", "proposed")
+    code, _, stderr = run_cli(args, capsys)
+    assert code == 0, stderr
+    checkpoint = out / "models/proposed/seed0/checkpoint_epoch3.pt"
+    assert [p.name for p in out.glob("models/*/*/*")] == [checkpoint.name]  # the preset's 3 epochs, one file
+    predicted = tmp_path / "predicted"
+    code, _, stderr = run_cli(["predict", "--checkpoint", str(checkpoint), "--annotations",
+                               str(small_world / "annotations"), "--features", str(small_world / "features.h5"),
+                               "--out", str(predicted)], capsys)
+    assert code == 0, stderr
+    for task in (1, 2):
+        name = f"task_{task}_test.json"
+        assert (predicted / name).read_bytes() == (out / "predictions/proposed/gt/seed0" / name).read_bytes()
+
+    def no_fit(*args: object, **kwargs: object) -> None:
+        raise AssertionError("refitted")
+
+    monkeypatch.setattr(GGNNEstimator, "fit", no_fit)
+    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
+                             detections=small_world / "detections_test.json", tasks=(1, 2))
+    report = run_benchmark(inputs, out, rows=["pick-best-class", "proposed"], seeds=(0,), progress=False,
+                           save_models=["proposed"])
+    assert (report.computed, report.reused) == (0, 4) and report.models == {("proposed", 0): checkpoint}
+    monkeypatch.undo()
+    checkpoint.unlink()
+    report = run_benchmark(inputs, out, rows=["pick-best-class", "proposed"], seeds=(0,), progress=False,
+                           save_models=["proposed"])
+    assert (report.computed, report.reused) == (2, 2) and checkpoint.is_file()
+    with pytest.raises(CocoTasksError, match="--save-models: 'pick-best-class' is not a learned row of this run"):
+        run_benchmark(inputs, out, rows=["pick-best-class"], seeds=(0,), progress=False,
+                      save_models=["pick-best-class"])
+
+
 def test_finetune_trains_the_learned_rows_from_the_images(small_world: Path, tmp_path: Path) -> None:
     # a few CPU steps through MobileNetV2 (random start: no weights file needed) at 32 px
     from cocotasks.baselines.rows import EstimatorOptions
@@ -227,7 +269,7 @@ def test_paper_switches_reach_the_estimators(small_world: Path, tmp_path: Path, 
     seen = {}
 
     def capture(inputs: BenchmarkInputs, out: str, rows: object, seeds: object, options: object,
-                progress: bool) -> None:
+                progress: bool, save_models: object) -> None:
         seen.update(inputs=inputs, options=options)
         raise SystemExit(0)
 

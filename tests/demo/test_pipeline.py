@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import pytest
 
 from cocotasks.cli import main
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.io.votes import read_votes
-from cocotasks.pipeline.demo import STAGES, DemoSettings, run_demo
+from cocotasks.pipeline.demo import STAGES, DemoRun, DemoSettings, run_demo, stage_context
 from cocotasks.vote_tally import majority_labels
 from cocotasks.weights import MOBILENET_FILE, hub_checkpoints_dir
 
@@ -73,6 +74,31 @@ def test_exported_dataset_is_the_majority_of_the_campaign_votes(demo_out):
             assert {a["id"]: a["category_id"] for a in data["annotations"] if not a["iscrowd"]} == labels
             assert sorted(images) == sorted(img["id"] for img in data["images"])
             assert all(len(ballots) == 5 for ballots in images.values())
+
+
+@pytest.mark.slow
+def test_context_reads_the_benchmarks_model_which_is_its_own_fit(demo_out, tmp_path, monkeypatch):
+    """The context stage trains nothing when the benchmark hands back "proposed"; fitting it anew gives
+    the same table, so the demo's figures are those of the model the benchmark scored."""
+    from cocotasks.model import GGNNEstimator
+
+    checkpoint = demo_out / "benchmark/models/proposed/seed0/checkpoint_epoch20.pt"
+    assert checkpoint.is_file()
+    shutil.copytree(demo_out / "dataset", tmp_path / "dataset")
+    shutil.copyfile(demo_out / "features.h5", tmp_path / "features.h5")
+    fresh = DemoRun(tmp_path, TINY, 0, progress=False)
+    stage_context(fresh)
+    fits = []
+    monkeypatch.setattr(GGNNEstimator, "fit", lambda *args, **kwargs: fits.append(args))
+    reused = DemoRun(tmp_path / "reused", TINY, 0, progress=False, models={("proposed", 0): checkpoint})
+    reused.out.mkdir()
+    (reused.out / "dataset").symlink_to(tmp_path / "dataset")
+    (reused.out / "features.h5").symlink_to(tmp_path / "features.h5")
+    stage_context(reused)
+    assert fits == []
+    table = (demo_out / "context/context.csv").read_bytes()
+    assert (reused.out / "context/context.csv").read_bytes() == table == (tmp_path / "context/context.csv").read_bytes()
+    assert reused.sections[0].text == fresh.sections[0].text
 
 
 def test_demo_refuses_a_file_as_output(tmp_path, capsys):
