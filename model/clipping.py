@@ -6,7 +6,7 @@ the default) bounds the images' mean gradient norm, so one image may pass a norm
 the others are small. ``clip = "per-image"`` computes each image's gradient separately (one
 forward and backward pass per image), clips it at 15, and adds (or averages) the clipped gradients:
 exactly the authors' update for one image per step, summed. It costs about one small pass per image
-instead of one batched pass per step (``benchmarks/clip_cost.py`` measures it).
+instead of one batched pass per step (``benchmarks/bench_protocol.py --variants clip`` measures it).
 """
 
 from __future__ import annotations
@@ -19,14 +19,16 @@ from torch import nn
 from cocotasks.model.data import Batch
 
 
-def image_batch(batch: Batch, image: int) -> Batch:
-    """The objects of the step's ``image``-th image as a batch of one image (segments are sorted)."""
-    rows = torch.nonzero(batch.segments == image).flatten()
-    start, stop = int(rows[0]), int(rows[-1]) + 1
-    cut = {k: v[start:stop] if isinstance(v, torch.Tensor) else v for k, v in batch.__dict__.items()}
-    cut.update(segments=torch.zeros(stop - start, dtype=batch.segments.dtype, device=batch.segments.device),
-               n_images=1)
-    return Batch(**cut)
+def image_batches(batch: Batch) -> list[Batch]:
+    """The step's images, each as a batch of one image (segments are sorted); one device-to-host copy."""
+    ends = torch.cumsum(torch.bincount(batch.segments, minlength=batch.n_images), 0).tolist()
+    images = []
+    for start, stop in zip([0, *ends[:-1]], ends, strict=True):
+        cut = {k: v[start:stop] if isinstance(v, torch.Tensor) else v for k, v in batch.__dict__.items()}
+        cut.update(segments=torch.zeros(stop - start, dtype=batch.segments.dtype, device=batch.segments.device),
+                   n_images=1)
+        images.append(Batch(**cut))
+    return images
 
 
 def per_image_clipped_backward(module: nn.Module, batch: Batch, image_loss: Callable[[Batch], torch.Tensor],
@@ -34,18 +36,18 @@ def per_image_clipped_backward(module: nn.Module, batch: Batch, image_loss: Call
     """Set ``.grad`` to the sum (``"sum"``) or mean of the images' gradients, each clipped at ``clip_norm``.
 
     ``image_loss(one_image_batch)`` is the loss of one image; returns the step's loss (sum or mean).
+    The clip factors stay on the device, so a GPU step waits for the host once, not once per image.
     """
     params = [p for p in module.parameters() if p.requires_grad]
     total = [torch.zeros_like(p) for p in params]
     value = torch.zeros((), device=batch.segments.device)
-    for image in range(batch.n_images):
-        loss = image_loss(image_batch(batch, image))
+    for one in image_batches(batch):
+        loss = image_loss(one)
         grads = torch.autograd.grad(loss, params, allow_unused=True)
         grads = [torch.zeros_like(p) if g is None else g for g, p in zip(grads, params, strict=True)]
-        norm = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
+        norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads)))
         scale = torch.clamp(clip_norm / (norm + 1e-6), max=1.0)
-        for acc, g in zip(total, grads, strict=True):
-            acc.add_(g, alpha=float(scale))
+        torch._foreach_add_(total, torch._foreach_mul(grads, scale))
         value = value + loss.detach()
     divisor = 1.0 if reduction == "sum" else float(batch.n_images)
     for p, acc in zip(params, total, strict=True):

@@ -11,7 +11,7 @@ import torch
 from torch import nn
 
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.clipping import image_batch, per_image_clipped_backward
+from cocotasks.model.clipping import image_batches, per_image_clipped_backward
 from cocotasks.model.data import Batch
 from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.model.presets import preset
@@ -34,9 +34,10 @@ def linear_loss(module: nn.Linear, batch: Batch) -> torch.Tensor:
     return module(batch.phi).sum()
 
 
-def test_image_batch_cuts_one_image() -> None:
-    one = image_batch(two_images([30.0, 1.0, 2.0]), 1)
-    assert one.n_images == 1 and one.segments.tolist() == [0, 0] and one.phi.flatten().tolist() == [1.0, 2.0]
+def test_image_batches_cut_the_step_into_its_images() -> None:
+    first, second = image_batches(two_images([30.0, 1.0, 2.0]))
+    assert first.n_images == 1 and first.segments.tolist() == [0] and first.phi.flatten().tolist() == [30.0]
+    assert second.n_images == 1 and second.segments.tolist() == [0, 0] and second.phi.flatten().tolist() == [1.0, 2.0]
 
 
 def test_per_image_clip_by_hand() -> None:
