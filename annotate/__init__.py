@@ -9,7 +9,8 @@ Python API (what the web app and the CLI use, for simulations such as ``cocotask
     annotators = store.add_annotators(5)                    # users annotator1..5, no passwords
     store.submit(annotators[0].id, task, image_id, [ann_id, ...], none_suitable=False)
     store.submit_many(annotators[0].id, [(task, image_id, [ann_id, ...]), ...])   # one transaction
-    export_campaign(store, out_dir, min_votes=3)           # task_{t}_{split}.json, votes_{split}.json
+    export_campaign(store, "dataset/annotations", min_votes=3, votes_dir="dataset")
+    # task files in dataset/annotations; votes_{split}.json, soft_labels_{split}.json, completion.csv in dataset
 
 Submissions go through the same checks as the HTTP submit (objects of the image, not crowds, at
 most K annotators per item).

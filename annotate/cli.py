@@ -319,13 +319,18 @@ def status(db_url: str) -> None:
 
 @annotate.command()
 @db_option
-@click.option("--out", "out_dir", required=True, type=click.Path(path_type=Path), help="Output folder.")
+@click.option("--out", "out_dir", required=True, type=click.Path(path_type=Path),
+              help="Folder for the task files, e.g. dataset/annotations.")
+@click.option("--votes-out", "votes_dir", type=click.Path(path_type=Path),
+              help="Folder for votes, soft labels and completion.csv, e.g. dataset/ [default: the --out folder].")
 @click.option("--min-votes", default=3, show_default=True, type=int, help="Votes needed for 'preferred'.")
 @click.option("--require-complete", is_flag=True, help="Fail unless every item has all its annotators.")
 @click.option("--aggregate", type=click.Choice(AGGREGATIONS), default="majority", show_default=True,
               help="majority: >= --min-votes (the paper); dawid-skene: one model over the whole campaign.")
-def export(db_url: str, out_dir: Path, min_votes: int, require_complete: bool, aggregate: str) -> None:
-    """Write task_{t}_{split}.json, soft_labels_{split}.json, votes_{split}.json and completion.csv.
+def export(db_url: str, out_dir: Path, votes_dir: Path | None, min_votes: int, require_complete: bool,
+           aggregate: str) -> None:
+    """Write task_{t}_{split}.json (to --out), soft_labels_{split}.json, votes_{split}.json and completion.csv
+    (to --votes-out).
 
     Soft labels are {task: {image_id: {ann_id: p_preferred}}}: the vote share, or the Dawid–Skene
     posterior with --aggregate dawid-skene. Gold items and suspended annotators' votes are left out.
@@ -333,7 +338,8 @@ def export(db_url: str, out_dir: Path, min_votes: int, require_complete: bool, a
     from cocotasks.annotate.export import export_campaign
 
     summary = export_campaign(Store.open(db_url), out_dir, min_votes=min_votes, require_complete=require_complete,
-                              aggregate=aggregate)
-    click.echo(f"wrote {len(summary['files'])} files to {out_dir}")
+                              aggregate=aggregate, votes_dir=votes_dir)
+    where = out_dir if votes_dir in (None, out_dir) else f"{out_dir} and {votes_dir}"
+    click.echo(f"wrote {len(summary['files'])} files to {where}")
     if summary["incomplete"]:
         click.echo(f"warning: {summary['incomplete']} of {summary['items']} items are not complete yet", err=True)

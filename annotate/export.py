@@ -111,12 +111,14 @@ def completion_rows(conn: Connection, k: int) -> list[dict]:
 
 def export_campaign(
     store: Store,
-    out_dir: str | Path,
+    annotations_dir: str | Path,
     min_votes: int = DEFAULT_MIN_VOTES,
     require_complete: bool = False,
     aggregate: str = "majority",
+    votes_dir: str | Path | None = None,
 ) -> dict:
-    """Write ``task_{t}_{split}.json``, ``soft_labels_{split}.json``, ``votes_{split}.json`` and ``completion.csv``.
+    """Write ``task_{t}_{split}.json`` into ``annotations_dir``, and ``soft_labels_{split}.json``,
+    ``votes_{split}.json`` and ``completion.csv`` into ``votes_dir`` (default: ``annotations_dir``).
 
     ``majority`` (the paper): an object is preferred (``category_id`` 1) when at least ``min_votes``
     annotators chose it (one more for every two annotators beyond K); its soft label is the vote share.
@@ -129,7 +131,8 @@ def export_campaign(
         raise CocoTasksError(f"--min-votes must be between 1 and {k} (annotators per item), got {min_votes}")
     if aggregate not in AGGREGATIONS:
         raise CocoTasksError(f"--aggregate must be one of {', '.join(AGGREGATIONS)}, got {aggregate!r}")
-    out_dir = Path(out_dir)
+    annotations_dir = Path(annotations_dir)
+    votes_dir = annotations_dir if votes_dir is None else Path(votes_dir)
     with db.read_tx(store.engine) as conn:
         completion = completion_rows(conn, k)
         if not completion:
@@ -145,7 +148,7 @@ def export_campaign(
            else f"Dawid–Skene over the campaign's votes ({k} annotators per item)")
     written = []
     for (task, split), data in task_files.items():
-        path = task_file_path(out_dir, task, split)
+        path = task_file_path(annotations_dir, task, split)
         data["info"] = {
             "description": f"COCO-Tasks task {task} ({split}): {how}",
             "task": task,
@@ -159,21 +162,21 @@ def export_campaign(
     shares = nested(table.keys, soft)
     for split in sorted({split for _, split in task_files}):
         members = {(t, i) for t, images in votes_by_split.get(split, {}).items() for i in images}
-        path = out_dir / f"soft_labels_{split}.json"
+        path = votes_dir / f"soft_labels_{split}.json"
         write_json_atomic(path, {str(t): {str(i): {str(a): round(p, 6) for a, p in anns.items()}
                                           for i, anns in images.items() if (t, i) in members}
                                  for t, images in shares.items()})
         written.append(path)
     for split, votes in votes_by_split.items():
-        path = out_dir / f"votes_{split}.json"
+        path = votes_dir / f"votes_{split}.json"
         write_votes(path, votes)
         written.append(path)
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=["task", "split", "image_id", "votes", "complete"], lineterminator="\n")
     writer.writeheader()
     writer.writerows(completion)
-    write_text_atomic(out_dir / "completion.csv", buffer.getvalue())
-    written.append(out_dir / "completion.csv")
+    write_text_atomic(votes_dir / "completion.csv", buffer.getvalue())
+    written.append(votes_dir / "completion.csv")
     return {"files": written, "items": len(completion), "incomplete": incomplete}
 
 

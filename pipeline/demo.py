@@ -153,12 +153,9 @@ def stage_annotation(run: DemoRun) -> None:
                         choices[name].append((task, image_id, [a for a, v in vote.items() if v]))
         for user, name in zip(users, panel.names, strict=True):
             store.submit_many(user.id, choices[name])
-        summary = export_campaign(store, run.dataset / "annotations", require_complete=True)
+        summary = export_campaign(store, run.dataset / "annotations", require_complete=True, votes_dir=run.dataset)
     finally:
         store.close()
-    for name in ("votes_train.json", "votes_test.json", "soft_labels_train.json", "soft_labels_test.json",
-                 "completion.csv"):
-        (run.dataset / "annotations" / name).replace(run.dataset / name)
     run.sections.append(Section("Annotation campaign", (
         f"{summary['items']} (task, image) items imported into the campaign store (`campaign.db`); "
         f"{ANNOTATORS} simulated annotators submitted through the store's checks; majority (≥3 of 5) "

@@ -57,6 +57,27 @@ def test_export_writes_the_released_format(store, world, tmp_path):
     assert [a["category_id"] for a in lenient["annotations"][:5]] == [1, 1, 1, 0, 0]
 
 
+def test_votes_go_to_their_own_folder_byte_for_byte(store, tmp_path, capsys):
+    from tests.annotate.test_cli import run
+
+    _finish(store, lambda n, ids: [ids[0]] * (n < 4) + [ids[1]] * (n < 2))
+    together = export_campaign(store, tmp_path / "one")
+    apart = export_campaign(store, tmp_path / "dataset/annotations", votes_dir=tmp_path / "dataset")
+    side = {"votes_train.json", "votes_test.json", "soft_labels_train.json", "soft_labels_test.json", "completion.csv"}
+    tasks = {f"task_{t}_{s}.json" for t in (1, 10) for s in ("train", "test")}
+    assert {p.name for p in (tmp_path / "dataset/annotations").iterdir()} == tasks
+    assert {p.name for p in (tmp_path / "dataset").iterdir()} == side | {"annotations"}
+    assert [p.name for p in apart["files"]] == [p.name for p in together["files"]]
+    for one, two in zip(together["files"], apart["files"], strict=True):
+        assert two.parent == tmp_path / ("dataset/annotations" if two.name in tasks else "dataset")
+        assert one.read_bytes() == two.read_bytes()
+    code, out, _ = run(["annotate", "export", "--db", str(tmp_path / "campaign.db"), "--out",
+                        str(tmp_path / "cli/annotations"), "--votes-out", str(tmp_path / "cli")], capsys)
+    assert code == 0 and f"wrote 9 files to {tmp_path / 'cli/annotations'} and {tmp_path / 'cli'}" in out
+    for path in apart["files"]:
+        assert (tmp_path / "cli" / path.relative_to(tmp_path / "dataset")).read_bytes() == path.read_bytes()
+
+
 def test_export_of_an_unfinished_campaign(store, tmp_path):
     with pytest.raises(CocoTasksError, match="12 of 12 items have fewer than 5"):
         export_campaign(store, tmp_path / "out", require_complete=True)
