@@ -195,15 +195,16 @@ def votes_table(parts: Sequence[VoteColumns]) -> pd.DataFrame:
     """One row per vote of ``parts`` in order: ``task, image_id, annotator`` (categorical, annotators in
     order of first appearance), ``ann_id, vote``."""
     size = np.concatenate([p.size for p in parts])
+    group = np.repeat(np.arange(len(size)), size)  # each vote's group
     codes, names = pd.factorize(np.concatenate([p.annotator for p in parts]))
 
     def per_vote(column: str) -> np.ndarray:
-        return np.repeat(np.concatenate([getattr(p, column) for p in parts]), size)
+        return np.concatenate([getattr(p, column) for p in parts])[group]
 
     return pd.DataFrame({
         "task": per_vote("task"),
         "image_id": per_vote("image_id"),
-        "annotator": pd.Categorical.from_codes(np.repeat(codes, size), categories=pd.Index(names, dtype=object)),
+        "annotator": pd.Categorical.from_codes(codes[group], categories=pd.Index(names, dtype=object)),
         "ann_id": np.concatenate([p.ann_id for p in parts]),
         "vote": np.concatenate([p.vote for p in parts]),
     }, columns=VOTE_COLUMNS, copy=False)  # fresh arrays: no copy into one block
