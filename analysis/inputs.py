@@ -210,10 +210,12 @@ def _object_rows(votes: pd.DataFrame, group: _Groups, dataset: Dataset,
     ann_ids, ann_code = np.unique(objects["ann_id"].to_numpy(), return_inverse=True)
     object_key = object_group * len(ann_ids) + ann_code
     vote_ann = pd.Index(ann_ids).get_indexer(votes["ann_id"].to_numpy())
+    vote_key = vote_group * len(ann_ids) + vote_ann
+    if vote_group.min() < 0 or vote_ann.min() < 0:  # an image without objects, an unknown object
+        vote_key[(vote_group < 0) | (vote_ann < 0)] = -1
     first = np.ones(len(objects), dtype=bool)  # a (task, image, ann) in two splits: its first row
     first[1:] = object_key[1:] != object_key[:-1]
-    at = pd.Index(object_key[first]).get_indexer(np.where((vote_group >= 0) & (vote_ann >= 0),
-                                                          vote_group * len(ann_ids) + vote_ann, -1))
+    at = pd.Index(object_key[first]).get_indexer(vote_key)
     if (at < 0).any():
         _raise_unknown(votes, group, at, dataset, where)
     return np.flatnonzero(first)[at], object_group

@@ -138,10 +138,11 @@ def _decode_typed(data: bytes) -> Votes | None:
 
 def _typed_columns(votes: Votes) -> VoteColumns:
     """Columns of votes whose keys and values msgspec has converted and checked."""
-    keys, per_image, annotators, groups = [], [], [], []
-    for task, images in votes.items():
-        for image, by_annotator in images.items():
-            keys.append((task, image))
+    per_task, image_ids, per_image, annotators, groups = [], [], [], [], []
+    for images in votes.values():
+        per_task.append(len(images))
+        image_ids.extend(images)
+        for by_annotator in images.values():
             per_image.append(len(by_annotator))
             annotators.extend(by_annotator)
             groups.extend(by_annotator.values())
@@ -149,7 +150,9 @@ def _typed_columns(votes: Votes) -> VoteColumns:
     total = int(size.sum())
     ann = np.fromiter(chain.from_iterable(groups), np.int64, total)
     vote = np.fromiter(chain.from_iterable(map(dict.values, groups)), np.int8, total)
-    return _assemble(keys, per_image, annotators, size, ann, vote, distinct=True)
+    task = np.repeat(np.fromiter(votes, np.int64, len(votes)), per_task)
+    return _assemble(task, np.fromiter(image_ids, np.int64, len(image_ids)), per_image, annotators, size, ann,
+                     vote, distinct=True)
 
 
 def vote_columns(votes: object, path: str | Path = "votes") -> VoteColumns:
@@ -159,10 +162,11 @@ def vote_columns(votes: object, path: str | Path = "votes") -> VoteColumns:
     votes are then converted in bulk, and only a failed bulk conversion goes back to find the
     offending entry.
     """
-    keys, annotators, groups = [], [], []
+    tasks, images, annotators, groups = [], [], [], []
     with gc_paused():
         for t, i, annotator, group in _groups(votes, path):
-            keys.append((t, i))
+            tasks.append(t)
+            images.append(i)
             annotators.append(annotator)
             groups.append(group)
     size = _sizes(groups)
@@ -175,20 +179,19 @@ def vote_columns(votes: object, path: str | Path = "votes") -> VoteColumns:
         valid = False
     if not valid:
         _raise_first_bad_vote(votes, path)
-    return _assemble(keys, [1] * len(keys), annotators, size, ann, vote.astype(np.int8), distinct=False)
+    return _assemble(np.asarray(tasks, dtype=np.int64), np.asarray(images, dtype=np.int64), 1, annotators, size,
+                     ann, vote.astype(np.int8), distinct=False)
 
 
 def _sizes(groups: list[dict]) -> np.ndarray:
     return np.fromiter(map(len, groups), np.int64, len(groups))
 
 
-def _assemble(keys: list[tuple[int, int]], per_key: list[int], annotators: list[str], size: np.ndarray,
-              ann: np.ndarray, vote: np.ndarray, distinct: bool) -> VoteColumns:
-    """Per-group columns from ``(task, image)`` keys each covering ``per_key`` consecutive groups."""
-    task_image = np.array(keys, dtype=np.int64).reshape(-1, 2)
-    repeat = np.asarray(per_key, dtype=np.int64)
-    return VoteColumns(np.repeat(task_image[:, 0], repeat), np.repeat(task_image[:, 1], repeat),
-                       np.array(annotators, dtype=object), size, ann, vote, distinct)
+def _assemble(task: np.ndarray, image_id: np.ndarray, per_key: list[int] | int, annotators: list[str],
+              size: np.ndarray, ann: np.ndarray, vote: np.ndarray, distinct: bool) -> VoteColumns:
+    """Per-group columns from (``task``, ``image_id``) keys each covering ``per_key`` consecutive groups."""
+    return VoteColumns(np.repeat(task, per_key), np.repeat(image_id, per_key), np.array(annotators, dtype=object),
+                       size, ann, vote, distinct)
 
 
 def votes_table(parts: Sequence[VoteColumns]) -> pd.DataFrame:
