@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from cocotasks.aggregation import VoteTable, dawid_skene
 from cocotasks.quality import others_majority
-from cocotasks.vote_tally import pair_agreement
+from cocotasks.vote_tally import majority, pair_agreement
 
 OBJECT_KEYS = ["task", "image_id", "ann_id"]
 AGREEMENT_COLUMNS = ["voted_objects", "annotation_consistency", "fleiss_kappa", "fleiss_objects",
@@ -25,7 +25,7 @@ def object_votes(votes: pd.DataFrame) -> pd.DataFrame:
     counts = votes.groupby(OBJECT_KEYS, sort=True)["vote"].agg(n="size", k="sum").reset_index()
     counts["n"] = counts["n"].astype("int64")
     counts["k"] = counts["k"].astype("int64")
-    counts["majority"] = (2 * counts["k"] > counts["n"]).astype("int8")
+    counts["majority"] = majority(counts["k"].to_numpy(), counts["n"].to_numpy())
     return counts
 
 

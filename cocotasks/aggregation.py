@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 from scipy import sparse
 
-from cocotasks.vote_tally import TaskVotes, tally
+from cocotasks.vote_tally import TaskVotes, majority, tally
 
 EPS = 1e-10  # crowd-kit's floor for probabilities before taking logs
 DEFAULT_ITERATIONS = 100
@@ -76,16 +76,8 @@ class VoteTable:
         return yes / np.maximum(total, 1)
 
     def majority(self, min_votes: int | None = None, k: int | None = None) -> np.ndarray:
-        """Per item: 1 when at least ``min_votes`` annotators chose it (default: more than half).
-
-        With ``k`` (the planned annotators per item), an item voted on by n > k annotators needs one
-        more vote for every two beyond k (rounded up): ≥3 of 5 stays a strict majority of 6, 7, 8 or 9.
-        """
-        yes, total = self.counts()
-        if min_votes is None:
-            return (2 * yes > total).astype(np.int8)
-        needed = min_votes + (0 if k is None else (np.maximum(total - k, 0) + 1) // 2)
-        return (yes >= needed).astype(np.int8)
+        """Per item: the majority label, :func:`cocotasks.vote_tally.majority` of its counts."""
+        return majority(*self.counts(), min_votes, k)
 
     def by_task(self) -> Iterator[tuple[int, slice, VoteTable]]:
         """Per task: its number, its slice of the items, and its votes (items renumbered from 0)."""

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 
 from cocotasks.aggregation import DawidSkene, VoteTable, dawid_skene
+from cocotasks.vote_tally import majority
 
 QUALITY_COLUMNS = ["annotator", "jobs", "agreement", "ds_sensitivity", "ds_specificity", "gold_accuracy",
                    "seconds_per_job", "flagged"]
@@ -27,7 +28,7 @@ def others_majority(yes: np.ndarray, total: np.ndarray, vote: np.ndarray) -> tup
     """
     others_n = total - 1
     others_k = yes - vote
-    return (others_n >= 1) & (2 * others_k != others_n), (2 * others_k > others_n).astype(np.int8)
+    return (others_n >= 1) & (2 * others_k != others_n), majority(others_k, others_n)
 
 
 def leave_one_out_agreement(table: VoteTable) -> np.ndarray:

@@ -188,9 +188,7 @@ def _write(tmp: Path, world: list[WorldImage], by_id: dict[int, WorldImage],
     for (task, split), ids in lists.items():
         write_image_list(image_list_path(tmp / "image_lists", task, split), ids)
         task_votes = votes[split].get(task, {})
-        labels: dict[int, int] = {}
-        for image_votes in task_votes.values():
-            labels.update(majority_labels({0: image_votes}))
+        labels = majority_labels(task_votes)
         data = build_task_data([by_id[i].record for i in ids], [a for i in ids for a in by_id[i].annotations],
                                labels, {**info, "task": task, "split": split})
         write_task_file(task_file_path(tmp / "annotations", task, split), data)

@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 from statsmodels.stats.inter_rater import aggregate_raters, fleiss_kappa
 
+from cocotasks.aggregation import VoteTable
 from cocotasks.analysis.agreement import (
     annotator_agreement,
     consistency,
@@ -28,6 +29,16 @@ def _votes(matrix: np.ndarray, task: int = 1) -> pd.DataFrame:
 def test_pair_agreement_by_hand():
     # 5 votes, 3 yes: pairs agreeing 3*2 + 2*1 = 8 of 20
     assert pair_agreement(np.array([5, 5, 5, 2]), np.array([3, 5, 0, 1])).tolist() == pytest.approx([0.4, 1, 1, 0])
+
+
+def test_object_votes_majority_is_the_vote_tables():
+    rng = np.random.default_rng(4)
+    matrix = np.where(rng.random((200, 6)) < 0.2, np.nan, (rng.random((200, 6)) < 0.45).astype(float))
+    votes = _votes(matrix)
+    counts = object_votes(votes)
+    assert counts["majority"].dtype == np.int8 and (2 * counts["k"] == counts["n"]).any()  # ties present
+    assert counts["majority"].tolist() == VoteTable.from_frame(votes).majority().tolist()
+    assert counts["majority"].tolist() == (2 * np.nansum(matrix, 1) > (matrix == matrix).sum(1)).astype(int).tolist()
 
 
 def test_consistency_equals_statsmodels_observed_agreement():
