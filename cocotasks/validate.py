@@ -14,6 +14,12 @@ TASK_ANNOTATION_FIELDS = (
     "id", "image_id", "bbox", "segmentation", "area", "iscrowd", "COCO_category_id", "category_id",
 )
 BOX_TOLERANCE = 1.0  # pixels a box may stick out of its image (COCO boxes are rounded polygons)
+NUMBERS = {int, float}  # the types an id or an image size may have (JSON numbers, not booleans)
+
+
+def _number(path: str | Path, where: str, value: object) -> None:
+    if type(value) not in NUMBERS:
+        raise input_error(path, where, f"must be a number, got {value!r}")
 
 
 def validate_task_data(data: object, path: str | Path, image_ids: Collection[int] | None = None) -> None:
@@ -30,6 +36,8 @@ def validate_task_data(data: object, path: str | Path, image_ids: Collection[int
     allowed = set(image_ids) if image_ids is not None else None
     for i, img in enumerate(data["images"]):
         require_keys(path, f"images[{i}]", img, ("id", "width", "height"))
+        for key in ("id", "width", "height"):
+            _number(path, f"images[{i}].{key}", img[key])
         if img["id"] in sizes:
             raise input_error(path, f"images[{i}].id", f"duplicate image id {img['id']}")
         if allowed is not None and img["id"] not in allowed:
@@ -40,8 +48,9 @@ def validate_task_data(data: object, path: str | Path, image_ids: Collection[int
 
 
 def _annotations_pass(anns: list, sizes: dict[int, tuple[float, float]]) -> bool:
-    """Whether every annotation passes, checked in bulk; False sends the caller to the item-by-item
-    loop, which names the first failing annotation and field."""
+    """Whether every annotation passes, checked in bulk: the fields and their types here, ids, images
+    and boxes by :func:`columns_pass`. False sends the caller to the item-by-item loop, which names the
+    first failing annotation and field."""
     required = set(TASK_ANNOTATION_FIELDS)
     try:
         if not all(map(required.issubset, anns)):
@@ -49,17 +58,17 @@ def _annotations_pass(anns: list, sizes: dict[int, tuple[float, float]]) -> bool
         ids = [a["id"] for a in anns]
         labels = [a["category_id"] for a in anns]
         images = [a["image_id"] for a in anns]
-        if len(set(ids)) != len(ids) or not set(labels) <= {0, 1} or bool in set(map(type, labels)):
+        if not set(labels) <= {0, 1} or bool in set(map(type, labels)):
             return False
-        if not set(images) <= sizes.keys():
-            return False
+        if not set(map(type, ids)) | set(map(type, images)) | set(map(type, sizes)) <= {int}:
+            return False  # ids written as floats (5.0) are compared exactly one by one
         boxes = np.array([a["bbox"] for a in anns] or np.zeros((0, 4)))
         if boxes.ndim != 2 or boxes.shape[1] != 4 or boxes.dtype.kind not in "biuf" or len(boxes) != len(anns):
             return False
-        width, height = np.array([sizes[i] for i in images], dtype=np.float64).reshape(-1, 2).T
+        return columns_pass(np.array(list(sizes)), np.array(list(sizes.values()), dtype=np.float64).reshape(-1, 2),
+                            np.array(ids), np.array(images), boxes.astype(np.float64))
     except (TypeError, ValueError, OverflowError):
         return False
-    return _boxes_inside(boxes.astype(np.float64), width, height)
 
 
 def columns_pass(image_ids: np.ndarray, sizes: np.ndarray, ann_ids: np.ndarray, ann_images: np.ndarray,
@@ -95,11 +104,13 @@ def _check_annotations(path: str | Path, anns: list, sizes: dict[int, tuple[floa
     for i, ann in enumerate(anns):
         where = f"annotations[{i}]"
         require_keys(path, where, ann, TASK_ANNOTATION_FIELDS)
+        _number(path, f"{where}.id", ann["id"])
         if ann["id"] in seen:
             raise input_error(path, f"{where}.id", f"duplicate annotation id {ann['id']}")
         seen.add(ann["id"])
         if ann["category_id"] not in (0, 1) or isinstance(ann["category_id"], bool):
             raise input_error(path, f"{where}.category_id", f"must be 0 or 1, got {ann['category_id']!r}")
+        _number(path, f"{where}.image_id", ann["image_id"])
         if ann["image_id"] not in sizes:
             raise input_error(path, f"{where}.image_id", f"image {ann['image_id']} is not in images")
         _check_box(path, where, ann["bbox"], sizes[ann["image_id"]])
