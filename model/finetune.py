@@ -21,7 +21,7 @@ from cocotasks.model.backbones import freeze_batchnorm, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.model.data import Batch, make_batch
 from cocotasks.model.ggnn import GGNN, GGNNConfig
-from cocotasks.model.ranker_pairs import Pairs, make_pair_batch, pair_steps
+from cocotasks.model.ranker_pairs import PairMinibatches, Pairs, make_pair_batch
 from cocotasks.model.run_section import RunSection
 from cocotasks.split import SplitData
 from cocotasks.weights import DEFAULT_WEIGHTS, weights_named
@@ -88,19 +88,18 @@ class CropBatches(Dataset):
 
 
 class CropPairBatches(Dataset):
-    """Item k: the ranker's minibatch k of pairs (fixed shuffle), with the crops of its images."""
+    """Item k: the ranker's minibatch k of pairs (:class:`PairMinibatches`), with the crops of its images."""
 
     def __init__(self, data: SplitData, pairs: Pairs, pairs_per_step: int, crop_size: int, seed: int) -> None:
-        self.data, self.pairs, self.step, self.crop_size = data, pairs, pairs_per_step, crop_size
-        self.order = np.random.default_rng(seed).permutation(len(pairs))
+        self.data, self.crop_size = data, crop_size
+        self.minibatches = PairMinibatches(pairs, pairs_per_step, seed)
 
     def __len__(self) -> int:
-        return pair_steps(self.pairs, self.step)
+        return len(self.minibatches)
 
     def __getitem__(self, k: int) -> Batch:
-        batch = make_pair_batch(self.data, self.pairs.take(self.order[k * self.step:(k + 1) * self.step]))
-        images = np.unique(self.data.image_index[batch.rows.numpy()])
-        return add_crops(self.data, batch, images, self.crop_size)
+        batch = make_pair_batch(self.data, self.minibatches[k])
+        return add_crops(self.data, batch, batch.images, self.crop_size)
 
 
 def add_crops(data: SplitData, batch: Batch, images: np.ndarray, crop_size: int) -> Batch:

@@ -69,8 +69,10 @@ def preference_pairs(data: SplitData) -> Pairs:
 
 @dataclass
 class PairBatch(Batch):
-    """A :class:`Batch` of whole images plus pairs as positions in it (``first``, ``second``, ``column``)."""
+    """A :class:`Batch` of whole images plus pairs as positions in it (``first``, ``second``, ``column``);
+    ``images``: the split's rows of its images, in segment order."""
 
+    images: np.ndarray | None = None
     first: torch.Tensor | None = None
     second: torch.Tensor | None = None
     column: torch.Tensor | None = None
@@ -86,7 +88,7 @@ def make_pair_batch(data: SplitData, pairs: Pairs) -> PairBatch:
     images = np.unique(data.image_index[np.concatenate([pairs.first, pairs.second])])
     batch = make_batch(data, images)
     rows = batch.rows.numpy()
-    return PairBatch(**batch.__dict__, first=torch.from_numpy(np.searchsorted(rows, pairs.first)),
+    return PairBatch(**batch.__dict__, images=images, first=torch.from_numpy(np.searchsorted(rows, pairs.first)),
                      second=torch.from_numpy(np.searchsorted(rows, pairs.second)),
                      column=torch.from_numpy(pairs.column.astype(np.int64)), target=torch.from_numpy(pairs.target))
 
@@ -96,11 +98,25 @@ def pair_steps(pairs: Pairs, pairs_per_step: int) -> int:
     return -(-len(pairs) // pairs_per_step)
 
 
+class PairMinibatches:
+    """An epoch's minibatches of pairs, by number: all pairs shuffled with ``seed``, ``pairs_per_step`` at a time."""
+
+    def __init__(self, pairs: Pairs, pairs_per_step: int, seed: int) -> None:
+        self.pairs, self.step = pairs, pairs_per_step
+        self.order = np.random.default_rng(seed).permutation(len(pairs))
+
+    def __len__(self) -> int:
+        return pair_steps(self.pairs, self.step)
+
+    def __getitem__(self, k: int) -> Pairs:
+        return self.pairs.take(self.order[k * self.step:(k + 1) * self.step])
+
+
 def iter_pair_batches(data: SplitData, pairs: Pairs, pairs_per_step: int, seed: int) -> Iterator[PairBatch]:
-    """The epoch's minibatches: all pairs shuffled with ``seed``, ``pairs_per_step`` at a time."""
-    order = np.random.default_rng(seed).permutation(len(pairs))
-    for start in range(0, len(pairs), pairs_per_step):
-        yield make_pair_batch(data, pairs.take(order[start:start + pairs_per_step]))
+    """The epoch's minibatches (:class:`PairMinibatches`) as batches."""
+    minibatches = PairMinibatches(pairs, pairs_per_step, seed)
+    for k in range(len(minibatches)):
+        yield make_pair_batch(data, minibatches[k])
 
 
 Outputs = tuple[torch.Tensor, torch.Tensor | None]

@@ -66,3 +66,28 @@ def test_train_command_with_finetune_flag(image_world: Path, tmp_path: Path) -> 
                                       "--images", str(image_world / "images"), "--out", str(tmp_path / "p")])
     assert result.exit_code == 0, f"{result.output}{result.exception!r}"
     assert len(list((tmp_path / "p").glob("task_*_test.json"))) == 3
+
+
+def test_crop_pair_batches_are_the_rankers_minibatches_reading_each_image_once(
+        image_world: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import cocotasks.model.finetune as finetune
+    from cocotasks.model.ranker_pairs import iter_pair_batches, preference_pairs
+
+    train = load_split(image_world / "annotations", "train", images_dir=image_world / "images").select_tasks([1])
+    pairs = preference_pairs(train)
+    read = []
+    real = finetune.read_rgb
+    monkeypatch.setattr(finetune, "read_rgb", lambda path: read.append(path) or real(path))
+    dataset = finetune.CropPairBatches(train, pairs, 5, 32, seed=3)
+    plain = list(iter_pair_batches(train, pairs, 5, seed=3))
+    assert len(dataset) == len(plain) == -(-len(pairs) // 5) > 1
+    for k, expected in enumerate(plain):
+        del read[:]
+        batch = dataset[k]
+        for name in ("rows", "segments", "first", "second", "column", "target"):
+            assert torch.equal(getattr(batch, name), getattr(expected, name))
+        rows = batch.rows.numpy()
+        images = np.unique(train.image_index[np.concatenate([rows[batch.first], rows[batch.second]])])
+        assert batch.images.tolist() == images.tolist() == np.unique(train.image_index[rows]).tolist()
+        assert read == [str(train.image_paths[i]) for i in images]  # each of its images read once, in batch order
+        assert batch.crops.shape == (len(rows), 3, 32, 32)
