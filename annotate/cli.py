@@ -214,10 +214,10 @@ def users(db_url: str) -> None:
     "--workers",
     default=None,
     type=int,
-    help="gunicorn worker processes [default: 1 for SQLite, whose writes queue in one process; "
-    "one per two CPU cores otherwise (measured, see the README)].",
+    help="gunicorn worker processes [default: one per CPU core, at most 2 for SQLite, whose writes are "
+    "serialised (measured, see the README)].",
 )
-@click.option("--threads", default=None, type=int, help="Threads per worker [default: 8, measured, see the README].")
+@click.option("--threads", default=None, type=int, help="Threads per worker [default: 4, measured, see the README].")
 @click.option(
     "--instance",
     type=click.Path(path_type=Path),

@@ -167,7 +167,9 @@ def run(conn: Connection, statement: str, params: Params = ()) -> int:
 def lock_item(conn: Connection, item_id: int, skip_locked: bool) -> bool:
     """Lock the item's row on PostgreSQL (SQLite's write transaction is already exclusive).
 
-    With ``skip_locked``, a row another transaction holds is passed over: False.
+    With ``skip_locked``, a row another transaction holds is passed over: False. The lock is a statement
+    of its own: under READ COMMITTED the statements after it take a fresh snapshot, so they count what the
+    lock's previous holder committed (one ``SELECT ... FOR UPDATE`` with the counts would see them stale).
     """
     if not is_postgres(conn.engine):
         return True

@@ -13,8 +13,9 @@ from cocotasks.annotate.app import create_app
 from cocotasks.annotate.context import STORE_KEY
 from cocotasks.annotate.db import database_url
 
-# default gunicorn shapes, chosen from benchmarks/bench_annotate.py's sweep (1x4, 1x8, 2x4, 2x8; see the README)
-THREADS_PER_WORKER = 8  # 8 beat 4 and 16 on both databases
+# default gunicorn shapes, chosen from benchmarks/bench_annotate.py's sweep (1x4, 1x8, 2x2, 2x4, 2x8; see the README)
+THREADS_PER_WORKER = 4  # 2 and 4 led on both databases, 8 trailed; 4 leaves room for image downloads
+SQLITE_MAX_WORKERS = 2  # SQLite's writes are serialised: more processes would only queue on its file lock
 
 
 class AnnotationServer(BaseApplication):
@@ -36,12 +37,12 @@ class AnnotationServer(BaseApplication):
 def serve_shape(db_url: str, workers: int | None = None, threads: int | None = None) -> tuple[int, int]:
     """(workers, threads) to serve ``db_url`` with: those given, else the measured defaults for its database.
 
-    SQLite: one worker (a second one made its writes wait on the file lock: 0.17-0.22x of the floor against
-    0.31x); PostgreSQL: one worker per two CPU cores, the database's own processes using the others (on two
-    cores, one worker served as much as two or more).
+    One worker per CPU core, at most :data:`SQLITE_MAX_WORKERS` for SQLite: on two cores two workers served
+    1.4-1.6x the API requests of one on SQLite and 1.3-1.4x on PostgreSQL.
     """
+    cores = os.cpu_count() or 1
     sqlite = database_url(db_url).startswith("sqlite")
-    default_workers = 1 if sqlite else max(1, (os.cpu_count() or 2) // 2)
+    default_workers = min(cores, SQLITE_MAX_WORKERS) if sqlite else cores
     return workers or default_workers, threads or THREADS_PER_WORKER
 
 

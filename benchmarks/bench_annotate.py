@@ -17,7 +17,7 @@ the invariants are checked the same way. The server's CPU time per job (logins l
 the run's pace one core serves.
 
     python benchmarks/bench_annotate.py [--annotators 32] [--images 60] [--tasks 4] [--backends sqlite,postgres]
-                                        [--think-ms 0] [--time-limit 180] [--configs 1x4,1x8,2x8] [--servers 1]
+                                        [--think-ms 0] [--time-limit 180] [--configs 1x4,1x8,2x2,2x4,2x8] [--servers 1]
 
 ``--think-ms 0`` (the default) sends requests back to back: a saturation test whose latency is
 queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotator.
@@ -59,7 +59,7 @@ from tests.annotate.world import make_world  # noqa: E402
 
 PASSWORD = "benchmark password"
 TARGET_P95_MS = 50.0
-SWEEP = ((1, 4), (1, 8), (2, 4), (2, 8))  # gunicorn workers × threads tried by default
+SWEEP = ((1, 4), (1, 8), (2, 2), (2, 4), (2, 8))  # gunicorn workers × threads tried by default
 
 
 @functools.cache
