@@ -167,13 +167,15 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> list[Item
     """Items open to this user, the most loaded (done + leased, below K) first, then by id.
 
     Two index-friendly steps instead of one scan of every item: the few started items (some
-    votes or a lease) are ranked by load; untouched items, all at load 0, follow in id order.
+    votes or a lease) are ranked by load; untouched items, all at load 0, follow in id order. The open
+    started items are a range of ``ix_items_started`` (finished ones lie above it), so the cost does
+    not grow with the finished part of the campaign.
     """
     started = rows(
         conn,
         "SELECT i.id, i.task, i.image_id FROM items i "
         "LEFT JOIN (SELECT item_id, COUNT(*) AS n FROM leases GROUP BY item_id) l ON l.item_id = i.id "
-        "WHERE i.id IN (SELECT id FROM items WHERE done_count > 0 AND done_count < :k + extra "
+        "WHERE i.id IN (SELECT id FROM items WHERE done_count > 0 AND done_count - extra < :k "
         "UNION SELECT item_id FROM leases) "
         "AND i.done_count + COALESCE(l.n, 0) < :k + i.extra AND i.split <> 'gold' "
         "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "

@@ -90,6 +90,7 @@ ADDED_COLUMNS = (("users", "suspended", "INTEGER NOT NULL DEFAULT 0"), ("items",
 INDEXES = (
     "ix_objects_image_id ON objects (image_id)",
     "ix_items_done ON items (done_count, id)",
+    "ix_items_started ON items ((done_count - extra)) WHERE done_count > 0",  # open started items: key below K
     "ix_leases_item_id ON leases (item_id)",
     "ix_leases_user_id ON leases (user_id)",
     "ix_leases_expires_at ON leases (expires_at)",
@@ -100,6 +101,9 @@ INDEXES = (
     "ix_login_failures_address ON login_failures (address, at)",
     "ix_login_failures_at ON login_failures (at)",
 )
+# PostgreSQL 14+: statistics on the key of ix_items_started, without which the planner guesses a third of
+# the items for its range and scans them all instead
+PG_STATISTICS = "st_items_started ON (done_count - extra) FROM items"
 # columns of annotation ids, BIGINT since version 3 (COCO's crowd annotations have ids above 2³¹), widened
 # in place on PostgreSQL (SQLite's INTEGER holds 64 bits already)
 BIGINT_COLUMNS = (("objects", "id"), ("gold_answers", "ann_id"))
@@ -132,6 +136,9 @@ def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PE
         if is_postgres(engine) and version < 3:
             for table, column in BIGINT_COLUMNS:
                 conn.exec_driver_sql(f"ALTER TABLE {table} ALTER COLUMN {column} TYPE BIGINT")
+        if is_postgres(engine) and engine.dialect.server_version_info >= (14,):
+            conn.exec_driver_sql(f"CREATE STATISTICS IF NOT EXISTS {PG_STATISTICS}")
+            conn.exec_driver_sql("ANALYZE items")
         set_setting(conn, "schema_version", str(SCHEMA_VERSION))
         if fresh:
             set_setting(conn, "annotators_per_item", str(annotators_per_item))
