@@ -178,6 +178,7 @@ def test_a_version_1_campaign_is_upgraded_in_place(tmp_path, campaign_template):
     shutil.copy(campaign_template, path)
     with sqlite3.connect(path) as conn:  # back to the schema of version 1
         conn.execute("ALTER TABLE users DROP COLUMN suspended")
+        conn.execute("DROP INDEX ix_items_started")
         conn.execute("ALTER TABLE items DROP COLUMN extra")
         conn.execute("DROP TABLE gold_answers")
         conn.execute("DROP TABLE sessions")
@@ -188,7 +189,10 @@ def test_a_version_1_campaign_is_upgraded_in_place(tmp_path, campaign_template):
         Store.open(str(path))
     upgraded = Store.create(str(path))
     assert _votes_per_item(upgraded) == [0] * 12 and upgraded.authenticate("alice", PASSWORD) is not None
+    assert upgraded.audit().open_items == (12, 12)  # the stored count of version 4, counted on upgrade
     upgraded.close()
+    with sqlite3.connect(path) as conn:
+        assert conn.execute("SELECT 1 FROM sqlite_master WHERE name = 'ix_items_started'").fetchone() == (1,)
 
 
 def test_admin_page_shows_quality_and_suspension_ends_the_session(browser, store):
