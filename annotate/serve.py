@@ -14,7 +14,7 @@ from cocotasks.annotate.context import STORE_KEY
 from cocotasks.annotate.db import database_url
 
 # default gunicorn shapes, chosen from benchmarks/bench_annotate.py's sweep (1x4, 1x8, 2x2, 2x4, 2x8; see the README)
-THREADS_PER_WORKER = 4  # 2 and 4 led on both databases, 8 trailed; 4 leaves room for image downloads
+THREADS_PER_WORKER = 4  # 2 and 4 led back to back (8 trailed); at a human pace 4 kept PostgreSQL's p95 lower
 SQLITE_MAX_WORKERS = 2  # SQLite's writes are serialised: more processes would only queue on its file lock
 
 
@@ -38,7 +38,7 @@ def serve_shape(db_url: str, workers: int | None = None, threads: int | None = N
     """(workers, threads) to serve ``db_url`` with: those given, else the measured defaults for its database.
 
     One worker per CPU core, at most :data:`SQLITE_MAX_WORKERS` for SQLite: on two cores two workers served
-    1.4-1.6x the API requests of one on SQLite and 1.3-1.4x on PostgreSQL.
+    1.5-2.0x the API requests of one (1x8) on SQLite and 1.3-1.4x on PostgreSQL.
     """
     cores = os.cpu_count() or 1
     sqlite = database_url(db_url).startswith("sqlite")
