@@ -19,6 +19,7 @@ from cocotasks.annotate.db import MAX_ID
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_SECONDS
 from cocotasks.annotate.store import Store
+from cocotasks.annotate.verified import SessionInterface
 from cocotasks.errors import CocoTasksError
 
 SECRET_ENV = "COCOTASKS_SECRET_KEY"
@@ -61,6 +62,7 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     instance = Path(config.pop("INSTANCE_PATH", None) or os.environ.get(INSTANCE_ENV) or "instance").resolve()
     app = Flask(__name__, instance_path=str(instance), instance_relative_config=True)
     app.json = OrjsonProvider(app)
+    app.session_interface = SessionInterface()
     app.config.from_mapping(
         DATABASE_URL=None,
         LEASE_SECONDS=DEFAULT_LEASE_SECONDS,
@@ -115,11 +117,16 @@ def _count(value: object, name: str) -> int:
     return count
 
 
+SECURITY_HEADERS = (
+    ("X-Content-Type-Options", "nosniff"),
+    ("X-Frame-Options", "DENY"),
+    ("Referrer-Policy", "same-origin"),
+    ("Content-Security-Policy", "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'"),
+)
+
+
 def _security_headers(response):
-    response.headers.setdefault("X-Content-Type-Options", "nosniff")
-    response.headers.setdefault("X-Frame-Options", "DENY")
-    response.headers.setdefault("Referrer-Policy", "same-origin")
-    response.headers.setdefault(
-        "Content-Security-Policy", "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'"
-    )
+    """Every answer gets :data:`SECURITY_HEADERS`, unless its view set one itself (one pass over its headers)."""
+    present = {name.lower() for name, _ in response.headers}
+    response.headers.extend([(name, value) for name, value in SECURITY_HEADERS if name.lower() not in present])
     return response

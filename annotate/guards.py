@@ -35,6 +35,7 @@ from sqlalchemy.exc import InternalError, OperationalError
 from werkzeug.exceptions import HTTPException, InternalServerError
 
 from cocotasks.annotate.context import current_user
+from cocotasks.annotate.verified import protect
 
 PUBLIC_ENDPOINTS = {"auth.login", "static"}
 SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
@@ -103,7 +104,7 @@ def _guard():
         flash("Your session has ended: log in again.")
         return redirect(url_for("auth.login"))
     if request.method not in SAFE_METHODS:
-        csrf.protect()
+        protect(csrf, current_app)
     return None
 
 
