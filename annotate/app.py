@@ -8,14 +8,14 @@ from pathlib import Path
 from typing import Any
 
 import orjson
-from flask import Flask
+from flask import Flask, g
 from flask.json.provider import JSONProvider
 from werkzeug.middleware.proxy_fix import ProxyFix
 from werkzeug.routing import IntegerConverter
 
 from cocotasks.annotate import admin, auth, guards, views
-from cocotasks.annotate.context import STORE_KEY
-from cocotasks.annotate.db import MAX_ID
+from cocotasks.annotate.context import STORE_KEY, get_db
+from cocotasks.annotate.db import MAX_ID, hold, release
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_SECONDS
 from cocotasks.annotate.store import Store
@@ -98,6 +98,8 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     proxies = _count(app.config["TRUSTED_PROXIES"], "TRUSTED_PROXIES")
     if proxies:
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies, x_host=proxies, x_port=proxies)
+    app.before_request(_hold_connection)  # before the guard's session lookup, its first use
+    app.teardown_request(_release_connection)
     guards.install(app)
     app.url_map.converters["int"] = IdConverter
     app.register_blueprint(auth.bp)
@@ -105,6 +107,17 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     app.register_blueprint(admin.bp)
     app.after_request(_security_headers)
     return app
+
+
+def _hold_connection() -> None:
+    """The request's transactions (session lookup, then its own) share one pooled connection."""
+    g.held_connection = hold(get_db().engine)
+
+
+def _release_connection(_error: BaseException | None) -> None:
+    token = g.pop("held_connection", None)
+    if token is not None:
+        release(token)
 
 
 def _count(value: object, name: str) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import functools
 import re
 import threading
@@ -78,6 +79,53 @@ def is_postgres(engine: Engine) -> bool:
 _sqlite_write_locks: dict[str, threading.Lock] = {}
 
 
+class Held:
+    """One pooled connection that every transaction of a unit of work (an HTTP request) uses in turn,
+    checked out at the first and back to the pool at :func:`release`: a checkout per request, not per
+    transaction (on PostgreSQL each checkout also pings the server)."""
+
+    def __init__(self, engine: Engine) -> None:
+        self.engine = engine
+        self.conn: Connection | None = None
+
+
+_held: contextvars.ContextVar[Held | None] = contextvars.ContextVar("cocotasks_held_connection", default=None)
+
+
+def hold(engine: Engine) -> contextvars.Token:
+    """From now on (in this thread or task) transactions on ``engine`` share one connection; see :func:`release`."""
+    return _held.set(Held(engine))
+
+
+def release(token: contextvars.Token) -> None:
+    """End what :func:`hold` began: the shared connection (if one was taken) goes back to the pool."""
+    held = _held.get()
+    _held.reset(token)
+    if held is not None and held.conn is not None:
+        held.conn.close()
+
+
+@contextlib.contextmanager
+def _connection(engine: Engine) -> Iterator[Connection]:
+    """The held connection when there is one for ``engine`` and no transaction is open on it, else a new one."""
+    held = _held.get()
+    if held is None or held.engine is not engine:
+        with engine.connect() as conn:
+            yield conn
+        return
+    if held.conn is None or held.conn.invalidated or held.conn.closed:
+        held.conn = engine.connect()
+    if held.conn.in_transaction():  # a transaction inside another: its own connection, as without holding
+        with engine.connect() as conn:
+            yield conn
+        return
+    try:
+        yield held.conn
+    finally:
+        if held.conn.in_transaction():  # one that ``execute`` began by itself ends as closing would end it
+            held.conn.rollback()
+
+
 @contextlib.contextmanager
 def write_tx(engine: Engine) -> Iterator[Connection]:
     """A write transaction: ``BEGIN IMMEDIATE`` on SQLite, an ordinary one (plus row locks) on PostgreSQL.
@@ -91,16 +139,19 @@ def write_tx(engine: Engine) -> Iterator[Connection]:
     with contextlib.ExitStack() as stack:
         if lock is not None:
             stack.enter_context(lock)
-        conn = stack.enter_context(engine.connect())
+        conn = stack.enter_context(_connection(engine))
         conn.execution_options(write=True)
-        with conn.begin():
-            yield conn
+        try:
+            with conn.begin():
+                yield conn
+        finally:
+            conn.execution_options(write=False)  # a held connection's next transaction may be a read
 
 
 @contextlib.contextmanager
 def read_tx(engine: Engine) -> Iterator[Connection]:
     """A read-only transaction (a consistent snapshot on both databases)."""
-    with engine.connect() as conn, conn.begin():
+    with _connection(engine) as conn, conn.begin():
         yield conn
 
 
@@ -110,10 +161,16 @@ def read_one(engine: Engine) -> Iterator[Connection]:
     sparing BEGIN and COMMIT: autocommit on PostgreSQL (their round trips); on SQLite a statement run with
     :func:`first` or :func:`rows` autocommits (``conn.execute`` would open a read transaction).
     """
-    with engine.connect() as conn:
-        if is_postgres(engine):
-            conn.execution_options(isolation_level="AUTOCOMMIT")
-        yield conn
+    with _connection(engine) as conn:
+        if not is_postgres(engine):
+            yield conn
+            return
+        driver = conn.connection.driver_connection
+        driver.autocommit = True  # psycopg's own switch: back off before the connection's next transaction
+        try:
+            yield conn
+        finally:
+            driver.autocommit = False
 
 
 Params = Mapping[str, Any] | tuple  # a statement's bind values by name (``()``: none)
