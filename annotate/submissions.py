@@ -184,15 +184,6 @@ class Submissions:
             ]
 
 
-def selectable_objects(conn: Connection, image_id: int) -> list[int]:
-    """The ids of the image's objects an annotator may choose (every one but crowd regions), in id order."""
-    return list(
-        conn.execute(
-            sql("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0 ORDER BY id"), {"i": image_id}
-        ).scalars()
-    )
-
-
 def _check_objects(chosen: list[int], selectable: set[int], image_id: int) -> None:
     foreign = [a for a in chosen if a not in selectable]
     if foreign:

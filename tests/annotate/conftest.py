@@ -14,10 +14,9 @@ import pytest
 from werkzeug.serving import make_server
 
 from cocotasks.annotate.app import create_app
-from cocotasks.annotate.db import read_tx
+from cocotasks.annotate.db import read_tx, rows
 from cocotasks.annotate.queue import Item
 from cocotasks.annotate.store import Store
-from cocotasks.annotate.submissions import selectable_objects
 from tests.annotate.pg import fresh_database, postgres_available, postgres_server
 from tests.annotate.world import make_world
 
@@ -40,7 +39,9 @@ def import_world(store: Store, world: Path) -> None:
 def selectable(store: Store, item: Item) -> list[int]:
     """The ids of the objects an annotator may choose on ``item``'s image."""
     with read_tx(store.engine) as conn:
-        return selectable_objects(conn, item.image_id)
+        query = "SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0 ORDER BY id"
+        found = rows(conn, query, {"i": item.image_id})
+    return [ann_id for (ann_id,) in found]
 
 
 @pytest.fixture(scope="session")
