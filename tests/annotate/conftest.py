@@ -137,6 +137,13 @@ def serve_in_thread(app) -> Iterator[str]:
 
 
 @pytest.fixture
+def live_server(app) -> Iterator[str]:
+    """The fixture campaign's app served on a free loopback port (see :func:`serve_in_thread`); its base URL."""
+    with serve_in_thread(app) as url:
+        yield url
+
+
+@pytest.fixture
 def artefacts(tmp_path) -> Path:
     """Where screenshots go: ``$COCOTASKS_ARTIFACTS`` or the test's temporary folder."""
     folder = Path(os.environ.get("COCOTASKS_ARTIFACTS") or tmp_path / "artifacts")

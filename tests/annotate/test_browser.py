@@ -7,20 +7,13 @@ import re
 import pytest
 from sqlalchemy import text
 
-from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, PASSWORD, serve_in_thread
+from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, PASSWORD
 from tests.annotate.page.actions import leased, submissions
 
 pytestmark = [
     pytest.mark.browser,
     pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is not installed (apt-get install chromium)"),
 ]
-
-
-@pytest.fixture
-def live_server(app):
-    """The app served on a free loopback port in a background thread."""
-    with serve_in_thread(app) as url:
-        yield url
 
 
 def _objects(store, image_id: int) -> list[tuple[int, int]]:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from cocotasks.annotate.store import Store
-from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, PASSWORD, serve_in_thread
+from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, PASSWORD
 
 VIEWPORTS = {"1280x720": {"width": 1280, "height": 720}, "400x800": {"width": 400, "height": 800}}
 KITE_IMAGE = 149  # COCO128's kite field: 12 people, 6 kites and 4 cars, most of them a few pixels tall
@@ -43,13 +43,6 @@ def page(chromium, viewport):
     tab = context.new_page()
     yield tab
     context.close()
-
-
-@pytest.fixture
-def live_server(app):
-    """The fixture campaign's app served on a free loopback port."""
-    with serve_in_thread(app) as url:
-        yield url
 
 
 @pytest.fixture(scope="session")
