@@ -24,9 +24,13 @@ bp = Blueprint("admin", __name__, url_prefix="/admin")
 @admin_required
 def overview():
     """Progress per task and annotator, the pairwise agreement per task, and the annotators' quality."""
-    store = get_db()
+    return _overview_page(get_db())
+
+
+def _overview_page(store, error: str | None = None) -> str:
+    """The admin page: progress, agreement and quality, with ``error`` (a refused export) above them."""
     return render_template("admin.html", report=campaign_report(store), min_votes=DEFAULT_MIN_VOTES,
-                           quality=quality_rows(store), flag_rule=FLAG_RULE)
+                           quality=quality_rows(store), flag_rule=FLAG_RULE, error=error)
 
 
 def quality_rows(store) -> list[dict]:
@@ -48,9 +52,7 @@ def export():
     if not 1 <= min_votes <= k or aggregate not in AGGREGATIONS:
         error = (f"Min votes must be a whole number between 1 and {k} (the annotators per item), and the "
                  f"aggregation one of {', '.join(AGGREGATIONS)}.")
-        return render_template(
-            "admin.html", report=campaign_report(store), min_votes=DEFAULT_MIN_VOTES, error=error
-        ), 400
+        return _overview_page(store, error), 400
     with tempfile.TemporaryDirectory(prefix="cocotasks-export-") as tmp:
         summary = export_campaign(store, tmp, min_votes=min_votes, aggregate=aggregate)
         buffer = io.BytesIO()

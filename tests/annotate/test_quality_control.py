@@ -211,6 +211,20 @@ def test_admin_page_shows_quality_and_suspension_ends_the_session(browser, store
     assert bob.post_json("/api/next").status_code == 200
 
 
+def test_a_refused_export_shows_the_whole_admin_page_with_its_error(browser):
+    alice = browser("alice")
+    job = alice.next_job()
+    ids = [o["id"] for o in job["objects"] if not o["crowd"]]
+    response = alice.post_json("/api/submit", {"task": job["task"]["number"], "image_id": job["image"]["id"],
+                                               "selected": ids[:1], "none": False})
+    assert response.status_code == 200, response.get_data(as_text=True)
+    admin = browser("root")
+    refused = admin.client.post("/admin/export", data={"csrf_token": admin.token, "min_votes": "0"})
+    page = refused.get_data(as_text=True)
+    assert refused.status_code == 400 and "Min votes must be a whole number between 1 and" in page
+    assert "Annotator quality" in page and "<td>alice</td><td>1</td>" in page and "Flagged: Dawid–Skene" in page
+
+
 @pytest.mark.postgres
 def test_suspension_adaptive_and_gold_on_postgres(pg_url, world, tmp_path):
     store = Store.create(pg_url, annotators_per_item=3)
