@@ -10,6 +10,7 @@ import click
 
 from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.accounts import ROLES
+from cocotasks.annotate.gold import DEFAULT_GOLD_RATE
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.redundancy import set_redundancy
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
@@ -167,7 +168,7 @@ unsuspend = _suspension_command(
               help="Folder of released-format task files task_{t}_{split}.json: the known answers.")
 @click.option("--images", "images_dir", default=None, type=click.Path(path_type=Path),
               help="Folder of the image files, for gold images not yet in the campaign.")
-@click.option("--rate", default=0.05, show_default=True, type=float,
+@click.option("--rate", default=DEFAULT_GOLD_RATE, show_default=True, type=float,
               help="Share of each annotator's jobs that are gold items.")
 def import_gold(db_url: str, annotations_dir: Path, images_dir: Path | None, rate: float) -> None:
     """Import gold items: served like any job at --rate, scored in `quality`, never exported."""
