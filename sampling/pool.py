@@ -9,7 +9,6 @@ import os
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from operator import attrgetter
 from pathlib import Path
 
 import msgspec
@@ -19,6 +18,7 @@ from tqdm import tqdm
 from cocotasks.categories import category_by_id
 from cocotasks.errors import input_error
 from cocotasks.io.jsonio import load_json
+from cocotasks.io.typed_json import int_column, typed_scan
 
 
 class _Image(msgspec.Struct, gc=False):
@@ -134,7 +134,7 @@ def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
         with _mapped(path) as raw:  # the page cache itself: no copy of the file
             digest = hasher.submit(_sha256, raw)  # hashlib lets go of the GIL: hashing overlaps the scan
             bar.update()
-            columns = _scan(raw)
+            columns = typed_scan(_DECODER, raw, _scan)  # None: the file does not fit, or an id is beyond int64
             sha256 = digest.result()
         bar.update()
         if columns is None:
@@ -145,24 +145,15 @@ def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
     return pool
 
 
-def _scan(raw: mmap.mmap) -> tuple[object, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """Categories and the id columns of :func:`_pool_from_columns` from a typed scan; None when the
-    file does not fit :class:`_Instances` or an id does not fit in 64 bits."""
-    try:
-        doc = _DECODER.decode(raw)
-        return (
-            doc.categories,
-            _attribute_column(doc.images, "id"),
-            _attribute_column(doc.annotations, "image_id"),
-            _attribute_column(doc.annotations, "category_id"),
-            _attribute_column(doc.annotations, "iscrowd"),
-        )
-    except (msgspec.DecodeError, msgspec.ValidationError, OverflowError):
-        return None
-
-
-def _attribute_column(rows: list, name: str) -> np.ndarray:
-    return np.fromiter(map(attrgetter(name), rows), dtype=np.int64, count=len(rows))
+def _scan(doc: _Instances) -> tuple[object, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Categories and the id columns of :func:`_pool_from_columns` from the typed scan."""
+    return (
+        doc.categories,
+        int_column(doc.images, "id"),
+        int_column(doc.annotations, "image_id"),
+        int_column(doc.annotations, "category_id"),
+        int_column(doc.annotations, "iscrowd"),
+    )
 
 
 def pool_from_instances(data: object, path: str | Path, sha256: str = "") -> ImagePool:

@@ -12,7 +12,8 @@ import msgspec
 import numpy as np
 
 from cocotasks.errors import input_error
-from cocotasks.io.jsonio import gc_paused, parse_json, read_json_bytes
+from cocotasks.io.jsonio import parse_json, read_json_bytes
+from cocotasks.io.typed_json import int_column, typed_scan
 from cocotasks.validate import columns_pass, validate_task_data
 
 
@@ -68,7 +69,7 @@ def read_task_columns(path: str | Path) -> TaskColumns:
     ``true``s), converted as it is.
     """
     data = read_json_bytes(path)
-    columns = _typed_columns(data)
+    columns = typed_scan(_DECODER, data, _typed_columns)
     if columns is not None:
         return columns
     doc = parse_json(data, path)
@@ -76,19 +77,13 @@ def read_task_columns(path: str | Path) -> TaskColumns:
     return task_columns(doc, path)
 
 
-def _typed_columns(data: bytes) -> TaskColumns | None:
-    """The columns when msgspec accepts the bytes as a task file and every bulk check passes, else None."""
-    try:
-        with gc_paused():
-            doc = _DECODER.decode(data)
-    except msgspec.DecodeError:  # malformed JSON or a type error (msgspec.ValidationError)
-        return None
+def _typed_columns(doc: _TaskFile) -> TaskColumns | None:
+    """The columns of a file msgspec has decoded as a task file when every bulk check passes, else None."""
     images, anns = doc.images, doc.annotations
-    image_ids = np.fromiter(map(attrgetter("id"), images), np.int64, len(images))
+    image_ids = int_column(images, "id")
     sizes = np.fromiter(chain.from_iterable(map(attrgetter("width", "height"), images)), np.float64,
                         2 * len(images)).reshape(-1, 2)
-    ann_id, image_id, coco, label = (np.fromiter(map(attrgetter(field), anns), np.int64, len(anns))
-                                     for field in _ANNOTATION_FIELDS)
+    ann_id, image_id, coco, label = (int_column(anns, field) for field in _ANNOTATION_FIELDS)
     boxes = np.fromiter(chain.from_iterable(map(attrgetter("bbox"), anns)), np.float64, 4 * len(anns))
     if not columns_pass(image_ids, sizes, ann_id, image_id, boxes.reshape(-1, 4)):
         return None

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from itertools import chain
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 import msgspec
 import numpy as np
@@ -15,8 +15,10 @@ import pandas as pd
 from cocotasks.atomic import write_json_atomic
 from cocotasks.errors import input_error
 from cocotasks.io.jsonio import gc_paused, parse_json, read_json_bytes
+from cocotasks.io.typed_json import typed_scan
 
 Votes = dict[int, dict[int, dict[str, dict[int, int]]]]
+T = TypeVar("T")
 VOTE_COLUMNS = ["task", "image_id", "annotator", "ann_id", "vote"]
 _TYPED_VOTES = msgspec.json.Decoder(dict[int, dict[int, dict[str, dict[int, Literal[0, 1]]]]])
 
@@ -112,28 +114,18 @@ def read_vote_columns(path: str | Path) -> VoteColumns:
     accepts what :func:`parse_votes` accepts and names the first bad entry.
     """
     data = read_json_bytes(path)
-    typed = _decode_typed(data)
-    if typed is not None:
-        try:
-            return _typed_columns(typed)
-        except OverflowError:  # an id beyond int64: the per-item way decides
-            pass
-    return vote_columns(parse_json(data, path), path)
+    columns = _decode_typed(data, _typed_columns)  # None also for an id beyond int64: the per-item way decides
+    return columns if columns is not None else vote_columns(parse_json(data, path), path)
 
 
-def _decode_typed(data: bytes) -> Votes | None:
-    """The votes with int keys and 0/1 values when msgspec accepts the bytes as such, else None.
+def _decode_typed(data: bytes, build: Callable[[Votes], T] = lambda votes: votes) -> T | None:
+    """``build`` of the votes with int keys and 0/1 values when msgspec accepts the bytes as such, else
+    None (see :func:`~cocotasks.io.typed_json.typed_scan`).
 
     A key ``"-0"`` next to ``"0"`` would be one key here but two for :func:`parse_votes` (which then
     reports the vote twice), so any ``"-0`` sends the file the per-item way.
     """
-    if b'"-0' in data:
-        return None
-    try:
-        with gc_paused():
-            return _TYPED_VOTES.decode(data)
-    except msgspec.DecodeError:  # malformed JSON or a type error (msgspec.ValidationError)
-        return None
+    return None if b'"-0' in data else typed_scan(_TYPED_VOTES, data, build)
 
 
 def _typed_columns(votes: Votes) -> VoteColumns:

@@ -89,3 +89,13 @@ def test_non_integer_id_that_the_checks_let_through(tmp_path):
     path.write_bytes(orjson.dumps(data))
     with pytest.raises(CocoTasksError, match=r"t\.json: annotations: ids and COCO_category_id must be integers"):
         read_task_columns(path)
+
+
+def test_id_beyond_int64_is_a_one_line_error(tmp_path):
+    """msgspec decodes 2**63 as an int; the typed scan then leaves the file to the per-item way."""
+    data = _good()
+    data["annotations"][0]["id"] = 2**63
+    path = tmp_path / "t.json"
+    path.write_bytes(orjson.dumps(data))
+    with pytest.raises(CocoTasksError, match=r"t\.json: annotations: ids and COCO_category_id must be integers"):
+        read_task_columns(path)
