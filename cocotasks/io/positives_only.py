@@ -25,6 +25,8 @@ POSITIVES_CATEGORY_NAMES = (
     "get lemon out of tea with ", "dig hole with ", "open bottle of beer with ", "open parcel with ",
     "serve wine with ", "pour sugar with ", "smear butter with ", "extinguish fire with ", "pound carpet with ",
 )
+# the fields a variant object must hold on reading, and those a converted object copies from the released one
+POSITIVES_ANNOTATION_FIELDS = ("image_id", "bbox", "segmentation", "COCO_category_id", "category_id")
 POSITIVES_ANNOTATION_KEYS = ("segmentation", "area", "iscrowd", "image_id", "bbox", "COCO_category_id")
 PREFERRED_COLUMNS = ["task", "split", "image_id", "ann_id", "coco_category_id"]
 
@@ -37,9 +39,6 @@ def find_positives_only_files(directory: str | Path, split: str | None = None) -
         if m and (split is None or m.group(1) == split):
             found[(int(m.group(2)), m.group(1))] = p
     return dict(sorted(found.items()))
-
-
-POSITIVES_ANNOTATION_FIELDS = ("image_id", "bbox", "segmentation", "COCO_category_id", "category_id")
 
 
 def read_positives_only(path: str | Path, task: int) -> dict:
