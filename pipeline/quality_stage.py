@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from cocotasks.demo.quality_trial import TrialRow, TrialSettings, majority_curve, run_trial, trial_items
+from cocotasks.figure_files import write_figure
 from cocotasks.text_tables import markdown_table
 
 TRIAL = TrialSettings(careful=10, unreliable=4, agreement_target=0.65)  # 2 unreliable in 7, adaptive 5→9
@@ -30,12 +32,8 @@ def trial_rows(world: Path, settings: TrialSettings = TRIAL) -> tuple[list[Trial
 
 def accuracy_plot(rows: list[TrialRow], curve: list[TrialRow], path: Path) -> Path:
     """Accuracy against votes per item: the majority of n as a line, each method as a labelled point."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    fig = Figure(figsize=(7.5, 4.5), layout="tight")
+    ax = fig.subplots()
     ax.plot([r.votes_per_item for r in curve], [r.accuracy for r in curve], "o-", color="0.6", label="majority of n")
     for n, row in enumerate(rows):
         ax.plot(row.votes_per_item, row.accuracy, "s", color=f"C{n}", label=row.method)
@@ -43,8 +41,4 @@ def accuracy_plot(rows: list[TrialRow], curve: list[TrialRow], path: Path) -> Pa
     ax.set_ylabel("accuracy against the hidden truth")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return write_figure(fig, path.with_suffix(""), (path.suffix[1:],), dpi=120)[0]

@@ -28,3 +28,14 @@ def test_trial_rows_on_the_small_world(small_world) -> None:
     assert suspended.accuracy > rows["majority of 5"].accuracy
     curve = majority_curve(items, settings, [3, 5])
     assert curve[1].accuracy == rows["majority of 5"].accuracy and curve[0].votes_per_item == 3.0
+
+
+def test_accuracy_plot_is_written_atomically_as_the_named_png(tmp_path) -> None:
+    from cocotasks.demo.quality_trial import TrialRow
+    from cocotasks.pipeline.quality_stage import accuracy_plot
+
+    curve = [TrialRow("majority of 3", 0.8, 3.0), TrialRow("majority of 5", 0.9, 5.0)]
+    path = tmp_path / "quality" / "accuracy_vs_votes.png"
+    assert accuracy_plot([TrialRow("adaptive", 0.92, 4.5)], curve, path) == path
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert [p.name for p in path.parent.iterdir()] == ["accuracy_vs_votes.png"]  # no temporary file left
