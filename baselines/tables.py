@@ -63,18 +63,19 @@ def summarise(runs: list[dict]) -> pd.DataFrame:
     for (row, setting), group in pd.DataFrame(runs).groupby(["row", "setting"], sort=False):
         maps = group["map50"].astype(float).to_numpy()
         masks = np.array([np.nan if v is None else v for v in group.get("mask_map50", [None] * len(group))], float)
-        records.append({"row": row, "label": ROWS[row].label, "setting": setting, "mean": maps.mean(),
-                        "std": maps.std(ddof=1) if len(maps) > 1 else np.nan, "seeds": len(maps),
-                        "paper": ROWS[row].paper.get(setting, np.nan), **_spread("mask", masks)})
+        (mean, std), (mask_mean, mask_std) = _spread(maps), _spread(masks)
+        records.append({"row": row, "label": ROWS[row].label, "setting": setting, "mean": mean, "std": std,
+                        "seeds": len(maps), "paper": ROWS[row].paper.get(setting, np.nan), "mask_mean": mask_mean,
+                        "mask_std": mask_std})
     return pd.DataFrame(records, columns=["row", "label", "setting", "mean", "std", "seeds", "paper",
                                           "mask_mean", "mask_std"])
 
 
-def _spread(name: str, values: np.ndarray) -> dict[str, float]:
-    """Mean and sample std of ``values`` over seeds; NaN where a seed has none (no masks)."""
+def _spread(values: np.ndarray) -> tuple[float, float]:
+    """Mean and sample std of ``values`` over seeds; NaN where a seed has none (no masks, no mAP)."""
     if not len(values) or np.isnan(values).any():
-        return {f"{name}_mean": np.nan, f"{name}_std": np.nan}
-    return {f"{name}_mean": values.mean(), f"{name}_std": values.std(ddof=1) if len(values) > 1 else np.nan}
+        return np.nan, np.nan
+    return float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else np.nan
 
 
 def mask_table(summary: pd.DataFrame) -> pd.DataFrame:
