@@ -19,10 +19,9 @@ import pandas as pd
 from cocotasks.atomic import atomic_path
 from cocotasks.errors import input_error
 from cocotasks.io.feature_file import FeatureTag
-from cocotasks.model.features import Work, create_file, fill, open_existing, prepare
+from cocotasks.model.features import ID_COLUMNS, Work, create_file, fill, open_existing, prepare
 
 MERGE_ROWS = 16_384  # vectors copied per read, to bound memory on large files
-GROUPS = {"objects": "ann_id", "detections": "det_id"}
 
 
 def part_path(out: Path, rank: int, world_size: int) -> Path:
@@ -49,11 +48,10 @@ def _copy_part(handle: h5py.File, part: Path, tag: FeatureTag, work: Work) -> np
             raise input_error(part, "attrs", f"was made with other settings than {tag.describe()}; remove the parts")
         if not source["progress/done"][...].all():
             raise input_error(part, "progress/done", "incomplete part; rerun the same job to finish it")
-        for group, key in GROUPS.items():
-            frame = work.objects if group == "objects" else work.detections
-            if frame is None or group not in source:
+        for group, frame in work.groups().items():
+            if group not in source:
                 continue
-            rows = pd.Index(frame[key]).get_indexer(source[f"{group}/ids"][...])
+            rows = pd.Index(frame[ID_COLUMNS[group]]).get_indexer(source[f"{group}/ids"][...])
             if (rows < 0).any() or (np.diff(rows) <= 0).any():
                 raise input_error(part, f"{group}/ids", "ids differ from this job's; remove the part files")
             for start in range(0, len(rows), MERGE_ROWS):

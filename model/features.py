@@ -25,6 +25,8 @@ from cocotasks.model.backbones import Backbone, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.split import resolve_image_paths, select_detections
 
+ID_COLUMNS = {"objects": "ann_id", "detections": "det_id"}  # a feature file's groups and their frames' id column
+
 
 @dataclass
 class Work:
@@ -34,6 +36,10 @@ class Work:
     paths: tuple[Path, ...]
     objects: pd.DataFrame
     detections: pd.DataFrame | None
+
+    def groups(self) -> dict[str, pd.DataFrame]:
+        """The feature file's groups, ``objects`` and (when there are detections) ``detections``, with their rows."""
+        return {"objects": self.objects} | ({} if self.detections is None else {"detections": self.detections})
 
 
 def collect_work(annotations_dir: str | Path, images_dir: str | Path, detections: str | Path | None) -> Work:
@@ -90,12 +96,9 @@ def _as_is(item: dict) -> dict:
 def create_file(out: Path, tag: FeatureTag, work: Work) -> None:
     with h5py.File(out, "w") as handle:
         handle.attrs.update(tag.to_attrs())
-        groups = {"objects": work.objects}
-        if work.detections is not None:
-            groups["detections"] = work.detections
-        for name, frame in groups.items():
+        for name, frame in work.groups().items():
             group = handle.create_group(name)
-            group["ids"] = frame["ann_id" if name == "objects" else "det_id"].to_numpy(np.int64)
+            group["ids"] = frame[ID_COLUMNS[name]].to_numpy(np.int64)
             group["image_ids"] = frame["image_id"].to_numpy(np.int64)
             if name == "detections":
                 group["boxes"] = frame[["x", "y", "w", "h"]].to_numpy(np.float64)
