@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cocotasks.atomic import write_json_atomic
 from cocotasks.model.threads import configure_threads
 
 SEEDS = (0, 1, 2)
@@ -101,16 +102,18 @@ def main() -> None:
     parser.add_argument("--reference", type=Path, help="benchmark folder with the toolkit's figures")
     args = parser.parse_args()
     configure_threads(None)
+    from cocotasks.io.feature_file import FeatureCache
     from cocotasks.io.objects import read_split
     from cocotasks.split import load_split
 
     annotations, detections = args.dataset / "annotations", args.dataset / "detections_test.json"
     ground_truth = read_split(annotations, "test")
+    features = FeatureCache(args.features)  # read once for every split and variant
 
     def splits(crowd: bool = True) -> tuple:
-        train = load_split(annotations, "train", features=args.features, crowd=crowd)
-        return train, {"gt": load_split(annotations, "test", features=args.features, crowd=crowd),
-                       "detections": load_split(annotations, "test", features=args.features, detections=detections)}
+        train = load_split(annotations, "train", features=features, crowd=crowd)
+        return train, {"gt": load_split(annotations, "test", features=features, crowd=crowd),
+                       "detections": load_split(annotations, "test", features=features, detections=detections)}
 
     train, tests = splits()
     toolkit = functools.cache(lambda row: from_benchmark(args.reference, row) if args.reference
@@ -137,8 +140,7 @@ def main() -> None:
                          f"{theirs['map50'][s][0]:.3f} ± {theirs['map50'][s][1]:.3f}" for s in ours["map50"])
         print(f"{name} ({row}, seeds {SEEDS}): {line}; fit {ours['fit_seconds']:.1f} s -> "
               f"{theirs['fit_seconds']:.1f} s ({theirs['fit_seconds'] / ours['fit_seconds']:.2f}x)", flush=True)
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "protocol.json").write_text(json.dumps(report, indent=1))
+        write_json_atomic(args.out / "protocol.json", report, indent=True)
 
 
 if __name__ == "__main__":
