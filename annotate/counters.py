@@ -12,7 +12,16 @@ from sqlalchemy import Connection
 from cocotasks.annotate.db import run, scalar
 
 OPEN_ITEMS = "open_items"
-OPEN_ITEM_FILTER = "done_count < :k + extra AND split <> 'gold'"  # an open campaign item, K bound as :k
+
+
+def open_item_filter(table: str = "") -> str:
+    """The condition that a campaign item is open, K bound as ``:k``, on the columns of ``table`` (an alias
+    or name; none: unqualified), in the form ``ix_items_started`` is keyed on (``done_count - extra``)."""
+    column = f"{table}." if table else ""
+    return f"{column}done_count - {column}extra < :k AND {column}split <> 'gold'"
+
+
+OPEN_ITEM_FILTER = open_item_filter()
 
 
 def add_open_items(conn: Connection, delta: int) -> None:

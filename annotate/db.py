@@ -5,14 +5,22 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import functools
+import math
+import os
 import re
 import threading
-from collections.abc import Iterator, Mapping
+import time
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from sqlalchemy import Connection, Engine, TextClause, create_engine, event, text
-from sqlalchemy.exc import ArgumentError, DBAPIError
+from sqlalchemy.exc import ArgumentError, DBAPIError, DisconnectionError
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: only the threads of a process queue (see _SqliteWriters)
+    fcntl = None
 
 from cocotasks.errors import CocoTasksError
 
@@ -49,10 +57,37 @@ def make_engine(url: str) -> Engine:
             )
             _configure_sqlite(engine)
         else:
-            engine = create_engine(url, pool_size=10, max_overflow=20, pool_pre_ping=True)
+            engine = create_engine(url, pool_size=10, max_overflow=20)
+            _ping_when_idle(engine)
     except (ArgumentError, ImportError) as exc:
         raise CocoTasksError(f"--db {url}: cannot use this database URL ({exc})") from None
     return engine
+
+
+PING_AFTER_IDLE_SECONDS = 10.0
+
+
+def _ping_when_idle(engine: Engine) -> None:
+    """Check a pooled PostgreSQL connection before handing it out, but only when it may have died unseen:
+    broken by an earlier error, or unused for :data:`PING_AFTER_IDLE_SECONDS` (a restarted or idle-killed
+    server). A connection used a moment ago goes out unchecked, sparing a round trip per request (SQLAlchemy's
+    ``pool_pre_ping`` pings every time); one that fails is replaced by a fresh one, as a failed ping is.
+    """
+
+    @event.listens_for(engine, "checkin")
+    def _on_checkin(_dbapi_connection, record) -> None:
+        record.info["idle_since"] = time.monotonic()
+
+    @event.listens_for(engine, "checkout")
+    def _on_checkout(dbapi_connection, record, _proxy) -> None:
+        if dbapi_connection.closed or dbapi_connection.broken:
+            raise DisconnectionError("the connection broke")
+        if time.monotonic() - record.info.get("idle_since", math.inf) < PING_AFTER_IDLE_SECONDS:
+            return
+        try:
+            engine.dialect.do_ping(dbapi_connection)
+        except engine.dialect.loaded_dbapi.Error as exc:
+            raise DisconnectionError(f"the connection did not answer a ping ({exc})") from exc
 
 
 def _configure_sqlite(engine: Engine) -> None:
@@ -76,7 +111,46 @@ def is_postgres(engine: Engine) -> bool:
     return engine.dialect.name == "postgresql"
 
 
-_sqlite_write_locks: dict[str, threading.Lock] = {}
+class _SqliteWriters:
+    """The line that SQLite's writers of one database wait in, across threads and processes.
+
+    SQLite makes a writer that finds the database locked poll it with sleeps (1, 2, 5, 10 ms, ...), so two
+    gunicorn workers writing at once lose milliseconds each time; here they queue instead: the threads of
+    a process on a lock, then one of them per process on an exclusive ``flock`` of ``<database>-writer``,
+    which the kernel hands on the moment its holder lets go. The file is opened once per process (after a
+    fork, afresh: a lock shared with the parent would not exclude it); where it cannot be, only the threads queue.
+    """
+
+    def __init__(self, database: str) -> None:
+        self.path = Path(f"{database}-writer") if database and database != ":memory:" else None
+        self.threads = threading.Lock()
+        self.fd: int | None = None
+        self.pid = 0
+
+    @contextlib.contextmanager
+    def turn(self) -> Iterator[None]:
+        """Wait for this writer's turn and hold it until the block ends."""
+        with self.threads:
+            fd = self._file()
+            if fd is None:
+                yield
+                return
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(fd, fcntl.LOCK_UN)
+
+    def _file(self) -> int | None:
+        if self.pid != os.getpid():
+            self.pid, self.fd = os.getpid(), None
+            if self.path is not None and fcntl is not None:
+                with contextlib.suppress(OSError):
+                    self.fd = os.open(self.path, os.O_RDONLY | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        return self.fd
+
+
+_sqlite_writers: dict[str, _SqliteWriters] = {}
 
 
 class Held:
@@ -114,6 +188,8 @@ def _connection(engine: Engine) -> Iterator[Connection]:
             yield conn
         return
     if held.conn is None or held.conn.invalidated or held.conn.closed:
+        if held.conn is not None:
+            held.conn.close()
         held.conn = engine.connect()
     if held.conn.in_transaction():  # a transaction inside another: its own connection, as without holding
         with engine.connect() as conn:
@@ -130,15 +206,14 @@ def _connection(engine: Engine) -> Iterator[Connection]:
 def write_tx(engine: Engine) -> Iterator[Connection]:
     """A write transaction: ``BEGIN IMMEDIATE`` on SQLite, an ordinary one (plus row locks) on PostgreSQL.
 
-    On SQLite, threads of one process also queue on a lock first: SQLite itself would make them
-    poll the busy database with sleeps, which costs far more time than waiting in line.
+    On SQLite, writers (threads and processes) first wait in line (see :class:`_SqliteWriters`): SQLite
+    itself would make them poll the busy database with sleeps, which costs far more time than waiting in line.
     """
-    lock = None
-    if engine.dialect.name == "sqlite":
-        lock = _sqlite_write_locks.setdefault(str(engine.url), threading.Lock())
     with contextlib.ExitStack() as stack:
-        if lock is not None:
-            stack.enter_context(lock)
+        if engine.dialect.name == "sqlite":
+            database = engine.url.database or ""
+            writers = _sqlite_writers.get(database) or _sqlite_writers.setdefault(database, _SqliteWriters(database))
+            stack.enter_context(writers.turn())
         conn = stack.enter_context(_connection(engine))
         conn.execution_options(write=True)
         try:
@@ -170,7 +245,32 @@ def read_one(engine: Engine) -> Iterator[Connection]:
         try:
             yield conn
         finally:
-            driver.autocommit = False
+            if not driver.closed:  # (a lost connection refuses the switch; it is not used again)
+                driver.autocommit = False
+
+
+def read_first(engine: Engine, statement: str, params: Params = ()) -> tuple | None:
+    """The first row of one read statement (see :func:`read_one`), asked again on a fresh connection when
+    the pooled one turns out to have died unseen (a restarted server, a killed backend).
+
+    This is the check a ping at checkout makes, made by the statement itself: a request's first
+    statement (its session lookup) goes this way, so the connection it holds afterwards is a live one.
+    """
+    for retry in (False, True):
+        with read_one(engine) as conn:
+            try:
+                return first(conn, statement, params)
+            except DBAPIError:
+                if retry or not _lost(conn):
+                    raise
+                conn.invalidate()
+    raise AssertionError("unreachable")
+
+
+def _lost(conn: Connection) -> bool:
+    """Whether the PostgreSQL connection under ``conn`` is gone (SQLite's never is)."""
+    driver = conn.connection.driver_connection
+    return is_postgres(conn.engine) and (driver.closed or driver.broken)
 
 
 Params = Mapping[str, Any] | tuple  # a statement's bind values by name (``()``: none)
@@ -219,6 +319,22 @@ def scalar(conn: Connection, statement: str, params: Params = ()) -> Any:
 def run(conn: Connection, statement: str, params: Params = ()) -> int:
     """Run one statement that returns no rows (see :func:`rows`); the count of rows it changed."""
     return _driver_execute(conn, statement, params).rowcount
+
+
+def chained(conn: Connection, before: Sequence[str], statement: str, params: Params = ()) -> list[tuple]:
+    """The rows of ``statement`` after the ``before`` statements (writes that return nothing), all with ``params``,
+    in ``conn``'s transaction: on PostgreSQL one round trip (``before`` as data-modifying ``WITH`` clauses),
+    on SQLite one after another.
+
+    On PostgreSQL they all see the snapshot the statement began with: none may read what another writes, nor
+    touch the rows another changes (the callers keep them to disjoint rows or tables).
+    """
+    if not is_postgres(conn.engine):
+        for earlier in before:
+            run(conn, earlier, params)
+        return rows(conn, statement, params)
+    clauses = ", ".join(f"w{n} AS ({earlier})" for n, earlier in enumerate(before))
+    return rows(conn, f"WITH {clauses} {statement}" if before else statement, params)
 
 
 def lock_item(conn: Connection, item_id: int, skip_locked: bool) -> bool:

@@ -13,7 +13,7 @@ from sqlalchemy import Connection, Engine
 from cocotasks.annotate.db import first, read_tx, run, scalar, sql, write_tx
 from cocotasks.annotate.importer import ImportPlan, _image_row, _object_row, apply_import
 from cocotasks.annotate.redundancy import GOLD
-from cocotasks.annotate.schema import set_setting, setting
+from cocotasks.annotate.schema import current_setting, set_setting
 from cocotasks.catalogue import load_catalogue
 from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.io.task_files import find_task_files, read_task_file
@@ -79,7 +79,7 @@ def claim_gold(conn: Connection, user_id: int, now: float, lease_seconds: float)
 
     Each annotator meets the gold items in their own order; None when none is due or none is left.
     """
-    rate = float(setting(conn, "gold_rate", "0"))
+    rate = float(current_setting(conn, "gold_rate", "0"))
     if rate <= 0:
         return None
     done, gold = first(conn, "SELECT COUNT(*), SUM(CASE WHEN i.split = :g THEN 1 ELSE 0 END) FROM submissions s "

@@ -9,13 +9,23 @@ from pathlib import Path
 from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.accounts import User
-from cocotasks.annotate.counters import OPEN_ITEMS
-from cocotasks.annotate.db import first, is_postgres, lock_item, read_tx, rows, run, scalar, write_tx
+from cocotasks.annotate.counters import OPEN_ITEM_FILTER, OPEN_ITEMS, open_item_filter
+from cocotasks.annotate.db import chained, first, lock_item, read_tx, rows, scalar
 from cocotasks.annotate.gold import claim_gold
 
 DEFAULT_LEASE_SECONDS = 15 * 60
 CANDIDATES_PER_TRY = 8
 LOCKED_RETRY_SECONDS = 0.002
+
+SWEEP_EXPIRED = "DELETE FROM leases WHERE expires_at <= :now"
+RENEW = "UPDATE leases SET expires_at = :e WHERE user_id = :u AND expires_at > :now RETURNING item_id"
+# a new lease on item :i, taken only while it has room: below K + extra (done + live leases) and not done by :u;
+# on PostgreSQL read under the item's row lock, so the count is exact (SQLite's write transaction is exclusive)
+LEASE_IF_ROOM = (
+    "INSERT INTO leases (item_id, user_id, expires_at) SELECT i.id, :u, :e FROM items i WHERE i.id = :i "
+    "AND i.done_count + (SELECT COUNT(*) FROM leases l WHERE l.item_id = i.id AND l.expires_at > :now) < :k + i.extra "
+    "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) RETURNING item_id"
+)
 
 
 @dataclass(frozen=True)
@@ -45,25 +55,15 @@ class Queue:
     lease_seconds: float
     annotators_per_item: int
 
-    def next_job(self, user_id: int, now: float | None = None) -> Item | None:
-        """Lease the next (task, image) for this annotator (None: nothing left), in one transaction.
+    def lease_next(self, conn: Connection, user_id: int, now: float) -> Lease:
+        """Lease the next (task, image) for this annotator inside ``conn``'s write transaction (see :class:`Lease`).
 
         An annotator keeps one lease at a time: asking again returns the same item with a renewed
         lease. New leases go to the unfinished items nearest completion (done + leased, below K) that
-        the annotator has not done.
+        the annotator has not done. Expired leases are swept first (in the renewal's round trip).
         """
-        now = time.time() if now is None else now
-        with write_tx(self.engine) as conn:
-            return self.lease_next(conn, user_id, now).item
-
-    def lease_next(self, conn: Connection, user_id: int, now: float) -> Lease:
-        """:meth:`next_job` inside ``conn``'s write transaction (see :class:`Lease`)."""
-        run(conn, "DELETE FROM leases WHERE expires_at <= :now", {"now": now})
-        renewed = rows(
-            conn,
-            "UPDATE leases SET expires_at = :e WHERE user_id = :u RETURNING item_id",
-            {"e": now + self.lease_seconds, "u": user_id},
-        )
+        params = {"now": now, "e": now + self.lease_seconds, "u": user_id}
+        renewed = chained(conn, [SWEEP_EXPIRED], RENEW, params)  # disjoint rows: expired and live leases
         item_id = renewed[0][0] if renewed else claim_gold(conn, user_id, now, self.lease_seconds)
         if item_id is None:
             return self._claim(conn, user_id, now)
@@ -71,14 +71,15 @@ class Queue:
         return Lease(Item(item_id, task, image_id), None)
 
     def _claim(self, conn: Connection, user_id: int, now: float) -> Lease:
-        """Lease the best candidate item (see :func:`_candidates`).
+        """Lease the best candidate item (see :func:`_candidates`) that still has room under its lock.
 
         On PostgreSQL, a candidate locked by another transaction is passed over for the next one;
         only when every open item was passed over does the claim wait briefly and look again.
-        Candidates found full under their lock are dropped.
+        Candidates found full under their lock are dropped. (SQLite's write transaction is exclusive:
+        its first candidate always has room.)
         """
         k = self.annotators_per_item
-        postgres = is_postgres(self.engine)
+        params = {"u": user_id, "e": now + self.lease_seconds, "now": now, "k": k}
         passed: set[int] = set()  # locked by others (PostgreSQL) or found full
         locked = False
         while True:
@@ -92,18 +93,12 @@ class Queue:
                 passed, locked = set(), False
                 continue
             for n, item in enumerate(candidates):
-                if postgres:
-                    passed.add(item.id)
-                    if not lock_item(conn, item.id, skip_locked=True):
-                        locked = True
-                        continue
-                    if not _has_room(conn, item.id, user_id, k, now):
-                        continue
-                run(
-                    conn,
-                    "INSERT INTO leases (item_id, user_id, expires_at) VALUES (:i, :u, :e)",
-                    {"i": item.id, "u": user_id, "e": now + self.lease_seconds},
-                )
+                passed.add(item.id)
+                if not lock_item(conn, item.id, skip_locked=True):
+                    locked = True
+                    continue
+                if not rows(conn, LEASE_IF_ROOM, {**params, "i": item.id}):
+                    continue
                 after = candidates[n + 1 :]  # its first is the foreseen next job, unless the list was cut just here
                 return Lease(item, after if after or len(found) < limit else None)
 
@@ -150,7 +145,7 @@ PROGRESS_COLUMNS = (  # the columns of progress(), for statements that read more
     "(SELECT COUNT(*) FROM submissions WHERE user_id = :u) AS done, "
     f"(SELECT value FROM counters WHERE name = '{OPEN_ITEMS}') - "
     "(SELECT COUNT(*) FROM submissions s JOIN items i ON i.id = s.item_id "
-    "WHERE s.user_id = :u AND i.done_count < :k + i.extra AND i.split <> 'gold') AS remaining"
+    f"WHERE s.user_id = :u AND {open_item_filter('i')}) AS remaining"
 )
 
 
@@ -166,56 +161,39 @@ def progress(conn: Connection, user_id: int, k: int) -> dict:
 def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> list[Item]:
     """Items open to this user, the most loaded (done + leased, below K) first, then by id.
 
-    Two index-friendly steps instead of one scan of every item: the few started items (some
-    votes or a lease) are ranked by load; untouched items, all at load 0, follow in id order. The open
+    Two index-friendly parts of one statement instead of a scan of every item: the few started items
+    (some votes or a lease) ranked by load; then untouched items, all at load 0, in id order. The open
     started items are a range of ``ix_items_started`` (finished ones lie above it), so the cost does
     not grow with the finished part of the campaign.
     """
-    started = rows(
-        conn,
-        "SELECT i.id, i.task, i.image_id FROM items i "
-        "LEFT JOIN (SELECT item_id, COUNT(*) AS n FROM leases GROUP BY item_id) l ON l.item_id = i.id "
-        "WHERE i.id IN (SELECT id FROM items WHERE done_count > 0 AND done_count - extra < :k "
-        "UNION SELECT item_id FROM leases) "
-        "AND i.done_count + COALESCE(l.n, 0) < :k + i.extra AND i.split <> 'gold' "
-        "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "
-        "ORDER BY i.done_count + COALESCE(l.n, 0) DESC, i.id LIMIT :limit",
-        {"k": k, "u": user_id, "limit": limit},
-    )
-    if len(started) < limit:
-        started += rows(
-            conn,
-            "SELECT i.id, i.task, i.image_id FROM items i WHERE i.done_count = 0 AND i.split <> 'gold' "
-            "AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id) "
-            "ORDER BY i.id LIMIT :limit",
-            {"limit": limit - len(started)},
-        )
-    return [Item(*row) for row in started]
+    found = rows(conn, CANDIDATES, {"k": k, "u": user_id, "limit": limit})
+    return [Item(*row) for row in found]
+
+
+CANDIDATES = (  # (id, task, image_id) of the items open to :u, best first (see _candidates); :k, :limit
+    "SELECT id, task, image_id FROM ("
+    "SELECT * FROM (SELECT 0 AS part, i.done_count + COALESCE(l.n, 0) AS occupied, i.id, i.task, i.image_id "
+    "FROM items i "
+    "LEFT JOIN (SELECT item_id, COUNT(*) AS n FROM leases GROUP BY item_id) l ON l.item_id = i.id "
+    f"WHERE i.id IN (SELECT id FROM items WHERE done_count > 0 AND {OPEN_ITEM_FILTER} "
+    "UNION SELECT item_id FROM leases) "
+    "AND i.done_count + COALESCE(l.n, 0) < :k + i.extra AND i.split <> 'gold' "
+    "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "
+    "ORDER BY occupied DESC, i.id LIMIT :limit) started "
+    "UNION ALL SELECT * FROM (SELECT 1 AS part, 0 AS occupied, i.id, i.task, i.image_id FROM items i "
+    "WHERE i.done_count = 0 AND i.split <> 'gold' AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id) "
+    "ORDER BY i.id LIMIT :limit) untouched"
+    ") candidates ORDER BY part, occupied DESC, id LIMIT :limit"
+)
 
 
 def peek(conn: Connection, user_id: int, k: int, current: int) -> Item | None:
-    """The item :meth:`Queue.next_job` would most likely lease this annotator after ``current``; takes no lease.
+    """The item :meth:`Queue.lease_next` would most likely lease this annotator after ``current``; takes no lease.
 
     The best candidate (see :func:`_candidates`) other than ``current``, read only; gold items are never
     foreseen (None when nothing is left).
     """
     return next((item for item in _candidates(conn, user_id, k, 2) if item.id != current), None)
-
-
-def _has_room(conn: Connection, item_id: int, user_id: int, k: int, now: float) -> bool:
-    """Re-count under the item's row lock (PostgreSQL): below K, and neither done nor leased by this user.
-
-    SQLite needs no re-count: its write transaction is exclusive, so the candidate query was exact.
-    """
-    done_count, extra, leased, mine = first(
-        conn,
-        "SELECT i.done_count, i.extra, "
-        "(SELECT COUNT(*) FROM leases l WHERE l.item_id = i.id AND l.expires_at > :now) AS leased, "
-        "(SELECT COUNT(*) FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) AS mine "
-        "FROM items i WHERE i.id = :i",
-        {"i": item_id, "u": user_id, "now": now},
-    )
-    return mine == 0 and done_count + leased < k + extra
 
 
 def _is_theirs(conn: Connection, user_id: int, item_id: int) -> bool:

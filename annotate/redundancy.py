@@ -11,7 +11,7 @@ from sqlalchemy import Connection, Engine
 
 from cocotasks.aggregation import least_agreed_share
 from cocotasks.annotate.db import run, sql, write_tx
-from cocotasks.annotate.schema import set_setting, setting
+from cocotasks.annotate.schema import current_setting, set_setting
 from cocotasks.errors import CocoTasksError
 
 GOLD = "gold"  # the split of gold items
@@ -19,7 +19,8 @@ GOLD = "gold"  # the split of gold items
 
 def redundancy_settings(conn: Connection, k: int) -> tuple[int, float]:
     """(M, A): most annotators an item may get, and the agreement target (0: adaptive redundancy off)."""
-    return int(setting(conn, "max_annotators_per_item", str(k))), float(setting(conn, "agreement_target", "0"))
+    most = current_setting(conn, "max_annotators_per_item", str(k))
+    return int(most), float(current_setting(conn, "agreement_target", "0"))
 
 
 def item_ballots(conn: Connection, item_id: int) -> dict[str, dict[int, int]]:

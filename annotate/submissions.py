@@ -10,9 +10,39 @@ from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
 from cocotasks.annotate.counters import add_open_items
-from cocotasks.annotate.db import first, is_id, lock_item, read_one, read_tx, rows, run, sql, write_tx
+from cocotasks.annotate.db import (
+    chained,
+    first,
+    is_id,
+    is_postgres,
+    lock_item,
+    read_one,
+    read_tx,
+    rows,
+    run,
+    sql,
+    write_tx,
+)
 from cocotasks.annotate.imported import ImportedRows
 from cocotasks.annotate.redundancy import GOLD, extend_if_unsettled
+
+# a new vote (:i item, :u user, :s selected, :n none suitable, :t time): its row, the voter's lease (if any)
+# released, the item's count raised (returning what adaptive redundancy needs); disjoint tables, so one round
+# trip on PostgreSQL (see db.chained)
+ADD_VOTE = (
+    "INSERT INTO submissions (item_id, user_id, selected, none_suitable, created_at, updated_at) "
+    "VALUES (:i, :u, :s, :n, :t, :t)"
+)
+RELEASE_LEASE = "DELETE FROM leases WHERE item_id = :i AND user_id = :u"
+COUNT_VOTE = "UPDATE items SET done_count = done_count + 1 WHERE id = :i RETURNING done_count, extra, split"
+# what _record decides on (:i item, :u user, :now): the item's counts and split, the user's submission, and the
+# live leases on it of this user (mine) and of others
+SUBMISSION_STATE = (
+    "SELECT i.done_count, i.extra, i.split, s.id AS submission, s.selected, s.none_suitable, "
+    "(SELECT COUNT(*) FROM leases l WHERE l.item_id = i.id AND l.user_id = :u AND l.expires_at > :now) AS mine, "
+    "(SELECT COUNT(*) FROM leases l WHERE l.item_id = i.id AND l.user_id <> :u AND l.expires_at > :now) AS others "
+    "FROM items i LEFT JOIN submissions s ON s.item_id = i.id AND s.user_id = :u WHERE i.id = :i"
+)
 
 
 class SubmitError(Exception):
@@ -53,12 +83,14 @@ class Submissions:
         if item_id is None:  # items and objects never change (objects may be added): check outside the write lock
             with read_one(self.engine) as conn:
                 item_id = self._checked_item(conn, task, image_id, chosen)
-        try:
-            with write_tx(self.engine) as conn:
-                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now, leased=True)
-        except IntegrityError:  # a concurrent twin of this very submission won the race: compare with it
-            with write_tx(self.engine) as conn:
-                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now, leased=True)
+        for retry in (False, True):
+            try:
+                with write_tx(self.engine) as conn:
+                    self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now, leased=True)
+                break
+            except IntegrityError:  # a concurrent twin of this very submission won the race: compare with it
+                if retry:
+                    raise
         return {"task": task, "image_id": image_id, "selected": chosen, "none": none_suitable}
 
     def submit_many(
@@ -101,21 +133,22 @@ class Submissions:
     ) -> None:
         """Insert, replace or confirm the submission, under the item's lock; K is never exceeded.
 
-        ``leased``: a first submission needs this user's live lease on the item.
+        ``leased``: a first submission needs this user's live lease on the item. Then, on PostgreSQL,
+        the lock and the read are one ``SELECT ... FOR UPDATE``: its snapshot may predate what the lock's
+        previous holder committed, but the item's own row is read as locked (its latest version) and the
+        rest does not matter here: other users' leases do not (this user's lease holds the place), and a
+        concurrent twin of this submission that committed unseen makes the insert fail on the unique
+        (user, item) key, which :meth:`submit` answers by trying again. Without a lease (``submit_many``)
+        other users' leases count, so they are read after the lock, in a fresh snapshot.
         """
-        lock_item(conn, item_id, skip_locked=False)
+        params = {"i": item_id, "u": user_id, "now": now}
+        if leased and is_postgres(conn.engine):
+            state = first(conn, SUBMISSION_STATE + " FOR UPDATE OF i", params)
+        else:
+            lock_item(conn, item_id, skip_locked=False)
+            state = first(conn, SUBMISSION_STATE, params)
+        done_count, extra, split, submission, stored, stored_none, mine, others = state
         encoded = orjson.dumps(chosen).decode()
-        done_count, extra, split, submission, stored, stored_none, mine, others, held = first(
-            conn,
-            "SELECT i.done_count, i.extra, i.split, s.id AS submission, s.selected, s.none_suitable, "
-            "(SELECT COUNT(*) FROM leases l "
-            "WHERE l.item_id = i.id AND l.user_id = :u AND l.expires_at > :now) AS mine, "
-            "(SELECT COUNT(*) FROM leases l "
-            "WHERE l.item_id = i.id AND l.user_id <> :u AND l.expires_at > :now) AS others, "
-            "(SELECT COUNT(*) FROM leases l WHERE l.item_id = i.id AND l.user_id = :u) AS held "
-            "FROM items i LEFT JOIN submissions s ON s.item_id = i.id AND s.user_id = :u WHERE i.id = :i",
-            {"i": item_id, "u": user_id, "now": now},
-        )
         if submission is not None:
             if stored != encoded or bool(stored_none) != none_suitable:
                 run(
@@ -129,21 +162,11 @@ class Submissions:
         k = self.annotators_per_item
         if not mine and (split == GOLD or done_count + others >= k + extra):
             raise SubmitError(409, f"task {task} image {image_id} already has its {k + extra} annotators")
-        run(
-            conn,
-            "INSERT INTO submissions (item_id, user_id, selected, none_suitable, created_at, updated_at) "
-            "VALUES (:i, :u, :s, :n, :t, :t)",
-            {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now},
-        )
-        counted = rows(
-            conn, "UPDATE items SET done_count = done_count + 1 WHERE id = :i RETURNING done_count, extra, split",
-            {"i": item_id},
-        )[0]
+        vote = {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now}
+        counted = chained(conn, [ADD_VOTE, RELEASE_LEASE], COUNT_VOTE, vote)[0]
         full = counted[2] != GOLD and counted[0] == k + counted[1]  # this vote closed the item
         reopened = extend_if_unsettled(conn, item_id, k, counted) and full  # (an over-full one stays closed)
         add_open_items(conn, int(reopened) - int(full))
-        if held:
-            run(conn, "DELETE FROM leases WHERE item_id = :i AND user_id = :u", {"i": item_id, "u": user_id})
 
     def _checked_item(self, conn: Connection, task: int, image_id: int, chosen: list[int]) -> int:
         """The item of (task, image), after checking that every chosen id is a selectable object of its image."""

@@ -13,8 +13,9 @@ processes with as many requests as the campaign took; the sweep table puts the a
 requests per second beside the floor's (goal: at least half). The latency table shows each backend
 under the shape ``cocotasks annotate serve`` picks by default. ``--servers 2`` runs two gunicorn
 instances (distinct ports, no control socket) against the one database, annotators spread over both;
-the invariants are checked the same way. The server's CPU time per job (logins left out) gives how many annotators at
-the run's pace one core serves.
+the invariants are checked the same way. The server's CPU time per job (logins left out) gives how many
+annotators at the run's pace one core serves; the sweep also puts its CPU time per API request beside the
+floor's (less load-dependent than requests per second: the clients, and PostgreSQL, share the cores).
 
     python benchmarks/bench_annotate.py [--annotators 32] [--images 60] [--tasks 4] [--backends sqlite,postgres]
                                         [--think-ms 0] [--time-limit 180] [--configs 1x4,1x8,2x2,2x4,2x8] [--servers 1]
@@ -222,7 +223,7 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
     check_export(store, log["sent"], world, workdir, items, name)
     store.close()
     requests = sum(line.startswith("POST /api/") for line in _access_lines(workdir / "campaign"))
-    floor = run_floor(workdir / "floor", shape, names, requests, args)
+    floor, floor_cpu = run_floor(workdir / "floor", shape, names, requests, args)
     ms = {endpoint: np.array(log[endpoint]) * 1000 for endpoint in ("next", "submit")}
     served = server_times(workdir / "campaign")
     return {
@@ -234,6 +235,8 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
         "submits_per_s": len(log["sent"]) / wall,
         "requests_per_s": requests / wall,
         "floor_per_s": floor,
+        "floor_cpu_ms_per_request": floor_cpu,
+        "cpu_ms_per_request": 1000 * cpu / requests,
         "cpu_ms_per_job": 1000 * cpu / len(log["sent"]),
         "cycle_s": wall * args.annotators / len(log["sent"]),
         "finished_clients": len(log["finished"]),
@@ -273,14 +276,16 @@ def servers(db_url: str, workdir: Path, shape: tuple[int, int], count: int, floo
         yield [s.port for s in running], [s.process.pid for s in running]
 
 
-def run_floor(workdir: Path, shape: tuple[int, int], names: list[str], requests: int, args) -> float:
-    """Requests per second of the floor app under the same gunicorn shape and clients, ``requests`` in all."""
-    with servers("unused://", workdir, shape, args.servers, floor=True) as (ports, _):
-        logs, wall, _ = run_clients(floor_loop, ports, names, -(-requests // len(names)), args)
+def run_floor(workdir: Path, shape: tuple[int, int], names: list[str], requests: int, args) -> tuple[float, float]:
+    """Requests per second of the floor app under the same gunicorn shape and clients, ``requests`` in all,
+    and its server CPU milliseconds per request."""
+    with servers("unused://", workdir, shape, args.servers, floor=True) as (ports, pids):
+        logs, wall, cpu = run_clients(floor_loop, ports, names, -(-requests // len(names)), args, pids)
     errors = [e for part in logs for e in part["errors"]]
     if errors:
         raise RuntimeError(f"floor: {len(errors)} client errors, first: {errors[0]}")
-    return sum(len(part["next"]) for part in logs) / wall
+    answered = sum(len(part["next"]) for part in logs)
+    return answered / wall, 1000 * cpu / answered
 
 
 def _access_lines(workdir: Path) -> list[str]:
@@ -415,13 +420,14 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
     print("same clients, as many requests); goal: at least half the floor")
     print(
         f"{'backend':<11} {'shape':>6} {'floor req/s':>11} {'app req/s':>9} {'of floor':>8} "
-        f"{'next p95':>8} {'submit p95':>10} {'CPU ms/job':>10}"
+        f"{'next p95':>8} {'submit p95':>10} {'CPU ms/job':>10} {'CPU ms/request app, floor':>26}"
     )
     for r in results:
         print(
             f"{r['backend']:<11} {r['shape'][0]:>2}x{r['shape'][1]:<3} {r['floor_per_s']:>11.1f} "
             f"{r['requests_per_s']:>9.1f} {ratio(r, args):>8} "
-            f"{r['next_p95_ms']:>8.1f} {r['submit_p95_ms']:>10.1f} {r['cpu_ms_per_job']:>10.1f}"
+            f"{r['next_p95_ms']:>8.1f} {r['submit_p95_ms']:>10.1f} {r['cpu_ms_per_job']:>10.1f} "
+            f"{r['cpu_ms_per_request']:>18.2f}, {r['floor_cpu_ms_per_request']:.2f}"
         )
     for r in defaults:
         print(

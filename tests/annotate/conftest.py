@@ -7,6 +7,7 @@ import os
 import re
 import shutil
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -14,7 +15,7 @@ import pytest
 from werkzeug.serving import make_server
 
 from cocotasks.annotate.app import create_app
-from cocotasks.annotate.db import read_tx, rows
+from cocotasks.annotate.db import read_tx, rows, write_tx
 from cocotasks.annotate.queue import Item
 from cocotasks.annotate.store import Store
 from tests.annotate.pg import fresh_database, postgres_available, postgres_server
@@ -42,6 +43,12 @@ def selectable(store: Store, item: Item) -> list[int]:
         query = "SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0 ORDER BY id"
         found = rows(conn, query, {"i": item.image_id})
     return [ann_id for (ann_id,) in found]
+
+
+def lease(store: Store, user_id: int, now: float | None = None) -> Item | None:
+    """Lease the next job of an annotator in a transaction of its own, as ``/api/next`` does (None: nothing left)."""
+    with write_tx(store.engine) as conn:
+        return store.lease_next(conn, user_id, time.time() if now is None else now).item
 
 
 @pytest.fixture(scope="session")

@@ -15,6 +15,7 @@ from sqlalchemy import text
 
 from cocotasks.annotate.store import Store
 from cocotasks.cli import main
+from tests.annotate.conftest import lease
 
 
 def run(argv: list[str], capsys, stdin: str | None = None, monkeypatch=None) -> tuple[int, str, str]:
@@ -67,7 +68,7 @@ def test_campaign_from_the_command_line(tmp_path, world, capsys, monkeypatch):
     store = Store.open(db)
     user = store.authenticate("ann", "a long password")
     assert user is not None
-    while (item := store.next_job(user.id)) is not None:
+    while (item := lease(store, user.id)) is not None:
         store.submit(user.id, item.task, item.image_id, [], True)
     code, out, _ = run(["annotate", "users", "--db", db], capsys)
     assert "ann\tannotator\t6" in out

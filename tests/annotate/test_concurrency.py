@@ -14,7 +14,7 @@ from cocotasks.annotate.context import STORE_KEY
 from cocotasks.annotate.job_json import job_json
 from cocotasks.annotate.queue import Item
 from cocotasks.annotate.store import Store
-from tests.annotate.conftest import PASSWORD, Browser, import_world, selectable
+from tests.annotate.conftest import PASSWORD, Browser, import_world, lease, selectable
 
 
 def _race(store: Store, annotators: int) -> list[tuple]:
@@ -26,7 +26,7 @@ def _race(store: Store, annotators: int) -> list[tuple]:
 
     def work(user_id: int) -> None:
         try:
-            while (item := store.next_job(user_id)) is not None:
+            while (item := lease(store, user_id)) is not None:
                 chosen = selectable(store, item)[: 1 + user_id % 3]
                 key = (item.task, item.image_id)
                 first = store.submit(user_id, *key, chosen, False)

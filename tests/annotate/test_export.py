@@ -12,14 +12,14 @@ from cocotasks.errors import CocoTasksError
 from cocotasks.io.image_lists import read_image_list
 from cocotasks.io.task_files import read_task_file
 from cocotasks.io.votes import read_votes
-from tests.annotate.conftest import selectable
+from tests.annotate.conftest import lease, selectable
 
 
 def _finish(store, picks):
     """Five annotators do every item; annotator n picks ``picks(n, selectable ids)``."""
     users = store.add_annotators(5, prefix="sim")
     for n, user in enumerate(users):
-        while (item := store.next_job(user.id)) is not None:
+        while (item := lease(store, user.id)) is not None:
             chosen = picks(n, selectable(store, item))
             store.submit(user.id, item.task, item.image_id, chosen, not chosen)
 

@@ -20,13 +20,13 @@ from cocotasks.errors import CocoTasksError
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import build_task_data, read_task_file, task_file_path, write_task_file
 from cocotasks.io.votes import read_votes
-from tests.annotate.conftest import PASSWORD, import_world, selectable
+from tests.annotate.conftest import PASSWORD, import_world, lease, selectable
 
 
 def _work(store, user, picks) -> list:
     """``user`` takes jobs until none is left, choosing ``picks(selectable ids)``; returns the items done."""
     done = []
-    while (item := store.next_job(user.id)) is not None:
+    while (item := lease(store, user.id)) is not None:
         chosen = picks(selectable(store, item))
         store.submit(user.id, item.task, item.image_id, chosen, not chosen)
         done.append(item)
@@ -45,7 +45,7 @@ def test_a_suspended_annotators_items_are_served_again(store, tmp_path):
     for user in others:
         _work(store, user, lambda ids: ids[1:2])
     late = store.add_user("late", "annotator")
-    assert store.next_job(late.id) is None  # every item has its 5
+    assert lease(store, late.id) is None  # every item has its 5
     session = store.start_session(eve.id)
     assert set_suspended(store.engine, "eve", True) == 12
     assert store.authenticate("eve", PASSWORD) is None and store.session_user(session) is None

@@ -10,7 +10,7 @@ from sqlalchemy import text
 from cocotasks.annotate.app import create_app
 from cocotasks.annotate.throttle import MAX_FAILURES, WINDOW_SECONDS
 from cocotasks.cli import main
-from tests.annotate.conftest import PASSWORD, Browser
+from tests.annotate.conftest import PASSWORD, Browser, lease
 
 
 def _payload(task: int, image: int) -> dict:
@@ -46,9 +46,9 @@ def test_a_vote_needs_the_voters_own_live_lease(browser, store):
 def test_an_expired_lease_is_refused_and_goes_back_to_the_queue(store):
     alice, bob = store.add_annotators(2, prefix="late")
     now = 1_000_000.0
-    item = store.next_job(alice.id, now=now)
+    item = lease(store, alice.id, now=now)
     later = now + store.lease_seconds + 1
-    assert store.next_job(bob.id, now=later) == item  # the queue gave the place to bob
+    assert lease(store, bob.id, now=later) == item  # the queue gave the place to bob
     with pytest.raises(Exception, match="not leased to you"):
         store.submit(alice.id, item.task, item.image_id, [], True, now=later)
     assert store.submit(bob.id, item.task, item.image_id, [], True, now=later)["none"] is True

@@ -7,7 +7,7 @@ from sqlalchemy import text
 
 from cocotasks.annotate.store import Store
 from cocotasks.annotate.submissions import SubmitError, check_choice
-from tests.annotate.conftest import selectable
+from tests.annotate.conftest import lease, selectable
 
 
 def _choice(store: Store, item) -> list[int]:
@@ -20,23 +20,23 @@ def _users(store: Store, n: int, prefix: str = "sim") -> list[int]:
 
 def test_asking_again_returns_the_same_leased_job(store):
     user = _users(store, 1)[0]
-    first = store.next_job(user)
-    again = store.next_job(user)
+    first = lease(store, user)
+    again = lease(store, user)
     assert first == again
     assert store.progress_of(user) == {"done": 0, "remaining": 12}
 
 
 def test_next_job_prefers_items_nearest_completion(store):
     a, b, c = _users(store, 3)
-    job = store.next_job(a)
+    job = lease(store, a)
     store.submit(a, job.task, job.image_id, _choice(store, job), False)
-    assert store.next_job(b) == job
-    assert store.next_job(c) == job  # the started item is leased by b: c gets the same item (load 2 < K)
+    assert lease(store, b) == job
+    assert lease(store, c) == job  # the started item is leased by b: c gets the same item (load 2 < K)
 
 
 def test_no_item_gets_more_than_k_annotators(store):
     users = _users(store, 7)
-    first = [store.next_job(u) for u in users]
+    first = [lease(store, u) for u in users]
     keys = [(j.task, j.image_id) for j in first]
     assert keys.count(keys[0]) == 5  # five leases on the first item, the next two go elsewhere
     assert keys[5] != keys[0] and keys[6] != keys[0]
@@ -50,10 +50,10 @@ def test_no_item_gets_more_than_k_annotators(store):
 def test_an_expired_lease_frees_its_place(store):
     users = _users(store, 10)
     now = 1_000_000.0
-    jobs = [store.next_job(u, now=now) for u in users[:5]]
+    jobs = [lease(store, u, now=now) for u in users[:5]]
     key = (jobs[0].task, jobs[0].image_id)
     later = now + store.lease_seconds + 1
-    again = [store.next_job(u, now=later) for u in users[5:]]
+    again = [lease(store, u, now=later) for u in users[5:]]
     assert {(j.task, j.image_id) for j in again} == {key}
     with pytest.raises(SubmitError) as err:  # the five places went to others while the lease was expired
         store.submit(users[0], *key, [], True, now=later + 1)
@@ -65,7 +65,7 @@ def test_a_campaign_finishes_with_exactly_k_votes_per_item(store):
     active = list(users)
     while active:
         for u in list(active):
-            job = store.next_job(u)
+            job = lease(store, u)
             if job is None:
                 active.remove(u)
                 continue
@@ -78,7 +78,7 @@ def test_a_campaign_finishes_with_exactly_k_votes_per_item(store):
 
 def test_submit_is_idempotent_and_an_edit_replaces(store):
     user = _users(store, 1)[0]
-    job = store.next_job(user)
+    job = lease(store, user)
     task, image = job.task, job.image_id
     ids = selectable(store, job)
     first = store.submit(user, task, image, [ids[1], ids[0]], False)
@@ -94,7 +94,7 @@ def test_submit_is_idempotent_and_an_edit_replaces(store):
 
 def test_objects_of_another_image_or_crowds_are_refused_with_nothing_written(store):
     user = _users(store, 1)[0]
-    job = store.next_job(user)
+    job = lease(store, user)
     task, image = job.task, job.image_id
     with store.engine.connect() as conn:
         query = text("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 1")
