@@ -6,11 +6,11 @@ import functools
 import time
 from dataclasses import dataclass
 
-from sqlalchemy import Engine
+from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 from werkzeug.security import check_password_hash, generate_password_hash
 
-from cocotasks.annotate.db import read_tx, sql, write_tx
+from cocotasks.annotate.db import read_tx, run, sql, write_tx
 from cocotasks.errors import CocoTasksError
 
 ROLES = ("annotator", "admin")
@@ -27,6 +27,11 @@ def _hashed(password: str) -> str:
     if len(password) < MIN_PASSWORD_LENGTH:
         raise CocoTasksError(f"password must be at least {MIN_PASSWORD_LENGTH} characters")
     return generate_password_hash(password)
+
+
+def revoke_sessions(conn: Connection, user_id: int) -> int:
+    """End every login session of the user (a new password, a suspension); how many there were."""
+    return run(conn, "DELETE FROM sessions WHERE user_id = :u", {"u": user_id})
 
 
 @dataclass(frozen=True)
@@ -78,7 +83,7 @@ class Accounts:
             ).first()
             if row is None:
                 raise CocoTasksError(f"no user named {name!r}")
-            conn.execute(sql("DELETE FROM sessions WHERE user_id = :u"), {"u": row.id})
+            revoke_sessions(conn, row.id)
             conn.execute(sql("DELETE FROM login_failures WHERE name = :n"), {"n": name})
         return User(row.id, row.name, row.role)
 

@@ -13,8 +13,10 @@ from flask import Blueprint, render_template, request, send_file
 from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.auth import admin_required
 from cocotasks.annotate.context import get_db
-from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, export_campaign
+from cocotasks.annotate.db import read_tx
+from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, collect_votes, export_campaign
 from cocotasks.annotate.quality import campaign_quality
+from cocotasks.io.votes import Votes
 from cocotasks.quality import FLAG_RULE
 
 bp = Blueprint("admin", __name__, url_prefix="/admin")
@@ -28,14 +30,19 @@ def overview():
 
 
 def _overview_page(store, error: str | None = None) -> str:
-    """The admin page: progress, agreement and quality, with ``error`` (a refused export) above them."""
-    return render_template("admin.html", report=campaign_report(store), min_votes=DEFAULT_MIN_VOTES,
-                           quality=quality_rows(store), flag_rule=FLAG_RULE, error=error)
+    """The admin page: progress, agreement and quality, with ``error`` (a refused export) above them.
+
+    The campaign's votes are read once, for the agreement and the quality table alike.
+    """
+    with read_tx(store.engine) as conn:
+        votes = collect_votes(conn, suspended=True)
+    return render_template("admin.html", report=campaign_report(store, votes), min_votes=DEFAULT_MIN_VOTES,
+                           quality=quality_rows(store, votes), flag_rule=FLAG_RULE, error=error)
 
 
-def quality_rows(store) -> list[dict]:
-    """The quality table (``annotate quality``) as template rows; unknown values are None."""
-    frame = campaign_quality(store.engine)
+def quality_rows(store, votes: dict[str, Votes]) -> list[dict]:
+    """The quality table (``annotate quality``) of the campaign's ``votes`` as template rows; unknowns are None."""
+    frame = campaign_quality(store.engine, votes=votes)
     return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
             for row in frame.to_dict("records")]
 

@@ -59,8 +59,24 @@ def merge_splits(votes_by_split: dict[str, Votes]) -> Votes:
     return merged
 
 
-def campaign_report(store: Store) -> dict:
-    """Progress per task (items, complete, votes) and per annotator, and live agreement per task."""
+def without_annotators(votes_by_split: dict[str, Votes], names: set[str]) -> dict[str, Votes]:
+    """The votes without those of the annotators ``names`` (images left with no vote dropped)."""
+    out: dict[str, Votes] = {}
+    for split, votes in votes_by_split.items():
+        for task, images in votes.items():
+            for image_id, ballots in images.items():
+                kept = {name: ballot for name, ballot in ballots.items() if name not in names}
+                if kept:
+                    out.setdefault(split, {}).setdefault(task, {})[image_id] = kept
+    return out
+
+
+def campaign_report(store: Store, votes: dict[str, Votes] | None = None) -> dict:
+    """Progress per task (items, complete, votes) and per annotator, and live agreement per task.
+
+    ``votes``: the campaign's votes with suspended annotators' (``collect_votes(conn, suspended=True)``)
+    when the caller has read them already (the admin page, for its quality table too); else read here.
+    """
     k = store.annotators_per_item
     with db.read_tx(store.engine) as conn:
         per_task = [
@@ -76,7 +92,9 @@ def campaign_report(store: Store) -> dict:
                 {"k": k},
             ).mappings()
         ]
-        agreement = {task: task_agreement(images) for task, images in merge_splits(collect_votes(conn)).items()}
+        suspended = set(conn.execute(text("SELECT name FROM users WHERE suspended = 1")).scalars())
+        counted = without_annotators(collect_votes(conn, suspended=True) if votes is None else votes, suspended)
+        agreement = {task: task_agreement(images) for task, images in merge_splits(counted).items()}
         leased = conn.execute(text("SELECT COUNT(*) FROM leases")).scalar_one()
         budget = vote_budget(conn, k)
     for row in per_task:

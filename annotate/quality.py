@@ -11,18 +11,22 @@ from cocotasks.annotate.db import read_tx, sql
 from cocotasks.annotate.export import collect_votes, merge_splits
 from cocotasks.annotate.gold import gold_answers
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
+from cocotasks.io.votes import Votes
 from cocotasks.quality import gold_accuracy, quality_table
 
 
-def campaign_quality(engine: Engine, pause_seconds: float = DEFAULT_LEASE_SECONDS) -> pd.DataFrame:
+def campaign_quality(
+    engine: Engine, pause_seconds: float = DEFAULT_LEASE_SECONDS, votes: dict[str, Votes] | None = None
+) -> pd.DataFrame:
     """One row per annotator who finished a job (suspended ones included, so that one sees why).
 
     Agreement and Dawid–Skene use every campaign vote (one model over the whole campaign); gold
     accuracy the gold items' votes; seconds per job is the median time between an annotator's
-    consecutive submissions, pauses longer than ``pause_seconds`` left out.
+    consecutive submissions, pauses longer than ``pause_seconds`` left out. ``votes``: the campaign's votes
+    (``collect_votes(conn, suspended=True)``) when the caller has read them already; else read here.
     """
     with read_tx(engine) as conn:
-        votes = merge_splits(collect_votes(conn, suspended=True))
+        votes = merge_splits(collect_votes(conn, suspended=True) if votes is None else votes)
         gold_votes = merge_splits(collect_votes(conn, gold=True, suspended=True))
         answers = gold_answers(conn)
         rows = conn.execute(sql(

@@ -73,8 +73,3 @@ class Sessions:
         """End one session (logout)."""
         with write_tx(self.engine) as conn:
             conn.execute(sql("DELETE FROM sessions WHERE id = :k"), {"k": _key(token)})
-
-    def revoke_sessions(self, user_id: int) -> int:
-        """End every session of the user (password change, suspension); returns how many there were."""
-        with write_tx(self.engine) as conn:
-            return conn.execute(sql("DELETE FROM sessions WHERE user_id = :u"), {"u": user_id}).rowcount

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from sqlalchemy import Connection, Engine
 
+from cocotasks.annotate.accounts import revoke_sessions
 from cocotasks.annotate.counters import OPEN_ITEM_FILTER, add_open_items
 from cocotasks.annotate.db import is_postgres, scalar, sql, write_tx
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, setting
@@ -24,7 +25,7 @@ def set_suspended(engine: Engine, name: str, suspended: bool) -> int:
         conn.execute(sql("UPDATE users SET suspended = :s WHERE id = :u"), {"s": int(suspended), "u": user_id})
         conn.execute(sql("DELETE FROM leases WHERE user_id = :u"), {"u": user_id})
         if suspended:  # their sessions end at once
-            conn.execute(sql("DELETE FROM sessions WHERE user_id = :u"), {"u": user_id})
+            revoke_sessions(conn, user_id)
         items = conn.execute(sql("SELECT item_id FROM submissions WHERE user_id = :u ORDER BY item_id"),
                              {"u": user_id}).scalars().all()
         if is_postgres(engine) and items:  # lock first: the recount below then sees every committed vote

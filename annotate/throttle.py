@@ -1,7 +1,10 @@
-"""The login throttle: too many failed logins for one account or from one address, and logins wait.
+"""The login throttle: too many failed logins, and logins wait.
 
-Failures are rows in the campaign database, so the limit holds across gunicorn workers, servers and
-restarts, on SQLite and PostgreSQL alike.
+Counted in a sliding window: failures of one account from one address (a guessed password), a
+higher ceiling from one address whatever the account (a lab behind one NAT address shares it, so one
+annotator's typos do not lock the others out), and the same ceiling for one account from any address
+(guesses spread over many addresses). Failures are rows in the campaign database, so the limits
+hold across gunicorn workers, servers and restarts, on SQLite and PostgreSQL alike.
 """
 
 from __future__ import annotations
@@ -13,8 +16,10 @@ from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.db import read_tx, sql, write_tx
 
-MAX_FAILURES = 10
+MAX_FAILURES = 10  # of one account from one address
+MAX_FAILURES_SHARED = 100  # from one address (any account), and of one account (any address)
 WINDOW_SECONDS = 15 * 60
+LIMITS = ((("name", "address"), MAX_FAILURES), (("address",), MAX_FAILURES_SHARED), (("name",), MAX_FAILURES_SHARED))
 
 
 class LoginThrottle:
@@ -23,11 +28,11 @@ class LoginThrottle:
     engine: Engine
 
     def login_retry_after(self, name: str, address: str, now: float | None = None) -> int | None:
-        """Seconds to wait before this account or address may try again, or None when it may now."""
+        """Seconds to wait before ``name`` may try again from ``address`` (see :data:`LIMITS`), or None: now."""
         now = time.time() if now is None else now
+        values = {"name": name[:120], "address": address[:64]}
         with read_tx(self.engine) as conn:
-            waits = [_wait(conn, column, value, now) for column, value in (("name", name), ("address", address))]
-        wait = max(waits)
+            wait = max(_wait(conn, columns, most, values, now) for columns, most in LIMITS)
         return math.ceil(wait) if wait > 0 else None
 
     def record_failed_login(self, name: str, address: str, now: float | None = None) -> None:
@@ -46,12 +51,13 @@ class LoginThrottle:
             conn.execute(sql("DELETE FROM login_failures WHERE name = :n"), {"n": name[:120]})
 
 
-def _wait(conn: Connection, column: str, value: str, now: float) -> float:
-    """How long until fewer than MAX_FAILURES failures of ``column = value`` lie inside the window."""
+def _wait(conn: Connection, columns: tuple[str, ...], most: int, values: dict[str, str], now: float) -> float:
+    """How long until fewer than ``most`` failures with these ``columns``' ``values`` lie inside the window."""
+    match = " AND ".join(f"{column} = :{column}" for column in columns)
     times = list(
         conn.execute(
-            sql(f"SELECT at FROM login_failures WHERE {column} = :v AND at > :t ORDER BY at DESC LIMIT :n"),
-            {"v": value[:120], "t": now - WINDOW_SECONDS, "n": MAX_FAILURES},
+            sql(f"SELECT at FROM login_failures WHERE {match} AND at > :t ORDER BY at DESC LIMIT :n"),
+            {**{column: values[column] for column in columns}, "t": now - WINDOW_SECONDS, "n": most},
         ).scalars()
     )
-    return times[-1] + WINDOW_SECONDS - now if len(times) >= MAX_FAILURES else 0.0
+    return times[-1] + WINDOW_SECONDS - now if len(times) >= most else 0.0

@@ -80,11 +80,6 @@ def write_votes(path: str | Path, votes: Votes) -> None:
     write_json_atomic(path, doc)
 
 
-def read_votes_frame(path: str | Path) -> pd.DataFrame:
-    """Read a raw-votes file straight into one row per vote (see :func:`votes_table`)."""
-    return votes_table([read_vote_columns(path)])
-
-
 def votes_frame(votes: object, path: str | Path = "votes") -> pd.DataFrame:
     """One row per vote (see :func:`votes_table`) from parsed :data:`Votes` or the raw JSON document,
     checked as :func:`parse_votes` checks."""

@@ -21,7 +21,7 @@ def test_the_login_throttle_holds_across_workers(tmp_path, store):
             assert status == 401
         status, headers = Client(port).try_login("alice", PASSWORD)
         assert status == 429 and 0 < int(headers["Retry-After"]) <= 900
-        assert Client(port).try_login("bob", "wrong password")[0] == 429  # the same address, now locked too
+        assert Client(port).try_login("bob", PASSWORD)[0] == 302  # the same address, another account: not locked
     posts = [line.split() for line in (tmp_path / "access.log").read_text().splitlines() if " POST /login " in line]
     assert len(posts) == MAX_FAILURES + 2 and len({pid for pid, *_ in posts}) == 2  # both workers answered
 

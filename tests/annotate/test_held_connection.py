@@ -1,13 +1,16 @@
-"""One pooled connection per request (:func:`hold`): one checkout, and each transaction on it as on a fresh one."""
+"""One pooled connection per request (:func:`hold`): one checkout, each transaction on it as on a fresh one,
+and on PostgreSQL no ping per checkout, yet no request lost to a connection that died unseen."""
 
 from __future__ import annotations
 
+import psycopg
 import pytest
 from sqlalchemy import event
 from sqlalchemy.exc import IntegrityError
 
+from cocotasks.annotate import db
 from cocotasks.annotate.context import STORE_KEY
-from cocotasks.annotate.db import hold, make_engine, read_one, read_tx, release, scalar, sql, write_tx
+from cocotasks.annotate.db import hold, make_engine, read_first, read_one, read_tx, release, scalar, sql, write_tx
 from cocotasks.annotate.schema import init_schema
 
 
@@ -55,3 +58,42 @@ def test_a_held_postgres_connection_writes_in_one_transaction_after_an_autocommi
             assert scalar(conn, "SELECT COUNT(*) FROM tasks WHERE number = 99") == 0
     finally:
         release(token)
+
+
+def _kill_backends(url: str) -> None:
+    """Terminate every server process of the database but this one's (as a server restart would)."""
+    with psycopg.connect(url.replace("postgresql+psycopg://", "postgresql://"), autocommit=True) as conn:
+        conn.execute("SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                     "WHERE datname = current_database() AND pid <> pg_backend_pid()")
+
+
+def test_a_request_whose_pooled_connection_died_unseen_still_finds_its_session(pg_url):
+    engine = make_engine(pg_url)
+    init_schema(engine)
+    with read_one(engine) as conn:  # pooled, just used: handed out again without a ping
+        scalar(conn, "SELECT 1")
+    _kill_backends(pg_url)
+    token = hold(engine)
+    try:
+        assert read_first(engine, 'SELECT value FROM settings WHERE "key" = :k', {"k": "schema_version"}) == ("4",)
+        with write_tx(engine) as conn:  # the request's transaction runs on the fresh connection it now holds
+            assert scalar(conn, "SELECT 2") == 2
+    finally:
+        release(token)
+
+
+def test_a_pooled_connection_is_pinged_only_after_it_idled(pg_url, monkeypatch):
+    engine = make_engine(pg_url)
+    init_schema(engine)
+    pings = []
+    ping = engine.dialect.do_ping
+    monkeypatch.setattr(engine.dialect, "do_ping", lambda c: pings.append(1) or ping(c))
+    for _ in range(3):
+        with read_tx(engine) as conn:
+            conn.execute(sql("SELECT 1"))
+    assert pings == []
+    monkeypatch.setattr(db, "PING_AFTER_IDLE_SECONDS", 0.0)
+    _kill_backends(pg_url)
+    with read_tx(engine) as conn:  # the ping found it dead: a fresh connection instead
+        assert conn.execute(sql("SELECT 1")).scalar() == 1
+    assert pings == [1]

@@ -7,8 +7,10 @@ import io
 import pytest
 from sqlalchemy import text
 
+from cocotasks.annotate.accounts import revoke_sessions
 from cocotasks.annotate.app import create_app
-from cocotasks.annotate.throttle import MAX_FAILURES, WINDOW_SECONDS
+from cocotasks.annotate.db import write_tx
+from cocotasks.annotate.throttle import MAX_FAILURES, MAX_FAILURES_SHARED, WINDOW_SECONDS
 from cocotasks.cli import main
 from tests.annotate.conftest import PASSWORD, Browser, lease
 
@@ -84,7 +86,8 @@ def test_a_password_change_and_a_revocation_end_every_session(browser, store, ca
     again = browser()
     assert again.login("alice", "a brand new password").status_code == 302
     bob = browser("bob")
-    assert store.revoke_sessions(store.authenticate("bob", PASSWORD).id) == 1  # what suspension calls
+    with write_tx(store.engine) as conn:  # what suspension calls
+        assert revoke_sessions(conn, store.authenticate("bob", PASSWORD).id) == 1
     assert bob.post_json("/api/next").status_code == 401
     assert again.post_json("/api/next").status_code == 200
 
@@ -125,25 +128,33 @@ def _attempt(b: Browser, name: str, password: str, address: str, forwarded: str 
     )
 
 
-def test_ten_failures_for_one_account_lock_it_for_fifteen_minutes(browser, store):
+def test_ten_failures_of_one_account_from_one_address_lock_it_there_for_fifteen_minutes(browser, store):
     b = browser()
-    for n in range(MAX_FAILURES):
-        assert _attempt(b, "alice", "wrong password", f"10.0.0.{n}").status_code == 401
-    locked = _attempt(b, "alice", PASSWORD, "10.0.1.1")  # the right password, from a new address
+    for _ in range(MAX_FAILURES):
+        assert _attempt(b, "alice", "wrong password", "10.0.0.1").status_code == 401
+    locked = _attempt(b, "alice", PASSWORD, "10.0.0.1")  # the right password, too late
     assert locked.status_code == 429 and 0 < int(locked.headers["Retry-After"]) <= WINDOW_SECONDS
-    assert _attempt(b, "bob", PASSWORD, "10.0.1.2").status_code == 302  # other accounts are not locked
-    assert store.login_retry_after("alice", "10.9.9.9") is not None
+    assert _attempt(b, "bob", PASSWORD, "10.0.0.1").status_code == 302  # the lab's next annotator, same address
+    assert store.login_retry_after("alice", "10.9.9.9") is None  # alice from elsewhere
     with store.engine.begin() as conn:  # 15 minutes later
         conn.execute(text("UPDATE login_failures SET at = at - :w"), {"w": WINDOW_SECONDS})
-    assert _attempt(browser(), "alice", PASSWORD, "10.0.1.1").status_code == 302
+    assert _attempt(browser(), "alice", PASSWORD, "10.0.0.1").status_code == 302
 
 
-def test_ten_failures_from_one_address_lock_it(browser, store):
+def test_one_address_and_one_account_each_have_a_higher_ceiling(browser, store):
+    for n in range(MAX_FAILURES_SHARED - 1):  # a lab behind one address, each annotator under their own limit
+        store.record_failed_login(f"annotator{n % 30}", "10.0.0.7")
+        store.record_failed_login("alice", f"10.1.{n // 200}.{n % 200}")  # alice guessed at from many addresses
     b = browser()
-    for n in range(MAX_FAILURES):
-        assert _attempt(b, f"nobody{n}", "wrong password", "10.0.0.7").status_code == 401
-    assert _attempt(b, "alice", PASSWORD, "10.0.0.7").status_code == 429
-    assert _attempt(b, "alice", PASSWORD, "10.0.0.8").status_code == 302
+    assert _attempt(b, "bob", PASSWORD, "10.0.0.7").status_code == 302
+    assert _attempt(b, "alice", PASSWORD, "10.2.0.1").status_code == 302  # success forgets alice's failures
+    for n in range(MAX_FAILURES_SHARED - 1):
+        store.record_failed_login("alice", f"10.1.{n // 200}.{n % 200}")
+    assert _attempt(b, "nobody", "wrong", "10.0.0.7").status_code == 401  # the address's 100th failure
+    assert _attempt(b, "bob", PASSWORD, "10.0.0.7").status_code == 429
+    assert _attempt(b, "bob", PASSWORD, "10.0.0.8").status_code == 302
+    assert _attempt(b, "alice", "wrong", "10.2.0.2").status_code == 401  # the account's 100th failure
+    assert _attempt(b, "alice", PASSWORD, "10.2.0.3").status_code == 429
 
 
 def test_behind_a_proxy_the_forwarded_address_is_throttled(tmp_path, store):
@@ -152,7 +163,7 @@ def test_behind_a_proxy_the_forwarded_address_is_throttled(tmp_path, store):
          "TRUSTED_PROXIES": 1}
     )
     b = Browser(app.test_client())
-    for n in range(MAX_FAILURES):
-        assert _attempt(b, f"nobody{n}", "wrong", "127.0.0.1", forwarded="203.0.113.9").status_code == 401
+    for _ in range(MAX_FAILURES):
+        assert _attempt(b, "alice", "wrong", "127.0.0.1", forwarded="203.0.113.9").status_code == 401
     assert _attempt(b, "alice", PASSWORD, "127.0.0.1", forwarded="203.0.113.9").status_code == 429
     assert _attempt(b, "alice", PASSWORD, "127.0.0.1", forwarded="203.0.113.10").status_code == 302

@@ -6,7 +6,7 @@ from cocotasks.io.detections import detections_to_results, read_detections
 from cocotasks.io.image_lists import find_image_list_tasks, read_image_list, write_image_list
 from cocotasks.io.objects import image_table, object_table
 from cocotasks.io.task_files import find_task_files, read_task_file, task_file_path, write_task_file
-from cocotasks.io.votes import read_votes, read_votes_frame, votes_frame, write_votes
+from cocotasks.io.votes import read_vote_columns, read_votes, votes_frame, votes_table, write_votes
 from cocotasks.validate import validate_task_data
 
 from .fixtures import BAD_TASK_FILES, image, obj, task_data
@@ -91,7 +91,7 @@ def test_votes_round_trip_and_frame(tmp_path):
 def test_votes_frame_read_in_one_pass(tmp_path):
     path = tmp_path / "votes.json"
     path.write_bytes(orjson.dumps({"3": {"10": {"b": {"7": 0, "8": 1}}, "11": {"a": {"9": True}, "b": {"9": 0}}}}))
-    frame = read_votes_frame(path)
+    frame = votes_table([read_vote_columns(path)])
     assert frame.to_dict("list") == {"task": [3, 3, 3, 3], "image_id": [10, 10, 11, 11],
                                      "annotator": ["b", "b", "a", "b"], "ann_id": [7, 8, 9, 9], "vote": [0, 1, 1, 0]}
     assert list(frame["annotator"].cat.categories) == ["b", "a"]
@@ -107,7 +107,7 @@ def test_votes_frame_errors_name_the_vote(tmp_path, doc, message):
     path = tmp_path / "votes.json"
     path.write_bytes(orjson.dumps(doc))
     with pytest.raises(CocoTasksError, match=message):
-        read_votes_frame(path)
+        read_vote_columns(path)
 
 
 def test_votes_errors(tmp_path):

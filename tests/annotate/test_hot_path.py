@@ -1,0 +1,141 @@
+"""What one job costs the database: statements and round trips of /api/next and /api/submit, on both backends.
+
+Counts, not timings (benchmarks/bench_annotate.py times them): a statement that sneaks back into the hot
+path (a settings read, a ping per request, a re-count, a second candidate query) fails these budgets.
+"""
+
+from __future__ import annotations
+
+import collections
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from sqlalchemy import event
+
+from cocotasks.annotate import db
+from cocotasks.annotate.app import create_app
+from cocotasks.annotate.context import STORE_KEY
+from cocotasks.annotate.db import read_tx, run, write_tx
+from cocotasks.annotate.schema import current_setting, set_setting
+from cocotasks.annotate.store import Store
+from tests.annotate.conftest import PASSWORD, Browser, import_world
+
+# per request: its statements, with BEGIN and COMMIT (PostgreSQL: every one a round trip)
+SQLITE_BUDGET = {
+    # session lookup; BEGIN IMMEDIATE, lease sweep, renewal, candidates, new lease, the job (COMMIT: no statement)
+    "next": ["session", "BEGIN", "DELETE", "UPDATE", "SELECT", "INSERT", "SELECT"],
+    # session lookup; BEGIN IMMEDIATE, the item's state, the vote, the lease released, the item's count
+    "submit": ["session", "BEGIN", "SELECT", "INSERT", "DELETE", "UPDATE"],
+}
+POSTGRES_BUDGET = {
+    # session lookup (autocommit); BEGIN, sweep + renewal, candidates, item lock, new lease, the job, COMMIT
+    "next": ["session", "BEGIN", "WITH", "SELECT", "SELECT", "INSERT", "SELECT", "COMMIT"],
+    # session lookup; BEGIN, the item's state under its lock, vote + lease release + count, COMMIT
+    "submit": ["session", "BEGIN", "SELECT", "WITH", "COMMIT"],
+}
+
+
+class RoundTrips:
+    """Every statement the app sends (driver-level, through SQLAlchemy, BEGIN and COMMIT, pings), as its first word."""
+
+    def __init__(self, engine, monkeypatch) -> None:
+        self.sent: list[str] = []
+        execute = db._driver_execute
+
+        def counted(conn, statement, params):
+            self.sent.append("session" if "FROM sessions s" in statement else statement.split()[0])
+            return execute(conn, statement, params)
+
+        monkeypatch.setattr(db, "_driver_execute", counted)
+        ping = engine.dialect.do_ping
+        monkeypatch.setattr(engine.dialect, "do_ping", lambda c: self.sent.append("ping") or ping(c))
+        event.listen(engine, "before_cursor_execute", lambda *a: self.sent.append(a[2].split()[0]))
+        if db.is_postgres(engine):  # psycopg sends BEGIN with a transaction's first statement
+            event.listen(engine, "begin", lambda _c: self.sent.append("BEGIN"))
+            event.listen(engine, "commit", lambda _c: self.sent.append("COMMIT"))
+            event.listen(engine, "rollback", lambda _c: self.sent.append("ROLLBACK"))
+
+    def take(self) -> list[str]:
+        sent, self.sent = self.sent, []
+        return sent
+
+
+def _second_vote_on_an_item(app, monkeypatch) -> dict[str, list[str]]:
+    """What bob's next and submit send, on the item alice voted on just before (so the process knows it)."""
+    alice, bob = Browser(app.test_client()), Browser(app.test_client())
+    assert alice.login("alice").status_code == 302 and bob.login("bob").status_code == 302
+    job = alice.next_job()
+    payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": [], "none": True}
+    assert alice.post_json("/api/submit", payload).status_code == 200
+    trips = RoundTrips(app.extensions[STORE_KEY].engine, monkeypatch)
+    again = bob.next_job()  # the most loaded open item: the one alice started
+    assert (again["task"]["number"], again["image"]["id"]) == (payload["task"], payload["image_id"])
+    sent = {"next": trips.take()}
+    assert bob.post_json("/api/submit", payload).status_code == 200
+    sent["submit"] = trips.take()
+    return sent
+
+
+def test_a_job_on_sqlite_costs_seven_and_six_statements(app, store, monkeypatch):
+    assert _second_vote_on_an_item(app, monkeypatch) == SQLITE_BUDGET
+
+
+@pytest.mark.postgres
+def test_a_job_on_postgres_costs_eight_and_five_round_trips(pg_url, world, tmp_path, monkeypatch):
+    store = Store.create(pg_url)
+    try:
+        import_world(store, world)
+        store.add_user("alice", "annotator", PASSWORD)
+        store.add_user("bob", "annotator", PASSWORD)
+        app = create_app({"DATABASE_URL": pg_url, "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path)})
+        try:
+            assert _second_vote_on_an_item(app, monkeypatch) == POSTGRES_BUDGET
+        finally:
+            app.extensions[STORE_KEY].close()
+    finally:
+        store.close()
+
+
+def test_settings_come_from_a_recent_copy_and_this_process_sees_its_own_changes_at_once(store, monkeypatch):
+    with write_tx(store.engine) as conn:
+        set_setting(conn, "gold_rate", "0.25")
+    with read_tx(store.engine) as conn:
+        assert current_setting(conn, "gold_rate", "0") == "0.25"
+    with write_tx(store.engine) as conn:  # another process's change (not through this process's set_setting)
+        run(conn, """UPDATE settings SET value = '0.5' WHERE "key" = 'gold_rate'""")
+    with read_tx(store.engine) as conn:
+        assert current_setting(conn, "gold_rate", "0") == "0.25"  # the copy, not a read per request
+    monkeypatch.setattr("cocotasks.annotate.schema.SETTINGS_MAX_AGE_SECONDS", 0.0)
+    with read_tx(store.engine) as conn:
+        assert current_setting(conn, "gold_rate", "0") == "0.5"  # past its age: read again
+
+
+def test_sqlite_writers_of_other_processes_wait_for_the_writer_lock(store, tmp_path):
+    probe = textwrap.dedent(f"""
+        import fcntl, os
+        fd = os.open({str(tmp_path / "campaign.db-writer")!r}, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            print("free")
+        except BlockingIOError:
+            print("held")
+    """)
+
+    def other_process() -> str:
+        return subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip()
+
+    with write_tx(store.engine):
+        assert other_process() == "held"
+    assert other_process() == "free"
+
+
+def test_the_admin_page_reads_the_campaign_votes_once(browser):
+    root = browser("root")
+    engine = root.client.application.extensions[STORE_KEY].engine
+    statements = collections.Counter()
+    event.listen(engine, "before_cursor_execute", lambda _c, _k, statement, *_: statements.update([statement]))
+    assert root.client.get("/admin/").status_code == 200
+    votes = [s for s in statements if "u.name, s.selected FROM submissions s" in s and "<> 'gold'" in s]
+    assert len(votes) == 1 and statements[votes[0]] == 1
