@@ -72,7 +72,7 @@ class Submissions:
     ) -> dict:
         """Record (or replace) this annotator's choice for (task, image) in one transaction.
 
-        A first choice needs the annotator's live lease on the item (see :meth:`next_job`); a later one
+        A first choice needs the annotator's live lease on the item (see :meth:`lease_next`); a later one
         edits their own earlier choice. Returns ``{"task", "image_id", "selected", "none"}``, the same
         for a repeated identical submission. Raises :class:`SubmitError` (400 bad choice, 404 no such
         item, 409 not leased to this annotator).
