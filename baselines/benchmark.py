@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import orjson
+import pandas as pd
 from tqdm.auto import tqdm
 
 from cocotasks.atomic import write_json_atomic
@@ -47,13 +48,14 @@ from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tabl
 from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.estimator import TaskEstimator
 from cocotasks.evaluate import evaluate_task
-from cocotasks.io.detections import read_detections
+from cocotasks.io.detections import parse_detections
 from cocotasks.io.feature_file import FeatureCache
+from cocotasks.io.jsonio import load_json
 from cocotasks.io.objects import read_split
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.model import GGNNEstimator, load_checkpoint, save_checkpoint
 from cocotasks.split import SplitData, load_split
-from cocotasks.task_results import candidate_masks, with_masks, write_results
+from cocotasks.task_results import detection_masks, object_masks, with_masks, write_results
 
 RUN_FORMAT = "cocotasks-benchmark-run/1"
 REDUCED_ROWS = ("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion")
@@ -127,13 +129,14 @@ def saved_model(out: str | Path, row: str, seed: int, fingerprint: str) -> Path 
     return path if path and load_checkpoint(path)["run"].get("fingerprint") == fingerprint else None
 
 
-def check_detection_images(path: str | Path, test_ids: set[int], train_ids: set[int]) -> str | None:
-    """Detections must be of the test split: none on a train image, at least one on a test image.
+def check_detection_images(path: str | Path, dets: pd.DataFrame, test_ids: set[int],
+                           train_ids: set[int]) -> str | None:
+    """Detections (``dets``, the file at ``path`` as :func:`parse_detections` parses it) must be of the test
+    split: none on a train image, at least one on a test image.
 
     Detections of images outside both splits (a detector run over a whole image set) are ignored; the
     returned note says how many.
     """
-    dets = read_detections(path)
     image_ids = dets["image_id"].to_numpy()
     on_test = np.isin(image_ids, list(test_ids))
     on_train = np.isin(image_ids, list(train_ids)) & ~on_test
@@ -181,20 +184,28 @@ def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) 
     missing = [t for t in tasks if (t, "train") not in train_files]
     if missing:
         raise input_error(inputs.annotations, None, f"no train annotations for tasks {missing}")
-    notes = []
+    train_data = read_split(inputs.annotations, "train", tasks, train_files)
+    notes, entries, frame = [], None, None
     if inputs.detections is not None:
-        note = check_detection_images(inputs.detections, _split_image_ids(inputs.annotations, "test", ground_truth),
-                                      _split_image_ids(inputs.annotations, "train", {}))
+        entries = load_json(inputs.detections)
+        frame = parse_detections(entries, inputs.detections)
+        note = check_detection_images(inputs.detections, frame,
+                                      _split_image_ids(inputs.annotations, "test", ground_truth),
+                                      _split_image_ids(inputs.annotations, "train", train_data))
         notes += [note] if note else []
     images = inputs.images if needs_images or finetune else None
     cache = FeatureCache(inputs.features) if inputs.features is not None else None
-    train = load_split(inputs.annotations, "train", features=cache, tasks=tasks, images_dir=images)
-    test = {GT: load_split(inputs.annotations, "test", features=cache, tasks=tasks, images_dir=images)}
+    train = load_split(inputs.annotations, "train", features=cache, tasks=tasks, images_dir=images,
+                       task_data=train_data)
+    test = {GT: load_split(inputs.annotations, "test", features=cache, tasks=tasks, images_dir=images,
+                           task_data=ground_truth)}
     if inputs.detections is not None and any(DETECTIONS in ROWS[r].reads.values() for r in rows):
         test[DETECTIONS] = load_split(inputs.annotations, "test", features=cache, tasks=tasks,
-                                      detections=inputs.detections, images_dir=inputs.images if finetune else None)
-    masks = {key: candidate_masks(split, inputs.annotations, "test", inputs.detections if key == DETECTIONS else None)
-             for key, split in test.items()}
+                                      detections=inputs.detections, images_dir=inputs.images if finetune else None,
+                                      task_data=ground_truth, detection_frame=frame)
+    masks = {GT: object_masks(test[GT], ground_truth)}
+    if DETECTIONS in test:
+        masks[DETECTIONS] = detection_masks(test[DETECTIONS], entries)
     return LoadedData(train, test, ground_truth, notes, masks, asdict(cache.tag) if cache is not None else None)
 
 

@@ -142,9 +142,12 @@ def _ground_truth_objects(task_data: dict[int, dict], tasks: list[int], crowd: b
 
 
 def select_detections(path: str | Path, image_ids: np.ndarray, min_score: float = DETECTION_MIN_SCORE,
-                      top_k: int = DETECTIONS_PER_IMAGE) -> pd.DataFrame:
-    """Detections of ``image_ids`` with score > ``min_score``, the ``top_k`` best per image."""
-    dets = read_detections(path)
+                      top_k: int = DETECTIONS_PER_IMAGE, frame: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Detections of ``image_ids`` with score > ``min_score``, the ``top_k`` best per image.
+
+    ``frame`` is the file as :func:`read_detections` reads it, when the caller has it already.
+    """
+    dets = read_detections(path) if frame is None else frame
     bad = ~dets["category_id"].between(1, NUM_CLASS_SLOTS)
     if bad.any():
         i = int(np.flatnonzero(bad.to_numpy())[0])
@@ -159,20 +162,24 @@ def select_detections(path: str | Path, image_ids: np.ndarray, min_score: float 
 def load_split(annotations_dir: str | Path, split: str, features: FeatureCache | str | Path | None = None,
                tasks: list[int] | None = None, detections: str | Path | None = None,
                images_dir: str | Path | None = None, min_score: float = DETECTION_MIN_SCORE,
-               top_k: int = DETECTIONS_PER_IMAGE, crowd: bool = True) -> SplitData:
+               top_k: int = DETECTIONS_PER_IMAGE, crowd: bool = True, task_data: dict[int, dict] | None = None,
+               detection_frame: pd.DataFrame | None = None) -> SplitData:
     """Build a split from ``task_{t}_{split}.json`` files and a feature file (opened, or its path).
 
     Candidates are the ground-truth objects — crowd regions included, as in the authors' training and
     evaluation (``crowd=False`` leaves them out) — or with ``detections`` the detections of the split's
     images with score > ``min_score``, the ``top_k`` best per image (labels then all 0).
+    ``task_data`` (the split's task files, as :func:`read_split` reads them for ``tasks``) and
+    ``detection_frame`` (see :func:`select_detections`) spare reading files the caller has read already.
     """
-    task_data = read_split(annotations_dir, split, tasks)
+    if task_data is None:
+        task_data = read_split(annotations_dir, split, tasks)
     tasks = sorted(task_data)
     images = image_table(task_data)
     if detections is None:
         objects = _ground_truth_objects(task_data, tasks, crowd)
     else:
-        objects = select_detections(detections, images["image_id"].to_numpy(), min_score, top_k)
+        objects = select_detections(detections, images["image_id"].to_numpy(), min_score, top_k, detection_frame)
     images = images[images["image_id"].isin(objects["image_id"])].reset_index(drop=True)
     image_ids = images["image_id"].to_numpy(np.int64)
     image_index = np.searchsorted(image_ids, objects["image_id"].to_numpy(np.int64))

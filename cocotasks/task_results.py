@@ -15,8 +15,6 @@ from pycocotools import mask as mask_utils
 
 from cocotasks.atomic import write_json_atomic
 from cocotasks.errors import CocoTasksError
-from cocotasks.io.jsonio import load_json
-from cocotasks.io.objects import read_split
 from cocotasks.split import SplitData
 
 
@@ -36,23 +34,23 @@ def task_results(data: SplitData, scores: np.ndarray, task: int, final: bool = F
             for i, b, s in zip(image_ids, boxes, confidence, strict=True)]
 
 
-def candidate_masks(data: SplitData, annotations_dir: str | Path, split: str,
-                    detections: str | Path | None = None) -> list[dict | None]:
-    """Each candidate's mask as compressed RLE (``{"size": [h, w], "counts": str}``), in ``data``'s order.
-
-    On ground-truth boxes it is the object's mask from the task files; on detections, the detection's own
-    ``segmentation`` as its results file gives it (None where it has none).
-    """
-    if detections is not None:
-        entries = load_json(detections)
-        return [entries[int(i)].get("segmentation") for i in data.object_ids]
+def object_masks(data: SplitData, task_data: dict[int, dict]) -> list[dict]:
+    """Each ground-truth candidate's mask as compressed RLE (``{"size": [h, w], "counts": str}``), in
+    ``data``'s order, from ``task_data`` (the split's task files, as
+    :func:`~cocotasks.io.objects.read_split` reads them)."""
     masks: dict[int, dict] = {}
-    for task_data in read_split(annotations_dir, split, list(data.tasks)).values():
-        sizes = {img["id"]: (img["height"], img["width"]) for img in task_data["images"]}
-        for ann in task_data["annotations"]:
+    for task in data.tasks:
+        sizes = {img["id"]: (img["height"], img["width"]) for img in task_data[task]["images"]}
+        for ann in task_data[task]["annotations"]:
             if ann["id"] not in masks:
                 masks[ann["id"]] = _compressed_rle(ann["segmentation"], *sizes[ann["image_id"]])
     return [masks[int(i)] for i in data.object_ids]
+
+
+def detection_masks(data: SplitData, detections: list[dict]) -> list[dict | None]:
+    """Each detection candidate's own ``segmentation``, in ``data``'s order, as ``detections`` (the entries
+    of its results file) gives it; None where it has none."""
+    return [detections[int(i)].get("segmentation") for i in data.object_ids]
 
 
 def _compressed_rle(segmentation: list | dict, height: int, width: int) -> dict:

@@ -1,11 +1,10 @@
 """Masks on task results: the object's own on ground-truth boxes, a detection's own on detections."""
 
 import numpy as np
-import orjson
 from pycocotools import mask as mask_utils
 
 from cocotasks.split import SplitData
-from cocotasks.task_results import _compressed_rle, candidate_masks, results_by_task, with_masks
+from cocotasks.task_results import _compressed_rle, detection_masks, results_by_task, with_masks
 
 
 def three_candidates(object_ids: list[int]) -> SplitData:
@@ -19,16 +18,15 @@ def three_candidates(object_ids: list[int]) -> SplitData:
         member=np.array([[True], [False], [True]]), feature_rows=np.arange(n), features=None, source="detections")
 
 
-def test_detections_pass_their_own_segmentation_through(tmp_path):
+def test_detections_pass_their_own_segmentation_through():
     rle = {"size": [20, 20], "counts": "0`01"}
     polygon = [[1.0, 1.0, 3.0, 1.0, 3.0, 3.0]]
     detections = [{"image_id": 10, "category_id": 44, "bbox": [0, 0, 4, 4], "score": 0.9, "segmentation": rle},
                   {"image_id": 10, "category_id": 44, "bbox": [9, 9, 1, 1], "score": 0.1},
                   {"image_id": 10, "category_id": 44, "bbox": [5, 5, 4, 4], "score": 0.8},
                   {"image_id": 11, "category_id": 44, "bbox": [1, 1, 2, 2], "score": 0.7, "segmentation": polygon}]
-    (tmp_path / "dets.json").write_bytes(orjson.dumps(detections))
     data = three_candidates([0, 2, 3])  # the detector's 2nd detection fell below the score threshold
-    masks = candidate_masks(data, tmp_path, "test", tmp_path / "dets.json")
+    masks = detection_masks(data, detections)
     assert masks == [rle, None, polygon]
     results = with_masks(results_by_task(data, np.array([[0.5], [0.5], [0.5]])), data, masks)[1]
     assert [(r["bbox"], r.get("segmentation")) for r in results] == [([0.0, 0, 4, 4], rle), ([1.0, 1, 2, 2], polygon)]
