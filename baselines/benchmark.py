@@ -124,9 +124,10 @@ def _checkpoint_in(folder: Path) -> Path | None:
 
 
 def saved_model(out: str | Path, row: str, seed: int, fingerprint: str) -> Path | None:
-    """The checkpoint saved for (row, seed) when it was fitted on the same inputs and settings."""
+    """The checkpoint saved for (row, seed) when it was fitted on the same inputs and settings (its tensors
+    are mapped, not read: only its ``run`` record is wanted)."""
     path = _checkpoint_in(model_dir(out, row, seed))
-    return path if path and load_checkpoint(path)["run"].get("fingerprint") == fingerprint else None
+    return path if path and load_checkpoint(path, mmap=True)["run"].get("fingerprint") == fingerprint else None
 
 
 def check_detection_images(path: str | Path, dets: pd.DataFrame, test_ids: set[int],

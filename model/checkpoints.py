@@ -53,13 +53,17 @@ def save_checkpoint(directory: str | Path, estimator: GGNNEstimator, run: dict, 
     return path
 
 
-def load_checkpoint(path: str | Path) -> dict:
-    """Read a checkpoint; anything else is a one-line error."""
+def load_checkpoint(path: str | Path, mmap: bool = False) -> dict:
+    """Read a checkpoint; anything else is a one-line error.
+
+    ``mmap``: map the tensors from the file instead of reading them, for a caller that only wants the
+    small fields (``run``, ``tasks``, ...): a fraction of a full read, and still what the file holds now.
+    """
     path = Path(path)
     if not path.is_file():
         raise input_error(path, None, "checkpoint not found")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        payload = torch.load(path, map_location="cpu", weights_only=True, mmap=mmap)
     except Exception as exc:  # torch raises many types for a damaged or foreign file
         raise input_error(path, None, f"not a readable checkpoint ({type(exc).__name__})") from None
     if not isinstance(payload, dict) or payload.get("format") != STATE_FORMAT:

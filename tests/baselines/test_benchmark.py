@@ -9,7 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
+from cocotasks.baselines import benchmark
 from cocotasks.baselines.benchmark import BenchmarkInputs, load_data, run_benchmark, setting_results
 from cocotasks.baselines.rows import DETECTIONS, make_estimator
 from cocotasks.cli import main
@@ -195,8 +197,6 @@ def test_detector_row_trains_once_and_fills_the_detections_column(small_world: P
 
 
 def test_an_interrupted_run_resumes(small_world: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import cocotasks.baselines.benchmark as benchmark
-
     inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5", tasks=(1, 2))
     rows = ["pick-best-class", "no-visual"]
     real = benchmark.make_estimator
@@ -255,6 +255,24 @@ def test_saved_model_is_the_fit_that_made_the_results(small_world: Path, tmp_pat
     with pytest.raises(CocoTasksError, match="--save-models: 'pick-best-class' is not a learned row of this run"):
         run_benchmark(inputs, out, rows=["pick-best-class"], seeds=(0,), progress=False,
                       save_models=["pick-best-class"])
+
+
+def test_saved_model_check_reads_the_checkpoint_as_it_is_now(small_world: Path, tmp_path: Path) -> None:
+    """The saved-model check (tensors mapped, not read) sees the fingerprint the file holds now: a checkpoint
+    rewritten with another fingerprint is not reused, and is again once the fingerprint is back."""
+    from cocotasks.baselines.rows import EstimatorOptions
+
+    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5", tasks=(1,))
+    run_benchmark(inputs, tmp_path, rows=["classifier"], seeds=(0,), progress=False, save_models=["classifier"],
+                  options=EstimatorOptions(training={"images_per_step": 8}))
+    fingerprint = json.loads((tmp_path / "runs/classifier/gt_seed0.json").read_text())["fingerprint"]
+    checkpoint = benchmark.model_dir(tmp_path, "classifier", 0) / "checkpoint_epoch3.pt"
+    assert benchmark.saved_model(tmp_path, "classifier", 0, fingerprint) == checkpoint
+    state = torch.load(checkpoint, weights_only=True)
+    torch.save({**state, "run": {**state["run"], "fingerprint": "another"}}, checkpoint)
+    assert benchmark.saved_model(tmp_path, "classifier", 0, fingerprint) is None
+    torch.save(state, checkpoint)
+    assert benchmark.saved_model(tmp_path, "classifier", 0, fingerprint) == checkpoint
 
 
 def test_finetune_trains_the_learned_rows_from_the_images(small_world: Path, tmp_path: Path) -> None:
