@@ -63,7 +63,7 @@ def summarise(runs: list[dict]) -> pd.DataFrame:
     for (row, setting), group in pd.DataFrame(runs).groupby(["row", "setting"], sort=False):
         maps = group["map50"].astype(float).to_numpy()
         masks = np.array([np.nan if v is None else v for v in group.get("mask_map50", [None] * len(group))], float)
-        (mean, std), (mask_mean, mask_std) = _spread(maps), _spread(masks)
+        (mean, std), (mask_mean, mask_std) = seed_spread(maps), seed_spread(masks)
         records.append({"row": row, "label": ROWS[row].label, "setting": setting, "mean": mean, "std": std,
                         "seeds": len(maps), "paper": ROWS[row].paper.get(setting, np.nan), "mask_mean": mask_mean,
                         "mask_std": mask_std})
@@ -71,8 +71,10 @@ def summarise(runs: list[dict]) -> pd.DataFrame:
                                           "mask_mean", "mask_std"])
 
 
-def _spread(values: np.ndarray) -> tuple[float, float]:
-    """Mean and sample std of ``values`` over seeds; NaN where a seed has none (no masks, no mAP)."""
+def seed_spread(values: np.ndarray | list[float]) -> tuple[float, float]:
+    """Mean and sample std (``ddof=1``, as the paper's mean ± std over seeds) of ``values`` over seeds;
+    NaN where a seed has none (no masks, no mAP), and a NaN std for a single seed (no spread)."""
+    values = np.asarray(values, dtype=float)
     if not len(values) or np.isnan(values).any():
         return np.nan, np.nan
     return float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else np.nan

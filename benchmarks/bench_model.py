@@ -172,6 +172,7 @@ def bench_features(args: argparse.Namespace) -> None:
 
 def bench_quality(args: argparse.Namespace) -> None:
     """Demo world over seeds: mAP of GGNN rows against the joint classifier with class input."""
+    from cocotasks.baselines.tables import seed_spread
     from cocotasks.demo.world import generate_world
     from cocotasks.evaluate import evaluate_task
     from cocotasks.io.jsonio import load_json
@@ -212,7 +213,7 @@ def bench_quality(args: argparse.Namespace) -> None:
                 scores.setdefault((name, setting), []).append(float(np.mean([a for a in aps if a is not None])))
     print(f"{'row':32s} {'gt boxes':>16s} {'detections':>16s}")
     for name in rows:
-        cells = [f"{np.mean(scores[(name, s)]):.3f} ± {np.std(scores[(name, s)]):.3f}" for s in ("gt", "det")]
+        cells = ["{:.3f} ± {:.3f}".format(*seed_spread(scores[(name, s)])) for s in ("gt", "det")]
         print(f"{TABLE_ROWS[name]:32s} {cells[0]:>16s} {cells[1]:>16s}")
 
 

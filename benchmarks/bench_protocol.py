@@ -3,9 +3,9 @@
     python benchmarks/bench_protocol.py --dataset demo-out/dataset --features demo-out/features.h5 --out OUT
 
 Each variant trains a row over 3 seeds with 10 epochs of 8 images per step (the demo's schedule until
-it moved to 20) and
-prints mAP@0.5 mean ± std on ground-truth boxes and on detections beside the toolkit's choice, with
-the fit time ratio (for the per-image clip, its cost):
+it moved to 20) and prints mAP@0.5 mean ± sample std over the seeds (as the benchmark's tables) on
+ground-truth boxes and on detections beside the toolkit's choice, with the fit time ratio (for the
+per-image clip, its cost):
 
 * ``clip``: the exact per-image gradient clip (``training.clip = "per-image"``) vs the default step clip;
 * ``one-image``: one image per step (the authors' scheme) vs 8;
@@ -49,6 +49,7 @@ def measure(row: str, training: dict, train, tests: dict, ground_truth: dict) ->
     """mAP@0.5 per setting over the seeds, and the mean fit seconds."""
     from cocotasks.baselines.benchmark import evaluate_results, setting_results
     from cocotasks.baselines.rows import EstimatorOptions, make_estimator
+    from cocotasks.baselines.tables import seed_spread
 
     scores = {setting: [] for setting in tests}
     seconds = []
@@ -59,16 +60,17 @@ def measure(row: str, training: dict, train, tests: dict, ground_truth: dict) ->
         for setting, test in tests.items():
             ap = [v for v in evaluate_results(ground_truth, setting_results(estimator, test)).values() if v is not None]
             scores[setting].append(float(np.mean(ap)))
-    return {"map50": {s: (float(np.mean(v)), float(np.std(v))) for s, v in scores.items()},
+    return {"map50": {s: seed_spread(v) for s, v in scores.items()},
             "fit_seconds": float(np.mean(seconds))}
 
 
 def from_benchmark(folder: Path, row: str) -> dict:
     """The figures of ``row`` in a benchmark folder, in :func:`measure`'s form."""
+    from cocotasks.baselines.tables import seed_spread
+
     docs = {s: [json.loads((folder / "runs" / row / f"{s}_seed{seed}.json").read_text()) for seed in SEEDS]
             for s in ("gt", "detections")}
-    return {"map50": {s: (float(np.mean([d["map50"] for d in v])), float(np.std([d["map50"] for d in v])))
-                      for s, v in docs.items()},
+    return {"map50": {s: seed_spread([d["map50"] for d in v]) for s, v in docs.items()},
             "fit_seconds": float(np.mean([d["fit_seconds"] for d in docs["gt"]]))}
 
 
