@@ -45,9 +45,9 @@ def per_image_clipped_backward(module: nn.Module, batch: Batch, image_loss: Call
         loss = image_loss(one)
         grads = torch.autograd.grad(loss, params, allow_unused=True)
         grads = [torch.zeros_like(p) if g is None else g for g, p in zip(grads, params, strict=True)]
-        norm = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads)))
-        scale = torch.clamp(clip_norm / (norm + 1e-6), max=1.0)
-        torch._foreach_add_(total, torch._foreach_mul(grads, scale))
+        scale = torch.clamp(clip_norm / (nn.utils.get_total_norm(grads) + 1e-6), max=1.0)  # clip_grad_norm_'s
+        for acc, grad in zip(total, grads, strict=True):
+            acc.add_(grad * scale)
         value = value + loss.detach()
     divisor = 1.0 if reduction == "sum" else float(batch.n_images)
     for p, acc in zip(params, total, strict=True):

@@ -55,6 +55,22 @@ def test_per_image_clip_by_hand() -> None:
     assert float(module.weight.grad) == pytest.approx(30.0, rel=1e-5)
 
 
+def test_per_image_clip_is_on_the_norm_over_all_parameters_by_hand() -> None:
+    # loss = a·φ₀ + b·φ₁: image 0 (φ = (3, 4)) has gradient (3, 4), norm 5 -> clipped at 2.5 to (1.5, 2);
+    # image 1 (φ = (0.5, 0), (0.5, 1)) has (1, 1), norm √2, kept: summed (2.5, 3), averaged (1.25, 1.5).
+    # (Clipping each parameter on its own would give (2.5, 2.5) + (1, 1).)
+    module = nn.ModuleDict({"a": nn.Linear(1, 1, bias=False), "b": nn.Linear(1, 1, bias=False)})
+    batch = replace(two_images([0.0, 0.0, 0.0]), phi=torch.tensor([[3.0, 4.0], [0.5, 0.0], [0.5, 1.0]]))
+
+    def loss(one: Batch) -> torch.Tensor:
+        return module["a"](one.phi[:, :1]).sum() + module["b"](one.phi[:, 1:]).sum()
+
+    for reduction, expected in (("sum", (2.5, 3.0)), ("mean", (1.25, 1.5))):
+        per_image_clipped_backward(module, batch, loss, 2.5, reduction)
+        grads = (float(module["a"].weight.grad), float(module["b"].weight.grad))
+        assert grads == pytest.approx(expected, rel=1e-5)
+
+
 def test_clip_setting_is_checked() -> None:
     with pytest.raises(CocoTasksError, match="training.clip"):
         TrainConfig(clip="global")
