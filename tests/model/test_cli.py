@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 from pycocotools import mask as mask_utils
+from pycocotools.coco import COCO
+from pycocotools.cocoeval import COCOeval
 
+from cocotasks.atomic import write_json_atomic
 from cocotasks.cli import cli, main
 from cocotasks.evaluate import coco_from_dict, evaluate_task
 from cocotasks.io.jsonio import load_json
@@ -84,10 +90,41 @@ def test_train_resume_predict_and_evaluate(demo: Path) -> None:
     for t in range(1, 15):
         ap = evaluate_task(load_json(ann / f"task_{t}_test.json"), load_json(demo / "gt" / f"task_{t}_test.json"))
         assert ap is None or 0.0 <= ap <= 1.0
-    _run(["evaluate", "--annotations", str(ann), "--predictions", str(demo / "gt"), "--split", "test",
-          "--out", str(demo / "evaluation")])
-    rows = {r["task"]: r for r in load_json(demo / "evaluation" / "evaluation.json")["tasks"]}
-    assert all((r["mask_ap50"] is None) == (r["ap50"] is None) for r in rows.values())
+    # every other result's mask spoilt (one pixel in the image's corner): box AP stays, mask AP drops
+    (demo / "spoilt").mkdir()
+    for path in (demo / "gt").glob("task_*_test.json"):
+        results = load_json(path)
+        for r in results[::2]:
+            corner = np.zeros(r["segmentation"]["size"], dtype=np.uint8, order="F")
+            corner[0, 0] = 1
+            r["segmentation"] = {"size": list(corner.shape), "counts": mask_utils.encode(corner)["counts"].decode()}
+        write_json_atomic(demo / "spoilt" / path.name, results)
+    figures = {}
+    for name in ("gt", "spoilt"):
+        _run(["evaluate", "--annotations", str(ann), "--predictions", str(demo / name), "--split", "test",
+              "--out", str(demo / f"evaluation_{name}")])
+        figures[name] = {r["task"]: r for r in load_json(demo / f"evaluation_{name}" / "evaluation.json")["tasks"]}
+        scored = [t for t, r in figures[name].items() if r["ap50"] is not None]
+        assert scored and all((r["mask_ap50"] is None) == (r["ap50"] is None) for r in figures[name].values())
+        for t in scored:  # each figure is pycocotools' own AP@0.5 of the same files, run directly
+            for key, iou_type in (("ap50", "bbox"), ("mask_ap50", "segm")):
+                expected = coco_eval_ap50(ann / f"task_{t}_test.json", demo / name / f"task_{t}_test.json", iou_type)
+                assert figures[name][t][key] == pytest.approx(expected, abs=1e-12)
+    assert all(figures["spoilt"][t]["ap50"] == figures["gt"][t]["ap50"] for t in scored)
+    drops = [figures["gt"][t]["mask_ap50"] - figures["spoilt"][t]["mask_ap50"] for t in scored]
+    assert min(drops) >= 0 and max(drops) > 0.2
+
+
+def coco_eval_ap50(gt_path: Path, results_path: Path, iou_type: str) -> float:
+    """``stats[1]`` of a plain COCOeval of the preferred category (1), reading both files itself."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        gt = COCO(str(gt_path))
+        evaluator = COCOeval(gt, gt.loadRes(str(results_path)), iou_type)
+        evaluator.params.catIds = [1]
+        evaluator.evaluate()
+        evaluator.accumulate()
+        evaluator.summarize()
+    return float(evaluator.stats[1])
 
 
 def test_changed_settings_in_a_run_directory_are_refused(demo: Path, capsys: pytest.CaptureFixture) -> None:
