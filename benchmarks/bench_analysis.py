@@ -24,6 +24,7 @@ from cocotasks.categories import coco_categories
 from cocotasks.class_priors import class_priors
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import write_votes
+from cocotasks.vote_tally import majority_labels
 
 TASKS = range(1, 15)
 TARGET_S = 5.0
@@ -52,7 +53,7 @@ def write_dataset(root: Path, n_images: int, seed: int = 0) -> tuple[Path, list[
         useful = set(rng.choice(classes, 8, replace=False).tolist())
         for split, pool, count in (("train", range(n_train), 3600), ("test", range(n_train, n_images), 900)):
             chosen = rng.choice(np.array(pool), min(count, len(pool)), replace=False)
-            images, anns, labels, task_votes = [], [], {}, {}
+            images, anns, task_votes = [], [], {}
             for image in chosen.tolist():
                 images.append({"id": image + 1, "width": 640, "height": 480, "file_name": f"{image + 1}.jpg"})
                 anns += objects[image]
@@ -63,7 +64,7 @@ def write_dataset(root: Path, n_images: int, seed: int = 0) -> tuple[Path, list[
                     r: {a: v ^ int(flips[i, j]) for j, (a, v) in enumerate(truth.items())}
                     for i, r in enumerate(raters)
                 }
-                labels.update({a: int(sum(v[a] for v in task_votes[image + 1].values()) >= 3) for a in truth})
+            labels = majority_labels(task_votes)  # the project's one majority rule: ≥ 3 of the 5 votes
             write_task_file(task_file_path(annotations, task, split), build_task_data(images, anns, labels))
             votes[split][task] = task_votes
     paths = []
