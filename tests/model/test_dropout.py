@@ -1,7 +1,8 @@
+import numpy as np
 import pytest
 import torch
 
-from cocotasks.model.dropout import ByteDropout
+from cocotasks.model.dropout import ByteDropout, at_least, lowest_terms
 
 
 def test_drops_the_right_share_and_keeps_the_mean():
@@ -33,12 +34,28 @@ def test_other_rates_fall_back_and_gradients_flow():
         ByteDropout(1.0)
 
 
-def test_mask_keeps_exactly_the_bytes_at_or_above_the_threshold():
+def test_rates_in_lowest_terms():
+    assert lowest_terms(0.25) == (1, 2)
+    assert lowest_terms(0.375) == (3, 3)
+    assert lowest_terms(0.5) == (1, 1)
+    assert lowest_terms(255 / 256) == (255, 8)
+    assert lowest_terms(0.3) is None
+
+
+def test_bit_planes_compare_every_three_bit_number():
+    # bit v of plane i is bit i of the number v, for v = 0..7: one word holds every 3-bit number
+    planes = np.array([[sum(((v >> i) & 1) << v for v in range(8))] for i in range(3)], dtype=np.int64)
+    for k in range(1, 8):
+        expected = sum(1 << v for v in range(k, 8))
+        assert int(at_least(planes, k)[0]) & 0xFF == expected, k
+
+
+def test_mask_keeps_exactly_the_elements_whose_bits_reach_k():
     torch.manual_seed(5)
-    mask = ByteDropout(0.25).mask((64, 40), torch.zeros(1))
+    mask = ByteDropout(0.375).mask((64, 40), torch.zeros(1))  # 3 / 2^3: keep when 3 bits read >= 3
     torch.manual_seed(5)
-    words = torch.randint(-(2**63), 2**63 - 1, (64 * 40 // 8,), dtype=torch.int64)
-    levels = words.view(torch.uint8).view(64, 40)
-    assert torch.equal(mask != 0, levels >= 64) and {0, 63, 64, 255} <= set(levels.flatten().tolist())
-    assert torch.equal(mask[mask != 0], torch.full_like(mask[mask != 0], 4 / 3))
+    planes = torch.empty((3, 40), dtype=torch.int64).random_(-(2**63), None).tolist()
+    values = [sum(((planes[i][j // 64] >> (j % 64)) & 1) << i for i in range(3)) for j in range(64 * 40)]
+    assert torch.equal((mask != 0).flatten(), torch.tensor(values) >= 3) and set(values) == set(range(8))
+    assert torch.equal(mask[mask != 0], torch.full_like(mask[mask != 0], 1 / 0.625))
     assert ByteDropout(0.25).eval().mask((3, 3), torch.zeros(1)) is None
