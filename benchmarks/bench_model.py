@@ -1,6 +1,6 @@
 """Benchmarks of the GGNN model (issue 7): training speed, feature extraction speed, quality.
 
-    python benchmarks/bench_model.py speed      # epoch on 30,000 synthetic images: batched vs 1 image/step
+    python benchmarks/bench_model.py speed      # epoch on 30,000 synthetic images: batched (median of 3) vs 1/step
     python benchmarks/bench_model.py speed --against main   # the same, this tree and main's in turn, ABBA
     python benchmarks/bench_model.py features   # crops/s of `cocotasks features` vs the bare backbone
     python benchmarks/bench_model.py quality    # demo world, 3 seeds: GGNN vs classifier, weighted aggregation
@@ -64,11 +64,16 @@ def bench_speed(args: argparse.Namespace) -> None:
           f"{args.openmp_wait} (OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
           f"GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')}; load average {os.getloadavg()[0]:.1f})")
     one_epoch = TrainConfig(epochs=1, learning_rates=(1e-2,), images_per_step=args.images_per_step)
-    start, cpu = time.perf_counter(), time.process_time()
-    GGNNEstimator(training=one_epoch, seed=0).fit(data)
-    batched = time.perf_counter() - start
+    walls, cpus = [], []
+    for _ in range(args.repeats):
+        start, cpu = time.perf_counter(), time.process_time()
+        GGNNEstimator(training=one_epoch, seed=0).fit(data)
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu)
+    batched = float(np.median(walls))
+    each = f"; each epoch {', '.join(f'{w:.1f}' for w in walls)} s" if args.repeats > 1 else ""
     print(f"batched ({args.images_per_step} images/step): {batched:.1f} s per epoch "
-          f"({time.process_time() - cpu:.1f} s CPU)")
+          f"({float(np.median(cpus)):.1f} s CPU{each})")
     subset = data.select_images(np.arange(data.n_images) < args.per_image_images)
     start, cpu = time.perf_counter(), time.process_time()
     GGNNEstimator(training=replace(one_epoch, images_per_step=1), seed=0).fit(subset)
@@ -102,6 +107,8 @@ def speed_run(bench: Path, site: Path | None, args: argparse.Namespace) -> tuple
     env = {**os.environ, **({"PYTHONPATH": str(site)} if site else {})}
     command = [sys.executable, str(bench), "speed", "--images", str(args.images), "--dim", str(args.dim),
                "--images-per-step", str(args.images_per_step), "--per-image-images", str(args.per_image_images)]
+    if "--repeats" in bench.read_text():  # older revisions time one batched epoch
+        command += ["--repeats", str(args.repeats)]
     if args.threads:
         command += ["--threads", str(args.threads)]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -223,6 +230,8 @@ def main() -> None:
     parser.add_argument("--dim", type=int, default=2048, help="speed: feature dimension (ResNet-101: 2048)")
     parser.add_argument("--images-per-step", type=int, default=32)
     parser.add_argument("--per-image-images", type=int, default=3000, help="speed: images timed one per step")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="speed: batched epochs timed (the median is reported; the host is noisy)")
     parser.add_argument("--feature-images", type=int, default=100, help="features: demo-world images")
     parser.add_argument("--crop-size", type=int, default=112)
     parser.add_argument("--batch-size", type=int, default=64)
