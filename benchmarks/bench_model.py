@@ -83,6 +83,41 @@ def bench_speed(args: argparse.Namespace) -> None:
           f"{(time.process_time() - cpu) * scale:.1f} s CPU)")
     print(f"speed-up {per_image / batched:.1f}x (target >= {SPEED_UP_TARGET}x); "
           f"batched epoch target <= {EPOCH_TARGET_S} s")
+    step_one = per_image / data.n_images * 1e3
+    gemm_batched = matmul_ms_per_step(data, one_epoch, 2048)
+    gemm_one = matmul_ms_per_step(data, replace(one_epoch, images_per_step=1), 300)
+    rest_one = step_one - gemm_one
+    bound = args.images_per_step * step_one / (rest_one + gemm_batched)
+    print(f"matrix products: {gemm_batched:.1f} ms of a {batched / data.n_images * args.images_per_step * 1e3:.1f} ms "
+          f"batched step, {gemm_one:.2f} ms of a {step_one:.2f} ms one-image step; a batched step runs the "
+          f"same operations, so if its rest cost no more than one image's ({rest_one:.1f} ms) the speed-up "
+          f"would be {bound:.1f}x at most")
+
+
+def matmul_ms_per_step(data, training, images: int) -> float:
+    """Milliseconds per step spent in matrix products, training on the first ``images`` images."""
+    import torch
+    from torch.utils._python_dispatch import TorchDispatchMode
+
+    from cocotasks.model.estimator import GGNNEstimator
+
+    products = {torch.ops.aten.mm, torch.ops.aten.addmm, torch.ops.aten.bmm}
+
+    class MatmulClock(TorchDispatchMode):
+        seconds = 0.0
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            if func.overloadpacket not in products:
+                return func(*args, **(kwargs or {}))
+            start = time.perf_counter()
+            out = func(*args, **(kwargs or {}))
+            MatmulClock.seconds += time.perf_counter() - start
+            return out
+
+    subset = data.select_images(np.arange(data.n_images) < images)
+    with MatmulClock():
+        GGNNEstimator(training=training, seed=0).fit(subset)
+    return MatmulClock.seconds * 1e3 / -(-subset.n_images // training.images_per_step)
 
 
 SUMMARY = re.compile(r"batched .*: ([0-9.]+) s per epoch|one image per step: ([0-9.]+) s per epoch")
