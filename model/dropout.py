@@ -43,7 +43,7 @@ def at_least(planes: np.ndarray, k: int) -> np.ndarray:
     return greater | equal
 
 
-class ByteDropout(nn.Module):
+class BitDropout(nn.Module):
     """Zero each element with probability ``p`` in training, scale the rest by 1/(1−p)."""
 
     def __init__(self, p: float) -> None:

@@ -24,7 +24,7 @@ from torch import nn
 
 from cocotasks.categories import NUM_CLASS_SLOTS
 from cocotasks.errors import CocoTasksError
-from cocotasks.model.dropout import ByteDropout
+from cocotasks.model.dropout import BitDropout
 from cocotasks.model.run_section import RunSection
 
 VISUAL_INPUTS = ("phi", "box", "none")
@@ -102,12 +102,12 @@ class GGNN(nn.Module):
         if config.steps > 0:
             self.message = nn.Linear(hidden, hidden)
             self.gru = nn.GRUCell(hidden, hidden)
-            self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), ByteDropout(config.dropout),
+            self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), BitDropout(config.dropout),
                                       nn.Linear(hidden, n_outputs))
         else:
             self.head = nn.Linear(input_dim if self.direct else hidden, n_outputs)
-        self.drop = ByteDropout(config.dropout)
-        self.aux = nn.Sequential(ByteDropout(config.dropout), nn.Linear(input_dim, n_outputs)) \
+        self.drop = BitDropout(config.dropout)
+        self.aux = nn.Sequential(BitDropout(config.dropout), nn.Linear(input_dim, n_outputs)) \
             if config.aux_loss else None
 
     def forward(self, visual: torch.Tensor | None, classes: torch.Tensor, scores: torch.Tensor,
