@@ -1,6 +1,6 @@
 """Benchmarks of the GGNN model (issue 7): training speed, feature extraction speed, quality.
 
-    python benchmarks/bench_model.py speed      # epoch on 30,000 synthetic images: batched vs 1 image/step
+    python benchmarks/bench_model.py speed      # epoch on 30,000 synthetic images: batched (median of 3) vs 1/step
     python benchmarks/bench_model.py speed --against main   # the same, this tree and main's in turn, ABBA
     python benchmarks/bench_model.py features   # crops/s of `cocotasks features` vs the bare backbone
     python benchmarks/bench_model.py quality    # demo world, 3 seeds: GGNN vs classifier, weighted aggregation
@@ -64,11 +64,16 @@ def bench_speed(args: argparse.Namespace) -> None:
           f"{args.openmp_wait} (OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
           f"GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')}; load average {os.getloadavg()[0]:.1f})")
     one_epoch = TrainConfig(epochs=1, learning_rates=(1e-2,), images_per_step=args.images_per_step)
-    start, cpu = time.perf_counter(), time.process_time()
-    GGNNEstimator(training=one_epoch, seed=0).fit(data)
-    batched = time.perf_counter() - start
+    walls, cpus = [], []
+    for _ in range(args.repeats):
+        start, cpu = time.perf_counter(), time.process_time()
+        GGNNEstimator(training=one_epoch, seed=0).fit(data)
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu)
+    batched = float(np.median(walls))
+    each = f"; each epoch {', '.join(f'{w:.1f}' for w in walls)} s" if args.repeats > 1 else ""
     print(f"batched ({args.images_per_step} images/step): {batched:.1f} s per epoch "
-          f"({time.process_time() - cpu:.1f} s CPU)")
+          f"({float(np.median(cpus)):.1f} s CPU{each})")
     subset = data.select_images(np.arange(data.n_images) < args.per_image_images)
     start, cpu = time.perf_counter(), time.process_time()
     GGNNEstimator(training=replace(one_epoch, images_per_step=1), seed=0).fit(subset)
@@ -78,6 +83,41 @@ def bench_speed(args: argparse.Namespace) -> None:
           f"{(time.process_time() - cpu) * scale:.1f} s CPU)")
     print(f"speed-up {per_image / batched:.1f}x (target >= {SPEED_UP_TARGET}x); "
           f"batched epoch target <= {EPOCH_TARGET_S} s")
+    step_one = per_image / data.n_images * 1e3
+    gemm_batched = matmul_ms_per_step(data, one_epoch, 2048)
+    gemm_one = matmul_ms_per_step(data, replace(one_epoch, images_per_step=1), 300)
+    rest_one = step_one - gemm_one
+    bound = args.images_per_step * step_one / (rest_one + gemm_batched)
+    print(f"matrix products: {gemm_batched:.1f} ms of a {batched / data.n_images * args.images_per_step * 1e3:.1f} ms "
+          f"batched step, {gemm_one:.2f} ms of a {step_one:.2f} ms one-image step; a batched step runs the "
+          f"same operations, so if its rest cost no more than one image's ({rest_one:.1f} ms) the speed-up "
+          f"would be {bound:.1f}x at most")
+
+
+def matmul_ms_per_step(data, training, images: int) -> float:
+    """Milliseconds per step spent in matrix products, training on the first ``images`` images."""
+    import torch
+    from torch.utils._python_dispatch import TorchDispatchMode
+
+    from cocotasks.model.estimator import GGNNEstimator
+
+    products = {torch.ops.aten.mm, torch.ops.aten.addmm, torch.ops.aten.bmm}
+
+    class MatmulClock(TorchDispatchMode):
+        seconds = 0.0
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            if func.overloadpacket not in products:
+                return func(*args, **(kwargs or {}))
+            start = time.perf_counter()
+            out = func(*args, **(kwargs or {}))
+            MatmulClock.seconds += time.perf_counter() - start
+            return out
+
+    subset = data.select_images(np.arange(data.n_images) < images)
+    with MatmulClock():
+        GGNNEstimator(training=training, seed=0).fit(subset)
+    return MatmulClock.seconds * 1e3 / -(-subset.n_images // training.images_per_step)
 
 
 SUMMARY = re.compile(r"batched .*: ([0-9.]+) s per epoch|one image per step: ([0-9.]+) s per epoch")
@@ -102,6 +142,8 @@ def speed_run(bench: Path, site: Path | None, args: argparse.Namespace) -> tuple
     env = {**os.environ, **({"PYTHONPATH": str(site)} if site else {})}
     command = [sys.executable, str(bench), "speed", "--images", str(args.images), "--dim", str(args.dim),
                "--images-per-step", str(args.images_per_step), "--per-image-images", str(args.per_image_images)]
+    if "--repeats" in bench.read_text():  # older revisions time one batched epoch
+        command += ["--repeats", str(args.repeats)]
     if args.threads:
         command += ["--threads", str(args.threads)]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -224,6 +266,8 @@ def main() -> None:
     parser.add_argument("--dim", type=int, default=2048, help="speed: feature dimension (ResNet-101: 2048)")
     parser.add_argument("--images-per-step", type=int, default=32)
     parser.add_argument("--per-image-images", type=int, default=3000, help="speed: images timed one per step")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="speed: batched epochs timed (the median is reported; the host is noisy)")
     parser.add_argument("--feature-images", type=int, default=100, help="features: demo-world images")
     parser.add_argument("--crop-size", type=int, default=112)
     parser.add_argument("--batch-size", type=int, default=64)
