@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import NamedTuple
 
 import torch
 
@@ -17,7 +18,10 @@ from cocotasks.atomic import atomic_path
 from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import coco_categories
 from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.io.detections import parse_detections
 from cocotasks.io.feature_file import FeatureCache, FeatureTag
+from cocotasks.io.jsonio import load_json
+from cocotasks.io.objects import read_split
 from cocotasks.model.estimator import STATE_FORMAT, GGNNEstimator
 from cocotasks.split import SplitData, load_split
 
@@ -71,9 +75,19 @@ def load_checkpoint(path: str | Path, mmap: bool = False) -> dict:
     return payload
 
 
+class Fitted(NamedTuple):
+    """What :func:`load_fitted` gives: the split, the fitted estimator, and the files read for them (the
+    task files; the detections' entries, or None on ground-truth boxes)."""
+
+    data: SplitData
+    estimator: GGNNEstimator
+    task_data: dict[int, dict]
+    detections: list[dict] | None
+
+
 def load_fitted(checkpoint: str | Path, annotations: str | Path, split: str, features: str | Path | None = None,
                 detections: str | Path | None = None, images_dir: str | Path | None = None,
-                device: str = "cpu") -> tuple[SplitData, GGNNEstimator]:
+                device: str = "cpu") -> Fitted:
     """A checkpoint's fitted estimator and the split it should read (its tasks, checked features)."""
     state = load_checkpoint(checkpoint)
     finetuned = state.get("finetune") is not None
@@ -85,6 +99,9 @@ def load_fitted(checkpoint: str | Path, annotations: str | Path, split: str, fea
         cache.check_tag(FeatureTag(**state["feature_tag"]), f"checkpoint {checkpoint}")
     if finetuned and images_dir is None:
         raise CocoTasksError(f"{checkpoint}: the backbone was fine-tuned; give --images")
-    data = load_split(annotations, split, features=cache, tasks=state["tasks"], detections=detections,
-                      images_dir=images_dir if finetuned else None)
-    return data, GGNNEstimator.from_state_dict(state, device=device)
+    task_data = read_split(annotations, split, state["tasks"])
+    entries = load_json(detections) if detections is not None else None
+    frame = parse_detections(entries, detections) if detections is not None else None
+    data = load_split(annotations, split, features=cache, detections=detections,
+                      images_dir=images_dir if finetuned else None, task_data=task_data, detection_frame=frame)
+    return Fitted(data, GGNNEstimator.from_state_dict(state, device=device), task_data, entries)

@@ -29,7 +29,7 @@ def context(checkpoint: str, annotations_dir: str, features: str | None, split: 
     from cocotasks.model.checkpoints import load_fitted
     from cocotasks.model.context import scene_context, write_context
 
-    data, estimator = load_fitted(checkpoint, annotations_dir, split, features, device=device)
+    data, estimator, *_ = load_fitted(checkpoint, annotations_dir, split, features, device=device)
     table = scene_context(estimator, data, neighbours, progress=not quiet)
     write_context(table, out_dir)
     for row in table.itertuples(index=False):

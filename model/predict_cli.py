@@ -28,14 +28,12 @@ def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, fea
     from cocotasks.model.threads import configure_threads
 
     configure_threads(threads)
-    from cocotasks.io.jsonio import load_json
-    from cocotasks.io.objects import read_split
     from cocotasks.model.checkpoints import load_fitted
     from cocotasks.task_results import detection_masks, object_masks, with_masks, write_results
 
-    data, estimator = load_fitted(checkpoint, annotations_dir, split, features, detections, images_dir, device)
-    masks = (detection_masks(data, load_json(detections)) if detections
-             else object_masks(data, read_split(annotations_dir, split, list(data.tasks))))
+    data, estimator, task_data, entries = load_fitted(checkpoint, annotations_dir, split, features, detections,
+                                                      images_dir, device)
+    masks = detection_masks(data, entries) if entries is not None else object_masks(data, task_data)
     paths = write_results(with_masks(estimator.predict_results(data), data, masks), out_dir, split)
     where = "detections" if detections else "ground-truth boxes"
     click.echo(f"{Path(out_dir)}: {len(paths)} task file(s) on {data.n_objects} {where} of {data.n_images} images")

@@ -167,3 +167,26 @@ def test_predict_refuses_features_of_another_backbone(demo: Path, tmp_path: Path
               str(world / "annotations"), "--features", str(tmp_path / "other.h5"), "--out", str(tmp_path / "p")])
     err = capsys.readouterr().err
     assert "crop 40px" in err and "expects" in err and not (tmp_path / "p").exists()
+
+
+def test_predict_reads_each_input_file_once(demo: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from collections import Counter
+
+    from cocotasks.io import jsonio
+
+    _run(["train", "--config", str(_config(demo, preset="classifier", epochs=1)), "--out", str(tmp_path / "run"),
+          "--threads", "1"])
+    reads: Counter[Path] = Counter()
+    read_bytes = jsonio.read_json_bytes
+
+    def counting(path: str | Path) -> bytes:
+        reads[Path(path)] += 1
+        return read_bytes(path)
+
+    monkeypatch.setattr(jsonio, "read_json_bytes", counting)
+    ann, detections = demo / "world" / "annotations", demo / "world" / "detections_test.json"
+    for extra in ([], ["--detections", str(detections)]):
+        reads.clear()
+        _run(["predict", "--checkpoint", str(tmp_path / "run" / "checkpoint_epoch1.pt"), "--annotations", str(ann),
+              "--features", str(demo / "features.h5"), "--out", str(tmp_path / "out"), *extra])
+        assert reads == Counter([*sorted(ann.glob("task_*_test.json")), *([detections] if extra else [])])
