@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
+from cocotasks.baselines import benchmark
 from cocotasks.baselines.benchmark import BenchmarkInputs, load_data, run_benchmark, setting_results
 from cocotasks.baselines.rows import DETECTIONS, make_estimator
 from cocotasks.cli import main
 from cocotasks.errors import CocoTasksError
+from cocotasks.io import jsonio
 from tests.baselines.conftest import write_synthetic_features
 
 
@@ -154,6 +158,23 @@ def test_detections_beyond_the_test_split_are_ignored_with_a_note(small_world: P
     assert code == 0 and "1 detections on 1 images outside the test split are ignored" in stderr
 
 
+def test_load_data_reads_every_input_file_once(small_world: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    reads: Counter[Path] = Counter()
+    read_bytes = jsonio.read_json_bytes
+
+    def counting(path: str | Path) -> bytes:
+        reads[Path(path)] += 1
+        return read_bytes(path)
+
+    monkeypatch.setattr(jsonio, "read_json_bytes", counting)
+    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
+                             small_world / "detections_test.json")
+    data = load_data(inputs, ["pick-best-class", "classifier"])
+    task_files = sorted((small_world / "annotations").glob("task_*_*.json"))
+    assert reads == Counter([*task_files, small_world / "detections_test.json"])
+    assert data.masks.keys() == {"gt", DETECTIONS} and all(m is not None for m in data.masks["gt"])
+
+
 def test_help_lists_rows_with_paper_labels(capsys: pytest.CaptureFixture) -> None:
     code, stdout, _ = run_cli(["benchmark", "--help"], capsys)
     assert code == 0 and "pick-best-class         pick best class" in stdout
@@ -176,8 +197,6 @@ def test_detector_row_trains_once_and_fills_the_detections_column(small_world: P
 
 
 def test_an_interrupted_run_resumes(small_world: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import cocotasks.baselines.benchmark as benchmark
-
     inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5", tasks=(1, 2))
     rows = ["pick-best-class", "no-visual"]
     real = benchmark.make_estimator
@@ -236,6 +255,24 @@ def test_saved_model_is_the_fit_that_made_the_results(small_world: Path, tmp_pat
     with pytest.raises(CocoTasksError, match="--save-models: 'pick-best-class' is not a learned row of this run"):
         run_benchmark(inputs, out, rows=["pick-best-class"], seeds=(0,), progress=False,
                       save_models=["pick-best-class"])
+
+
+def test_saved_model_check_reads_the_checkpoint_as_it_is_now(small_world: Path, tmp_path: Path) -> None:
+    """The saved-model check (tensors mapped, not read) sees the fingerprint the file holds now: a checkpoint
+    rewritten with another fingerprint is not reused, and is again once the fingerprint is back."""
+    from cocotasks.baselines.rows import EstimatorOptions
+
+    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5", tasks=(1,))
+    run_benchmark(inputs, tmp_path, rows=["classifier"], seeds=(0,), progress=False, save_models=["classifier"],
+                  options=EstimatorOptions(training={"images_per_step": 8}))
+    fingerprint = json.loads((tmp_path / "runs/classifier/gt_seed0.json").read_text())["fingerprint"]
+    checkpoint = benchmark.model_dir(tmp_path, "classifier", 0) / "checkpoint_epoch3.pt"
+    assert benchmark.saved_model(tmp_path, "classifier", 0, fingerprint) == checkpoint
+    state = torch.load(checkpoint, weights_only=True)
+    torch.save({**state, "run": {**state["run"], "fingerprint": "another"}}, checkpoint)
+    assert benchmark.saved_model(tmp_path, "classifier", 0, fingerprint) is None
+    torch.save(state, checkpoint)
+    assert benchmark.saved_model(tmp_path, "classifier", 0, fingerprint) == checkpoint
 
 
 def test_finetune_trains_the_learned_rows_from_the_images(small_world: Path, tmp_path: Path) -> None:
