@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from cocotasks.model.threads import configure_threads
+from cocotasks.openmp_wait import runnable_others
 
 TASKS = tuple(range(1, 15))
 EPOCH_TARGET_S = 12  # issue 16: batched epoch, and its speed-up over one image per step
@@ -62,7 +63,8 @@ def bench_speed(args: argparse.Namespace) -> None:
     print(f"train split: {data.n_images} images, {data.n_objects} objects, {len(TASKS)} tasks, "
           f"{args.dim}-d features; torch threads {torch.get_num_threads()}, idle OpenMP threads "
           f"{args.openmp_wait} (OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
-          f"GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')}; load average {os.getloadavg()[0]:.1f})")
+          f"GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')}; load average {os.getloadavg()[0]:.1f}, "
+          f"other runnable tasks {runnable_others()})")
     one_epoch = TrainConfig(epochs=1, learning_rates=(1e-2,), images_per_step=args.images_per_step)
     walls, cpus = [], []
     for _ in range(args.repeats):

@@ -5,7 +5,11 @@ sleeps. Measured on a 2-core machine (``benchmarks/bench_model.py speed``): on a
 short spin halves the epoch (10.9 s against 21.8 s sleeping, since waking a sleeping thread costs
 more than most operations), while on a busy one a spin of 20,000 made steps 2–5× slower than sleeping,
 because the spinning thread takes the core from the thread it waits for. So threads spin briefly
-when the machine was idle when the command started, and sleep otherwise. Either way the arithmetic,
+when the machine is idle as the command starts, and sleep otherwise. "Idle" is read from the kernel's
+count of runnable tasks at that moment (``procs_running`` in ``/proc/stat``, a few samples), not from
+the one-minute load average, which stays high for a minute after another job ends (measured: an
+epoch right after a benchmark took 24.0 s sleeping, against 13.4 s spinning 50 s later); without
+``/proc/stat`` the load average decides. Either way the arithmetic,
 and so every result, is the same. A policy set in the environment (``OMP_WAIT_POLICY`` or
 ``GOMP_SPINCOUNT``) is kept.
 """
@@ -13,14 +17,35 @@ and so every result, is the same. A policy set in the environment (``OMP_WAIT_PO
 from __future__ import annotations
 
 import os
+import time
+from pathlib import Path
 
 SPIN_COUNT = 20_000  # libgomp spin iterations before sleeping: enough to bridge the gap between two ops
-IDLE_LOAD = 0.5  # load average per usable core below which the machine counts as idle
+IDLE_LOAD = 0.5  # other runnable tasks (or load average) per usable core below which the machine is idle
+PROC_STAT = Path("/proc/stat")
+SAMPLES = 5  # reads of the runnable count, SAMPLE_GAP_S apart
+SAMPLE_GAP_S = 0.001
+
+
+def runnable_others() -> float | None:
+    """Mean number of runnable tasks besides this one over a few reads of ``/proc/stat``; None without it."""
+    counts = []
+    for k in range(SAMPLES):
+        if k:
+            time.sleep(SAMPLE_GAP_S)
+        try:
+            lines = PROC_STAT.read_text().splitlines()
+            counts.append(next(int(line.split()[1]) for line in lines if line.startswith("procs_running ")) - 1)
+        except (OSError, ValueError, IndexError, StopIteration):
+            return None
+    return sum(counts) / len(counts)
 
 
 def machine_is_idle() -> bool:
-    """Whether the one-minute load average is below :data:`IDLE_LOAD` per core this process may use."""
-    return os.getloadavg()[0] < IDLE_LOAD * len(os.sched_getaffinity(0))
+    """Whether fewer than :data:`IDLE_LOAD` other tasks per usable core want a CPU now (else: the load average)."""
+    others = runnable_others()
+    busy = os.getloadavg()[0] if others is None else others
+    return busy < IDLE_LOAD * len(os.sched_getaffinity(0))
 
 
 def set_openmp_wait_policy() -> str:
