@@ -122,6 +122,7 @@ def matmul_ms_per_step(data, training, images: int) -> float:
     return MatmulClock.seconds * 1e3 / -(-subset.n_images // training.images_per_step)
 
 
+OPENMP_WAIT_VARIABLES = ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")
 SUMMARY = re.compile(r"batched .*: ([0-9.]+) s per epoch|one image per step: ([0-9.]+) s per epoch")
 
 
@@ -141,7 +142,8 @@ def revision_tree(rev: str, root: Path) -> Path:
 def speed_run(bench: Path, site: Path | None, args: argparse.Namespace) -> tuple[float, float, float]:
     """``bench speed`` in a fresh process (on the code under ``site``, or this tree's): its two epoch
     figures and the CPU seconds of the whole process."""
-    env = {**os.environ, **({"PYTHONPATH": str(site)} if site else {})}
+    env = {k: v for k, v in os.environ.items() if args.openmp_wait == "environment" or k not in OPENMP_WAIT_VARIABLES}
+    env.update({"PYTHONPATH": str(site)} if site else {})  # each run chooses its own wait policy, unless the user did
     command = [sys.executable, str(bench), "speed", "--images", str(args.images), "--dim", str(args.dim),
                "--images-per-step", str(args.images_per_step), "--per-image-images", str(args.per_image_images)]
     if "--repeats" in bench.read_text():  # older revisions time one batched epoch
