@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import os
+from collections import Counter
 from pathlib import Path
 
 import pytest
+
+from cocotasks.io import jsonio
 
 DEFAULT_SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 SHARED_DATA = Path(os.environ.get("COCOTASKS_SHARED_DATA", DEFAULT_SHARED_DATA))
@@ -17,3 +20,17 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"reference data not found at {SHARED_DATA}")
     return SHARED_DATA
+
+
+@pytest.fixture
+def json_reads(monkeypatch: pytest.MonkeyPatch) -> Counter[Path]:
+    """How many times each JSON file is read from now on (every reader goes through ``read_json_bytes``)."""
+    reads: Counter[Path] = Counter()
+    read_bytes = jsonio.read_json_bytes
+
+    def counting(path: str | Path) -> bytes:
+        reads[Path(path)] += 1
+        return read_bytes(path)
+
+    monkeypatch.setattr(jsonio, "read_json_bytes", counting)
+    return reads

@@ -16,7 +16,6 @@ from cocotasks.baselines.benchmark import BenchmarkInputs, load_data, run_benchm
 from cocotasks.baselines.rows import DETECTIONS, make_estimator
 from cocotasks.cli import main
 from cocotasks.errors import CocoTasksError
-from cocotasks.io import jsonio
 from tests.baselines.conftest import write_synthetic_features
 
 
@@ -158,20 +157,12 @@ def test_detections_beyond_the_test_split_are_ignored_with_a_note(small_world: P
     assert code == 0 and "1 detections on 1 images outside the test split are ignored" in stderr
 
 
-def test_load_data_reads_every_input_file_once(small_world: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    reads: Counter[Path] = Counter()
-    read_bytes = jsonio.read_json_bytes
-
-    def counting(path: str | Path) -> bytes:
-        reads[Path(path)] += 1
-        return read_bytes(path)
-
-    monkeypatch.setattr(jsonio, "read_json_bytes", counting)
+def test_load_data_reads_every_input_file_once(small_world: Path, json_reads: Counter[Path]) -> None:
     inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
                              small_world / "detections_test.json")
     data = load_data(inputs, ["pick-best-class", "classifier"])
     task_files = sorted((small_world / "annotations").glob("task_*_*.json"))
-    assert reads == Counter([*task_files, small_world / "detections_test.json"])
+    assert json_reads == Counter([*task_files, small_world / "detections_test.json"])
     assert data.masks.keys() == {"gt", DETECTIONS} and all(m is not None for m in data.masks["gt"])
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import tomllib
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -169,21 +170,10 @@ def test_predict_refuses_features_of_another_backbone(demo: Path, tmp_path: Path
     assert "crop 40px" in err and "expects" in err and not (tmp_path / "p").exists()
 
 
-def test_predict_reads_each_input_file_once(demo: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from collections import Counter
-
-    from cocotasks.io import jsonio
-
+def test_predict_reads_each_input_file_once(demo: Path, tmp_path: Path, request: pytest.FixtureRequest) -> None:
     _run(["train", "--config", str(_config(demo, preset="classifier", epochs=1)), "--out", str(tmp_path / "run"),
           "--threads", "1"])
-    reads: Counter[Path] = Counter()
-    read_bytes = jsonio.read_json_bytes
-
-    def counting(path: str | Path) -> bytes:
-        reads[Path(path)] += 1
-        return read_bytes(path)
-
-    monkeypatch.setattr(jsonio, "read_json_bytes", counting)
+    reads = request.getfixturevalue("json_reads")  # counting starts after training
     ann, detections = demo / "world" / "annotations", demo / "world" / "detections_test.json"
     for extra in ([], ["--detections", str(detections)]):
         reads.clear()
