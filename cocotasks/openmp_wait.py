@@ -16,6 +16,7 @@ and so every result, is the same. A policy set in the environment (``OMP_WAIT_PO
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from pathlib import Path
@@ -23,22 +24,36 @@ from pathlib import Path
 SPIN_COUNT = 20_000  # libgomp spin iterations before sleeping: enough to bridge the gap between two ops
 IDLE_LOAD = 0.5  # other runnable tasks (or load average) per usable core below which the machine is idle
 PROC_STAT = Path("/proc/stat")
+PROC_SELF_TASKS = Path("/proc/self/task")
 SAMPLES = 5  # reads of the runnable count, SAMPLE_GAP_S apart
 SAMPLE_GAP_S = 0.001
 
 
 def runnable_others() -> float | None:
-    """Mean number of runnable tasks besides this one over a few reads of ``/proc/stat``; None without it."""
+    """Mean number of runnable tasks of other processes over a few reads of ``/proc/stat``; None without it.
+
+    This process's own running threads are left out (numpy's BLAS threads spin for a while after import).
+    """
     counts = []
     for k in range(SAMPLES):
         if k:
             time.sleep(SAMPLE_GAP_S)
         try:
             lines = PROC_STAT.read_text().splitlines()
-            counts.append(next(int(line.split()[1]) for line in lines if line.startswith("procs_running ")) - 1)
+            running = next(int(line.split()[1]) for line in lines if line.startswith("procs_running "))
         except (OSError, ValueError, IndexError, StopIteration):
             return None
+        counts.append(max(running - own_running_threads(), 0))
     return sum(counts) / len(counts)
+
+
+def own_running_threads() -> int:
+    """This process's threads in state R (running or runnable), at least 1: the one asking."""
+    states = []
+    for stat in PROC_SELF_TASKS.glob("*/stat"):
+        with contextlib.suppress(OSError, IndexError):
+            states.append(stat.read_text().rsplit(")", 1)[1].split()[0])
+    return max(states.count("R"), 1)
 
 
 def machine_is_idle() -> bool:

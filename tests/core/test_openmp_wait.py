@@ -13,8 +13,9 @@ from cocotasks import openmp_wait
 @pytest.fixture
 def two_cores(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):
     """Two usable cores, no ``/proc/stat`` (so the load average decides) unless a test writes one."""
-    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
-    monkeypatch.delenv("GOMP_SPINCOUNT", raising=False)
+    for name in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT"):  # absent here, and as before once the test ends
+        monkeypatch.setenv(name, "")
+        monkeypatch.delenv(name)
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
     monkeypatch.setattr(openmp_wait, "PROC_STAT", tmp_path / "stat")
 
@@ -72,3 +73,19 @@ def test_unreadable_counts_fall_back_to_the_load_average(two_cores, monkeypatch:
     assert openmp_wait.runnable_others() is None
     two_cores(0.2)
     assert openmp_wait.set_openmp_wait_policy() == "spin"
+
+
+def test_this_process_s_own_running_threads_are_not_others(two_cores, monkeypatch: pytest.MonkeyPatch,
+                                                          tmp_path: Path) -> None:
+    tasks = tmp_path / "task"
+    for tid, state in ((10, "R"), (11, "R"), (12, "S")):  # the main thread and a spinning BLAS thread run
+        (tasks / str(tid)).mkdir(parents=True)
+        (tasks / str(tid) / "stat").write_text(f"{tid} (python (x)) {state} 1 2 3\n")
+    monkeypatch.setattr(openmp_wait, "PROC_SELF_TASKS", tasks)
+    assert openmp_wait.own_running_threads() == 2
+    openmp_wait.PROC_STAT.write_text("cpu  1 2 3 4\nprocs_running 2\n")  # both of them: no other task
+    two_cores(1.5)
+    assert openmp_wait.runnable_others() == 0.0
+    assert openmp_wait.set_openmp_wait_policy() == "spin"
+    openmp_wait.PROC_STAT.write_text("cpu  1 2 3 4\nprocs_running 3\n")  # one task of another process
+    assert openmp_wait.runnable_others() == 1.0
