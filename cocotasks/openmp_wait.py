@@ -6,12 +6,12 @@ short spin halves the epoch (10.9 s against 21.8 s sleeping, since waking a slee
 more than most operations), while on a busy one a spin of 20,000 made steps 2–5× slower than sleeping,
 because the spinning thread takes the core from the thread it waits for. So threads spin briefly
 when the machine is idle as the command starts, and sleep otherwise. "Idle" is read from the kernel's
-count of runnable tasks at that moment (``procs_running`` in ``/proc/stat``, a few samples), not from
-the one-minute load average, which stays high for a minute after another job ends (measured: an
-epoch right after a benchmark took 24.0 s sleeping, against 13.4 s spinning 50 s later); without
-``/proc/stat`` the load average decides. Either way the arithmetic,
-and so every result, is the same. A policy set in the environment (``OMP_WAIT_POLICY`` or
-``GOMP_SPINCOUNT``) is kept.
+count of runnable tasks at that moment (``procs_running`` in ``/proc/stat``, a few samples, less this
+process's own running threads), not from the one-minute load average, which stays high for a minute
+after another job ends (measured: an epoch right after a benchmark took 24.0 s sleeping, against
+13.4 s spinning 50 s later); without ``/proc/stat`` the load average decides. Either way the
+arithmetic, and so every result, is the same. A policy set in the environment (``OMP_WAIT_POLICY``
+or ``GOMP_SPINCOUNT``) is kept.
 """
 
 from __future__ import annotations
