@@ -48,9 +48,8 @@ from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tabl
 from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.estimator import TaskEstimator
 from cocotasks.evaluate import evaluate_task
-from cocotasks.io.detections import parse_detections
+from cocotasks.io.detections import load_detections
 from cocotasks.io.feature_file import FeatureCache
-from cocotasks.io.jsonio import load_json
 from cocotasks.io.objects import read_split
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.model import GGNNEstimator, load_checkpoint, save_checkpoint
@@ -132,7 +131,7 @@ def saved_model(out: str | Path, row: str, seed: int, fingerprint: str) -> Path 
 
 def check_detection_images(path: str | Path, dets: pd.DataFrame, test_ids: set[int],
                            train_ids: set[int]) -> str | None:
-    """Detections (``dets``, the file at ``path`` as :func:`parse_detections` parses it) must be of the test
+    """Detections (``dets``, the file at ``path`` as :func:`load_detections` reads it) must be of the test
     split: none on a train image, at least one on a test image.
 
     Detections of images outside both splits (a detector run over a whole image set) are ignored; the
@@ -188,8 +187,7 @@ def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) 
     train_data = read_split(inputs.annotations, "train", tasks, train_files)
     notes, entries, frame = [], None, None
     if inputs.detections is not None:
-        entries = load_json(inputs.detections)
-        frame = parse_detections(entries, inputs.detections)
+        entries, frame = load_detections(inputs.detections)
         note = check_detection_images(inputs.detections, frame,
                                       _split_image_ids(inputs.annotations, "test", ground_truth),
                                       _split_image_ids(inputs.annotations, "train", train_data))

@@ -18,9 +18,8 @@ from cocotasks.atomic import atomic_path
 from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import coco_categories
 from cocotasks.errors import CocoTasksError, input_error
-from cocotasks.io.detections import parse_detections
+from cocotasks.io.detections import load_detections
 from cocotasks.io.feature_file import FeatureCache, FeatureTag
-from cocotasks.io.jsonio import load_json
 from cocotasks.io.objects import read_split
 from cocotasks.model.estimator import STATE_FORMAT, GGNNEstimator
 from cocotasks.split import SplitData, load_split
@@ -100,8 +99,7 @@ def load_fitted(checkpoint: str | Path, annotations: str | Path, split: str, fea
     if finetuned and images_dir is None:
         raise CocoTasksError(f"{checkpoint}: the backbone was fine-tuned; give --images")
     task_data = read_split(annotations, split, state["tasks"])
-    entries = load_json(detections) if detections is not None else None
-    frame = parse_detections(entries, detections) if detections is not None else None
+    entries, frame = load_detections(detections) if detections is not None else (None, None)
     data = load_split(annotations, split, features=cache, detections=detections,
                       images_dir=images_dir if finetuned else None, task_data=task_data, detection_frame=frame)
     return Fitted(data, GGNNEstimator.from_state_dict(state, device=device), task_data, entries)

@@ -36,7 +36,13 @@ def parse_detections(data: object, path: str | Path) -> pd.DataFrame:
 
 def read_detections(path: str | Path) -> pd.DataFrame:
     """Read a COCO results file into a frame (see :func:`parse_detections`)."""
-    return parse_detections(load_json(path), path)
+    return load_detections(path)[1]
+
+
+def load_detections(path: str | Path) -> tuple[list[dict], pd.DataFrame]:
+    """Read a COCO results file once: its entries (e.g. for their masks) and their checked frame."""
+    entries = load_json(path)
+    return entries, parse_detections(entries, path)
 
 
 def detections_to_results(frame: pd.DataFrame) -> list[dict]:
