@@ -53,7 +53,11 @@ def make_engine(url: str) -> Engine:
     try:
         if url.startswith("sqlite"):
             engine = create_engine(
-                url, connect_args={"timeout": 30, "check_same_thread": False}, pool_size=16, max_overflow=16
+                url,
+                connect_args={"timeout": 30, "check_same_thread": False},
+                pool_size=16,
+                max_overflow=16,
+                pool_use_lifo=True,
             )
             _configure_sqlite(engine)
         else:
@@ -103,7 +107,11 @@ def _configure_sqlite(engine: Engine) -> None:
 
     @event.listens_for(engine, "begin")
     def _on_begin(conn: Connection) -> None:
-        run(conn, "BEGIN IMMEDIATE" if conn.get_execution_options().get("write") else "BEGIN DEFERRED")
+        run(conn, "BEGIN IMMEDIATE" if _beginning_write.get() else "BEGIN DEFERRED")
+
+
+# set by write_tx only while it begins its transaction (setting an execution option costs two calls a request)
+_beginning_write: contextvars.ContextVar[bool] = contextvars.ContextVar("cocotasks_beginning_write", default=False)
 
 
 def is_postgres(engine: Engine) -> bool:
@@ -215,12 +223,13 @@ def write_tx(engine: Engine) -> Iterator[Connection]:
             writers = _sqlite_writers.get(database) or _sqlite_writers.setdefault(database, _SqliteWriters(database))
             stack.enter_context(writers.turn())
         conn = stack.enter_context(_connection(engine))
-        conn.execution_options(write=True)
+        token = _beginning_write.set(True)
         try:
-            with conn.begin():
-                yield conn
+            transaction = conn.begin()
         finally:
-            conn.execution_options(write=False)  # a held connection's next transaction may be a read
+            _beginning_write.reset(token)  # a transaction begun inside this one (its own connection) may be a read
+        with transaction:
+            yield conn
 
 
 @contextlib.contextmanager
@@ -284,16 +293,29 @@ def _pyformat(statement: str) -> str:
 
 
 def _driver_execute(conn: Connection, statement: str, params: Params) -> Any:
-    """Run ``statement`` (``:name`` binds) on the connection's DBAPI connection; its cursor.
+    """Run ``statement`` (``:name`` binds) on the connection's DBAPI connection; its cursor, valid until the
+    connection's next statement (callers fetch at once).
 
     DBAPI errors come out as SQLAlchemy's (``IntegrityError``, ``OperationalError``, ...), as from ``execute``.
     """
     dialect = conn.dialect
-    native = statement if dialect.name == "sqlite" else _pyformat(statement)
     try:
-        return conn.connection.driver_connection.execute(native, params)
+        if dialect.name == "sqlite":
+            return conn.connection.driver_connection.execute(statement, params)
+        return _pg_cursor(conn).execute(_pyformat(statement), params)
     except dialect.loaded_dbapi.Error as exc:
         raise DBAPIError.instance(statement, params, exc, dialect.loaded_dbapi.Error, dialect=dialect) from None
+
+
+def _pg_cursor(conn: Connection) -> Any:
+    """The one psycopg cursor of the connection under ``conn``, made at its first statement and kept with it in
+    the pool: psycopg's ``connection.execute`` makes a cursor per statement, which costs 15-40 µs of CPU more."""
+    pooled = conn.connection
+    driver = pooled.driver_connection
+    cursor = pooled.info.get("cursor")
+    if cursor is None or cursor.connection is not driver or cursor.closed:
+        cursor = pooled.info["cursor"] = driver.cursor()
+    return cursor
 
 
 def rows(conn: Connection, statement: str, params: Params = ()) -> list[tuple]:

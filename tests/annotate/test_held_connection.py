@@ -3,6 +3,8 @@ and on PostgreSQL no ping per checkout, yet no request lost to a connection that
 
 from __future__ import annotations
 
+import sqlite3
+
 import psycopg
 import pytest
 from sqlalchemy import event
@@ -22,18 +24,34 @@ def test_a_request_checks_out_one_connection_for_its_session_lookup_and_its_tran
     assert len(checkouts) == 1  # without holding: one for the session lookup, one for the lease
 
 
+def _write_locked(path: str) -> bool:
+    """Whether some connection holds SQLite's write lock on ``path`` (one that began with BEGIN IMMEDIATE)."""
+    other = sqlite3.connect(path, timeout=0, isolation_level=None)
+    try:
+        other.execute("BEGIN IMMEDIATE")
+        other.execute("ROLLBACK")
+        return False
+    except sqlite3.OperationalError:
+        return True
+    finally:
+        other.close()
+
+
 def test_transactions_on_a_held_connection_start_clean(tmp_path):
-    engine = make_engine(str(tmp_path / "c.db"))
+    path = str(tmp_path / "c.db")
+    engine = make_engine(path)
     init_schema(engine)
     token = hold(engine)
     try:
         with write_tx(engine) as conn:
             held = conn
-            assert conn.get_execution_options()["write"] is True
+            assert _write_locked(path)
+            with read_tx(engine) as read:  # a read inside the write (its own connection): BEGIN DEFERRED
+                assert read is not held and scalar(read, "SELECT 1") == 1
         with read_tx(engine) as conn:  # a read after the write: BEGIN DEFERRED, not IMMEDIATE
-            assert conn is held and conn.get_execution_options()["write"] is False
+            assert conn is held and not _write_locked(path)
             with write_tx(engine) as inner:  # a transaction inside another gets its own connection
-                assert inner is not held
+                assert inner is not held and _write_locked(path)
         with read_one(engine) as conn:
             conn.execute(sql("SELECT 1"))  # execute opens a transaction by itself: it ends with the block
         assert not held.in_transaction()
