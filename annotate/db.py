@@ -65,6 +65,7 @@ def make_engine(url: str) -> Engine:
             _ping_when_idle(engine)
     except (ArgumentError, ImportError) as exc:
         raise CocoTasksError(f"--db {url}: cannot use this database URL ({exc})") from None
+    event.listen(engine, "engine_disposed", _drop_parked)
     return engine
 
 
@@ -80,7 +81,7 @@ def _ping_when_idle(engine: Engine) -> None:
 
     @event.listens_for(engine, "checkin")
     def _on_checkin(_dbapi_connection, record) -> None:
-        record.info["idle_since"] = time.monotonic()
+        record.info["idle_since"] = record.info.pop(PARKED_SINCE, None) or time.monotonic()
 
     @event.listens_for(engine, "checkout")
     def _on_checkout(dbapi_connection, record, _proxy) -> None:
@@ -162,9 +163,8 @@ _sqlite_writers: dict[str, _SqliteWriters] = {}
 
 
 class Held:
-    """One pooled connection that every transaction of a unit of work (an HTTP request) uses in turn,
-    checked out at the first and back to the pool at :func:`release`: a checkout per request, not per
-    transaction (on PostgreSQL each checkout also pings the server)."""
+    """One connection that every transaction of a unit of work (an HTTP request) uses in turn, taken at the
+    first and given back at :func:`release`: one per request, not per transaction."""
 
     def __init__(self, engine: Engine) -> None:
         self.engine = engine
@@ -172,6 +172,7 @@ class Held:
 
 
 _held: contextvars.ContextVar[Held | None] = contextvars.ContextVar("cocotasks_held_connection", default=None)
+PARKED_SINCE = "cocotasks_parked_since"  # in a parked connection's pool record: since when (time.monotonic())
 
 
 def hold(engine: Engine) -> contextvars.Token:
@@ -180,11 +181,51 @@ def hold(engine: Engine) -> contextvars.Token:
 
 
 def release(token: contextvars.Token) -> None:
-    """End what :func:`hold` began: the shared connection (if one was taken) goes back to the pool."""
+    """End what :func:`hold` began: the shared connection (if one was taken) is parked for the next unit of work."""
     held = _held.get()
     _held.reset(token)
     if held is not None and held.conn is not None:
-        held.conn.close()
+        _park(held.engine, held.conn)
+
+
+def _parked(engine: Engine) -> list[Connection]:
+    """The engine's parked connections: held ones that their unit of work gave back, still checked out of the
+    pool, so that the next :func:`hold` skips a checkout and a check-in (about 60 µs of CPU a request, more than
+    its statements cost on SQLite). Last in, first out; at most as many as were ever held at once."""
+    return vars(engine).setdefault("cocotasks_parked", [])
+
+
+def _park(engine: Engine, conn: Connection) -> None:
+    if conn.closed or conn.invalidated or conn.in_transaction():
+        conn.close()
+        return
+    conn.connection.info[PARKED_SINCE] = time.monotonic()
+    _parked(engine).append(conn)
+
+
+def _unpark(engine: Engine) -> Connection:
+    """A parked connection of ``engine``, or a new one from the pool. One parked for longer than
+    :data:`PING_AFTER_IDLE_SECONDS` goes back to the pool as idle since it was parked, and is checked out
+    again as the pool hands out any connection idle that long (on PostgreSQL: pinged)."""
+    parked = _parked(engine)
+    while parked:
+        try:
+            conn = parked.pop()
+        except IndexError:  # another thread took the last one
+            break
+        if time.monotonic() - conn.connection.info[PARKED_SINCE] < PING_AFTER_IDLE_SECONDS:
+            del conn.connection.info[PARKED_SINCE]
+            return conn
+        conn.close()
+    return engine.connect()
+
+
+def _drop_parked(engine: Engine) -> None:
+    """After ``engine.dispose()``: no parked connection of the old pool is used again (each is closed now)."""
+    parked = _parked(engine)
+    while parked:
+        with contextlib.suppress(IndexError):
+            parked.pop().invalidate()
 
 
 @contextlib.contextmanager
@@ -198,7 +239,7 @@ def _connection(engine: Engine) -> Iterator[Connection]:
     if held.conn is None or held.conn.invalidated or held.conn.closed:
         if held.conn is not None:
             held.conn.close()
-        held.conn = engine.connect()
+        held.conn = _unpark(engine)
     if held.conn.in_transaction():  # a transaction inside another: its own connection, as without holding
         with engine.connect() as conn:
             yield conn

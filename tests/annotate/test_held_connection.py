@@ -1,5 +1,6 @@
-"""One pooled connection per request (:func:`hold`): one checkout, each transaction on it as on a fresh one,
-and on PostgreSQL no ping per checkout, yet no request lost to a connection that died unseen."""
+"""One connection per request (:func:`hold`), parked for the next one: no checkout per request, each
+transaction on it as on a fresh one, and on PostgreSQL no ping per checkout, yet no request lost to a
+connection that died unseen."""
 
 from __future__ import annotations
 
@@ -16,12 +17,16 @@ from cocotasks.annotate.db import hold, make_engine, read_first, read_one, read_
 from cocotasks.annotate.schema import init_schema
 
 
-def test_a_request_checks_out_one_connection_for_its_session_lookup_and_its_transaction(app, browser):
-    alice = browser("alice")
+def test_requests_reuse_the_connection_parked_by_the_last_and_check_out_none(app, browser, monkeypatch):
+    alice = browser("alice")  # its login parked the connection it held
     checkouts = []
     event.listen(app.extensions[STORE_KEY].engine, "checkout", lambda *_: checkouts.append(1))
+    for _ in range(3):
+        assert alice.post_json("/api/next").status_code == 200
+    assert checkouts == []  # without parking: one a request; without holding: two (session lookup, lease)
+    monkeypatch.setattr(db, "PING_AFTER_IDLE_SECONDS", 0.0)  # parked that long: back to the pool, checked out anew
     assert alice.post_json("/api/next").status_code == 200
-    assert len(checkouts) == 1  # without holding: one for the session lookup, one for the lease
+    assert len(checkouts) == 1
 
 
 def _write_locked(path: str) -> bool:
@@ -57,7 +62,14 @@ def test_transactions_on_a_held_connection_start_clean(tmp_path):
         assert not held.in_transaction()
     finally:
         release(token)
-    assert held.closed
+    token = hold(engine)
+    try:
+        with read_tx(engine) as conn:  # the next unit of work takes the parked connection
+            assert conn is held
+    finally:
+        release(token)
+    engine.dispose()
+    assert held.invalidated  # parked ones are not used after a dispose (which reconnects the pool)
 
 
 def test_a_held_postgres_connection_writes_in_one_transaction_after_an_autocommit_read(pg_url):
@@ -98,6 +110,29 @@ def test_a_request_whose_pooled_connection_died_unseen_still_finds_its_session(p
             assert scalar(conn, "SELECT 2") == 2
     finally:
         release(token)
+
+
+def test_a_parked_connection_that_idled_and_died_is_replaced_before_the_next_request_writes(pg_url, monkeypatch):
+    engine = make_engine(pg_url)
+    init_schema(engine)
+    pings = []
+    ping = engine.dialect.do_ping
+    monkeypatch.setattr(engine.dialect, "do_ping", lambda c: pings.append(1) or ping(c))
+    token = hold(engine)
+    try:
+        with write_tx(engine) as conn:
+            scalar(conn, "SELECT 1")
+    finally:
+        release(token)  # parked
+    monkeypatch.setattr(db, "PING_AFTER_IDLE_SECONDS", 0.0)
+    _kill_backends(pg_url)
+    token = hold(engine)
+    try:
+        with write_tx(engine) as conn:  # no session lookup first to retry on: the checkout's ping found it dead
+            assert scalar(conn, "SELECT 2") == 2
+    finally:
+        release(token)
+    assert pings == [1]
 
 
 def test_a_pooled_connection_is_pinged_only_after_it_idled(pg_url, monkeypatch):
