@@ -112,12 +112,18 @@ def test_a_request_whose_pooled_connection_died_unseen_still_finds_its_session(p
         release(token)
 
 
-def test_a_parked_connection_that_idled_and_died_is_replaced_before_the_next_request_writes(pg_url, monkeypatch):
+def _counting_pings(pg_url: str, monkeypatch) -> tuple:
+    """An engine on a fresh campaign schema at ``pg_url``, and the list its pings append to."""
     engine = make_engine(pg_url)
     init_schema(engine)
     pings = []
     ping = engine.dialect.do_ping
     monkeypatch.setattr(engine.dialect, "do_ping", lambda c: pings.append(1) or ping(c))
+    return engine, pings
+
+
+def test_a_parked_connection_that_idled_and_died_is_replaced_before_the_next_request_writes(pg_url, monkeypatch):
+    engine, pings = _counting_pings(pg_url, monkeypatch)
     token = hold(engine)
     try:
         with write_tx(engine) as conn:
@@ -136,11 +142,7 @@ def test_a_parked_connection_that_idled_and_died_is_replaced_before_the_next_req
 
 
 def test_a_pooled_connection_is_pinged_only_after_it_idled(pg_url, monkeypatch):
-    engine = make_engine(pg_url)
-    init_schema(engine)
-    pings = []
-    ping = engine.dialect.do_ping
-    monkeypatch.setattr(engine.dialect, "do_ping", lambda c: pings.append(1) or ping(c))
+    engine, pings = _counting_pings(pg_url, monkeypatch)
     for _ in range(3):
         with read_tx(engine) as conn:
             conn.execute(sql("SELECT 1"))
