@@ -1,0 +1,128 @@
+"""CPU time of the annotation app per API request, in process: /api/next and /api/submit, one at a time.
+
+The campaign of ``bench_annotate.py`` (32 annotators, 60 images × 4 tasks, K=5) is done to the end by
+calling the WSGI app directly, each request's environ built beforehand, so that what is timed is the
+app alone (Flask, session and CSRF checks, SQL, JSON), without gunicorn, HTTP or other processes.
+``time.process_time`` depends far less on the machine's load than requests per second; run it from two
+checkouts one after the other (A/B, several rounds) to compare versions. SQLite's own work counts (it
+runs in this process), PostgreSQL's does not.
+
+    python benchmarks/bench_annotate_cpu.py [--backend sqlite|postgres] [--images 60] [--profile out.prof]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import cProfile
+import random
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import orjson
+from sqlalchemy import text
+from werkzeug.test import EnvironBuilder
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_annotate import PASSWORD, choose, password_hash  # noqa: E402
+
+from cocotasks.annotate.app import create_app  # noqa: E402
+from cocotasks.annotate.store import Store  # noqa: E402
+from tests.annotate.conftest import Browser  # noqa: E402
+from tests.annotate.pg import fresh_database, postgres_server  # noqa: E402
+from tests.annotate.world import make_world  # noqa: E402
+
+
+def logged_in(app, names: list[str]) -> list[dict[str, str]]:
+    """The headers each annotator's page sends with an API call (session cookie, CSRF token), after logging in."""
+    headers = []
+    for name in names:
+        browser = Browser(app.test_client())
+        if browser.login(name, PASSWORD).status_code != 302:
+            raise RuntimeError(f"{name} could not log in")
+        cookie = "; ".join(f"{c.key}={c.value}" for c in browser.client._cookies.values())
+        headers.append({"X-CSRFToken": browser.token, "Cookie": cookie, "Host": "localhost"})
+    return headers
+
+
+def campaign(app, headers: list[dict[str, str]]) -> dict[str, list[float]]:
+    """Every annotator in turn: next job, then submit, until none is left; the CPU seconds of each request."""
+    rng = random.Random(1)
+    seconds: dict[str, list[float]] = {"next": [], "submit": []}
+
+    def call(endpoint: str, header: dict[str, str], payload: dict) -> dict:
+        environ = EnvironBuilder(
+            path=f"/api/{endpoint}", method="POST", data=orjson.dumps(payload),
+            content_type="application/json", headers=header,
+        ).get_environ()  # fmt: skip
+        status = []
+        began = time.process_time()
+        body = b"".join(app(environ, lambda s, _h, _e=None: status.append(s)))
+        seconds[endpoint].append(time.process_time() - began)
+        if not status[0].startswith("200"):
+            raise RuntimeError(f"/api/{endpoint} answered {status[0]}: {body[:200]!r}")
+        return orjson.loads(body)
+
+    active = list(headers)
+    while active:
+        for header in list(active):
+            job = call("next", header, {})["job"]
+            if job is None:
+                active.remove(header)
+                continue
+            chosen = choose(rng, job)
+            payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": chosen}
+            call("submit", header, {**payload, "none": not chosen})
+    return seconds
+
+
+def run(url: str, args: argparse.Namespace, workdir: Path) -> dict[str, list[float]]:
+    """Import the world at ``url``, log the annotators in, and time their campaign (profiled with ``--profile``)."""
+    store = Store.create(url)
+    world = workdir / "world"
+    store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
+    names = [f"annotator{n:02d}" for n in range(1, args.annotators + 1)]
+    for name in names:
+        store.add_user(name, "annotator", None)
+    with store.engine.begin() as conn:
+        conn.execute(text("UPDATE users SET password_hash = :h"), {"h": password_hash()})
+    store.close()
+    app = create_app({"DATABASE_URL": url, "SECRET_KEY": "bench", "INSTANCE_PATH": str(workdir / "instance")})
+    headers = logged_in(app, names)
+    profile = cProfile.Profile() if args.profile else None
+    with profile or contextlib.nullcontext():
+        seconds = campaign(app, headers)
+    if profile:
+        profile.dump_stats(args.profile)
+    return seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--backend", choices=("sqlite", "postgres"), default="sqlite")
+    parser.add_argument("--annotators", type=int, default=32)
+    parser.add_argument("--images", type=int, default=60)
+    parser.add_argument("--tasks", type=int, default=4, help="tasks per image (items = images × tasks)")
+    parser.add_argument("--profile", help="write a cProfile of the campaign here (the timings then include its cost)")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="bench-annotate-cpu-") as tmp, contextlib.ExitStack() as stack:
+        workdir = Path(tmp)
+        make_world(workdir / "world", images=args.images, tasks=tuple(range(1, args.tasks + 1)))
+        server = stack.enter_context(postgres_server()) if args.backend == "postgres" else None
+        url = fresh_database(server) if server else str(workdir / "campaign.db")
+        seconds = run(url, args, workdir)
+    print(f"{Path(__file__).resolve().parents[1]}, {args.backend}: {len(seconds['submit'])} jobs, CPU per request")
+    for endpoint, values in seconds.items():
+        ms = [1000 * v for v in values]
+        print(f"  /api/{endpoint:<7} mean {statistics.fmean(ms):.3f} ms, median {statistics.median(ms):.3f} ms")
+    everything = [v for values in seconds.values() for v in values]
+    print(f"  both     mean {1000 * statistics.fmean(everything):.3f} ms over {len(everything)} requests")
+
+
+if __name__ == "__main__":
+    main()
