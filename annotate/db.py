@@ -66,6 +66,7 @@ def make_engine(url: str) -> Engine:
     except (ArgumentError, ImportError) as exc:
         raise CocoTasksError(f"--db {url}: cannot use this database URL ({exc})") from None
     event.listen(engine, "engine_disposed", _drop_parked)
+    event.listen(engine, "handle_error", _drop_parked_on_disconnect)
     return engine
 
 
@@ -221,11 +222,18 @@ def _unpark(engine: Engine) -> Connection:
 
 
 def _drop_parked(engine: Engine) -> None:
-    """After ``engine.dispose()``: no parked connection of the old pool is used again (each is closed now)."""
+    """After ``engine.dispose()``, or a connection found lost: no parked connection from before is used again
+    (each is closed now; after a server restart they are all dead, and a request that writes first cannot retry)."""
     parked = _parked(engine)
     while parked:
         with contextlib.suppress(IndexError):
             parked.pop().invalidate()
+
+
+def _drop_parked_on_disconnect(context: Any) -> None:
+    """SQLAlchemy saw a lost connection (and so refreshes its pool): the parked connections go too."""
+    if context.is_disconnect:
+        _drop_parked(context.engine)
 
 
 @contextlib.contextmanager
@@ -314,6 +322,7 @@ def read_first(engine: Engine, statement: str, params: Params = ()) -> tuple | N
                 if retry or not _lost(conn):
                     raise
                 conn.invalidate()
+                _drop_parked(engine)
     raise AssertionError("unreachable")
 
 

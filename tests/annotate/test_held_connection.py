@@ -9,7 +9,7 @@ import sqlite3
 import psycopg
 import pytest
 from sqlalchemy import event
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import IntegrityError, OperationalError
 
 from cocotasks.annotate import db
 from cocotasks.annotate.context import STORE_KEY
@@ -107,6 +107,40 @@ def test_a_request_whose_pooled_connection_died_unseen_still_finds_its_session(p
     try:
         assert read_first(engine, 'SELECT value FROM settings WHERE "key" = :k', {"k": "schema_version"}) == ("4",)
         with write_tx(engine) as conn:  # the request's transaction runs on the fresh connection it now holds
+            assert scalar(conn, "SELECT 2") == 2
+    finally:
+        release(token)
+
+
+def _read_first_retries(engine) -> None:
+    assert read_first(engine, "SELECT 1") == (1,)  # found its connection lost, retried on a fresh one
+
+
+def _sqlalchemy_sees_it(engine) -> None:
+    with pytest.raises(OperationalError), read_tx(engine) as conn:  # this request fails (a 503)
+        conn.execute(sql("SELECT 1"))
+
+
+@pytest.mark.parametrize("find_loss", [_read_first_retries, _sqlalchemy_sees_it])
+def test_after_a_lost_connection_no_parked_one_from_before_is_used(pg_url, find_loss):
+    engine = make_engine(pg_url)
+    init_schema(engine)
+    tokens = [hold(engine)]
+    with read_tx(engine):
+        tokens.append(hold(engine))  # a second request at the same time
+        with read_tx(engine):
+            pass
+    for token in reversed(tokens):
+        release(token)  # both connections parked
+    _kill_backends(pg_url)  # a restart within seconds of their last use: neither is pinged
+    token = hold(engine)
+    try:
+        find_loss(engine)
+    finally:
+        release(token)
+    token = hold(engine)
+    try:
+        with write_tx(engine) as conn:  # a login writes first, with no retry: it must not get the other dead one
             assert scalar(conn, "SELECT 2") == 2
     finally:
         release(token)
