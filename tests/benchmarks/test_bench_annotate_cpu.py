@@ -1,0 +1,20 @@
+"""The in-process CPU benchmark of the annotation app finishes its campaign: every item gets its K votes."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_annotate_cpu.py"
+
+
+def test_the_campaign_ends_with_five_submits_per_item_and_prints_both_endpoints():
+    out = subprocess.run([sys.executable, str(BENCH), "--images", "3", "--tasks", "2", "--annotators", "6"],
+                         check=True, capture_output=True, text=True).stdout
+    jobs = int(re.search(r"sqlite: (\d+) jobs, CPU per request", out)[1])
+    assert jobs == 3 * 2 * 5  # images × tasks × K: the sixth annotator finds nothing left
+    means = {name: float(re.search(rf"/api/{name} +mean ([0-9.]+) ms", out)[1]) for name in ("next", "submit")}
+    both = float(re.search(r"both +mean ([0-9.]+) ms over (\d+) requests", out)[1])
+    requests = int(re.search(r"over (\d+) requests", out)[1])
+    assert requests == jobs + (jobs + 6)  # every submit, and a next for each job plus each annotator's last "none left"
+    assert min(means.values()) <= both <= max(means.values())
