@@ -197,11 +197,23 @@ def _parked(engine: Engine) -> list[Connection]:
 
 
 def _park(engine: Engine, conn: Connection) -> None:
-    if conn.closed or conn.invalidated or conn.in_transaction():
+    """Park ``conn`` unless it is unusable or a transaction is open on it, even one the driver began unseen by
+    SQLAlchemy: that one goes back to the pool, whose reset on return rolls it back (parking skips the reset)."""
+    if conn.closed or conn.invalidated or conn.in_transaction() or _driver_in_transaction(conn):
         conn.close()
         return
     conn.connection.info[PARKED_SINCE] = time.monotonic()
     _parked(engine).append(conn)
+
+
+def _driver_in_transaction(conn: Connection) -> bool:
+    """Whether the DBAPI connection under ``conn`` has a transaction open (sqlite3's flag, libpq's status)."""
+    driver = conn.connection.driver_connection
+    if is_postgres(conn.engine):
+        from psycopg.pq import TransactionStatus  # (psycopg is there whenever a PostgreSQL engine is)
+
+        return driver.info.transaction_status != TransactionStatus.IDLE
+    return driver.in_transaction
 
 
 def _unpark(engine: Engine) -> Connection:

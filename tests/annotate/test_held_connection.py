@@ -90,6 +90,29 @@ def test_a_held_postgres_connection_writes_in_one_transaction_after_an_autocommi
         release(token)
 
 
+@pytest.mark.parametrize("backend", ["sqlite", "postgres"])
+def test_a_connection_the_driver_left_in_a_transaction_is_rolled_back_not_parked(backend, tmp_path, request):
+    engine = make_engine(str(tmp_path / "c.db") if backend == "sqlite" else request.getfixturevalue("pg_url"))
+    init_schema(engine)
+    token = hold(engine)
+    try:
+        with read_one(engine) as conn:
+            driver = conn.connection.driver_connection
+        if backend == "postgres":
+            driver.autocommit = False  # read_one's switch, left on: psycopg begins with the next statement
+        driver.execute("BEGIN" if backend == "sqlite" else "SELECT 1")  # a transaction SQLAlchemy does not see
+        assert db._driver_in_transaction(conn)
+    finally:
+        release(token)
+    assert db._parked(engine) == []  # back to the pool, whose reset rolled the transaction back
+    token = hold(engine)
+    try:
+        with read_one(engine) as again:
+            assert again.connection.driver_connection is driver and not db._driver_in_transaction(again)
+    finally:
+        release(token)
+
+
 def _kill_backends(url: str) -> None:
     """Terminate every server process of the database but this one's (as a server restart would)."""
     with psycopg.connect(url.replace("postgresql+psycopg://", "postgresql://"), autocommit=True) as conn:
