@@ -92,8 +92,11 @@ def campaign_report(store: Store, votes: dict[str, Votes] | None = None) -> dict
                 {"k": k},
             ).mappings()
         ]
-        suspended = set(conn.execute(text("SELECT name FROM users WHERE suspended = 1")).scalars())
-        counted = without_annotators(collect_votes(conn, suspended=True) if votes is None else votes, suspended)
+        if votes is None:
+            counted = collect_votes(conn)  # suspended annotators left out by the query
+        else:
+            suspended = set(conn.execute(text("SELECT name FROM users WHERE suspended = 1")).scalars())
+            counted = without_annotators(votes, suspended)
         agreement = {task: task_agreement(images) for task, images in merge_splits(counted).items()}
         leased = conn.execute(text("SELECT COUNT(*) FROM leases")).scalar_one()
         budget = vote_budget(conn, k)

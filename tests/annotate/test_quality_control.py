@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from cocotasks.annotate.cli import annotate
 from cocotasks.annotate.db import read_tx, sql
-from cocotasks.annotate.export import campaign_report, export_campaign
+from cocotasks.annotate.export import campaign_report, collect_votes, export_campaign
 from cocotasks.annotate.gold import import_gold
 from cocotasks.annotate.quality import campaign_quality
 from cocotasks.annotate.redundancy import set_redundancy
@@ -150,6 +150,24 @@ def test_dawid_skene_export_outvotes_a_contrarian_majority(store, tmp_path):
     quality = campaign_quality(store.engine).set_index("annotator")
     assert quality.loc["contrary1", "flagged"] and not quality.loc["careful1", "flagged"]
     assert quality.loc["contrary1", "agreement"] == pytest.approx(0.0)
+
+
+def test_the_report_counts_no_suspended_annotator_in_agreement_whoever_read_the_votes(store):
+    for user in store.add_annotators(3, prefix="careful"):
+        _work(store, user, lambda ids: ids[:1])
+    _work(store, store.add_user("contrary", "annotator"), lambda ids: ids[1:])
+
+    def agreements(with_votes: bool) -> list[float]:
+        votes = None
+        if with_votes:  # as the admin page passes them: suspended annotators' votes included
+            with read_tx(store.engine) as conn:
+                votes = collect_votes(conn, suspended=True)
+        return [row["agreement"] for row in campaign_report(store, votes)["tasks"]]
+
+    before = agreements(False)
+    assert agreements(True) == before and before[0] < 1.0  # the contrarian disagrees with the careful three
+    set_suspended(store.engine, "contrary", True)
+    assert agreements(False) == agreements(True) == [1.0] * len(before)  # the careful three agree fully
 
 
 def test_cli_init_quality_suspend_and_status(tmp_path, world, store):
