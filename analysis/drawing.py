@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.overlays import MaskError, binary_mask, outer_contours
 
 CHOSEN = (44, 160, 44)        # green: the majority's choice, and true positives

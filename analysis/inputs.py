@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.objects import split_files
 from cocotasks.io.positives_only import dataset_files, preferred_objects
 from cocotasks.io.task_columns import TaskColumns, read_task_columns

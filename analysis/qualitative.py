@@ -16,8 +16,8 @@ import numpy as np
 import pandas as pd
 
 from cocotasks.catalogue import load_catalogue
-from cocotasks.errors import input_error
 from cocotasks.evaluate import check_results, match_results
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import read_task_file, task_file_path
 from cocotasks.io.votes import Votes, read_votes

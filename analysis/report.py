@@ -11,9 +11,9 @@ import orjson
 import pandas as pd
 from tqdm import tqdm
 
-from cocotasks.atomic import write_bytes_atomic
 from cocotasks.class_priors import class_priors
-from cocotasks.errors import input_error
+from cocotasks.io.atomic import write_bytes_atomic
+from cocotasks.io.errors import input_error
 
 from .agreement import agreement_by_task, annotator_agreement, dawid_skene_flips, object_votes
 from .figures import (

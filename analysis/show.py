@@ -11,9 +11,9 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from tqdm import tqdm
 
-from cocotasks.atomic import write_bytes_atomic
-from cocotasks.errors import input_error
 from cocotasks.figure_files import figure_bytes
+from cocotasks.io.atomic import write_bytes_atomic
+from cocotasks.io.errors import input_error
 from cocotasks.io.task_files import find_task_files
 from cocotasks.split import resolve_image_paths
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import click
 
 from cocotasks.cli_options import task_numbers_callback
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 from .show import run_show
 

@@ -11,7 +11,7 @@ from sqlalchemy.exc import IntegrityError
 from werkzeug.security import check_password_hash, generate_password_hash
 
 from cocotasks.annotate.db import read_tx, run, sql, write_tx
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 ROLES = ("annotator", "admin")
 MIN_PASSWORD_LENGTH = 8

@@ -20,7 +20,7 @@ from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_SECONDS
 from cocotasks.annotate.store import Store
 from cocotasks.annotate.verified import SessionInterface
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 SECRET_ENV = "COCOTASKS_SECRET_KEY"
 DB_ENV = "COCOTASKS_DB"

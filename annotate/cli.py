@@ -16,7 +16,7 @@ from cocotasks.annotate.redundancy import set_redundancy
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
 from cocotasks.annotate.store import Store
 from cocotasks.cli_options import parse_task_numbers
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.quality import FLAG_RULE
 
 db_option = click.option(
@@ -190,7 +190,7 @@ def quality(db_url: str, out_file: Path | None) -> None:
     time between consecutive submissions), flagged.
     """
     from cocotasks.annotate.quality import campaign_quality
-    from cocotasks.atomic import write_text_atomic
+    from cocotasks.io.atomic import write_text_atomic
     from cocotasks.quality import quality_csv
 
     text = quality_csv(campaign_quality(Store.open(db_url).engine))

@@ -22,7 +22,7 @@ try:
 except ImportError:  # not POSIX: only the threads of a process queue (see _SqliteWriters)
     fcntl = None
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 MAX_ID = 2**63 - 1  # the largest integer a database column holds (SQLite INTEGER, PostgreSQL BIGINT)
 

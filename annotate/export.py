@@ -15,8 +15,8 @@ from cocotasks.aggregation import aggregate as aggregate_votes
 from cocotasks.annotate import db
 from cocotasks.annotate.redundancy import redundancy_settings
 from cocotasks.annotate.store import Store
-from cocotasks.atomic import write_json_atomic, write_text_atomic
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.atomic import write_json_atomic, write_text_atomic
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import Votes, write_votes
 from cocotasks.vote_tally import task_agreement

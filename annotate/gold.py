@@ -15,7 +15,7 @@ from cocotasks.annotate.importer import ImportPlan, _image_row, _object_row, app
 from cocotasks.annotate.redundancy import GOLD
 from cocotasks.annotate.schema import current_setting, set_setting
 from cocotasks.catalogue import load_catalogue
-from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.task_files import find_task_files, read_task_file
 
 DEFAULT_GOLD_RATE = 0.05

@@ -18,7 +18,7 @@ from cocotasks.annotate.db import is_id, write_tx
 from cocotasks.annotate.redundancy import GOLD
 from cocotasks.catalogue import Catalogue, load_catalogue
 from cocotasks.categories import category_by_id
-from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.image_lists import SPLITS, find_image_list_tasks, image_list_path, read_image_list
 from cocotasks.io.instances import load_instances
 from cocotasks.overlays import MaskError, display_polygons

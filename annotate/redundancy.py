@@ -12,7 +12,7 @@ from sqlalchemy import Connection, Engine
 from cocotasks.aggregation import least_agreed_share
 from cocotasks.annotate.db import run, sql, write_tx
 from cocotasks.annotate.schema import current_setting, set_setting
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 GOLD = "gold"  # the split of gold items
 

@@ -10,7 +10,7 @@ from sqlalchemy.exc import InternalError, OperationalError
 
 from cocotasks.annotate.counters import recount_open_items
 from cocotasks.annotate.db import is_postgres, read_tx, rows, run, scalar, sql, write_tx
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 SCHEMA_VERSION = 4
 DEFAULT_ANNOTATORS_PER_ITEM = 5

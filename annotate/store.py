@@ -32,7 +32,7 @@ from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_S
 from cocotasks.annotate.submissions import Submissions
 from cocotasks.annotate.throttle import LoginThrottle
 from cocotasks.catalogue import Catalogue
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 
 class Store(Accounts, Sessions, LoginThrottle, Queue, Submissions):

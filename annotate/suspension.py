@@ -8,7 +8,7 @@ from cocotasks.annotate.accounts import revoke_sessions
 from cocotasks.annotate.counters import OPEN_ITEM_FILTER, add_open_items
 from cocotasks.annotate.db import is_postgres, scalar, sql, write_tx
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, setting
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 
 def set_suspended(engine: Engine, name: str, suspended: bool) -> int:

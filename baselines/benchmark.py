@@ -34,7 +34,6 @@ import orjson
 import pandas as pd
 from tqdm.auto import tqdm
 
-from cocotasks.atomic import write_json_atomic
 from cocotasks.baselines.rows import (
     DETECTIONS,
     GT,
@@ -45,10 +44,11 @@ from cocotasks.baselines.rows import (
     parse_rows,
 )
 from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tables
-from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.estimator import TaskEstimator
 from cocotasks.evaluate import evaluate_task
+from cocotasks.io.atomic import write_json_atomic
 from cocotasks.io.detections import load_detections
+from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.objects import read_split
 from cocotasks.io.task_files import find_task_files, read_task_file

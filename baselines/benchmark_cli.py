@@ -9,7 +9,7 @@ from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
 from cocotasks.baselines.detector import PAPER_DETECTOR
 from cocotasks.baselines.rows import EstimatorOptions, parse_rows, rows_help
 from cocotasks.cli_options import parse_task_numbers, tasks_option
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model import FinetuneConfig
 from cocotasks.weights import DEFAULT_WEIGHTS
 

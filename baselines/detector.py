@@ -26,8 +26,8 @@ from torchvision.models.detection.faster_rcnn import FastRCNNPredictor, TwoMLPHe
 from torchvision.ops import FrozenBatchNorm2d, MultiScaleRoIAlign
 from tqdm.auto import tqdm
 
-from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.estimator import TaskEstimator
+from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.split import SplitData
 from cocotasks.weights import DEFAULT_WEIGHTS, architecture_of, require_weights_file, weights_named
 

@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 
 from cocotasks.class_priors import class_priors
-from cocotasks.errors import CocoTasksError
 from cocotasks.estimator import CandidateScorer
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.split import PREFILTER_MIN_SCORE, SplitData
 
 

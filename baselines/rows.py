@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 from cocotasks.baselines.detector import TaskDetector
 from cocotasks.baselines.pick_best_class import PickBestClass
-from cocotasks.errors import CocoTasksError
 from cocotasks.estimator import TaskEstimator
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model import TABLE_ROWS, FinetuneConfig, GGNNEstimator, TrainConfig, preset
 
 GT, DETECTIONS = "gt", "detections"

@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from cocotasks.atomic import atomic_path, write_text_atomic
 from cocotasks.baselines.rows import DETECTIONS, ROWS, SETTING_LABELS, SETTINGS, TABLE2_ROWS, TABLE3_ROWS
+from cocotasks.io.atomic import atomic_path, write_text_atomic
 from cocotasks.text_tables import latex_table, markdown_table
 
 DASH = "–"

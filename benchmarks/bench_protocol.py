@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cocotasks.atomic import write_json_atomic
+from cocotasks.io.atomic import write_json_atomic
 from cocotasks.model.threads import configure_threads
 
 SEEDS = (0, 1, 2)

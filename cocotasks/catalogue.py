@@ -8,7 +8,7 @@ from importlib import resources
 from pathlib import Path
 
 from cocotasks.categories import coco_categories, supercategories
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import load_json, require_keys
 
 CATALOGUE_FORMAT = "cocotasks-catalogue/1"

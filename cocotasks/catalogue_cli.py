@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import click
 
-from cocotasks.atomic import write_json_atomic
 from cocotasks.catalogue import load_catalogue
 from cocotasks.cli_options import catalogue_option
+from cocotasks.io.atomic import write_json_atomic
 from cocotasks.io.positives_only import preferred_objects
 from cocotasks.supercategories import DEFAULT_SHARE_THRESHOLD, derive_catalogue, supercategory_shares
 

@@ -8,7 +8,7 @@ import sys
 import click
 
 from cocotasks import __version__
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.openmp_wait import set_openmp_wait_policy
 
 # name -> ("module:attribute" of a click command, one-line help); modules import only when used.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 
 def parse_task_numbers(text: str | None, option: str = "--tasks") -> list[int] | None:

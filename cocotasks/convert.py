@@ -6,7 +6,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.task_files import build_task_data
 
 MATCH_TOLERANCE = 0.01  # pixels: boxes and polygon vertices must agree to this

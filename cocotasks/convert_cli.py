@@ -8,8 +8,8 @@ import click
 
 from cocotasks.cli_options import parse_task_numbers, tasks_option
 from cocotasks.convert import convert_positives_only
-from cocotasks.errors import input_error
 from cocotasks.io.detections import read_detections
+from cocotasks.io.errors import input_error
 from cocotasks.io.image_lists import image_list_path, read_image_list, write_image_list
 from cocotasks.io.instances import load_instances
 from cocotasks.io.positives_only import (

@@ -13,8 +13,8 @@ from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
 from cocotasks.catalogue import Catalogue, load_catalogue
-from cocotasks.errors import input_error
 from cocotasks.io.detections import parse_detections
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.task_results import prediction_path

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import click
 
-from cocotasks.atomic import write_json_atomic, write_text_atomic
 from cocotasks.catalogue import load_catalogue
 from cocotasks.cli_options import catalogue_option, parse_task_numbers, tasks_option
 from cocotasks.evaluate import evaluate_predictions, evaluation_frame
+from cocotasks.io.atomic import write_json_atomic, write_text_atomic
 
 
 def format_table(frame) -> str:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from cocotasks.atomic import write_bytes_atomic
+from cocotasks.io.atomic import write_bytes_atomic
 
 
 def figure_bytes(fig: Figure, fmt: str = "png", dpi: int = 150) -> bytes:

@@ -35,8 +35,8 @@ import numpy as np
 import pandas as pd
 
 from cocotasks.categories import NUM_CLASS_SLOTS
-from cocotasks.errors import input_error
 from cocotasks.io.detections import read_detections
+from cocotasks.io.errors import input_error
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.objects import image_table, label_column, object_table, read_split
 

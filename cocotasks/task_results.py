@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 from pycocotools import mask as mask_utils
 
-from cocotasks.atomic import write_json_atomic
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.atomic import write_json_atomic
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.split import SplitData
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import require_keys
 
 TASK_ANNOTATION_FIELDS = (

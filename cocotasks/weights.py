@@ -20,8 +20,8 @@ from typing import TYPE_CHECKING
 
 import click
 
-from cocotasks.errors import CocoTasksError
-from cocotasks.file_hash import file_sha256
+from cocotasks.io.errors import CocoTasksError
+from cocotasks.io.file_hash import file_sha256
 
 if TYPE_CHECKING:
     from torchvision.models import WeightsEnum

@@ -8,7 +8,7 @@ import torch
 from torch import nn
 from torchvision.models import get_model_builder
 
-from cocotasks.file_hash import file_sha256
+from cocotasks.io.file_hash import file_sha256
 from cocotasks.weights import DEFAULT_WEIGHTS, RANDOM_WEIGHTS, architecture_of, require_weights_file, weights_named
 
 

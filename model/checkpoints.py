@@ -14,11 +14,11 @@ from typing import NamedTuple
 
 import torch
 
-from cocotasks.atomic import atomic_path
 from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import coco_categories
-from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.io.atomic import atomic_path
 from cocotasks.io.detections import load_detections
+from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.feature_file import FeatureCache, FeatureTag
 from cocotasks.io.objects import read_split
 from cocotasks.model.estimator import STATE_FORMAT, GGNNEstimator

@@ -18,11 +18,11 @@ import torch
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from cocotasks.atomic import write_text_atomic
 from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import coco_categories
-from cocotasks.errors import CocoTasksError
 from cocotasks.figure_files import write_figure
+from cocotasks.io.atomic import write_text_atomic
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.split import SplitData
 

@@ -23,8 +23,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from cocotasks.errors import CocoTasksError
 from cocotasks.estimator import CandidateScorer
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.data import Batch, iter_batches
 from cocotasks.model.ggnn import GGNN, GGNNConfig
 from cocotasks.model.ranker_pairs import Pairs, iter_pair_batches, pair_steps, preference_pairs, twice

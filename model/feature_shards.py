@@ -16,8 +16,8 @@ import h5py
 import numpy as np
 import pandas as pd
 
-from cocotasks.atomic import atomic_path
-from cocotasks.errors import input_error
+from cocotasks.io.atomic import atomic_path
+from cocotasks.io.errors import input_error
 from cocotasks.io.feature_file import FeatureTag
 from cocotasks.model.features import ID_COLUMNS, Work, create_file, fill, open_existing, prepare
 

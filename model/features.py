@@ -17,7 +17,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.feature_file import FeatureTag
 from cocotasks.io.objects import image_table, object_table, read_split
 from cocotasks.io.task_files import find_task_files

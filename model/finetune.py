@@ -16,7 +16,7 @@ import torch
 from torch import nn
 from torch.utils.data import DataLoader, Dataset
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.backbones import freeze_batchnorm, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.model.data import Batch, make_batch

@@ -23,7 +23,7 @@ import torch
 from torch import nn
 
 from cocotasks.categories import NUM_CLASS_SLOTS
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.dropout import BitDropout
 from cocotasks.model.run_section import RunSection
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import tomli_w
 
-from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.model.finetune import FinetuneConfig
 from cocotasks.model.ggnn import GGNNConfig
 from cocotasks.model.presets import preset

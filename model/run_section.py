@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, fields
 from typing import ClassVar, Self
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 
 class RunSection:

@@ -16,7 +16,7 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm import tqdm
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.clipping import per_image_clipped_backward
 from cocotasks.model.data import Batch
 from cocotasks.model.ranker_pairs import pairwise_loss

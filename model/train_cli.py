@@ -25,8 +25,8 @@ def train(config_path: str | None, out_dir: str | None, seed: int | None, thread
     from cocotasks.model.threads import configure_threads
 
     configure_threads(threads)
-    from cocotasks.atomic import write_text_atomic
-    from cocotasks.errors import CocoTasksError
+    from cocotasks.io.atomic import write_text_atomic
+    from cocotasks.io.errors import CocoTasksError
     from cocotasks.model.run_config import default_run_document
 
     if init_path:
@@ -40,8 +40,8 @@ def train(config_path: str | None, out_dir: str | None, seed: int | None, thread
 
 def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str | None, finetune: bool) -> None:
     """Load data, train (resuming from ``out_dir``), and log the loss of every epoch."""
-    from cocotasks.atomic import write_json_atomic
-    from cocotasks.errors import input_error
+    from cocotasks.io.atomic import write_json_atomic
+    from cocotasks.io.errors import input_error
     from cocotasks.io.feature_file import FeatureCache
     from cocotasks.model.checkpoints import latest_checkpoint, load_checkpoint, save_checkpoint
     from cocotasks.model.estimator import GGNNEstimator

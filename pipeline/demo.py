@@ -14,7 +14,7 @@ from pathlib import Path
 
 import click
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.text_tables import markdown_table
 
 
@@ -204,7 +204,7 @@ def stage_stats(run: DemoRun) -> None:
 
 def stage_features(run: DemoRun) -> None:
     """MobileNetV2 (ImageNet) crop features for every object and for the test split's detections."""
-    from cocotasks.atomic import write_json_atomic
+    from cocotasks.io.atomic import write_json_atomic
     from cocotasks.io.detections import detections_to_results, read_detections
     from cocotasks.io.task_files import find_task_files, read_task_file
     from cocotasks.model.features import extract_features
@@ -338,7 +338,7 @@ def write_report(run: DemoRun) -> Path:
     """Write ``report/report.md`` and ``report/report.html`` from the stages' sections."""
     import markdown
 
-    from cocotasks.atomic import write_text_atomic
+    from cocotasks.io.atomic import write_text_atomic
 
     parts = ["# COCO-Tasks toolkit — demo report\n", SYNTHETIC_NOTE + "\n"]
     for section in run.sections:

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import click
 
-from cocotasks.atomic import write_json_atomic
 from cocotasks.cli_options import parse_task_numbers
+from cocotasks.io.atomic import write_json_atomic
 from cocotasks.io.image_lists import SPLITS
 from cocotasks.sampling.draw import SHORTFALL_RULE
 from cocotasks.sampling.lists import check_image_lists, sample_image_lists, union_of_lists

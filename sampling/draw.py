@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cocotasks.catalogue import Task
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.sampling.pool import ImagePool
 from cocotasks.sampling.strata import DEFAULT_MIX, STRATA, check_mix, classify_images, stratum_quotas
 

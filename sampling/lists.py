@@ -12,7 +12,7 @@ import numpy as np
 from tqdm import tqdm
 
 from cocotasks.catalogue import Catalogue, Task, load_catalogue
-from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.image_lists import (
     SPLITS,
     find_image_list_tasks,

@@ -10,10 +10,10 @@ import numpy as np
 import orjson
 
 import cocotasks
-from cocotasks.atomic import write_json_atomic
 from cocotasks.catalogue import Catalogue
-from cocotasks.errors import input_error
-from cocotasks.file_hash import file_sha256
+from cocotasks.io.atomic import write_json_atomic
+from cocotasks.io.errors import input_error
+from cocotasks.io.file_hash import file_sha256
 from cocotasks.io.jsonio import load_json
 
 MANIFEST_NAME = "sampling_manifest.json"

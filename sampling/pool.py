@@ -16,7 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from cocotasks.categories import category_by_id
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.typed_json import int_column, typed_scan
 

@@ -7,7 +7,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.sampling.pool import ImagePool
 
 # Strata in drawing order. Stratum k < 3 takes the images of class k below; the last one draws

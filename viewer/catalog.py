@@ -14,7 +14,7 @@ from pathlib import Path
 
 from cocotasks.analysis.qualitative import TaskView, VoteFile, load_task_view
 from cocotasks.categories import category_by_id
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.task_files import find_task_files
 from cocotasks.overlays import MaskError, display_polygons
 from cocotasks.split import resolve_image_paths

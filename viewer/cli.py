@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 

@@ -12,14 +12,14 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from cocotasks.atomic import write_json_atomic
 from cocotasks.categories import coco_categories
 from cocotasks.demo.detector import detect_image
 from cocotasks.demo.preferences import PREFERENCES, Instance, candidate_classes
 from cocotasks.demo.scenes import DrawnObject, render_scene, sample_scene
 from cocotasks.demo.simulated_annotators import Annotator, make_panel
 from cocotasks.demo.world_panel import vote_on_image
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.atomic import write_json_atomic
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.image_lists import image_list_path, write_image_list
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import Votes, write_votes

@@ -14,7 +14,7 @@ import numpy as np
 from cocotasks.demo.classes import demo_classes
 from cocotasks.demo.preferences import Instance, decision_gap, preferred
 from cocotasks.demo.simulated_annotators import Annotator, cast_votes
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import load_json
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import load_json, require_keys
 
 DETECTION_COLUMNS = ["det_id", "image_id", "category_id", "x", "y", "w", "h", "score"]

@@ -23,7 +23,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 
 FORMAT = "cocotasks-features/1"
 
@@ -140,7 +140,7 @@ def write_feature_file(path: str | Path, tag: FeatureTag, object_ids: np.ndarray
                        detection_image_ids: np.ndarray | None = None, detection_boxes: np.ndarray | None = None,
                        detection_features: np.ndarray | None = None) -> None:
     """Write a complete cache in one go (features computed elsewhere, synthetic features, tests)."""
-    from cocotasks.atomic import atomic_path
+    from cocotasks.io.atomic import atomic_path
 
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as handle:
         handle.attrs.update(tag.to_attrs())

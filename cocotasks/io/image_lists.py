@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from cocotasks.atomic import write_text_atomic
-from cocotasks.errors import input_error
+from cocotasks.io.atomic import write_text_atomic
+from cocotasks.io.errors import input_error
 
 SPLITS = ("train", "test")
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import load_json, require_keys
 
 IMAGE_FIELDS = ("id", "width", "height", "file_name")

@@ -10,7 +10,7 @@ from typing import Any
 
 import orjson
 
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 
 
 def load_json(path: str | Path) -> Any:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.task_files import find_task_files, read_task_file
 
 OBJECT_COLUMNS = ["image_id", "ann_id", "coco_category_id", "x", "y", "w", "h", "area", "iscrowd"]

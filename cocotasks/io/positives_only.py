@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from cocotasks.atomic import write_text_atomic
-from cocotasks.errors import input_error
+from cocotasks.io.atomic import write_text_atomic
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import load_json, require_keys
 from cocotasks.io.task_files import find_task_files, read_task_file
 

@@ -11,7 +11,7 @@ from typing import Literal
 import msgspec
 import numpy as np
 
-from cocotasks.errors import input_error
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import parse_json, read_json_bytes
 from cocotasks.io.typed_json import int_column, typed_scan
 from cocotasks.validate import columns_pass, validate_task_data

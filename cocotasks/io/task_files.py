@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from cocotasks.atomic import write_json_atomic
+from cocotasks.io.atomic import write_json_atomic
 from cocotasks.io.jsonio import load_json
 
 PREFERENCE_CATEGORIES = [

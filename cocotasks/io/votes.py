@@ -12,8 +12,8 @@ import msgspec
 import numpy as np
 import pandas as pd
 
-from cocotasks.atomic import write_json_atomic
-from cocotasks.errors import input_error
+from cocotasks.io.atomic import write_json_atomic
+from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import gc_paused, parse_json, read_json_bytes
 from cocotasks.io.typed_json import typed_scan
 

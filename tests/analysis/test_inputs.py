@@ -8,7 +8,7 @@ import pytest
 
 from cocotasks.analysis.inputs import load_dataset, load_votes
 from cocotasks.analysis.report import run_stats
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.votes import write_votes
 
 from .conftest import LABELS, VOTES, coco_object, write_world

@@ -8,7 +8,7 @@ import pytest
 from pycocotools.coco import COCO
 
 from cocotasks.annotate.export import export_campaign
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.image_lists import read_image_list
 from cocotasks.io.task_files import read_task_file
 from cocotasks.io.votes import read_votes

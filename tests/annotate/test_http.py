@@ -9,7 +9,7 @@ import pytest
 from sqlalchemy import text
 
 from cocotasks.annotate.app import create_app
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 
 def _selectable(job: dict) -> list[int]:

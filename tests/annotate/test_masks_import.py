@@ -11,7 +11,7 @@ from pycocotools import mask as mask_utils
 from sqlalchemy import text
 
 from cocotasks.annotate.store import Store
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.overlays import MaskError, display_polygons
 from tests.annotate.conftest import import_world
 

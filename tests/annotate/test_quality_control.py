@@ -16,7 +16,7 @@ from cocotasks.annotate.quality import campaign_quality
 from cocotasks.annotate.redundancy import set_redundancy
 from cocotasks.annotate.store import Store
 from cocotasks.annotate.suspension import set_suspended
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import build_task_data, read_task_file, task_file_path, write_task_file
 from cocotasks.io.votes import read_votes

@@ -15,7 +15,7 @@ from cocotasks.baselines import benchmark
 from cocotasks.baselines.benchmark import BenchmarkInputs, load_data, run_benchmark, setting_results
 from cocotasks.baselines.rows import DETECTIONS, make_estimator
 from cocotasks.cli import main
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from tests.baselines.conftest import write_synthetic_features
 
 

@@ -11,8 +11,8 @@ import torch
 from torchvision.models import MobileNet_V2_Weights
 
 from cocotasks.baselines.detector import TaskDetector, build_detector, detector_images
-from cocotasks.errors import CocoTasksError
 from cocotasks.evaluate import evaluate_task
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.split import SplitData, load_split
 from cocotasks.weights import weights_path
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cocotasks.baselines.pick_best_class import PickBestClass, split_labels
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.split import SplitData
 
 CHAIR, COUCH, TABLE, CUP = 62, 63, 67, 47

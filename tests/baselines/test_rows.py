@@ -7,8 +7,8 @@ import pytest
 from cocotasks.baselines.detector import TaskDetector
 from cocotasks.baselines.pick_best_class import PickBestClass
 from cocotasks.baselines.rows import ROWS, TABLE2_ROWS, TABLE3_ROWS, EstimatorOptions, make_estimator, parse_rows
-from cocotasks.errors import CocoTasksError
 from cocotasks.estimator import TaskEstimator
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.estimator import GGNNEstimator
 
 

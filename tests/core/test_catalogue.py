@@ -4,7 +4,7 @@ import pytest
 from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import category_by_id, category_id_by_name, coco_categories
 from cocotasks.cli import main
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.supercategories import derive_catalogue, supercategory_shares
 
 

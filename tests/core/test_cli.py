@@ -35,7 +35,7 @@ def test_user_error_is_one_line_without_traceback(tmp_path):
 
 def test_task_numbers_parse_lists_and_ranges_and_name_the_option():
     from cocotasks.cli_options import parse_task_numbers
-    from cocotasks.errors import CocoTasksError
+    from cocotasks.io.errors import CocoTasksError
 
     assert parse_task_numbers("1-3,9, 2") == [1, 2, 3, 9]
     assert parse_task_numbers(None) is None and parse_task_numbers("") is None

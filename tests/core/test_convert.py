@@ -6,7 +6,7 @@ from pycocotools.coco import COCO
 
 from cocotasks.cli import main
 from cocotasks.convert import convert_positives_only
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.positives_only import find_positives_only_files, positives_only_data, read_positives_only
 from cocotasks.io.task_files import read_task_file

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cocotasks.errors import CocoTasksError
 from cocotasks.estimator import CandidateScorer
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.split import SplitData
 
 

@@ -2,7 +2,6 @@ import orjson
 import pytest
 
 from cocotasks.cli import main
-from cocotasks.errors import CocoTasksError
 from cocotasks.evaluate import (
     ap50,
     coco_eval_stats,
@@ -11,6 +10,7 @@ from cocotasks.evaluate import (
     evaluation_frame,
     match_results,
 )
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import task_file_path, write_task_file
 
 from .fixtures import image, obj, task_data

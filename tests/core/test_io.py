@@ -1,8 +1,8 @@
 import orjson
 import pytest
 
-from cocotasks.errors import CocoTasksError
 from cocotasks.io.detections import detections_to_results, read_detections
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.image_lists import find_image_list_tasks, read_image_list, write_image_list
 from cocotasks.io.objects import image_table, object_table
 from cocotasks.io.task_files import find_task_files, read_task_file, task_file_path, write_task_file
@@ -138,7 +138,7 @@ def test_detections(tmp_path):
 def test_atomic_writes_use_the_usual_file_mode(tmp_path):
     import os
 
-    from cocotasks.atomic import write_text_atomic
+    from cocotasks.io.atomic import write_text_atomic
 
     old = os.umask(0o022)
     try:

@@ -4,8 +4,8 @@ import numpy as np
 import orjson
 import pytest
 
-from cocotasks.errors import CocoTasksError
 from cocotasks.io import task_columns as columns_module
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_columns import read_task_columns, task_columns
 from cocotasks.io.task_files import read_task_file, write_task_file
 

@@ -7,7 +7,7 @@ import copy
 import numpy as np
 import pytest
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.validate import TASK_ANNOTATION_FIELDS, _annotations_pass, _check_annotations, validate_task_data
 
 from .fixtures import image, obj, task_data

@@ -3,8 +3,8 @@
 import orjson
 import pytest
 
-from cocotasks.errors import CocoTasksError
 from cocotasks.io import votes as votes_module
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.votes import read_vote_columns, read_votes, vote_columns, votes_table
 
 BAD_VOTES = [

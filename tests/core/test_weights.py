@@ -3,7 +3,7 @@ import hashlib
 import pytest
 
 from cocotasks import weights
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 
 
 @pytest.fixture
@@ -69,7 +69,7 @@ def test_readme_weights_names_are_the_codes_and_name_their_files():
 def test_file_hash_is_the_sha256_of_the_bytes_and_sees_a_change(tmp_path):
     import os
 
-    from cocotasks.file_hash import file_sha256
+    from cocotasks.io.file_hash import file_sha256
 
     path = tmp_path / "f.bin"
     path.write_bytes(b"abc")

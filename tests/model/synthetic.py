@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from cocotasks.atomic import write_json_atomic
+from cocotasks.io.atomic import write_json_atomic
 from cocotasks.io.feature_file import FeatureTag, write_feature_file
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 

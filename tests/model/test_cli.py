@@ -15,9 +15,9 @@ from pycocotools import mask as mask_utils
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
-from cocotasks.atomic import write_json_atomic
 from cocotasks.cli import cli, main
 from cocotasks.evaluate import coco_from_dict, evaluate_task
+from cocotasks.io.atomic import write_json_atomic
 from cocotasks.io.jsonio import load_json
 
 

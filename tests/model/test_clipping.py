@@ -10,7 +10,7 @@ import pytest
 import torch
 from torch import nn
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.clipping import image_batches, per_image_clipped_backward
 from cocotasks.model.data import Batch
 from cocotasks.model.estimator import GGNNEstimator

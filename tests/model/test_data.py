@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.feature_file import FeatureCache, FeatureTag, write_feature_file
 from cocotasks.io.jsonio import load_json
 from cocotasks.model.data import iter_batches, make_batch

@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.model import feature_shards, features
 

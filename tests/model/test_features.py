@@ -11,7 +11,7 @@ import torch
 from click.testing import CliRunner
 
 from cocotasks.cli import cli
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.jsonio import load_json
 from cocotasks.model import backbones, features

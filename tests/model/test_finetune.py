@@ -10,7 +10,7 @@ import torch
 from click.testing import CliRunner
 
 from cocotasks.cli import cli
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.model.finetune import FinetuneConfig
 from cocotasks.model.ggnn import GGNNConfig

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.ggnn import GGNN, GGNNConfig, segment_sum
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.data import Batch
 from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.model.ggnn import GGNNConfig

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cocotasks.catalogue import load_catalogue
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.sampling.draw import sample_task_images
 from cocotasks.sampling.pool import pool_from_instances
 from cocotasks.sampling.strata import classify_images

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from cocotasks.errors import CocoTasksError
 from cocotasks.io import jsonio
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.sampling import pool as pool_module
 from cocotasks.sampling.pool import merge_pools, pool_from_instances, read_pool
 from tests.sampling.instances_factory import BED, CHAIR, CUP, PERSON, instances_doc, write_doc

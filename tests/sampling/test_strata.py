@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from cocotasks.catalogue import load_catalogue
-from cocotasks.errors import CocoTasksError
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.sampling.pool import pool_from_instances
 from cocotasks.sampling.strata import (
     IMAGE_CLASSES,
