@@ -12,7 +12,7 @@ import pandas as pd
 from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.objects import split_files
 from cocotasks.io.positives_only import dataset_files, preferred_objects
-from cocotasks.io.task_columns import TaskColumns, read_task_columns
+from cocotasks.io.task_files import TaskColumns, read_task_columns
 from cocotasks.io.votes import read_vote_columns, votes_table
 
 SPLITS = ("train", "test")

@@ -10,8 +10,10 @@ from cocotasks.cli_options import parse_task_numbers, tasks_option
 from cocotasks.convert import convert_positives_only
 from cocotasks.io.detections import read_detections
 from cocotasks.io.errors import input_error
+from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.image_lists import image_list_path, read_image_list, write_image_list
-from cocotasks.io.instances import load_instances
+from cocotasks.io.instances import decode_instances, load_instances
+from cocotasks.io.jsonio import read_json_bytes
 from cocotasks.io.positives_only import (
     POSITIVES_CATEGORY_NAMES,
     find_positives_only_files,
@@ -20,9 +22,14 @@ from cocotasks.io.positives_only import (
     read_positives_only,
     write_positives_only,
 )
-from cocotasks.io.task_files import find_task_files, read_task_file, task_file_path, write_task_file
+from cocotasks.io.task_files import (
+    find_task_files,
+    read_task_columns,
+    read_task_file,
+    task_file_path,
+    write_task_file,
+)
 from cocotasks.io.votes import read_votes
-from cocotasks.validate import validate_task_data
 
 
 @click.command()
@@ -94,21 +101,26 @@ def _to_positives_only(annotations: str, out: str, split: str | None, wanted: li
               help="Folder of imgIds_task_{t}_{split}.txt: every image of a task file must be listed.")
 @click.option("--votes", type=click.Path(dir_okay=False), help="Raw votes file to check.")
 @click.option("--detections", type=click.Path(dir_okay=False), help="COCO detection results to check.")
-def validate(annotations: str | None, lists: str | None, votes: str | None, detections: str | None) -> None:
+@click.option("--instances", type=click.Path(dir_okay=False), help="COCO instances file to check.")
+@click.option("--positives", type=click.Path(exists=True, file_okay=False),
+              help="Folder of positives-only files coco_task_{split}{t}.json to check.")
+@click.option("--features", type=click.Path(dir_okay=False), help="Feature file (HDF5) to check.")
+def validate(annotations: str | None, lists: str | None, votes: str | None, detections: str | None,
+             instances: str | None, positives: str | None, features: str | None) -> None:
     """Check dataset files; the first problem is reported as one line naming file and field."""
-    if not any((annotations, votes, detections)):
-        raise click.UsageError("give at least one of --annotations, --votes, --detections")
+    if not any((annotations, votes, detections, instances, positives, features)):
+        raise click.UsageError("give at least one of --annotations, --votes, --detections, --instances, "
+                               "--positives, --features")
     object_ids: dict[int, set[int]] = {}
     if annotations:
         files = find_task_files(annotations)
         if not files:
             raise input_error(annotations, None, "no task_{t}_{split}.json files")
         for (task, sp), path in files.items():
-            data = read_task_file(path, validate=False)
             listed = read_image_list(image_list_path(lists, task, sp)) if lists else None
-            validate_task_data(data, path, listed)
-            for ann in data["annotations"]:
-                object_ids.setdefault(ann["image_id"], set()).add(ann["id"])
+            columns = read_task_columns(path, listed)
+            for image, ann in zip(columns.image_id.tolist(), columns.ann_id.tolist(), strict=True):
+                object_ids.setdefault(image, set()).add(ann)
         click.echo(f"{annotations}: {len(files)} task files OK")
     if votes:
         parsed = read_votes(votes)
@@ -123,6 +135,19 @@ def validate(annotations: str | None, lists: str | None, votes: str | None, dete
                 raise input_error(detections, "image_id", f"{len(unknown)} images not in the annotations, "
                                                           f"e.g. {unknown[:3]}")
         click.echo(f"{detections}: {len(frame)} detections OK")
+    if instances:
+        columns = decode_instances(read_json_bytes(instances), instances)
+        click.echo(f"{instances}: {columns.image_ids.size} images, {columns.ann_id.size} objects OK")
+    if positives:
+        found = find_positives_only_files(positives)
+        if not found:
+            raise input_error(positives, None, "no coco_task_{split}{t}.json files")
+        for (task, _), path in found.items():
+            read_positives_only(path, task)
+        click.echo(f"{positives}: {len(found)} positives-only files OK")
+    if features:
+        cache = FeatureCache(features)
+        click.echo(f"{features}: {cache.tag.describe()} OK")
 
 
 def _check_votes_against(votes: dict, object_ids: dict[int, set[int]], path: str) -> None:

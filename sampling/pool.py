@@ -11,39 +11,12 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-import msgspec
 import numpy as np
 from tqdm import tqdm
 
 from cocotasks.categories import category_by_id
 from cocotasks.io.errors import input_error
-from cocotasks.io.jsonio import load_json
-from cocotasks.io.typed_json import int_column, typed_scan
-
-
-class _Image(msgspec.Struct, gc=False):
-    """The one field of an image that sampling reads."""
-
-    id: int
-
-
-class _Object(msgspec.Struct, gc=False):
-    """The fields of an annotation that sampling reads; masks, boxes and the rest are skipped unbuilt."""
-
-    image_id: int
-    category_id: int
-    iscrowd: int
-
-
-class _Instances(msgspec.Struct, gc=False):
-    """What sampling reads of an instances file: checked against these types while it is scanned."""
-
-    images: list[_Image]
-    annotations: list[_Object]
-    categories: object = msgspec.field(default_factory=list)
-
-
-_DECODER = msgspec.json.Decoder(_Instances)
+from cocotasks.io.instances import InstanceColumns, decode_instances
 
 
 @dataclass(frozen=True)
@@ -125,8 +98,8 @@ def merge_pools(pools: list[ImagePool]) -> ImagePool:
 def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
     """Read the images and object classes of a COCO instances file (masks are skipped unbuilt).
 
-    One typed scan of the file builds only the fields sampling needs. A file that does not fit
-    those types is read again in full, so that the error names the file and the exact field.
+    The file is decoded and checked as :func:`~cocotasks.io.instances.decode_instances` does, straight
+    from its mapped pages while another thread hashes them.
     """
     path = Path(path)
     with tqdm(total=3, desc=f"reading {path.name}", unit="step", disable=None if progress else True) as bar, \
@@ -134,79 +107,24 @@ def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
         with _mapped(path) as raw:  # the page cache itself: no copy of the file
             digest = hasher.submit(_sha256, raw)  # hashlib lets go of the GIL: hashing overlaps the scan
             bar.update()
-            columns = typed_scan(_DECODER, raw, _scan)  # None: the file does not fit, or an id is beyond int64
-            sha256 = digest.result()
+            try:
+                columns = decode_instances(raw, path)
+            finally:
+                sha256 = digest.result()
         bar.update()
-        if columns is None:
-            pool = pool_from_instances(load_json(path), path, sha256)
-        else:
-            pool = _pool_from_columns(path, sha256, *columns)
+        pool = pool_from_columns(columns, path, sha256)
         bar.update()
     return pool
 
 
-def _scan(doc: _Instances) -> tuple[object, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Categories and the id columns of :func:`_pool_from_columns` from the typed scan."""
-    return (
-        doc.categories,
-        int_column(doc.images, "id"),
-        int_column(doc.annotations, "image_id"),
-        int_column(doc.annotations, "category_id"),
-        int_column(doc.annotations, "iscrowd"),
-    )
-
-
-def pool_from_instances(data: object, path: str | Path, sha256: str = "") -> ImagePool:
-    """Build a pool from a parsed instances document, checking the fields sampling relies on."""
-    if not isinstance(data, dict):
-        raise input_error(path, None, "expected a COCO instances object at the top level")
-    for key in ("images", "annotations"):
-        if not isinstance(data.get(key), list):
-            raise input_error(path, key, "missing field or not a list")
-    images, annotations = data["images"], data["annotations"]
-    return _pool_from_columns(
-        path,
-        sha256,
-        data.get("categories", []),
-        _int_column(images, "id", path, "images"),
-        _int_column(annotations, "image_id", path, "annotations"),
-        _int_column(annotations, "category_id", path, "annotations"),
-        _int_column(annotations, "iscrowd", path, "annotations"),
-    )
-
-
-def _pool_from_columns(
-    path: str | Path,
-    sha256: str,
-    categories: object,
-    image_ids: np.ndarray,
-    ann_image: np.ndarray,
-    ann_category: np.ndarray,
-    ann_crowd: np.ndarray,
-) -> ImagePool:
-    """Build a pool from the id columns, checking what sampling relies on (rows named by index)."""
-    if not image_ids.size:
-        raise input_error(path, "images", "no images")
-    _check_categories(categories, path)
-    order = np.argsort(image_ids, kind="stable")
-    sorted_ids = image_ids[order]
-    dup = np.flatnonzero(sorted_ids[1:] == sorted_ids[:-1])
-    if dup.size:
-        where = int(order[dup[0] + 1])
-        raise input_error(path, f"images[{where}].id", f"duplicate image id {int(sorted_ids[dup[0]])}")
-
-    bad_crowd = np.flatnonzero((ann_crowd != 0) & (ann_crowd != 1))
-    if bad_crowd.size:
-        i = int(bad_crowd[0])
-        raise input_error(path, f"annotations[{i}].iscrowd", f"expected 0 or 1, got {int(ann_crowd[i])}")
-    pos = np.minimum(np.searchsorted(sorted_ids, ann_image), sorted_ids.size - 1)
-    missing = np.flatnonzero(sorted_ids[pos] != ann_image)
-    if missing.size:
-        i = int(missing[0])
-        raise input_error(path, f"annotations[{i}].image_id", f"image {int(ann_image[i])} is not in images")
-
-    solid = ann_crowd == 0
-    pair_image, pair_category, pair_count = _count_pairs(pos[solid], ann_category[solid])
+def pool_from_columns(columns: InstanceColumns, path: str | Path, sha256: str = "") -> ImagePool:
+    """The pool of an instances file's checked columns; COCO's class ids must carry COCO's names."""
+    _check_categories(columns.categories, path)
+    order = np.argsort(columns.image_ids, kind="stable")
+    sorted_ids = columns.image_ids[order]
+    pos = np.searchsorted(sorted_ids, columns.ann_image)
+    solid = columns.ann_crowd == 0
+    pair_image, pair_category, pair_count = _count_pairs(pos[solid], columns.ann_category[solid])
     return ImagePool(
         source=str(path),
         sha256=sha256,
@@ -237,32 +155,11 @@ def _mapped(path: Path) -> Iterator[mmap.mmap]:
         raise input_error(path, None, "is a directory, expected a COCO instances JSON file") from None
 
 
-def _int_column(rows: list, key: str, path: str | Path, section: str) -> np.ndarray:
-    """One integer field of every object in ``rows``; a missing or non-integer value is an error."""
-    try:
-        values = [row[key] for row in rows]
-        if all(type(v) is int for v in values):
-            return np.array(values, dtype=np.int64)
-    except (KeyError, TypeError, OverflowError):
-        pass
-    for i, row in enumerate(rows):  # the slow walk that names the first bad value
-        if not isinstance(row, dict):
-            raise input_error(path, f"{section}[{i}]", "expected an object")
-        if key not in row:
-            raise input_error(path, f"{section}[{i}].{key}", "missing field")
-        value = row[key]
-        if type(value) is not int or not -(2**63) <= value < 2**63:
-            raise input_error(path, f"{section}[{i}].{key}", f"expected an integer, got {value!r}")
-    return np.array([row[key] for row in rows], dtype=np.int64)
-
-
-def _check_categories(categories: object, path: str | Path) -> None:
+def _check_categories(categories: list[dict], path: str | Path) -> None:
     """Class ids that COCO defines must carry COCO's name: useful classes are looked up by id."""
-    if not isinstance(categories, list):
-        raise input_error(path, "categories", "expected a list")
     coco = category_by_id()
     for i, cat in enumerate(categories):
-        if not isinstance(cat, dict) or "id" not in cat:
+        if "id" not in cat:
             raise input_error(path, f"categories[{i}]", "expected an object with an id")
         known = coco.get(cat["id"]) if type(cat["id"]) is int else None
         if known is not None and "name" in cat and cat["name"] != known["name"]:

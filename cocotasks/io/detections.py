@@ -2,36 +2,48 @@
 
 from __future__ import annotations
 
+from itertools import chain
+from operator import attrgetter
 from pathlib import Path
 
+import msgspec
 import numpy as np
 import pandas as pd
 
 from cocotasks.io.errors import input_error
-from cocotasks.io.jsonio import load_json, require_keys
+from cocotasks.io.jsonio import load_json
+from cocotasks.io.typed_json import Int64, convert_checked, first_bad, int_column
 
 DETECTION_COLUMNS = ["det_id", "image_id", "category_id", "x", "y", "w", "h", "score"]
 
 
+class Detection(msgspec.Struct, gc=False):
+    """One entry of a COCO results list (other fields, e.g. a mask, are kept by the caller, unread)."""
+
+    image_id: Int64
+    category_id: Int64
+    bbox: tuple[float, float, float, float]
+    score: float
+
+
 def parse_detections(data: object, path: str | Path) -> pd.DataFrame:
-    """Check a results list and return a frame with ``det_id`` = position in the file."""
+    """Check a parsed results list and return a frame with ``det_id`` = position in the file.
+
+    Entries must be :class:`Detection` s with a score in [0, 1]; the first bad one is the error.
+    """
     if not isinstance(data, list):
         raise input_error(path, None, "expected a list of detections")
-    rows = []
-    for i, det in enumerate(data):
-        where = f"[{i}]"
-        require_keys(path, where, det, ("image_id", "category_id", "bbox", "score"))
-        bbox = det["bbox"]
-        if not isinstance(bbox, list) or len(bbox) != 4:
-            raise input_error(path, f"{where}.bbox", "expected [x, y, width, height]")
-        score = det["score"]
-        if not isinstance(score, int | float) or not 0.0 <= score <= 1.0:
-            raise input_error(path, f"{where}.score", f"expected a number in [0, 1], got {score!r}")
-        rows.append((i, det["image_id"], det["category_id"], *bbox, score))
-    frame = pd.DataFrame(rows, columns=DETECTION_COLUMNS)
-    return frame.astype({"det_id": np.int64, "image_id": np.int64, "category_id": np.int64,
-                         "x": np.float64, "y": np.float64, "w": np.float64, "h": np.float64,
-                         "score": np.float64})
+    dets: list[Detection] = convert_checked(data, list[Detection], path)
+    score = np.fromiter(map(attrgetter("score"), dets), np.float64, len(dets))
+    i = first_bad(~((score >= 0.0) & (score <= 1.0)))
+    if i is not None:
+        raise input_error(path, f"[{i}].score", f"expected a number in [0, 1], got {data[i]['score']!r}")
+    boxes = np.fromiter(chain.from_iterable(map(attrgetter("bbox"), dets)), np.float64, 4 * len(dets))
+    frame = pd.DataFrame({"det_id": np.arange(len(dets), dtype=np.int64), "image_id": int_column(dets, "image_id"),
+                          "category_id": int_column(dets, "category_id")})
+    frame[["x", "y", "w", "h"]] = boxes.reshape(-1, 4)
+    frame["score"] = score
+    return frame
 
 
 def read_detections(path: str | Path) -> pd.DataFrame:

@@ -23,6 +23,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from cocotasks.io.atomic import atomic_path
 from cocotasks.io.errors import input_error
 
 FORMAT = "cocotasks-features/1"
@@ -93,7 +94,7 @@ class FeatureCache:
     def _group(self, handle: h5py.File, name: str) -> tuple[np.ndarray | None, np.ndarray | None]:
         if name not in handle:
             return None, None
-        for key in ("ids", "features"):
+        for key in ("ids", "features", "boxes") if name == "detections" else ("ids", "features"):
             if key not in handle[name]:
                 raise input_error(self.path, f"{name}/{key}", "missing dataset")
         ids = handle[f"{name}/ids"][...].astype(np.int64)
@@ -140,8 +141,6 @@ def write_feature_file(path: str | Path, tag: FeatureTag, object_ids: np.ndarray
                        detection_image_ids: np.ndarray | None = None, detection_boxes: np.ndarray | None = None,
                        detection_features: np.ndarray | None = None) -> None:
     """Write a complete cache in one go (features computed elsewhere, synthetic features, tests)."""
-    from cocotasks.io.atomic import atomic_path
-
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as handle:
         handle.attrs.update(tag.to_attrs())
         groups = {"objects": (object_ids, object_image_ids, None, object_features)}

@@ -10,12 +10,14 @@ import json
 import re
 from pathlib import Path
 
+import msgspec
 import pandas as pd
 
 from cocotasks.io.atomic import write_text_atomic
 from cocotasks.io.errors import input_error
-from cocotasks.io.jsonio import load_json, require_keys
+from cocotasks.io.jsonio import parse_json, read_json_bytes
 from cocotasks.io.task_files import find_task_files, read_task_file
+from cocotasks.io.typed_json import Int64, decode_checked, first_bad, int_column
 
 POSITIVES_FILE_RE = re.compile(r"^coco_task_(train|test)(\d+)\.json$")
 POSITIVES_INFO = "COCO-Tasks Dataset"
@@ -25,8 +27,7 @@ POSITIVES_CATEGORY_NAMES = (
     "get lemon out of tea with ", "dig hole with ", "open bottle of beer with ", "open parcel with ",
     "serve wine with ", "pour sugar with ", "smear butter with ", "extinguish fire with ", "pound carpet with ",
 )
-# the fields a variant object must hold on reading, and those a converted object copies from the released one
-POSITIVES_ANNOTATION_FIELDS = ("image_id", "bbox", "segmentation", "COCO_category_id", "category_id")
+# the fields a converted object copies from the released one
 POSITIVES_ANNOTATION_KEYS = ("segmentation", "area", "iscrowd", "image_id", "bbox", "COCO_category_id")
 PREFERRED_COLUMNS = ["task", "split", "image_id", "ann_id", "coco_category_id"]
 
@@ -41,19 +42,42 @@ def find_positives_only_files(directory: str | Path, split: str | None = None) -
     return dict(sorted(found.items()))
 
 
+class PositivesImage(msgspec.Struct, gc=False):
+    """An image of a positives-only file: its id is all the readers need of it."""
+
+    id: Int64
+
+
+class PositivesAnnotation(msgspec.Struct, gc=False):
+    """A preferred object: its image, class and task index; box and mask are matched as given."""
+
+    image_id: Int64
+    bbox: tuple[float, float, float, float]
+    segmentation: msgspec.Raw
+    COCO_category_id: Int64
+    category_id: Int64
+
+
+class PositivesFile(msgspec.Struct, gc=False):
+    """A positives-only file, as its one definition."""
+
+    images: list[PositivesImage]
+    annotations: list[PositivesAnnotation]
+
+
+_DECODER = msgspec.json.Decoder(PositivesFile)
+
+
 def read_positives_only(path: str | Path, task: int) -> dict:
-    """Read one positives-only file and check that its objects carry the task's index."""
-    data = load_json(path)
-    if not isinstance(data, dict) or not isinstance(data.get("images"), list):
-        raise input_error(path, "images", "missing field or not a list")
-    if not isinstance(data.get("annotations"), list):
-        raise input_error(path, "annotations", "missing field or not a list")
-    for i, ann in enumerate(data["annotations"]):
-        require_keys(path, f"annotations[{i}]", ann, POSITIVES_ANNOTATION_FIELDS)
-        if ann["category_id"] != task - 1:
-            raise input_error(path, f"annotations[{i}].category_id",
-                              f"expected task index {task - 1} for task {task}, got {ann['category_id']!r}")
-    return data
+    """Read one positives-only file, checked against :class:`PositivesFile`, its objects carrying the task's index."""
+    data = read_json_bytes(path)
+    doc: PositivesFile = decode_checked(_DECODER, data, path)
+    index = int_column(doc.annotations, "category_id")
+    i = first_bad(index != task - 1)
+    if i is not None:
+        raise input_error(path, f"annotations[{i}].category_id",
+                          f"expected task index {task - 1} for task {task}, got {index[i]}")
+    return parse_json(data, path)
 
 
 def positives_only_path(directory: str | Path, task: int, split: str) -> Path:

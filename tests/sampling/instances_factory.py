@@ -7,6 +7,8 @@ import random
 from pathlib import Path
 
 from cocotasks.categories import coco_categories
+from cocotasks.io.instances import decode_instances
+from cocotasks.sampling.pool import ImagePool, pool_from_columns
 
 # COCO class ids used below (supercategory in brackets).
 CHAIR, COUCH, BED = 62, 63, 65  # furniture
@@ -66,3 +68,8 @@ def strata_world(several: int, one_several: int, single: int, none: int, start: 
             objects[image_id] = cats
             image_id += 1
     return instances_doc(objects)
+
+
+def pool_of(doc: dict, name: str) -> ImagePool:
+    """The sampling pool of an instances document held in memory, checked as a file would be."""
+    return pool_from_columns(decode_instances(json.dumps(doc).encode(), name), name)

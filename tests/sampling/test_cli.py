@@ -111,12 +111,15 @@ def test_errors_are_one_line_and_write_nothing(tmp_path, capsys, change, message
     assert not out.exists()
 
 
+IMAGE_1 = b'{"id": 1, "width": 640, "height": 480, "file_name": "1.jpg"}'
+
+
 @pytest.mark.parametrize(("content", "message"), [
     (b"", "file is empty"),
     (b'{"images": [}', "not valid JSON"),
     (b'{"annotations": []}', "images: missing field"),
-    (b'{"images": [{"id": 1}, {"id": 1}], "annotations": []}', "images[1].id: duplicate image id 1"),
-    (b'{"images": [{"id": "1"}], "annotations": []}', "images[0].id: expected an integer, got '1'"),
+    (b'{"images": [%s, %s], "annotations": []}' % (IMAGE_1, IMAGE_1), "images[1].id: duplicate image id 1"),
+    (b'{"images": [{"id": "1"}], "annotations": []}', "images[0].id: Expected `int`, got `str`"),
 ])
 def test_broken_instances_file(tmp_path, capsys, content, message):
     instances = tmp_path / "i.json"

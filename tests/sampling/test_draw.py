@@ -8,15 +8,14 @@ import pytest
 from cocotasks.catalogue import load_catalogue
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.sampling.draw import sample_task_images
-from cocotasks.sampling.pool import pool_from_instances
 from cocotasks.sampling.strata import classify_images
-from tests.sampling.instances_factory import strata_world
+from tests.sampling.instances_factory import pool_of, strata_world
 
 TASK1 = load_catalogue()[1]
 
 
 def _pool(several, one_several, single, none):
-    return pool_from_instances(strata_world(several, one_several, single, none), "world")
+    return pool_of(strata_world(several, one_several, single, none), "world")
 
 
 def _classes_of(pool, ids):

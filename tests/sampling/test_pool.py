@@ -7,11 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from cocotasks.io import jsonio
 from cocotasks.io.errors import CocoTasksError
-from cocotasks.sampling import pool as pool_module
-from cocotasks.sampling.pool import merge_pools, pool_from_instances, read_pool
-from tests.sampling.instances_factory import BED, CHAIR, CUP, PERSON, instances_doc, write_doc
+from cocotasks.sampling.pool import merge_pools, read_pool
+from tests.sampling.instances_factory import BED, CHAIR, CUP, PERSON, instances_doc, pool_of, write_doc
 
 
 def test_pool_counts_non_crowd_objects_per_image_and_class(tmp_path):
@@ -26,7 +24,7 @@ def test_pool_counts_non_crowd_objects_per_image_and_class(tmp_path):
 
 
 @pytest.mark.parametrize("indent", [None, 2])
-def test_fast_reader_matches_a_full_parse_whatever_the_layout(tmp_path, full_reads, indent):
+def test_reader_matches_a_full_parse_whatever_the_layout(tmp_path, indent):
     doc = instances_doc({1: [CHAIR, BED, (PERSON, 1)], 2: [CUP], 3: []})
     doc["annotations"][1]["segmentation"] = {"counts": "PPn0;5K3M", "size": [480, 640]}  # compressed RLE
     doc["annotations"][0]["segmentation"] = [[1, 2, 3, 4, 5, 6], [-1.5e2, 2, 3.0, 4, 5, 6]]
@@ -34,13 +32,12 @@ def test_fast_reader_matches_a_full_parse_whatever_the_layout(tmp_path, full_rea
     compact = tmp_path / "compact.json"
     compact.write_bytes(json.dumps(doc, separators=(",", ":")).encode())
     spaced = write_doc(tmp_path / "spaced.json", doc, indent=indent)
-    expected = pool_from_instances(doc, "x")
+    expected = pool_of(doc, "x")
     for path in (compact, spaced):
         pool = read_pool(path)
         for field in ("image_ids", "pair_image", "pair_category", "pair_count"):
             assert np.array_equal(getattr(pool, field), getattr(expected, field))
         assert pool.crowd_objects == 1
-    assert full_reads == []  # every layout fits the typed scan
 
 
 def test_merge_pools_joins_disjoint_files_and_rejects_shared_ids(tmp_path):
@@ -68,65 +65,52 @@ def _broken(doc_change):
     return doc
 
 
-# (change, message, full_read): full_read tells whether the typed scan refuses the file, so that the
-# message comes from reading it again in full, or accepts it and the checks on its columns fail.
+# (change, the error after "bad.json: "): each rule of the instances format, the first bad row named
 BROKEN = [
-    (lambda d: d.pop("images"), "images: missing field or not a list", True),
-    (lambda d: d.update(images={}), "images: missing field or not a list", True),
-    (lambda d: d.update(images=[]), "images: no images", False),
-    (lambda d: d["images"][1].pop("id"), r"images\[1\]\.id: missing field", True),
-    (lambda d: d["images"][1].update(id=1), r"images\[1\]\.id: duplicate image id 1", False),
-    (lambda d: d["images"][0].update(id="7"), r"images\[0\]\.id: expected an integer, got '7'", True),
-    (lambda d: d["images"][1].update(id=2.0), r"images\[1\]\.id: expected an integer, got 2\.0", True),
-    (lambda d: d["images"][1].update(id=2**63), r"images\[1\]\.id: expected an integer, got 9223372036854775808", True),
-    (lambda d: d["annotations"][1].pop("category_id"), r"annotations\[1\]\.category_id: missing field", True),
+    (lambda d: d.pop("images"), "images: missing field"),
+    (lambda d: d.update(images={}), "images: Expected `array`, got `object`"),
+    (lambda d: d.update(images=[]), "images: no images"),
+    (lambda d: d["images"][1].pop("id"), r"images\[1\]\.id: missing field"),
+    (lambda d: d["images"][1].pop("file_name"), r"images\[1\]\.file_name: missing field"),
+    (lambda d: d["images"][1].update(id=1), r"images\[1\]\.id: duplicate image id 1"),
+    (lambda d: d["images"][0].update(id="7"), r"images\[0\]\.id: Expected `int`, got `str`"),
+    (lambda d: d["images"][1].update(id=2.0), r"images\[1\]\.id: Expected `int`, got `float`"),
+    (lambda d: d["images"][1].update(id=2**63), r"images\[1\]\.id: Expected `int` <= 9223372036854775807"),
+    (lambda d: d["annotations"][1].pop("category_id"), r"annotations\[1\]\.category_id: missing field"),
     (lambda d: d["annotations"][1].update(category_id=None),
-     r"annotations\[1\]\.category_id: expected an integer, got None", True),
-    (lambda d: d["annotations"][0].update(image_id=9), r"annotations\[0\]\.image_id: image 9 is not in images", False),
-    (lambda d: d["annotations"][0].update(iscrowd=2), r"annotations\[0\]\.iscrowd: expected 0 or 1, got 2", False),
-    (lambda d: d["annotations"][1].update(iscrowd=True),
-     r"annotations\[1\]\.iscrowd: expected an integer, got True", True),
-    (lambda d: d["annotations"].__setitem__(1, 5), r"annotations\[1\]: expected an object", True),
+     r"annotations\[1\]\.category_id: Expected `int`, got `null`"),
+    (lambda d: d["annotations"][1].update(id=1), r"annotations\[1\]\.id: duplicate annotation id 1"),
+    (lambda d: d["annotations"][1].update(bbox=[1, 2, 3]), r"annotations\[1\]\.bbox: Expected `array` of length 4"),
+    (lambda d: d["annotations"][0].update(image_id=9), r"annotations\[0\]\.image_id: image 9 is not in images"),
+    (lambda d: d["annotations"][0].update(iscrowd=2), r"annotations\[0\]\.iscrowd: expected 0 or 1, got 2"),
+    (lambda d: d["annotations"][1].update(iscrowd=True), r"annotations\[1\]\.iscrowd: Expected `int`, got `bool`"),
+    (lambda d: d["annotations"].__setitem__(1, 5), r"annotations\[1\]: Expected `object`, got `int`"),
     (lambda d: d["categories"][0].update(name="human"),
-     r"categories\[0\]\.name: class id 1 is 'person' in COCO", False),
-    (lambda d: d.update(categories={"id": 1}), "categories: expected a list", False),
+     r"categories\[0\]\.name: class id 1 is 'person' in COCO"),
+    (lambda d: d.update(categories={"id": 1}), "categories: Expected `array`, got `object`"),
 ]
 
 
-@pytest.fixture
-def full_reads(monkeypatch):
-    """The paths that ``read_pool`` read again in full (the typed scan refused them)."""
-    paths = []
-
-    def load_json(path):
-        paths.append(path)
-        return jsonio.load_json(path)
-
-    monkeypatch.setattr(pool_module, "load_json", load_json)
-    return paths
-
-
-@pytest.mark.parametrize(("change", "message", "full_read"), BROKEN)
-def test_broken_documents_name_file_and_field(tmp_path, full_reads, change, message, full_read):
+@pytest.mark.parametrize(("change", "message"), BROKEN)
+def test_broken_documents_name_file_and_field(tmp_path, change, message):
     path = write_doc(tmp_path / "bad.json", _broken(change))
-    with pytest.raises(CocoTasksError, match=message) as info:
+    with pytest.raises(CocoTasksError, match=f"^{path}: {message}") as info:
         read_pool(path)
-    assert str(info.value).startswith(str(path)) and "\n" not in str(info.value)
-    assert full_reads == ([path] if full_read else [])
+    assert "\n" not in str(info.value)
 
 
-def test_sound_files_are_read_in_one_scan(tmp_path, full_reads):
+def test_categories_are_optional(tmp_path):
     doc = instances_doc({1: [CHAIR, (PERSON, 1)], 2: [CUP]})
     doc["annotations"][0]["segmentation"] = {"counts": "PPn0;5K3M", "size": [480, 640]}
     del doc["categories"]  # optional: no names to check
     pool = read_pool(write_doc(tmp_path / "i.json", doc))
-    assert full_reads == [] and pool.objects == 2 and pool.crowd_objects == 1
+    assert pool.objects == 2 and pool.crowd_objects == 1
 
 
 @pytest.mark.parametrize(
     ("content", "message"),
-    [(None, "file not found"), (b"", "file is empty"), (b"  \n", "file is empty"), (b'{"images": [', "not valid JSON"),
-     (b"[1, 2]", "expected a COCO instances object")],
+    [(None, "file not found"), (b"", "file is empty"), (b"  \n", "not valid JSON"), (b'{"images": [', "not valid JSON"),
+     (b"[1, 2]", "Expected `object`, got `array`")],
 )
 def test_unreadable_files(tmp_path, content, message):
     path = tmp_path / "instances.json"
@@ -143,7 +127,7 @@ def test_json_errors_point_into_the_file_as_it_stands(tmp_path):
     path.write_text(text[:-1] + ",}")  # broken at the very end, after many stripped masks
     with pytest.raises(CocoTasksError) as info:
         read_pool(path)
-    assert f"(char {len(text) - 1})" in str(info.value)  # the comma's offset in the file
+    assert f"trailing comma in object (byte {len(text)})" in str(info.value)  # the brace after it
 
 
 def test_images_without_any_annotation(tmp_path):

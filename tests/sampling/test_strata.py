@@ -6,14 +6,13 @@ import pytest
 
 from cocotasks.catalogue import load_catalogue
 from cocotasks.io.errors import CocoTasksError
-from cocotasks.sampling.pool import pool_from_instances
 from cocotasks.sampling.strata import (
     IMAGE_CLASSES,
     classify_images,
     parse_mix,
     stratum_quotas,
 )
-from tests.sampling.instances_factory import BED, BENCH, BOTTLE, CHAIR, COUCH, CUP, PERSON, instances_doc
+from tests.sampling.instances_factory import BED, BENCH, BOTTLE, CHAIR, COUCH, CUP, PERSON, instances_doc, pool_of
 
 
 def test_every_image_class_of_task_1():
@@ -30,7 +29,7 @@ def test_every_image_class_of_task_1():
         8: [BED, (BED, 1)],  # one non-crowd instance: the crowd one does not make it several
         9: [],
     }
-    pool = pool_from_instances(instances_doc(objects), "hand-made")
+    pool = pool_of(instances_doc(objects), "hand-made")
     classes = [IMAGE_CLASSES[c] for c in classify_images(pool, task.useful_category_ids)]
     assert dict(zip(pool.image_ids.tolist(), classes, strict=True)) == {
         1: "several_categories",
