@@ -5,9 +5,8 @@ from cocotasks.io.detections import detections_to_results, read_detections
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.image_lists import find_image_list_tasks, read_image_list, write_image_list
 from cocotasks.io.objects import image_table, object_table
-from cocotasks.io.task_files import find_task_files, read_task_file, task_file_path, write_task_file
+from cocotasks.io.task_files import find_task_files, read_task_columns, read_task_file, task_file_path, write_task_file
 from cocotasks.io.votes import read_vote_columns, read_votes, votes_frame, votes_table, write_votes
-from cocotasks.validate import validate_task_data
 
 from .fixtures import BAD_TASK_FILES, image, obj, task_data
 
@@ -50,18 +49,13 @@ def test_task_file_loads_in_pycocotools(tmp_path):
 
 
 @pytest.mark.parametrize("mutate, message", BAD_TASK_FILES)
-def test_validation_errors_name_file_and_field(mutate, message):
+def test_validation_errors_name_file_and_field(tmp_path, mutate, message):
     data = task_data([obj(7, 1, 62, 10, 5, 20, 1), obj(8, 1, 47, 50, 40, 10, 0)], [image(1)])
     mutate(data)
-    with pytest.raises(CocoTasksError, match=r"^t\.json: " + message):
-        validate_task_data(data, "t.json")
-
-
-def test_validation_against_image_list():
-    data = task_data([], [image(1), image(2)])
-    validate_task_data(data, "t.json", [1, 2, 3])
-    with pytest.raises(CocoTasksError, match=r"images\[1\]\.id: image 2 is absent from the task's image list"):
-        validate_task_data(data, "t.json", [1])
+    path = tmp_path / "t.json"
+    path.write_bytes(orjson.dumps(data))
+    with pytest.raises(CocoTasksError, match=r"t\.json: " + message):
+        read_task_columns(path)
 
 
 def test_object_table_joins_tasks():
@@ -128,7 +122,7 @@ def test_detections(tmp_path):
     assert list(frame["det_id"]) == [0] and frame["score"].iloc[0] == 0.5
     assert detections_to_results(frame) == dets
     path.write_bytes(orjson.dumps([{"image_id": 1, "category_id": 62, "bbox": [1, 2, 3], "score": 0.5}]))
-    with pytest.raises(CocoTasksError, match=r"\[0\]\.bbox: expected"):
+    with pytest.raises(CocoTasksError, match=r"\[0\]\.bbox: Expected `array` of length 4"):
         read_detections(path)
     path.write_bytes(b"")
     with pytest.raises(CocoTasksError, match="file is empty"):

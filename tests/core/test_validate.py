@@ -1,145 +1,274 @@
-"""The task-file checks: the bulk fast path and the item-by-item checks judge every rule alike."""
+"""Every format's one check: each rule refuses a hand-made bad file with one line naming file, row and field."""
 
 from __future__ import annotations
 
-import copy
+import ast
+from pathlib import Path
 
 import numpy as np
+import orjson
 import pytest
 
+from cocotasks.cli import main
+from cocotasks.io.detections import parse_detections, read_detections
 from cocotasks.io.errors import CocoTasksError
-from cocotasks.validate import TASK_ANNOTATION_FIELDS, _annotations_pass, _check_annotations, validate_task_data
+from cocotasks.io.feature_file import FeatureCache, FeatureTag, write_feature_file
+from cocotasks.io.image_lists import read_image_list
+from cocotasks.io.instances import load_instances
+from cocotasks.io.positives_only import read_positives_only
+from cocotasks.io.task_files import read_task_columns, read_task_file, write_task_file
 
 from .fixtures import image, obj, task_data
 
-SIZES = {1: (100, 80), 2: (60, 50)}
-BOX = "expected [x, y, width, height], got"
-OUT = "lies outside the"
+ROOT = Path(__file__).resolve().parents[2]
 
 
-def _good() -> dict:
+def _task_file() -> dict:
+    """Objects 7, 8 on image 1 (100 x 80) and 9 on image 2 (60 x 50)."""
     return task_data([obj(7, 1, 62, 10, 5, 20, 1), obj(8, 1, 47, 50, 40, 10, 0), obj(9, 2, 1, 0, 0, 5, 0)],
                      [image(1), image(2, 60, 50)])
 
 
-def _damage(anns: list, index: int, field: str | None, value: object) -> None:
-    """Set ``anns[index][field]`` to ``value`` (``field`` None: replace the annotation; ``value`` DROP: remove it)."""
-    if field is None:
-        anns[index] = value
-    elif value is DROP:
-        del anns[index][field]
-    else:
-        anns[index][field] = value
+def _set(section: str, index: int, field: str, value: object):
+    def change(doc: dict) -> None:
+        if value is DROP:
+            del doc[section][index][field]
+        else:
+            doc[section][index][field] = value
+    return change
 
 
 DROP = object()
-# (annotation, field, bad value, the error after "t.json: annotations[i]") for every rule of the checks
-BAD = [
-    (1, None, [8, 1], ": expected an object, got list"),
-    *[(2, key, DROP, f".{key}: missing field") for key in TASK_ANNOTATION_FIELDS],
-    (1, "id", [8], ".id: must be a number, got [8]"),
-    (1, "id", "8", ".id: must be a number, got '8'"),
-    (2, "id", True, ".id: must be a number, got True"),
-    (2, "id", 7, ".id: duplicate annotation id 7"),
-    (1, "category_id", 2, ".category_id: must be 0 or 1, got 2"),
-    (1, "category_id", -1, ".category_id: must be 0 or 1, got -1"),
-    (1, "category_id", True, ".category_id: must be 0 or 1, got True"),
-    (1, "category_id", "1", ".category_id: must be 0 or 1, got '1'"),
-    (1, "category_id", None, ".category_id: must be 0 or 1, got None"),
-    (0, "image_id", 3, ".image_id: image 3 is not in images"),
-    (0, "image_id", {"id": 1}, ".image_id: must be a number, got {'id': 1}"),
-    (0, "image_id", None, ".image_id: must be a number, got None"),
-    (2, "bbox", "0 0 5 5", f".bbox: {BOX} '0 0 5 5'"),
-    (2, "bbox", [0, 0, 5], f".bbox: {BOX} [0, 0, 5]"),
-    (2, "bbox", [0, 0, 5, 5, 5], f".bbox: {BOX} [0, 0, 5, 5, 5]"),
-    (2, "bbox", [0, 0, "5", 5], f".bbox: {BOX} [0, 0, '5', 5]"),
-    (2, "bbox", [0, 0, None, 5], f".bbox: {BOX} [0, 0, None, 5]"),
-    (2, "bbox", [[0, 0], 5, 5], f".bbox: {BOX} [[0, 0], 5, 5]"),
-    (2, "bbox", None, f".bbox: {BOX} None"),
-    (0, "bbox", [10, 5, -1, 20], f".bbox: box [10, 5, -1, 20] {OUT} 100x80 image"),
-    (0, "bbox", [10, 5, 20, -0.5], f".bbox: box [10, 5, 20, -0.5] {OUT} 100x80 image"),
-    (0, "bbox", [-1.5, 5, 20, 20], f".bbox: box [-1.5, 5, 20, 20] {OUT} 100x80 image"),
-    (0, "bbox", [10, -2, 20, 20], f".bbox: box [10, -2, 20, 20] {OUT} 100x80 image"),
-    (0, "bbox", [81.5, 5, 20, 20], f".bbox: box [81.5, 5, 20, 20] {OUT} 100x80 image"),
-    (2, "bbox", [0, 40, 5, 11.5], f".bbox: box [0, 40, 5, 11.5] {OUT} 60x50 image"),
-    (2, "bbox", [0, 0, 10**30, 5], f".bbox: box [0, 0, {10**30}, 5] {OUT} 60x50 image"),
-]
-GOOD = [  # edge cases both paths accept
-    (0, "bbox", [-1, -1, 20, 20]),  # one pixel of tolerance
-    (0, "bbox", [81, 61, 20, 20]),
-    (0, "bbox", [10.5, 5.25, 0, 0]),
-    (1, "category_id", 1.0),  # 1.0 == 1 among JSON numbers
-    (1, "extra", {"kept": True}),
+A, IMG = "annotations", "images"
+# (change, the error after "t.json: ") for every rule of the task-file format
+BAD_TASK = [
+    *[(_set(A, 2, key, DROP), f"annotations[2].{key}: missing field") for key in
+      ("id", "image_id", "bbox", "segmentation", "area", "iscrowd", "COCO_category_id", "category_id")],
+    *[(_set(IMG, 1, key, DROP), f"images[1].{key}: missing field") for key in ("id", "width", "height")],
+    (lambda d: d.pop("categories"), "categories: missing field"),
+    (lambda d: d.update(annotations={}), "annotations: Expected `array`, got `object`"),
+    (lambda d: d["annotations"].__setitem__(1, [8, 1]), "annotations[1]: Expected `object`, got `array`"),
+    (_set(A, 1, "id", "8"), "annotations[1].id: Expected `int`, got `str`"),
+    (_set(A, 2, "id", True), "annotations[2].id: Expected `int`, got `bool`"),
+    (_set(A, 2, "id", 9.0), "annotations[2].id: Expected `int`, got `float`"),
+    (_set(A, 0, "id", 2**63), "annotations[0].id: Expected `int` <= 9223372036854775807"),
+    (_set(A, 2, "id", 7), "annotations[2].id: duplicate annotation id 7"),
+    (_set(A, 1, "category_id", 2), "annotations[1].category_id: Invalid enum value 2"),
+    (_set(A, 1, "category_id", True), "annotations[1].category_id: Expected `int`, got `bool`"),
+    (_set(A, 0, "image_id", 3), "annotations[0].image_id: image 3 is not in images"),
+    (_set(A, 0, "image_id", None), "annotations[0].image_id: Expected `int`, got `null`"),
+    (_set(A, 2, "bbox", "0 0 5 5"), "annotations[2].bbox: Expected `array`, got `str`"),
+    (_set(A, 2, "bbox", [0, 0, 5]), "annotations[2].bbox: Expected `array` of length 4"),
+    (_set(A, 2, "bbox", [0, 0, "5", 5]), "annotations[2].bbox[2]: Expected `float`, got `str`"),
+    (_set(A, 0, "bbox", [10, 5, -1, 20]), "annotations[0].bbox: box [10, 5, -1, 20] lies outside the 100x80 image"),
+    (_set(A, 0, "bbox", [-1.5, 5, 20, 20]), "annotations[0].bbox: box [-1.5, 5, 20, 20] lies outside the 100x80 image"),
+    (_set(A, 0, "bbox", [81.5, 5, 20, 20]), "annotations[0].bbox: box [81.5, 5, 20, 20] lies outside the 100x80 image"),
+    (_set(A, 2, "bbox", [0, 40, 5, 11.5]), "annotations[2].bbox: box [0, 40, 5, 11.5] lies outside the 60x50 image"),
+    (_set(IMG, 1, "id", 1), "images[1].id: duplicate image id 1"),
+    (_set(IMG, 0, "width", "100"), "images[0].width: Expected `float`, got `str`"),
 ]
 
 
-def _both_paths(anns: list) -> tuple[bool, str | None]:
-    """(the bulk verdict, the item-by-item error or None)."""
-    try:
-        _check_annotations("t.json", anns, SIZES)
-    except CocoTasksError as exc:
-        return _annotations_pass(anns, SIZES), str(exc)
-    return _annotations_pass(anns, SIZES), None
+@pytest.mark.parametrize("change, message", BAD_TASK)
+def test_every_task_file_rule_names_file_row_and_field(tmp_path, change, message):
+    data = _task_file()
+    change(data)
+    path = tmp_path / "t.json"
+    path.write_bytes(orjson.dumps(data))
+    for read in (read_task_columns, read_task_file):
+        with pytest.raises(CocoTasksError) as raised:
+            read(path)
+        assert str(raised.value) == f"{path}: {message}"
 
 
-@pytest.mark.parametrize("index, field, value, message", BAD)
-def test_every_bad_annotation_fails_both_paths_with_one_line(index, field, value, message):
-    data = _good()
-    _damage(data["annotations"], index, field, value)
-    passed, error = _both_paths(data["annotations"])
-    assert not passed  # the bulk path lets nothing through that the item-by-item check refuses
-    assert error == f"t.json: annotations[{index}]{message}" and "\n" not in error
+def test_the_first_bad_row_is_named(tmp_path):
+    data = _task_file()
+    for i in (2, 1):  # two boxes outside their image: the earlier one is the error
+        data["annotations"][i]["bbox"] = [0, 0, 500, 5]
+    path = tmp_path / "t.json"
+    path.write_bytes(orjson.dumps(data))
+    with pytest.raises(CocoTasksError, match=r"annotations\[1\]\.bbox: box \[0, 0, 500, 5\]"):
+        read_task_columns(path)
+
+
+@pytest.mark.parametrize("field, value", [
+    ("bbox", [-1, -1, 20, 20]), ("bbox", [81, 61, 20, 20]), ("bbox", [10.5, 5.25, 0, 0]), ("extra", {"kept": True}),
+])
+def test_edge_cases_pass(tmp_path, field, value):
+    data = _task_file()
+    data["annotations"][0][field] = value  # one pixel of tolerance; a box of no size; unread fields
+    path = tmp_path / "t.json"
+    write_task_file(path, data)
+    assert read_task_file(path) == data
+    columns = read_task_columns(path)
+    assert (columns.ann_id.tolist(), columns.image_id.tolist(), columns.label.tolist()) == ([7, 8, 9], [1, 1, 2],
+                                                                                            [1, 0, 0])
+    assert (columns.coco_category_id.tolist(), columns.image_ids.tolist()) == ([62, 47, 1], [1, 2])
+
+
+def test_task_file_against_its_image_list(tmp_path):
+    path = tmp_path / "t.json"
+    write_task_file(path, _task_file())
+    assert read_task_columns(path, [2, 1, 5]).image_ids.tolist() == [1, 2]
+    with pytest.raises(CocoTasksError, match=r"t\.json: images\[1\]\.id: image 2 is absent from the task's image list"):
+        read_task_columns(path, [1])
+
+
+@pytest.mark.parametrize("text, message", [(b"", "file is empty"), (b" \n", "file is empty"),
+                                           (b"{", "not valid JSON"), (b"[]", "Expected `object`, got `array`")])
+def test_unreadable_task_files(tmp_path, text, message):
+    path = tmp_path / "t.json"
+    path.write_bytes(text)
+    with pytest.raises(CocoTasksError, match=f"^{path}: {message}"):
+        read_task_columns(path)
+    with pytest.raises(CocoTasksError, match="file not found"):
+        read_task_columns(tmp_path / "absent.json")
+
+
+def _instances() -> dict:
+    return {"images": [image(1), image(2)], "annotations": [obj(7, 1, 62, 10, 5, 20), obj(8, 2, 47, 1, 1, 5)]}
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d.update(images=[], annotations=[]), "images: no images"),
+    (_set(IMG, 1, "file_name", DROP), "images[1].file_name: missing field"),
+    (_set(IMG, 1, "id", 1), "images[1].id: duplicate image id 1"),
+    (_set(A, 1, "id", 7), "annotations[1].id: duplicate annotation id 7"),
+    (_set(A, 1, "image_id", 5), "annotations[1].image_id: image 5 is not in images"),
+    (_set(A, 1, "iscrowd", 3), "annotations[1].iscrowd: expected 0 or 1, got 3"),
+    (_set(A, 0, "bbox", [1, 2]), "annotations[0].bbox: Expected `array` of length 4"),
+])
+def test_every_instances_rule_names_file_row_and_field(tmp_path, change, message):
+    data = _instances()
+    change(data)
+    path = tmp_path / "i.json"
+    path.write_bytes(orjson.dumps(data))
     with pytest.raises(CocoTasksError) as raised:
-        validate_task_data(data, "t.json")
-    assert str(raised.value) == error
+        load_instances(path)
+    assert str(raised.value) == f"{path}: {message}"
 
 
-@pytest.mark.parametrize("index, field, value", GOOD)
-def test_good_annotations_pass_both_paths(index, field, value):
-    data = _good()
-    _damage(data["annotations"], index, field, value)
-    assert _both_paths(data["annotations"]) == (True, None)
-    validate_task_data(data, "t.json")
-    assert _both_paths([]) == (True, None)
+def test_good_instances_load_as_they_are(tmp_path):
+    path = tmp_path / "i.json"
+    path.write_bytes(orjson.dumps(_instances()))
+    assert load_instances(path) == _instances()
 
 
-def test_ids_written_as_floats_are_checked_one_by_one():
-    """An id written 7.0 is a JSON number the checks accept; the bulk path leaves such files to the exact
-    item-by-item comparison (7.0 is a duplicate of 7)."""
-    data = _good()
-    _damage(data["annotations"], 0, "image_id", 1.0)
-    _damage(data["annotations"], 1, "id", 8.0)
-    assert _both_paths(data["annotations"]) == (False, None)
-    validate_task_data(data, "t.json")
-    _damage(data["annotations"], 2, "id", 7.0)
-    assert _both_paths(data["annotations"]) == (False, "t.json: annotations[2].id: duplicate annotation id 7.0")
+DETECTIONS = [{"image_id": 1, "category_id": 62, "bbox": [1, 2, 3, 4], "score": 0.5},
+              {"image_id": 2, "category_id": 47, "bbox": [0, 0, 1.5, 1], "score": 1, "segmentation": [[1, 2]]}]
 
 
 @pytest.mark.parametrize("index, field, value, message", [
-    (1, "id", [2], "images[1].id: must be a number, got [2]"),
-    (0, "width", "100", "images[0].width: must be a number, got '100'"),
-    (1, "height", None, "images[1].height: must be a number, got None"),
+    (1, "score", 1.5, "[1].score: expected a number in [0, 1], got 1.5"),
+    (0, "score", -0.25, "[0].score: expected a number in [0, 1], got -0.25"),
+    (1, "score", "high", "[1].score: Expected `float`, got `str`"),
+    (1, "bbox", [1, 2, 3], "[1].bbox: Expected `array` of length 4, got 3"),
+    (0, "image_id", DROP, "[0].image_id: missing field"),
+    (1, "category_id", 4.5, "[1].category_id: Expected `int`, got `float`"),
 ])
-def test_bad_image_fields_are_one_line(index, field, value, message):
-    data = _good()
-    data["images"][index][field] = value
+def test_every_detections_rule_names_file_row_and_field(index, field, value, message):
+    dets = [dict(d) for d in DETECTIONS]
+    _set("d", index, field, value)({"d": dets})
     with pytest.raises(CocoTasksError) as raised:
-        validate_task_data(data, "t.json")
-    assert str(raised.value) == f"t.json: {message}"
+        parse_detections(dets, "d.json")
+    assert str(raised.value) == f"d.json: {message}"
 
 
-def test_the_paths_agree_on_random_damage():
-    """Annotations with random faults of every rule: the bulk verdict is the item-by-item one, and the
-    error names the first damaged annotation."""
-    rng = np.random.default_rng(11)
-    base = [obj(100 + i, 1 + i % 2, 62, 5, 5, 10, i % 2) for i in range(40)]
-    faults = [(field, value) for _, field, value, message in BAD  # those bad on any annotation of either image
-              if "duplicate" not in message and "60x50" not in message]
-    for _ in range(300):
-        anns = copy.deepcopy(base)
-        damaged = sorted(rng.choice(len(base), rng.integers(0, 4), replace=False).tolist())
-        for index in damaged:
-            _damage(anns, index, *faults[rng.integers(len(faults))])
-        passed, error = _both_paths(anns)
-        assert passed == (not damaged) and (error is None) == (not damaged)
-        assert not damaged or error.startswith(f"t.json: annotations[{damaged[0]}]")
+def test_detections_frame(tmp_path):
+    path = tmp_path / "d.json"
+    path.write_bytes(orjson.dumps(DETECTIONS))
+    frame = read_detections(path)
+    assert frame.to_dict("list") == {"det_id": [0, 1], "image_id": [1, 2], "category_id": [62, 47],
+                                     "x": [1.0, 0.0], "y": [2.0, 0.0], "w": [3.0, 1.5], "h": [4.0, 1.0],
+                                     "score": [0.5, 1.0]}
+    with pytest.raises(CocoTasksError, match=r"d\.json: expected a list of detections"):
+        parse_detections({"image_id": 1}, "d.json")
+
+
+def _positives() -> dict:
+    ann = {"image_id": 1, "bbox": [1, 2, 3, 4], "segmentation": [[1, 2, 3, 4, 5, 6]], "COCO_category_id": 62,
+           "category_id": 1, "id": 0}
+    return {"images": [{"id": 1}], "annotations": [ann, {**ann, "id": 1}]}
+
+
+@pytest.mark.parametrize("change, message", [
+    (_set(A, 1, "category_id", 0), "annotations[1].category_id: expected task index 1 for task 2, got 0"),
+    (_set(A, 1, "segmentation", DROP), "annotations[1].segmentation: missing field"),
+    (_set(A, 0, "COCO_category_id", "chair"), "annotations[0].COCO_category_id: Expected `int`, got `str`"),
+    (_set(IMG, 0, "id", DROP), "images[0].id: missing field"),
+])
+def test_every_positives_only_rule_names_file_row_and_field(tmp_path, change, message):
+    data = _positives()
+    change(data)
+    path = tmp_path / "coco_task_test2.json"
+    path.write_bytes(orjson.dumps(data))
+    with pytest.raises(CocoTasksError) as raised:
+        read_positives_only(path, 2)
+    assert str(raised.value) == f"{path}: {message}"
+
+
+def test_image_list_names_the_line(tmp_path):
+    path = tmp_path / "imgIds_task_1_test.txt"
+    path.write_text("5\n\n7\n5\n")
+    with pytest.raises(CocoTasksError) as raised:
+        read_image_list(path)
+    assert str(raised.value) == f"{path}: line 4: duplicate image id 5"
+
+
+def _features(path: Path, **groups) -> None:
+    tag = FeatureTag("resnet101", "IMAGENET1K_V2", "ab" * 32, 224, 3)
+    write_feature_file(path, tag, np.array([7, 8]), np.array([1, 1]), np.ones((2, 3)), **groups)
+
+
+def test_feature_file_checks_name_the_dataset(tmp_path):
+    path = tmp_path / "f.h5"
+    _features(path)
+    cache = FeatureCache(path)
+    assert cache.object_rows(np.array([8, 7]), "t.json").tolist() == [1, 0]
+    missing = r"f\.h5: objects/ids: 1 objects of t\.json have no vector \(e\.g\. id 9\)"
+    with pytest.raises(CocoTasksError, match=missing):
+        cache.object_rows(np.array([7, 9]), "t.json")
+    import h5py
+
+    with h5py.File(path, "a") as handle:
+        del handle["objects/features"]
+    with pytest.raises(CocoTasksError, match=r"f\.h5: objects/features: missing dataset"):
+        FeatureCache(path)
+
+
+def test_cli_validates_every_format(tmp_path, capsys):
+    folder = tmp_path / "annotations"
+    write_task_file(folder / "task_1_test.json", _task_file())
+    (tmp_path / "i.json").write_bytes(orjson.dumps(_instances()))
+    (tmp_path / "d.json").write_bytes(orjson.dumps(DETECTIONS))
+    (tmp_path / "pos").mkdir()
+    (tmp_path / "pos" / "coco_task_test2.json").write_bytes(orjson.dumps(_positives()))
+    _features(tmp_path / "f.h5")
+    args = ["validate", "--annotations", str(folder), "--instances", str(tmp_path / "i.json"), "--detections",
+            str(tmp_path / "d.json"), "--positives", str(tmp_path / "pos"), "--features", str(tmp_path / "f.h5")]
+    main(args)
+    out = capsys.readouterr().out
+    assert "1 task files OK" in out and "2 images, 2 objects OK" in out and "2 detections OK" in out
+    assert "1 positives-only files OK" in out and "f.h5: resnet101" in out
+    bad = _task_file()
+    bad["annotations"][1]["bbox"] = [99, 0, 5, 5]
+    write_task_file(folder / "task_1_test.json", bad)
+    with pytest.raises(SystemExit, match="2"):
+        main(["validate", "--annotations", str(folder)])
+    err = capsys.readouterr().err
+    assert err == f"error: {folder / 'task_1_test.json'}: annotations[1].bbox: box [99, 0, 5, 5] lies outside " \
+                  "the 100x80 image\n"
+
+
+def test_the_format_layer_imports_nothing_above_it():
+    """``cocotasks/io`` is the core's bottom layer: it imports no other ``cocotasks`` module."""
+    above = []
+    for path in sorted((ROOT / "cocotasks" / "io").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            if isinstance(node, ast.ImportFrom) and node.level:
+                names = []  # relative: inside io
+            above += [f"{path.name}: {n}" for n in names if n.split(".")[:2] != ["cocotasks", "io"]
+                      and n.startswith("cocotasks")]
+    assert above == []
