@@ -10,6 +10,7 @@ them. Every mask of a fixture is checked with the annotation
 importer's validator when it is generated. Targets: time ratio <= 0.3, memory ratio <= 2.0.
 
     python benchmarks/bench_sampling.py [--cache /tmp/cocotasks-bench] [--images 82783] [--kinds coco-like]
+    python benchmarks/bench_sampling.py --against main --rounds 2   # main's `cocotasks sample` too, in turn
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_model import revision_tree
 from tqdm import tqdm
 
 from cocotasks.categories import coco_categories
@@ -161,10 +163,12 @@ def generate_instances(path: Path, images: int, points: float, seed: int = 0) ->
     os.replace(tmp, path)
 
 
-def measure(command: list[str]) -> tuple[float, float, float]:
-    """Wall seconds, CPU seconds (user + system, all threads) and peak resident memory (MiB) of one subprocess."""
+def measure(command: list[str], env: dict[str, str] | None = None) -> tuple[float, float, float]:
+    """Wall seconds, CPU seconds (user + system, all threads) and peak resident memory (MiB) of one subprocess
+    (``env`` added to this process's environment)."""
     start = time.perf_counter()
-    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env={**os.environ, **(env or {})})
     _, status, usage = os.wait4(proc.pid, 0)
     seconds = time.perf_counter() - start
     stderr = proc.stderr.read().decode() if proc.stderr else ""
@@ -179,34 +183,55 @@ def main() -> None:
     parser.add_argument("--images", type=int, default=TRAIN2014_IMAGES)
     parser.add_argument("--kinds", default=",".join(POLYGON_POINTS), help="fixtures to run, of: "
                         + ", ".join(f"{k} ({v:.0f} points per polygon)" for k, v in POLYGON_POINTS.items()))
+    parser.add_argument("--against", metavar="REV", help="also time revision REV's `cocotasks sample`, in turn")
+    parser.add_argument("--rounds", type=int, default=1, help="rounds per fixture (order reversed every other)")
     args = parser.parse_args()
 
     args.cache.mkdir(parents=True, exist_ok=True)
-    cocotasks = shutil.which("cocotasks")
-    command = [cocotasks] if cocotasks else [sys.executable, "-m", "cocotasks.cli"]
-    load_only = "import sys; from pycocotools.coco import COCO; COCO(sys.argv[1])"
-    rows = []
-    for kind in args.kinds.split(","):
-        points = POLYGON_POINTS[kind]
-        instances = args.cache / f"instances_synthetic_{args.images}_{kind}_v{GENERATOR_VERSION}.json"
-        if not instances.exists():
-            generate_instances(instances, args.images, points)
-        print(f"{kind} instances file: {instances} ({instances.stat().st_size / 1e6:.0f} MB)")
-        base_s, base_cpu, base_mb = measure([sys.executable, "-c", load_only, str(instances)])
-        out = Path(tempfile.mkdtemp(prefix="bench-sample-"))
-        ours_s, ours_cpu, ours_mb = measure([*command, "sample", "--instances", str(instances), "--split", "train",
-                                   "--per-task", "3600", "--seed", "0", "--out", str(out)])
-        lists = len(list(out.glob("imgIds_task_*_train.txt")))
-        shutil.rmtree(out)
-        rows.append((kind, base_s, base_cpu, base_mb, ours_s, ours_cpu, ours_mb, lists))
-    for kind, base_s, base_cpu, base_mb, ours_s, ours_cpu, ours_mb, lists in rows:
-        print(f"[{kind}] pycocotools COCO(file) load : {base_s:7.2f} s  peak {base_mb:7.0f} MiB")
-        print(f"[{kind}] cocotasks sample (14 x 3600): {ours_s:7.2f} s  peak {ours_mb:7.0f} MiB  "
-              f"({lists} lists written)")
-        print(f"[{kind}] time ratio   {ours_s / base_s:.2f}  (target <= {TIME_TARGET})")
-        print(f"[{kind}] memory ratio {ours_mb / base_mb:.2f}  (target <= 2.0)")
-        print(f"[{kind}] cpu ratio    {ours_cpu / base_cpu:.2f}  ({ours_cpu:.2f} s / {base_cpu:.2f} s, "
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {"this tree": None, **({args.against: revision_tree(args.against, Path(tmp))} if args.against else {})}
+        for kind in args.kinds.split(","):
+            instances = args.cache / f"instances_synthetic_{args.images}_{kind}_v{GENERATOR_VERSION}.json"
+            if not instances.exists():
+                generate_instances(instances, args.images, POLYGON_POINTS[kind])
+            print(f"{kind} instances file: {instances} ({instances.stat().st_size / 1e6:.0f} MB)")
+            runs: dict[str, list[tuple[float, float, float]]] = {"pycocotools": [], **{name: [] for name in trees}}
+            for round_ in range(args.rounds):
+                for name in list(runs) if round_ % 2 == 0 else list(runs)[::-1]:
+                    runs[name].append(sample_run(name, trees.get(name), instances))
+            report(kind, {name: np.mean(values, axis=0) for name, values in runs.items()}, args.against)
+
+
+def sample_run(name: str, site: Path | None, instances: Path) -> tuple[float, float, float]:
+    """Wall s, CPU s and peak MiB of pycocotools' load (``name`` pycocotools) or of one tree's
+    ``cocotasks sample`` (this tree's, or the revision exported under ``site``)."""
+    if name == "pycocotools":
+        return measure([sys.executable, "-c", "import sys; from pycocotools.coco import COCO; COCO(sys.argv[1])",
+                        str(instances)])
+    out = Path(tempfile.mkdtemp(prefix="bench-sample-"))
+    figures = measure([sys.executable, "-c", "from cocotasks.cli import main; main()", "sample", "--instances",
+                       str(instances), "--split", "train", "--per-task", "3600", "--seed", "0", "--out", str(out)],
+                      {"PYTHONPATH": str(site)} if site else {})
+    lists = len(list(out.glob("imgIds_task_*_train.txt")))
+    shutil.rmtree(out)
+    if lists != 14:
+        raise SystemExit(f"{name}: `cocotasks sample` wrote {lists} lists, not 14")
+    return figures
+
+
+def report(kind: str, means: dict[str, np.ndarray], against: str | None) -> None:
+    """Each run's mean against pycocotools' load, and the revision's against this tree."""
+    base_s, base_cpu, base_mb = means.pop("pycocotools")
+    print(f"[{kind}] pycocotools COCO(file) load : {base_s:7.2f} s  peak {base_mb:7.0f} MiB")
+    for name, (ours_s, ours_cpu, ours_mb) in means.items():
+        print(f"[{kind}] {name}: cocotasks sample (14 x 3600): {ours_s:7.2f} s  peak {ours_mb:7.0f} MiB")
+        print(f"[{kind}] {name}: time ratio   {ours_s / base_s:.2f}  (target <= {TIME_TARGET})")
+        print(f"[{kind}] {name}: memory ratio {ours_mb / base_mb:.2f}  (target <= 2.0)")
+        print(f"[{kind}] {name}: cpu ratio    {ours_cpu / base_cpu:.2f}  ({ours_cpu:.2f} s / {base_cpu:.2f} s, "
               "less sensitive than wall time to the load of a shared machine)")
+    if against:
+        (ours_s, ours_cpu, _), (rev_s, rev_cpu, _) = means["this tree"], means[against]
+        print(f"[{kind}] this tree / {against}: wall {ours_s / rev_s:.2f}, CPU {ours_cpu / rev_cpu:.2f}")
 
 
 if __name__ == "__main__":
