@@ -29,6 +29,14 @@ def _task_file() -> dict:
                      [image(1), image(2, 60, 50)])
 
 
+def _error_of(read, path: Path, data: object) -> str:
+    """The one-line error ``read`` raises on ``data`` written to ``path``."""
+    path.write_bytes(orjson.dumps(data))
+    with pytest.raises(CocoTasksError) as raised:
+        read(path)
+    return str(raised.value)
+
+
 def _set(section: str, index: int, field: str, value: object):
     def change(doc: dict) -> None:
         if value is DROP:
@@ -73,12 +81,8 @@ BAD_TASK = [
 def test_every_task_file_rule_names_file_row_and_field(tmp_path, change, message):
     data = _task_file()
     change(data)
-    path = tmp_path / "t.json"
-    path.write_bytes(orjson.dumps(data))
     for read in (read_task_columns, read_task_file):
-        with pytest.raises(CocoTasksError) as raised:
-            read(path)
-        assert str(raised.value) == f"{path}: {message}"
+        assert _error_of(read, tmp_path / "t.json", data) == f"{tmp_path / 't.json'}: {message}"
 
 
 def test_the_first_bad_row_is_named(tmp_path):
@@ -141,11 +145,7 @@ def _instances() -> dict:
 def test_every_instances_rule_names_file_row_and_field(tmp_path, change, message):
     data = _instances()
     change(data)
-    path = tmp_path / "i.json"
-    path.write_bytes(orjson.dumps(data))
-    with pytest.raises(CocoTasksError) as raised:
-        load_instances(path)
-    assert str(raised.value) == f"{path}: {message}"
+    assert _error_of(load_instances, tmp_path / "i.json", data) == f"{tmp_path / 'i.json'}: {message}"
 
 
 def test_good_instances_load_as_they_are(tmp_path):
@@ -201,10 +201,7 @@ def test_every_positives_only_rule_names_file_row_and_field(tmp_path, change, me
     data = _positives()
     change(data)
     path = tmp_path / "coco_task_test2.json"
-    path.write_bytes(orjson.dumps(data))
-    with pytest.raises(CocoTasksError) as raised:
-        read_positives_only(path, 2)
-    assert str(raised.value) == f"{path}: {message}"
+    assert _error_of(lambda p: read_positives_only(p, 2), path, data) == f"{path}: {message}"
 
 
 def test_image_list_names_the_line(tmp_path):
