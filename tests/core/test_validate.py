@@ -29,11 +29,15 @@ def _task_file() -> dict:
                      [image(1), image(2, 60, 50)])
 
 
+def _written(path: Path, data: object) -> Path:
+    path.write_bytes(orjson.dumps(data))
+    return path
+
+
 def _error_of(read, path: Path, data: object) -> str:
     """The one-line error ``read`` raises on ``data`` written to ``path``."""
-    path.write_bytes(orjson.dumps(data))
     with pytest.raises(CocoTasksError) as raised:
-        read(path)
+        read(_written(path, data))
     return str(raised.value)
 
 
@@ -93,6 +97,10 @@ def test_the_first_bad_row_is_named(tmp_path):
     path.write_bytes(orjson.dumps(data))
     with pytest.raises(CocoTasksError, match=r"annotations\[1\]\.bbox: box \[0, 0, 500, 5\]"):
         read_task_columns(path)
+    data = _task_file()
+    data["annotations"] += [obj(9, 1, 1, 0, 0, 5, 0), obj(7, 1, 1, 0, 0, 5, 0)]  # rows 3 and 4 repeat ids
+    with pytest.raises(CocoTasksError, match=r"annotations\[3\]\.id: duplicate annotation id 9"):
+        read_task_columns(_written(tmp_path / "t.json", data))
 
 
 @pytest.mark.parametrize("field, value", [
