@@ -1,14 +1,16 @@
 """COCO-Tasks toolkit: task-driven object detection, from image sampling to the GGNN model.
 
-This package is the core every room meets at; it imports no room. Its modules: the task
-``catalogue``, COCO ``categories`` and ``supercategories``; file formats in ``io`` (task files,
-image lists, instances, votes, detections, positives-only, the HDF5 ``feature_file``);
-``validate`` and ``convert``; the split contract — ``split`` (``SplitData``, ``load_split``,
-``select_detections``), ``estimator`` (``fit(split) -> self``, ``predict_results(split)``),
+This package is the core every room meets at; it imports no room. Its bottom layer is ``io``,
+which imports nothing else of ``cocotasks``: each file format's one definition and check (task
+files, image lists, instances, votes, detections, positives-only, the HDF5 ``feature_file``),
+``errors``, ``atomic`` writes and ``file_hash``. Above it: the task ``catalogue``, COCO
+``categories`` and ``supercategories``; ``convert``; the split contract — ``split``
+(``SplitData``, ``load_split``, ``select_detections``), ``estimator`` (``fit(split) -> self``,
+``predict_results(split)``),
 ``task_results`` (``task_{t}_{split}.json`` paths, reading scores into COCO results) and
 ``class_priors``; vote arithmetic (``vote_tally``, ``aggregation``, ``quality``);
-``evaluate`` (AP@0.5); ``weights`` (the backbone registry keyed by torchvision weights enums)
-and ``file_hash``; ``text_tables``, ``figure_files``, ``overlays``, ``atomic`` writes, ``errors``;
+``evaluate`` (AP@0.5); ``weights`` (the backbone registry keyed by torchvision weights enums);
+``text_tables``, ``figure_files``, ``overlays``;
 the ``cli``; and ``demo``, the generated demo world.
 
 The rooms, as ``cocotasks.<room>``: ``sampling``, ``annotate``, ``analysis`` (imports neither model
