@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from collections import Counter
 from pathlib import Path
 
@@ -24,7 +25,8 @@ def shared_data() -> Path:
 
 @pytest.fixture
 def json_reads(monkeypatch: pytest.MonkeyPatch) -> Counter[Path]:
-    """How many times each JSON file is read from now on (every reader goes through ``read_json_bytes``)."""
+    """How many times each JSON file is read from now on (every reader goes through ``read_json_bytes``,
+    called in ``jsonio`` or imported by name into a format's module)."""
     reads: Counter[Path] = Counter()
     read_bytes = jsonio.read_json_bytes
 
@@ -32,5 +34,7 @@ def json_reads(monkeypatch: pytest.MonkeyPatch) -> Counter[Path]:
         reads[Path(path)] += 1
         return read_bytes(path)
 
-    monkeypatch.setattr(jsonio, "read_json_bytes", counting)
+    for module in [jsonio, *(m for name, m in sys.modules.items() if name.startswith("cocotasks."))]:
+        if getattr(module, "read_json_bytes", None) is read_bytes:
+            monkeypatch.setattr(module, "read_json_bytes", counting)
     return reads
