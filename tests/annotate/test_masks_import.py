@@ -129,16 +129,16 @@ def test_commands_need_an_initialised_database(tmp_path):
 @pytest.mark.parametrize(
     ("section", "index", "field", "value", "message"),
     [
-        ("annotations", 2, "category_id", "abc", r"annotations\[2\]\.category_id: 'abc' is not a COCO category id"),
+        ("annotations", 2, "category_id", "abc", r"annotations\[2\]\.category_id: Expected `int`, got `str`"),
         ("annotations", 2, "category_id", 999, r"annotations\[2\]\.category_id: 999 is not a COCO category id"),
-        ("annotations", 3, "id", "1003", r"annotations\[3\]\.id: expected a non-negative integer, got '1003'"),
-        ("annotations", 4, "bbox", [1, 2, "3", 4], r"annotations\[4\]\.bbox: expected 4 non-negative numbers"),
+        ("annotations", 3, "id", "1003", r"annotations\[3\]\.id: Expected `int`, got `str`"),
+        ("annotations", 4, "bbox", [1, 2, "3", 4], r"annotations\[4\]\.bbox\[2\]: Expected `float`, got `str`"),
         ("annotations", 4, "bbox", [1, 2, -3, 4], r"annotations\[4\]\.bbox: expected 4 non-negative numbers"),
-        ("annotations", 0, "iscrowd", "no", r"annotations\[0\]\.iscrowd: must be 0 or 1, got 'no'"),
-        ("annotations", 0, "iscrowd", 2, r"annotations\[0\]\.iscrowd: must be 0 or 1, got 2"),
+        ("annotations", 0, "iscrowd", "no", r"annotations\[0\]\.iscrowd: Expected `int`, got `str`"),
+        ("annotations", 0, "iscrowd", 2, r"annotations\[0\]\.iscrowd: expected 0 or 1, got 2"),
         ("images", 1, "file_name", "/etc/passwd", r"images\[1\]\.file_name: '/etc/passwd' lies outside the image"),
         ("images", 1, "file_name", "../world/images/000000000102.jpg", r"images\[1\]\.file_name: .* lies outside"),
-        ("images", 0, "width", "160", r"images\[0\]\.width: expected a positive integer, got '160'"),
+        ("images", 0, "width", "160", r"images\[0\]\.width: Expected `float`, got `str`"),
         ("annotations", 1, "id", -5, r"annotations\[1\]\.id: expected a non-negative integer, got -5"),
     ],
 )
