@@ -11,59 +11,50 @@ import pandas as pd
 from statsmodels.stats.inter_rater import fleiss_kappa
 from tqdm import tqdm
 
-from cocotasks.aggregation import VoteTable, dawid_skene
-from cocotasks.quality import others_majority
-from cocotasks.vote_tally import majority, pair_agreement
+from cocotasks.aggregation import dawid_skene
+from cocotasks.vote_table import VoteTable, consistency
 
-OBJECT_KEYS = ["task", "image_id", "ann_id"]
 AGREEMENT_COLUMNS = ["voted_objects", "annotation_consistency", "fleiss_kappa", "fleiss_objects",
                      "fleiss_raters", "krippendorff_alpha"]
 
 
-def object_votes(votes: pd.DataFrame) -> pd.DataFrame:
-    """Per (task, image, object): ``n`` votes, ``k`` of them yes, and the ``majority`` label (2k > n)."""
-    counts = votes.groupby(OBJECT_KEYS, sort=True)["vote"].agg(n="size", k="sum").reset_index()
-    counts["n"] = counts["n"].astype("int64")
-    counts["k"] = counts["k"].astype("int64")
-    counts["majority"] = majority(counts["k"].to_numpy(), counts["n"].to_numpy())
-    return counts
+def object_frame(table: VoteTable) -> pd.DataFrame:
+    """Per item of ``table`` (sorted): ``task, image_id, ann_id``, its tally ``n`` (votes) and ``k`` (yes) and
+    the ``majority`` label, as the flips file and the notes show them."""
+    yes, total = table.counts()
+    return pd.DataFrame({"task": table.keys[:, 0], "image_id": table.keys[:, 1], "ann_id": table.keys[:, 2],
+                         "n": total, "k": yes, "majority": table.majority()})
 
 
-def consistency(counts: pd.DataFrame) -> float:
-    """Annotation consistency: :func:`pair_agreement` averaged over objects with at least 2 votes."""
-    two = counts[counts["n"] >= 2]
-    return float(pair_agreement(two["n"], two["k"]).mean()) if len(two) else np.nan
-
-
-def fleiss(counts: pd.DataFrame) -> tuple[float, int, int]:
+def fleiss(yes: np.ndarray, total: np.ndarray) -> tuple[float, int, int]:
     """Fleiss' kappa (statsmodels) over objects with complete votes, i.e. the most common vote count.
 
     Returns ``(kappa, objects used, raters per object)``; kappa is NaN when undefined (fewer than 2
     raters, or every vote the same).
     """
-    if counts.empty:
+    if not len(total):
         return np.nan, 0, 0
-    sizes = counts["n"].value_counts()
+    sizes = pd.Series(total).value_counts()
     raters = int(sizes[sizes == sizes.max()].index.max())
-    full = counts[counts["n"] == raters]
+    full = total == raters
     if raters < 2:
-        return np.nan, len(full), raters
-    table = np.column_stack([full["n"] - full["k"], full["k"]])
+        return np.nan, int(full.sum()), raters
+    table = np.column_stack([total[full] - yes[full], yes[full]])
     with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)
         kappa = float(fleiss_kappa(table, method="fleiss"))
-    return (kappa if np.isfinite(kappa) else np.nan), len(full), raters
+    return (kappa if np.isfinite(kappa) else np.nan), int(full.sum()), raters
 
 
-def krippendorff_alpha(counts: pd.DataFrame) -> float:
+def krippendorff_alpha(yes: np.ndarray, total: np.ndarray) -> float:
     """Nominal Krippendorff's alpha (the ``krippendorff`` package) from per-object vote counts.
 
     Objects with fewer than two votes do not pair and are ignored, as missing votes are in the
     annotator × object reliability matrix; NaN when undefined (a single value throughout).
     """
-    if counts.empty:
+    if not len(total):
         return np.nan
-    value_counts = np.column_stack([counts["n"] - counts["k"], counts["k"]]).astype(np.float64)
+    value_counts = np.column_stack([total - yes, yes]).astype(np.float64)
     try:
         with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -73,31 +64,34 @@ def krippendorff_alpha(counts: pd.DataFrame) -> float:
     return alpha if np.isfinite(alpha) else np.nan
 
 
-def agreement_by_task(counts: pd.DataFrame) -> pd.DataFrame:
+def agreement_by_task(table: VoteTable) -> pd.DataFrame:
     """Agreement per task and over all tasks pooled (index: task numbers, then ``"overall"``)."""
-    rows = {task: _agreement_row(group) for task, group in counts.groupby("task", sort=True)}
-    rows["overall"] = _agreement_row(counts)
+    yes, total = table.counts()
+    rows = {task: _agreement_row(yes[items], total[items]) for task, items in table.task_items()}
+    rows["overall"] = _agreement_row(yes, total)
     frame = pd.DataFrame.from_dict(rows, orient="index", columns=AGREEMENT_COLUMNS)
     frame.index.name = "task"
     return frame
 
 
-def _agreement_row(counts: pd.DataFrame) -> list:
-    kappa, used, raters = fleiss(counts)
-    return [int((counts["n"] >= 2).sum()), consistency(counts), kappa, used, raters, krippendorff_alpha(counts)]
+def _agreement_row(yes: np.ndarray, total: np.ndarray) -> list:
+    kappa, used, raters = fleiss(yes, total)
+    return [int((total >= 2).sum()), consistency(yes, total), kappa, used, raters, krippendorff_alpha(yes, total)]
 
 
-def annotator_agreement(votes: pd.DataFrame, counts: pd.DataFrame) -> pd.DataFrame:
+def annotator_agreement(table: VoteTable) -> pd.DataFrame:
     """Each annotator against the majority of the *other* annotators of the same objects.
 
     Objects where the others tie are left out. Columns: ``annotator, tasks, images, votes, yes_rate,
     agreement, kappa`` (Cohen's kappa of annotator vs. that majority); lowest agreement first, so
     careless annotators head the list.
     """
-    joined = votes.merge(counts[OBJECT_KEYS + ["n", "k"]], on=OBJECT_KEYS, how="left")
-    decided, majority = others_majority(joined["k"].to_numpy(), joined["n"].to_numpy(), joined["vote"].to_numpy())
-    joined = joined[decided].assign(majority=majority[decided])
-    joined["agree"] = (joined["vote"] == joined["majority"]).astype("float64")
+    decided, majority = table.others_majority()
+    names = pd.Index(table.names, dtype=object)
+    joined = pd.DataFrame({
+        "annotator": pd.Categorical.from_codes(table.annotator[decided], categories=names),
+        "task": table.task[decided], "image_id": table.image[decided], "vote": table.vote[decided],
+        "majority": majority[decided], "agree": (table.vote[decided] == majority[decided]).astype("float64")})
     grouped = joined.groupby("annotator", sort=True, observed=True)
     out = grouped.agg(tasks=("task", "nunique"), images=("image_id", "nunique"), votes=("vote", "size"),
                       yes_rate=("vote", "mean"), majority_rate=("majority", "mean"), agreement=("agree", "mean"))
@@ -110,26 +104,25 @@ def annotator_agreement(votes: pd.DataFrame, counts: pd.DataFrame) -> pd.DataFra
     return out.sort_values(["agreement", "votes"], ascending=[True, False], ignore_index=True)
 
 
-def dawid_skene_flips(votes: pd.DataFrame, counts: pd.DataFrame, n_iter: int = 100,
-                      progress: bool = False) -> tuple[pd.DataFrame, pd.DataFrame]:
+def dawid_skene_flips(table: VoteTable, n_iter: int = 100, progress: bool = False) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Fit Dawid–Skene per task (:func:`cocotasks.aggregation.dawid_skene`) and compare it with the majority.
 
     Returns the per-task summary (``task, objects, majority_preferred, dawid_skene_preferred, flips,
     to_preferred, to_not_preferred`` plus an ``overall`` row) and the flipped objects
     (``task, image_id, ann_id, n, k, majority, dawid_skene``).
     """
-    codes = counts.reset_index(drop=True)  # sorted by (task, image, object), as the vote table's items
+    codes = object_frame(table)
     labels = np.zeros(len(codes), dtype=np.int8)
-    tasks = list(VoteTable.from_frame(votes).by_task())
-    for _task, items, table in tqdm(tasks, desc="Dawid–Skene", unit="task", disable=not progress, leave=False):
-        labels[items] = dawid_skene(table, n_iter=n_iter).labels
+    tasks = list(table.by_task())
+    for _task, items, part in tqdm(tasks, desc="Dawid–Skene", unit="task", disable=not progress, leave=False):
+        labels[items] = dawid_skene(part, n_iter=n_iter).labels
     codes["dawid_skene"] = labels
     rows = {task: _flip_row(group) for task, group in codes.groupby("task", sort=True)}
     rows["overall"] = _flip_row(codes)
     summary = pd.DataFrame.from_dict(rows, orient="index")
     summary.index.name = "task"
     flipped = codes[codes["majority"] != codes["dawid_skene"]]
-    return summary.reset_index(), flipped[OBJECT_KEYS + ["n", "k", "majority", "dawid_skene"]].reset_index(drop=True)
+    return summary.reset_index(), flipped.reset_index(drop=True)
 
 
 def _flip_row(group: pd.DataFrame) -> dict:

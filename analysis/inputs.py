@@ -13,7 +13,7 @@ from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.io.objects import split_files
 from cocotasks.io.positives_only import dataset_files, preferred_objects
 from cocotasks.io.task_columns import TaskColumns, read_task_columns
-from cocotasks.io.votes import read_vote_columns, votes_table
+from cocotasks.vote_table import VoteTable, read_vote_table
 
 SPLITS = ("train", "test")
 OBJECT_COLUMNS = ["task", "split", "image_id", "ann_id", "coco_category_id", "preferred"]
@@ -133,53 +133,56 @@ def _image_frame(parts: list[pd.DataFrame]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True).astype({"task": "int64", "image_id": "int64"})
 
 
-def load_votes(paths: Sequence[str | Path], dataset: Dataset) -> pd.DataFrame:
-    """Read one or more raw-votes files and check them against ``dataset``.
+def load_votes(paths: Sequence[str | Path], dataset: Dataset) -> VoteTable:
+    """Read one or more raw-votes files into one :class:`VoteTable` (in file order) checked against ``dataset``.
 
-    Returns one row per vote (``task, image_id, annotator, ann_id, vote``). Votes on images or
-    objects absent from the annotations, the same vote twice (in one file or two), and annotators who
-    voted on only part of the objects the image's other annotators voted on are errors. The checks
-    work on integer codes: each vote's row in ``dataset.objects`` and its annotator's code, and, where
-    a whole (task, image, annotator) group shares a key, once per group instead of once per vote.
+    Votes on images or objects absent from the annotations, the same vote twice (in two files), and
+    annotators who voted on only part of the objects the image's other annotators voted on are errors.
+    The checks work on integer codes: each vote's row in ``dataset.objects`` and its annotator's code,
+    and, where a whole (task, image, annotator) group shares a key, once per group instead of once per vote.
     """
-    parts = [read_vote_columns(path) for path in paths]
+    parts = [read_vote_table(path) for path in paths]
     names = [str(p) for p in paths]
-    counts = [len(part.ann_id) for part in parts]
+    counts = [part.n_votes for part in parts]
     if not sum(counts):
         raise input_error(names[0], None, "no votes")
     source = np.repeat(np.arange(len(parts)), counts)
-    votes = votes_table(parts)
+    votes = VoteTable.concat(parts)
     where = _Where(votes, names, source)
-    size = np.concatenate([part.size for part in parts])
-    group = _Groups(votes, size)
+    group = _Groups(votes, source)
     obj, object_group = _object_rows(votes, group, dataset, where)
-    annotator = votes["annotator"].cat.codes.to_numpy().astype(np.int64)
-    n_annotators = len(votes["annotator"].cat.categories)
-    codes, pairs = pd.factorize(object_group[obj[group.first]] * n_annotators + annotator[group.first])
-    if len(pairs) < len(group.first) or not all(part.distinct for part in parts):
-        _check_duplicates(obj * n_annotators + annotator, source, names, where)
+    n_annotators = votes.n_workers
+    codes, pairs = pd.factorize(object_group[obj[group.first]] * n_annotators + votes.annotator[group.first])
+    if len(pairs) < len(group.first):  # an (image, annotator) in two groups: maybe a vote twice
+        _check_duplicates(obj * n_annotators + votes.annotator, source, names, where)
     _check_coverage(object_group, obj, codes, pairs, n_annotators, group, where)
     return votes
 
 
 class _Groups:
-    """The (task, image, annotator) groups that hold votes: each one's first vote row, number of votes,
-    task and image."""
+    """The (task, image, annotator) groups of votes, runs in file order: each one's first vote row, number of
+    votes, task and image."""
 
-    def __init__(self, votes: pd.DataFrame, size: np.ndarray):
-        self.first, self.size = (np.cumsum(size) - size)[size > 0], size[size > 0]
-        self.task = votes["task"].to_numpy()[self.first]
-        self.image = votes["image_id"].to_numpy()[self.first]
+    def __init__(self, votes: VoteTable, source: np.ndarray):
+        starts = np.ones(votes.n_votes, dtype=bool)
+        for column in (source, votes.task, votes.image, votes.annotator):
+            starts[1:] |= column[1:] != column[:-1]
+        self.first = np.flatnonzero(starts)
+        self.size = np.diff(np.append(self.first, votes.n_votes))
+        self.task = votes.task[self.first]
+        self.image = votes.image[self.first]
 
 
 class _Where:
     """Turns a vote's row number into a one-line error naming its file and its keys."""
 
-    def __init__(self, votes: pd.DataFrame, names: list[str], source: np.ndarray):
+    def __init__(self, votes: VoteTable, names: list[str], source: np.ndarray):
         self.votes, self.names, self.source = votes, names, source
 
     def error(self, row: int, fields: Sequence[str], problem: str) -> CocoTasksError:
-        values = self.votes.iloc[row]
+        v = self.votes
+        values = {"task": v.task[row], "image_id": v.image[row], "annotator": v.names[v.annotator[row]],
+                  "ann_id": v.object[row]}
         return input_error(self.names[self.source[row]], ".".join(str(values[f]) for f in fields), problem)
 
 
@@ -189,14 +192,14 @@ def _pair_codes(task: np.ndarray, image: np.ndarray, tasks: pd.Index, images: pd
     return np.where((t >= 0) & (i >= 0), t * len(images) + i, -1)
 
 
-def _object_rows(votes: pd.DataFrame, group: _Groups, dataset: Dataset,
+def _object_rows(votes: VoteTable, group: _Groups, dataset: Dataset,
                  where: _Where) -> tuple[np.ndarray, np.ndarray]:
     """The row of ``dataset.objects`` each vote is on, and each object row's (task, image) number;
     votes on anything the annotations lack are errors."""
     unknown_task = ~np.isin(group.task, dataset.tasks)
     if unknown_task.any():
         row = int(group.first[np.argmax(unknown_task)])
-        task = votes["task"].iat[row]
+        task = votes.task[row]
         raise where.error(row, ["task"], f"votes for task {task}, which the annotations ({dataset.directory}) lack")
     objects = dataset.objects
     task, image = objects["task"].to_numpy(), objects["image_id"].to_numpy()
@@ -209,7 +212,7 @@ def _object_rows(votes: pd.DataFrame, group: _Groups, dataset: Dataset,
                            group.size)
     ann_ids, ann_code = np.unique(objects["ann_id"].to_numpy(), return_inverse=True)
     object_key = object_group * len(ann_ids) + ann_code
-    vote_ann = pd.Index(ann_ids).get_indexer(votes["ann_id"].to_numpy())
+    vote_ann = pd.Index(ann_ids).get_indexer(votes.object)
     vote_key = vote_group * len(ann_ids) + vote_ann
     if vote_group.min() < 0 or vote_ann.min() < 0:  # an image without objects, an unknown object
         vote_key[(vote_group < 0) | (vote_ann < 0)] = -1
@@ -221,7 +224,7 @@ def _object_rows(votes: pd.DataFrame, group: _Groups, dataset: Dataset,
     return np.flatnonzero(first)[at], object_group
 
 
-def _raise_unknown(votes: pd.DataFrame, group: _Groups, at: np.ndarray, dataset: Dataset, where: _Where) -> None:
+def _raise_unknown(votes: VoteTable, group: _Groups, at: np.ndarray, dataset: Dataset, where: _Where) -> None:
     """The error for the first vote on an image or an object the annotations lack."""
     listed = dataset.images
     tasks, images = pd.Index(dataset.tasks), pd.Index(np.unique(listed["image_id"].to_numpy()))
@@ -229,11 +232,11 @@ def _raise_unknown(votes: pd.DataFrame, group: _Groups, at: np.ndarray, dataset:
     image_known = known.get_indexer(_pair_codes(group.task, group.image, tasks, images)) >= 0
     if not image_known.all():
         row = int(group.first[np.argmax(~image_known)])
-        task, image = votes["task"].iat[row], votes["image_id"].iat[row]
+        task, image = votes.task[row], votes.image[row]
         raise where.error(row, IMAGE_KEYS, f"image {image} is not among task {task}'s images "
                           f"in splits {dataset.splits} of {dataset.directory}")
     row = int(np.argmax(at < 0))
-    task, image, ann = (votes[c].iat[row] for c in OBJECT_KEYS)
+    task, image, ann = votes.task[row], votes.image[row], votes.object[row]
     raise where.error(row, VOTE_KEYS, f"object {ann} is not in task {task}'s annotations of image "
                       f"{image} ({dataset.format} format)")
 

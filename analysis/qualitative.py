@@ -20,9 +20,8 @@ from cocotasks.errors import input_error
 from cocotasks.evaluate import check_results, match_results
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import read_task_file, task_file_path
-from cocotasks.io.votes import Votes, read_votes
 from cocotasks.task_results import prediction_path
-from cocotasks.vote_tally import pair_agreement, tally
+from cocotasks.vote_table import VoteTable, pair_agreement
 
 IMAGE_COLUMNS = ["image_id", "objects", "preferred", "tp", "fp", "missed", "f1", "split", "intra_class"]
 
@@ -42,7 +41,7 @@ class TaskView:
     split: str
     data: dict
     images: pd.DataFrame
-    votes: dict[int, tuple[int, int]] | None
+    votes: VoteTable | None
     predictions: pd.DataFrame | None
     min_score: float | None = None
 
@@ -75,6 +74,15 @@ class TaskView:
         """The image's shown predictions (see the module), best first (empty without predictions)."""
         return self._shown.get(image_id, self._no_predictions)
 
+    def vote_tags(self, image_id: int) -> dict[int, tuple[int, int]]:
+        """The image's voted objects with their tags: ann id → (yes votes, all votes); empty without votes."""
+        if self.votes is None:
+            return {}
+        keys = self.votes.keys
+        rows = range(*np.searchsorted(keys[:, 1], [image_id, image_id + 1]).tolist())
+        yes, total = self.votes.counts()
+        return {int(keys[r, 2]): (int(yes[r]), int(total[r])) for r in rows}
+
     def missed(self, image_id: int) -> list[int]:
         """Preferred (non-crowd) objects of the image that no shown prediction matched."""
         hit = set(self.shown(image_id).query("outcome == 'tp'")["ann_id"])
@@ -98,28 +106,18 @@ class TaskView:
                 self._shown[int(image_id)] = rows if self.min_score is not None else rows.head(k)
 
 
-@dataclass(frozen=True)
-class VoteFile:
-    """A raw-votes file read once for every task: its path (for error messages) and its votes."""
-
-    path: Path
-    votes: Votes
-
-    @classmethod
-    def read(cls, path: str | Path) -> VoteFile:
-        return cls(Path(path), read_votes(path))
-
-
 def load_task_view(annotations: str | Path, task: int, split: str = "test", predictions: str | Path | None = None,
-                   votes: VoteFile | None = None, min_score: float | None = None) -> TaskView:
-    """Read ``task_{task}_{split}.json`` and, when given, the task's votes and prediction file."""
+                   votes: VoteTable | None = None, min_score: float | None = None,
+                   votes_file: str | Path = "votes") -> TaskView:
+    """Read ``task_{task}_{split}.json`` and, when given, the task's votes (read from ``votes_file``) and
+    prediction file."""
     path = task_file_path(annotations, task, split)
     if not path.is_file():
         raise input_error(path, None, f"no annotations for task {task} ({split})")
     data = read_task_file(path)
     catalogue = load_catalogue()
     name = catalogue[task].name if task in catalogue.numbers else f"task {task}"
-    counts = _task_votes(votes, task, data) if votes is not None else None
+    counts = _task_votes(votes, task, data, votes_file) if votes is not None else None
     wanted = predictions is not None and bool(data["images"])  # a task without images needs no predictions
     matched = _matched_predictions(predictions, task, split, data) if wanted else None
     view = TaskView(task, name, split, data, pd.DataFrame(columns=IMAGE_COLUMNS), counts, matched, min_score)
@@ -127,15 +125,15 @@ def load_task_view(annotations: str | Path, task: int, split: str = "test", pred
     return view
 
 
-def _task_votes(votes: VoteFile, task: int, data: dict) -> dict[int, tuple[int, int]]:
-    image_ids = {img["id"] for img in data["images"]}
-    counts = tally({i: b for i, b in votes.votes.get(task, {}).items() if i in image_ids})
-    known = {a["id"] for a in data["annotations"]}
-    unknown = sorted(set(counts) - known)
-    if unknown:
-        raise input_error(votes.path, f"{task}",
-                          f"votes on object {unknown[0]}, which is not in task {task}'s annotations")
-    return counts
+def _task_votes(votes: VoteTable, task: int, data: dict, path: str | Path) -> VoteTable:
+    """The votes of ``task`` on the task file's images; a vote on an object the file lacks is an error."""
+    image_ids = np.array([img["id"] for img in data["images"]], dtype=np.int64)
+    table = votes.select((votes.task == task) & np.isin(votes.image, image_ids))
+    known = np.array([a["id"] for a in data["annotations"]], dtype=np.int64)
+    unknown = np.setdiff1d(table.keys[:, 2], known)
+    if len(unknown):
+        raise input_error(path, f"{task}", f"votes on object {unknown[0]}, which is not in task {task}'s annotations")
+    return table
 
 
 def _matched_predictions(directory: str | Path, task: int, split: str, data: dict) -> pd.DataFrame:
@@ -158,7 +156,8 @@ def _image_summary(view: TaskView) -> pd.DataFrame:
         missed = len(view.missed(image_id)) if view.predictions is not None else 0
         wrong = fp + missed
         f1 = 2 * tp / (2 * tp + wrong) if tp + wrong else 1.0
-        rows.append([image_id, len(objects), preferred, tp, fp, missed, f1, _split(view.votes, objects),
+        tags = view.vote_tags(image_id) if view.votes is not None else None
+        rows.append([image_id, len(objects), preferred, tp, fp, missed, f1, _split(tags, objects),
                      _intra_class(objects)])
     frame = pd.DataFrame(rows, columns=IMAGE_COLUMNS)
     if view.predictions is None:

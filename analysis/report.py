@@ -14,8 +14,9 @@ from tqdm import tqdm
 from cocotasks.atomic import write_bytes_atomic
 from cocotasks.class_priors import class_priors
 from cocotasks.errors import input_error
+from cocotasks.vote_table import VoteTable
 
-from .agreement import agreement_by_task, annotator_agreement, dawid_skene_flips, object_votes
+from .agreement import agreement_by_task, annotator_agreement, dawid_skene_flips, object_frame
 from .figures import (
     agreement_figure,
     annotator_figure,
@@ -68,21 +69,20 @@ def compute_stats(annotations: str | Path, votes: Sequence[str | Path] = (), spl
         if prior_split is not None and prior_split not in dataset.splits:
             raise input_error(annotations, None, f"prior split {prior_split!r} was not read (splits: {dataset.splits})")
         _advance(bar, "read votes")
-        vote_rows = load_votes(votes, dataset) if votes else None
-        counts = object_votes(vote_rows) if vote_rows is not None else None
+        table = load_votes(votes, dataset) if votes else None  # the votes grouped once, in the table's items
         stats = Stats(dataset, pd.DataFrame())
         _advance(bar, "agreement")
-        if counts is not None:
-            stats.agreement = agreement_by_task(counts)
+        if table is not None:
+            stats.agreement = agreement_by_task(table)
         stats.table1 = table1(dataset, stats.agreement)
         _advance(bar, "annotators")
-        if counts is not None:
-            stats.annotators = annotator_agreement(vote_rows, counts)
+        if table is not None:
+            stats.annotators = annotator_agreement(table)
         _advance(bar, "Dawid–Skene")
-        if counts is not None and dawid_skene:
-            stats.dawid_skene, stats.flips = dawid_skene_flips(vote_rows, counts, progress=progress)
+        if table is not None and dawid_skene:
+            stats.dawid_skene, stats.flips = dawid_skene_flips(table, progress=progress)
         _advance(bar, "class priors")
-        stats.notes = _notes(dataset, vote_rows, counts)
+        stats.notes = _notes(dataset, table)
         if dataset.complete:
             wanted = prior_split or "train"
             splits_used = [wanted] if wanted in dataset.splits else dataset.splits
@@ -90,7 +90,7 @@ def compute_stats(annotations: str | Path, votes: Sequence[str | Path] = (), spl
             stats.notes.append(f"class priors computed on split(s) {splits_used}")
         _advance(bar, "figures")
         _figures_to_files(stats, class_tasks, histogram_tasks, other_share)
-        _tables_to_files(stats, vote_rows, counts)
+        _tables_to_files(stats, table)
         bar.update()
     return stats
 
@@ -126,7 +126,7 @@ def _figures_to_files(stats: Stats, class_tasks: list[int], histogram_tasks: lis
             stats.files[f"{name}.{ext}"] = data
 
 
-def _notes(dataset: Dataset, votes: pd.DataFrame | None, counts: pd.DataFrame | None) -> list[str]:
+def _notes(dataset: Dataset, votes: VoteTable | None) -> list[str]:
     notes = [f"input: {dataset.format} format, splits {dataset.splits}, {len(dataset.tasks)} tasks, "
              f"{len(dataset.images)} task-images, {len(dataset.objects)} task-objects"]
     if not dataset.complete:
@@ -135,9 +135,10 @@ def _notes(dataset: Dataset, votes: pd.DataFrame | None, counts: pd.DataFrame | 
     if votes is None:
         notes.append("annotation_consistency, fleiss_kappa, krippendorff_alpha: not computable (no votes given)")
         return notes
-    notes.append(f"votes: {len(votes)} from {votes['annotator'].nunique()} annotators on {len(counts)} of the "
+    counts = object_frame(votes)
+    notes.append(f"votes: {votes.n_votes} from {votes.n_workers} annotators on {votes.n_items} of the "
                  f"{len(dataset.objects)} task-objects")
-    unvoted = sorted(set(dataset.tasks) - set(counts["task"]))
+    unvoted = sorted(set(dataset.tasks) - set(votes.keys[:, 0].tolist()))
     if unvoted:
         notes.append(f"agreement not computable for tasks {unvoted} (no votes)")
     labelled = counts.merge(dataset.objects[["task", "image_id", "ann_id", "preferred"]],
@@ -148,7 +149,7 @@ def _notes(dataset: Dataset, votes: pd.DataFrame | None, counts: pd.DataFrame | 
     return notes
 
 
-def _tables_to_files(stats: Stats, votes: pd.DataFrame | None, counts: pd.DataFrame | None) -> None:
+def _tables_to_files(stats: Stats, votes: VoteTable | None) -> None:
     files = stats.files
     files["table1.csv"] = to_csv(stats.table1).encode()
     files["table1.md"] = to_markdown(stats.table1, stats.notes).encode()
@@ -166,9 +167,9 @@ def _tables_to_files(stats: Stats, votes: pd.DataFrame | None, counts: pd.DataFr
         "annotations": str(dataset.directory), "format": dataset.format, "splits": dataset.splits,
         "tasks": dataset.tasks,
         "images_per_task": {str(t): int(n) for t, n in dataset.images.groupby("task").size().items()},
-        "task_objects": len(dataset.objects), "votes": 0 if votes is None else len(votes),
-        "voted_objects": 0 if counts is None else len(counts),
-        "annotators": 0 if votes is None else int(votes["annotator"].nunique()),
+        "task_objects": len(dataset.objects), "votes": 0 if votes is None else votes.n_votes,
+        "voted_objects": 0 if votes is None else votes.n_items,
+        "annotators": 0 if votes is None else votes.n_workers,
         "notes": stats.notes, "files": sorted(files),
     }
     files["summary.json"] = orjson.dumps(summary, option=orjson.OPT_INDENT_2)

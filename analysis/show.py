@@ -16,9 +16,10 @@ from cocotasks.errors import input_error
 from cocotasks.figure_files import figure_bytes
 from cocotasks.io.task_files import find_task_files
 from cocotasks.split import resolve_image_paths
+from cocotasks.vote_table import read_vote_table
 
 from .drawing import CHOSEN, DISPLAY_SIZE, FALSE_POSITIVE, MISSED, display_scale, draw_choice, draw_predictions
-from .qualitative import TaskView, VoteFile, gallery_rows, load_task_view
+from .qualitative import TaskView, gallery_rows, load_task_view
 
 PANEL_INCHES = 6.4
 CELL_INCHES = 3.2
@@ -46,7 +47,8 @@ def _image_pixels(view: TaskView, image_id: int, path: Path) -> np.ndarray:
 def choice_panel(view: TaskView, image_id: int, pixels: np.ndarray, size: int = DISPLAY_SIZE) -> np.ndarray:
     """The annotators' side: majority's choice in green, others faint, vote counts when read (long side ``size``)."""
     scale = display_scale(*pixels.shape[:2], size)
-    return draw_choice(pixels, view.objects(image_id), view.votes, scale)
+    return draw_choice(pixels, view.objects(image_id), view.vote_tags(image_id) if view.votes is not None else None,
+                       scale)
 
 
 def prediction_panel(view: TaskView, image_id: int, pixels: np.ndarray, size: int = DISPLAY_SIZE) -> np.ndarray:
@@ -157,8 +159,8 @@ def run_show(annotations: str | Path, images_dir: str | Path, out: str | Path, t
     missing = [t for t in tasks or [] if t not in found]
     if missing:
         raise input_error(annotations, None, f"no {split} annotations for task {missing[0]}")
-    vote_file = VoteFile.read(votes) if votes is not None else None
-    views = [load_task_view(annotations, t, split, predictions, vote_file, min_score)
+    vote_table = read_vote_table(votes) if votes is not None else None
+    views = [load_task_view(annotations, t, split, predictions, vote_table, min_score, votes or "votes")
              for t in tqdm(tasks or found, desc="read", unit="task", disable=not progress, leave=False)]
     views = [v for v in views if not v.images.empty]
     if not views:

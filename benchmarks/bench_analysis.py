@@ -2,21 +2,30 @@
 
 Writes a synthetic released-format dataset (≈40,000 images, 14 tasks × 4,500 task-images,
 ≈500,000 task-object rows) and 5 votes per object into a temporary folder (not timed), then times
-each stage of the statistics and prints the row counts.
+each stage of the statistics and prints the row counts. With ``--against REV`` the same data is timed
+with this tree's code and with git revision REV's (its own copy of this script), alternately, ``--rounds``
+times each, and the ratio of the Table 1 + agreement times is printed.
 
-    python benchmarks/bench_analysis.py [--images 40000] [--keep DIR]
+    python benchmarks/bench_analysis.py [--images 40000] [--keep DIR] [--against main [--rounds 3]]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import subprocess
+import sys
+import tarfile
 import tempfile
 import time
+import tomllib
+from io import BytesIO
 from pathlib import Path
 
 import numpy as np
 
-from cocotasks.analysis.agreement import agreement_by_task, annotator_agreement, dawid_skene_flips, object_votes
+from cocotasks.analysis.agreement import agreement_by_task, annotator_agreement, dawid_skene_flips
 from cocotasks.analysis.figures import chosen_by_class_figure, preferred_per_image_figure, render
 from cocotasks.analysis.inputs import load_dataset, load_votes
 from cocotasks.analysis.table1 import table1, task_names
@@ -24,7 +33,7 @@ from cocotasks.categories import coco_categories
 from cocotasks.class_priors import class_priors
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import write_votes
-from cocotasks.vote_tally import majority_labels
+from cocotasks.vote_table import VoteTable
 
 TASKS = range(1, 15)
 TARGET_S = 5.0
@@ -64,7 +73,8 @@ def write_dataset(root: Path, n_images: int, seed: int = 0) -> tuple[Path, list[
                     r: {a: v ^ int(flips[i, j]) for j, (a, v) in enumerate(truth.items())}
                     for i, r in enumerate(raters)
                 }
-            labels = majority_labels(task_votes)  # the project's one majority rule: ≥ 3 of the 5 votes
+            table = VoteTable.from_votes({task: task_votes})  # the project's one majority rule: ≥ 3 of the 5 votes
+            labels = dict(zip(table.keys[:, 2].tolist(), table.majority().tolist(), strict=True))
             write_task_file(task_file_path(annotations, task, split), build_task_data(images, anns, labels))
             votes[split][task] = task_votes
     paths = []
@@ -74,10 +84,53 @@ def write_dataset(root: Path, n_images: int, seed: int = 0) -> tuple[Path, list[
     return annotations, paths
 
 
+REQUIRED = re.compile(r"Table 1 \+ agreement \(reading included\): ([0-9.]+) s wall")
+
+
+def revision_tree(revision: str, into: Path) -> Path:
+    """Git ``revision`` of this repository extracted into ``into``, its packages importable as ``cocotasks.*``
+    (a link per folder its pyproject maps into the namespace)."""
+    repo = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(["git", "-C", str(repo), "archive", revision], check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=BytesIO(archive)) as tar:
+        tar.extractall(into, filter="data")
+    mapping = tomllib.loads((into / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
+    for package, folder in mapping.items():
+        name = package.removeprefix("cocotasks.")
+        if name != package and folder != f"cocotasks/{name}":
+            (into / "cocotasks" / name).symlink_to(into / folder)
+    return into
+
+
+def required_seconds(tree: Path, data: Path, path: str) -> float:
+    """One run of ``tree``'s copy of this script on ``data``: its Table 1 + agreement wall time."""
+    env = {**os.environ, "PYTHONPATH": path}
+    out = subprocess.run([sys.executable, str(tree / "benchmarks" / "bench_analysis.py"), "--keep", str(data)],
+                         check=True, capture_output=True, text=True, env=env).stdout
+    return float(REQUIRED.search(out).group(1))
+
+
+def compare(revision: str, data: Path, rounds: int) -> None:
+    """This tree against ``revision``, alternately on the same data; prints each time and the ratio of medians."""
+    with tempfile.TemporaryDirectory() as tmp:
+        other = revision_tree(revision, Path(tmp))
+        here = Path(__file__).resolve().parents[1]
+        times: dict[str, list[float]] = {"this tree": [], revision: []}
+        for _ in range(rounds):
+            times["this tree"].append(required_seconds(here, data, os.environ.get("PYTHONPATH", "")))
+            times[revision].append(required_seconds(other, data, str(other)))
+    for name, values in times.items():
+        print(f"  {name:<10s} Table 1 + agreement: " + ", ".join(f"{v:.2f} s" for v in values))
+    ratio = float(np.median(times["this tree"]) / np.median(times[revision]))
+    print(f"ratio this tree / {revision} (medians of {rounds} alternating runs): {ratio:.3f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--images", type=int, default=40_000)
     parser.add_argument("--keep", type=Path, help="write the synthetic data here (reused when already there)")
+    parser.add_argument("--against", help="git revision to time against on the same data (e.g. main)")
+    parser.add_argument("--rounds", type=int, default=3, help="runs of each side with --against")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = args.keep or Path(tmp)
@@ -87,6 +140,9 @@ def main() -> None:
         else:
             annotations, vote_files = write_dataset(root, args.images)
             print(f"synthetic data written in {time.perf_counter() - start:.1f} s (not timed)")
+        if args.against:
+            compare(args.against, root, args.rounds)
+            return
         timings, cpu = {}, {}
 
         def timed(name, fn, *a):
@@ -97,19 +153,19 @@ def main() -> None:
 
         dataset = timed("read annotations", load_dataset, annotations)
         votes = timed("read + check votes", load_votes, vote_files, dataset)
-        counts = timed("vote counts per object", object_votes, votes)
-        agreement = timed("consistency + Fleiss + Krippendorff", agreement_by_task, counts)
+        timed("vote counts per object", votes.counts)
+        agreement = timed("consistency + Fleiss + Krippendorff", agreement_by_task, votes)
         table = timed("Table 1", table1, dataset, agreement)
         required, required_cpu = sum(timings.values()), sum(cpu.values())
-        timed("annotator vs majority", annotator_agreement, votes, counts)
-        timed("Dawid–Skene per task", dawid_skene_flips, votes, counts)
+        timed("annotator vs majority", annotator_agreement, votes)
+        timed("Dawid–Skene per task", dawid_skene_flips, votes)
         timed("class priors", class_priors, dataset.objects[dataset.objects["split"] == "train"])
         names = task_names(dataset.tasks)
         timed("figures (2, PNG+PDF)", lambda: [render(chosen_by_class_figure(dataset.objects, [4, 10], names)),
                                                render(preferred_per_image_figure(dataset.objects, dataset.images,
                                                                                  [2, 8], names))])
     print(f"rows: {dataset.images['image_id'].nunique()} images, {len(dataset.images)} task-images, "
-          f"{len(dataset.objects)} task-object rows, {len(votes)} votes, {len(counts)} voted objects")
+          f"{len(dataset.objects)} task-object rows, {votes.n_votes} votes, {votes.n_items} voted objects")
     print(f"  {'stage':<38s} {'wall':>8s} {'cpu':>8s}")
     for name, seconds in timings.items():
         print(f"  {name:<38s} {seconds:7.2f}s {cpu[name]:7.2f}s")

@@ -6,7 +6,7 @@ image lists, instances, votes, detections, positives-only, the HDF5 ``feature_fi
 ``validate`` and ``convert``; the split contract — ``split`` (``SplitData``, ``load_split``,
 ``select_detections``), ``estimator`` (``fit(split) -> self``, ``predict_results(split)``),
 ``task_results`` (``task_{t}_{split}.json`` paths, reading scores into COCO results) and
-``class_priors``; vote arithmetic (``vote_tally``, ``aggregation``, ``quality``);
+``class_priors``; the ``vote_table`` (one row per vote) and what reads it (``aggregation``, ``quality``);
 ``evaluate`` (AP@0.5); ``weights`` (the backbone registry keyed by torchvision weights enums)
 and ``file_hash``; ``text_tables``, ``figure_files``, ``overlays``, ``atomic`` writes, ``errors``;
 the ``cli``; and ``demo``, the generated demo world.

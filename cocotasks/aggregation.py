@@ -1,4 +1,4 @@
-"""From many 0/1 votes per object to one label: the vote table, majority, Dawid–Skene and soft labels.
+"""From many 0/1 votes per object to one label and a soft label: majority or Dawid–Skene over a :class:`VoteTable`.
 
 Shared by the campaign export, the quality table, the statistics and the quality benchmark. An *item*
 is one (task, image, object); a *worker* is one annotator. Dawid–Skene is a vectorised EM that follows
@@ -9,14 +9,14 @@ in seconds.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 from scipy import sparse
 
-from cocotasks.vote_tally import TaskVotes, majority, tally
+from cocotasks import vote_table
+from cocotasks.vote_table import VoteTable, nested  # noqa: F401 - annotate imports nested from here
 
 EPS = 1e-10  # crowd-kit's floor for probabilities before taking logs
 DEFAULT_ITERATIONS = 100
@@ -24,78 +24,6 @@ DEFAULT_TOLERANCE = 1e-5
 AGGREGATIONS = ("majority", "dawid-skene")
 
 SoftLabels = dict[int, dict[int, dict[int, float]]]  # {task: {image_id: {ann_id: p_preferred}}}
-
-
-@dataclass(frozen=True)
-class VoteTable:
-    """Votes in long form: vote ``v`` is worker ``worker[v]`` saying ``label[v]`` (0/1) on item ``item[v]``.
-
-    ``keys`` holds one (task, image_id, ann_id) row per item, sorted; ``workers`` the annotator names.
-    """
-
-    keys: np.ndarray
-    workers: list[str]
-    item: np.ndarray
-    worker: np.ndarray
-    label: np.ndarray
-
-    @classmethod
-    def from_frame(cls, votes: pd.DataFrame) -> VoteTable:
-        """From one row per vote with columns ``task, image_id, ann_id, annotator, vote``."""
-        grouped = votes.groupby(["task", "image_id", "ann_id"], sort=True)
-        keys = grouped.size().index.to_frame().to_numpy(dtype=np.int64).reshape(-1, 3)
-        worker, names = pd.factorize(votes["annotator"], sort=True)
-        return cls(keys, [str(n) for n in names], grouped.ngroup().to_numpy(dtype=np.int64),
-                   worker.astype(np.int64), votes["vote"].to_numpy(dtype=np.int8))
-
-    @classmethod
-    def from_votes(cls, votes: Mapping[int, TaskVotes]) -> VoteTable:
-        """From nested raw votes ``{task: {image_id: {annotator: {ann_id: 0|1}}}}``."""
-        from cocotasks.io.votes import votes_frame
-
-        return cls.from_frame(votes_frame(votes))  # type: ignore[arg-type]
-
-    @property
-    def n_items(self) -> int:
-        """Number of (task, image, object) items."""
-        return len(self.keys)
-
-    @property
-    def n_workers(self) -> int:
-        """Number of annotators."""
-        return len(self.workers)
-
-    def counts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per item: (yes votes, all votes)."""
-        yes = np.bincount(self.item, weights=self.label, minlength=self.n_items).astype(np.int64)
-        return yes, np.bincount(self.item, minlength=self.n_items)
-
-    def vote_share(self) -> np.ndarray:
-        """Per item: the share of its annotators who chose it."""
-        yes, total = self.counts()
-        return yes / np.maximum(total, 1)
-
-    def majority(self, min_votes: int | None = None, k: int | None = None) -> np.ndarray:
-        """Per item: the majority label, :func:`cocotasks.vote_tally.majority` of its counts."""
-        return majority(*self.counts(), min_votes, k)
-
-    def by_task(self) -> Iterator[tuple[int, slice, VoteTable]]:
-        """Per task: its number, its slice of the items, and its votes (items renumbered from 0)."""
-        order = np.argsort(self.item, kind="stable")
-        tasks, starts = np.unique(self.keys[:, 0], return_index=True)
-        bounds = [*starts.tolist(), self.n_items]
-        cuts = np.searchsorted(self.item[order], bounds)
-        for n, task in enumerate(tasks.tolist()):
-            votes = order[cuts[n]:cuts[n + 1]]
-            items = slice(bounds[n], bounds[n + 1])
-            yield task, items, VoteTable(self.keys[items], self.workers, self.item[votes] - bounds[n],
-                                         self.worker[votes], self.label[votes])
-
-    def without(self, workers: set[str]) -> VoteTable:
-        """The same items (every one kept, some maybe without votes) less the votes of ``workers``."""
-        drop = np.isin(self.worker, [i for i, w in enumerate(self.workers) if w in workers])
-        keep = ~drop
-        return VoteTable(self.keys, self.workers, self.item[keep], self.worker[keep], self.label[keep])
 
 
 @dataclass(frozen=True)
@@ -131,7 +59,7 @@ def dawid_skene(table: VoteTable, n_iter: int = DEFAULT_ITERATIONS, tol: float =
     """Fit Dawid–Skene by EM on every vote of ``table`` at once (crowd-kit's algorithm, vectorised)."""
     if not table.n_items:
         return DawidSkene(np.zeros(0), np.full(2, 0.5), np.full((table.n_workers, 2, 2), 0.5), 0)
-    columns = 2 * table.worker + table.label  # one column per (worker, vote)
+    columns = 2 * table.annotator + table.vote  # one column per (worker, vote)
     onehot = sparse.csr_matrix((np.ones(len(columns)), (table.item, columns)),
                                shape=(table.n_items, 2 * table.n_workers))
     onehot_t = onehot.T.tocsr()
@@ -184,17 +112,7 @@ def aggregate(table: VoteTable, method: str, min_votes: int | None = None,
     raise ValueError(f"unknown aggregation {method!r}; expected one of {', '.join(AGGREGATIONS)}")
 
 
-def nested(keys: np.ndarray, values: np.ndarray) -> dict[int, dict[int, dict[int, float]]]:
-    """``{task: {image_id: {ann_id: value}}}`` from item keys and one value per item."""
-    out: dict[int, dict[int, dict[int, float]]] = {}
-    for (task, image_id, ann_id), value in zip(keys.tolist(), values.tolist(), strict=True):
-        out.setdefault(task, {}).setdefault(image_id, {})[ann_id] = value
-    return out
-
-
 def least_agreed_share(ballots: Mapping[str, Mapping[int, int]]) -> float:
-    """The majority share of the least-agreed object of one (task, image): min over objects of max(k, n−k)/n.
-
-    1.0 when there are no objects or no votes (nothing left to settle).
-    """
-    return min((max(yes, total - yes) / total for yes, total in tally({0: ballots}).values()), default=1.0)
+    """:func:`cocotasks.vote_table.least_agreed_share` of one item's ballots ``{annotator: {ann_id: 0|1}}``
+    (for ``annotate/redundancy.py`` until it builds a vote table)."""
+    return vote_table.least_agreed_share(VoteTable.from_votes({0: {0: dict(ballots)}}))

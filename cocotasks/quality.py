@@ -7,8 +7,8 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
-from cocotasks.aggregation import DawidSkene, VoteTable, dawid_skene
-from cocotasks.vote_tally import majority
+from cocotasks.aggregation import DawidSkene, dawid_skene
+from cocotasks.vote_table import VoteTable
 
 QUALITY_COLUMNS = ["annotator", "jobs", "agreement", "ds_sensitivity", "ds_specificity", "gold_accuracy",
                    "seconds_per_job", "flagged"]
@@ -21,29 +21,18 @@ FLAG_RULE = (f"flagged: Dawid–Skene sensitivity + specificity <= {CHANCE_LIMIT
              f"{MIN_GOLD_JOBS} gold jobs")
 
 
-def others_majority(yes: np.ndarray, total: np.ndarray, vote: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per vote: whether the *other* voters of its object decide (no tie, at least one), and their majority.
-
-    ``yes`` and ``total`` are the object's counts including this vote.
-    """
-    others_n = total - 1
-    others_k = yes - vote
-    return (others_n >= 1) & (2 * others_k != others_n), majority(others_k, others_n)
-
-
 def leave_one_out_agreement(table: VoteTable) -> np.ndarray:
     """Per worker: share of their votes that match the majority of the other annotators (ties left out)."""
-    yes, total = table.counts()
-    decided, majority = others_majority(yes[table.item], total[table.item], table.label)
-    agree = np.bincount(table.worker, weights=decided & (table.label == majority), minlength=table.n_workers)
-    counted = np.bincount(table.worker, weights=decided, minlength=table.n_workers)
+    decided, majority = table.others_majority()
+    agree = np.bincount(table.annotator, weights=decided & (table.vote == majority), minlength=table.n_workers)
+    counted = np.bincount(table.annotator, weights=decided, minlength=table.n_workers)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(counted > 0, agree / counted, np.nan)
 
 
 def jobs_per_worker(table: VoteTable) -> np.ndarray:
     """Per worker: how many (task, image) items they voted on."""
-    pairs = np.unique(np.column_stack([table.worker, table.keys[table.item, 0], table.keys[table.item, 1]]), axis=0)
+    pairs = np.unique(np.column_stack([table.annotator, table.task, table.image]), axis=0)
     return np.bincount(pairs[:, 0], minlength=table.n_workers) if len(pairs) else np.zeros(table.n_workers, int)
 
 
@@ -51,12 +40,12 @@ def gold_accuracy(gold_votes: VoteTable, answers: Mapping[tuple[int, int, int], 
     """Per annotator of the gold votes: (share of object votes equal to the known answer, gold jobs)."""
     truth = np.array([answers.get(tuple(k), -1) for k in gold_votes.keys.tolist()], dtype=np.int8).reshape(-1)
     known = truth[gold_votes.item] >= 0
-    right = np.bincount(gold_votes.worker, weights=known & (gold_votes.label == truth[gold_votes.item]),
+    right = np.bincount(gold_votes.annotator, weights=known & (gold_votes.vote == truth[gold_votes.item]),
                         minlength=gold_votes.n_workers)
-    counted = np.bincount(gold_votes.worker, weights=known, minlength=gold_votes.n_workers)
+    counted = np.bincount(gold_votes.annotator, weights=known, minlength=gold_votes.n_workers)
     jobs = jobs_per_worker(gold_votes)
     return {name: (float(right[w] / counted[w]), int(jobs[w]))
-            for w, name in enumerate(gold_votes.workers) if counted[w] > 0}
+            for w, name in enumerate(gold_votes.names) if counted[w] > 0}
 
 
 def gold_flagged(gold: tuple[float, int] | None) -> bool:
@@ -82,8 +71,9 @@ def quality_table(table: VoteTable, gold: Mapping[str, tuple[float, int]] | None
     agreement = leave_one_out_agreement(table)
     voted = jobs_per_worker(table)
     rows = []
-    for name in sorted(set(table.workers) | set(gold) | set(jobs or {})):
-        w = table.workers.index(name) if name in table.workers else None
+    code = {name: w for w, name in enumerate(table.names)}
+    for name in sorted(set(table.names) | set(gold) | set(jobs or {})):
+        w = code.get(name)
         count = (jobs or {}).get(name, int(voted[w]) if w is not None else 0)
         sens = float(fit.sensitivity[w]) if w is not None else np.nan
         spec = float(fit.specificity[w]) if w is not None else np.nan

@@ -12,12 +12,13 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from cocotasks.analysis.qualitative import TaskView, VoteFile, load_task_view
+from cocotasks.analysis.qualitative import TaskView, load_task_view
 from cocotasks.categories import category_by_id
 from cocotasks.errors import input_error
 from cocotasks.io.task_files import find_task_files
 from cocotasks.overlays import MaskError, display_polygons
 from cocotasks.split import resolve_image_paths
+from cocotasks.vote_table import read_vote_table
 
 AGREEMENTS = ("unanimous", "split")
 OUTCOMES = {
@@ -56,8 +57,9 @@ class Catalog:
         tasks = [t for t, _ in find_task_files(annotations, split)]
         if not tasks:
             raise input_error(annotations, None, f"no task_*_{split}.json files")
-        vote_file = VoteFile.read(votes) if votes is not None else None
-        views = [load_task_view(annotations, t, split, predictions, vote_file, min_score) for t in tasks]
+        vote_table = read_vote_table(votes) if votes is not None else None
+        views = [load_task_view(annotations, t, split, predictions, vote_table, min_score, votes or "votes")
+                 for t in tasks]
         self.views: dict[int, TaskView] = {v.task: v for v in views if not v.images.empty}
         self.split, self.has_votes, self.has_predictions = split, votes is not None, predictions is not None
         self.images_root = Path(images_dir).resolve()
@@ -114,13 +116,14 @@ class Catalog:
         names = category_by_id()
         missed = set(view.missed(image_id)) if view.predictions is not None else set()
         objects = []
+        tags = view.vote_tags(image_id)
         for obj in view.objects(image_id):
             try:
                 polygons = display_polygons(obj["segmentation"], record["height"], record["width"])
             except MaskError as exc:
                 raise input_error(f"task_{task}_{view.split}.json", f"annotation {obj['id']}.segmentation",
                                   str(exc)) from None
-            votes = view.votes.get(obj["id"]) if view.votes is not None else None
+            votes = tags.get(obj["id"])
             objects.append({"id": obj["id"], "category": names.get(obj["COCO_category_id"], {"name": "?"})["name"],
                             "crowd": bool(obj.get("iscrowd")), "polygons": polygons,
                             "chosen": obj["category_id"] == 1, "votes": list(votes) if votes else None,

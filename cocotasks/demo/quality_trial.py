@@ -17,11 +17,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cocotasks.aggregation import VoteTable, dawid_skene, least_agreed_share
+from cocotasks.aggregation import dawid_skene
 from cocotasks.demo.simulated_annotators import Annotator, make_panel
 from cocotasks.demo.world_panel import WorldPanel
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.quality import gold_accuracy, gold_flagged
+from cocotasks.vote_table import VoteTable, least_agreed_share
 
 Ballots = dict[str, dict[int, int]]
 
@@ -108,7 +109,7 @@ def _accuracy(items: list[TrialItem], table: VoteTable, labels: np.ndarray) -> f
 def _adaptive(item: TrialItem, settings: TrialSettings, size: int) -> list[str]:
     count = min(settings.annotators_per_item, size)
     while count < min(settings.max_annotators_per_item, size) and least_agreed_share(
-            {n: item.votes[n] for n in item.order[:count]}) < settings.agreement_target:
+            _table([item], [item.order[:count]])) < settings.agreement_target:
         count += 1
     return item.order[:count]
 

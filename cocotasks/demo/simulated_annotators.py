@@ -1,4 +1,4 @@
-"""Simulated annotators who vote per object (majority and agreement: :mod:`cocotasks.vote_tally`)."""
+"""Simulated annotators who vote per object (majority and agreement: :mod:`cocotasks.vote_table`)."""
 
 from __future__ import annotations
 

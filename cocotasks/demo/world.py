@@ -23,7 +23,7 @@ from cocotasks.errors import CocoTasksError
 from cocotasks.io.image_lists import image_list_path, write_image_list
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import Votes, write_votes
-from cocotasks.vote_tally import majority_labels, task_agreement
+from cocotasks.vote_table import VoteTable, consistency
 
 DEFAULT_IMAGES = 1500
 SMALL_IMAGES = 48
@@ -185,16 +185,19 @@ def _write(tmp: Path, world: list[WorldImage], by_id: dict[int, WorldImage],
             "categories": [dict(c) for c in coco_categories()],
         })
     summary = {}
+    tables = {split: {task: part for task, _, part in VoteTable.from_votes(votes[split]).by_task()}
+              for split in ("train", "test")}
     for (task, split), ids in lists.items():
         write_image_list(image_list_path(tmp / "image_lists", task, split), ids)
-        task_votes = votes[split].get(task, {})
-        labels = majority_labels(task_votes)
+        table = tables[split].get(task)
+        labels = dict(zip(table.keys[:, 2].tolist(), table.majority().tolist(), strict=True)) if table else {}
+        agreement = consistency(*table.counts()) if table else float("nan")
         data = build_task_data([by_id[i].record for i in ids], [a for i in ids for a in by_id[i].annotations],
                                labels, {**info, "task": task, "split": split})
         write_task_file(task_file_path(tmp / "annotations", task, split), data)
         summary[f"{task}_{split}"] = {"task": task, "split": split, "images": len(ids),
                                       "objects": len(data["annotations"]), "preferred": sum(labels.values()),
-                                      "agreement": task_agreement(task_votes)}
+                                      "agreement": None if np.isnan(agreement) else agreement}
     for split in ("train", "test"):
         write_votes(tmp / f"votes_{split}.json", votes[split])
     detections = []

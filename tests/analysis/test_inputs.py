@@ -98,15 +98,15 @@ def test_votes_spread_over_two_files_are_merged(tmp_path, world):
     write_votes(first, {1: {100: VOTES[1][100]}})
     write_votes(second, {1: {101: VOTES[1][101]}})
     votes = load_votes([first, second], load_dataset(annotations))
-    assert len(votes) == 13 and votes["annotator"].nunique() == 3
+    assert votes.n_votes == 13 and votes.names == ("a", "b", "c")
 
 
-def test_same_vote_twice_in_one_file(tmp_path, world):
+def test_an_object_id_written_two_ways_is_refused(tmp_path, world):
     annotations, _ = world
     votes = tmp_path / "bad.json"
     votes.write_text('{"1": {"101": {"a": {"4": 1, "5": 0, "05": 1}}}}')
-    message = _fails(tmp_path, annotations, [votes], "appears twice in this file")
-    assert message.startswith(f"{votes}: 1.101.a.5:")
+    message = _fails(tmp_path, annotations, [votes], "expected an integer id, got '05'")
+    assert message.startswith(f"{votes}: 1.101.a.05:")
 
 
 def test_vote_checks_name_the_first_bad_vote_in_file_order(tmp_path, world):
@@ -124,8 +124,8 @@ def test_one_annotators_votes_on_an_image_split_over_two_files(tmp_path, world):
     write_votes(first, {1: {100: {"a": {1: 1, 2: 0}, "b": {1: 1, 2: 1, 3: 0}}}})
     write_votes(second, {1: {100: {"a": {3: 0}}}})
     votes = load_votes([first, second], load_dataset(annotations))
-    assert votes[["annotator", "ann_id"]].values.tolist() == [["a", 1], ["a", 2], ["b", 1], ["b", 2], ["b", 3],
-                                                             ["a", 3]]
+    assert [[votes.names[a], o] for a, o in zip(votes.annotator.tolist(), votes.object.tolist(), strict=True)] == [
+        ["a", 1], ["a", 2], ["b", 1], ["b", 2], ["b", 3], ["a", 3]]
     write_votes(second, {1: {100: {"c": {3: 0}}}})
     message = _fails(tmp_path, annotations, [first, second], "annotator voted on 2 of the 3 objects")
     assert message.startswith(f"{first}: 1.100.a:")
@@ -136,7 +136,7 @@ def test_annotator_without_votes_is_no_error(tmp_path, world):
     votes = tmp_path / "v.json"
     write_votes(votes, {1: {100: {**VOTES[1][100], "d": {}}, 101: {"d": {}}}})
     frame = load_votes([votes], load_dataset(annotations))
-    assert len(frame) == 9 and set(frame["annotator"]) == {"a", "b", "c"}
+    assert frame.n_votes == 9 and frame.names == ("a", "b", "c")
 
 
 def test_object_in_two_tasks_keeps_the_first_tasks_class(tmp_path):
@@ -158,4 +158,4 @@ def test_image_in_both_splits_of_a_task(tmp_path):
                                                                      ["train", 5, 1], ["test", 5, 1]]
     votes = tmp_path / "v.json"
     write_votes(votes, VOTES)
-    assert len(load_votes([votes], dataset)) == 13
+    assert load_votes([votes], dataset).n_votes == 13

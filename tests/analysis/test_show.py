@@ -10,11 +10,12 @@ import orjson
 import pytest
 
 from cocotasks.analysis.drawing import CHOSEN, FALSE_POSITIVE, MISSED, box_corners, draw_choice, draw_predictions
-from cocotasks.analysis.qualitative import VoteFile, gallery_rows, load_task_view
+from cocotasks.analysis.qualitative import gallery_rows, load_task_view
 from cocotasks.analysis.show import read_rgb
 from cocotasks.cli import main
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import write_votes
+from cocotasks.vote_table import read_vote_table
 
 GREY = (100, 100, 100)
 WIDTH, HEIGHT = 640, 480
@@ -100,14 +101,14 @@ def write_predictions(directory: Path) -> Path:
 def test_outcomes_of_shown_predictions_are_the_evaluators(tmp_path: Path):
     annotations, _ = write_case(tmp_path)
     predictions = write_predictions(tmp_path / "preds")
-    votes = VoteFile.read(tmp_path / "votes_test.json")
+    votes = read_vote_table(tmp_path / "votes_test.json")
     view = load_task_view(annotations, 1, "test", predictions, votes, min_score=0.5)
     assert view.shown(7)["outcome"].tolist() == ["tp", "fp", "fp"]
     assert view.missed(7) == [2]
     row = view.images.iloc[0]
     assert (row.tp, row.fp, row.missed) == (1, 2, 1)
     assert row.f1 == pytest.approx(2 / (2 + 3))
-    assert view.votes == {1: (5, 5), 2: (4, 5), 3: (2, 5), 4: (0, 5)}
+    assert view.vote_tags(7) == {1: (5, 5), 2: (4, 5), 3: (2, 5), 4: (0, 5)} and view.vote_tags(8) == {}
     # disagreement: 1 − agreement of 4/5 (0.6) and of 2/5 (0.4) -> 0.4 + 0.6
     assert row.split == pytest.approx(1.0)
     assert row.intra_class == 3  # chairs A, B chosen, C not

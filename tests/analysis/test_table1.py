@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from cocotasks.analysis.agreement import agreement_by_task, object_votes
+from cocotasks.analysis.agreement import agreement_by_task
 from cocotasks.analysis.inputs import load_dataset, load_votes
 from cocotasks.analysis.table1 import TABLE1_COLUMNS, table1
 from cocotasks.class_priors import class_priors
@@ -19,7 +19,7 @@ def test_table1_counts_by_hand(world):
     annotations, votes = world
     dataset = load_dataset(annotations)
     assert dataset.splits == ["train", "test"] and dataset.tasks == [1, 2]
-    agreement = agreement_by_task(object_votes(load_votes([votes], dataset)))
+    agreement = agreement_by_task(load_votes([votes], dataset))
     table = table1(dataset, agreement)
     assert list(table.columns) == TABLE1_COLUMNS
     # task 1 chose chair 1, chair 4, table 5; chairs 1, 2, 4, 6 + table 5; (image 100, chair) is mixed

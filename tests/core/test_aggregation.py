@@ -4,7 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cocotasks.aggregation import VoteTable, aggregate, dawid_skene, least_agreed_share, nested
+from cocotasks.aggregation import aggregate, dawid_skene, least_agreed_share
+from cocotasks.vote_table import VoteTable, nested
 
 # task 1, image 10, objects 1..4; five annotators; "e" always says the opposite of a, b, c
 HAND = {1: {10: {"a": {1: 1, 2: 0, 3: 1, 4: 0}, "b": {1: 1, 2: 0, 3: 1, 4: 1}, "c": {1: 1, 2: 0, 3: 0, 4: 0},
@@ -15,7 +16,7 @@ HAND = {1: {10: {"a": {1: 1, 2: 0, 3: 1, 4: 0}, "b": {1: 1, 2: 0, 3: 1, 4: 1}, "
 def _crowdkit(table: VoteTable):
     from crowdkit.aggregation import DawidSkene
 
-    frame = pd.DataFrame({"task": table.item, "worker": table.worker, "label": table.label.astype(np.int64)})
+    frame = pd.DataFrame({"task": table.item, "worker": table.annotator, "label": table.vote.astype(np.int64)})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return DawidSkene(n_iter=100).fit(frame)
@@ -24,7 +25,7 @@ def _crowdkit(table: VoteTable):
 def test_vote_table_counts_majority_and_shares_by_hand():
     table = VoteTable.from_votes(HAND)
     assert table.keys.tolist() == [[1, 10, 1], [1, 10, 2], [1, 10, 3], [1, 10, 4], [2, 11, 5], [2, 11, 6]]
-    assert table.workers == ["a", "b", "c", "d", "e"]
+    assert table.names == ("a", "b", "c", "d", "e")
     yes, total = table.counts()
     assert yes.tolist() == [3, 1, 3, 2, 2, 1] and total.tolist() == [5, 5, 5, 5, 3, 3]
     assert table.majority(3).tolist() == [1, 0, 1, 0, 0, 0]
@@ -32,8 +33,6 @@ def test_vote_table_counts_majority_and_shares_by_hand():
     assert table.majority(3, k=5).tolist() == [1, 0, 1, 0, 0, 0]  # five votes: the threshold stays 3
     assert table.majority(2, k=3).tolist() == [1, 0, 1, 0, 1, 0]  # 5 votes, k 3: one more needed (3 of 5)
     assert table.vote_share().tolist() == pytest.approx([0.6, 0.2, 0.6, 0.4, 2 / 3, 1 / 3])
-    without = table.without({"e"})
-    assert without.counts()[0].tolist() == [3, 0, 3, 1, 2, 0] and without.n_items == 6
 
 
 def test_dawid_skene_matches_crowdkit_on_the_hand_fixture():
@@ -46,7 +45,7 @@ def test_dawid_skene_matches_crowdkit_on_the_hand_fixture():
     assert fit.iterations == len(reference.loss_history_)
     assert fit.labels.tolist() == reference.labels_.sort_index().tolist()
     # e contradicts everyone: Dawid–Skene learns it and so keeps object 5, which the majority of 3 rejects
-    e = table.workers.index("e")
+    e = table.names.index("e")
     assert fit.sensitivity[e] + fit.specificity[e] < 0.5
     assert fit.labels.tolist() == [1, 0, 1, 0, 1, 0]
 
@@ -55,9 +54,12 @@ def test_dawid_skene_matches_crowdkit_on_a_random_campaign():
     rng = np.random.default_rng(1)
     truth = rng.random(400) < 0.3
     accuracy = np.array([0.95, 0.9, 0.85, 0.5, 0.1, 0.97])
-    rows = [(1 + o % 3, o // 4, o, f"w{w}", int(truth[o] == (rng.random() < accuracy[w])))
-            for o in range(400) for w in rng.choice(6, 4, replace=False)]
-    table = VoteTable.from_frame(pd.DataFrame(rows, columns=["task", "image_id", "ann_id", "annotator", "vote"]))
+    votes: dict = {}
+    for o in range(400):
+        for w in rng.choice(6, 4, replace=False):
+            votes.setdefault(1 + o % 3, {}).setdefault(o // 4, {}).setdefault(f"w{w}", {})[o] = int(
+                truth[o] == (rng.random() < accuracy[w]))
+    table = VoteTable.from_votes(votes)
     fit, reference = dawid_skene(table), _crowdkit(table)
     assert fit.posterior == pytest.approx(reference.probas_[1].sort_index().to_numpy(), abs=1e-8)
     assert fit.iterations == len(reference.loss_history_)

@@ -6,7 +6,6 @@ from cocotasks.io.detections import detections_to_results, read_detections
 from cocotasks.io.image_lists import find_image_list_tasks, read_image_list, write_image_list
 from cocotasks.io.objects import image_table, object_table
 from cocotasks.io.task_files import find_task_files, read_task_file, task_file_path, write_task_file
-from cocotasks.io.votes import read_vote_columns, read_votes, votes_frame, votes_table, write_votes
 from cocotasks.validate import validate_task_data
 
 from .fixtures import BAD_TASK_FILES, image, obj, task_data
@@ -75,49 +74,6 @@ def test_object_table_joins_tasks():
     assert list(table["w"]) == [20, 10, 5]
     images = image_table({1: t1, 2: t2})
     assert list(images["task_1"]) == [True, False] and list(images["task_2"]) == [True, True]
-
-
-def test_votes_round_trip_and_frame(tmp_path):
-    path = tmp_path / "votes.json"
-    path.write_bytes(orjson.dumps({"1": {"10": {"ann_a": {"7": 1, "8": 0}, "ann_b": {"7": 1, "8": 1}}}}))
-    votes = read_votes(path)
-    assert votes == {1: {10: {"ann_a": {7: 1, 8: 0}, "ann_b": {7: 1, 8: 1}}}}
-    write_votes(tmp_path / "again.json", votes)
-    assert read_votes(tmp_path / "again.json") == votes
-    frame = votes_frame(votes)
-    assert len(frame) == 4 and frame["vote"].sum() == 3
-
-
-def test_votes_frame_read_in_one_pass(tmp_path):
-    path = tmp_path / "votes.json"
-    path.write_bytes(orjson.dumps({"3": {"10": {"b": {"7": 0, "8": 1}}, "11": {"a": {"9": True}, "b": {"9": 0}}}}))
-    frame = votes_table([read_vote_columns(path)])
-    assert frame.to_dict("list") == {"task": [3, 3, 3, 3], "image_id": [10, 10, 11, 11],
-                                     "annotator": ["b", "b", "a", "b"], "ann_id": [7, 8, 9, 9], "vote": [0, 1, 1, 0]}
-    assert list(frame["annotator"].cat.categories) == ["b", "a"]
-
-
-@pytest.mark.parametrize("doc, message", [
-    ({"1": {"10": {"a": {"7": 1, "8": 0.0}}}}, r"1\.10\.a\.8: vote must be 0 or 1, got 0\.0"),
-    ({"1": {"10": {"a": {"7": 1}, "b": {"7": 1, "x8": 1}}}}, r"1\.10\.b\.x8: expected an integer id"),
-    ({"1": {"10": {"a": {"7": "1"}}}}, r"1\.10\.a\.7: vote must be 0 or 1, got '1'"),
-    ({"1": {"10": {"a": [1]}}}, r"1\.10\.a: expected \{ann_id: 0\|1\}"),
-])
-def test_votes_frame_errors_name_the_vote(tmp_path, doc, message):
-    path = tmp_path / "votes.json"
-    path.write_bytes(orjson.dumps(doc))
-    with pytest.raises(CocoTasksError, match=message):
-        read_vote_columns(path)
-
-
-def test_votes_errors(tmp_path):
-    path = tmp_path / "votes.json"
-    path.write_bytes(orjson.dumps({"1": {"10": {"a": {"7": 2}}}}))
-    with pytest.raises(CocoTasksError, match=r"votes\.json: 1\.10\.a\.7: vote must be 0 or 1"):
-        read_votes(path)
-    path.write_bytes(orjson.dumps({"x": {}}))
-    with pytest.raises(CocoTasksError, match="expected an integer id"):
-        read_votes(path)
 
 
 def test_detections(tmp_path):

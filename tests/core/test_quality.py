@@ -2,7 +2,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cocotasks.aggregation import VoteTable
 from cocotasks.quality import (
     FLAG_RULE,
     QUALITY_COLUMNS,
@@ -12,6 +11,7 @@ from cocotasks.quality import (
     quality_csv,
     quality_table,
 )
+from cocotasks.vote_table import VoteTable
 from tests.core.test_aggregation import HAND
 
 
@@ -19,7 +19,7 @@ def test_leave_one_out_agreement_by_hand():
     table = VoteTable.from_votes(HAND)
     # a: object 1 others 2-2 tie (left out); 2: others 1 of 4 -> 0, a=0 agrees; 3: others 2 of 4 tie; 4: others
     # 2 of 4 tie; 5: others (b, e) tie; 6: tie -> one decided vote, agreed
-    agreement = dict(zip(table.workers, leave_one_out_agreement(table).tolist(), strict=True))
+    agreement = dict(zip(table.names, leave_one_out_agreement(table).tolist(), strict=True))
     assert agreement["a"] == pytest.approx(1.0)
     # e: object 1 others 3 of 4 -> 1 (e=0 no); 2: 0 of 4 (e=1 no); 3: 3 of 4 (no); 4: 1 of 4 -> 0 (e=1 no);
     # 5: a, b say 1 (e=0 no); 6: 0 of 2 (e=1 no)

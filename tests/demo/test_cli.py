@@ -27,7 +27,7 @@ def test_unreliable_annotators_join_the_panel(tmp_path: Path, capsys: pytest.Cap
     from cocotasks.demo.world_panel import WorldPanel
     from cocotasks.io.jsonio import load_json
     from cocotasks.io.votes import read_votes
-    from cocotasks.vote_tally import majority_labels
+    from cocotasks.vote_table import VoteTable
 
     out = tmp_path / "w"
     main(["demo-world", "--out", str(out), "--images", "16", "--unreliable", "2", "--quiet"])
@@ -39,9 +39,10 @@ def test_unreliable_annotators_join_the_panel(tmp_path: Path, capsys: pytest.Cap
     votes, contrary, total = read_votes(out / "votes_train.json"), 0, 0
     for images in votes.values():
         for ballots in images.values():
-            careful = majority_labels({0: {n: b for n, b in ballots.items() if n not in doc["unreliable"]}})
-            contrary += sum(ballots["annotator_7"][a] != v for a, v in careful.items())
-            total += len(careful)
+            careful = VoteTable.from_votes({0: {0: {n: b for n, b in ballots.items() if n not in doc["unreliable"]}}})
+            labels = dict(zip(careful.keys[:, 2].tolist(), careful.majority().tolist(), strict=True))
+            contrary += sum(ballots["annotator_7"][a] != v for a, v in labels.items())
+            total += len(labels)
     assert contrary / total > 0.9  # the contrarian votes against the careful majority almost everywhere
 
 

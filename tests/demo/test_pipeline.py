@@ -11,7 +11,7 @@ from cocotasks.cli import main
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.io.votes import read_votes
 from cocotasks.pipeline.demo import STAGES, DemoRun, DemoSettings, run_demo, stage_context
-from cocotasks.vote_tally import majority_labels
+from cocotasks.vote_table import VoteTable
 from cocotasks.weights import MOBILENET_FILE, hub_checkpoints_dir
 
 TINY = DemoSettings(images=60, train_per_task=12, test_per_task=6, crop_size=32,
@@ -69,7 +69,8 @@ def test_exported_dataset_is_the_majority_of_the_campaign_votes(demo_out):
     for split in ("train", "test"):
         votes = read_votes(demo_out / "dataset" / f"votes_{split}.json")
         for task, images in votes.items():
-            labels = majority_labels(images, 3)
+            table = VoteTable.from_votes({task: images})
+            labels = dict(zip(table.keys[:, 2].tolist(), table.majority(3).tolist(), strict=True))
             data = read_task_file(files[(task, split)])
             assert {a["id"]: a["category_id"] for a in data["annotations"] if not a["iscrowd"]} == labels
             assert sorted(images) == sorted(img["id"] for img in data["images"])
