@@ -10,7 +10,7 @@ holds one row per item, sorted, and ``item`` each vote's row there. Crowd-kit's 
 from __future__ import annotations
 
 from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from itertools import chain
 from pathlib import Path
@@ -32,8 +32,8 @@ class VoteTable:
     annotator: np.ndarray
     vote: np.ndarray
     names: tuple[str, ...]
-    gold: np.ndarray = field(default=None)  # type: ignore[assignment]  # None: no vote is on a gold item
-    suspended: np.ndarray = field(default=None)  # type: ignore[assignment]  # None: nobody is suspended
+    gold: np.ndarray | None = None  # None: no vote is on a gold item
+    suspended: np.ndarray | None = None  # None: nobody is suspended
 
     def __post_init__(self) -> None:
         if self.gold is None:
@@ -68,6 +68,14 @@ class VoteTable:
         return cls(*(np.concatenate([getattr(t, c) for t in tables]) for c in ("task", "image", "object")),
                    annotator.astype(np.int64), np.concatenate([t.vote for t in tables]),
                    tuple(str(n) for n in unique), np.concatenate([t.gold for t in tables]), suspended)
+
+    def to_votes(self) -> Votes:
+        """The raw-votes shape, for writing a file (the campaign export's ``votes_{split}.json``)."""
+        out: Votes = {}
+        for task, image, ann, code, vote in zip(self.task.tolist(), self.image.tolist(), self.object.tolist(),
+                                                self.annotator.tolist(), self.vote.tolist(), strict=True):
+            out.setdefault(task, {}).setdefault(image, {}).setdefault(self.names[code], {})[ann] = vote
+        return out
 
     @property
     def n_votes(self) -> int:

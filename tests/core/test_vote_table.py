@@ -26,6 +26,7 @@ def test_columns_in_file_order_and_items_sorted():
     yes, total = table.counts()
     assert yes.tolist() == [1, 1, 2, 1] and total.tolist() == [1, 2, 2, 1]
     assert [(t, s) for t, s in table.task_items()] == [(1, slice(0, 1)), (3, slice(1, 4))]
+    assert table.to_votes() == {**VOTES, 1: {4: {"b": {5: 1}}}}  # the empty ballot casts no vote
     task_3 = dict((t, part) for t, _, part in table.by_task())[3]
     assert task_3.keys.tolist() == table.keys[1:].tolist() and task_3.counts()[0].tolist() == [1, 2, 1]
 
