@@ -164,7 +164,8 @@ class _Groups:
     votes, task and image."""
 
     def __init__(self, votes: VoteTable, source: np.ndarray):
-        starts = np.ones(votes.n_votes, dtype=bool)
+        starts = np.zeros(votes.n_votes, dtype=bool)
+        starts[:1] = True
         for column in (source, votes.task, votes.image, votes.annotator):
             starts[1:] |= column[1:] != column[:-1]
         self.first = np.flatnonzero(starts)

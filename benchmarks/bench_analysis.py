@@ -84,7 +84,7 @@ def write_dataset(root: Path, n_images: int, seed: int = 0) -> tuple[Path, list[
     return annotations, paths
 
 
-REQUIRED = re.compile(r"Table 1 \+ agreement \(reading included\): ([0-9.]+) s wall")
+REQUIRED = re.compile(r"Table 1 \+ agreement \(reading included\): ([0-9.]+) s wall, ([0-9.]+) s cpu")
 
 
 def revision_tree(revision: str, into: Path) -> Path:
@@ -102,12 +102,13 @@ def revision_tree(revision: str, into: Path) -> Path:
     return into
 
 
-def required_seconds(tree: Path, data: Path, path: str) -> float:
-    """One run of ``tree``'s copy of this script on ``data``: its Table 1 + agreement wall time."""
+def required_seconds(tree: Path, data: Path, path: str) -> tuple[float, float]:
+    """One run of ``tree``'s copy of this script on ``data``: its Table 1 + agreement wall and cpu times."""
     env = {**os.environ, "PYTHONPATH": path}
     out = subprocess.run([sys.executable, str(tree / "benchmarks" / "bench_analysis.py"), "--keep", str(data)],
                          check=True, capture_output=True, text=True, env=env).stdout
-    return float(REQUIRED.search(out).group(1))
+    found = REQUIRED.search(out)
+    return float(found.group(1)), float(found.group(2))
 
 
 def compare(revision: str, data: Path, rounds: int) -> None:
@@ -115,14 +116,16 @@ def compare(revision: str, data: Path, rounds: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         other = revision_tree(revision, Path(tmp))
         here = Path(__file__).resolve().parents[1]
-        times: dict[str, list[float]] = {"this tree": [], revision: []}
+        times: dict[str, list[tuple[float, float]]] = {"this tree": [], revision: []}
         for _ in range(rounds):
             times["this tree"].append(required_seconds(here, data, os.environ.get("PYTHONPATH", "")))
             times[revision].append(required_seconds(other, data, str(other)))
     for name, values in times.items():
-        print(f"  {name:<10s} Table 1 + agreement: " + ", ".join(f"{v:.2f} s" for v in values))
-    ratio = float(np.median(times["this tree"]) / np.median(times[revision]))
-    print(f"ratio this tree / {revision} (medians of {rounds} alternating runs): {ratio:.3f}")
+        runs = ", ".join(f"{w:.2f} / {c:.2f} s" for w, c in values)
+        print(f"  {name:<10s} Table 1 + agreement (wall / cpu): {runs}")
+    for n, kind in enumerate(("wall", "cpu")):
+        ratio = np.median([v[n] for v in times["this tree"]]) / np.median([v[n] for v in times[revision]])
+        print(f"ratio this tree / {revision}, {kind} (medians of {rounds} alternating runs): {ratio:.3f}")
 
 
 def main() -> None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from itertools import chain
+from itertools import chain, compress
 from pathlib import Path
 
 import numpy as np
@@ -44,16 +44,20 @@ class VoteTable:
     @classmethod
     def from_votes(cls, votes: Votes) -> VoteTable:
         """From the raw-votes shape ``{task: {image_id: {annotator: {ann_id: 0|1}}}}``, in its order."""
-        tasks, images, annotators, ballots = [], [], [], []
-        for task, by_image in votes.items():
-            for image, by_annotator in by_image.items():
-                for annotator, ballot in by_annotator.items():
-                    if ballot:  # an empty ballot casts no vote
-                        tasks.append(task)
-                        images.append(image)
-                        annotators.append(annotator)
-                        ballots.append(ballot)
-        return _from_ballots(tasks, images, annotators, ballots, chain.from_iterable(map(dict.values, ballots)))
+        per_task, images, per_image, annotators, ballots = [], [], [], [], []
+        for by_image in votes.values():
+            per_task.append(len(by_image))
+            images.extend(by_image)
+            for by_annotator in by_image.values():
+                per_image.append(len(by_annotator))
+                annotators.extend(by_annotator)
+                ballots.extend(by_annotator.values())
+        task = np.repeat(np.repeat(np.fromiter(votes, np.int64, len(votes)), per_task), per_image)
+        image = np.repeat(np.fromiter(images, np.int64, len(images)), per_image)
+        cast = np.fromiter(map(len, ballots), np.int64, len(ballots)) > 0  # an empty ballot casts no vote
+        ballots = list(compress(ballots, cast.tolist()))
+        return _from_ballots(task[cast], image[cast], np.array(annotators, dtype=object)[cast], ballots,
+                             chain.from_iterable(map(dict.values, ballots)))
 
     @classmethod
     def concat(cls, tables: Sequence[VoteTable]) -> VoteTable:

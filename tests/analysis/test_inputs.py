@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
-from cocotasks.analysis.inputs import load_dataset, load_votes
+from cocotasks.analysis.inputs import _Groups, load_dataset, load_votes
 from cocotasks.analysis.report import run_stats
 from cocotasks.errors import CocoTasksError
 from cocotasks.io.votes import write_votes
+from cocotasks.vote_table import VoteTable
 
 from .conftest import LABELS, VOTES, coco_object, write_world
 
@@ -159,3 +161,11 @@ def test_image_in_both_splits_of_a_task(tmp_path):
     votes = tmp_path / "v.json"
     write_votes(votes, VOTES)
     assert load_votes([votes], dataset).n_votes == 13
+
+
+def test_vote_groups_are_the_files_ballots():
+    """The checks run once per (task, image, annotator) ballot of each file, not once per vote."""
+    table = VoteTable.from_votes({1: {100: {"a": {1: 1, 2: 0}, "b": {1: 1}}, 101: {"a": {4: 1}}}})
+    groups = _Groups(VoteTable.concat([table, table]), np.repeat([0, 1], 4))
+    assert groups.first.tolist() == [0, 2, 3, 4, 6, 7] and groups.size.tolist() == [2, 1, 1, 2, 1, 1]
+    assert groups.image.tolist() == [100, 100, 101, 100, 100, 101]
