@@ -18,7 +18,6 @@ from cocotasks.vote_table import VoteTable, read_vote_table
 SPLITS = ("train", "test")
 OBJECT_COLUMNS = ["task", "split", "image_id", "ann_id", "coco_category_id", "preferred"]
 VOTE_KEYS = ["task", "image_id", "annotator", "ann_id"]
-OBJECT_KEYS = ["task", "image_id", "ann_id"]
 IMAGE_KEYS = ["task", "image_id"]
 
 
