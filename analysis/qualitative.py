@@ -78,7 +78,7 @@ class TaskView:
         """The image's voted objects with their tags: ann id → (yes votes, all votes); empty without votes."""
         if self.votes is None:
             return {}
-        keys = self.votes.keys
+        keys = self.votes.keys  # one task's items: sorted by image
         rows = range(*np.searchsorted(keys[:, 1], [image_id, image_id + 1]).tolist())
         yes, total = self.votes.counts()
         return {int(keys[r, 2]): (int(yes[r]), int(total[r])) for r in rows}

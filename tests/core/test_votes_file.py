@@ -17,12 +17,14 @@ BAD_VOTES = [
     ({"1": {"05": {}}}, r"1\.05: expected an integer id, got '05'"),
     ({"1": []}, r"1: expected \{image_id"),
     ([], "expected {task"),
+    (b"", "file is empty"),
+    (b"{", "not valid JSON"),
 ]
 
 
 def _write(tmp_path, doc):
     path = tmp_path / "votes.json"
-    path.write_bytes(orjson.dumps(doc))
+    path.write_bytes(doc if isinstance(doc, bytes) else orjson.dumps(doc))
     return path
 
 
@@ -41,14 +43,6 @@ def test_bad_votes_name_the_first_bad_entry(tmp_path, doc, message):
     with pytest.raises(CocoTasksError, match=message) as info:
         read_votes(path)
     assert str(info.value).startswith(f"{path}: ")
-
-
-@pytest.mark.parametrize("text, message", [(b"", "file is empty"), (b"{", "not valid JSON")])
-def test_unreadable_votes(tmp_path, text, message):
-    path = tmp_path / "votes.json"
-    path.write_bytes(text)
-    with pytest.raises(CocoTasksError, match=message):
-        read_votes(path)
 
 
 def test_an_id_beyond_64_bits(tmp_path):
