@@ -10,8 +10,10 @@ from cocotasks.baselines.detector import PAPER_DETECTOR
 from cocotasks.baselines.rows import EstimatorOptions, parse_rows, rows_help
 from cocotasks.cli_options import parse_task_numbers, tasks_option
 from cocotasks.errors import CocoTasksError
-from cocotasks.model import FinetuneConfig
-from cocotasks.weights import DEFAULT_WEIGHTS
+from cocotasks.model import DEFAULT_PROTOCOL, PROTOCOLS, FinetuneConfig
+from cocotasks.weights import DEFAULT_WEIGHTS, PAPER_WEIGHTS, RECIPE_2021_WEIGHTS
+
+DETECTOR_ITERATIONS = 150  # a CPU-sized run; --detector-paper's are PAPER_DETECTOR's
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -42,26 +44,37 @@ def parse_seeds(text: str) -> list[int]:
 @click.option("--out", required=True, type=click.Path(file_okay=False),
               help="Results folder; rerunning with the same folder resumes and skips finished results.")
 @click.option("--device", default="cpu", show_default=True, help="torch device, e.g. cuda.")
+@click.option("--protocol", type=click.Choice(PROTOCOLS), default=DEFAULT_PROTOCOL, show_default=True,
+              help="The learned rows as the paper's text describes them (paper) or as the authors' released code "
+                   "trains and scores them where it differs (authors: ranker scored over every detection with "
+                   "the test set's n and its learning rate stepped 1e-4/1e-5/1e-6, two-logit classifier, "
+                   "swapped box normalisation, per-image clip, 64-object cap with replacement). "
+                   "See docs/protocols.md.")
 @click.option("--images-per-step", type=click.IntRange(1), default=None,
-              help="Images per optimiser step for every learned row (default: each preset's; the paper: 1). "
-                   "Small datasets need small values to train enough steps.")
+              help="Images per optimiser step for every learned row (default: 1, the paper's and the authors'; "
+                   "more is faster, losses summed).")
 @click.option("--epochs", type=click.IntRange(1), default=None,
               help="Epochs of every learned row, each row's learning-rate schedule stretched by holding its first "
                    "rate longer (default: the paper's 3; a dataset of ~1,000 images needs about 20, as the demo uses).")
-@click.option("--detector-iterations", default=150, show_default=True, type=click.IntRange(1),
-              help="Training iterations of each task's detector.")
+@click.option("--detector-iterations", default=None, type=click.IntRange(1),
+              help=f"Training iterations of each task's detector (default: {DETECTOR_ITERATIONS}; with "
+                   f"--detector-paper {PAPER_DETECTOR['iterations']:,} of {PAPER_DETECTOR['batch_size']} images).")
 @click.option("--detector-size", default=320, show_default=True, type=click.IntRange(32),
               help="Shorter image side for the detector (the paper's Faster R-CNN: 800).")
 @click.option("--detector-weights", default=DEFAULT_WEIGHTS, show_default=True,
-              help="torchvision weights naming the detector's backbone, e.g. ResNet101_Weights.IMAGENET1K_V2.")
+              help=f"torchvision weights naming the detector's backbone, e.g. {PAPER_WEIGHTS} (the paper's).")
 @click.option("--detector-paper", is_flag=True,
-              help="The paper's detector settings in one switch: ResNet-101 (ResNet101_Weights.IMAGENET1K_V2), "
-                   "800 px, learning rate 1e-4 (replaces --detector-weights and --detector-size; for a GPU).")
+              help="The paper's detector in one switch: ResNet-101 with the paper's ImageNet weights "
+                   f"({PAPER_WEIGHTS}), learning rate 1e-4, 800 px (Faster R-CNN's standard scale); the paper "
+                   f"does not state its iterations or batch size: {PAPER_DETECTOR['iterations']:,} of "
+                   f"{PAPER_DETECTOR['batch_size']} images, ours (replaces --detector-weights and --detector-size; "
+                   "for a GPU).")
 @click.option("--finetune", is_flag=True,
               help="Train every learned row end to end from the images, as the paper (backbone BatchNorm "
                    "statistics frozen, affine weights trained; needs --images; for a GPU, --device cuda).")
-@click.option("--finetune-weights", default="ResNet101_Weights.IMAGENET1K_V2", show_default=True,
-              help="Backbone trained with --finetune, by its torchvision weights (file from torch's hub cache).")
+@click.option("--finetune-weights", default=PAPER_WEIGHTS, show_default=True,
+              help="Backbone trained with --finetune, by its torchvision weights (file from torch's hub cache): "
+                   f"the paper's ResNet-101 by default, {RECIPE_2021_WEIGHTS} for torchvision's 2021 recipe.")
 @click.option("--crop-size", default=224, show_default=True, type=click.IntRange(16),
               help="Crop side in pixels with --finetune (the paper: 224).")
 @click.option("--threads", type=click.IntRange(1), default=None,
@@ -71,9 +84,9 @@ def parse_seeds(text: str) -> list[int]:
                    "OUT/models/{row}/seed{seed}/ (for `cocotasks context` or `cocotasks predict`).")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Show progress bars.")
 def benchmark(annotations: str, features: str | None, detections: str | None, images: str | None,
-              rows_text: str | None, seeds_text: str, tasks: str | None, out: str, device: str,
+              rows_text: str | None, seeds_text: str, tasks: str | None, out: str, device: str, protocol: str,
               images_per_step: int | None, epochs: int | None,
-              detector_iterations: int, detector_size: int, detector_weights: str, detector_paper: bool,
+              detector_iterations: int | None, detector_size: int, detector_weights: str, detector_paper: bool,
               finetune: bool, finetune_weights: str, crop_size: int, threads: int | None, save_text: str | None,
               progress: bool) -> None:
     """Train and evaluate baselines and ablations over seeds; write Tables 2 and 3, per-task tables, chart.
@@ -86,10 +99,13 @@ def benchmark(annotations: str, features: str | None, detections: str | None, im
     if threads is not None:
         torch.set_num_threads(threads)
     seeds = parse_seeds(seeds_text)
-    detector = {"iterations": detector_iterations, "min_size": detector_size,
-                "max_size": max(detector_size * 5 // 3, detector_size), "backbone_weights": detector_weights}
+    detector = {"iterations": DETECTOR_ITERATIONS, "min_size": detector_size,
+                "max_size": max(detector_size * 5 // 3, detector_size), "backbone_weights": detector_weights,
+                **(PAPER_DETECTOR if detector_paper else {})}
+    if detector_iterations is not None:
+        detector["iterations"] = detector_iterations
     options = EstimatorOptions(
-        device=device, progress=progress, detector={**detector, **(PAPER_DETECTOR if detector_paper else {})},
+        device=device, progress=progress, detector=detector, protocol=protocol,
         training={key: value for key, value in (("images_per_step", images_per_step), ("epochs", epochs))
                   if value is not None},
         finetune=FinetuneConfig(weights=finetune_weights, crop_size=crop_size) if finetune else None)

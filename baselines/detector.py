@@ -3,10 +3,9 @@
 The detector finds a task's preferred objects directly in the pixels; its boxes and confidences are the
 task predictions. The offline default backbone is MobileNetV2 with torchvision's ImageNet weights
 (``MobileNet_V2_Weights.IMAGENET1K_V1``, placed by ``cocotasks setup-weights``) on small images, so it
-trains on a CPU. On a GPU use the paper-sized setting, e.g.
-``TaskDetector(backbone_weights="ResNet101_Weights.IMAGENET1K_V2", min_size=800, max_size=1333,
-iterations=20000, batch_size=4, device="cuda")`` (a ResNet-FPN backbone; its weights file must be in
-torch's hub cache, nothing is downloaded).
+trains on a CPU. On a GPU use the paper-sized setting, ``TaskDetector(**PAPER_DETECTOR, device="cuda")``
+(a ResNet-101-FPN backbone with the paper's ImageNet weights, ``ResNet101_Weights.IMAGENET1K_V1``; its
+file ``resnet101-63fe2227.pth`` must be in torch's hub cache, nothing is downloaded).
 """
 
 from __future__ import annotations
@@ -29,11 +28,14 @@ from tqdm.auto import tqdm
 from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.estimator import TaskEstimator
 from cocotasks.split import SplitData
-from cocotasks.weights import DEFAULT_WEIGHTS, architecture_of, require_weights_file, weights_named
+from cocotasks.weights import DEFAULT_WEIGHTS, PAPER_WEIGHTS, architecture_of, require_weights_file, weights_named
 
-# the paper's detector row (§5): ResNet-101 Faster R-CNN at 800 px, learning rate lowered to 1e-4
-PAPER_DETECTOR = {"backbone_weights": "ResNet101_Weights.IMAGENET1K_V2", "min_size": 800, "max_size": 1333,
-                  "learning_rate": 1e-4}
+# The paper's detector row (§5): its Faster R-CNN (ResNet-101, the ImageNet weights the authors load) with
+# the learning rate lowered to 1e-4, "all other hyperparameters identical"; 800 / 1333 px is Faster R-CNN's
+# standard scale. The paper names neither its implementation nor its iterations or batch size: 20,000
+# iterations of 4 images (~22 epochs over a task's 3,600 train images) are our choice.
+PAPER_DETECTOR = {"backbone_weights": PAPER_WEIGHTS, "min_size": 800, "max_size": 1333, "learning_rate": 1e-4,
+                  "iterations": 20_000, "batch_size": 4}
 MOBILENET_BLOCKS = 14  # MobileNetV2's blocks up to stride 16 (96 channels): small objects keep a few cells
 MOBILENET_CHANNELS = 128  # those features are mapped to this many channels before the heads
 MOBILENET_HEAD_SIZE = 256

@@ -3,8 +3,10 @@
 Classes are ranked per task by the fraction of their train instances that are preferred (the class-prior
 table of :func:`cocotasks.class_priors.class_priors`). In a test image, among the candidates with
 detection score ≥ ``min_score``, the highest-ranked class present wins and its candidates score 1, all
-others 0; the final confidence is then the detection score (1 on ground-truth boxes). A class never
-preferred in training (fraction 0) is not ranked, so it never wins.
+others 0; the final confidence is then the detection score (1 on ground-truth boxes). Every class seen in
+the task's train images is ranked, those never preferred (fraction 0) last, so an image holding only
+such classes still gets its highest-ranked one (the paper's text); a class absent from the task's train
+images has no fraction and is not ranked.
 """
 
 from __future__ import annotations
@@ -35,9 +37,8 @@ class PickBestClass(CandidateScorer):
         """Rank the classes of each task by the fraction of their train instances preferred."""
         self.tasks_ = train.tasks
         self.priors_ = class_priors(split_labels(train))
-        ranked = self.priors_[self.priors_["fraction"] > 0]
         self.class_ranks_ = {task: {int(c): rank for rank, c in enumerate(group["coco_category_id"])}
-                             for task, group in ranked.groupby("task")}
+                             for task, group in self.priors_.groupby("task")}
         return self
 
     def predict_scores(self, data: SplitData) -> np.ndarray:

@@ -15,7 +15,7 @@ from cocotasks.baselines.detector import TaskDetector
 from cocotasks.baselines.pick_best_class import PickBestClass
 from cocotasks.errors import CocoTasksError
 from cocotasks.estimator import TaskEstimator
-from cocotasks.model import TABLE_ROWS, FinetuneConfig, GGNNEstimator, TrainConfig, preset
+from cocotasks.model import DEFAULT_PROTOCOL, TABLE_ROWS, FinetuneConfig, GGNNEstimator, TrainConfig, preset
 
 GT, DETECTIONS = "gt", "detections"
 SETTINGS = (GT, DETECTIONS)
@@ -28,13 +28,16 @@ class EstimatorOptions:
     ``training`` overrides of the learned rows' ``cocotasks.model.TrainConfig`` (e.g.
     ``{"images_per_step": 8}``; applied on top of each preset), and ``finetune``: train the backbone of
     every learned row that reads φ end to end from the images, as the paper does (rows without visual
-    input, or with the box instead, read no pixels and train as they are)."""
+    input, or with the box instead, read no pixels and train as they are). ``protocol``: the learned rows'
+    presets follow the paper's text (``"paper"``) or the authors' released code (``"authors"``), see
+    ``cocotasks.model.presets`` and docs/protocols.md."""
 
     device: str = "cpu"
     progress: bool = False
     detector: dict[str, object] = field(default_factory=dict)
     training: dict[str, object] = field(default_factory=dict)
     finetune: FinetuneConfig | None = None
+    protocol: str = DEFAULT_PROTOCOL
 
 
 Factory = Callable[[int, EstimatorOptions], TaskEstimator]
@@ -49,7 +52,7 @@ def _pick_best_class(seed: int, options: EstimatorOptions) -> TaskEstimator:
 
 
 def _learned(name: str, seed: int, options: EstimatorOptions) -> TaskEstimator:
-    model, training = preset(name)
+    model, training = preset(name, options.protocol)
     overrides = dict(options.training)
     if "epochs" in overrides and "learning_rates" not in overrides:  # keep each row's schedule, stretched
         training = training.stretched(int(overrides.pop("epochs")))
@@ -67,10 +70,10 @@ class Row:
     ``paper`` maps a setting to the paper's mAP@0.5 (Faster R-CNN detections); ``make(seed, options)``
     builds the row's estimator; ``reads`` maps each setting the row runs in to the test candidates it
     is given there: the ground-truth boxes (``gt``) or the detections (``detections``: every row gets
-    the same candidates; pick best class and the ranker keep those scoring at least 0.1 themselves, as
-    the paper prefilters). The object detector reads the ground-truth split in the detections column,
-    for it finds its own boxes in the images. ``needs_images``: the row learns from the pixels; ``single_seed``: trained
-    once, as in the paper.
+    the same candidates; pick best class and the paper's ranker keep those scoring at least 0.1
+    themselves, as the paper prefilters; the authors' ranker ranks them all). The object detector reads
+    the ground-truth split in the detections column, for it finds its own boxes in the images.
+    ``needs_images``: the row learns from the pixels; ``single_seed``: trained once, as in the paper.
     """
 
     name: str

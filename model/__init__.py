@@ -41,15 +41,17 @@ if TYPE_CHECKING:
     from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.model.finetune import FinetuneConfig
     from cocotasks.model.ggnn import GGNN, GGNNConfig
-    from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
+    from cocotasks.model.presets import DEFAULT_PROTOCOL, PRESETS, PROTOCOLS, TABLE_ROWS, check_protocol, preset
     from cocotasks.model.train import TrainConfig
 
 # exported name -> module; imported on first use, so that `cocotasks CMD --help` does not load torch
 _EXPORTS = {"GGNNEstimator": "estimator", "GGNNConfig": "ggnn", "TrainConfig": "train", "PRESETS": "presets",
-            "TABLE_ROWS": "presets", "preset": "presets", "FinetuneConfig": "finetune", "GGNN": "ggnn",
+            "TABLE_ROWS": "presets", "preset": "presets", "PROTOCOLS": "presets", "DEFAULT_PROTOCOL": "presets",
+            "check_protocol": "presets", "FinetuneConfig": "finetune", "GGNN": "ggnn",
             "scene_context": "context", "save_checkpoint": "checkpoints", "load_checkpoint": "checkpoints"}
-__all__ = ["FinetuneConfig", "GGNN", "GGNNConfig", "GGNNEstimator", "PRESETS", "TABLE_ROWS", "TrainConfig", "preset",
-           "scene_context", "save_checkpoint", "load_checkpoint"]
+__all__ = ["DEFAULT_PROTOCOL", "FinetuneConfig", "GGNN", "GGNNConfig", "GGNNEstimator", "PRESETS", "PROTOCOLS",
+           "TABLE_ROWS", "TrainConfig", "check_protocol", "preset", "scene_context", "save_checkpoint",
+           "load_checkpoint"]
 
 
 def __getattr__(name: str) -> object:

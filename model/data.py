@@ -38,29 +38,34 @@ class Batch:
 
 
 def _object_rows(data: SplitData, images: np.ndarray, max_objects: int | None,
-                 rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
-    """Object rows of ``images`` (in order) and their segment ids, optionally capped per image."""
+                 rng: np.random.Generator | None, replace: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Object rows of ``images`` (in order) and their segment ids, optionally capped per image: an image
+    over the cap keeps ``max_objects`` of its objects drawn with ``rng`` (``replace``: with replacement, so
+    an object may come twice, as the authors' sampler; without ``rng``: its first ones)."""
     offsets = data.offsets
     starts, counts = offsets[images], offsets[images + 1] - offsets[images]
     segments = np.repeat(np.arange(len(images)), counts)
     within = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
     rows = starts[segments] + within
-    if max_objects is not None and (counts > max_objects).any():
-        keep = within < max_objects
-        first = np.cumsum(counts) - counts
-        for k in np.flatnonzero(counts > max_objects):
-            if rng is not None:
-                chosen = np.zeros(counts[k], dtype=bool)
-                chosen[rng.choice(counts[k], size=max_objects, replace=False)] = True
-                keep[first[k]:first[k] + counts[k]] = chosen
-        rows, segments = rows[keep], segments[keep]
-    return rows, segments
+    if max_objects is None or not (counts > max_objects).any():
+        return rows, segments
+    kept = []
+    for k, (start, count) in enumerate(zip(starts, counts, strict=True)):
+        if count <= max_objects:
+            chosen = np.arange(count)
+        elif rng is None:
+            chosen = np.arange(max_objects)
+        else:
+            chosen = np.sort(rng.choice(count, size=max_objects, replace=replace))
+        kept.append((start + chosen, np.full(len(chosen), k)))
+    return np.concatenate([r for r, _ in kept]), np.concatenate([s for _, s in kept])
 
 
 def make_batch(data: SplitData, images: np.ndarray, max_objects_per_image: int | None = None,
-               rng: np.random.Generator | None = None) -> Batch:
-    """Build the batch of the given image rows (with at most ``max_objects_per_image`` objects each)."""
-    rows, segments = _object_rows(data, np.asarray(images, dtype=np.int64), max_objects_per_image, rng)
+               rng: np.random.Generator | None = None, replace: bool = False) -> Batch:
+    """Build the batch of the given image rows (with at most ``max_objects_per_image`` objects each, drawn
+    with replacement when ``replace``)."""
+    rows, segments = _object_rows(data, np.asarray(images, dtype=np.int64), max_objects_per_image, rng, replace)
     phi = None
     if data.features is not None:
         phi = torch.from_numpy(np.asarray(data.features[data.feature_rows[rows]], dtype=np.float32))
@@ -72,11 +77,12 @@ def make_batch(data: SplitData, images: np.ndarray, max_objects_per_image: int |
 
 
 def iter_batches(data: SplitData, images_per_batch: int, shuffle: bool = False, seed: int | None = None,
-                 max_objects_per_image: int | None = None) -> Iterator[Batch]:
-    """Yield batches of ``images_per_batch`` whole images (shuffled and subsampled with ``seed``)."""
+                 max_objects_per_image: int | None = None, replace: bool = False) -> Iterator[Batch]:
+    """Yield batches of ``images_per_batch`` whole images (shuffled and subsampled with ``seed``; ``replace``:
+    the cap draws with replacement)."""
     rng = np.random.default_rng(seed) if seed is not None else None
     order = np.arange(data.n_images)
     if shuffle:
         order = (rng or np.random.default_rng()).permutation(data.n_images)
     for start in range(0, data.n_images, images_per_batch):
-        yield make_batch(data, order[start:start + images_per_batch], max_objects_per_image, rng)
+        yield make_batch(data, order[start:start + images_per_batch], max_objects_per_image, rng, replace)

@@ -6,8 +6,10 @@ ablations and the classifier and ranker baselines (see ``cocotasks.model.presets
 ``feature_dim_``, ``history_`` (mean training loss per epoch, per network), ``epochs_done_``.
 ``predict_scores`` returns ``(n_objects, len(data.tasks))`` scores for the tasks of ``data``:
 probabilities, fused with the auxiliary head when ``model.fusion``; for ``loss = "pairwise"`` the
-ranker's score c = 1 − (r − 1) / n (paper §5): the image's candidates with detection score ≥ 0.1
-are ranked (rank r, n of them), the others score 0. Detection scores are not multiplied in here:
+ranker's score c = 1 − (r − 1) / n: with ``model.rank_n = "image"`` (paper §5) the image's candidates
+with detection score ≥ 0.1 are ranked (rank r, n of them), the others score 0; with ``"global"`` (the
+authors' code) every candidate is ranked and n is the largest per-image count of the task's images.
+Detection scores are not multiplied in here:
 ``predict_results`` multiplies the probabilities by them, and leaves the ranker's c as it is
 (``scores_are_final``). With ``warm_start=True``, ``fit`` continues a fitted estimator (e.g. one
 restored with :meth:`GGNNEstimator.load_state_dict`) for the epochs it has left.
@@ -16,6 +18,7 @@ restored with :meth:`GGNNEstimator.load_state_dict`) for the epochs it has left.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING
 
@@ -49,21 +52,34 @@ def forward_features(module: nn.Module, batch: Batch) -> tuple[torch.Tensor, tor
     return module(*graph_inputs(module, batch))
 
 
-def rank_scores(values: np.ndarray, image_index: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
+def rank_scores(values: np.ndarray, image_index: np.ndarray, keep: np.ndarray | None = None,
+                n: np.ndarray | None = None) -> np.ndarray:
     """Per image and column: 1 − (r − 1) / n over the kept objects (rank r = 1 the highest value,
-    n = kept objects in the image); objects not kept score 0."""
+    n = kept objects in the image, or ``n[column]`` for every image); objects not kept score 0."""
     keep = np.ones(len(values), dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
     out = np.zeros(values.shape, dtype=np.float32)
     rows = np.flatnonzero(keep)
     index = image_index[rows]
     counts = np.bincount(index, minlength=int(image_index.max(initial=-1)) + 1)
-    n = counts[index]
     for col in range(values.shape[1]):
         order = np.lexsort((-values[rows, col], index))
         first = (np.cumsum(counts) - counts)[index[order]]
         ranks = np.arange(len(order)) - first + 1
-        out[rows[order], col] = 1.0 - (ranks - 1) / n[order]
+        out[rows[order], col] = 1.0 - (ranks - 1) / (counts[index[order]] if n is None else n[col])
     return out
+
+
+def largest_image_counts(data: SplitData) -> np.ndarray:
+    """Per task of ``data``, the most candidates any image of the task's list holds (the authors' n)."""
+    counts = np.diff(data.offsets)
+    listed = data.member[data.offsets[:-1]]
+    return np.array([counts[listed[:, k]].max(initial=1) for k in range(len(data.tasks))], dtype=np.float64)
+
+
+def swapped_boxes(data: SplitData) -> SplitData:
+    """``data`` with the authors' box input: x and w divided by the image height, y and h by its width."""
+    hw = data.image_sizes[data.image_index][:, ::-1]
+    return dataclasses.replace(data, boxes=(data.boxes_xywh / np.concatenate([hw, hw], axis=1)).astype(np.float32))
 
 
 class GGNNEstimator(CandidateScorer):
@@ -113,12 +129,14 @@ class GGNNEstimator(CandidateScorer):
 
     def _batches(self, data: SplitData, images_per_batch: int, train: bool, seed: int) -> Iterator[Batch]:
         cap = (self.training.max_objects_per_image or None) if train else None
+        replace = self.training.cap_replacement
         if self.finetune is None:
-            return iter_batches(data, images_per_batch, shuffle=train, seed=seed, max_objects_per_image=cap)
+            return iter_batches(data, images_per_batch, shuffle=train, seed=seed, max_objects_per_image=cap,
+                                replace=replace)
         from cocotasks.model.finetune import iter_crop_batches
 
         return iter_crop_batches(data, self.finetune, images_per_batch, shuffle=train, seed=seed,
-                                 max_objects_per_image=cap)
+                                 max_objects_per_image=cap, replace=replace)
 
     def _pair_batches(self, data: SplitData, pairs: Pairs, seed: int) -> Iterator[Batch]:
         if self.finetune is None:
@@ -126,6 +144,12 @@ class GGNNEstimator(CandidateScorer):
         from cocotasks.model.finetune import iter_crop_pair_batches
 
         return iter_crop_pair_batches(data, pairs, self.finetune, self.training.pairs_per_step, seed)
+
+    def _model_input(self, data: SplitData) -> SplitData:
+        """``data`` checked, with the box input normalised as ``model.box_normalisation`` says."""
+        self._check_data(data)
+        swapped = self.model.visual_input == "box" and self.model.box_normalisation == "swapped"
+        return swapped_boxes(data) if swapped else data
 
     def _check_data(self, data: SplitData) -> None:
         if self.model.visual_input == "phi" and self.finetune is None and data.features is None:
@@ -143,7 +167,7 @@ class GGNNEstimator(CandidateScorer):
 
         ``callback(self)`` runs after every epoch (the train command saves a checkpoint there).
         """
-        self._check_data(train_data)
+        train_data = self._model_input(train_data)
         if self.warm_start and hasattr(self, "modules_"):
             if self.tasks_ != train_data.tasks or self.feature_dim_ != train_data.feature_dim:
                 raise CocoTasksError(f"cannot resume: the saved model has tasks {list(self.tasks_)} and "
@@ -184,7 +208,7 @@ class GGNNEstimator(CandidateScorer):
         unknown = sorted(set(data.tasks) - set(self.tasks_))
         if unknown:
             raise CocoTasksError(f"the model was not trained for tasks {unknown}")
-        self._check_data(data)
+        data = self._model_input(data)
         forward = self._forward()
         learned = np.zeros((data.n_objects, len(self.tasks_)), dtype=np.float32)
         column = 0
@@ -201,9 +225,12 @@ class GGNNEstimator(CandidateScorer):
                     values = torch.sigmoid(main)
                 learned[rows, column:column + len(group)] = values.cpu().numpy()
             column += len(group)
+        learned = learned[:, [self.tasks_.index(t) for t in data.tasks]]
+        if self.model.loss == "pairwise" and self.model.rank_n == "global":
+            return rank_scores(learned, data.image_index, n=largest_image_counts(data))
         if self.model.loss == "pairwise":
-            learned = rank_scores(learned, data.image_index, keep=data.scores >= PREFILTER_MIN_SCORE)
-        return learned[:, [self.tasks_.index(t) for t in data.tasks]]
+            return rank_scores(learned, data.image_index, keep=data.scores >= PREFILTER_MIN_SCORE)
+        return learned
 
     @torch.no_grad()
     def node_states(self, data: SplitData, task: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -220,7 +247,7 @@ class GGNNEstimator(CandidateScorer):
         if not groups or (task is None and len(groups) > 1):
             raise CocoTasksError(f"the model has no network for task {task}" if task is not None
                                  else "the model has one network per task: name the task")
-        self._check_data(data)
+        data = self._model_input(data)
         module = self.modules_[groups[0]]
         module.eval()
         h0 = np.zeros((data.n_objects, self.model.hidden), dtype=np.float32)

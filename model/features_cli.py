@@ -7,7 +7,7 @@ import os
 
 import click
 
-from cocotasks.weights import DEFAULT_WEIGHTS
+from cocotasks.weights import DEFAULT_WEIGHTS, PAPER_WEIGHTS, RECIPE_2021_WEIGHTS
 
 RENDEZVOUS_HOURS = 24  # ranks that finish early wait this long at the barrier for the others
 
@@ -18,8 +18,9 @@ RENDEZVOUS_HOURS = 24  # ranks that finish early wait this long at the barrier f
 @click.option("--images", "images_dir", required=True, type=click.Path(file_okay=False),
               help="Directory of the images (or one folder above them, e.g. with train2014/).")
 @click.option("--weights", default=DEFAULT_WEIGHTS, show_default=True,
-              help="Backbone, by its torchvision weights: MobileNet_V2_Weights.IMAGENET1K_V1 (offline default) or "
-                   "ResNet101_Weights.IMAGENET1K_V2 / _V1 (ResNet-101, the paper's backbone).")
+              help=f"Backbone, by its torchvision weights: {DEFAULT_WEIGHTS} (offline default), {PAPER_WEIGHTS} "
+                   f"(the paper's ResNet-101, file resnet101-63fe2227.pth) or {RECIPE_2021_WEIGHTS} (ResNet-101 "
+                   "trained with torchvision's 2021 recipe, not the paper's).")
 @click.option("--out", required=True, type=click.Path(dir_okay=False), help="HDF5 feature file to write or finish.")
 @click.option("--detections", type=click.Path(dir_okay=False), help="COCO results file: also cache its detections.")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N.")

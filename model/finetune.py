@@ -74,16 +74,16 @@ class CropBatches(Dataset):
     """Item k: batch k of whole images (fixed order and subsampling seed), with its crops."""
 
     def __init__(self, data: SplitData, order: np.ndarray, images_per_batch: int, crop_size: int,
-                 max_objects_per_image: int | None, seed: int) -> None:
+                 max_objects_per_image: int | None, seed: int, replace: bool = False) -> None:
         self.data, self.order, self.step = data, order, images_per_batch
-        self.crop_size, self.cap, self.seed = crop_size, max_objects_per_image, seed
+        self.crop_size, self.cap, self.seed, self.replace = crop_size, max_objects_per_image, seed, replace
 
     def __len__(self) -> int:
         return -(-len(self.order) // self.step)
 
     def __getitem__(self, k: int) -> Batch:
         images = self.order[k * self.step:(k + 1) * self.step]
-        batch = make_batch(self.data, images, self.cap, np.random.default_rng((self.seed, k)))
+        batch = make_batch(self.data, images, self.cap, np.random.default_rng((self.seed, k)), self.replace)
         return add_crops(self.data, batch, images, self.crop_size)
 
 
@@ -121,10 +121,10 @@ def _as_is(batch: Batch) -> Batch:
 
 
 def iter_crop_batches(data: SplitData, finetune: FinetuneConfig, images_per_batch: int, shuffle: bool,
-                      seed: int, max_objects_per_image: int | None) -> Iterator[Batch]:
+                      seed: int, max_objects_per_image: int | None, replace: bool = False) -> Iterator[Batch]:
     """Batches like :func:`~cocotasks.model.data.iter_batches`, with crops read in loader workers."""
     order = np.random.default_rng(seed).permutation(data.n_images) if shuffle else np.arange(data.n_images)
-    dataset = CropBatches(data, order, images_per_batch, finetune.crop_size, max_objects_per_image, seed)
+    dataset = CropBatches(data, order, images_per_batch, finetune.crop_size, max_objects_per_image, seed, replace)
     return iter(DataLoader(dataset, batch_size=None, collate_fn=_as_is, num_workers=finetune.workers))
 
 

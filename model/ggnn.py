@@ -12,6 +12,13 @@ Every row of the paper's Tables 2 and 3 is a :class:`GGNNConfig` (see ``cocotask
 * ``aux_loss`` — auxiliary head on the visual input alone, loss (10·main + 1·aux) / 11.
 * ``fusion`` — at test, average the main and auxiliary probabilities.
 * ``loss`` — ``"bce"`` or ``"pairwise"`` (the ranker: σ(r_i − r_j) against 1 / 0.5 targets).
+* ``two_logit`` — the classifier's head as the authors': ``Linear(d → 2)`` per output with softmax
+  cross-entropy; the network returns z₁ − z₀, whose BCE and sigmoid are that loss and softmax's p.
+* ``box_normalisation`` — ``"image"`` (x/W, y/H, w/W, h/H, the paper's text) or ``"swapped"`` (the
+  authors' code: x and w by the height, y and h by the width).
+* ``rank_n`` — the ranker's test score c = 1 − (r − 1)/n: ``"image"`` ranks the image's candidates
+  scoring ≥ 0.1 with n of them (the paper's text); ``"global"`` ranks every candidate with n the largest
+  per-image count of the task's test images (the authors' code).
 """
 
 from __future__ import annotations
@@ -30,6 +37,8 @@ from cocotasks.model.run_section import RunSection
 VISUAL_INPUTS = ("phi", "box", "none")
 BOX_CODE = 16  # the authors' box input: Linear(4 -> 16, with bias), then the bias-free W_φ (16 -> hidden)
 LOSSES = ("bce", "pairwise")
+BOX_NORMALISATIONS = ("image", "swapped")
+RANK_NS = ("image", "global")
 
 
 @dataclass(frozen=True)
@@ -48,6 +57,14 @@ class GGNNConfig(RunSection):
     loss: str = "bce"
     hidden: int = 128
     dropout: float = 0.25
+    two_logit: bool = False
+    box_normalisation: str = "image"
+    rank_n: str = "image"
+
+    @property
+    def direct(self) -> bool:
+        """No steps and no class input: dropout on the visual input, then one linear layer."""
+        return self.steps == 0 and not self.class_input
 
     def __post_init__(self) -> None:
         if self.visual_input not in VISUAL_INPUTS:
@@ -60,6 +77,14 @@ class GGNNConfig(RunSection):
             raise CocoTasksError("model.aux_loss: the auxiliary head needs a visual input")
         if self.fusion and not self.aux_loss:
             raise CocoTasksError("model.fusion: fusion averages with the auxiliary head; set aux_loss = true")
+        if self.box_normalisation not in BOX_NORMALISATIONS:
+            raise CocoTasksError(f"model.box_normalisation: expected one of {BOX_NORMALISATIONS}, "
+                                 f"got {self.box_normalisation!r}")
+        if self.rank_n not in RANK_NS:
+            raise CocoTasksError(f"model.rank_n: expected one of {RANK_NS}, got {self.rank_n!r}")
+        if self.two_logit and not (self.direct and self.loss == "bce" and not self.aux_loss):
+            raise CocoTasksError("model.two_logit: only the classifier's head (steps = 0, no class input, "
+                                 "bce loss, no aux_loss) has two logits")
         if self.steps < 0 or self.hidden < 1 or not 0.0 <= self.dropout < 1.0:
             raise CocoTasksError("model: steps >= 0, hidden >= 1 and 0 <= dropout < 1 are required")
 
@@ -96,7 +121,7 @@ class GGNN(nn.Module):
         if config.visual_input == "phi" and not feature_dim:
             raise CocoTasksError("model.visual_input = 'phi' needs features (a feature file)")
         # classifier, joint classifier and ranker: dropout on the visual input, then one linear layer
-        self.direct = config.steps == 0 and not config.class_input
+        self.direct = config.direct
         self.visual = None if self.direct or not input_dim else visual_encoder(config.visual_input, input_dim, hidden)
         self.classes = class_encoder(hidden) if config.class_input else None
         if config.steps > 0:
@@ -105,7 +130,7 @@ class GGNN(nn.Module):
             self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), BitDropout(config.dropout),
                                       nn.Linear(hidden, n_outputs))
         else:
-            self.head = nn.Linear(input_dim if self.direct else hidden, n_outputs)
+            self.head = nn.Linear(input_dim if self.direct else hidden, n_outputs * (2 if config.two_logit else 1))
         self.drop = BitDropout(config.dropout)
         self.aux = nn.Sequential(BitDropout(config.dropout), nn.Linear(input_dim, n_outputs)) \
             if config.aux_loss else None
@@ -119,7 +144,8 @@ class GGNN(nn.Module):
         """
         aux = self.aux(visual) if self.aux is not None else None
         if self.direct:
-            return self.head(self.drop(visual)), aux
+            logits = self.head(self.drop(visual))
+            return (logits[:, 1::2] - logits[:, 0::2] if self.config.two_logit else logits), aux
         h0, h = self.node_states(visual, classes, scores, segments, n_images)
         logits = self.head(self.drop(h0)) if self.config.steps == 0 else self.head(torch.cat([h0, h], dim=1))
         return logits, aux

@@ -5,6 +5,7 @@
     seed = 0
     device = "cpu"
     preset = "proposed"          # a row of Tables 2/3 (see presets); [model]/[training] override it
+    protocol = "paper"           # the preset as the paper's text ("paper") or the authors' code ("authors")
     [data]
     annotations = "annotations"  # paths relative to this file
     features = "features.h5"
@@ -26,10 +27,10 @@ import tomli_w
 from cocotasks.errors import CocoTasksError, input_error
 from cocotasks.model.finetune import FinetuneConfig
 from cocotasks.model.ggnn import GGNNConfig
-from cocotasks.model.presets import preset
+from cocotasks.model.presets import DEFAULT_PROTOCOL, PROTOCOLS, preset
 from cocotasks.model.train import TrainConfig
 
-TOP_LEVEL = {"seed", "device", "preset", "data", "model", "training", "finetune"}
+TOP_LEVEL = {"seed", "device", "preset", "protocol", "data", "model", "training", "finetune"}
 DATA_KEYS = {"annotations", "features", "images", "tasks"}
 
 
@@ -63,8 +64,11 @@ def parse_run_config(document: dict, base: Path, source: str | Path) -> RunConfi
     def path(key: str) -> Path | None:
         return None if key not in data else (base / data[key]).resolve()
 
+    protocol = document.get("protocol", DEFAULT_PROTOCOL)
+    if protocol not in PROTOCOLS:
+        raise input_error(source, "protocol", f"expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
     try:
-        model, training = preset(document.get("preset", "proposed"))
+        model, training = preset(document.get("preset", "proposed"), protocol)
         model = GGNNConfig.from_dict({**model.to_dict(), **document.get("model", {})})
         training = TrainConfig.from_dict({**training.to_dict(), **document.get("training", {})})
         finetune = FinetuneConfig.from_dict(document["finetune"]) if "finetune" in document else None
@@ -94,10 +98,10 @@ def load_run_config(path: str | Path) -> RunConfig:
 
 
 def default_run_document(preset_name: str = "proposed", annotations: str = "annotations",
-                         features: str = "features.h5") -> str:
-    """A complete run file with every setting of ``preset_name`` written out (the paper's defaults)."""
-    model, training = preset(preset_name)
-    document = {"seed": 0, "device": "cpu", "preset": preset_name,
+                         features: str = "features.h5", protocol: str = DEFAULT_PROTOCOL) -> str:
+    """A complete run file with every setting of ``preset_name`` under ``protocol`` written out."""
+    model, training = preset(preset_name, protocol)
+    document = {"seed": 0, "device": "cpu", "preset": preset_name, "protocol": protocol,
                 "data": {"annotations": annotations, "features": features},
                 "model": model.to_dict(), "training": training.to_dict()}
     return tomli_w.dumps(document)

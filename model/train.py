@@ -38,6 +38,8 @@ class TrainConfig(RunSection):
     at ``clip_norm`` before they are added, exactly the authors' clip (slower, see
     :mod:`cocotasks.model.clipping`). With ``images_per_step = 1`` the two are the same: the authors'
     scheme. ``pairs_per_step``: the ranker's minibatch of pairs (see :mod:`cocotasks.model.ranker_pairs`).
+    ``cap_replacement``: an image over ``max_objects_per_image`` keeps objects drawn with replacement, as
+    the authors' sampler (duplicates possible); False draws without.
     """
 
     SECTION: ClassVar[str] = "training"
@@ -54,6 +56,7 @@ class TrainConfig(RunSection):
     main_weight: float = 10.0
     aux_weight: float = 1.0
     pairs_per_step: int = 32
+    cap_replacement: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "learning_rates", tuple(float(x) for x in self.learning_rates))

@@ -19,8 +19,10 @@ import click
               help="Write a complete run file with the paper's defaults and stop.")
 @click.option("--preset", "preset_name", default="proposed", show_default=True,
               help="With --init-config: the row of Tables 2/3 to write (e.g. classifier, proposed-fusion).")
+@click.option("--protocol", type=click.Choice(["paper", "authors"]), default="paper", show_default=True,
+              help="With --init-config: the preset as the paper's text or as the authors' released code.")
 def train(config_path: str | None, out_dir: str | None, seed: int | None, threads: int | None, device: str | None,
-          finetune: bool, init_path: str | None, preset_name: str) -> None:
+          finetune: bool, init_path: str | None, preset_name: str, protocol: str) -> None:
     """Train for the configured epochs, one checkpoint per epoch; continues from the last checkpoint in --out."""
     from cocotasks.model.threads import configure_threads
 
@@ -30,7 +32,7 @@ def train(config_path: str | None, out_dir: str | None, seed: int | None, thread
     from cocotasks.model.run_config import default_run_document
 
     if init_path:
-        write_text_atomic(init_path, default_run_document(preset_name))
+        write_text_atomic(init_path, default_run_document(preset_name, protocol=protocol))
         click.echo(f"wrote {init_path}")
         return
     if not config_path or not out_dir:

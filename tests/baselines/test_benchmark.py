@@ -308,10 +308,12 @@ def test_paper_switches_reach_the_estimators(small_world: Path, tmp_path: Path, 
             "--crop-size", "64"]
     assert run_cli(args, capsys)[0] == 0
     options = seen["options"]
-    assert options.detector["backbone_weights"] == "ResNet101_Weights.IMAGENET1K_V2"
+    assert options.detector["backbone_weights"] == "ResNet101_Weights.IMAGENET1K_V1"  # the authors' torchvision 0.2.1
     assert (options.detector["min_size"], options.detector["learning_rate"]) == (800, 1e-4)
+    assert (options.detector["iterations"], options.detector["batch_size"]) == (20_000, 4)
     assert (options.finetune.weights, options.finetune.crop_size) == ("MobileNet_V2_Weights.IMAGENET1K_V1", 64)
     assert seen["inputs"].features is None
     detector = make_estimator("detector", 0, options)
-    assert (detector.backbone_weights, detector.min_size, detector.learning_rate) == (
-        "ResNet101_Weights.IMAGENET1K_V2", 800, 1e-4)
+    assert (detector.backbone_weights, detector.min_size, detector.learning_rate, detector.iterations) == (
+        "ResNet101_Weights.IMAGENET1K_V1", 800, 1e-4, 20_000)
+    assert options.protocol == "paper"

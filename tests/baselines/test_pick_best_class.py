@@ -1,4 +1,4 @@
-"""Pick best class on hand-made splits: ranking by preferred fraction, the 0.1 threshold, unranked classes."""
+"""Pick best class on hand-made splits: ranking by preferred fraction, the 0.1 threshold, never-preferred classes."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ TRAIN = make_split([
 
 def test_classes_ranked_by_preferred_fraction() -> None:
     model = PickBestClass().fit(TRAIN)
-    assert model.class_ranks_[1] == {CHAIR: 0, COUCH: 1, TABLE: 2}
+    assert model.class_ranks_[1] == {CHAIR: 0, COUCH: 1, TABLE: 2, CUP: 3}
     priors = model.priors_.set_index("coco_category_id")
     assert priors.loc[TABLE, "instances"] == 4 and priors.loc[TABLE, "fraction"] == 0.25
     assert priors.loc[CUP, "fraction"] == 0.0
@@ -46,11 +46,19 @@ def test_classes_ranked_by_preferred_fraction() -> None:
 def test_only_the_best_class_present_is_kept() -> None:
     test = make_split([
         [(TABLE, 0, 1.0), (COUCH, 0, 1.0), (COUCH, 0, 1.0)],  # couch beats table
-        [(TABLE, 0, 1.0), (CUP, 0, 1.0)],                    # table; the cup is never ranked
-        [(CUP, 0, 1.0)],                                       # nothing kept
+        [(TABLE, 0, 1.0), (CUP, 0, 1.0)],                    # table; the cup ranks last
     ])
     proba = PickBestClass().fit(TRAIN).predict_scores(test)
-    assert proba[:, 0].tolist() == [0, 1, 1, 1, 0, 0]
+    assert proba[:, 0].tolist() == [0, 1, 1, 1, 0]
+
+
+def test_a_class_never_preferred_in_training_still_wins_alone() -> None:
+    # the paper keeps the highest-ranked class present: an image of cups only (fraction 0) keeps its cups;
+    # a class the task's train images never held (the bench) has no fraction and is not ranked
+    BENCH = 15
+    test = make_split([[(CUP, 0, 1.0), (CUP, 0, 0.5)], [(BENCH, 0, 1.0)]])
+    proba = PickBestClass().fit(TRAIN).predict_scores(test)
+    assert proba[:, 0].tolist() == [1, 1, 0]
 
 
 def test_low_confidence_detections_do_not_count() -> None:
