@@ -1,30 +1,26 @@
-"""Effect, on the demo world, of each deviation from the authors' protocol that the toolkit keeps by choice.
+"""Effect, on the demo world, of each switch of ``--protocol authors`` (and of the kept batching choices).
 
-    python benchmarks/bench_protocol.py --dataset demo-out/dataset --features demo-out/features.h5 --out OUT
+    python benchmarks/bench_protocol.py --dataset DEMO/dataset --features DEMO/features.h5 --out OUT
 
-Each variant trains a row over 3 seeds with 10 epochs of 8 images per step (the demo's schedule until
-it moved to 20) and prints mAP@0.5 mean ± sample std over the seeds (as the benchmark's tables) on
-ground-truth boxes and on detections beside the toolkit's choice, with the fit time ratio (for the
-per-image clip, its cost):
+Each variant trains one row over seeds 0, 1, 2 with the demo's schedule (20 epochs of 8 images per step,
+``--epochs`` / ``--images-per-step``) twice per seed, alternately: as ``--protocol paper`` builds it and
+with the one switch the variant names. It prints mAP@0.5 mean ± sample std over the seeds (as the
+benchmark's tables) on ground-truth boxes and on detections, and the fit-time ratio of the two:
 
-* ``clip``: the exact per-image gradient clip (``training.clip = "per-image"``) vs the default step clip;
-* ``one-image``: one image per step (the authors' scheme) vs 8;
-* ``box-swap``: row (h) with the authors' box normalisation (x and w by the image height, y and h by
-  its width) vs ours (x/W, y/H);
-* ``no-crowd``: crowd regions left out of the candidates vs kept (as the authors);
-* ``normal-class-init``: the class input initialised N(0, 1) (``nn.Embedding``'s default, the toolkit
-  before it followed the authors) vs U(±1/√90).
-
-``--reference BENCH`` reads the toolkit's figures for a row from a ``cocotasks benchmark`` folder run
-with the same schedule and seeds (``BENCH/runs/{row}/{setting}_seed{s}.json``) instead of training them.
+* ``ranker-scoring``: the ranker scored as the authors' code (``model.rank_n = "global"``);
+* ``ranker-schedule``: the ranker's learning rate stepped down tenfold in its last two epochs;
+* ``ranker-authors``: both (the ranker of ``--protocol authors``);
+* ``classifier-head``: the classifier's two-logit softmax head (``model.two_logit``);
+* ``box-swap``: row (h) on the authors' box normalisation (``model.box_normalisation = "swapped"``);
+* ``per-image-clip``: row (f) with each image's gradient clipped (``training.clip = "per-image"``);
+* ``one-image``: row (f) on one image per step instead of 8;
+* ``cap-replacement``: row (f) with the 64-object cap drawn with replacement (``--cap`` lowers the cap
+  so that it binds on a world of small images).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import functools
-import json
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -35,73 +31,60 @@ from cocotasks.atomic import write_json_atomic
 from cocotasks.model.threads import configure_threads
 
 SEEDS = (0, 1, 2)
-SCHEDULE = {"images_per_step": 8, "epochs": 10}
 
 
-def swap_box_normalisation(data):
-    """The split with the authors' box features: x, w divided by the height and y, h by the width."""
-    wh = data.image_sizes[data.image_index]
-    hw = np.concatenate([wh[:, ::-1], wh[:, ::-1]], axis=1)
-    return replace(data, boxes=(data.boxes_xywh / hw).astype(np.float32))
+def variants(epochs: int, cap: int) -> dict[str, tuple[str, dict, dict]]:
+    """Variant name -> (row, model changes, training changes) against the row of ``--protocol paper``."""
+    from cocotasks.model.presets import preset
+
+    stepped = preset("ranker", "authors")[1].stretched(epochs).learning_rates
+    return {
+        "ranker-scoring": ("ranker", {"rank_n": "global"}, {}),
+        "ranker-schedule": ("ranker", {}, {"learning_rates": stepped}),
+        "ranker-authors": ("ranker", {"rank_n": "global"}, {"learning_rates": stepped}),
+        "classifier-head": ("classifier", {"two_logit": True}, {}),
+        "box-swap": ("no-visual-box", {"box_normalisation": "swapped"}, {}),
+        "per-image-clip": ("proposed-fusion", {}, {"clip": "per-image"}),
+        "one-image": ("proposed-fusion", {}, {"images_per_step": 1}),
+        "cap-replacement": ("proposed-fusion", {}, {"cap_replacement": True, "max_objects_per_image": cap}),
+    }
 
 
-def measure(row: str, training: dict, train, tests: dict, ground_truth: dict) -> dict:
-    """mAP@0.5 per setting over the seeds, and the mean fit seconds."""
+def compare(row: str, model: dict, training: dict, schedule: dict, train, tests: dict,
+            ground_truth: dict) -> dict:
+    """mAP@0.5 per setting over the seeds and the mean fit seconds, of the paper row and of the variant."""
     from cocotasks.baselines.benchmark import evaluate_results, setting_results
     from cocotasks.baselines.rows import EstimatorOptions, make_estimator
     from cocotasks.baselines.tables import seed_spread
+    from cocotasks.model import GGNNEstimator
 
-    scores = {setting: [] for setting in tests}
-    seconds = []
+    base_training = {k: v for k, v in training.items() if k == "max_objects_per_image"}
+    scores = {side: {s: [] for s in tests} for side in ("paper", "variant")}
+    seconds = {"paper": [], "variant": []}
     for seed in SEEDS:
-        started = time.perf_counter()
-        estimator = make_estimator(row, seed, EstimatorOptions(training=training)).fit(train)
-        seconds.append(time.perf_counter() - started)
-        for setting, test in tests.items():
-            ap = [v for v in evaluate_results(ground_truth, setting_results(estimator, test)).values() if v is not None]
-            scores[setting].append(float(np.mean(ap)))
-    return {"map50": {s: seed_spread(v) for s, v in scores.items()},
-            "fit_seconds": float(np.mean(seconds))}
-
-
-def from_benchmark(folder: Path, row: str) -> dict:
-    """The figures of ``row`` in a benchmark folder, in :func:`measure`'s form."""
-    from cocotasks.baselines.tables import seed_spread
-
-    docs = {s: [json.loads((folder / "runs" / row / f"{s}_seed{seed}.json").read_text()) for seed in SEEDS]
-            for s in ("gt", "detections")}
-    return {"map50": {s: seed_spread([d["map50"] for d in v]) for s, v in docs.items()},
-            "fit_seconds": float(np.mean([d["fit_seconds"] for d in docs["gt"]]))}
-
-
-@contextlib.contextmanager
-def normal_class_init():
-    """Build networks whose class table starts N(0, 1), as a plain ``nn.Embedding``."""
-    from torch import nn
-
-    from cocotasks.categories import NUM_CLASS_SLOTS
-    from cocotasks.model import ggnn
-
-    kept = ggnn.class_encoder
-    ggnn.class_encoder = lambda hidden: nn.Embedding(NUM_CLASS_SLOTS, hidden)
-    try:
-        yield
-    finally:
-        ggnn.class_encoder = kept
-
-
-def with_normal_class_init(row: str, train, tests: dict, ground_truth: dict) -> dict:
-    with normal_class_init():
-        return measure(row, SCHEDULE, train, tests, ground_truth)
+        base = make_estimator(row, seed, EstimatorOptions(training={**schedule, **base_training}))
+        variant = GGNNEstimator(replace(base.model, **model), replace(base.training, **training), seed=seed)
+        for side, estimator in (("paper", base), ("variant", variant)):
+            started = time.perf_counter()
+            estimator.fit(train)
+            seconds[side].append(time.perf_counter() - started)
+            for setting, test in tests.items():
+                ap = [v for v in evaluate_results(ground_truth, setting_results(estimator, test)).values()
+                      if v is not None]
+                scores[side][setting].append(float(np.mean(ap)))
+    return {side: {"map50": {s: seed_spread(v) for s, v in scores[side].items()},
+                   "fit_seconds": float(np.mean(seconds[side]))} for side in scores}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--dataset", type=Path, required=True, help="folder with annotations/ and detections_test.json")
-    parser.add_argument("--features", type=Path, required=True)
+    parser.add_argument("--features", type=Path, default=None, help="feature file (rows on φ need it)")
     parser.add_argument("--out", type=Path, required=True, help="where protocol.json goes")
-    parser.add_argument("--variants", default="clip,one-image,box-swap,no-crowd,normal-class-init")
-    parser.add_argument("--reference", type=Path, help="benchmark folder with the toolkit's figures")
+    parser.add_argument("--variants", default=",".join(variants(20, 64)))
+    parser.add_argument("--epochs", type=int, default=20)
+    parser.add_argument("--images-per-step", type=int, default=8)
+    parser.add_argument("--cap", type=int, default=64, help="max_objects_per_image of cap-replacement")
     args = parser.parse_args()
     configure_threads(None)
     from cocotasks.io.feature_file import FeatureCache
@@ -110,38 +93,22 @@ def main() -> None:
 
     annotations, detections = args.dataset / "annotations", args.dataset / "detections_test.json"
     ground_truth = read_split(annotations, "test")
-    features = FeatureCache(args.features)  # read once for every split and variant
-
-    def splits(crowd: bool = True) -> tuple:
-        train = load_split(annotations, "train", features=features, crowd=crowd)
-        return train, {"gt": load_split(annotations, "test", features=features, crowd=crowd),
-                       "detections": load_split(annotations, "test", features=features, detections=detections)}
-
-    train, tests = splits()
-    toolkit = functools.cache(lambda row: from_benchmark(args.reference, row) if args.reference
-                              else measure(row, SCHEDULE, train, tests, ground_truth))
-    variants = {
-        "clip": ("proposed-fusion", lambda: measure("proposed-fusion", {**SCHEDULE, "clip": "per-image"}, train,
-                                                    tests, ground_truth)),
-        "one-image": ("proposed-fusion", lambda: measure("proposed-fusion", {**SCHEDULE, "images_per_step": 1},
-                                                         train, tests, ground_truth)),
-        "box-swap": ("no-visual-box", lambda: measure("no-visual-box", SCHEDULE, swap_box_normalisation(train),
-                                                      {s: swap_box_normalisation(t) for s, t in tests.items()},
-                                                      ground_truth)),
-        "no-crowd": ("proposed-fusion", lambda: measure("proposed-fusion", SCHEDULE, *splits(crowd=False),
-                                                        ground_truth)),
-        "normal-class-init": ("proposed-fusion", lambda: with_normal_class_init("proposed-fusion", train, tests,
-                                                                                ground_truth)),
-    }
+    features = FeatureCache(args.features) if args.features else None  # read once for every split
+    train = load_split(annotations, "train", features=features)
+    tests = {"gt": load_split(annotations, "test", features=features),
+             "detections": load_split(annotations, "test", features=features, detections=detections)}
+    schedule = {"epochs": args.epochs, "images_per_step": args.images_per_step}
+    table = variants(args.epochs, args.cap)
     report = {}
     for name in args.variants.split(","):
-        row, run = variants[name]
-        ours, theirs = toolkit(row), run()
-        report[name] = {"row": row, "toolkit": ours, "variant": theirs}
-        line = "  ".join(f"{s}: {ours['map50'][s][0]:.3f} ± {ours['map50'][s][1]:.3f} -> "
-                         f"{theirs['map50'][s][0]:.3f} ± {theirs['map50'][s][1]:.3f}" for s in ours["map50"])
-        print(f"{name} ({row}, seeds {SEEDS}): {line}; fit {ours['fit_seconds']:.1f} s -> "
-              f"{theirs['fit_seconds']:.1f} s ({theirs['fit_seconds'] / ours['fit_seconds']:.2f}x)", flush=True)
+        row, model, training = table[name]
+        result = compare(row, model, training, schedule, train, tests, ground_truth)
+        report[name] = {"row": row, "model": model, "training": training, **result}
+        paper, variant = result["paper"], result["variant"]
+        line = "  ".join(f"{s}: {paper['map50'][s][0]:.3f} ± {paper['map50'][s][1]:.3f} -> "
+                         f"{variant['map50'][s][0]:.3f} ± {variant['map50'][s][1]:.3f}" for s in tests)
+        print(f"{name} ({row}, seeds {SEEDS}): {line}; fit {paper['fit_seconds']:.1f} s -> "
+              f"{variant['fit_seconds']:.1f} s ({variant['fit_seconds'] / paper['fit_seconds']:.2f}x)", flush=True)
         write_json_atomic(args.out / "protocol.json", report, indent=True)
 
 

@@ -1,30 +1,25 @@
-"""The protocol benchmark reports its figures as the benchmark's tables do: mean ± sample std over seeds."""
+"""The protocol benchmark measures exactly the switches ``--protocol authors`` turns on."""
 
 import importlib.util
-import json
+from dataclasses import replace
 from pathlib import Path
 
-import pytest
-
-from cocotasks.baselines.tables import build_tables
-from tests.baselines.test_tables import run
+from cocotasks.model.presets import preset
 
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_protocol.py"
 
 
-def test_protocol_benchmark_reports_the_tables_mean_and_std(tmp_path: Path) -> None:
-    """benchmarks/bench_protocol.py reads a benchmark folder's figures with the tables' sample std."""
+def test_each_authors_variant_is_that_rows_authors_preset() -> None:
+    """benchmarks/bench_protocol.py: the paper row plus the variant's changes is the authors' row."""
     spec = importlib.util.spec_from_file_location("bench_protocol", BENCH)
     bench_protocol = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench_protocol)
-    runs = [{**run("classifier", setting, seed, {1: ap}), "fit_seconds": 1.0}
-            for setting, aps in (("gt", (0.5, 0.7, 0.9)), ("detections", (0.2, 0.3, 0.7)))
-            for seed, ap in enumerate(aps)]
-    for doc in runs:
-        (tmp_path / "runs/classifier").mkdir(parents=True, exist_ok=True)
-        (tmp_path / f"runs/classifier/{doc['setting']}_seed{doc['seed']}.json").write_text(json.dumps(doc))
-    figures = bench_protocol.from_benchmark(tmp_path, "classifier")["map50"]
-    summary = build_tables(runs, ["classifier"], [1]).summary.set_index("setting")
-    for setting in ("gt", "detections"):
-        assert figures[setting] == pytest.approx((summary.loc[setting, "mean"], summary.loc[setting, "std"]))
-    assert figures["gt"][1] == pytest.approx(0.2)  # sqrt((0.2² + 0 + 0.2²) / 2), not the population 0.163
+    table = bench_protocol.variants(20, 64)
+    for name in ("ranker-authors", "classifier-head", "box-swap"):
+        row, model, training = table[name]
+        paper_model, paper_training = preset(row, "paper")
+        authors_model, authors_training = preset(row, "authors")
+        assert replace(paper_model, **model) == authors_model
+        if training:
+            assert replace(paper_training.stretched(20), **training) == authors_training.stretched(20)
+    assert table["ranker-schedule"][2]["learning_rates"] == (1e-4,) * 18 + (1e-5, 1e-6)
