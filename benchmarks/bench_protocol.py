@@ -21,6 +21,7 @@ benchmark's tables) on ground-truth boxes and on detections, and the fit-time ra
 from __future__ import annotations
 
 import argparse
+import copy
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -50,24 +51,48 @@ def variants(epochs: int, cap: int) -> dict[str, tuple[str, dict, dict]]:
     }
 
 
-def compare(row: str, model: dict, training: dict, schedule: dict, train, tests: dict,
-            ground_truth: dict) -> dict:
-    """mAP@0.5 per setting over the seeds and the mean fit seconds, of the paper row and of the variant."""
+# model settings read only when scoring: a variant changing only these reuses the paper row's fit
+PREDICT_ONLY = {"rank_n"}
+
+
+class Fits:
+    """Fitted estimators and their fit seconds by (row, training-relevant changes, seed), each fitted once."""
+
+    def __init__(self, schedule: dict, train) -> None:
+        self.schedule, self.train, self.done = schedule, train, {}
+
+    def get(self, row: str, model: dict, training: dict, seed: int) -> tuple[object, float]:
+        """The row of ``--protocol paper`` with ``model`` / ``training`` changes, fitted on ``seed``."""
+        from cocotasks.baselines.rows import EstimatorOptions, make_estimator
+        from cocotasks.model import GGNNEstimator
+
+        fitted = {k: v for k, v in model.items() if k not in PREDICT_ONLY}
+        key = (row, tuple(sorted(fitted.items())), tuple(sorted(training.items())), seed)
+        if key not in self.done:
+            base = make_estimator(row, seed, EstimatorOptions(training=self.schedule))
+            estimator = GGNNEstimator(replace(base.model, **fitted), replace(base.training, **training), seed=seed)
+            started = time.perf_counter()
+            estimator.fit(self.train)
+            self.done[key] = (estimator, time.perf_counter() - started)
+        estimator, seconds = self.done[key]
+        scored = copy.copy(estimator)
+        scored.model = replace(estimator.model, **{k: v for k, v in model.items() if k in PREDICT_ONLY})
+        return scored, seconds
+
+
+def compare(row: str, model: dict, training: dict, fits: Fits, tests: dict, ground_truth: dict) -> dict:
+    """mAP@0.5 per setting over the seeds and the mean fit seconds, of the paper row and of the variant
+    (fitted alternately per seed; the paper row's fit is shared by the variants of the same row)."""
     from cocotasks.baselines.benchmark import evaluate_results, setting_results
-    from cocotasks.baselines.rows import EstimatorOptions, make_estimator
     from cocotasks.baselines.tables import seed_spread
-    from cocotasks.model import GGNNEstimator
 
     base_training = {k: v for k, v in training.items() if k == "max_objects_per_image"}
     scores = {side: {s: [] for s in tests} for side in ("paper", "variant")}
     seconds = {"paper": [], "variant": []}
     for seed in SEEDS:
-        base = make_estimator(row, seed, EstimatorOptions(training={**schedule, **base_training}))
-        variant = GGNNEstimator(replace(base.model, **model), replace(base.training, **training), seed=seed)
-        for side, estimator in (("paper", base), ("variant", variant)):
-            started = time.perf_counter()
-            estimator.fit(train)
-            seconds[side].append(time.perf_counter() - started)
+        for side, changes in (("paper", ({}, base_training)), ("variant", (model, training))):
+            estimator, fit_seconds = fits.get(row, *changes, seed)
+            seconds[side].append(fit_seconds)
             for setting, test in tests.items():
                 ap = [v for v in evaluate_results(ground_truth, setting_results(estimator, test)).values()
                       if v is not None]
@@ -99,10 +124,11 @@ def main() -> None:
              "detections": load_split(annotations, "test", features=features, detections=detections)}
     schedule = {"epochs": args.epochs, "images_per_step": args.images_per_step}
     table = variants(args.epochs, args.cap)
+    fits = Fits(schedule, train)
     report = {}
     for name in args.variants.split(","):
         row, model, training = table[name]
-        result = compare(row, model, training, schedule, train, tests, ground_truth)
+        result = compare(row, model, training, fits, tests, ground_truth)
         report[name] = {"row": row, "model": model, "training": training, **result}
         paper, variant = result["paper"], result["variant"]
         line = "  ".join(f"{s}: {paper['map50'][s][0]:.3f} ± {paper['map50'][s][1]:.3f} -> "

@@ -25,9 +25,10 @@ Node states for analyses: ``GGNNEstimator.node_states(split, task=None) -> (h0, 
 ``(n_objects, hidden)`` arrays (``GGNN.node_states`` on one batch); ``scene_context(estimator, split)``
 gives the §5 table.
 
-Training settings: the paper's three epochs suit COCO-Tasks (30k images, ~940 steps of 32 images
-per epoch). On a small set such as the demo world (~1.1k training images) three batched epochs
-are only ~100 steps: use ``images_per_step = 1`` (the authors' scheme) or more epochs.
+Training settings: ``preset(name, protocol)`` gives a row as the paper's text (``"paper"``, the
+default) or the authors' released code (``"authors"``) describes it (docs/protocols.md); both train on
+one image per step, as the paper (3 epochs over 30k images are ~90,000 steps). ``TrainConfig()`` alone
+batches 32 images per step; on a small set such as the demo world use more epochs.
 """
 
 from __future__ import annotations

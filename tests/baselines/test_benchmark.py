@@ -317,3 +317,33 @@ def test_paper_switches_reach_the_estimators(small_world: Path, tmp_path: Path, 
     assert (detector.backbone_weights, detector.min_size, detector.learning_rate, detector.iterations) == (
         "ResNet101_Weights.IMAGENET1K_V1", 800, 1e-4, 20_000)
     assert options.protocol == "paper"
+
+
+def test_protocol_reaches_every_switch(small_world: Path, tmp_path: Path, capsys: pytest.CaptureFixture,
+                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    import cocotasks.baselines.benchmark_cli as cli_module
+
+    seen = {}
+
+    def capture(inputs: BenchmarkInputs, out: str, rows: object, seeds: object, options: object,
+                progress: bool, save_models: object) -> None:
+        seen["options"] = options
+        raise SystemExit(0)
+
+    monkeypatch.setattr(cli_module, "run_benchmark", capture)
+    base = ["benchmark", "--annotations", str(small_world / "annotations"), "--features", "f.h5",
+            "--out", str(tmp_path)]
+    switches = {"paper": [], "authors": []}
+    for protocol in switches:
+        assert run_cli([*base, "--protocol", protocol], capsys)[0] == 0
+        options = seen["options"]
+        ranker, classifier = make_estimator("ranker", 0, options), make_estimator("classifier", 0, options)
+        box, fusion = make_estimator("no-visual-box", 0, options), make_estimator("proposed-fusion", 0, options)
+        switches[protocol] = [ranker.model.rank_n, ranker.training.learning_rates, classifier.model.two_logit,
+                              box.model.box_normalisation, fusion.training.clip, fusion.training.cap_replacement,
+                              fusion.training.images_per_step]
+    assert switches["paper"] == ["image", (1e-4, 1e-4, 1e-4), False, "image", "step", False, 1]
+    assert switches["authors"] == ["global", (1e-4, 1e-5, 1e-6), True, "swapped", "per-image", True, 1]
+    assert run_cli(base, capsys)[0] == 0 and seen["options"].protocol == "paper"  # the default
+    # the pick best class and detector rows are the same under both protocols
+    assert make_estimator("pick-best-class", 0, seen["options"]).get_params() == {"min_score": 0.1}
