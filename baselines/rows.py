@@ -87,8 +87,8 @@ class Row:
         return tuple(self.reads)
 
 
-def _row(name: str, gt: float | None, detections: float, **kwargs: object) -> Row:
-    paper = {DETECTIONS: detections} if gt is None else {GT: gt, DETECTIONS: detections}
+def _row(name: str, gt: float | None, detections: float | None, **kwargs: object) -> Row:
+    paper = {k: v for k, v in ((GT, gt), (DETECTIONS, detections)) if v is not None}
     label = kwargs.pop("label", None) or TABLE_ROWS[name]
     make = kwargs.pop("make", None) or functools.partial(_learned, name)
     return Row(name, label, paper, make, **kwargs)
@@ -108,10 +108,13 @@ ROWS: dict[str, Row] = {row.name: row for row in (
     _row("proposed-fusion", 0.742, 0.326),
     _row("no-visual", 0.589, 0.237),
     _row("no-visual-box", 0.412, 0.152),
+    _row("scene-transformer", None, None),
+    _row("scene-transformer-fusion", None, None),
 )}
-TABLE2_ROWS = ("detector", "pick-best-class", "ranker", "classifier", "proposed-fusion")
+TABLE2_ROWS = ("detector", "pick-best-class", "ranker", "classifier", "proposed-fusion", "scene-transformer-fusion")
 TABLE3_ROWS = ("classifier", "joint-classifier", "joint-classifier-class", "joint-ggnn-class",
-               "weighted-aggregation", "proposed", "proposed-fusion", "no-visual", "no-visual-box")
+               "weighted-aggregation", "proposed", "proposed-fusion", "no-visual", "no-visual-box",
+               "scene-transformer", "scene-transformer-fusion")
 DEFAULT_ROWS = tuple(ROWS)
 
 

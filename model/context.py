@@ -66,7 +66,7 @@ def scene_context(estimator: GGNNEstimator, data: SplitData, k: int = NEIGHBOURS
 
     A task whose images hold ``k`` or fewer objects, or one image only, gets NaN (nothing to retrieve).
     """
-    if estimator.model.steps == 0:
+    if not estimator.model.propagates:
         raise CocoTasksError("the model has no propagation steps (steps = 0): h⁰ and hᵀ are the same")
     scenes = scene_classes(data)
     states: dict[int, tuple[np.ndarray, np.ndarray]] = {}

@@ -26,7 +26,8 @@ from torch import nn
 from cocotasks.errors import CocoTasksError
 from cocotasks.estimator import CandidateScorer
 from cocotasks.model.data import Batch, iter_batches
-from cocotasks.model.ggnn import GGNN, GGNNConfig
+from cocotasks.model.ggnn import GGNNConfig
+from cocotasks.model.networks import network
 from cocotasks.model.ranker_pairs import Pairs, iter_pair_batches, pair_steps, preference_pairs, twice
 from cocotasks.model.train import TrainConfig, make_optimizer, train_epoch
 from cocotasks.split import PREFILTER_MIN_SCORE, SplitData
@@ -39,13 +40,13 @@ PREDICT_IMAGES_PER_BATCH = 256
 
 
 def graph_inputs(module: nn.Module, batch: Batch) -> tuple:
-    """The arguments of a :class:`GGNN` for a batch of cached features (or boxes, or nothing, per its config)."""
+    """The network's arguments for a batch of cached features (or boxes, or nothing, per its config)."""
     visual = {"phi": batch.phi, "box": batch.boxes, "none": None}[module.config.visual_input]
-    return visual, batch.classes, batch.scores, batch.segments, batch.n_images
+    return visual, batch.classes, batch.scores, batch.segments, batch.n_images, batch.boxes
 
 
 def forward_features(module: nn.Module, batch: Batch) -> tuple[torch.Tensor, torch.Tensor | None]:
-    """Run a :class:`GGNN` on a batch of cached features (or boxes, or nothing, per its config)."""
+    """Run the network on a batch of cached features (or boxes, or nothing, per its config)."""
     return module(*graph_inputs(module, batch))
 
 
@@ -99,7 +100,7 @@ class GGNNEstimator(CandidateScorer):
 
     def _new_module(self, n_outputs: int) -> nn.Module:
         if self.finetune is None:
-            return GGNN(self.model, n_outputs, self.feature_dim_)
+            return network(self.model, n_outputs, self.feature_dim_)
         from cocotasks.model.finetune import EndToEnd
 
         return EndToEnd(self.finetune, self.model, n_outputs)

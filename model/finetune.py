@@ -20,7 +20,8 @@ from cocotasks.errors import CocoTasksError
 from cocotasks.model.backbones import freeze_batchnorm, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.model.data import Batch, make_batch
-from cocotasks.model.ggnn import GGNN, GGNNConfig
+from cocotasks.model.ggnn import GGNNConfig
+from cocotasks.model.networks import network
 from cocotasks.model.ranker_pairs import PairMinibatches, Pairs, make_pair_batch
 from cocotasks.model.run_section import RunSection
 from cocotasks.split import SplitData
@@ -55,7 +56,7 @@ class EndToEnd(nn.Module):
         backbone = load_backbone(finetune.weights, finetune.pretrained)
         self.backbone = backbone.module
         self.mean, self.std = backbone.mean, backbone.std
-        self.ggnn = GGNN(model, n_outputs, backbone.dim)
+        self.ggnn = network(model, n_outputs, backbone.dim)
         freeze_batchnorm(self.backbone)
 
     def train(self, mode: bool = True) -> EndToEnd:
@@ -67,7 +68,7 @@ class EndToEnd(nn.Module):
 def forward_crops(module: EndToEnd, batch: Batch) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Backbone features of the batch's crops, then the GGNN."""
     phi = module.backbone(normalise(batch.crops, module.mean, module.std))
-    return module.ggnn(phi, batch.classes, batch.scores, batch.segments, batch.n_images)
+    return module.ggnn(phi, batch.classes, batch.scores, batch.segments, batch.n_images, batch.boxes)
 
 
 class CropBatches(Dataset):

@@ -12,6 +12,9 @@ Every row of the paper's Tables 2 and 3 is a :class:`GGNNConfig` (see ``cocotask
 * ``aux_loss`` — auxiliary head on the visual input alone, loss (10·main + 1·aux) / 11.
 * ``fusion`` — at test, average the main and auxiliary probabilities.
 * ``loss`` — ``"bce"`` or ``"pairwise"`` (the ranker: σ(r_i − r_j) against 1 / 0.5 targets).
+* ``context`` — ``"ggnn"`` (the paper's propagation) or ``"transformer"`` (``layers`` of ``heads``-head
+  self-attention within each image: :mod:`cocotasks.model.scene_transformer`).
+* ``box_input`` — add a learned code of the normalised box to the node init h⁰ (ours, not the paper's).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from cocotasks.model.run_section import RunSection
 VISUAL_INPUTS = ("phi", "box", "none")
 BOX_CODE = 16  # the authors' box input: Linear(4 -> 16, with bias), then the bias-free W_φ (16 -> hidden)
 LOSSES = ("bce", "pairwise")
+CONTEXTS = ("ggnn", "transformer")
 
 
 @dataclass(frozen=True)
@@ -48,6 +52,10 @@ class GGNNConfig(RunSection):
     loss: str = "bce"
     hidden: int = 128
     dropout: float = 0.25
+    context: str = "ggnn"
+    layers: int = 2
+    heads: int = 4
+    box_input: bool = False
 
     def __post_init__(self) -> None:
         if self.visual_input not in VISUAL_INPUTS:
@@ -62,6 +70,19 @@ class GGNNConfig(RunSection):
             raise CocoTasksError("model.fusion: fusion averages with the auxiliary head; set aux_loss = true")
         if self.steps < 0 or self.hidden < 1 or not 0.0 <= self.dropout < 1.0:
             raise CocoTasksError("model: steps >= 0, hidden >= 1 and 0 <= dropout < 1 are required")
+        if self.context not in CONTEXTS:
+            raise CocoTasksError(f"model.context: expected one of {CONTEXTS}, got {self.context!r}")
+        if self.context == "transformer" and (self.layers < 1 or self.heads < 1 or self.hidden % self.heads):
+            raise CocoTasksError("model: the transformer needs layers >= 1 and heads >= 1 dividing hidden")
+        if self.box_input and self.visual_input == "box":
+            raise CocoTasksError("model.box_input: the box is the visual input already (visual_input = 'box')")
+        if self.box_input and self.steps == 0 and self.context == "ggnn":
+            raise CocoTasksError("model.box_input: adds to the node init h0, which a model without steps lacks")
+
+    @property
+    def propagates(self) -> bool:
+        """Whether the model mixes an image's objects (so that h⁰ and hᵀ differ)."""
+        return self.context == "transformer" or self.steps > 0
 
 
 def segment_sum(values: torch.Tensor, segments: torch.Tensor, n_segments: int) -> torch.Tensor:
@@ -75,6 +96,16 @@ def visual_encoder(visual_input: str, input_dim: int, hidden: int) -> nn.Module:
     if visual_input == "box":
         return nn.Sequential(nn.Linear(input_dim, BOX_CODE), nn.Linear(BOX_CODE, hidden, bias=False))
     return nn.Linear(input_dim, hidden, bias=False)
+
+
+def initial_states(net: nn.Module, visual: torch.Tensor | None, classes: torch.Tensor,
+                   boxes: torch.Tensor | None) -> torch.Tensor:
+    """h⁰ = ReLU(W_φ φ) ⊙ ReLU(W_c ĉ) (either factor alone when the other is off), plus the box code."""
+    h0 = torch.relu(net.visual(visual)) if net.visual is not None else None
+    if net.classes is not None:
+        c = torch.relu(net.classes(classes))
+        h0 = c if h0 is None else h0 * c
+    return h0 if net.box is None else h0 + net.box(boxes)
 
 
 def class_encoder(hidden: int) -> nn.Embedding:
@@ -99,6 +130,7 @@ class GGNN(nn.Module):
         self.direct = config.steps == 0 and not config.class_input
         self.visual = None if self.direct or not input_dim else visual_encoder(config.visual_input, input_dim, hidden)
         self.classes = class_encoder(hidden) if config.class_input else None
+        self.box = nn.Linear(4, hidden) if config.box_input else None
         if config.steps > 0:
             self.message = nn.Linear(hidden, hidden)
             self.gru = nn.GRUCell(hidden, hidden)
@@ -110,22 +142,24 @@ class GGNN(nn.Module):
         self.aux = nn.Sequential(BitDropout(config.dropout), nn.Linear(input_dim, n_outputs)) \
             if config.aux_loss else None
 
-    def forward(self, visual: torch.Tensor | None, classes: torch.Tensor, scores: torch.Tensor,
-                segments: torch.Tensor, n_images: int) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def forward(self, visual: torch.Tensor | None, classes: torch.Tensor, scores: torch.Tensor, segments: torch.Tensor,
+                n_images: int, boxes: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Logits ``(n_objects, n_outputs)`` of the main head and of the auxiliary head (or None).
 
         ``visual`` is φ or the normalised boxes (None without visual input), ``classes`` the class
-        slots (id − 1), ``scores`` the detection scores d, ``segments`` the image of each object.
+        slots (id − 1), ``scores`` the detection scores d, ``segments`` the image of each object
+        (non-decreasing), ``boxes`` the normalised boxes (read with ``box_input``).
         """
         aux = self.aux(visual) if self.aux is not None else None
         if self.direct:
             return self.head(self.drop(visual)), aux
-        h0, h = self.node_states(visual, classes, scores, segments, n_images)
+        h0, h = self.node_states(visual, classes, scores, segments, n_images, boxes)
         logits = self.head(self.drop(h0)) if self.config.steps == 0 else self.head(torch.cat([h0, h], dim=1))
         return logits, aux
 
     def node_states(self, visual: torch.Tensor | None, classes: torch.Tensor, scores: torch.Tensor,
-                    segments: torch.Tensor, n_images: int) -> tuple[torch.Tensor, torch.Tensor]:
+                    segments: torch.Tensor, n_images: int, boxes: torch.Tensor | None = None,
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
         """The hidden node representations h⁰ (before propagation) and hᵀ (after T steps), ``(n_objects, hidden)``.
 
         Arguments as for :meth:`forward`; with ``steps = 0`` hᵀ is h⁰. The main head reads [h⁰; hᵀ];
@@ -133,10 +167,7 @@ class GGNN(nn.Module):
         """
         if self.direct:
             raise CocoTasksError("this model (no steps, no class input) has no hidden node states")
-        h0 = torch.relu(self.visual(visual)) if self.visual is not None else None
-        if self.classes is not None:
-            c = torch.relu(self.classes(classes))
-            h0 = c if h0 is None else h0 * c
+        h0 = initial_states(self, visual, classes, boxes)
         d = scores.unsqueeze(1) if self.config.weighted_aggregation else None
         h = h0
         for _ in range(self.config.steps):

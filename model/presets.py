@@ -10,6 +10,7 @@ from cocotasks.model.train import TrainConfig
 
 _CLASSIFIER = GGNNConfig(joint=False, class_input=False, steps=0, weighted_aggregation=False, aux_loss=False)
 _PROPOSED = GGNNConfig()
+_SCENE_TRANSFORMER = replace(_PROPOSED, context="transformer", box_input=True)
 
 PRESETS: dict[str, GGNNConfig] = {
     "ranker": replace(_CLASSIFIER, loss="pairwise"),
@@ -22,6 +23,8 @@ PRESETS: dict[str, GGNNConfig] = {
     "proposed-fusion": replace(_PROPOSED, fusion=True),
     "no-visual": replace(_PROPOSED, visual_input="none", aux_loss=False),
     "no-visual-box": replace(_PROPOSED, visual_input="box", aux_loss=False),
+    "scene-transformer": _SCENE_TRANSFORMER,
+    "scene-transformer-fusion": replace(_SCENE_TRANSFORMER, fusion=True),
 }
 
 TABLE_ROWS: dict[str, str] = {
@@ -35,6 +38,8 @@ TABLE_ROWS: dict[str, str] = {
     "proposed-fusion": "(f) proposed + fusion",
     "no-visual": "(g) no visual input",
     "no-visual-box": "(h) no visual input + box",
+    "scene-transformer": "scene transformer (ours, +aux)",
+    "scene-transformer-fusion": "scene transformer + fusion (ours)",
 }
 
 # The ranker follows Deep Relative Attributes as the authors train it: one network per task, Adam at 1e-4

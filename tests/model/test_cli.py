@@ -140,7 +140,7 @@ def test_changed_settings_in_a_run_directory_are_refused(demo: Path, capsys: pyt
 
 
 @pytest.mark.parametrize("edit, message", [
-    (("steps = 3", "steps = 3\nlayers = 2"), "unknown setting"),
+    (("steps = 3", "steps = 3\ndepth = 2"), "unknown setting"),
     (('optimizer = "sgd"', 'optimizer = "lbfgs"'), "training.optimizer"),
     (('features = "features.h5"', 'features = "nowhere.h5"'), "feature file not found"),
 ])

@@ -117,7 +117,7 @@ def test_inconsistent_switches_are_refused(kwargs: dict, message: str) -> None:
     with pytest.raises(CocoTasksError, match=message):
         GGNNConfig(**kwargs)
     with pytest.raises(CocoTasksError, match="unknown"):
-        GGNNConfig.from_dict({"steps": 2, "layers": 3})
+        GGNNConfig.from_dict({"steps": 2, "depth": 3})
 
 
 def test_class_input_starts_like_a_bias_free_linear_layer() -> None:

@@ -1,0 +1,130 @@
+"""The scene transformer: attention within each image only, batching exact, the score bias, its switches."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from cocotasks.errors import CocoTasksError
+from cocotasks.model import GGNNEstimator, preset
+from cocotasks.model.context import scene_context
+from cocotasks.model.ggnn import GGNNConfig
+from cocotasks.model.networks import network
+from cocotasks.model.scene_transformer import SceneTransformer, padded
+from cocotasks.split import load_split
+
+TRANSFORMER = GGNNConfig(context="transformer", box_input=True, aux_loss=False)
+
+
+def _inputs(sizes: list[int], dim: int = 6, seed: int = 0) -> tuple:
+    g = torch.Generator().manual_seed(seed)
+    n = sum(sizes)
+    phi = torch.randn(n, dim, generator=g)
+    classes = torch.randint(0, 90, (n,), generator=g)
+    scores = torch.rand(n, generator=g) * 0.9 + 0.1
+    segments = torch.repeat_interleave(torch.arange(len(sizes)), torch.tensor(sizes))
+    boxes = torch.rand(n, 4, generator=g)
+    return phi, classes, scores, segments, len(sizes), boxes
+
+
+def _net(config: GGNNConfig = TRANSFORMER) -> SceneTransformer:
+    torch.manual_seed(0)
+    return network(config, n_outputs=3, feature_dim=6).eval()
+
+
+def test_padding_puts_each_image_in_its_row() -> None:
+    values = torch.tensor([[1.0], [2.0], [3.0], [4.0]])
+    out, slot = padded(values, torch.tensor([0, 0, 0, 1]), 2)
+    assert out[..., 0].tolist() == [[1.0, 2.0, 3.0], [4.0, 0.0, 0.0]] and slot.tolist() == [0, 1, 2, 0]
+
+
+def test_a_batch_of_images_gives_what_each_image_gives_alone() -> None:
+    net = _net()
+    phi, classes, scores, segments, n, boxes = _inputs([3, 1, 5, 2])
+    with torch.no_grad():
+        together = net(phi, classes, scores, segments, n, boxes)[0]
+        alone = [net(phi[m], classes[m], scores[m], torch.zeros(int(m.sum()), dtype=torch.long), 1, boxes[m])[0]
+                 for m in (segments == s for s in range(n))]
+    assert torch.allclose(together, torch.cat(alone), atol=1e-5)
+
+
+def test_an_object_of_another_image_changes_nothing() -> None:
+    net = _net()
+    phi, classes, scores, segments, n, boxes = _inputs([3, 4])
+    changed = phi.clone()
+    changed[5] += 10.0
+    with torch.no_grad():
+        before, after = net(phi, classes, scores, segments, n, boxes)[0], net(changed, classes, scores, segments, n,
+                                                                              boxes)[0]
+    assert torch.equal(before[:3], after[:3]) and not torch.allclose(before[3:], after[3:])
+
+
+def test_the_score_bias_is_log_d_on_each_key() -> None:
+    """Two objects of one image: attention weights softmax(q·k/√d + log d_j) = d_j e^(q·k/√d) / Σ."""
+    torch.manual_seed(0)
+    net = _net(replace(TRANSFORMER, layers=1, heads=1, box_input=False))
+    layer = net.layers[0]
+    phi, classes, _, segments, n, boxes = _inputs([2])
+    scores = torch.tensor([1.0, 0.25])
+    with torch.no_grad():
+        h0 = torch.relu(net.visual(phi)) * torch.relu(net.classes(classes))
+        q, k, v = layer.qkv(layer.norm1(h0)).chunk(3, dim=1)
+        logits = q @ k.T / math.sqrt(q.shape[1])
+        weights = torch.exp(logits) * scores
+        weights = weights / weights.sum(1, keepdim=True)
+        x = h0 + layer.out(weights @ v)
+        expected = net.norm(x + layer.ff(layer.norm2(x)))
+        assert torch.allclose(net.node_states(phi, classes, scores, segments, n, boxes)[1], expected, atol=1e-5)
+        # without the bias both keys count as equals
+        plain = _net(replace(TRANSFORMER, layers=1, heads=1, box_input=False, weighted_aggregation=False))
+        plain.load_state_dict(net.state_dict())
+        assert not torch.allclose(plain.node_states(phi, classes, scores, segments, n, boxes)[1], expected, atol=1e-3)
+
+
+def test_the_box_enters_the_tokens_only_with_box_input() -> None:
+    phi, classes, scores, segments, n, boxes = _inputs([3])
+    for box_input in (True, False):
+        net = _net(replace(TRANSFORMER, box_input=box_input))
+        with torch.no_grad():
+            a = net(phi, classes, scores, segments, n, boxes)[0]
+            b = net(phi, classes, scores, segments, n, boxes + 0.5)[0]
+        assert torch.allclose(a, b) is (not box_input)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"context": "lstm"}, "model.context"),
+    ({"context": "transformer", "heads": 5}, "heads"),
+    ({"context": "transformer", "layers": 0}, "layers"),
+    ({"box_input": True, "visual_input": "box", "aux_loss": False}, "box_input"),
+])
+def test_inconsistent_transformer_settings_are_refused(kwargs: dict, message: str) -> None:
+    with pytest.raises(CocoTasksError, match=message):
+        GGNNConfig(**kwargs)
+
+
+def test_the_presets_name_the_transformer_with_the_proposed_heads() -> None:
+    model, _ = preset("scene-transformer")
+    fused, _ = preset("scene-transformer-fusion")
+    assert model.context == fused.context == "transformer" and model.box_input and model.aux_loss
+    assert not model.fusion and fused.fusion and model.propagates
+
+
+@pytest.mark.slow
+def test_it_learns_the_scene_and_the_context_analysis_reads_it(tmp_path: Path) -> None:
+    from cocotasks.demo.world import generate_world
+
+    world = generate_world(tmp_path / "world", images=600, seed=0, progress=False)
+    annotations = world / "annotations"
+    model = GGNNConfig(context="transformer", visual_input="box", aux_loss=False)
+    training = replace(preset("scene-transformer")[1], epochs=6, learning_rates=(0.05,) * 6, images_per_step=8)
+    estimator = GGNNEstimator(model, training, seed=0).fit(load_split(annotations, "train"))
+    test = load_split(annotations, "test")
+    h0, hT = estimator.node_states(test)
+    assert h0.shape == hT.shape == (test.n_objects, 128) and not np.allclose(h0, hT)
+    table = scene_context(estimator, test)
+    assert (table["accuracy_hT"] > table["accuracy_h0"]).mean() >= 0.8
