@@ -2,6 +2,7 @@
 
     python benchmarks/bench_model.py speed      # epoch on 30,000 synthetic images: batched (median of 3) vs 1/step
     python benchmarks/bench_model.py speed --against main   # the same, this tree and main's in turn, ABBA
+    python benchmarks/bench_model.py context    # epoch of the scene transformer against the GGNN's, same split (ABBA)
     python benchmarks/bench_model.py features   # crops/s of `cocotasks features` vs the bare backbone
     python benchmarks/bench_model.py quality    # demo world, 3 seeds: GGNN vs classifier, weighted aggregation
 
@@ -31,6 +32,7 @@ from cocotasks.openmp_wait import runnable_others
 TASKS = tuple(range(1, 15))
 EPOCH_TARGET_S = 12  # issue 16: batched epoch, and its speed-up over one image per step
 SPEED_UP_TARGET = 20
+CONTEXT_RATIO_TARGET = 1.5  # issue 27: a scene-transformer epoch costs at most 1.5x the GGNN's
 
 
 def synthetic_split(n_images: int, objects_per_image: float, dim: int, seed: int = 0):
@@ -94,6 +96,28 @@ def bench_speed(args: argparse.Namespace) -> None:
           f"batched step, {gemm_one:.2f} ms of a {step_one:.2f} ms one-image step; a batched step runs the "
           f"same operations, so if its rest cost no more than one image's ({rest_one:.1f} ms) the speed-up "
           f"would be {bound:.1f}x at most")
+
+
+def bench_context(args: argparse.Namespace) -> None:
+    """One training epoch of the scene transformer against the proposed GGNN's, alternately (ABBA), same features."""
+    from cocotasks.model.estimator import GGNNEstimator
+    from cocotasks.model.presets import preset
+
+    data = synthetic_split(args.images, 7.0, args.dim)
+    one_epoch = {name: replace(preset(name)[1], epochs=1, learning_rates=(1e-2,), images_per_step=args.images_per_step)
+                 for name in ("proposed", "scene-transformer")}
+    print(f"train split: {data.n_images} images, {data.n_objects} objects, {args.dim}-d features, "
+          f"{args.images_per_step} images per step; load average {os.getloadavg()[0]:.1f}")
+    walls: dict[str, list[float]] = {name: [] for name in one_epoch}
+    for round_ in range(args.repeats):
+        for name in list(one_epoch) if round_ % 2 == 0 else list(one_epoch)[::-1]:
+            start = time.perf_counter()
+            GGNNEstimator(model=preset(name)[0], training=one_epoch[name], seed=0).fit(data)
+            walls[name].append(time.perf_counter() - start)
+    for name, values in walls.items():
+        print(f"{name}: {np.median(values):.1f} s per epoch (each {', '.join(f'{w:.1f}' for w in values)} s)")
+    ratio = np.median(walls["scene-transformer"]) / np.median(walls["proposed"])
+    print(f"scene transformer / GGNN: {ratio:.2f}x per epoch (target <= {CONTEXT_RATIO_TARGET}x)")
 
 
 def matmul_ms_per_step(data, training, images: int) -> float:
@@ -265,7 +289,7 @@ def bench_quality(args: argparse.Namespace) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("what", choices=["speed", "features", "quality"])
+    parser.add_argument("what", choices=["speed", "context", "features", "quality"])
     parser.add_argument("--images", type=int, default=30_000, help="speed: training images")
     parser.add_argument("--dim", type=int, default=2048, help="speed: feature dimension (ResNet-101: 2048)")
     parser.add_argument("--images-per-step", type=int, default=32)
@@ -289,7 +313,8 @@ def main() -> None:
     if args.what == "speed" and args.against:
         bench_speed_against(args)
         return
-    {"speed": bench_speed, "features": bench_features, "quality": bench_quality}[args.what](args)
+    {"speed": bench_speed, "context": bench_context, "features": bench_features,
+     "quality": bench_quality}[args.what](args)
 
 
 if __name__ == "__main__":
