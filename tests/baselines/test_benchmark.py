@@ -168,8 +168,9 @@ def test_load_data_reads_every_input_file_once(small_world: Path, json_reads: Co
 
 def test_help_lists_rows_with_paper_labels(capsys: pytest.CaptureFixture) -> None:
     code, stdout, _ = run_cli(["benchmark", "--help"], capsys)
-    assert code == 0 and "pick-best-class         pick best class" in stdout
-    assert "joint-ggnn-class        (c) joint GGNN + class" in stdout
+    assert code == 0 and "pick-best-class           pick best class" in stdout
+    assert "joint-ggnn-class          (c) joint GGNN + class" in stdout
+    assert "scene-transformer-fusion  scene transformer + fusion (ours)" in stdout
 
 
 def test_detector_row_trains_once_and_fills_the_detections_column(small_world: Path, tmp_path: Path,

@@ -15,10 +15,12 @@ from cocotasks.model.estimator import GGNNEstimator
 def test_every_row_of_the_paper_with_its_figures() -> None:
     assert list(ROWS) == ["detector", "pick-best-class", "ranker", "classifier", "joint-classifier",
                           "joint-classifier-class", "joint-ggnn-class", "weighted-aggregation", "proposed",
-                          "proposed-fusion", "no-visual", "no-visual-box"]
+                          "proposed-fusion", "no-visual", "no-visual-box", "scene-transformer",
+                          "scene-transformer-fusion"]
     assert ROWS["detector"].paper == {"detections": 0.206}
     assert ROWS["proposed-fusion"].paper == {"gt": 0.742, "detections": 0.326}
     assert ROWS["weighted-aggregation"].settings == ("detections",)
+    assert ROWS["scene-transformer"].paper == {} and ROWS["scene-transformer"].settings == ("gt", "detections")
     assert set(TABLE2_ROWS) | set(TABLE3_ROWS) == set(ROWS)
 
 
