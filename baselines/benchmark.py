@@ -46,15 +46,12 @@ from cocotasks.baselines.rows import (
 )
 from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tables
 from cocotasks.errors import CocoTasksError, input_error
-from cocotasks.estimator import TaskEstimator
 from cocotasks.evaluate import evaluate_task
-from cocotasks.io.detections import load_detections
 from cocotasks.io.feature_file import FeatureCache
-from cocotasks.io.objects import read_split
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.model import GGNNEstimator, load_checkpoint, save_checkpoint
-from cocotasks.split import SplitData, load_split
-from cocotasks.task_results import detection_masks, object_masks, with_masks, write_results
+from cocotasks.split import DetectionFile, SplitData, load_split
+from cocotasks.task_results import write_results
 
 RUN_FORMAT = "cocotasks-benchmark-run/1"
 REDUCED_ROWS = ("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion")
@@ -81,7 +78,6 @@ class LoadedData:
     test: dict[str, SplitData]
     ground_truth: dict[int, dict]
     notes: list[str] = field(default_factory=list)
-    masks: dict[str, list] = field(default_factory=dict)  # per test split, each candidate's mask (or None)
     feature_tag: dict | None = None  # the feature file's tag, as a checkpoint records it
 
 
@@ -131,8 +127,8 @@ def saved_model(out: str | Path, row: str, seed: int, fingerprint: str) -> Path 
 
 def check_detection_images(path: str | Path, dets: pd.DataFrame, test_ids: set[int],
                            train_ids: set[int]) -> str | None:
-    """Detections (``dets``, the file at ``path`` as :func:`load_detections` reads it) must be of the test
-    split: none on a train image, at least one on a test image.
+    """Detections (``dets``, the checked frame of the file at ``path``) must be of the test split: none on
+    a train image, at least one on a test image.
 
     Detections of images outside both splits (a detector run over a whole image set) are ignored; the
     returned note says how many.
@@ -178,34 +174,26 @@ def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) 
     if inputs.features is None and not finetune:
         raise CocoTasksError("the learned rows read cached features: give --features FILE (or use --finetune)")
     tasks = list(inputs.tasks) if inputs.tasks else None
-    ground_truth = read_split(inputs.annotations, "test", tasks)
-    tasks = sorted(ground_truth)
+    images = inputs.images if needs_images or finetune else None
+    cache = FeatureCache(inputs.features) if inputs.features is not None else None
+    test = {GT: load_split(inputs.annotations, "test", features=cache, tasks=tasks, images_dir=images)}
+    tasks = list(test[GT].tasks)
     train_files = find_task_files(inputs.annotations, "train")
     missing = [t for t in tasks if (t, "train") not in train_files]
     if missing:
         raise input_error(inputs.annotations, None, f"no train annotations for tasks {missing}")
-    train_data = read_split(inputs.annotations, "train", tasks, train_files)
-    notes, entries, frame = [], None, None
+    train = load_split(inputs.annotations, "train", features=cache, tasks=tasks, images_dir=images)
+    notes = []
     if inputs.detections is not None:
-        entries, frame = load_detections(inputs.detections)
-        note = check_detection_images(inputs.detections, frame,
-                                      _split_image_ids(inputs.annotations, "test", ground_truth),
-                                      _split_image_ids(inputs.annotations, "train", train_data))
+        detections = DetectionFile.read(inputs.detections)
+        note = check_detection_images(inputs.detections, detections.frame,
+                                      _split_image_ids(inputs.annotations, "test", test[GT].task_files),
+                                      _split_image_ids(inputs.annotations, "train", train.task_files))
         notes += [note] if note else []
-    images = inputs.images if needs_images or finetune else None
-    cache = FeatureCache(inputs.features) if inputs.features is not None else None
-    train = load_split(inputs.annotations, "train", features=cache, tasks=tasks, images_dir=images,
-                       task_data=train_data)
-    test = {GT: load_split(inputs.annotations, "test", features=cache, tasks=tasks, images_dir=images,
-                           task_data=ground_truth)}
-    if inputs.detections is not None and any(DETECTIONS in ROWS[r].reads.values() for r in rows):
-        test[DETECTIONS] = load_split(inputs.annotations, "test", features=cache, tasks=tasks,
-                                      detections=inputs.detections, images_dir=inputs.images if finetune else None,
-                                      task_data=ground_truth, detection_frame=frame)
-    masks = {GT: object_masks(test[GT], ground_truth)}
-    if DETECTIONS in test:
-        masks[DETECTIONS] = detection_masks(test[DETECTIONS], entries)
-    return LoadedData(train, test, ground_truth, notes, masks, asdict(cache.tag) if cache is not None else None)
+        if any(DETECTIONS in ROWS[r].reads.values() for r in rows):
+            test[DETECTIONS] = test[GT].with_detections(detections, features=cache,
+                                                        images_dir=inputs.images if finetune else None)
+    return LoadedData(train, test, test[GT].task_files, notes, asdict(cache.tag) if cache is not None else None)
 
 
 def _file_stats(inputs: BenchmarkInputs, tasks: list[int]) -> list[list]:
@@ -245,19 +233,6 @@ def finished_run(path: Path, fingerprint: str) -> dict | None:
     return doc
 
 
-def setting_results(estimator: TaskEstimator, data: SplitData, masks: list | None = None) -> dict[int, list[dict]]:
-    """Per-task COCO results of a fitted row on one test setting (with each candidate's mask, when
-    ``masks`` are given), without those scoring 0.
-
-    (Pick best class scores the other classes' candidates 0, pick best class and the ranker the
-    detections scoring under 0.1; they are left out.)
-    """
-    results = estimator.predict_results(data)
-    if masks is not None:
-        results = with_masks(results, data, masks)
-    return {t: [r for r in rows if r["score"] > 0] for t, rows in results.items()}
-
-
 def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict]],
                      iou_type: str = "bbox") -> dict[int, float | None]:
     """AP@0.5 per task, of boxes or (``"segm"``) masks (None for a task without preferred test objects)."""
@@ -293,9 +268,7 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
         _save_model(estimator, out, row.name, seed, fingerprint, data.feature_tag)
     for setting, path in pending:
         started = time.perf_counter()
-        # masks go with results that score the setting's own candidates (not the detector's own boxes)
-        masks = data.masks.get(setting) if row.reads[setting] == setting else None
-        results = setting_results(estimator, _test_data(data, row, setting), masks)
+        results = estimator.predict_results(_test_data(data, row, setting))
         write_results(results, predictions_dir(out, row.name, setting, seed), "test")
         ap = evaluate_results(data.ground_truth, results)
         masked = all("segmentation" in r for rows in results.values() for r in rows) and any(results.values())

@@ -47,7 +47,7 @@ def swap_box_normalisation(data):
 
 def measure(row: str, training: dict, train, tests: dict, ground_truth: dict) -> dict:
     """mAP@0.5 per setting over the seeds, and the mean fit seconds."""
-    from cocotasks.baselines.benchmark import evaluate_results, setting_results
+    from cocotasks.baselines.benchmark import evaluate_results
     from cocotasks.baselines.rows import EstimatorOptions, make_estimator
     from cocotasks.baselines.tables import seed_spread
 
@@ -58,7 +58,7 @@ def measure(row: str, training: dict, train, tests: dict, ground_truth: dict) ->
         estimator = make_estimator(row, seed, EstimatorOptions(training=training)).fit(train)
         seconds.append(time.perf_counter() - started)
         for setting, test in tests.items():
-            ap = [v for v in evaluate_results(ground_truth, setting_results(estimator, test)).values() if v is not None]
+            ap = [v for v in evaluate_results(ground_truth, estimator.predict_results(test)).values() if v is not None]
             scores[setting].append(float(np.mean(ap)))
     return {"map50": {s: seed_spread(v) for s, v in scores.items()},
             "fit_seconds": float(np.mean(seconds))}

@@ -51,6 +51,7 @@ class CandidateScorer(TaskEstimator):
         raise NotImplementedError
 
     def predict_results(self, test: SplitData) -> dict[int, list[dict]]:
-        """The candidates of each task's images, score = task score × detection score (or, where
-        ``scores_are_final``, the task score)."""
+        """What the task's results file holds (:func:`~cocotasks.task_results.task_results`): the
+        candidates of its images scored above 0, score = task score × detection score (or, where
+        ``scores_are_final``, the task score), with their masks."""
         return results_by_task(test, self.predict_scores(test), final=self.scores_are_final)

@@ -21,28 +21,52 @@ field               shape / dtype               meaning
 plus per image ``image_ids``, ``image_sizes`` (width, height), ``image_paths`` (None without an images
 directory) and ``offsets`` (objects of image ``k`` are ``offsets[k]:offsets[k+1]``). ``features`` is
 the whole feature matrix of the cache (memory-mapped where possible) or None (end-to-end fine-tuning,
-or models without visual input). :func:`load_split` builds it from a task-annotations directory, a
-feature file and optionally a detections file; ``cocotasks.model.data`` cuts it into training batches.
+or models without visual input). ``task_files`` are the split's task files as read (the ground truth
+the evaluator scores against) and ``detections`` the detections file read for the candidates (None
+on ground-truth boxes); ``masks`` gives each candidate's mask from them, computed once when first asked.
+
+:func:`load_split` builds a split from a task-annotations directory, a feature file and optionally a
+detections file, reading each file once; :meth:`SplitData.with_detections` gives the same split's
+images with detections as candidates, from the task files already read (as pycocotools' ``loadRes``
+builds results on a ground truth already indexed). ``cocotasks.model.data`` cuts a split into
+training batches.
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from pycocotools import mask as mask_utils
 
 from cocotasks.categories import NUM_CLASS_SLOTS
 from cocotasks.errors import input_error
-from cocotasks.io.detections import read_detections
+from cocotasks.io.detections import load_detections
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.objects import image_table, label_column, object_table, read_split
 
 DETECTION_MIN_SCORE = 0.02
 PREFILTER_MIN_SCORE = 0.1  # pick best class and the ranker keep detections scoring at least this (paper §5)
 DETECTIONS_PER_IMAGE = 128
+
+
+@dataclass(frozen=True)
+class DetectionFile:
+    """A COCO detections file read once: its path (for messages), its entries (for their masks) and
+    their checked frame (see :func:`~cocotasks.io.detections.parse_detections`)."""
+
+    path: Path
+    entries: list[dict]
+    frame: pd.DataFrame
+
+    @classmethod
+    def read(cls, path: str | Path) -> DetectionFile:
+        """Read and check ``path``."""
+        entries, frame = load_detections(path)
+        return cls(Path(path), entries, frame)
 
 
 @dataclass(frozen=True)
@@ -64,6 +88,8 @@ class SplitData:
     feature_rows: np.ndarray
     features: np.ndarray | None
     source: str = "gt"
+    task_files: dict[int, dict] = field(default_factory=dict)
+    detections: DetectionFile | None = None
 
     @property
     def n_objects(self) -> int:
@@ -80,6 +106,17 @@ class SplitData:
         """``(n_images + 1,)`` start of each image's objects, and the total at the end."""
         counts = np.bincount(self.image_index, minlength=self.n_images)
         return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+
+    @functools.cached_property
+    def masks(self) -> list[dict | list | None]:
+        """Each candidate's mask, in order: a ground-truth object's as compressed RLE (from ``task_files``),
+        a detection's own ``segmentation`` as its file gives it; None where there is none."""
+        if self.detections is not None:
+            return [self.detections.entries[int(i)].get("segmentation") for i in self.object_ids]
+        found = {a["id"]: a["segmentation"] for f in self.task_files.values() for a in f["annotations"]}
+        sizes = self.image_sizes[self.image_index]
+        return [None if (seg := found.get(int(i))) is None else compressed_rle(seg, int(h), int(w))
+                for i, (w, h) in zip(self.object_ids, sizes, strict=True)]
 
     @property
     def feature_dim(self) -> int | None:
@@ -106,11 +143,27 @@ class SplitData:
     def select_tasks(self, tasks: list[int] | tuple[int, ...]) -> SplitData:
         """Keep only the columns of ``tasks`` and the images belonging to at least one of them."""
         cols = [self.task_column(t) for t in tasks]
-        narrowed = replace(self, tasks=tuple(tasks), labels=self.labels[:, cols], member=self.member[:, cols])
+        narrowed = replace(self, tasks=tuple(tasks), labels=self.labels[:, cols], member=self.member[:, cols],
+                           task_files={t: f for t, f in self.task_files.items() if t in tasks})
         in_any = np.zeros(self.n_images, dtype=bool)
         in_any[narrowed.image_index[narrowed.member.any(axis=1)]] = True
         return narrowed.select_images(in_any)
 
+    def with_detections(self, detections: str | Path | DetectionFile, features: FeatureCache | str | Path | None = None,
+                        images_dir: str | Path | None = None, min_score: float = DETECTION_MIN_SCORE,
+                        top_k: int = DETECTIONS_PER_IMAGE) -> SplitData:
+        """The same split (its task files, not read again) with ``detections`` as candidates (see
+        :func:`load_split`)."""
+        return _build(self.task_files, "", features, detections, images_dir, min_score, top_k)
+
+
+def compressed_rle(segmentation: list | dict, height: int, width: int) -> dict:
+    """A COCO segmentation (polygons, RLE) as one compressed RLE ``{"size": [h, w], "counts": str}``."""
+    if isinstance(segmentation, dict) and isinstance(segmentation.get("counts"), str):
+        return segmentation
+    encoded = mask_utils.frPyObjects(segmentation, height, width)
+    rle = mask_utils.merge(encoded) if isinstance(encoded, list) else encoded
+    return {"size": [int(v) for v in rle["size"]], "counts": rle["counts"].decode("ascii")}
 
 
 def resolve_image_paths(images_dir: str | Path, file_names: list[str]) -> tuple[Path, ...]:
@@ -141,17 +194,16 @@ def _ground_truth_objects(task_data: dict[int, dict], tasks: list[int], crowd: b
     return objects.rename(columns={"ann_id": "object_id", "coco_category_id": "class_id"}).assign(score=1.0)
 
 
-def select_detections(path: str | Path, image_ids: np.ndarray, min_score: float = DETECTION_MIN_SCORE,
-                      top_k: int = DETECTIONS_PER_IMAGE, frame: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Detections of ``image_ids`` with score > ``min_score``, the ``top_k`` best per image.
-
-    ``frame`` is the file as :func:`read_detections` reads it, when the caller has it already.
-    """
-    dets = read_detections(path) if frame is None else frame
+def select_detections(detections: str | Path | DetectionFile, image_ids: np.ndarray,
+                      min_score: float = DETECTION_MIN_SCORE, top_k: int = DETECTIONS_PER_IMAGE) -> pd.DataFrame:
+    """Detections (a file, or one read already) of ``image_ids`` with score > ``min_score``, the ``top_k``
+    best per image."""
+    file = detections if isinstance(detections, DetectionFile) else DetectionFile.read(detections)
+    dets = file.frame
     bad = ~dets["category_id"].between(1, NUM_CLASS_SLOTS)
     if bad.any():
         i = int(np.flatnonzero(bad.to_numpy())[0])
-        raise input_error(path, f"[{i}].category_id", f"expected a COCO class id 1..{NUM_CLASS_SLOTS}")
+        raise input_error(file.path, f"[{i}].category_id", f"expected a COCO class id 1..{NUM_CLASS_SLOTS}")
     dets = dets[dets["image_id"].isin(image_ids) & (dets["score"] > min_score)]
     dets = dets.sort_values(["image_id", "score", "det_id"], ascending=[True, False, True])
     dets = dets[dets.groupby("image_id").cumcount() < top_k]
@@ -160,26 +212,32 @@ def select_detections(path: str | Path, image_ids: np.ndarray, min_score: float 
 
 
 def load_split(annotations_dir: str | Path, split: str, features: FeatureCache | str | Path | None = None,
-               tasks: list[int] | None = None, detections: str | Path | None = None,
+               tasks: list[int] | None = None, detections: str | Path | DetectionFile | None = None,
                images_dir: str | Path | None = None, min_score: float = DETECTION_MIN_SCORE,
-               top_k: int = DETECTIONS_PER_IMAGE, crowd: bool = True, task_data: dict[int, dict] | None = None,
-               detection_frame: pd.DataFrame | None = None) -> SplitData:
+               top_k: int = DETECTIONS_PER_IMAGE, crowd: bool = True) -> SplitData:
     """Build a split from ``task_{t}_{split}.json`` files and a feature file (opened, or its path).
 
     Candidates are the ground-truth objects — crowd regions included, as in the authors' training and
     evaluation (``crowd=False`` leaves them out) — or with ``detections`` the detections of the split's
     images with score > ``min_score``, the ``top_k`` best per image (labels then all 0).
-    ``task_data`` (the split's task files, as :func:`read_split` reads them for ``tasks``) and
-    ``detection_frame`` (see :func:`select_detections`) spare reading files the caller has read already.
     """
-    if task_data is None:
-        task_data = read_split(annotations_dir, split, tasks)
-    tasks = sorted(task_data)
-    images = image_table(task_data)
+    task_files = read_split(annotations_dir, split, tasks)
+    return _build(task_files, f"{annotations_dir} ({split})", features, detections, images_dir, min_score, top_k,
+                  crowd)
+
+
+def _build(task_files: dict[int, dict], where: str, features: FeatureCache | str | Path | None,
+           detections: str | Path | DetectionFile | None, images_dir: str | Path | None, min_score: float,
+           top_k: int, crowd: bool = True) -> SplitData:
+    """A split from its task files read already (``where`` names them in messages)."""
+    tasks = sorted(task_files)
+    images = image_table(task_files)
     if detections is None:
-        objects = _ground_truth_objects(task_data, tasks, crowd)
+        file = None
+        objects = _ground_truth_objects(task_files, tasks, crowd)
     else:
-        objects = select_detections(detections, images["image_id"].to_numpy(), min_score, top_k, detection_frame)
+        file = detections if isinstance(detections, DetectionFile) else DetectionFile.read(detections)
+        objects = select_detections(file, images["image_id"].to_numpy(), min_score, top_k)
     images = images[images["image_id"].isin(objects["image_id"])].reset_index(drop=True)
     image_ids = images["image_id"].to_numpy(np.int64)
     image_index = np.searchsorted(image_ids, objects["image_id"].to_numpy(np.int64))
@@ -188,7 +246,7 @@ def load_split(annotations_dir: str | Path, split: str, features: FeatureCache |
     wh = sizes[image_index]
     boxes = (xywh / np.concatenate([wh, wh], axis=1)).astype(np.float32)
     member = images[[label_column(t) for t in tasks]].to_numpy(bool)[image_index]
-    if detections is None:
+    if file is None:
         labels = objects[[f"label_{t}" for t in tasks]].to_numpy(np.float32)
     else:
         labels = np.zeros(member.shape, dtype=np.float32)
@@ -196,15 +254,15 @@ def load_split(annotations_dir: str | Path, split: str, features: FeatureCache |
     matrix, rows = None, np.full(len(objects), -1, dtype=np.int64)
     if features is not None:
         cache = features if isinstance(features, FeatureCache) else FeatureCache(features)
-        where = f"{annotations_dir} ({split})" if detections is None else str(detections)
-        if detections is None:
+        if file is None:
             rows, matrix = cache.object_rows(object_ids, where), cache.object_features
         else:
-            rows, matrix = cache.detection_rows(object_ids, xywh, where), cache.detection_features
+            rows, matrix = cache.detection_rows(object_ids, xywh, str(file.path)), cache.detection_features
     paths = None if images_dir is None else resolve_image_paths(images_dir, images["file_name"].tolist())
     return SplitData(
         tasks=tuple(tasks), image_ids=image_ids, image_sizes=sizes, image_paths=paths,
         image_index=image_index.astype(np.int64), object_ids=object_ids,
         class_ids=objects["class_id"].to_numpy(np.int64), boxes_xywh=xywh, boxes=boxes,
         scores=objects["score"].to_numpy(np.float32), labels=labels, member=member,
-        feature_rows=rows, features=matrix, source="gt" if detections is None else "detections")
+        feature_rows=rows, features=matrix, source="gt" if file is None else "detections",
+        task_files=task_files, detections=file)

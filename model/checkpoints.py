@@ -18,9 +18,7 @@ from cocotasks.atomic import atomic_path
 from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import coco_categories
 from cocotasks.errors import CocoTasksError, input_error
-from cocotasks.io.detections import load_detections
 from cocotasks.io.feature_file import FeatureCache, FeatureTag
-from cocotasks.io.objects import read_split
 from cocotasks.model.estimator import STATE_FORMAT, GGNNEstimator
 from cocotasks.split import SplitData, load_split
 
@@ -75,13 +73,11 @@ def load_checkpoint(path: str | Path, mmap: bool = False) -> dict:
 
 
 class Fitted(NamedTuple):
-    """What :func:`load_fitted` gives: the split, the fitted estimator, and the files read for them (the
-    task files; the detections' entries, or None on ground-truth boxes)."""
+    """What :func:`load_fitted` gives: the split (its task files, detections and masks with it) and the
+    fitted estimator."""
 
     data: SplitData
     estimator: GGNNEstimator
-    task_data: dict[int, dict]
-    detections: list[dict] | None
 
 
 def load_fitted(checkpoint: str | Path, annotations: str | Path, split: str, features: str | Path | None = None,
@@ -98,8 +94,6 @@ def load_fitted(checkpoint: str | Path, annotations: str | Path, split: str, fea
         cache.check_tag(FeatureTag(**state["feature_tag"]), f"checkpoint {checkpoint}")
     if finetuned and images_dir is None:
         raise CocoTasksError(f"{checkpoint}: the backbone was fine-tuned; give --images")
-    task_data = read_split(annotations, split, state["tasks"])
-    entries, frame = load_detections(detections) if detections is not None else (None, None)
-    data = load_split(annotations, split, features=cache, detections=detections,
-                      images_dir=images_dir if finetuned else None, task_data=task_data, detection_frame=frame)
-    return Fitted(data, GGNNEstimator.from_state_dict(state, device=device), task_data, entries)
+    data = load_split(annotations, split, features=cache, tasks=state["tasks"], detections=detections,
+                      images_dir=images_dir if finetuned else None)
+    return Fitted(data, GGNNEstimator.from_state_dict(state, device=device))

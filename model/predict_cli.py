@@ -23,17 +23,16 @@ import click
 def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, features: str | None,
             detections: str | None, images_dir: str | None, threads: int | None, device: str) -> None:
     """Score every candidate for every task of the checkpoint; score = p (× detection score), or for the
-    ranker its rank score 1 - (r - 1)/n among the image's detections scoring at least 0.1. Each result
-    carries its candidate's mask (the object's, as RLE; a detection's own segmentation, if it has one)."""
+    ranker its rank score 1 - (r - 1)/n among the image's detections scoring at least 0.1. Candidates
+    scored 0 are left out, as in the benchmark's files. Each result carries its candidate's mask (the
+    object's, as RLE; a detection's own segmentation, if it has one)."""
     from cocotasks.model.threads import configure_threads
 
     configure_threads(threads)
     from cocotasks.model.checkpoints import load_fitted
-    from cocotasks.task_results import detection_masks, object_masks, with_masks, write_results
+    from cocotasks.task_results import write_results
 
-    data, estimator, task_data, entries = load_fitted(checkpoint, annotations_dir, split, features, detections,
-                                                      images_dir, device)
-    masks = detection_masks(data, entries) if entries is not None else object_masks(data, task_data)
-    paths = write_results(with_masks(estimator.predict_results(data), data, masks), out_dir, split)
+    data, estimator = load_fitted(checkpoint, annotations_dir, split, features, detections, images_dir, device)
+    paths = write_results(estimator.predict_results(data), out_dir, split)
     where = "detections" if detections else "ground-truth boxes"
     click.echo(f"{Path(out_dir)}: {len(paths)} task file(s) on {data.n_objects} {where} of {data.n_images} images")

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from cocotasks.baselines import benchmark
-from cocotasks.baselines.benchmark import BenchmarkInputs, load_data, run_benchmark, setting_results
+from cocotasks.baselines.benchmark import BenchmarkInputs, load_data, run_benchmark
 from cocotasks.baselines.rows import DETECTIONS, make_estimator
 from cocotasks.cli import main
 from cocotasks.errors import CocoTasksError
@@ -90,7 +90,7 @@ def test_ranker_scores_are_rank_scores_over_detections_from_0_1(small_world: Pat
     test = data.test[DETECTIONS]
     assert test.scores.min() < 0.1  # every row reads the same candidates; the ranker filters itself
     ranker = make_estimator("ranker", 0).fit(data.train)
-    results = setting_results(ranker, test)[1]
+    results = ranker.predict_results(test)[1]
     by_box = {(r["image_id"], tuple(np.round(r["bbox"], 3))): r["score"] for r in results}
     rows = np.flatnonzero(test.member[:, 0])
     kept = rows[test.scores[rows] >= 0.1]
@@ -100,7 +100,7 @@ def test_ranker_scores_are_rank_scores_over_detections_from_0_1(small_world: Pat
         got = sorted(by_box[(int(test.image_ids[image]), tuple(np.round(test.boxes_xywh[k], 3)))] for k in mine)
         n = len(mine)
         assert got == pytest.approx([1 - (r - 1) / n for r in range(n, 0, -1)])  # c alone, not x detection score
-    picked = setting_results(make_estimator("pick-best-class", 0).fit(data.train), test)[1]
+    picked = make_estimator("pick-best-class", 0).fit(data.train).predict_results(test)[1]
     assert min(r["score"] for r in picked) >= 0.1
 
 
@@ -163,7 +163,8 @@ def test_load_data_reads_every_input_file_once(small_world: Path, json_reads: Co
     data = load_data(inputs, ["pick-best-class", "classifier"])
     task_files = sorted((small_world / "annotations").glob("task_*_*.json"))
     assert json_reads == Counter([*task_files, small_world / "detections_test.json"])
-    assert data.masks.keys() == {"gt", DETECTIONS} and all(m is not None for m in data.masks["gt"])
+    assert all(m is not None for m in data.test["gt"].masks)  # from the task files read once
+    assert data.test[DETECTIONS].task_files is data.test["gt"].task_files is data.ground_truth
 
 
 def test_help_lists_rows_with_paper_labels(capsys: pytest.CaptureFixture) -> None:
