@@ -1,8 +1,9 @@
 """`cocotasks predict` then `cocotasks evaluate` on a row's saved model gives the benchmark's AP to the last
 digit, for every row that has a checkpoint, on ground-truth boxes and on detections (issue 26).
 
-Both paths write their results files with the same function, so a row whose results hold candidates
-scored 0 (the ranker's detections under 0.1) is where they would part first.
+Both paths write their results files with the same function, so the files are the same byte for byte;
+a row whose candidates can score 0 (the ranker's detections under 0.1; pick best class's losing
+classes, through the Python API) is where they would part first.
 """
 
 from __future__ import annotations
@@ -13,24 +14,29 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from cocotasks.baselines.benchmark import BenchmarkInputs, model_dir, run_benchmark, run_path
-from cocotasks.baselines.rows import ROWS, EstimatorOptions, make_estimator
+from cocotasks.baselines import benchmark
+from cocotasks.baselines.rows import DETECTIONS, ROWS, EstimatorOptions, make_estimator
 from cocotasks.cli import cli
 from cocotasks.model import GGNNEstimator
+from cocotasks.task_results import write_results
 
 LEARNED = [name for name in ROWS if isinstance(make_estimator(name, 0), GGNNEstimator)]
 CASES = [(name, setting) for name in LEARNED for setting in ROWS[name].settings]
 TASKS = (1, 2, 3)
 
 
+def _inputs(world: Path) -> benchmark.BenchmarkInputs:
+    return benchmark.BenchmarkInputs(world / "annotations", world / "features.h5",
+                                     detections=world / "detections_test.json", tasks=TASKS)
+
+
 @pytest.fixture(scope="module")
 def benchmark_out(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Every learned row fitted once (one epoch), its results evaluated and its model saved."""
+    """Every learned row (and pick best class) fitted once (one epoch), evaluated, and the models saved."""
     out = tmp_path_factory.mktemp("bench")
-    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
-                             detections=small_world / "detections_test.json", tasks=TASKS)
-    run_benchmark(inputs, out, rows=LEARNED, seeds=(0,), progress=False, save_models=LEARNED,
-                  options=EstimatorOptions(training={"epochs": 1, "images_per_step": 8}))
+    benchmark.run_benchmark(_inputs(small_world), out, rows=["pick-best-class", *LEARNED], seeds=(0,),
+                            progress=False, save_models=LEARNED,
+                            options=EstimatorOptions(training={"epochs": 1, "images_per_step": 8}))
     return out
 
 
@@ -39,24 +45,44 @@ def _cli(args: list[str]) -> None:
     assert result.exit_code == 0, f"{args}: {result.output}{result.exception!r}"
 
 
+def _evaluated_as_the_benchmark(world: Path, predicted: Path, out: Path, row: str, setting: str) -> None:
+    """``cocotasks evaluate`` on ``predicted`` gives the benchmark's per-task and mean AP (box and mask)."""
+    _cli(["evaluate", "--annotations", str(world / "annotations"), "--predictions", str(predicted),
+          "--tasks", ",".join(map(str, TASKS)), "--out", str(predicted / "evaluation")])
+    ours = json.loads((predicted / "evaluation" / "evaluation.json").read_text())
+    theirs = json.loads(benchmark.run_path(out, row, setting, 0).read_text())
+    assert {str(t["task"]): t["ap50"] for t in ours["tasks"]} == theirs["ap50"]
+    assert ours["mean_ap50"] == theirs["map50"]
+    assert {str(t["task"]): t["mask_ap50"] for t in ours["tasks"] if t["mask_ap50"] is not None} == \
+        theirs["mask_ap50"]
+
+
 def test_every_learned_row_is_covered() -> None:
     assert {"ranker", "classifier", "proposed-fusion", "weighted-aggregation", "no-visual-box"} <= set(LEARNED)
-    assert ("ranker", "detections") in CASES and ("weighted-aggregation", "gt") not in CASES
+    assert ("ranker", DETECTIONS) in CASES and ("weighted-aggregation", "gt") not in CASES
 
 
 @pytest.mark.parametrize(("row", "setting"), CASES)
 def test_predict_then_evaluate_gives_the_benchmark_ap(small_world: Path, benchmark_out: Path, tmp_path: Path,
                                                      row: str, setting: str) -> None:
-    (checkpoint,) = model_dir(benchmark_out, row, 0).glob("checkpoint_epoch*.pt")
-    on = ["--detections", str(small_world / "detections_test.json")] if setting == "detections" else []
-    annotations = str(small_world / "annotations")
-    _cli(["predict", "--checkpoint", str(checkpoint), "--annotations", annotations,
-          "--features", str(small_world / "features.h5"), "--out", str(tmp_path / "predicted"), *on])
-    _cli(["evaluate", "--annotations", annotations, "--predictions", str(tmp_path / "predicted"),
-          "--tasks", ",".join(map(str, TASKS)), "--out", str(tmp_path / "evaluation")])
-    ours = json.loads((tmp_path / "evaluation" / "evaluation.json").read_text())
-    theirs = json.loads(run_path(benchmark_out, row, setting, 0).read_text())
-    assert {str(t["task"]): t["ap50"] for t in ours["tasks"]} == theirs["ap50"]
-    assert ours["mean_ap50"] == theirs["map50"]
-    assert {str(t["task"]): t["mask_ap50"] for t in ours["tasks"] if t["mask_ap50"] is not None} == \
-        theirs["mask_ap50"]
+    (checkpoint,) = benchmark.model_dir(benchmark_out, row, 0).glob("checkpoint_epoch*.pt")
+    on = ["--detections", str(small_world / "detections_test.json")] if setting == DETECTIONS else []
+    predicted = tmp_path / "predicted"
+    _cli(["predict", "--checkpoint", str(checkpoint), "--annotations", str(small_world / "annotations"),
+          "--features", str(small_world / "features.h5"), "--out", str(predicted), *on])
+    for task in TASKS:  # the same files: the same rows, scores and masks
+        name = f"task_{task}_test.json"
+        assert (predicted / name).read_bytes() == \
+            (benchmark.predictions_dir(benchmark_out, row, setting, 0) / name).read_bytes()
+    _evaluated_as_the_benchmark(small_world, predicted, benchmark_out, row, setting)
+
+
+@pytest.mark.parametrize("setting", ["gt", DETECTIONS])
+def test_python_api_results_give_the_benchmark_ap(small_world: Path, benchmark_out: Path, tmp_path: Path,
+                                                  setting: str) -> None:
+    """``write_results(est.predict_results(test))`` then ``cocotasks evaluate``: pick best class's losing
+    classes (score 0) are not in the files, so the figure is the benchmark's."""
+    data = benchmark.load_data(_inputs(small_world), ["pick-best-class"])
+    estimator = make_estimator("pick-best-class", 0).fit(data.train)
+    write_results(estimator.predict_results(data.test[setting]), tmp_path / "predicted", "test")
+    _evaluated_as_the_benchmark(small_world, tmp_path / "predicted", benchmark_out, "pick-best-class", setting)
