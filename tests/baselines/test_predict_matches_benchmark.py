@@ -86,3 +86,16 @@ def test_python_api_results_give_the_benchmark_ap(small_world: Path, benchmark_o
     estimator = make_estimator("pick-best-class", 0).fit(data.train)
     write_results(estimator.predict_results(data.test[setting]), tmp_path / "predicted", "test")
     _evaluated_as_the_benchmark(small_world, tmp_path / "predicted", benchmark_out, "pick-best-class", setting)
+
+
+def test_show_draws_no_candidate_the_method_ruled_out(small_world: Path, tmp_path: Path) -> None:
+    """`cocotasks show` draws each image's top k of the file: a losing class (score 0) is never among them,
+    even where the winning class has fewer than k objects in the image."""
+    from cocotasks.analysis.qualitative import load_task_view
+
+    data = benchmark.load_data(_inputs(small_world), ["pick-best-class"])
+    estimator = make_estimator("pick-best-class", 0).fit(data.train)
+    write_results(estimator.predict_results(data.test["gt"]), tmp_path, "test")
+    shown = [load_task_view(small_world / "annotations", t, "test", tmp_path).shown(int(i))
+             for t in TASKS for i in data.test["gt"].select_tasks([t]).image_ids]
+    assert sum(len(s) for s in shown) > 0 and min(s["score"].min() for s in shown if len(s)) > 0
