@@ -46,7 +46,7 @@ from cocotasks.baselines.rows import (
 )
 from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tables
 from cocotasks.errors import CocoTasksError, input_error
-from cocotasks.evaluate import evaluate_task
+from cocotasks.evaluate import evaluate_results, mean_ap
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.model import GGNNEstimator, load_checkpoint, save_checkpoint
@@ -233,17 +233,6 @@ def finished_run(path: Path, fingerprint: str) -> dict | None:
     return doc
 
 
-def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict]],
-                     iou_type: str = "bbox") -> dict[int, float | None]:
-    """AP@0.5 per task, of boxes or (``"segm"``) masks (None for a task without preferred test objects)."""
-    return {t: evaluate_task(gt, results.get(t, []), iou_type) for t, gt in ground_truth.items()}
-
-
-def _mean_ap(ap: dict[int, float | None]) -> float | None:
-    scored = [v for v in ap.values() if v is not None]
-    return float(np.mean(scored)) if scored else None
-
-
 def _test_data(data: LoadedData, row: Row, setting: str) -> SplitData:
     return data.test[row.reads[setting]]
 
@@ -275,8 +264,8 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
         mask_ap = evaluate_results(data.ground_truth, results, "segm") if masked else {}
         write_json_atomic(path, {
             "format": RUN_FORMAT, "row": row.name, "label": row.label, "setting": setting, "seed": seed,
-            "fingerprint": fingerprint, "ap50": {str(t): v for t, v in ap.items()}, "map50": _mean_ap(ap),
-            "mask_ap50": {str(t): v for t, v in mask_ap.items()}, "mask_map50": _mean_ap(mask_ap),
+            "fingerprint": fingerprint, "ap50": {str(t): v for t, v in ap.items()}, "map50": mean_ap(ap.values()),
+            "mask_ap50": {str(t): v for t, v in mask_ap.items()}, "mask_map50": mean_ap(mask_ap.values()),
             "fit_seconds": round(fit_seconds, 2),
             "predict_seconds": round(time.perf_counter() - started, 2)}, indent=True)
 

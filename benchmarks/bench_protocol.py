@@ -47,9 +47,9 @@ def swap_box_normalisation(data):
 
 def measure(row: str, training: dict, train, tests: dict, ground_truth: dict) -> dict:
     """mAP@0.5 per setting over the seeds, and the mean fit seconds."""
-    from cocotasks.baselines.benchmark import evaluate_results
     from cocotasks.baselines.rows import EstimatorOptions, make_estimator
     from cocotasks.baselines.tables import seed_spread
+    from cocotasks.evaluate import evaluate_results
 
     scores = {setting: [] for setting in tests}
     seconds = []

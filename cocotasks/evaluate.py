@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -127,6 +129,20 @@ def evaluate_task(gt: dict, results: list[dict], iou_type: str = "bbox") -> floa
     return ap50(gt, preferred_results, iou_type=iou_type)
 
 
+def evaluate_results(ground_truth: dict[int, dict], results: dict[int, list[dict]],
+                     iou_type: str = "bbox") -> dict[int, float | None]:
+    """AP@0.5 per task of ``ground_truth`` (a split's task files) of ``results`` (per task, as
+    :func:`~cocotasks.task_results.results_by_task` gives them), boxes or ``"segm"`` masks."""
+    return {t: evaluate_task(gt, results.get(t, []), iou_type) for t, gt in ground_truth.items()}
+
+
+def mean_ap(values: Iterable[float | None]) -> float | None:
+    """The mean of the tasks that have an AP (None and NaN left out), None when none has: the one mean
+    of ``cocotasks evaluate`` and the benchmark."""
+    scored = [v for v in values if v is not None and not math.isnan(v)]
+    return float(np.mean(scored)) if scored else None
+
+
 def carry_masks(results: list[dict], path: str | Path) -> bool:
     """Whether results carry ``segmentation``: all of them or none, else an error naming the first without."""
     with_mask = [isinstance(r.get("segmentation"), list | dict) for r in results]
@@ -199,11 +215,7 @@ def evaluation_frame(rows: list[TaskEvaluation]) -> pd.DataFrame:
     """Rows per task plus a ``mean`` row (the mean of the tasks that have an AP)."""
     frame = pd.DataFrame([{c: getattr(r, c) for c in EVALUATION_COLUMNS} for r in rows], columns=EVALUATION_COLUMNS)
     frame["task"] = frame["task"].astype(object)
-    mean = {"task": "mean", "name": "mAP@0.5", "ap50": _mean(frame["ap50"]), "mask_ap50": _mean(frame["mask_ap50"]),
+    mean = {"task": "mean", "name": "mAP@0.5", "ap50": mean_ap(frame["ap50"]), "mask_ap50": mean_ap(frame["mask_ap50"]),
             "images": int(frame["images"].sum()), "preferred": int(frame["preferred"].sum())}
     return pd.concat([frame, pd.DataFrame([mean])], ignore_index=True)
 
-
-def _mean(column: pd.Series) -> float | None:
-    scored = column.dropna()
-    return float(scored.mean()) if len(scored) else None
