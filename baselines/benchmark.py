@@ -233,10 +233,6 @@ def finished_run(path: Path, fingerprint: str) -> dict | None:
     return doc
 
 
-def _test_data(data: LoadedData, row: Row, setting: str) -> SplitData:
-    return data.test[row.reads[setting]]
-
-
 def _save_model(estimator: GGNNEstimator, out: Path, row: str, seed: int, fingerprint: str,
                 feature_tag: dict | None) -> None:
     """Keep a fitted learned row as the train command's checkpoint, in place of any older one."""
@@ -257,7 +253,7 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
         _save_model(estimator, out, row.name, seed, fingerprint, data.feature_tag)
     for setting, path in pending:
         started = time.perf_counter()
-        results = estimator.predict_results(_test_data(data, row, setting))
+        results = estimator.predict_results(data.test[row.reads[setting]])
         write_results(results, predictions_dir(out, row.name, setting, seed), "test")
         ap = evaluate_results(data.ground_truth, results)
         masked = all("segmentation" in r for rows in results.values() for r in rows) and any(results.values())

@@ -63,10 +63,11 @@ class DetectionFile:
     frame: pd.DataFrame
 
     @classmethod
-    def read(cls, path: str | Path) -> DetectionFile:
-        """Read and check ``path``."""
-        entries, frame = load_detections(path)
-        return cls(Path(path), entries, frame)
+    def read(cls, detections: str | Path | DetectionFile) -> DetectionFile:
+        """Read and check the file at ``detections`` (one read already is returned as it is)."""
+        if isinstance(detections, DetectionFile):
+            return detections
+        return cls(Path(detections), *load_detections(detections))
 
 
 @dataclass(frozen=True)
@@ -189,8 +190,7 @@ def _ground_truth_objects(task_data: dict[int, dict], tasks: list[int], crowd: b
     if not crowd:
         objects = objects[objects["iscrowd"] == 0].reset_index(drop=True)
     for t in tasks:
-        column = objects[label_column(t)]
-        objects[f"label_{t}"] = column.fillna(0).astype(np.float32)
+        objects[f"label_{t}"] = objects[label_column(t)].fillna(0).astype(np.float32)
     return objects.rename(columns={"ann_id": "object_id", "coco_category_id": "class_id"}).assign(score=1.0)
 
 
@@ -198,7 +198,7 @@ def select_detections(detections: str | Path | DetectionFile, image_ids: np.ndar
                       min_score: float = DETECTION_MIN_SCORE, top_k: int = DETECTIONS_PER_IMAGE) -> pd.DataFrame:
     """Detections (a file, or one read already) of ``image_ids`` with score > ``min_score``, the ``top_k``
     best per image."""
-    file = detections if isinstance(detections, DetectionFile) else DetectionFile.read(detections)
+    file = DetectionFile.read(detections)
     dets = file.frame
     bad = ~dets["category_id"].between(1, NUM_CLASS_SLOTS)
     if bad.any():
@@ -232,12 +232,9 @@ def _build(task_files: dict[int, dict], where: str, features: FeatureCache | str
     """A split from its task files read already (``where`` names them in messages)."""
     tasks = sorted(task_files)
     images = image_table(task_files)
-    if detections is None:
-        file = None
-        objects = _ground_truth_objects(task_files, tasks, crowd)
-    else:
-        file = detections if isinstance(detections, DetectionFile) else DetectionFile.read(detections)
-        objects = select_detections(file, images["image_id"].to_numpy(), min_score, top_k)
+    file = None if detections is None else DetectionFile.read(detections)
+    objects = (_ground_truth_objects(task_files, tasks, crowd) if file is None
+               else select_detections(file, images["image_id"].to_numpy(), min_score, top_k))
     images = images[images["image_id"].isin(objects["image_id"])].reset_index(drop=True)
     image_ids = images["image_id"].to_numpy(np.int64)
     image_index = np.searchsorted(image_ids, objects["image_id"].to_numpy(np.int64))
@@ -246,10 +243,8 @@ def _build(task_files: dict[int, dict], where: str, features: FeatureCache | str
     wh = sizes[image_index]
     boxes = (xywh / np.concatenate([wh, wh], axis=1)).astype(np.float32)
     member = images[[label_column(t) for t in tasks]].to_numpy(bool)[image_index]
-    if file is None:
-        labels = objects[[f"label_{t}" for t in tasks]].to_numpy(np.float32)
-    else:
-        labels = np.zeros(member.shape, dtype=np.float32)
+    labels = (objects[[f"label_{t}" for t in tasks]].to_numpy(np.float32) if file is None
+              else np.zeros(member.shape, dtype=np.float32))
     object_ids = objects["object_id"].to_numpy(np.int64)
     matrix, rows = None, np.full(len(objects), -1, dtype=np.int64)
     if features is not None:

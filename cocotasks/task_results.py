@@ -1,16 +1,10 @@
 """Per-task COCO results ``task_{t}_{split}.json``: where they live, and what they hold.
 
-:func:`task_results` is the one place that decides what a results file holds, for ``cocotasks
-predict``, the benchmark and the Python API (``write_results(est.predict_results(test), ...)``):
-
-- **rows**: the candidates of the images in the task's list whose confidence is above 0. A candidate
-  scored 0 is one the method ruled out (pick best class's losing classes, the ranker's detections
-  under 0.1); COCOeval ranks such rows last, so keeping them could only add recall the method never
-  claimed, and the same model would score differently depending on who wrote the file.
-- **scores**: task score × detection score (the detection score is 1 on ground-truth boxes), or the task
-  score alone where it is already the final confidence (the ranker's rank score).
-- each result is ``{image_id, category_id: 1, bbox, score}`` plus the candidate's ``segmentation``
-  where it has one (see :attr:`~cocotasks.split.SplitData.masks`).
+:func:`task_results` alone decides what a results file holds, for ``cocotasks predict``, the benchmark
+and ``predict_results``: the candidates of the task's images whose confidence is above 0 (a candidate
+scored 0 is one the method ruled out), with confidence = task score × detection score (1 on
+ground-truth boxes) or the task score alone where it is final (the ranker's rank score), and each
+candidate's mask where it has one. See ``docs/predictions.md`` for why.
 """
 
 from __future__ import annotations
