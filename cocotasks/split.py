@@ -21,15 +21,11 @@ field               shape / dtype               meaning
 plus per image ``image_ids``, ``image_sizes`` (width, height), ``image_paths`` (None without an images
 directory) and ``offsets`` (objects of image ``k`` are ``offsets[k]:offsets[k+1]``). ``features`` is
 the whole feature matrix of the cache (memory-mapped where possible) or None (end-to-end fine-tuning,
-or models without visual input). ``task_files`` are the split's task files as read (the ground truth
-the evaluator scores against) and ``detections`` the detections file read for the candidates (None
-on ground-truth boxes); ``masks`` gives each candidate's mask from them, computed once when first asked.
-
-:func:`load_split` builds a split from a task-annotations directory, a feature file and optionally a
-detections file, reading each file once; :meth:`SplitData.with_detections` gives the same split's
-images with detections as candidates, from the task files already read (as pycocotools' ``loadRes``
-builds results on a ground truth already indexed). ``cocotasks.model.data`` cuts a split into
-training batches.
+or models without visual input). ``task_files`` (the split's task files: the evaluator's ground truth)
+and ``detections`` (the detections file read, None on ground-truth boxes) give ``masks``.
+:func:`load_split` builds a split, reading each file once; :meth:`SplitData.with_detections` the same
+split on detections, from its task files (as pycocotools' ``loadRes`` on an indexed ground truth);
+``cocotasks.model.data`` cuts a split into training batches.
 """
 
 from __future__ import annotations
