@@ -111,9 +111,9 @@ def test_ranker_scores_on_a_three_detection_image_are_not_multiplied() -> None:
     proba = ranker.predict_scores(data)
     assert proba[:, 0].tolist() == pytest.approx([1 / 3, 1.0, 2 / 3, 0.0])
     assert ranker.scores_are_final
-    results = ranker.predict_results(data)[1]
-    assert [r["score"] for r in results] == pytest.approx([1 / 3, 1.0, 2 / 3, 0.0])
-    assert [r["score"] for r in task_results(data, proba[:, 0], 1)] == pytest.approx([0.3, 0.3, 0.2 / 3, 0.0])
+    results = ranker.predict_results(data)[1]  # the dropped detection (c = 0) is no result
+    assert [r["score"] for r in results] == pytest.approx([1 / 3, 1.0, 2 / 3])
+    assert [r["score"] for r in task_results(data, proba[:, 0], 1)] == pytest.approx([0.3, 0.3, 0.2 / 3])
 
 
 def test_ranker_is_trained_per_task_on_pairs(world: Path) -> None:
