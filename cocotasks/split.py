@@ -39,8 +39,8 @@ import pandas as pd
 from pycocotools import mask as mask_utils
 
 from cocotasks.categories import NUM_CLASS_SLOTS
-from cocotasks.errors import input_error
 from cocotasks.io.detections import load_detections
+from cocotasks.io.errors import input_error
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.objects import image_table, label_column, object_table, read_split
 

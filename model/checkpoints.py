@@ -14,10 +14,10 @@ from typing import NamedTuple
 
 import torch
 
-from cocotasks.atomic import atomic_path
 from cocotasks.catalogue import load_catalogue
 from cocotasks.categories import coco_categories
-from cocotasks.errors import CocoTasksError, input_error
+from cocotasks.io.atomic import atomic_path
+from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.feature_file import FeatureCache, FeatureTag
 from cocotasks.model.estimator import STATE_FORMAT, GGNNEstimator
 from cocotasks.split import SplitData, load_split
