@@ -83,8 +83,8 @@ class Fits:
 def compare(row: str, model: dict, training: dict, fits: Fits, tests: dict, ground_truth: dict) -> dict:
     """mAP@0.5 per setting over the seeds and the mean fit seconds, of the paper row and of the variant
     (fitted alternately per seed; the paper row's fit is shared by the variants of the same row)."""
-    from cocotasks.baselines.benchmark import evaluate_results, setting_results
     from cocotasks.baselines.tables import seed_spread
+    from cocotasks.evaluate import evaluate_results, mean_ap
 
     base_training = {k: v for k, v in training.items() if k == "max_objects_per_image"}
     scores = {side: {s: [] for s in tests} for side in ("paper", "variant")}
@@ -94,9 +94,8 @@ def compare(row: str, model: dict, training: dict, fits: Fits, tests: dict, grou
             estimator, fit_seconds = fits.get(row, *changes, seed)
             seconds[side].append(fit_seconds)
             for setting, test in tests.items():
-                ap = [v for v in evaluate_results(ground_truth, setting_results(estimator, test)).values()
-                      if v is not None]
-                scores[side][setting].append(float(np.mean(ap)))
+                scores[side][setting].append(mean_ap(evaluate_results(ground_truth,
+                                                                     estimator.predict_results(test)).values()))
     return {side: {"map50": {s: seed_spread(v) for s, v in scores[side].items()},
                    "fit_seconds": float(np.mean(seconds[side]))} for side in scores}
 
