@@ -15,11 +15,10 @@ from werkzeug.routing import IntegerConverter
 
 from cocotasks.annotate import admin, auth, guards, views
 from cocotasks.annotate.context import STORE_KEY, get_db
-from cocotasks.annotate.db import MAX_ID, hold, release
+from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, MAX_ID, end_deadline, start_deadline
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_SECONDS
 from cocotasks.annotate.store import Store
-from cocotasks.annotate.verified import SessionInterface
 from cocotasks.errors import CocoTasksError
 
 SECRET_ENV = "COCOTASKS_SECRET_KEY"
@@ -67,10 +66,10 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     instance = Path(config.pop("INSTANCE_PATH", None) or os.environ.get(INSTANCE_ENV) or "instance").resolve()
     app = Flask(__name__, instance_path=str(instance), instance_relative_config=True)
     app.json = OrjsonProvider(app)
-    app.session_interface = SessionInterface()
     app.config.from_mapping(
         DATABASE_URL=None,
         LEASE_SECONDS=DEFAULT_LEASE_SECONDS,
+        DB_WAIT_SECONDS=DEFAULT_WAIT_SECONDS,
         SESSION_COOKIE_HTTPONLY=True,
         SESSION_COOKIE_SAMESITE="Lax",
         SESSION_COOKIE_SECURE=False,
@@ -97,14 +96,15 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     app.extensions[STORE_KEY] = Store.open(
         app.config["DATABASE_URL"],
         app.config["LEASE_SECONDS"],
+        wait_seconds=float(app.config["DB_WAIT_SECONDS"]),
         session_idle_seconds=app.config["SESSION_IDLE_SECONDS"],
         session_lifetime_seconds=app.config["SESSION_LIFETIME_SECONDS"],
     )
     proxies = _count(app.config["TRUSTED_PROXIES"], "TRUSTED_PROXIES")
     if proxies:
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies, x_host=proxies, x_port=proxies)
-    app.before_request(_hold_connection)  # before the guard's session lookup, its first use
-    app.teardown_request(_release_connection)
+    app.before_request(_start_deadline)  # before the guard's session lookup, its first use of the database
+    app.teardown_request(_end_deadline)
     guards.install(app)
     app.url_map.converters["int"] = IdConverter
     app.register_blueprint(auth.bp)
@@ -114,15 +114,15 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     return app
 
 
-def _hold_connection() -> None:
-    """The request's transactions (session lookup, then its own) share one pooled connection."""
-    g.held_connection = hold(get_db().engine)
+def _start_deadline() -> None:
+    """The request's waits for the database together last at most the engine's wait (see :mod:`.db`)."""
+    g.db_deadline = start_deadline(get_db().engine)
 
 
-def _release_connection(_error: BaseException | None) -> None:
-    token = g.pop("held_connection", None)
+def _end_deadline(_error: BaseException | None) -> None:
+    token = g.pop("db_deadline", None)
     if token is not None:
-        release(token)
+        end_deadline(token)
 
 
 def _count(value: object, name: str) -> int:

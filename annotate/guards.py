@@ -8,14 +8,16 @@ The contract the annotation page's script builds on:
   for ``/api/job/<task>/<image>``, else ``/``). The session is checked before CSRF, so a lost
   session is never answered with a CSRF 400. ``GET /login?next=<page>`` logs in and goes back to
   ``<page>`` when it is a local path (anything else goes to ``/``).
-- When the database cannot be written (read-only, full, unreachable), the request answers **503**
-  ``{"error": "database unavailable"}``; nothing of that request was stored, so it can be retried.
+- When the database cannot be written (read-only, full, unreachable, locked past the request's wait), the
+  request answers **503** ``{"error": "database unavailable"}`` with ``Retry-After``; nothing of that request
+  was stored, so it can be retried.
 - Every other ``/api/`` error is JSON ``{"error": "..."}`` too (400, 403, 404, 405, 409, 413, 429,
   500); HTML routes answer a plain error page that shows no internals.
 """
 
 from __future__ import annotations
 
+import math
 from urllib.parse import urlsplit
 
 from flask import (
@@ -32,10 +34,11 @@ from flask import (
 )
 from flask_wtf.csrf import CSRFError, CSRFProtect
 from sqlalchemy.exc import InternalError, OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeout
 from werkzeug.exceptions import HTTPException, InternalServerError
 
-from cocotasks.annotate.context import current_user
-from cocotasks.annotate.verified import protect
+from cocotasks.annotate.context import current_user, get_db
+from cocotasks.annotate.db import wait_seconds
 
 PUBLIC_ENDPOINTS = {"auth.login", "static"}
 SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
@@ -64,6 +67,7 @@ def install(app: Flask) -> None:
     app.register_error_handler(HTTPException, _http_error)
     app.register_error_handler(OperationalError, _database_unavailable)
     app.register_error_handler(InternalError, _database_unavailable)  # PostgreSQL: a read-only transaction
+    app.register_error_handler(PoolTimeout, _database_unavailable)  # no pooled connection within the wait
     app.register_error_handler(InternalServerError, _internal_error)
 
 
@@ -104,7 +108,7 @@ def _guard():
         flash("Your session has ended: log in again.")
         return redirect(url_for("auth.login"))
     if request.method not in SAFE_METHODS:
-        protect(csrf, current_app)
+        csrf.protect()
     return None
 
 
@@ -134,8 +138,11 @@ def _http_error(error: HTTPException) -> Response | HTTPException:
 
 
 def _database_unavailable(error: Exception) -> Response:
+    """503 with ``Retry-After``: the database was locked past the request's wait, read-only or unreachable."""
     current_app.logger.error("database unavailable: %s", error)
-    return error_response(503, DATABASE_UNAVAILABLE)
+    response = error_response(503, DATABASE_UNAVAILABLE)
+    response.headers["Retry-After"] = str(math.ceil(wait_seconds(get_db().engine)))
+    return response
 
 
 def _internal_error(error: InternalServerError) -> Response:

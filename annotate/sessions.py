@@ -15,7 +15,7 @@ import time
 from sqlalchemy import Engine
 
 from cocotasks.annotate.accounts import User
-from cocotasks.annotate.db import read_first, run, sql, write_tx
+from cocotasks.annotate.db import first, read_tx, run, sql, write_tx
 
 DEFAULT_IDLE_SECONDS = 8 * 3600
 DEFAULT_LIFETIME_SECONDS = 24 * 3600
@@ -52,12 +52,13 @@ class Sessions:
         """The user of a live session (its last use recorded), or None: unknown, ended, idle, too old, suspended."""
         now = time.time() if now is None else now
         key = _key(token)
-        row = read_first(  # one indexed lookup on every request, its first statement
-            self.engine,
-            "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
-            "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended = 0",
-            {"k": key},
-        )
+        with read_tx(self.engine) as conn:  # one indexed lookup on every request
+            row = first(
+                conn,
+                "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
+                "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended = 0",
+                {"k": key},
+            )
         if row is None:
             return None
         created_at, last_seen, user_id, name, role = row

@@ -17,7 +17,7 @@ from sqlalchemy import Engine
 
 from cocotasks.annotate.accounts import Accounts
 from cocotasks.annotate.audit import CampaignAudit, audit_campaign
-from cocotasks.annotate.db import make_engine, read_tx
+from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, make_engine, read_tx
 from cocotasks.annotate.imported import ImportedRows
 from cocotasks.annotate.importer import apply_import, plan_import
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS, Queue
@@ -56,12 +56,14 @@ class Store(Accounts, Sessions, LoginThrottle, Queue, Submissions):
         self.imported = ImportedRows()
 
     @classmethod
-    def open(cls, url: str, lease_seconds: float = DEFAULT_LEASE_SECONDS, **session_seconds: float) -> Store:
+    def open(cls, url: str, lease_seconds: float = DEFAULT_LEASE_SECONDS, wait_seconds: float = DEFAULT_WAIT_SECONDS,
+             **session_seconds: float) -> Store:
         """Open the campaign at ``url`` (an SQLAlchemy URL or an SQLite file path) made by ``init``.
 
-        ``session_seconds``: ``session_idle_seconds`` and ``session_lifetime_seconds`` (see :mod:`.sessions`).
+        ``wait_seconds``: the longest a request waits for the database (see :mod:`.db`); ``session_seconds``:
+        ``session_idle_seconds`` and ``session_lifetime_seconds`` (see :mod:`.sessions`).
         """
-        engine = make_engine(url)
+        engine = make_engine(url, wait_seconds)
         check_schema(engine)
         return cls(engine, lease_seconds, **session_seconds)
 

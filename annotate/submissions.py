@@ -16,7 +16,6 @@ from cocotasks.annotate.db import (
     is_id,
     is_postgres,
     lock_item,
-    read_one,
     read_tx,
     rows,
     run,
@@ -81,7 +80,7 @@ class Submissions:
         now = time.time() if now is None else now
         item_id = self.imported.known_item(task, image_id, chosen)
         if item_id is None:  # items and objects never change (objects may be added): check outside the write lock
-            with read_one(self.engine) as conn:
+            with read_tx(self.engine) as conn:
                 item_id = self._checked_item(conn, task, image_id, chosen)
         for retry in (False, True):
             try:

@@ -7,9 +7,6 @@ path (a settings read, a ping per request, a re-count, a second candidate query)
 from __future__ import annotations
 
 import collections
-import subprocess
-import sys
-import textwrap
 
 import pytest
 from sqlalchemy import event
@@ -22,40 +19,42 @@ from cocotasks.annotate.schema import current_setting, set_setting
 from cocotasks.annotate.store import Store
 from tests.annotate.conftest import PASSWORD, Browser, import_world
 
-# per request: its statements, with BEGIN and COMMIT (PostgreSQL: every one a round trip)
+# per request: its statements, with BEGIN, COMMIT and pool_pre_ping's ping at each checkout (PostgreSQL: every
+# one a round trip); the session lookup is a read transaction of its own, the work a write transaction
+SESSION = ["ping", "BEGIN", "session", "COMMIT", "ping"]
 SQLITE_BUDGET = {
-    # session lookup; BEGIN IMMEDIATE, lease sweep, renewal, candidates, new lease, the job (COMMIT: no statement)
-    "next": ["session", "BEGIN", "DELETE", "UPDATE", "SELECT", "INSERT", "SELECT"],
-    # session lookup; BEGIN IMMEDIATE, the item's state, the vote, the lease released, the item's count
-    "submit": ["session", "BEGIN", "SELECT", "INSERT", "DELETE", "UPDATE"],
+    # the request's lock wait left (PRAGMA busy_timeout), BEGIN IMMEDIATE, lease sweep, renewal, candidates,
+    # new lease, the job
+    "next": [*SESSION, "PRAGMA", "BEGIN", "DELETE", "UPDATE", "SELECT", "INSERT", "SELECT", "COMMIT"],
+    # the wait left, BEGIN IMMEDIATE, the item's state, the vote, the lease released, the item's count
+    "submit": [*SESSION, "PRAGMA", "BEGIN", "SELECT", "INSERT", "DELETE", "UPDATE", "COMMIT"],
 }
 POSTGRES_BUDGET = {
-    # session lookup (autocommit); BEGIN, sweep + renewal, candidates, item lock, new lease, the job, COMMIT
-    "next": ["session", "BEGIN", "WITH", "SELECT", "SELECT", "INSERT", "SELECT", "COMMIT"],
-    # session lookup; BEGIN, the item's state under its lock, vote + lease release + count, COMMIT
-    "submit": ["session", "BEGIN", "SELECT", "WITH", "COMMIT"],
+    # BEGIN, sweep + renewal, candidates, item lock, new lease, the job
+    "next": [*SESSION, "BEGIN", "WITH", "SELECT", "SELECT", "INSERT", "SELECT", "COMMIT"],
+    # BEGIN, the item's state under its lock, vote + lease release + count
+    "submit": [*SESSION, "BEGIN", "SELECT", "WITH", "COMMIT"],
 }
 
 
 class RoundTrips:
-    """Every statement the app sends (driver-level, through SQLAlchemy, BEGIN and COMMIT, pings), as its first word."""
+    """Every statement the app sends (through SQLAlchemy, BEGIN and COMMIT, pings), as its first word."""
 
     def __init__(self, engine, monkeypatch) -> None:
         self.sent: list[str] = []
-        execute = db._driver_execute
-
-        def counted(conn, statement, params):
-            self.sent.append("session" if "FROM sessions s" in statement else statement.split()[0])
-            return execute(conn, statement, params)
-
-        monkeypatch.setattr(db, "_driver_execute", counted)
         ping = engine.dialect.do_ping
         monkeypatch.setattr(engine.dialect, "do_ping", lambda c: self.sent.append("ping") or ping(c))
-        event.listen(engine, "before_cursor_execute", lambda *a: self.sent.append(a[2].split()[0]))
+        event.listen(engine, "before_cursor_execute", lambda *a: self.sent.append(self.word(a[2])))
+        if not db.is_postgres(engine):  # sqlite3 commits by a call, not a statement
+            event.listen(engine, "commit", lambda _c: self.sent.append("COMMIT"))
         if db.is_postgres(engine):  # psycopg sends BEGIN with a transaction's first statement
             event.listen(engine, "begin", lambda _c: self.sent.append("BEGIN"))
             event.listen(engine, "commit", lambda _c: self.sent.append("COMMIT"))
             event.listen(engine, "rollback", lambda _c: self.sent.append("ROLLBACK"))
+
+    @staticmethod
+    def word(statement: str) -> str:
+        return "session" if "FROM sessions s" in statement else statement.split()[0]
 
     def take(self) -> list[str]:
         sent, self.sent = self.sent, []
@@ -78,12 +77,12 @@ def _second_vote_on_an_item(app, monkeypatch) -> dict[str, list[str]]:
     return sent
 
 
-def test_a_job_on_sqlite_costs_seven_and_six_statements(app, store, monkeypatch):
+def test_a_job_on_sqlite_costs_thirteen_and_twelve_statements(app, store, monkeypatch):
     assert _second_vote_on_an_item(app, monkeypatch) == SQLITE_BUDGET
 
 
 @pytest.mark.postgres
-def test_a_job_on_postgres_costs_eight_and_five_round_trips(pg_url, world, tmp_path, monkeypatch):
+def test_a_job_on_postgres_costs_twelve_and_nine_round_trips(pg_url, world, tmp_path, monkeypatch):
     store = Store.create(pg_url)
     try:
         import_world(store, world)
@@ -110,25 +109,6 @@ def test_settings_come_from_a_recent_copy_and_this_process_sees_its_own_changes_
     monkeypatch.setattr("cocotasks.annotate.schema.SETTINGS_MAX_AGE_SECONDS", 0.0)
     with read_tx(store.engine) as conn:
         assert current_setting(conn, "gold_rate", "0") == "0.5"  # past its age: read again
-
-
-def test_sqlite_writers_of_other_processes_wait_for_the_writer_lock(store, tmp_path):
-    probe = textwrap.dedent(f"""
-        import fcntl, os
-        fd = os.open({str(tmp_path / "campaign.db-writer")!r}, os.O_RDONLY)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            print("free")
-        except BlockingIOError:
-            print("held")
-    """)
-
-    def other_process() -> str:
-        return subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip()
-
-    with write_tx(store.engine):
-        assert other_process() == "held"
-    assert other_process() == "free"
 
 
 def test_the_admin_page_reads_the_campaign_votes_once(browser):
