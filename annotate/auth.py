@@ -20,13 +20,12 @@ def login():
     if request.method == "POST":
         store = get_db()
         name, address = request.form.get("name", ""), request.remote_addr or ""
-        wait = store.login_retry_after(name, address)
+        wait = store.claim_login_attempt(name, address)  # checked and counted as one step
         if wait is not None:
             flash(f"Too many failed logins: try again in {math.ceil(wait / 60)} minutes.")
             return render_template("login.html"), 429, {"Retry-After": str(wait)}
         user = store.authenticate(name, request.form.get("password", ""))
         if user is None:
-            store.record_failed_login(name, address)
             flash("Wrong name or password.")
             return render_template("login.html"), 401
         store.clear_failed_logins(name)
