@@ -1,115 +1,140 @@
-"""The campaign schema as SQL, created and upgraded in place, and the campaign settings table."""
+"""The campaign schema: its tables as SQLAlchemy ``MetaData``, created and upgraded by Alembic, and the settings."""
 
 from __future__ import annotations
 
 import time
 import weakref
+from pathlib import Path
 
-from sqlalchemy import Connection, Engine, inspect
+from alembic import command
+from alembic.config import Config
+from alembic.runtime.migration import MigrationContext
+from alembic.script import ScriptDirectory
+from sqlalchemy import (
+    BigInteger,
+    Column,
+    Connection,
+    Engine,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    MetaData,
+    String,
+    Table,
+    Text,
+    UniqueConstraint,
+    inspect,
+    literal_column,
+)
 from sqlalchemy.exc import InternalError, OperationalError
 
 from cocotasks.annotate.counters import recount_open_items
 from cocotasks.annotate.db import is_postgres, read_tx, rows, run, scalar, sql, write_tx
 from cocotasks.errors import CocoTasksError
 
-SCHEMA_VERSION = 4
 DEFAULT_ANNOTATORS_PER_ITEM = 5
+MIGRATIONS = Path(__file__).with_name("migrations")
+RELEASE_REVISION = "0001"  # the schema of the last release before Alembic (its settings' schema_version 4)
+RELEASE_SCHEMA_VERSION = 4
 
-# {serial}: an auto-numbered integer key (SERIAL on PostgreSQL; INTEGER, the rowid, on SQLite)
-TABLES = {
-    "settings": """CREATE TABLE IF NOT EXISTS settings (
-        "key" VARCHAR(64) NOT NULL PRIMARY KEY,
-        value TEXT NOT NULL)""",
-    "users": """CREATE TABLE IF NOT EXISTS users (
-        id {serial} NOT NULL PRIMARY KEY,
-        name VARCHAR(120) NOT NULL UNIQUE,
-        role VARCHAR(16) NOT NULL,
-        password_hash TEXT NOT NULL,
-        created_at FLOAT NOT NULL,
-        suspended INTEGER NOT NULL DEFAULT 0)""",
-    "tasks": """CREATE TABLE IF NOT EXISTS tasks (
-        number INTEGER NOT NULL PRIMARY KEY,
-        name TEXT NOT NULL,
-        prompt TEXT NOT NULL)""",
-    "images": """CREATE TABLE IF NOT EXISTS images (
-        id INTEGER NOT NULL PRIMARY KEY,
-        path TEXT NOT NULL,
-        width INTEGER NOT NULL,
-        height INTEGER NOT NULL,
-        coco TEXT NOT NULL)""",  # coco: the COCO image record, as imported (JSON)
-    "objects": """CREATE TABLE IF NOT EXISTS objects (
-        id BIGINT NOT NULL PRIMARY KEY,
-        image_id INTEGER NOT NULL REFERENCES images (id),
-        category_id INTEGER NOT NULL,
-        iscrowd INTEGER NOT NULL,
-        polygons TEXT NOT NULL,
-        coco TEXT NOT NULL)""",  # polygons: display outlines [[x, y, ...], ...]; coco: the annotation record
-    "items": """CREATE TABLE IF NOT EXISTS items (
-        id {serial} NOT NULL PRIMARY KEY,
-        task INTEGER NOT NULL REFERENCES tasks (number),
-        image_id INTEGER NOT NULL REFERENCES images (id),
-        split VARCHAR(8) NOT NULL,
-        position INTEGER NOT NULL,
-        done_count INTEGER NOT NULL,
-        extra INTEGER NOT NULL DEFAULT 0,
-        CONSTRAINT uq_items_task_image UNIQUE (task, image_id))""",  # position: order in the task's image list;
-    # split "gold": a gold item (known answers, never exported); extra: annotators beyond K (adaptive redundancy)
-    "leases": """CREATE TABLE IF NOT EXISTS leases (
-        id {serial} NOT NULL PRIMARY KEY,
-        item_id INTEGER NOT NULL REFERENCES items (id),
-        user_id INTEGER NOT NULL REFERENCES users (id),
-        expires_at FLOAT NOT NULL,
-        CONSTRAINT uq_leases_item_user UNIQUE (item_id, user_id))""",
-    "submissions": """CREATE TABLE IF NOT EXISTS submissions (
-        id {serial} NOT NULL PRIMARY KEY,
-        item_id INTEGER NOT NULL REFERENCES items (id),
-        user_id INTEGER NOT NULL REFERENCES users (id),
-        selected TEXT NOT NULL,
-        none_suitable INTEGER NOT NULL,
-        created_at FLOAT NOT NULL,
-        updated_at FLOAT NOT NULL,
-        CONSTRAINT uq_submissions_user_item UNIQUE (user_id, item_id))""",  # selected: sorted ids (JSON list)
-    "sessions": """CREATE TABLE IF NOT EXISTS sessions (
-        id VARCHAR(64) NOT NULL PRIMARY KEY,
-        user_id INTEGER NOT NULL REFERENCES users (id),
-        created_at FLOAT NOT NULL,
-        last_seen FLOAT NOT NULL)""",  # id: SHA-256 of the cookie's token
-    "login_failures": """CREATE TABLE IF NOT EXISTS login_failures (
-        id {serial} NOT NULL PRIMARY KEY,
-        name VARCHAR(120) NOT NULL,
-        address VARCHAR(64) NOT NULL,
-        at FLOAT NOT NULL)""",
-    "gold_answers": """CREATE TABLE IF NOT EXISTS gold_answers (
-        item_id INTEGER NOT NULL REFERENCES items (id),
-        ann_id BIGINT NOT NULL REFERENCES objects (id),
-        label INTEGER NOT NULL,
-        PRIMARY KEY (item_id, ann_id))""",
-    "counters": """CREATE TABLE IF NOT EXISTS counters (
-        name VARCHAR(32) NOT NULL PRIMARY KEY,
-        value BIGINT NOT NULL)""",  # stored counts (see counters.py), since version 4
-}
-# columns added since version 1: (table, column, definition), added in place by an upgrade
-ADDED_COLUMNS = (("users", "suspended", "INTEGER NOT NULL DEFAULT 0"), ("items", "extra", "INTEGER NOT NULL DEFAULT 0"))
-INDEXES = (
-    "ix_objects_image_id ON objects (image_id)",
-    "ix_items_done ON items (done_count, id)",
-    "ix_items_started ON items ((done_count - extra)) WHERE done_count > 0",  # open started items: key below K
-    "ix_leases_item_id ON leases (item_id)",
-    "ix_leases_user_id ON leases (user_id)",
-    "ix_leases_expires_at ON leases (expires_at)",
-    "ix_submissions_item_id ON submissions (item_id)",
-    "ix_submissions_user_id ON submissions (user_id)",
-    "ix_sessions_user_id ON sessions (user_id)",
-    "ix_login_failures_name ON login_failures (name, at)",
-    "ix_login_failures_address ON login_failures (address, at)",
-    "ix_login_failures_at ON login_failures (at)",
+metadata = MetaData()
+Table("settings", metadata, Column("key", String(64), primary_key=True), Column("value", Text, nullable=False))
+Table(
+    "users", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("name", String(120), nullable=False, unique=True),
+    Column("role", String(16), nullable=False),
+    Column("password_hash", Text, nullable=False),
+    Column("created_at", Float, nullable=False),
+    Column("suspended", Integer, nullable=False, server_default="0"),
 )
-# PostgreSQL 14+: statistics on the key of ix_items_started, without which the planner guesses a third of
-# the items for its range and scans them all instead
-PG_STATISTICS = "st_items_started ON (done_count - extra) FROM items"
-# columns of annotation ids, BIGINT since version 3 (COCO's crowd annotations have ids above 2³¹), widened
-# in place on PostgreSQL (SQLite's INTEGER holds 64 bits already)
-BIGINT_COLUMNS = (("objects", "id"), ("gold_answers", "ann_id"))
+Table(
+    "tasks", metadata,
+    Column("number", Integer, primary_key=True, autoincrement=False),
+    Column("name", Text, nullable=False),
+    Column("prompt", Text, nullable=False),
+)
+Table(  # coco: the COCO image record, as imported (JSON)
+    "images", metadata,
+    Column("id", Integer, primary_key=True, autoincrement=False),
+    Column("path", Text, nullable=False),
+    Column("width", Integer, nullable=False),
+    Column("height", Integer, nullable=False),
+    Column("coco", Text, nullable=False),
+)
+Table(  # polygons: display outlines [[x, y, ...], ...]; coco: the annotation record
+    "objects", metadata,
+    Column("id", BigInteger, primary_key=True, autoincrement=False),
+    Column("image_id", Integer, ForeignKey("images.id"), nullable=False, index=True),
+    Column("category_id", Integer, nullable=False),
+    Column("iscrowd", Integer, nullable=False),
+    Column("polygons", Text, nullable=False),
+    Column("coco", Text, nullable=False),
+)
+# position: order in the task's image list; split "gold": a gold item (known answers, never exported);
+# extra: annotators beyond K (adaptive redundancy)
+items = Table(
+    "items", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("task", Integer, ForeignKey("tasks.number"), nullable=False),
+    Column("image_id", Integer, ForeignKey("images.id"), nullable=False),
+    Column("split", String(8), nullable=False),
+    Column("position", Integer, nullable=False),
+    Column("done_count", Integer, nullable=False),
+    Column("extra", Integer, nullable=False, server_default="0"),
+    UniqueConstraint("task", "image_id", name="uq_items_task_image"),
+    Index("ix_items_done", "done_count", "id"),
+)
+# open started items: key below K (see counters.open_item_filter)
+Index("ix_items_started", literal_column("(done_count - extra)"), sqlite_where=items.c.done_count > 0,
+      postgresql_where=items.c.done_count > 0)
+Table(
+    "leases", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("item_id", Integer, ForeignKey("items.id"), nullable=False, index=True),
+    Column("user_id", Integer, ForeignKey("users.id"), nullable=False, index=True),
+    Column("expires_at", Float, nullable=False, index=True),
+    UniqueConstraint("item_id", "user_id", name="uq_leases_item_user"),
+)
+Table(  # selected: sorted ids (JSON list)
+    "submissions", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("item_id", Integer, ForeignKey("items.id"), nullable=False, index=True),
+    Column("user_id", Integer, ForeignKey("users.id"), nullable=False, index=True),
+    Column("selected", Text, nullable=False),
+    Column("none_suitable", Integer, nullable=False),
+    Column("created_at", Float, nullable=False),
+    Column("updated_at", Float, nullable=False),
+    UniqueConstraint("user_id", "item_id", name="uq_submissions_user_item"),
+)
+Table(  # id: SHA-256 of the cookie's token
+    "sessions", metadata,
+    Column("id", String(64), primary_key=True),
+    Column("user_id", Integer, ForeignKey("users.id"), nullable=False, index=True),
+    Column("created_at", Float, nullable=False),
+    Column("last_seen", Float, nullable=False),
+)
+Table(
+    "login_failures", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("name", String(120), nullable=False),
+    Column("address", String(64), nullable=False),
+    Column("at", Float, nullable=False, index=True),
+    Index("ix_login_failures_name", "name", "at"),
+    Index("ix_login_failures_address", "address", "at"),
+)
+Table(
+    "gold_answers", metadata,
+    Column("item_id", Integer, ForeignKey("items.id"), primary_key=True),
+    Column("ann_id", BigInteger, ForeignKey("objects.id"), primary_key=True),
+    Column("label", Integer, nullable=False),
+)
+Table(  # stored counts (see counters.py)
+    "counters", metadata,
+    Column("name", String(32), primary_key=True),
+    Column("value", BigInteger, nullable=False),
+)
 
 
 def _table_names(engine: Engine) -> set[str]:
@@ -119,39 +144,66 @@ def _table_names(engine: Engine) -> set[str]:
         raise CocoTasksError(f"cannot open the database ({exc.orig})") from None
 
 
+def _alembic(conn: Connection) -> Config:
+    """Alembic's configuration for the migrations shipped in this package, run on ``conn``."""
+    config = Config()
+    config.set_main_option("script_location", str(MIGRATIONS))
+    config.attributes["connection"] = conn
+    return config
+
+
+def head_revision() -> str:
+    """The newest schema revision this cocotasks knows."""
+    return ScriptDirectory(str(MIGRATIONS)).get_current_head()
+
+
+def revision(engine: Engine) -> str | None:
+    """The schema revision the database holds (None: none recorded)."""
+    with read_tx(engine) as conn:
+        return MigrationContext.configure(conn).get_current_revision()
+
+
 def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PER_ITEM) -> str:
-    """Create the schema or bring an older one up to date; returns ``"created"`` or ``"up to date"``."""
-    fresh = "settings" not in _table_names(engine)
-    version = SCHEMA_VERSION if fresh else schema_version(engine)
-    if version > SCHEMA_VERSION:
-        raise CocoTasksError(
-            f"the database has schema version {version}, newer than this cocotasks ({SCHEMA_VERSION})"
-        )
-    serial = "SERIAL" if is_postgres(engine) else "INTEGER"
-    missing = [] if fresh else _missing_columns(engine)
+    """Create the schema, or bring an older one up to date with Alembic (every row kept); returns
+    ``"created"``, ``"upgraded"`` or ``"up to date"``.
+
+    A database of the last release before Alembic (no ``alembic_version``, settings' ``schema_version`` 4)
+    is first stamped with :data:`RELEASE_REVISION`, the revision that describes it.
+    """
+    names = _table_names(engine)
+    fresh = "settings" not in names
+    if not fresh and "alembic_version" not in names:
+        version = _release_schema_version(engine)
+        if version != RELEASE_SCHEMA_VERSION:
+            raise CocoTasksError(
+                f"the database has schema version {version}: upgrade it with the release of schema version "
+                f"{RELEASE_SCHEMA_VERSION} first (`cocotasks annotate init` there), then run init here"
+            )
+    before = None if fresh else (revision(engine) or RELEASE_REVISION)
+    if before is not None and before not in _known_revisions():
+        raise CocoTasksError(f"the database has schema revision {before}, unknown to this cocotasks "
+                             f"(its newest: {head_revision()})")
     with write_tx(engine) as conn:
-        for statement in TABLES.values():  # IF NOT EXISTS: adds any table a newer schema introduced
-            conn.exec_driver_sql(statement.format(serial=serial))
-        for table, column, definition in missing:
-            conn.exec_driver_sql(f"ALTER TABLE {table} ADD COLUMN {column} {definition}")
-        for index in INDEXES:
-            conn.exec_driver_sql(f"CREATE INDEX IF NOT EXISTS {index}")
-        if is_postgres(engine) and version < 3:
-            for table, column in BIGINT_COLUMNS:
-                conn.exec_driver_sql(f"ALTER TABLE {table} ALTER COLUMN {column} TYPE BIGINT")
-        if is_postgres(engine) and engine.dialect.server_version_info >= (14,):
-            conn.exec_driver_sql(f"CREATE STATISTICS IF NOT EXISTS {PG_STATISTICS}")
-            conn.exec_driver_sql("ANALYZE items")
-        set_setting(conn, "schema_version", str(SCHEMA_VERSION))
+        if not fresh and "alembic_version" not in names:
+            command.stamp(_alembic(conn), RELEASE_REVISION)
+        command.upgrade(_alembic(conn), "head")
         if fresh:
             set_setting(conn, "annotators_per_item", str(annotators_per_item))
         recount_open_items(conn, int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM))))
-    return "created" if fresh else "up to date"
+    if is_postgres(engine):
+        with write_tx(engine) as conn:
+            run(conn, "ANALYZE items")
+    return "created" if fresh else ("up to date" if before == head_revision() else "upgraded")
 
 
-def _missing_columns(engine: Engine) -> list[tuple[str, str, str]]:
-    inspector = inspect(engine)
-    return [(t, c, d) for t, c, d in ADDED_COLUMNS if c not in {col["name"] for col in inspector.get_columns(t)}]
+def _known_revisions() -> set[str]:
+    return {script.revision for script in ScriptDirectory(str(MIGRATIONS)).walk_revisions()}
+
+
+def _release_schema_version(engine: Engine) -> int:
+    """The ``schema_version`` setting of a database made before Alembic (0 when there is none)."""
+    with read_tx(engine) as conn:
+        return int(setting(conn, "schema_version", "0"))
 
 
 def set_setting(conn: Connection, key: str, value: str) -> None:
@@ -161,22 +213,14 @@ def set_setting(conn: Connection, key: str, value: str) -> None:
         run(conn, 'INSERT INTO settings ("key", value) VALUES (:k, :v)', {"k": key, "v": value})
 
 
-def schema_version(engine: Engine) -> int:
-    """The schema version recorded in the database (0 when there is none)."""
-    with read_tx(engine) as conn:
-        value = setting(conn, "schema_version", "0")
-    return int(value)
-
-
 def check_schema(engine: Engine) -> None:
-    """Fail with a clear message unless the database was initialised by this version's ``init``."""
-    names = _table_names(engine)
-    if "settings" not in names:
+    """Fail with a clear message unless the database holds this version's schema (see :func:`init_schema`)."""
+    if "settings" not in _table_names(engine):
         raise CocoTasksError("the database is not initialised: run `cocotasks annotate init --db URL` first")
-    version = schema_version(engine)
-    if version != SCHEMA_VERSION or not set(TABLES) <= names:
+    found, head = revision(engine), head_revision()
+    if found != head:
         raise CocoTasksError(
-            f"the database has schema version {version}, this cocotasks needs {SCHEMA_VERSION}: "
+            f"the database has schema revision {found or 'from before Alembic'}, this cocotasks needs {head}: "
             "run `cocotasks annotate init --db URL` to upgrade it"
         )
 
@@ -185,7 +229,7 @@ def check_writable(engine: Engine) -> None:
     """Fail with a clear message unless the campaign database takes a write (a server needs that)."""
     try:
         with write_tx(engine) as conn:
-            conn.execute(sql("""UPDATE settings SET value = value WHERE "key" = 'schema_version'"""))
+            conn.execute(sql("""UPDATE settings SET value = value WHERE "key" = 'annotators_per_item'"""))
     except (OperationalError, InternalError) as exc:
         reason = str(exc.orig).strip().splitlines()[0]
         raise CocoTasksError(f"the database cannot be written ({reason}): a server needs it writable") from None

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
-
 import orjson
 import pytest
 from click.testing import CliRunner
@@ -187,30 +185,6 @@ def test_cli_init_quality_suspend_and_status(tmp_path, world, store):
     assert result.exit_code == 0 and "12 items recounted" in result.output
     result = runner.invoke(annotate, ["status", "--db", db])
     assert "votes spent 12 of a budget of 84 (12 items × 7; 60 at K): 0 on gold, 12 by suspended" in result.output
-
-
-def test_a_version_1_campaign_is_upgraded_in_place(tmp_path, campaign_template):
-    import sqlite3
-
-    path = tmp_path / "old.db"
-    shutil.copy(campaign_template, path)
-    with sqlite3.connect(path) as conn:  # back to the schema of version 1
-        conn.execute("ALTER TABLE users DROP COLUMN suspended")
-        conn.execute("DROP INDEX ix_items_started")
-        conn.execute("ALTER TABLE items DROP COLUMN extra")
-        conn.execute("DROP TABLE gold_answers")
-        conn.execute("DROP TABLE sessions")
-        conn.execute("DROP TABLE login_failures")
-        conn.execute("DROP TABLE counters")
-        conn.execute("UPDATE settings SET value = '1' WHERE key = 'schema_version'")
-    with pytest.raises(CocoTasksError, match="schema version 1, this cocotasks needs 4"):
-        Store.open(str(path))
-    upgraded = Store.create(str(path))
-    assert _votes_per_item(upgraded) == [0] * 12 and upgraded.authenticate("alice", PASSWORD) is not None
-    assert upgraded.audit().open_items == (12, 12)  # the stored count of version 4, counted on upgrade
-    upgraded.close()
-    with sqlite3.connect(path) as conn:
-        assert conn.execute("SELECT 1 FROM sqlite_master WHERE name = 'ix_items_started'").fetchone() == (1,)
 
 
 def test_admin_page_shows_quality_and_suspension_ends_the_session(browser, store):
