@@ -13,6 +13,7 @@ from flask.json.provider import JSONProvider
 from werkzeug.middleware.proxy_fix import ProxyFix
 from werkzeug.routing import IntegerConverter
 
+from cocotasks import web
 from cocotasks.annotate import admin, auth, guards, views
 from cocotasks.annotate.context import STORE_KEY, get_db
 from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, MAX_ID, end_deadline, start_deadline
@@ -110,7 +111,7 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     app.register_blueprint(auth.bp)
     app.register_blueprint(views.bp)
     app.register_blueprint(admin.bp)
-    app.after_request(_security_headers)
+    web.install(app)
     return app
 
 
@@ -133,18 +134,3 @@ def _count(value: object, name: str) -> int:
     if count < 0:
         raise CocoTasksError(f"{name} must be a whole number of proxies (0 or more), got {value!r}")
     return count
-
-
-SECURITY_HEADERS = (
-    ("X-Content-Type-Options", "nosniff"),
-    ("X-Frame-Options", "DENY"),
-    ("Referrer-Policy", "same-origin"),
-    ("Content-Security-Policy", "default-src 'self'; img-src 'self' data:; style-src 'self'; script-src 'self'"),
-)
-
-
-def _security_headers(response):
-    """Every answer gets :data:`SECURITY_HEADERS`, unless its view set one itself (one pass over its headers)."""
-    present = {name.lower() for name, _ in response.headers}
-    response.headers.extend([(name, value) for name, value in SECURITY_HEADERS if name.lower() not in present])
-    return response

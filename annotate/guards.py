@@ -40,7 +40,7 @@ from werkzeug.exceptions import HTTPException, InternalServerError
 from cocotasks.annotate.context import current_user, get_db
 from cocotasks.annotate.db import wait_seconds
 
-PUBLIC_ENDPOINTS = {"auth.login", "static"}
+PUBLIC_ENDPOINTS = {"auth.login", "static", "web.static"}
 SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
 DATABASE_UNAVAILABLE = "database unavailable"
 PAGE_MESSAGES = {

@@ -24,7 +24,7 @@ def _submit(b, job: dict, selected: list[int], none: bool = False, token: bool =
 def test_every_route_but_login_needs_a_login(app, browser):
     anonymous = browser()
     for rule in app.url_map.iter_rules():
-        if rule.endpoint in ("auth.login", "static"):
+        if rule.endpoint in ("auth.login", "static", "web.static"):
             continue
         path = rule.build({arg: 1 for arg in rule.arguments}, append_unknown=False)[1]
         method = "POST" if "POST" in rule.methods else "GET"

@@ -94,3 +94,21 @@ def test_view_refuses_another_host_without_the_explicit_option(dataset, capsys):
               "--host", "0.0.0.0"])
     assert exit_info.value.code == 2
     assert "--allow-remote" in capsys.readouterr().err
+
+
+def test_the_viewer_and_the_annotation_app_share_one_web_layer(dataset, tmp_path):
+    from cocotasks.annotate.app import create_app as create_annotation_app
+    from cocotasks.annotate.store import Store
+    from cocotasks.web import SECURITY_HEADERS
+
+    Store.create(str(tmp_path / "campaign.db")).close()
+    app = create_annotation_app({"DATABASE_URL": str(tmp_path / "campaign.db"), "SECRET_KEY": "k",
+                                 "INSTANCE_PATH": str(tmp_path / "instance")})
+    viewer, annotation = client(dataset), app.test_client()
+    for page in (viewer.get("/"), annotation.get("/login")):
+        assert [(name, page.headers[name]) for name, _ in SECURITY_HEADERS] == list(SECURITY_HEADERS)
+    assert dict(SECURITY_HEADERS)["Content-Security-Policy"].endswith("script-src 'self'")
+    shared = viewer.get("/shared/overlay.js")
+    assert shared.status_code == 200 and shared.data == annotation.get("/shared/overlay.js").data
+    assert annotation.get("/static/annotate.js").status_code == 200
+    assert viewer.get("/static/annotate.js").status_code == 404
