@@ -28,6 +28,7 @@ DEFAULT_WAIT_SECONDS = 5.0  # the longest a request waits for a lock or a pooled
 UNUSABLE_SQLITE = ("readonly database", "disk i/o error", "unable to open database")
 UNUSABLE_SQLSTATES = ("25006", "57P01", "57P02", "57P03")  # read-only transaction, admin/crash shutdown
 
+BUSY_MS = "cocotasks_busy_ms"  # in a pooled SQLite connection's info: its busy_timeout now
 WAIT_OPTION = "cocotasks_wait_seconds"  # the engine's execution option holding its wait
 Params = Mapping[str, Any] | None
 
@@ -65,14 +66,13 @@ def make_engine(url: str, wait_seconds: float = DEFAULT_WAIT_SECONDS) -> Engine:
         if url.startswith("sqlite"):
             engine = create_engine(
                 url,
-                connect_args={"timeout": wait_seconds, "check_same_thread": False},
+                connect_args={"check_same_thread": False},
                 pool_size=16,
                 max_overflow=16,
                 pool_timeout=wait_seconds,
-                pool_pre_ping=True,
                 execution_options={WAIT_OPTION: wait_seconds},
-            )
-            _configure_sqlite(engine)
+            )  # no pre-ping: a file's connection does not go stale; one that finds it unusable is discarded
+            _configure_sqlite(engine, wait_ms)
         else:
             engine = create_engine(
                 url,
@@ -94,15 +94,17 @@ def wait_seconds(engine: Engine) -> float:
     return engine.get_execution_options()[WAIT_OPTION]
 
 
-def _configure_sqlite(engine: Engine) -> None:
+def _configure_sqlite(engine: Engine, wait_ms: int) -> None:
     @event.listens_for(engine, "connect")
-    def _on_connect(dbapi_connection, _record) -> None:
+    def _on_connect(dbapi_connection, record) -> None:
         dbapi_connection.isolation_level = None  # SQLAlchemy's recipe: the begin event below issues BEGIN
         cursor = dbapi_connection.cursor()
         cursor.execute("PRAGMA journal_mode=WAL")
         cursor.execute("PRAGMA synchronous=NORMAL")
         cursor.execute("PRAGMA foreign_keys=ON")
+        cursor.execute(f"PRAGMA busy_timeout={wait_ms}")
         cursor.close()
+        record.info[BUSY_MS] = wait_ms
 
     @event.listens_for(engine, "begin")
     def _on_begin(conn: Connection) -> None:
@@ -110,9 +112,14 @@ def _configure_sqlite(engine: Engine) -> None:
             conn.exec_driver_sql("BEGIN DEFERRED")
             return
         deadline = _deadline.get()
-        if deadline is not None:  # what is left of this request's one wait
-            left_ms = max(1, int((deadline - time.monotonic()) * 1000))
-            conn.exec_driver_sql(f"PRAGMA busy_timeout = {left_ms}")
+        # what is left of this request's one wait, set on the connection only when it differs by a tenth of the
+        # wait from what is set (a request's first write: never; a write after a long wait: lowered; the next
+        # request's: back to the whole wait)
+        want_ms = wait_ms if deadline is None else max(1, min(wait_ms, int((deadline - time.monotonic()) * 1000)))
+        info = conn.connection.info
+        if abs(info.get(BUSY_MS, 0) - want_ms) > wait_ms / 10:
+            conn.exec_driver_sql(f"PRAGMA busy_timeout = {want_ms}")
+            info[BUSY_MS] = want_ms
         conn.exec_driver_sql("BEGIN IMMEDIATE")
 
 

@@ -19,21 +19,20 @@ from cocotasks.annotate.schema import current_setting, set_setting
 from cocotasks.annotate.store import Store
 from tests.annotate.conftest import PASSWORD, Browser, import_world
 
-# per request: its statements, with BEGIN, COMMIT and pool_pre_ping's ping at each checkout (PostgreSQL: every
-# one a round trip); the session lookup is a read transaction of its own, the work a write transaction
-SESSION = ["ping", "BEGIN", "session", "COMMIT", "ping"]
+# per request: its statements, with BEGIN and COMMIT (PostgreSQL: every one a round trip, and pool_pre_ping's
+# ping at each checkout); the session lookup is a read transaction of its own, the work a write transaction
 SQLITE_BUDGET = {
-    # the request's lock wait left (PRAGMA busy_timeout), BEGIN IMMEDIATE, lease sweep, renewal, candidates,
-    # new lease, the job
-    "next": [*SESSION, "PRAGMA", "BEGIN", "DELETE", "UPDATE", "SELECT", "INSERT", "SELECT", "COMMIT"],
-    # the wait left, BEGIN IMMEDIATE, the item's state, the vote, the lease released, the item's count
-    "submit": [*SESSION, "PRAGMA", "BEGIN", "SELECT", "INSERT", "DELETE", "UPDATE", "COMMIT"],
+    # session lookup; BEGIN IMMEDIATE, lease sweep, renewal, candidates, new lease, the job
+    "next": ["BEGIN", "session", "COMMIT", "BEGIN", "DELETE", "UPDATE", "SELECT", "INSERT", "SELECT", "COMMIT"],
+    # session lookup; BEGIN IMMEDIATE, the item's state, the vote, the lease released, the item's count
+    "submit": ["BEGIN", "session", "COMMIT", "BEGIN", "SELECT", "INSERT", "DELETE", "UPDATE", "COMMIT"],
 }
+PG_SESSION = ["ping", "BEGIN", "session", "COMMIT", "ping"]
 POSTGRES_BUDGET = {
-    # BEGIN, sweep + renewal, candidates, item lock, new lease, the job
-    "next": [*SESSION, "BEGIN", "WITH", "SELECT", "SELECT", "INSERT", "SELECT", "COMMIT"],
-    # BEGIN, the item's state under its lock, vote + lease release + count
-    "submit": [*SESSION, "BEGIN", "SELECT", "WITH", "COMMIT"],
+    # session lookup; BEGIN, sweep + renewal, candidates, item lock, new lease, the job
+    "next": [*PG_SESSION, "BEGIN", "WITH", "SELECT", "SELECT", "INSERT", "SELECT", "COMMIT"],
+    # session lookup; BEGIN, the item's state under its lock, vote + lease release + count
+    "submit": [*PG_SESSION, "BEGIN", "SELECT", "WITH", "COMMIT"],
 }
 
 
@@ -77,7 +76,7 @@ def _second_vote_on_an_item(app, monkeypatch) -> dict[str, list[str]]:
     return sent
 
 
-def test_a_job_on_sqlite_costs_thirteen_and_twelve_statements(app, store, monkeypatch):
+def test_a_job_on_sqlite_costs_ten_and_nine_statements(app, store, monkeypatch):
     assert _second_vote_on_an_item(app, monkeypatch) == SQLITE_BUDGET
 
 
