@@ -10,6 +10,7 @@ import click
 
 from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.accounts import ROLES
+from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS
 from cocotasks.annotate.gold import DEFAULT_GOLD_RATE
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.redundancy import set_redundancy
@@ -233,6 +234,13 @@ def users(db_url: str) -> None:
     help="How long a job stays reserved for the annotator who got it.",
 )
 @click.option(
+    "--db-wait-seconds",
+    default=DEFAULT_WAIT_SECONDS,
+    show_default=True,
+    type=click.FloatRange(min=0.001),
+    help="The longest one request waits for a database lock or connection; then 503 with Retry-After.",
+)
+@click.option(
     "--secure-cookies",
     is_flag=True,
     envvar="COCOTASKS_SECURE_COOKIES",
@@ -261,6 +269,7 @@ def serve(
     threads: int | None,
     instance: Path | None,
     lease_seconds: float,
+    db_wait_seconds: float,
     secure_cookies: bool,
     proxies: int | None,
     control_socket: Path | None,
@@ -276,7 +285,7 @@ def serve(
         raise CocoTasksError("--workers and --threads must be at least 1")
     workers, threads = serve_shape(db_url, workers, threads)
 
-    config: dict = {"DATABASE_URL": db_url, "LEASE_SECONDS": lease_seconds}
+    config: dict = {"DATABASE_URL": db_url, "LEASE_SECONDS": lease_seconds, "DB_WAIT_SECONDS": db_wait_seconds}
     if proxies is not None:
         config["TRUSTED_PROXIES"] = proxies
     if secure_cookies:
