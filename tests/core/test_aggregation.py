@@ -13,12 +13,11 @@ HAND = {1: {10: {"a": {1: 1, 2: 0, 3: 1, 4: 0}, "b": {1: 1, 2: 0, 3: 1, 4: 1}, "
 
 
 def _crowdkit(table: VoteTable):
-    from crowdkit.aggregation import DawidSkene
-
+    aggregation = pytest.importorskip("crowdkit.aggregation", reason="crowd-kit (the test extra) is not installed")
     frame = pd.DataFrame({"task": table.item, "worker": table.worker, "label": table.label.astype(np.int64)})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return DawidSkene(n_iter=100).fit(frame)
+        return aggregation.DawidSkene(n_iter=100).fit(frame)
 
 
 def test_vote_table_counts_majority_and_shares_by_hand():

@@ -23,8 +23,16 @@ RUN = {("sample", "check"), ("annotate", "add-user"), ("annotate", "status"), ("
 PASSWORD = "a long enough password\n"
 
 
+def _reaches(command: DocCommand) -> tuple[str, ...] | None:
+    """The (sub)command path of a doc command, or None when it does not parse (which its own test reports)."""
+    try:
+        return command_path(command.args)
+    except click.UsageError:
+        return None
+
+
 def test_the_docs_show_commands_of_every_kind() -> None:
-    paths = {command_path(command.args) for command in COMMANDS}
+    paths = {_reaches(command) for command in COMMANDS}
     assert paths >= RUN
     assert {("annotate", "serve"), ("train",), ("benchmark",)} <= paths
 
@@ -82,7 +90,7 @@ def invoke(cwd: Path, args: tuple[str, ...], stdin: str | None = None) -> str:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("command", [c for c in COMMANDS if command_path(c.args) in RUN], ids=str)
+@pytest.mark.parametrize("command", [c for c in COMMANDS if _reaches(c) in RUN], ids=str)
 def test_a_cheap_doc_command_runs_on_the_demo_campaign(command: DocCommand, campaign: Path, tmp_path: Path) -> None:
     for entry in campaign.iterdir():
         if entry.name in ("campaign.db", "dataset"):

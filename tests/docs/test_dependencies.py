@@ -1,0 +1,73 @@
+"""The runtime dependencies of pyproject.toml are exactly the third-party packages the product code imports."""
+
+from __future__ import annotations
+
+import ast
+import re
+import sys
+import tomllib
+from importlib.metadata import packages_distributions
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+PRODUCT_DIRS = sorted(set(PYPROJECT["tool"]["setuptools"]["package-dir"].values()))
+RUNTIME_EXTRAS = ("postgres",)  # product code imports them when asked to (psycopg for postgresql:// URLs)
+
+
+def _normal(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def declared() -> set[str]:
+    """Distribution names of the runtime dependencies and runtime extras."""
+    specs = PYPROJECT["project"]["dependencies"] + [
+        spec for extra in RUNTIME_EXTRAS for spec in PYPROJECT["project"]["optional-dependencies"][extra]]
+    return {_normal(re.match(r"[A-Za-z0-9_.-]+", spec).group()) for spec in specs}
+
+
+def imported_modules(dirs: list[str]) -> dict[str, str]:
+    """Top-level third-party module -> the name of one file of ``dirs`` that imports it."""
+    found: dict[str, str] = {}
+    for folder in dirs:
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                         else [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+                for name in names:
+                    top = name.split(".")[0]
+                    if top not in sys.stdlib_module_names and top != "cocotasks":
+                        found.setdefault(top, path.name)
+    return found
+
+
+def distributions_of(modules: dict[str, str]) -> dict[str, str]:
+    """Distribution name -> the file importing it (cv2 is opencv-python-headless, PIL pillow, ...)."""
+    owners = packages_distributions()
+    found: dict[str, str] = {}
+    for module, path in modules.items():
+        for dist in owners.get(module, [module]):
+            found.setdefault(_normal(dist), path)
+    return found
+
+
+def test_every_runtime_dependency_is_imported_by_product_code() -> None:
+    used = distributions_of(imported_modules(PRODUCT_DIRS))
+    assert sorted(declared() - set(used)) == []
+
+
+def test_every_third_party_import_of_product_code_is_declared() -> None:
+    used = distributions_of(imported_modules(PRODUCT_DIRS))
+    assert {dist: path for dist, path in used.items() if dist not in declared()} == {}
+
+
+def test_import_names_map_to_their_distributions() -> None:
+    used = distributions_of({"cv2": "a.py", "PIL": "b.py", "tomli_w": "c.py", "yaml": "d.py"})
+    assert used == {"opencv-python-headless": "a.py", "pillow": "b.py", "tomli-w": "c.py", "pyyaml": "d.py"}
+
+
+def test_a_dependency_nothing_imports_is_caught(tmp_path: Path) -> None:
+    (tmp_path / "m.py").write_text("import numpy\nfrom PIL import Image\nfrom . import sibling\nimport os\n")
+    used = distributions_of(imported_modules([str(tmp_path)]))
+    assert set(used) == {"numpy", "pillow"}
+    assert {"numpy", "pillow", "crowd-kit"} - set(used) == {"crowd-kit"}
