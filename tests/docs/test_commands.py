@@ -17,9 +17,15 @@ from tests.docs.commands import DocCommand, command_path, doc_pages, page_comman
 COMMANDS = [command for page in doc_pages() for command in page_commands(page)]
 
 # run end to end on a campaign of the demo world; every other command needs COCO-sized input, a GPU, a server
-# or training (the demo runs sampling, campaign import, features, training, prediction, figures and context)
-RUN = {("sample", "check"), ("annotate", "add-user"), ("annotate", "status"), ("annotate", "quality"),
-       ("annotate", "export"), ("validate",), ("convert",), ("catalogue", "show"), ("stats",)}
+# or training (the demo runs sampling, features, training, prediction, figures and context)
+RUN = {("sample", "check"), ("annotate", "init"), ("annotate", "import"), ("annotate", "add-user"),
+       ("annotate", "status"), ("annotate", "quality"), ("annotate", "export"), ("validate",), ("convert",),
+       ("catalogue", "show"), ("catalogue", "derive"), ("stats",)}
+NEW_CAMPAIGN = {("annotate", "init"), ("annotate", "import")}  # these start without the voted campaign.db
+# what the page runs before a command, where the voted campaign is not that: a new campaign, converted task files
+BEFORE = {("annotate", "import"): [("annotate", "init", "--db", "campaign.db")],
+          ("catalogue", "derive"): [("convert", "--positives", "test_preferred/",
+                                     "--instances", "instances_val2014.json", "--out", "dataset/")]}
 PASSWORD = "a long enough password\n"
 
 
@@ -97,4 +103,9 @@ def test_a_cheap_doc_command_runs_on_the_demo_campaign(command: DocCommand, camp
             (shutil.copytree if entry.is_dir() else shutil.copy)(entry, tmp_path / entry.name)
         else:
             (tmp_path / entry.name).symlink_to(entry.resolve())
+    path = command_path(command.args)
+    if path in NEW_CAMPAIGN:
+        (tmp_path / "campaign.db").unlink()
+    for args in BEFORE.get(path, []):
+        invoke(tmp_path, args)
     invoke(tmp_path, command.args, stdin=PASSWORD * 2)
