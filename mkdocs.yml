@@ -8,6 +8,9 @@ validation:
   absolute_links: warn
   unrecognized_links: warn
   anchors: warn
+# Pages written beside this one join the nav when they land (a page listed here but missing fails the build):
+# votes.md and file-formats.md after maintainers.md, predictions.md and protocols.md after researchers.md,
+# deployment.md after security.md.
 nav:
   - Home: index.md
   - The demo world: demo.md
