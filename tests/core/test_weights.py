@@ -54,11 +54,11 @@ def test_install_is_idempotent_and_loads_offline(torch_home):
     assert model.classifier[1].out_features == 1000
 
 
-def test_readme_weights_names_are_the_codes_and_name_their_files():
+def test_docs_weights_names_are_the_codes_and_name_their_files():
     import re
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[2] / "docs" / "install.md").read_text()  # the weights section
     names = set(re.findall(r"\b(\w+_Weights\.IMAGENET1K_V\d)\b", readme))
     assert {"MobileNet_V2_Weights.IMAGENET1K_V1", "ResNet101_Weights.IMAGENET1K_V2"} <= names
     for name in names:
