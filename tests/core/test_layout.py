@@ -1,60 +1,217 @@
-"""The rooms meet at core: every import in the source tree, parsed, against the layering the README states."""
+"""The house's layout as a test: every import of the product code, resolved, against the layering of the docs.
+
+An import is any ``import``/``from`` statement (relative ones resolved, inside functions too) and any string that
+names a module of the toolkit (``importlib.import_module``, ``importlib.resources.files``, the command table), so
+that a room cannot reach into another through a string or another package's resources.
+"""
 
 from __future__ import annotations
 
 import ast
+import re
+import shutil
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-ROOMS = ("sampling", "annotate", "analysis", "model", "baselines", "pipeline", "viewer")
+# top-level folder -> its package (pyproject's package-dir)
+MAPPED = {"sampling": "sampling", "annotate": "annotate", "analysis": "analysis", "model": "model",
+          "baselines": "baselines", "pipeline": "pipeline", "viewer": "viewer"}
+ROOMS = (*MAPPED, "demo", "web")
+CORE, FORMATS, TOP = "core", "io", "cli"
+# room -> the rooms (besides core and formats) whose modules it may import; "model face" = cocotasks.model itself
+MAY_IMPORT: dict[str, set[str]] = {
+    FORMATS: set(),
+    CORE: set(),
+    "demo": set(),
+    "sampling": set(),
+    "analysis": set(),
+    "model": set(),
+    "web": set(),
+    "annotate": {"web"},
+    "viewer": {"web"},
+    "baselines": {"model face"},
+    "pipeline": {"demo", "sampling", "annotate", "analysis", "model", "baselines"},
+    TOP: set(ROOMS),
+}
+MODULE_STRING = re.compile(r"^cocotasks(?:\.\w+)+(?=$|:)")
 
 
-def imported_modules(folder: Path, root: Path) -> dict[str, set[str]]:
-    """``{file: modules it imports}`` (absolute names; relative imports resolved within the room)."""
+def module_files(root: Path) -> dict[str, Path]:
+    """``{dotted module name: file}`` of every product module under ``root``."""
     out = {}
-    for path in sorted(folder.rglob("*.py")):
-        names = set()
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                names |= {a.name for a in node.names}
-            elif isinstance(node, ast.ImportFrom):
-                if node.level:
-                    names.add(f"relative.{node.module or ''}")
-                else:
-                    names |= {node.module, *(f"{node.module}.{a.name}" for a in node.names)}
-        out[str(path.relative_to(root))] = names
+    folders = {"cocotasks": root / "cocotasks", **{f"cocotasks.{pkg}": root / folder for folder, pkg in MAPPED.items()}}
+    for package, folder in folders.items():
+        for path in folder.rglob("*.py"):
+            parts = path.relative_to(folder).with_suffix("").parts
+            name = ".".join((package, *parts))
+            out[name.removesuffix(".__init__")] = path
     return out
 
 
-def offending(folder: str, forbidden: tuple[str, ...], allowed: tuple[str, ...] = (), root: Path = ROOT) -> list[str]:
-    """``file: module`` for each import in ``folder`` starting with a ``forbidden`` prefix, unless ``allowed``."""
-    return sorted(f"{path}: {name}" for path, names in imported_modules(root / folder, root).items() for name in names
-                  if name.startswith(forbidden) and name not in allowed)
+def room_of(module: str) -> str:
+    parts = module.split(".")
+    if len(parts) == 1:
+        return CORE
+    if parts[1] == FORMATS:
+        return FORMATS
+    if parts[1] == "cli":
+        return TOP
+    if parts[1] in ROOMS:
+        return parts[1]
+    return CORE
 
 
-def test_core_imports_no_room() -> None:
-    assert offending("cocotasks", tuple(f"cocotasks.{room}" for room in ROOMS)) == []
+def imports_of(module: str, path: Path, known: dict[str, Path]) -> Iterator[str]:
+    """Every toolkit module ``module`` imports: statements (relative ones resolved) and module-name strings."""
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*anchor, *([base] if base else [])])
+            for alias in node.names:
+                yield f"{base}.{alias.name}" if f"{base}.{alias.name}" in known else base
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            match = MODULE_STRING.match(node.value)
+            if match:
+                yield match.group(0)
 
 
-@pytest.mark.parametrize("room", ["analysis", "sampling", "viewer"])
-def test_analysis_and_sampling_import_neither_model_nor_baselines(room: str) -> None:
-    assert offending(room, ("cocotasks.model", "cocotasks.baselines", "cocotasks.pipeline")) == []
+def resolve(name: str, known: dict[str, Path]) -> str | None:
+    """The product module a dotted name lands in (its longest known prefix), or None outside the toolkit."""
+    while name:
+        if name in known:
+            return name
+        name = name.rpartition(".")[0]
+    return None
 
 
-def test_baselines_use_only_the_face_of_model() -> None:
-    face = tuple(f"cocotasks.model.{name}" for name in __import__("cocotasks.model").model.__all__)
-    assert offending("baselines", ("cocotasks.model.", "cocotasks.analysis", "cocotasks.pipeline"), face) == []
+def import_graph(root: Path = ROOT) -> dict[str, set[str]]:
+    known = module_files(root)
+    graph = {}
+    for module, path in known.items():
+        targets = {resolve(name, known) for name in imports_of(module, path, known) if name.startswith("cocotasks")}
+        graph[module] = {t for t in targets if t and t != module}
+    return graph
 
 
-def test_model_imports_no_baseline_or_analysis() -> None:
-    assert offending("model", ("cocotasks.baselines", "cocotasks.analysis", "cocotasks.pipeline")) == []
+def allowed(source: str, target: str) -> bool:
+    src, dst = room_of(source), room_of(target)
+    if dst == FORMATS:
+        return True
+    if src == FORMATS:
+        return False
+    if dst == CORE or src == dst:
+        return True
+    permitted = MAY_IMPORT[src]
+    return dst in permitted or (target == "cocotasks.model" and "model face" in permitted)
 
 
-def test_the_checker_sees_a_deep_import(tmp_path: Path) -> None:
-    (tmp_path / "baselines").mkdir()
-    source = "from cocotasks.model.data import Batch\nfrom cocotasks.model import preset\n"
-    (tmp_path / "baselines" / "x.py").write_text(source)
-    found = offending("baselines", ("cocotasks.model.",), ("cocotasks.model.preset",), root=tmp_path)
-    assert found == ["baselines/x.py: cocotasks.model.data", "baselines/x.py: cocotasks.model.data.Batch"]
+def forbidden_imports(root: Path = ROOT) -> list[str]:
+    graph = import_graph(root)
+    return sorted(f"{source} -> {target}" for source, targets in graph.items() for target in targets
+                  if not allowed(source, target))
+
+
+def cycles(root: Path = ROOT) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan's algorithm)."""
+    graph = import_graph(root)
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        for nxt in graph.get(node, ()):
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                item = stack.pop()
+                component.append(item)
+                if item == node:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return found
+
+
+def test_no_room_imports_what_the_layering_forbids() -> None:
+    assert forbidden_imports() == []
+
+
+def test_no_import_cycle_between_files() -> None:
+    assert cycles() == []
+
+
+def private_imports(root: Path = ROOT) -> list[str]:
+    """``file: name`` for each ``from X import _name`` of another module's private name."""
+    found = []
+    for folder in ("cocotasks", *MAPPED):
+        for path in sorted((root / folder).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                if isinstance(node, ast.ImportFrom):
+                    found += [f"{path.relative_to(root)}: {alias.name}" for alias in node.names
+                              if alias.name.startswith("_") and not alias.name.startswith("__")]
+    return found
+
+
+def test_no_module_imports_another_modules_private_names() -> None:
+    assert private_imports() == []
+
+
+@pytest.fixture
+def tree(tmp_path: Path) -> Path:
+    """A copy of the product code to plant imports into."""
+    for folder in ("cocotasks", *MAPPED):
+        shutil.copytree(ROOT / folder, tmp_path / folder, ignore=shutil.ignore_patterns("__pycache__", "static",
+                                                                                         "templates", "data"))
+    return tmp_path
+
+
+@pytest.mark.parametrize(("where", "source", "expected"), [
+    ("baselines/planted.py", "from ..model.data import Batch\n",
+     "cocotasks.baselines.planted -> cocotasks.model.data"),
+    ("viewer/planted.py", "from cocotasks.analysis import qualitative\n",
+     "cocotasks.viewer.planted -> cocotasks.analysis.qualitative"),
+    ("analysis/planted.py", "import importlib\nimportlib.import_module('cocotasks.model.train')\n",
+     "cocotasks.analysis.planted -> cocotasks.model.train"),
+    ("viewer/planted.py", "from importlib import resources\nresources.files('cocotasks.annotate')\n",
+     "cocotasks.viewer.planted -> cocotasks.annotate"),
+    ("cocotasks/io/planted.py", "from ..catalogue import Catalogue\n",
+     "cocotasks.io.planted -> cocotasks.catalogue"),
+    ("cocotasks/planted.py", "from cocotasks.sampling import draw\n",
+     "cocotasks.planted -> cocotasks.sampling.draw"),
+    ("annotate/planted.py", "def f():\n    from cocotasks.model import train\n",
+     "cocotasks.annotate.planted -> cocotasks.model.train"),
+])
+def test_a_planted_forbidden_import_fails_the_layout(tree: Path, where: str, source: str, expected: str) -> None:
+    (tree / where).write_text(source)
+    assert expected in forbidden_imports(tree)
+
+
+def test_a_planted_private_import_fails_the_layout(tree: Path) -> None:
+    (tree / "annotate" / "planted.py").write_text("from .importer import _image_row\n")
+    assert "annotate/planted.py: _image_row" in private_imports(tree)
+
+
+def test_a_planted_cycle_fails_the_layout(tree: Path) -> None:
+    (tree / "sampling" / "planted_a.py").write_text("from . import planted_b\n")
+    (tree / "sampling" / "planted_b.py").write_text("from cocotasks.sampling import planted_a\n")
+    assert ["cocotasks.sampling.planted_a", "cocotasks.sampling.planted_b"] in cycles(tree)
