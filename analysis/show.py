@@ -16,10 +16,10 @@ from cocotasks.io.atomic import write_bytes_atomic
 from cocotasks.io.errors import input_error
 from cocotasks.io.task_files import find_task_files
 from cocotasks.split import resolve_image_paths
+from cocotasks.task_view import TaskView, gallery_rows, load_task_view
 from cocotasks.vote_table import read_vote_table
 
 from .drawing import CHOSEN, DISPLAY_SIZE, FALSE_POSITIVE, MISSED, display_scale, draw_choice, draw_predictions
-from .qualitative import TaskView, gallery_rows, load_task_view
 
 PANEL_INCHES = 6.4
 CELL_INCHES = 3.2

@@ -11,7 +11,7 @@ from pathlib import Path
 from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.db import first, read_tx, run, scalar, sql, write_tx
-from cocotasks.annotate.importer import ImportPlan, _image_row, _object_row, apply_import
+from cocotasks.annotate.importer import ImportPlan, apply_import, image_row, object_row
 from cocotasks.annotate.redundancy import GOLD
 from cocotasks.annotate.schema import current_setting, set_setting
 from cocotasks.catalogue import load_catalogue
@@ -44,12 +44,12 @@ def import_gold(engine: Engine, annotations: str | Path, images_dir: str | Path 
                 if images_dir is None:
                     raise input_error(path, f"images[{position}]", f"image {image['id']} is not in the campaign: "
                                       "give --images DIR to import it")
-                plan.images.append(_image_row(image, Path(images_dir), path))
+                plan.images.append(image_row(image, Path(images_dir), path))
                 have_images.add(image["id"])
         by_id = {image["id"]: image for image in data["images"]}
         for index, ann in enumerate(data["annotations"]):
             coco = {k: v for k, v in ann.items() if k != "COCO_category_id"} | {"category_id": ann["COCO_category_id"]}
-            plan.objects.append(_object_row(coco, by_id[ann["image_id"]], path, index))
+            plan.objects.append(object_row(coco, by_id[ann["image_id"]], path, index))
             if not ann["iscrowd"]:
                 answers.append((task, ann["image_id"], ann["id"], int(ann["category_id"])))
     plan.tasks = [{"number": t.number, "name": t.name, "prompt": t.prompt}

@@ -88,9 +88,9 @@ def plan_import(
     ]
     for image_id in tqdm(needed, desc="checking images", unit="img", disable=None if progress else True):
         source, image = coco_images[image_id]
-        plan.images.append(_image_row(image, images_dir, source))
+        plan.images.append(image_row(image, images_dir, source))
         for index, ann in anns_by_image.get(image_id, []):
-            plan.objects.append(_object_row(ann, image, source, index))
+            plan.objects.append(object_row(ann, image, source, index))
     return plan
 
 
@@ -155,7 +155,7 @@ def _check_annotation(ann: dict, path: Path, index: int) -> None:
         raise input_error(path, f"{where}.bbox", f"expected 4 non-negative numbers [x, y, width, height], got {box!r}")
 
 
-def _image_row(image: dict, images_dir: Path, source: Path) -> dict:
+def image_row(image: dict, images_dir: Path, source: Path) -> dict:
     name = image["file_name"]
     path = images_dir / name
     if not path.is_file():
@@ -178,7 +178,7 @@ def _image_row(image: dict, images_dir: Path, source: Path) -> dict:
     }
 
 
-def _object_row(ann: dict, image: dict, source: Path, index: int) -> dict:
+def object_row(ann: dict, image: dict, source: Path, index: int) -> dict:
     where = f"annotations[{index}].segmentation"
     if "segmentation" not in ann:
         raise input_error(source, where, "missing field")

@@ -10,7 +10,7 @@ files, image lists, instances, votes, detections, positives-only, the HDF5 ``fea
 ``task_results`` (``task_{t}_{split}.json`` paths, reading scores into COCO results) and
 ``class_priors``; the ``vote_table`` (one row per vote) and what reads it (``aggregation``, ``quality``);
 ``evaluate`` (AP@0.5); ``weights`` (the backbone registry keyed by torchvision weights enums);
-``text_tables``, ``figure_files``, ``overlays``;
+``task_view`` (a task's split for `show` and the viewer); ``text_tables``, ``figure_files``, ``overlays``;
 the ``cli``; and ``demo``, the generated demo world.
 
 The rooms, as ``cocotasks.<room>``: ``sampling``, ``annotate``, ``analysis`` (imports neither model

@@ -1,6 +1,6 @@
 """What the viewer serves, read once at start: every (task, image) of a split with its filter facts and overlays.
 
-Built on :class:`cocotasks.analysis.qualitative.TaskView` (the same reading, matching and counts
+Built on :class:`cocotasks.task_view.TaskView` (the same reading, matching and counts
 as ``cocotasks show``); outlines come from :func:`cocotasks.overlays.display_polygons`, as in the
 annotation app.
 """
@@ -12,12 +12,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from cocotasks.analysis.qualitative import TaskView, load_task_view
 from cocotasks.categories import category_by_id
 from cocotasks.io.errors import input_error
 from cocotasks.io.task_files import find_task_files
 from cocotasks.overlays import MaskError, display_polygons
 from cocotasks.split import resolve_image_paths
+from cocotasks.task_view import TaskView, load_task_view
 from cocotasks.vote_table import read_vote_table
 
 AGREEMENTS = ("unanimous", "split")

@@ -10,11 +10,11 @@ import orjson
 import pytest
 
 from cocotasks.analysis.drawing import CHOSEN, FALSE_POSITIVE, MISSED, box_corners, draw_choice, draw_predictions
-from cocotasks.analysis.qualitative import gallery_rows, load_task_view
 from cocotasks.analysis.show import read_rgb
 from cocotasks.cli import main
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import write_votes
+from cocotasks.task_view import gallery_rows, load_task_view
 from cocotasks.vote_table import read_vote_table
 
 GREY = (100, 100, 100)

@@ -91,7 +91,7 @@ def test_python_api_results_give_the_benchmark_ap(small_world: Path, benchmark_o
 def test_show_draws_no_candidate_the_method_ruled_out(small_world: Path, tmp_path: Path) -> None:
     """`cocotasks show` draws each image's top k of the file: a losing class (score 0) is never among them,
     even where the winning class has fewer than k objects in the image."""
-    from cocotasks.analysis.qualitative import load_task_view
+    from cocotasks.task_view import load_task_view
 
     data = benchmark.load_data(_inputs(small_world), ["pick-best-class"])
     estimator = make_estimator("pick-best-class", 0).fit(data.train)

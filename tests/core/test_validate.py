@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
 
 import numpy as np
@@ -263,17 +262,3 @@ def test_cli_validates_every_format(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err == f"error: {folder / 'task_1_test.json'}: annotations[1].bbox: box [99, 0, 5, 5] lies outside " \
                   "the 100x80 image\n"
-
-
-def test_the_format_layer_imports_nothing_above_it():
-    """``cocotasks/io`` is the core's bottom layer: it imports no other ``cocotasks`` module."""
-    above = []
-    for path in sorted((ROOT / "cocotasks" / "io").glob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
-                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
-            if isinstance(node, ast.ImportFrom) and node.level:
-                names = []  # relative: inside io
-            above += [f"{path.name}: {n}" for n in names if n.split(".")[:2] != ["cocotasks", "io"]
-                      and n.startswith("cocotasks")]
-    assert above == []

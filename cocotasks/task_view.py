@@ -1,4 +1,4 @@
-"""One task's split read for looking at: objects, majority choice, votes and predictions matched as the evaluator does.
+"""One task's split read for looking at: objects, majority choice, votes, predictions matched as the evaluator does.
 
 :class:`TaskView` is what ``cocotasks show`` draws and ``cocotasks view`` serves. Predictions are
 the rows of ``task_{t}_{split}.json`` with their COCOeval outcome (IoU 0.5); the *shown*
