@@ -180,3 +180,23 @@ def test_predict_reads_each_input_file_once(demo: Path, tmp_path: Path, request:
         _run(["predict", "--checkpoint", str(tmp_path / "run" / "checkpoint_epoch1.pt"), "--annotations", str(ann),
               "--features", str(demo / "features.h5"), "--out", str(tmp_path / "out"), *extra])
         assert reads == Counter([*sorted(ann.glob("task_*_test.json")), *([detections] if extra else [])])
+
+
+def test_the_scene_transformer_from_the_cli_context_predict_and_show(demo: Path) -> None:
+    config = _config(demo, "scene-transformer")
+    document = tomllib.loads(config.read_text())
+    assert document["model"]["context"] == "transformer" and document["model"]["box_input"]
+    out, ann = demo / "run_st", demo / "world" / "annotations"
+    _run(["train", "--config", str(config), "--out", str(out)])
+    checkpoint = str(out / "checkpoint_epoch2.pt")
+    log = _run(["context", "--checkpoint", checkpoint, "--annotations", str(ann), "--features",
+                str(demo / "features.h5"), "--out", str(demo / "ctx_st")])
+    table = (demo / "ctx_st" / "context.csv").read_text().splitlines()
+    assert table[0] == "task,accuracy_h0,accuracy_hT" and len(table) == 15 and "by hT" in log
+    # the first layer's input and the last layer's output differ: the tokens took in their image
+    assert any(row.split(",")[1] != row.split(",")[2] for row in table[1:])
+    _run(["predict", "--checkpoint", checkpoint, "--annotations", str(ann), "--features", str(demo / "features.h5"),
+          "--out", str(demo / "pred_st")])
+    _run(["show", "--annotations", str(ann), "--images", str(demo / "world" / "images"), "--predictions",
+          str(demo / "pred_st"), "--task", "1", "--out", str(demo / "show_st")])
+    assert (demo / "show_st" / "gallery_task_1.png").stat().st_size > 0
