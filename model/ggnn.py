@@ -133,6 +133,13 @@ def initial_states(net: nn.Module, visual: torch.Tensor | None, classes: torch.T
     return h0 if net.box is None else h0 + net.box(boxes)
 
 
+def visual_input_dim(config: GGNNConfig, feature_dim: int | None) -> int | None:
+    """Width of the visual input: φ's, the box's 4, or None without one."""
+    if config.visual_input == "phi" and not feature_dim:
+        raise CocoTasksError("model.visual_input = 'phi' needs features (a feature file)")
+    return {"phi": feature_dim, "box": 4, "none": None}[config.visual_input]
+
+
 def class_encoder(hidden: int) -> nn.Embedding:
     """W_c ĉ as a lookup, initialised like the authors' bias-free ``Linear(90, hidden)``: U(±1/√90)."""
     table = nn.Embedding(NUM_CLASS_SLOTS, hidden)
@@ -148,9 +155,7 @@ class GGNN(nn.Module):
         super().__init__()
         self.config = config
         hidden = config.hidden
-        input_dim = {"phi": feature_dim, "box": 4, "none": None}[config.visual_input]
-        if config.visual_input == "phi" and not feature_dim:
-            raise CocoTasksError("model.visual_input = 'phi' needs features (a feature file)")
+        input_dim = visual_input_dim(config, feature_dim)
         # classifier, joint classifier and ranker: dropout on the visual input, then one linear layer
         self.direct = config.direct
         self.visual = None if self.direct or not input_dim else visual_encoder(config.visual_input, input_dim, hidden)

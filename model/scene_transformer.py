@@ -16,7 +16,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from cocotasks.model.dropout import BitDropout
-from cocotasks.model.ggnn import GGNNConfig, class_encoder, initial_states, visual_encoder
+from cocotasks.model.ggnn import GGNNConfig, class_encoder, initial_states, visual_encoder, visual_input_dim
 
 MIN_SCORE = 1e-6  # log d_j stays finite for a score of 0
 
@@ -59,7 +59,7 @@ class SceneTransformer(nn.Module):
         super().__init__()
         self.config = config
         hidden = config.hidden
-        input_dim = {"phi": feature_dim, "box": 4, "none": None}[config.visual_input]
+        input_dim = visual_input_dim(config, feature_dim)
         self.visual = visual_encoder(config.visual_input, input_dim, hidden) if input_dim else None
         self.classes = class_encoder(hidden) if config.class_input else None
         self.box = nn.Linear(4, hidden) if config.box_input else None
