@@ -67,7 +67,9 @@ class AnnotatorModel:
         weight = np.bincount(table.annotator, minlength=table.n_workers).astype(np.float64)
         pooled = (np.tensordot(weight, fit.errors, axes=1) / weight.sum() if weight.sum()
                   else np.full((2, 2), 0.5))
-        return cls(table.names, fit.errors, fit.prior, pooled, table.n_votes)
+        voted = weight > 0  # an annotator without counted votes is not fitted: the pooled matrix stands for them
+        return cls(tuple(n for n, v in zip(table.names, voted, strict=True) if v), fit.errors[voted], fit.prior,
+                   pooled, table.n_votes)
 
     @property
     def prior_log_odds(self) -> float:
@@ -76,16 +78,25 @@ class AnnotatorModel:
 
     def vote_weights(self, names: tuple[str, ...]) -> np.ndarray:
         """Per annotator of ``names`` and vote value v: log P(v | preferred) − log P(v | not preferred)."""
-        row = {name: w for w, name in enumerate(self.names)}
-        errors = np.stack([self.errors[row[n]] if n in row else self.pooled for n in names]) if names \
-            else np.zeros((0, 2, 2))
+        errors = self.errors_of(names)
         return np.log(errors[:, :, 1]) - np.log(errors[:, :, 0])
 
+    def errors_of(self, names: tuple[str, ...]) -> np.ndarray:
+        """The (len(names), 2, 2) confusion matrices of ``names``: the pooled one for an annotator not fitted."""
+        row = {name: w for w, name in enumerate(self.names)}
+        return np.array([self.errors[row[n]] if n in row else self.pooled for n in names]).reshape(-1, 2, 2)
 
-def fit_model(table: VoteTable) -> AnnotatorModel:
-    """Dawid–Skene over the votes of ``table`` that count (neither gold nor by suspended annotators)."""
+
+def fit_model(table: VoteTable, previous: AnnotatorModel | None = None) -> AnnotatorModel:
+    """Dawid–Skene over the votes of ``table`` that count (neither gold nor by suspended annotators).
+
+    With the ``previous`` model, EM starts from its prior and confusion matrices (the pooled one for an
+    annotator it has not seen) rather than from the majority vote: a refit after R more votes converges
+    in a few iterations.
+    """
     counted = table.counted()
-    return AnnotatorModel.from_fit(counted, dawid_skene(counted))
+    start = None if previous is None else (previous.prior, previous.errors_of(counted.names))
+    return AnnotatorModel.from_fit(counted, dawid_skene(counted, start=start))
 
 
 def refit_due(model: AnnotatorModel | None, counted_votes: int, every: int) -> bool:
