@@ -99,9 +99,10 @@ def fit_model(table: VoteTable, previous: AnnotatorModel | None = None) -> Annot
     return AnnotatorModel.from_fit(counted, dawid_skene(counted, start=start))
 
 
-def refit_due(model: AnnotatorModel | None, counted_votes: int, every: int) -> bool:
-    """Whether to refit: no model yet, or at least ``every`` counted votes more than the model has seen."""
-    return model is None or counted_votes - model.votes >= every
+def refit_due(model: AnnotatorModel | None, counted_votes: int, every: int, growth: float = 0.0) -> bool:
+    """Whether to refit: no model yet, or ``every`` counted votes more than the model has seen (and, with
+    ``growth``, that many times its votes: refits every 10 % more votes keep a long campaign's cost linear)."""
+    return model is None or counted_votes - model.votes >= max(every, growth * model.votes)
 
 
 def object_log_odds(table: VoteTable, model: AnnotatorModel) -> np.ndarray:
@@ -126,8 +127,9 @@ def decide(annotators: np.ndarray, least_confidence: np.ndarray, rule: StopRule)
 def item_states(table: VoteTable, model: AnnotatorModel, rule: StopRule) -> pd.DataFrame:
     """One row per (task, image) with counted votes, sorted: ``task, image, annotators, confidence, state``.
 
-    ``annotators`` counts who voted on it, ``confidence`` is its least confident object's and ``state`` a name of
-    :data:`STATES`. Only the votes that count take part (see :func:`fit_model`); an item without any is not listed.
+    ``annotators`` counts who voted on it, ``confidence`` is its least confident object's and ``state`` one of
+    :data:`STATES` (a categorical: ``.cat.codes`` are :data:`OPEN`, :data:`SETTLED`, :data:`CAPPED`). Only the
+    votes that count take part (see :func:`fit_model`); an item without any is not listed.
     """
     counted = table.counted()
     keys = counted.keys
@@ -140,7 +142,7 @@ def item_states(table: VoteTable, model: AnnotatorModel, rule: StopRule) -> pd.D
     workers = max(counted.n_workers, 1)
     voters = np.unique(pair[counted.item] * workers + counted.annotator)
     annotators = np.bincount(voters // workers, minlength=len(first))
-    states = np.asarray(STATES, dtype=object)[decide(annotators, least, rule)]
+    states = pd.Categorical.from_codes(decide(annotators, least, rule), STATES)
     return pd.DataFrame({"task": keys[first, 0], "image": keys[first, 1], "annotators": annotators,
                          "confidence": least, "state": states})
 

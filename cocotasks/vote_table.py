@@ -151,7 +151,10 @@ class VoteTable:
                          self.vote[keep], self.names, self.gold[keep], self.suspended)
 
     def counted(self) -> VoteTable:
-        """The suspended-annotator filter: the votes that count, neither on gold items nor by suspended annotators."""
+        """The suspended-annotator filter: the votes that count, neither on gold items nor by suspended annotators
+        (the table itself when every vote counts)."""
+        if not (self.gold.any() or self.suspended.any()):
+            return self
         return self.select(~self.gold & ~self.suspended[self.annotator])
 
     def task_items(self) -> list[tuple[int, slice]]:

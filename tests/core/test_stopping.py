@@ -118,6 +118,7 @@ def test_refit_is_due_every_r_counted_votes() -> None:
     fitted = AnnotatorModel(("a",), CAREFUL[:1], np.array([0.5, 0.5]), CAREFUL[0], 100)
     assert refit_due(None, 0, 500)
     assert not refit_due(fitted, 199, 100) and refit_due(fitted, 200, 100)
+    assert not refit_due(fitted, 200, 50, growth=1.5) and refit_due(fitted, 250, 50, growth=1.5)
 
 
 def test_which_item_next_by_hand() -> None:

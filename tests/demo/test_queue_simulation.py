@@ -1,0 +1,48 @@
+"""The simulated queue on a campaign small enough to follow: 40 items of one object, every order a, b, c, d."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cocotasks.demo.queue_simulation import Campaign, simulate_queue
+from cocotasks.stopping import StopRule
+
+NAMES = ("a", "b", "c", "d")
+ITEMS = 40
+TRUTH = [{10 + i: i % 2} for i in range(ITEMS)]
+
+
+def campaign() -> Campaign:
+    """Everyone votes the truth, except on the last item, where b says the opposite."""
+    ballots = [{n: {10 + i: int(i % 2 if (i, n) != (ITEMS - 1, "b") else 1 - i % 2)} for n in NAMES}
+               for i in range(ITEMS)]
+    return Campaign.from_ballots(NAMES, ballots, TRUTH, [["a", "b", "c", "d"]] * (ITEMS - 1) + [["a", "b", "d", "c"]])
+
+
+def test_the_campaign_arrays() -> None:
+    built = campaign()
+    assert built.start.tolist() == list(range(ITEMS + 1)) and built.truth[:4].tolist() == [0, 1, 0, 1]
+    assert built.votes[ITEMS - 1].tolist() == [1, 0, 1, 1] and built.votes[4].tolist() == [0, 0, 0, 0]
+    assert built.order[ITEMS - 1].tolist() == [0, 1, 3, 2]
+
+
+def test_agreeing_items_settle_at_k_and_the_split_one_takes_one_more_annotator() -> None:
+    result = simulate_queue(campaign(), StopRule(2, 3, 0.9), refit_every=1)
+    assert result.annotators.tolist() == [2] * (ITEMS - 1) + [3] and result.accuracy == 1.0
+    assert result.states == {"open": 0, "settled": ITEMS, "at the cap": 0}
+    assert result.votes_per_item == (2 * ITEMS + 1) / ITEMS
+    capped = simulate_queue(campaign(), StopRule(2, 2, 0.9), refit_every=100)
+    assert capped.annotators.tolist() == [2] * ITEMS and capped.states["at the cap"] == 1
+
+
+def test_the_held_out_get_no_live_work() -> None:
+    held = simulate_queue(campaign(), StopRule(2, 3, 0.9), refit_every=1, held_out={"c", "d"})
+    assert held.annotators[-1] == 2  # the split needs a third annotator, and nobody is left
+    assert held.states == {"open": 1, "settled": ITEMS - 1, "at the cap": 0}
+
+
+def test_completion_first_keeps_one_item_half_done_where_least_confident_first_starts_them_all() -> None:
+    completion = simulate_queue(campaign(), StopRule(2, 3, 0.9), 1, "completion-first")
+    breadth = simulate_queue(campaign(), StopRule(2, 3, 0.9), 1, "least-confident-first")
+    assert np.array_equal(completion.half_done, [1, 0] * (ITEMS - 1) + [1, 1, 0])  # one item at a time
+    assert breadth.half_done.max() > ITEMS / 2 and breadth.accuracy == completion.accuracy == 1.0
