@@ -7,7 +7,15 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from cocotasks.demo.quality_trial import TrialRow, TrialSettings, majority_curve, run_trial, trial_items
+from cocotasks.demo.quality_trial import (
+    CLEAN,
+    TrialRow,
+    TrialSettings,
+    majority_curve,
+    run_trial,
+    stopping_rows,
+    trial_items,
+)
 from cocotasks.figure_files import write_figure
 from cocotasks.text_tables import markdown_table
 
@@ -25,20 +33,27 @@ def quality_markdown(table) -> str:
 
 
 def trial_rows(world: Path, settings: TrialSettings = TRIAL) -> tuple[list[TrialRow], list[TrialRow]]:
-    """The methods' rows and the majority-of-n curve of a trial on ``world``."""
+    """The methods' rows (stop when confident after them) and the majority-of-n curve of a trial on ``world``."""
     items = trial_items(world, settings)
-    return run_trial(items, settings), majority_curve(items, settings, [3, 5, 7, 9])
+    return run_trial(items, settings) + stopping_rows(items, settings), majority_curve(items, settings, [3, 5, 7, 9])
 
 
 def accuracy_plot(rows: list[TrialRow], curve: list[TrialRow], path: Path) -> Path:
-    """Accuracy against votes per item: the majority of n as a line, each method as a labelled point."""
-    fig = Figure(figsize=(7.5, 4.5), layout="tight")
+    """Accuracy against votes per item: the majority of n and each series of rows as a line (the clean crowd's
+    dashed), every other method as a labelled point."""
+    fig = Figure(figsize=(8, 5), layout="tight")
     ax = fig.subplots()
     ax.plot([r.votes_per_item for r in curve], [r.accuracy for r in curve], "o-", color="0.6", label="majority of n")
-    for n, row in enumerate(rows):
-        ax.plot(row.votes_per_item, row.accuracy, "s", color=f"C{n}", label=row.method)
+    series = list(dict.fromkeys(r.series.removesuffix(CLEAN) for r in rows if r.series))
+    for name in dict.fromkeys(r.series for r in rows if r.series):
+        line = sorted((r for r in rows if r.series == name), key=lambda r: r.votes_per_item)
+        ax.plot([r.votes_per_item for r in line], [r.accuracy for r in line], "^" if name.endswith(CLEAN) else "v",
+                linestyle="--" if name.endswith(CLEAN) else "-", color=f"C{series.index(name.removesuffix(CLEAN))}",
+                label=name)
+    for n, row in enumerate(r for r in rows if not r.series):
+        ax.plot(row.votes_per_item, row.accuracy, "s", color=f"C{n + len(series)}", label=row.method)
     ax.set_xlabel("votes per item (gold and discarded votes included)")
     ax.set_ylabel("accuracy against the hidden truth")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=6.5, loc="lower right")
     return write_figure(fig, path.with_suffix(""), (path.suffix[1:],), dpi=120)[0]

@@ -18,13 +18,20 @@ import numpy as np
 from tqdm import tqdm
 
 from cocotasks.aggregation import dawid_skene
+from cocotasks.demo.queue_simulation import Campaign, export_accuracy, first_votes, simulate_queue
 from cocotasks.demo.simulated_annotators import Annotator, make_panel
 from cocotasks.demo.world_panel import WorldPanel
 from cocotasks.io.task_files import find_task_files, read_task_file
+from cocotasks.qualification import COUNTING, QualificationRule, qualification
 from cocotasks.quality import gold_accuracy, gold_flagged
+from cocotasks.stopping import DEFAULT_POLICY, StopRule
 from cocotasks.vote_table import VoteTable, least_agreed_share
 
 Ballots = dict[str, dict[int, int]]
+FIXED_SERIES = "Dawid–Skene of K"
+STOP_SERIES = "stop when confident"
+QUALIFIED_SERIES = "stop when confident, qualification"
+CLEAN = ", clean crowd"
 
 
 @dataclass(frozen=True)
@@ -38,6 +45,12 @@ class TrialSettings:
     agreement_target: float = 0.75
     gold_rate: float = 0.05
     seed: int = 0
+    stop_annotators: tuple[int, int] = (2, 7)  # K and M of stop-when-confident
+    stop_confidences: tuple[float, ...] = (0.9, 0.95, 0.99)
+    refit_every: int = 500  # counted votes between refits of the annotator model
+    refit_growth: float = 0.1  # and at least this share of the votes it has seen
+    policy: str = DEFAULT_POLICY
+    qualification: QualificationRule = QualificationRule(jobs=5, pass_score=0.8)
 
 
 @dataclass(frozen=True)
@@ -54,11 +67,13 @@ class TrialItem:
 
 @dataclass(frozen=True)
 class TrialRow:
-    """One method's result: accuracy against the truth and votes spent per item (gold included)."""
+    """One method's result: accuracy against the truth and votes spent per item (gold included); ``series``
+    names the line of the plot a row belongs to (rows without one are single points)."""
 
     method: str
     accuracy: float
     votes_per_item: float
+    series: str = ""
 
 
 def crowd(settings: TrialSettings, world_seed: int) -> tuple[list[Annotator], list[Annotator]]:
@@ -148,15 +163,16 @@ def run_trial(items: list[TrialItem], settings: TrialSettings) -> list[TrialRow]
     first = [i.order[:k] for i in items]
     rows = []
 
-    def add(method: str, voters: list[list[str]], labels_of, clean: bool = False, extra: int = 0) -> None:
+    def add(method: str, voters: list[list[str]], labels_of, clean: bool = False, extra: int = 0,
+            series: str = "") -> None:
         table = _table(items, voters, clean)
         spent = sum(len(v) for v in voters) + extra
-        rows.append(TrialRow(method, _accuracy(items, table, labels_of(table)), spent / len(items)))
+        rows.append(TrialRow(method, _accuracy(items, table, labels_of(table)), spent / len(items), series))
 
     add(f"majority of {k}, clean crowd", first, lambda t: t.majority(), clean=True)
     add(f"majority of {k}", first, lambda t: t.majority())
     add(f"Dawid–Skene of {k}, per task", first, _per_task_labels)
-    add(f"Dawid–Skene of {k}", first, lambda t: dawid_skene(t).labels)
+    add(f"Dawid–Skene of {k}", first, lambda t: dawid_skene(t).labels, series=FIXED_SERIES)
     fixed = min(k + 2, size)
     add(f"majority of {fixed}", [i.order[:fixed] for i in items], lambda t: t.majority())
     add(f"majority, adaptive {k}→{settings.max_annotators_per_item} (target {settings.agreement_target:g})",
@@ -183,4 +199,53 @@ def majority_curve(items: list[TrialItem], settings: TrialSettings, sizes: list[
     for n in sizes:
         table = _table(items, [i.order[:n] for i in items])
         rows.append(TrialRow(f"majority of {n}", _accuracy(items, table, table.majority()), float(n)))
+    return rows
+
+
+def qualification_held_out(gold: list[TrialItem], names: list[str], settings: TrialSettings,
+                           clean: bool = False) -> tuple[set[str], int]:
+    """Whom qualification holds out, and the gold jobs it served: N random gold items for each annotator."""
+    rule = settings.qualification
+    rng = np.random.default_rng([settings.seed, 10])
+    served: dict[int, dict[int, Ballots]] = {}
+    answers = {}
+    for name in names:
+        for index in rng.choice(len(gold), min(len(gold), rule.jobs), replace=False).tolist():
+            item = gold[index]
+            served.setdefault(item.task, {}).setdefault(item.image_id, {})[name] = (item.clean if clean
+                                                                                      else item.votes)[name]
+            answers.update({(item.task, item.image_id, a): t for a, t in item.truth.items()})
+    raw = VoteTable.from_votes(served)
+    table = VoteTable(raw.task, raw.image, raw.object, raw.annotator, raw.vote, raw.names,
+                      np.ones(raw.n_votes, dtype=bool))
+    status = qualification(table, answers, rule)
+    return set(status["annotator"][~status["status"].isin(COUNTING)]), sum(
+        len(by_image) for by_image in served.values() for by_image in by_image.values())
+
+
+def stopping_rows(items: list[TrialItem], settings: TrialSettings) -> list[TrialRow]:
+    """Dawid–Skene of a fixed K = 3, 5, 7 (the unreliable crowd's 5 is :func:`run_trial`'s) and stop when
+    confident at each C, without and with qualification, on the crowd and on its clean twin (campaign items)."""
+    names = sorted(items[0].order) if items else []
+    items, gold = split_gold(items, settings)
+    k, m = settings.stop_annotators
+    rows = []
+    for clean in (False, True):
+        suffix = CLEAN if clean else ""
+        campaign = Campaign.from_ballots(names, [i.clean if clean else i.votes for i in items],
+                                         [i.truth for i in items], [i.order for i in items])
+        for n in (3, 5, 7) if clean else (3, 7):
+            rows.append(TrialRow(f"Dawid–Skene of {n}{suffix}", export_accuracy(campaign, first_votes(campaign, n)),
+                                 float(n), FIXED_SERIES + suffix))
+        for qualify in (False, True):
+            held, gold_jobs = qualification_held_out(gold, names, settings, clean) if qualify else (set(), 0)
+            rule = settings.qualification
+            extra = (f", qualification ({rule.jobs} gold jobs, pass {rule.pass_score:g}; {len(held)} held out)"
+                     if qualify else "")
+            for c in settings.stop_confidences:
+                result = simulate_queue(campaign, StopRule(k, m, c), settings.refit_every, settings.policy, held,
+                                        settings.refit_growth)
+                rows.append(TrialRow(f"stop when confident {k}→{m}, C {c:g}{extra}{suffix}", result.accuracy,
+                                     result.votes_per_item + gold_jobs / len(items),
+                                     (QUALIFIED_SERIES if qualify else STOP_SERIES) + suffix))
     return rows

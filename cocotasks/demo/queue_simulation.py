@@ -96,16 +96,29 @@ def simulate_queue(campaign: Campaign, rule: StopRule, refit_every: int, policy:
     least = np.full(campaign.n_items, 0.5)
     model: AnnotatorModel | None = None
     weights = np.zeros((len(campaign.names), 2))
-    half_done = []
+    half_done: list[int] = []
+    # completion-first serves the chosen item until it leaves the queue: its ballots up to the one that decides it
+    # or makes a refit due are served in one step, with the same outcome as one at a time
+    batch = policy == "completion-first"
     while (item := pick_next((state == OPEN) & (annotators < available), annotators, least, policy)) >= 0:
-        worker = order[item][annotators[item]]
-        first, last = campaign.start[item], campaign.start[item + 1]
-        votes = campaign.votes[first:last, worker]
-        log[used:used + last - first] = np.column_stack([np.arange(first, last), np.full(last - first, worker),
-                                                         votes])
-        used += last - first
-        annotators[item] += 1
-        if refit_due(model, used, refit_every, refit_growth):
+        first, last, n = campaign.start[item], campaign.start[item + 1], annotators[item]
+        size = last - first
+        workers = order[item][n:min(rule.max_annotators, available[item]) if batch else n + 1]
+        votes = campaign.votes[first:last][:, workers].T  # one row per ballot
+        after = log_odds[first:last] + np.cumsum(weights[workers[:, None], votes], axis=0)
+        least_after = confidence(after).min(axis=1)
+        decided = decide(n + 1 + np.arange(len(workers)), least_after, rule)
+        due = refit_due(model, used + size * np.arange(1, len(workers) + 1), refit_every, refit_growth) | (
+            decided < 0)  # the same shape for a due scalar
+        stops = np.flatnonzero((decided != OPEN) | due)
+        served = stops[0] + 1 if len(stops) else len(workers)
+        end = used + size * served
+        log[used:end, 0] = np.tile(np.arange(first, last), served)
+        log[used:end, 1] = np.repeat(workers[:served], size)
+        log[used:end, 2] = votes[:served].ravel()
+        used = end
+        annotators[item] += served
+        if due[served - 1]:
             table = _vote_table(campaign, log[:used])
             model = fit_model(table, model)
             weights = model.vote_weights(campaign.names)
@@ -117,13 +130,28 @@ def simulate_queue(campaign: Campaign, rule: StopRule, refit_every: int, policy:
             state[:] = OPEN
             state[states["image"]] = states["state"].cat.codes
         else:
-            log_odds[first:last] += weights[worker, votes]
-            least[item] = confidence(log_odds[first:last]).min()
-            state[item] = decide(annotators[item], least[item], rule)
-        half_done.append(int(np.count_nonzero(annotators[state == OPEN])))
-    table = _vote_table(campaign, log[:used])
+            log_odds[first:last] = after[served - 1]
+            least[item], state[item] = least_after[served - 1], decided[served - 1]
+        started = int(np.count_nonzero(annotators[state == OPEN]))
+        half_done += [started + (state[item] != OPEN)] * (served - 1) + [started]
+    counts = np.bincount(state, minlength=len(STATES))
+    return QueueResult(export_accuracy(campaign, _vote_table(campaign, log[:used])),
+                       float(annotators.sum() / campaign.n_items), annotators, np.array(half_done),
+                       {name: int(counts[code]) for code, name in enumerate(STATES)})
+
+
+def first_votes(campaign: Campaign, n: int) -> VoteTable:
+    """The votes of each item's first ``n`` annotators of its serving order (a fixed K = n)."""
+    objects = np.arange(len(campaign.truth))
+    item = np.searchsorted(campaign.start, objects, side="right") - 1
+    workers = campaign.order[item, :n]  # objects × n
+    log = np.column_stack([np.repeat(objects, n), workers.ravel(),
+                           np.take_along_axis(campaign.votes, workers, axis=1).ravel()])
+    return _vote_table(campaign, log)
+
+
+def export_accuracy(campaign: Campaign, table: VoteTable) -> float:
+    """Accuracy against the truth of Dawid–Skene over ``table``, the campaign's votes (every object voted on)."""
     labels = np.zeros(len(campaign.truth), dtype=np.int8)
     labels[table.keys[:, 2]] = dawid_skene(table).labels
-    counts = np.bincount(state, minlength=len(STATES))
-    return QueueResult(float((labels == campaign.truth).mean()), float(annotators.sum() / campaign.n_items),
-                       annotators, np.array(half_done), {name: int(counts[code]) for code, name in enumerate(STATES)})
+    return float((labels == campaign.truth).mean())
