@@ -55,13 +55,8 @@ class DawidSkene:
         return self.errors[:, 0, 0]
 
 
-def dawid_skene(table: VoteTable, n_iter: int = DEFAULT_ITERATIONS, tol: float = DEFAULT_TOLERANCE,
-                start: tuple[np.ndarray, np.ndarray] | None = None) -> DawidSkene:
-    """Fit Dawid–Skene by EM on every vote of ``table`` at once (crowd-kit's algorithm, vectorised).
-
-    ``start``: (prior, errors of the table's workers) to begin from instead of the majority vote, as a refit
-    after more votes does (:func:`cocotasks.stopping.fit_model`): it converges in a few iterations.
-    """
+def dawid_skene(table: VoteTable, n_iter: int = DEFAULT_ITERATIONS, tol: float = DEFAULT_TOLERANCE) -> DawidSkene:
+    """Fit Dawid–Skene by EM on every vote of ``table`` at once (crowd-kit's algorithm, vectorised)."""
     if not table.n_items:
         return DawidSkene(np.zeros(0), np.full(2, 0.5), np.full((table.n_workers, 2, 2), 0.5), 0)
     columns = 2 * table.annotator + table.vote  # one column per (worker, vote)
@@ -71,7 +66,7 @@ def dawid_skene(table: VoteTable, n_iter: int = DEFAULT_ITERATIONS, tol: float =
     n_votes = max(len(columns), 1)
     per_item = np.asarray(onehot.sum(axis=1)).reshape(-1)
     share = np.asarray(onehot[:, 1::2].sum(axis=1)).reshape(-1) / np.maximum(per_item, 1)
-    probas = np.column_stack([1 - share, share]) if start is None else _e_step(onehot, *start)
+    probas = np.column_stack([1 - share, share])  # the majority-vote start
     prior = probas.mean(axis=0)
     errors = _m_step(onehot_t, probas, table.n_workers)
     loss, iterations = -np.inf, 0

@@ -87,16 +87,12 @@ class AnnotatorModel:
         return np.array([self.errors[row[n]] if n in row else self.pooled for n in names]).reshape(-1, 2, 2)
 
 
-def fit_model(table: VoteTable, previous: AnnotatorModel | None = None) -> AnnotatorModel:
-    """Dawid–Skene over the votes of ``table`` that count (neither gold nor by suspended annotators).
-
-    With the ``previous`` model, EM starts from its prior and confusion matrices (the pooled one for an
-    annotator it has not seen) rather than from the majority vote: a refit after R more votes converges
-    in a few iterations.
-    """
+def fit_model(table: VoteTable) -> AnnotatorModel:
+    """Dawid–Skene over the votes of ``table`` that count (neither gold nor by suspended annotators), from the
+    majority-vote start every time: a refit started from the last model stays in its basin, and the first models,
+    fitted on few votes, can be poor ones."""
     counted = table.counted()
-    start = None if previous is None else (previous.prior, previous.errors_of(counted.names))
-    return AnnotatorModel.from_fit(counted, dawid_skene(counted, start=start))
+    return AnnotatorModel.from_fit(counted, dawid_skene(counted))
 
 
 def refit_due(model: AnnotatorModel | None, counted_votes: int, every: int, growth: float = 0.0) -> bool:

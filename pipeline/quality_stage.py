@@ -40,20 +40,28 @@ def trial_rows(world: Path, settings: TrialSettings = TRIAL) -> tuple[list[Trial
 
 def accuracy_plot(rows: list[TrialRow], curve: list[TrialRow], path: Path) -> Path:
     """Accuracy against votes per item: the majority of n and each series of rows as a line (the clean crowd's
-    dashed), every other method as a labelled point."""
-    fig = Figure(figsize=(8, 5), layout="tight")
-    ax = fig.subplots()
-    ax.plot([r.votes_per_item for r in curve], [r.accuracy for r in curve], "o-", color="0.6", label="majority of n")
+    dashed), every other method as a point; the right panel zooms on the rows within 1.5 points of the best."""
+    fig = Figure(figsize=(11, 5), layout="tight")
+    axes = fig.subplots(1, 2)
     series = list(dict.fromkeys(r.series.removesuffix(CLEAN) for r in rows if r.series))
-    for name in dict.fromkeys(r.series for r in rows if r.series):
-        line = sorted((r for r in rows if r.series == name), key=lambda r: r.votes_per_item)
-        ax.plot([r.votes_per_item for r in line], [r.accuracy for r in line], "^" if name.endswith(CLEAN) else "v",
-                linestyle="--" if name.endswith(CLEAN) else "-", color=f"C{series.index(name.removesuffix(CLEAN))}",
-                label=name)
-    for n, row in enumerate(r for r in rows if not r.series):
-        ax.plot(row.votes_per_item, row.accuracy, "s", color=f"C{n + len(series)}", label=row.method)
-    ax.set_xlabel("votes per item (gold and discarded votes included)")
-    ax.set_ylabel("accuracy against the hidden truth")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=6.5, loc="lower right")
+    for ax in axes:
+        ax.plot([r.votes_per_item for r in curve], [r.accuracy for r in curve], "o-", color="0.6",
+                label="majority of n")
+        for name in dict.fromkeys(r.series for r in rows if r.series):
+            line = sorted((r for r in rows if r.series == name), key=lambda r: r.votes_per_item)
+            clean = name.endswith(CLEAN)
+            ax.plot([r.votes_per_item for r in line], [r.accuracy for r in line], "^" if clean else "v",
+                    linestyle="--" if clean else "-", color=f"C{series.index(name.removesuffix(CLEAN))}", label=name)
+        for n, row in enumerate(r for r in rows if not r.series):
+            ax.plot(row.votes_per_item, row.accuracy, "s", color=f"C{n + len(series)}", label=row.method)
+        ax.set_xlabel("votes per item (gold and discarded votes included)")
+        ax.grid(alpha=0.3)
+    best = max((r.accuracy for r in rows), default=1.0)
+    near = [r for r in rows if r.accuracy >= best - 0.015]
+    if near:
+        axes[1].set_ylim(best - 0.015, best + 0.002)
+        axes[1].set_xlim(min(r.votes_per_item for r in near) - 0.2, max(r.votes_per_item for r in near) + 0.2)
+    axes[0].set_ylabel("accuracy against the hidden truth")
+    axes[1].set_title("zoom", fontsize=9)
+    axes[0].legend(fontsize=6.5, loc="lower right")
     return write_figure(fig, path.with_suffix(""), (path.suffix[1:],), dpi=120)[0]

@@ -120,7 +120,7 @@ def simulate_queue(campaign: Campaign, rule: StopRule, refit_every: int, policy:
         annotators[item] += served
         if due[served - 1]:
             table = _vote_table(campaign, log[:used])
-            model = fit_model(table, model)
+            model = fit_model(table)
             weights = model.vote_weights(campaign.names)
             log_odds[:] = model.prior_log_odds
             log_odds[table.keys[:, 2]] = object_log_odds(table, model)

@@ -104,12 +104,6 @@ def test_the_fitted_model_reproduces_dawid_skene_over_the_counted_votes() -> Non
     fitted, fit = fit_model(table), dawid_skene(table)
     assert fitted.votes == table.n_votes and fitted.names == table.names
     assert 1 / (1 + np.exp(-object_log_odds(table, fitted))) == pytest.approx(fit.posterior, abs=1e-3)
-    # a refit from the model of the first 90 % of the votes lands on the same labels in fewer iterations
-    previous = fit_model(table.select(np.arange(table.n_votes) < 0.9 * table.n_votes))
-    warm = dawid_skene(table, start=(previous.prior, previous.errors_of(table.names)))
-    assert warm.iterations < fit.iterations and (warm.labels == fit.labels).all()
-    assert warm.posterior == pytest.approx(fit.posterior, abs=0.02)
-    assert fit_model(table, previous).errors == pytest.approx(warm.errors)
     # an annotator without counted votes is not in the model: the pooled matrix stands for them
     without_w4 = fit_model(table.select(table.annotator != table.names.index("w4")))
     assert "w4" not in without_w4.names and (without_w4.errors_of(("w4",)) == without_w4.pooled).all()

@@ -26,23 +26,24 @@ def test_the_campaign_arrays() -> None:
     assert built.order[ITEMS - 1].tolist() == [0, 1, 3, 2]
 
 
-def test_agreeing_items_settle_at_k_and_the_split_one_takes_one_more_annotator() -> None:
-    result = simulate_queue(campaign(), StopRule(2, 3, 0.9), refit_every=1)
-    assert result.annotators.tolist() == [2] * (ITEMS - 1) + [3] and result.accuracy == 1.0
+def test_agreeing_items_settle_at_k_and_the_split_one_takes_annotators_until_confident() -> None:
+    result = simulate_queue(campaign(), StopRule(2, 4, 0.9), refit_every=10)
+    # a and b split on the last item; d, then c agree with a: 3 against 1 settles it
+    assert result.annotators.tolist() == [2] * (ITEMS - 1) + [4] and result.accuracy == 1.0
     assert result.states == {"open": 0, "settled": ITEMS, "at the cap": 0}
-    assert result.votes_per_item == (2 * ITEMS + 1) / ITEMS
-    capped = simulate_queue(campaign(), StopRule(2, 2, 0.9), refit_every=100)
-    assert capped.annotators.tolist() == [2] * ITEMS and capped.states["at the cap"] == 1
+    assert result.votes_per_item == (2 * ITEMS + 2) / ITEMS
+    capped = simulate_queue(campaign(), StopRule(2, 3, 0.9), refit_every=10)
+    assert capped.annotators[-1] == 3 and capped.states == {"open": 0, "settled": ITEMS - 1, "at the cap": 1}
 
 
 def test_the_held_out_get_no_live_work() -> None:
-    held = simulate_queue(campaign(), StopRule(2, 3, 0.9), refit_every=1, held_out={"c", "d"})
+    held = simulate_queue(campaign(), StopRule(2, 4, 0.9), refit_every=10, held_out={"c", "d"})
     assert held.annotators[-1] == 2  # the split needs a third annotator, and nobody is left
     assert held.states == {"open": 1, "settled": ITEMS - 1, "at the cap": 0}
 
 
 def test_completion_first_keeps_one_item_half_done_where_least_confident_first_starts_them_all() -> None:
-    completion = simulate_queue(campaign(), StopRule(2, 3, 0.9), 1, "completion-first")
-    breadth = simulate_queue(campaign(), StopRule(2, 3, 0.9), 1, "least-confident-first")
-    assert np.array_equal(completion.half_done, [1, 0] * (ITEMS - 1) + [1, 1, 0])  # one item at a time
+    completion = simulate_queue(campaign(), StopRule(2, 4, 0.9), 10, "completion-first")
+    breadth = simulate_queue(campaign(), StopRule(2, 4, 0.9), 10, "least-confident-first")
+    assert np.array_equal(completion.half_done, [1, 0] * (ITEMS - 1) + [1, 1, 1, 0])  # one item at a time
     assert breadth.half_done.max() > ITEMS / 2 and breadth.accuracy == completion.accuracy == 1.0
