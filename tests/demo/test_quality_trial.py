@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from cocotasks.demo.quality_trial import TrialSettings, crowd, majority_curve, run_trial, split_gold, trial_items
 
 
@@ -39,3 +41,34 @@ def test_accuracy_plot_is_written_atomically_as_the_named_png(tmp_path) -> None:
     assert accuracy_plot([TrialRow("adaptive", 0.92, 4.5)], curve, path) == path
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert [p.name for p in path.parent.iterdir()] == ["accuracy_vs_votes.png"]  # no temporary file left
+
+
+def test_stop_when_confident_rows_on_the_small_world(small_world) -> None:
+    from cocotasks.demo.quality_trial import stopping_rows
+
+    settings = TrialSettings(careful=5, unreliable=2, max_annotators_per_item=7, gold_rate=0.1)
+    items = trial_items(small_world, settings)
+    rows = stopping_rows(items, settings)
+    campaign = split_gold(items, settings)[0]
+    by_series: dict[str, list] = {}
+    for row in rows:
+        by_series.setdefault(row.series, []).append(row)
+    assert [r.method for r in by_series["Dawid–Skene of K, clean crowd"]] == [
+        f"Dawid–Skene of {n}, clean crowd" for n in (3, 5, 7)]
+    assert [r.votes_per_item for r in by_series["Dawid–Skene of K"]] == [3.0, 7.0]
+    qualified = by_series["stop when confident, qualification"]
+    assert all("(5 gold jobs, pass 0.8; 2 held out)" in r.method for r in qualified)  # the clicker, the contrarian
+    for name in ("stop when confident", "stop when confident, clean crowd"):
+        line = by_series[name]
+        assert [r.method.split(", ")[1] for r in line] == ["C 0.9", "C 0.95", "C 0.99"]
+        votes = [r.votes_per_item for r in line]
+        assert 2 < votes[0] <= votes[1] <= votes[2] < 7  # a higher C buys more votes
+    # nobody of the clean crowd fails qualification: the same campaign, plus 5 gold jobs for each of the 7
+    for plain, gold in zip(by_series["stop when confident, clean crowd"],
+                           by_series["stop when confident, qualification, clean crowd"], strict=True):
+        assert "0 held out" in gold.method and gold.accuracy == plain.accuracy
+        assert gold.votes_per_item == pytest.approx(plain.votes_per_item + 5 * 7 / len(campaign))
+    # stopping when confident at C 0.99 beats a fixed 3 with fewer votes, on either crowd
+    for suffix in ("", ", clean crowd"):
+        fixed3, stop99 = by_series["Dawid–Skene of K" + suffix][0], by_series["stop when confident" + suffix][2]
+        assert stop99.accuracy > fixed3.accuracy and stop99.votes_per_item < 3.5
