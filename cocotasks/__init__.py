@@ -8,7 +8,8 @@ files, image lists, instances, votes, detections, positives-only, the HDF5 ``fea
 (``SplitData``, ``load_split``, ``select_detections``), ``estimator`` (``fit(split) -> self``,
 ``predict_results(split)``),
 ``task_results`` (``task_{t}_{split}.json`` paths, reading scores into COCO results) and
-``class_priors``; the ``vote_table`` (one row per vote) and what reads it (``aggregation``, ``quality``);
+``class_priors``; the ``vote_table`` (one row per vote) and what reads it (``aggregation``, ``quality``,
+``stopping`` (stop when confident), ``qualification``);
 ``evaluate`` (AP@0.5); ``weights`` (the backbone registry keyed by torchvision weights enums);
 ``task_view`` (a task's split for `show` and the viewer); ``text_tables``, ``figure_files``, ``overlays``;
 the ``cli``; and ``demo``, the generated demo world.
