@@ -11,7 +11,7 @@ truth.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -204,8 +204,11 @@ def majority_curve(items: list[TrialItem], settings: TrialSettings, sizes: list[
 
 def qualification_held_out(gold: list[TrialItem], names: list[str], settings: TrialSettings,
                            clean: bool = False) -> tuple[set[str], int]:
-    """Whom qualification holds out, and the gold jobs it served: N random gold items for each annotator."""
-    rule = settings.qualification
+    """Whom qualification holds out, and the gold jobs it served: N random gold items for each annotator
+    (all of them when there are fewer)."""
+    if not gold:
+        return set(), 0
+    rule = replace(settings.qualification, jobs=min(settings.qualification.jobs, len(gold)))
     rng = np.random.default_rng([settings.seed, 10])
     served: dict[int, dict[int, Ballots]] = {}
     answers = {}
@@ -228,6 +231,8 @@ def stopping_rows(items: list[TrialItem], settings: TrialSettings) -> list[Trial
     confident at each C, without and with qualification, on the crowd and on its clean twin (campaign items)."""
     names = sorted(items[0].order) if items else []
     items, gold = split_gold(items, settings)
+    if not items:
+        return []
     k, m = settings.stop_annotators
     rows = []
     for clean in (False, True):
@@ -240,8 +245,8 @@ def stopping_rows(items: list[TrialItem], settings: TrialSettings) -> list[Trial
         for qualify in (False, True):
             held, gold_jobs = qualification_held_out(gold, names, settings, clean) if qualify else (set(), 0)
             rule = settings.qualification
-            extra = (f", qualification ({rule.jobs} gold jobs, pass {rule.pass_score:g}; {len(held)} held out)"
-                     if qualify else "")
+            extra = (f", qualification ({min(rule.jobs, len(gold))} gold jobs, pass {rule.pass_score:g}; "
+                     f"{len(held)} held out)" if qualify else "")
             for c in settings.stop_confidences:
                 result = simulate_queue(campaign, StopRule(k, m, c), settings.refit_every, settings.policy, held,
                                         settings.refit_growth)
