@@ -18,7 +18,7 @@ import numpy as np
 from tqdm import tqdm
 
 from cocotasks.aggregation import dawid_skene
-from cocotasks.demo.queue_simulation import Campaign, export_accuracy, first_votes, simulate_queue
+from cocotasks.demo.queue_simulation import Campaign, QueueResult, export_accuracy, first_votes, simulate_queue
 from cocotasks.demo.simulated_annotators import Annotator, make_panel
 from cocotasks.demo.world_panel import WorldPanel
 from cocotasks.io.task_files import find_task_files, read_task_file
@@ -242,14 +242,18 @@ def stopping_rows(items: list[TrialItem], settings: TrialSettings) -> list[Trial
         for n in (3, 5, 7) if clean else (3, 7):
             rows.append(TrialRow(f"Dawid–Skene of {n}{suffix}", export_accuracy(campaign, first_votes(campaign, n)),
                                  float(n), FIXED_SERIES + suffix))
+        runs: dict[tuple[float, frozenset[str]], QueueResult] = {}  # nobody held out: the same campaign again
         for qualify in (False, True):
             held, gold_jobs = qualification_held_out(gold, names, settings, clean) if qualify else (set(), 0)
             rule = settings.qualification
             extra = (f", qualification ({min(rule.jobs, len(gold))} gold jobs, pass {rule.pass_score:g}; "
                      f"{len(held)} held out)" if qualify else "")
             for c in settings.stop_confidences:
-                result = simulate_queue(campaign, StopRule(k, m, c), settings.refit_every, settings.policy, held,
-                                        settings.refit_growth)
+                key = c, frozenset(held)
+                if key not in runs:
+                    runs[key] = simulate_queue(campaign, StopRule(k, m, c), settings.refit_every, settings.policy,
+                                               held, settings.refit_growth)
+                result = runs[key]
                 rows.append(TrialRow(f"stop when confident {k}→{m}, C {c:g}{extra}{suffix}", result.accuracy,
                                      result.votes_per_item + gold_jobs / len(items),
                                      (QUALIFIED_SERIES if qualify else STOP_SERIES) + suffix))
