@@ -48,7 +48,7 @@ class TrialSettings:
     stop_annotators: tuple[int, int] = (2, 7)  # K and M of stop-when-confident
     stop_confidences: tuple[float, ...] = (0.9, 0.95, 0.99)
     refit_every: int = 500  # counted votes between refits of the annotator model
-    refit_growth: float = 0.25  # and at least this share of the votes it has seen
+    refit_growth: float = 0.1  # and at least this share of the votes it has seen
     policy: str = DEFAULT_POLICY
     qualification: QualificationRule = QualificationRule(jobs=5, pass_score=0.8)
 
