@@ -13,10 +13,10 @@ import numpy as np
 from tqdm import tqdm
 
 from cocotasks.categories import coco_categories
-from cocotasks.demo.detector import detect_image
 from cocotasks.demo.preferences import PREFERENCES, Instance, candidate_classes
 from cocotasks.demo.scenes import DrawnObject, render_scene, sample_scene
 from cocotasks.demo.simulated_annotators import Annotator, make_panel
+from cocotasks.demo.simulated_detector import detect_image
 from cocotasks.demo.world_panel import vote_on_image
 from cocotasks.io.atomic import write_json_atomic
 from cocotasks.io.errors import CocoTasksError
