@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from cocotasks.model import GGNNEstimator
-from cocotasks.model.context import nearest_other_images, retrieval_accuracy, scene_context
 from cocotasks.model.ggnn import GGNNConfig
+from cocotasks.model.scene_context import nearest_other_images, retrieval_accuracy, scene_context
 from cocotasks.model.train import TrainConfig
 from cocotasks.split import load_split
 
