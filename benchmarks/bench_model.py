@@ -58,7 +58,7 @@ def bench_speed(args: argparse.Namespace) -> None:
     """One epoch of the proposed model, batched, against the authors' one image per step."""
     import torch
 
-    from cocotasks.model.estimator import GGNNEstimator
+    from cocotasks.model.ggnn_estimator import GGNNEstimator
     from cocotasks.model.train import TrainConfig
 
     data = synthetic_split(args.images, 7.0, args.dim)
@@ -100,7 +100,7 @@ def bench_speed(args: argparse.Namespace) -> None:
 
 def bench_context(args: argparse.Namespace) -> None:
     """One training epoch of the scene transformer against the proposed GGNN's, alternately (ABBA), same features."""
-    from cocotasks.model.estimator import GGNNEstimator
+    from cocotasks.model.ggnn_estimator import GGNNEstimator
     from cocotasks.model.presets import preset
 
     data = synthetic_split(args.images, 7.0, args.dim)
@@ -125,7 +125,7 @@ def matmul_ms_per_step(data, training, images: int) -> float:
     import torch
     from torch.utils._python_dispatch import TorchDispatchMode
 
-    from cocotasks.model.estimator import GGNNEstimator
+    from cocotasks.model.ggnn_estimator import GGNNEstimator
 
     products = {torch.ops.aten.mm, torch.ops.aten.addmm, torch.ops.aten.bmm}
 
@@ -246,8 +246,8 @@ def bench_quality(args: argparse.Namespace) -> None:
     from cocotasks.demo.world import generate_world
     from cocotasks.evaluate import evaluate_task
     from cocotasks.io.jsonio import load_json
-    from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.model.features import extract_features
+    from cocotasks.model.ggnn_estimator import GGNNEstimator
     from cocotasks.model.presets import TABLE_ROWS, preset
     from cocotasks.split import load_split
     from cocotasks.weights import DEFAULT_WEIGHTS, weights_available

@@ -17,7 +17,7 @@ from pathlib import Path
 import torch
 
 from cocotasks.model.checkpoints import load_checkpoint
-from cocotasks.model.estimator import STATE_FORMAT
+from cocotasks.model.ggnn_estimator import STATE_FORMAT
 
 
 def main() -> None:

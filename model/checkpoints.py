@@ -19,7 +19,7 @@ from cocotasks.categories import coco_categories
 from cocotasks.io.atomic import atomic_path
 from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.feature_file import FeatureCache, FeatureTag
-from cocotasks.model.estimator import STATE_FORMAT, GGNNEstimator
+from cocotasks.model.ggnn_estimator import STATE_FORMAT, GGNNEstimator
 from cocotasks.split import SplitData, load_split
 
 CHECKPOINT_RE = re.compile(r"^checkpoint_epoch(\d+)\.pt$")

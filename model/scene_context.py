@@ -23,7 +23,7 @@ from cocotasks.categories import coco_categories
 from cocotasks.figure_files import write_figure
 from cocotasks.io.atomic import write_text_atomic
 from cocotasks.io.errors import CocoTasksError
-from cocotasks.model.estimator import GGNNEstimator
+from cocotasks.model.ggnn_estimator import GGNNEstimator
 from cocotasks.split import SplitData
 
 NEIGHBOURS = 5

@@ -46,8 +46,8 @@ def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str
     from cocotasks.io.errors import input_error
     from cocotasks.io.feature_file import FeatureCache
     from cocotasks.model.checkpoints import latest_checkpoint, load_checkpoint, save_checkpoint
-    from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.model.finetune import FinetuneConfig
+    from cocotasks.model.ggnn_estimator import GGNNEstimator
     from cocotasks.model.run_config import load_run_config
     from cocotasks.split import load_split
 

@@ -9,7 +9,7 @@ from cocotasks.baselines.pick_best_class import PickBestClass
 from cocotasks.baselines.rows import ROWS, TABLE2_ROWS, TABLE3_ROWS, EstimatorOptions, make_estimator, parse_rows
 from cocotasks.estimator import TaskEstimator
 from cocotasks.io.errors import CocoTasksError
-from cocotasks.model.estimator import GGNNEstimator
+from cocotasks.model.ggnn_estimator import GGNNEstimator
 
 
 def test_every_row_of_the_paper_with_its_figures() -> None:

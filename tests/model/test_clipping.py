@@ -13,7 +13,7 @@ from torch import nn
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.clipping import image_batches, per_image_clipped_backward
 from cocotasks.model.data import Batch
-from cocotasks.model.estimator import GGNNEstimator
+from cocotasks.model.ggnn_estimator import GGNNEstimator
 from cocotasks.model.presets import preset
 from cocotasks.model.train import TrainConfig, clip_threshold
 from cocotasks.split import load_split

@@ -11,9 +11,9 @@ from click.testing import CliRunner
 
 from cocotasks.cli import cli
 from cocotasks.io.errors import CocoTasksError
-from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.model.finetune import FinetuneConfig
 from cocotasks.model.ggnn import GGNNConfig
+from cocotasks.model.ggnn_estimator import GGNNEstimator
 from cocotasks.model.train import TrainConfig
 from cocotasks.split import load_split
 

@@ -13,8 +13,8 @@ import torch.nn.functional as F
 
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.data import make_batch
-from cocotasks.model.estimator import GGNNEstimator, largest_image_counts, rank_scores, swapped_boxes
 from cocotasks.model.ggnn import GGNN, GGNNConfig
+from cocotasks.model.ggnn_estimator import GGNNEstimator, largest_image_counts, rank_scores, swapped_boxes
 from cocotasks.model.presets import PRESETS, preset
 from cocotasks.model.run_config import default_run_document, parse_run_config
 from cocotasks.model.train import bce_loss

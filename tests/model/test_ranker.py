@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from cocotasks.model.estimator import GGNNEstimator, rank_scores
+from cocotasks.model.ggnn_estimator import GGNNEstimator, rank_scores
 from cocotasks.model.presets import preset
 from cocotasks.model.ranker_pairs import (
     PairBatch,

@@ -12,8 +12,8 @@ import torch
 
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.model.data import Batch
-from cocotasks.model.estimator import GGNNEstimator
 from cocotasks.model.ggnn import GGNNConfig
+from cocotasks.model.ggnn_estimator import GGNNEstimator
 from cocotasks.model.presets import PRESETS, TABLE_ROWS, preset
 from cocotasks.model.train import TrainConfig, bce_loss, clip_threshold
 from cocotasks.split import load_split
