@@ -1,6 +1,6 @@
-"""The read-only viewer: one page and a JSON API over a :class:`Catalog`, as the ``viewer`` blueprint.
+"""The read-only viewer: one page and a JSON API over a :class:`ViewedSplit`, as the ``viewer`` blueprint.
 
-Only GET routes exist. Images are served by id, only those of the catalogue and only from inside
+Only GET routes exist. Images are served by id, only those of the split and only from inside
 the images folder. The overlay's script, styles and stage partial, and the security headers, come
 from the shared web layer (:mod:`cocotasks.web`), which the annotation app registers too.
 """
@@ -11,14 +11,14 @@ from flask import Blueprint, Flask, abort, current_app, jsonify, render_template
 
 from cocotasks import web
 
-from .catalog import AGREEMENTS, OUTCOMES, Catalog
+from .viewed_split import AGREEMENTS, OUTCOMES, ViewedSplit
 
-CATALOG_KEY = "VIEWER_CATALOG"
+SPLIT_KEY = "VIEWER_SPLIT"
 bp = Blueprint("viewer", __name__, static_folder="static", static_url_path="/static", template_folder="templates")
 
 
-def _catalog() -> Catalog:
-    return current_app.config[CATALOG_KEY]
+def _split() -> ViewedSplit:
+    return current_app.config[SPLIT_KEY]
 
 
 def _optional_int(name: str) -> int | None:
@@ -44,19 +44,19 @@ def page():
 
 @bp.get("/api/facets")
 def facets():
-    return jsonify(_catalog().facets())
+    return jsonify(_split().facets())
 
 
 @bp.get("/api/items")
 def items():
-    chosen = _catalog().select(_optional_int("task"), _optional_int("category"), _choice("agreement", AGREEMENTS),
+    chosen = _split().select(_optional_int("task"), _optional_int("category"), _choice("agreement", AGREEMENTS),
                                _choice("outcome", OUTCOMES))
     return jsonify([{"task": i.task, "image": i.image_id} for i in chosen])
 
 
 @bp.get("/api/item/<int:task>/<int:image_id>")
 def item(task: int, image_id: int):
-    found = _catalog().item_json(task, image_id)
+    found = _split().item_json(task, image_id)
     if found is None:
         abort(404)
     return jsonify(found)
@@ -64,7 +64,7 @@ def item(task: int, image_id: int):
 
 @bp.get("/image/<int:image_id>")
 def image(image_id: int):
-    path = _catalog().image_file(image_id)
+    path = _split().image_file(image_id)
     if path is None:
         abort(404)
     return send_file(path, max_age=3600)
@@ -74,10 +74,10 @@ def _error(exc):
     return jsonify({"error": exc.description}), exc.code
 
 
-def create_app(catalog: Catalog) -> Flask:
-    """A Flask app serving ``catalog`` read-only (no database, no login, no secrets)."""
+def create_app(viewed: ViewedSplit) -> Flask:
+    """A Flask app serving ``viewed`` read-only (no database, no login, no secrets)."""
     app = Flask(__name__, static_folder=None)
-    app.config[CATALOG_KEY] = catalog
+    app.config[SPLIT_KEY] = viewed
     web.install(app)
     app.register_blueprint(bp)
     for code in (400, 404, 405):

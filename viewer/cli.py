@@ -37,11 +37,11 @@ def view(annotations: Path, images_dir: Path, predictions: Path | None, votes: P
     from werkzeug.serving import make_server
 
     from .app import create_app
-    from .catalog import Catalog
+    from .viewed_split import ViewedSplit
 
-    catalog = Catalog(annotations, images_dir, split, predictions, votes, min_score)
-    server = make_server(host, port, create_app(catalog), threaded=True)
-    click.echo(f"viewer: {len(catalog.items)} (task, image) items of {len(catalog.views)} tasks at "
+    viewed = ViewedSplit(annotations, images_dir, split, predictions, votes, min_score)
+    server = make_server(host, port, create_app(viewed), threaded=True)
+    click.echo(f"viewer: {len(viewed.items)} (task, image) items of {len(viewed.views)} tasks at "
                f"http://{host}:{server.server_port}/ (Ctrl+C to stop)")
     try:
         server.serve_forever()

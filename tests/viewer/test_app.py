@@ -10,15 +10,15 @@ import pytest
 from cocotasks.cli import main
 from cocotasks.io.task_files import read_task_file, task_file_path, write_task_file
 from cocotasks.viewer.app import create_app
-from cocotasks.viewer.catalog import Catalog
+from cocotasks.viewer.viewed_split import ViewedSplit
 
 from .conftest import BOTTLE, COUCH
 
 
 def client(dataset: dict[str, Path], **options):
-    catalog = Catalog(dataset["annotations"], dataset["images"], "test", dataset["predictions"], dataset["votes"],
+    viewed = ViewedSplit(dataset["annotations"], dataset["images"], "test", dataset["predictions"], dataset["votes"],
                       **options)
-    return create_app(catalog).test_client()
+    return create_app(viewed).test_client()
 
 
 def items(http, **query) -> list[tuple[int, int]]:

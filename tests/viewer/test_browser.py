@@ -7,7 +7,7 @@ import re
 import pytest
 
 from cocotasks.viewer.app import create_app
-from cocotasks.viewer.catalog import Catalog
+from cocotasks.viewer.viewed_split import ViewedSplit
 from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, serve_in_thread
 
 from .conftest import BOTTLE
@@ -21,8 +21,8 @@ pytestmark = [
 def test_filters_keys_and_deep_links_reach_the_expected_image(dataset):
     from playwright.sync_api import expect, sync_playwright
 
-    catalog = Catalog(dataset["annotations"], dataset["images"], "test", dataset["predictions"], dataset["votes"])
-    with serve_in_thread(create_app(catalog)) as url, sync_playwright() as p:
+    viewed = ViewedSplit(dataset["annotations"], dataset["images"], "test", dataset["predictions"], dataset["votes"])
+    with serve_in_thread(create_app(viewed)) as url, sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 800})

@@ -48,7 +48,7 @@ class Item:
                 "fp": self.fp > 0, "missed": self.missed > 0}[outcome]
 
 
-class Catalog:
+class ViewedSplit:
     """Every (task, image) of ``split`` in ``annotations``, with votes and predictions when given."""
 
     def __init__(self, annotations: str | Path, images_dir: str | Path, split: str = "test",
@@ -106,7 +106,7 @@ class Catalog:
         resolved = path.resolve()
         return resolved if resolved.is_file() and resolved.is_relative_to(self.images_root) else None
 
-    @functools.lru_cache(maxsize=256)  # noqa: B019 - one catalogue per app, kept for the app's life
+    @functools.lru_cache(maxsize=256)  # noqa: B019 - one per app, kept for the app's life
     def item_json(self, task: int, image_id: int) -> dict | None:
         """The page's view of one (task, image): image, objects with outlines and votes, predictions."""
         view = self.views.get(task)
