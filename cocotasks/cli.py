@@ -14,7 +14,7 @@ from cocotasks.openmp_wait import set_openmp_wait_policy
 # name -> ("module:attribute" of a click command, one-line help); modules import only when used.
 COMMANDS: dict[str, tuple[str, str]] = {
     "benchmark": ("cocotasks.baselines.benchmark_cli:benchmark", "Train and evaluate baselines and ablations; print the paper's Tables 2 and 3."),
-    "sample": ("cocotasks.sampling.cli:sample", "Draw biased per-task image samples (imgIds lists) from COCO instances."),
+    "sample": ("cocotasks.sampling.sample_cli:sample", "Draw biased per-task image samples (imgIds lists) from COCO instances."),
     "catalogue": ("cocotasks.catalogue_cli:catalogue", "Show the task catalogue or derive supercategories."),
     "convert": ("cocotasks.convert_cli:convert", "Convert positives-only task files to the released format."),
     "validate": ("cocotasks.convert_cli:validate", "Check dataset files (task files, lists, instances, votes, detections, positives-only, features)."),
