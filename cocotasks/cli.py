@@ -27,7 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "context": ("cocotasks.model.context_cli:context", "Scene-context analysis of a checkpoint: neighbours by h0 against hT (paper §5)."),
     "annotate": ("cocotasks.annotate.cli:annotate", "Run an annotation campaign: init, import, users, serve, status, export."),
     "view": ("cocotasks.viewer.view_cli:view", "Browse a dataset split, votes and predictions read-only in the browser."),
-    "setup-weights": ("cocotasks.weights:setup_weights_command", "Place offline ImageNet weights in torch's cache."),
+    "setup-weights": ("cocotasks.weights_cli:setup_weights", "Place offline ImageNet weights in torch's cache."),
     "stats": ("cocotasks.analysis.stats_cli:stats", "Dataset statistics (Table 1), annotator agreement and figures."),
     "show": ("cocotasks.analysis.show_cli:show", "PNG figures of images: the chosen objects, votes and scored predictions (paper Fig. 3)."),
 }
