@@ -16,7 +16,6 @@ import pandas as pd
 
 from cocotasks.class_priors import class_priors
 from cocotasks.estimator import CandidateScorer
-from cocotasks.io.errors import CocoTasksError
 from cocotasks.split import PREFILTER_MIN_SCORE, SplitData
 
 
@@ -43,11 +42,7 @@ class PickBestClass(CandidateScorer):
 
     def predict_scores(self, data: SplitData) -> np.ndarray:
         """``(n_objects, len(data.tasks))``: 1 where the candidate belongs to its image's winning class."""
-        if not hasattr(self, "class_ranks_"):
-            raise CocoTasksError("the estimator is not fitted yet")
-        unknown = sorted(set(data.tasks) - set(self.tasks_))
-        if unknown:
-            raise CocoTasksError(f"pick best class was not fitted for tasks {unknown}")
+        self.require_fitted("class_ranks_", data.tasks)
         out = np.zeros((data.n_objects, len(data.tasks)), dtype=np.float32)
         confident = data.scores >= self.min_score
         for k, task in enumerate(data.tasks):

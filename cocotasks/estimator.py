@@ -16,6 +16,7 @@ from typing import Self
 
 import numpy as np
 
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.split import SplitData
 from cocotasks.task_results import results_by_task
 
@@ -35,6 +36,14 @@ class TaskEstimator:
     def predict_results(self, test: SplitData) -> dict[int, list[dict]]:
         """Per task of ``test``, its COCO results (``category_id: 1``, score = confidence)."""
         raise NotImplementedError
+
+    def require_fitted(self, learned: str, tasks: tuple[int, ...] = ()) -> None:
+        """A one-line error unless ``fit`` has set ``learned`` and learned each of ``tasks`` (``tasks_``)."""
+        if not hasattr(self, learned):
+            raise CocoTasksError("the estimator is not fitted yet")
+        unknown = sorted(set(tasks) - set(self.tasks_))
+        if unknown:
+            raise CocoTasksError(f"the estimator was not fitted for tasks {unknown}")
 
 
 class CandidateScorer(TaskEstimator):

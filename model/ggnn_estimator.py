@@ -204,11 +204,7 @@ class GGNNEstimator(CandidateScorer):
     @torch.no_grad()
     def predict_scores(self, data: SplitData) -> np.ndarray:
         """Scores ``(n_objects, len(data.tasks))`` for the tasks of ``data`` (all learned by ``fit``)."""
-        if not hasattr(self, "modules_"):
-            raise CocoTasksError("the estimator is not fitted yet")
-        unknown = sorted(set(data.tasks) - set(self.tasks_))
-        if unknown:
-            raise CocoTasksError(f"the model was not trained for tasks {unknown}")
+        self.require_fitted("modules_", data.tasks)
         data = self._model_input(data)
         forward = self._forward()
         learned = np.zeros((data.n_objects, len(self.tasks_)), dtype=np.float32)
@@ -240,8 +236,7 @@ class GGNNEstimator(CandidateScorer):
         They come from the network that scores ``task``: the one joint network when ``model.joint``
         (``task`` may be None), else that task's own. Needs a model on cached features (not fine-tuned).
         """
-        if not hasattr(self, "modules_"):
-            raise CocoTasksError("the estimator is not fitted yet")
+        self.require_fitted("modules_")
         if self.finetune is not None:
             raise CocoTasksError("node states need a model on cached features; this one fine-tuned its backbone")
         groups = [k for k, g in enumerate(self.task_groups_) if task is None or task in g]

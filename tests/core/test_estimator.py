@@ -52,3 +52,14 @@ def test_results_are_the_task_members_scored_times_detection_score() -> None:
 def test_non_finite_scores_are_refused() -> None:
     with pytest.raises(CocoTasksError, match="NaN or infinite"):
         Constant(float("nan")).predict_results(two_images())
+
+
+def test_require_fitted_names_what_fit_has_not_learned() -> None:
+    est = Constant()
+    with pytest.raises(CocoTasksError, match="not fitted yet"):
+        est.require_fitted("fitted_", (1,))
+    est.fit(two_images())
+    est.tasks_ = (1, 2)
+    est.require_fitted("fitted_", (2, 1))
+    with pytest.raises(CocoTasksError, match=r"not fitted for tasks \[3, 5\]"):
+        est.require_fitted("fitted_", (5, 1, 3))
