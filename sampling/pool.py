@@ -98,8 +98,8 @@ def merge_pools(pools: list[ImagePool]) -> ImagePool:
 def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
     """Read the images and object classes of a COCO instances file (masks are skipped unbuilt).
 
-    The file is decoded and checked as :func:`~cocotasks.io.instances.decode_instances` does, straight
-    from its mapped pages while another thread hashes them.
+    The file's columns are decoded and checked by :func:`~cocotasks.io.instances.decode_instances`, straight
+    from its mapped pages while another thread hashes them; sizes, names, boxes and masks are skipped unbuilt.
     """
     path = Path(path)
     with tqdm(total=3, desc=f"reading {path.name}", unit="step", disable=None if progress else True) as bar, \
@@ -108,7 +108,7 @@ def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
             digest = hasher.submit(_sha256, raw)  # hashlib lets go of the GIL: hashing overlaps the scan
             bar.update()
             try:
-                columns = decode_instances(raw, path)
+                columns = decode_instances(raw, path, columns_only=True)
             finally:
                 sha256 = digest.result()
         bar.update()
@@ -171,11 +171,7 @@ def _check_categories(categories: list[dict], path: str | Path) -> None:
 
 
 def _count_pairs(image_index: np.ndarray, category: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Distinct (image, class) pairs with their object counts, sorted by image then class."""
-    order = np.lexsort((category, image_index))
-    image_index, category = image_index[order], category[order]
-    new_pair = np.ones(image_index.size, dtype=bool)
-    new_pair[1:] = (image_index[1:] != image_index[:-1]) | (category[1:] != category[:-1])
-    starts = np.flatnonzero(new_pair)
-    counts = np.diff(np.append(starts, image_index.size))
-    return image_index[starts], category[starts], counts.astype(np.int64)
+    """Distinct (image, class) pairs with their object counts, sorted by image then class (one key sorted)."""
+    classes = np.unique(category)
+    pairs, counts = np.unique(image_index * classes.size + np.searchsorted(classes, category), return_counts=True)
+    return pairs // classes.size, classes[pairs % classes.size], counts.astype(np.int64)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import mmap
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,35 +14,25 @@ from cocotasks.io.errors import input_error
 from cocotasks.io.jsonio import parse_json, read_json_bytes
 from cocotasks.io.typed_json import Int64, decode_checked, first_bad, first_repeat, int_column, positions
 
-
-class InstancesImage(msgspec.Struct, gc=False):
-    """An image: the fields every consumer relies on (others are kept, unread)."""
-
-    id: Int64
-    width: float
-    height: float
-    file_name: str
+# the format's one definition: the fields of an image and of an object that consumers rely on (others are
+# kept, unread; the mask is left to its readers)
+IMAGE_FIELDS = {"id": Int64, "width": float, "height": float, "file_name": str}
+ANNOTATION_FIELDS = {"id": Int64, "image_id": Int64, "category_id": Int64,
+                     "bbox": tuple[float, float, float, float], "iscrowd": Int64}
+COLUMN_FIELDS = (("id",), ("id", "image_id", "category_id", "iscrowd"))  # what InstanceColumns holds
 
 
-class InstancesAnnotation(msgspec.Struct, gc=False):
-    """An object: ids, COCO class, crowd flag and box (the mask is left to its readers)."""
-
-    id: Int64
-    image_id: Int64
-    category_id: Int64
-    bbox: tuple[float, float, float, float]
-    iscrowd: Int64
-
-
-class Instances(msgspec.Struct, gc=False):
-    """A COCO instances file, as its one definition; ``categories`` are kept as the dicts they are."""
-
-    images: list[InstancesImage]
-    annotations: list[InstancesAnnotation]
-    categories: list[dict] = msgspec.field(default_factory=list)
-
-
-_DECODER = msgspec.json.Decoder(Instances)
+@functools.cache
+def _decoder(columns_only: bool) -> msgspec.json.Decoder:
+    """The definition's decoder: every field, or only those :class:`InstanceColumns` holds (the rest unbuilt)."""
+    image_fields, annotation_fields = COLUMN_FIELDS if columns_only else (IMAGE_FIELDS, ANNOTATION_FIELDS)
+    image = msgspec.defstruct("InstancesImage", [(f, IMAGE_FIELDS[f]) for f in image_fields], gc=False)
+    annotation = msgspec.defstruct("InstancesAnnotation", [(f, ANNOTATION_FIELDS[f]) for f in annotation_fields],
+                                   gc=False)
+    document = msgspec.defstruct("Instances", [("images", list[image]), ("annotations", list[annotation]),
+                                              ("categories", list[dict], msgspec.field(default_factory=list))],
+                                 gc=False)
+    return msgspec.json.Decoder(document)
 
 
 @dataclass(frozen=True)
@@ -56,9 +47,13 @@ class InstanceColumns:
     categories: list[dict]
 
 
-def decode_instances(data: bytes | mmap.mmap, path: str | Path) -> InstanceColumns:
-    """The checked columns of the instances file whose bytes (or mapped pages) are ``data``."""
-    doc: Instances = decode_checked(_DECODER, data, path)
+def decode_instances(data: bytes | mmap.mmap, path: str | Path, columns_only: bool = False) -> InstanceColumns:
+    """The checked columns of the instances file whose bytes (or mapped pages) are ``data``.
+
+    Every field of the definition is decoded and checked; with ``columns_only``, only the columns' fields
+    (ids, image, class, crowd flag), for a reader such as the sampling pool that reads nothing else.
+    """
+    doc = decode_checked(_decoder(columns_only), data, path)
     images, anns = doc.images, doc.annotations
     columns = InstanceColumns(int_column(images, "id"), *(int_column(anns, f) for f in (
         "id", "image_id", "category_id", "iscrowd")), doc.categories)

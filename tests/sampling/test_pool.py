@@ -65,13 +65,13 @@ def _broken(doc_change):
     return doc
 
 
-# (change, the error after "bad.json: "): each rule of the instances format, the first bad row named
+# (change, the error after "bad.json: "): each rule on the pool's columns (ids, image, class, crowd flag), the first
+# bad row named; the rules of fields the pool does not read are validate's (tests/core/test_validate.py)
 BROKEN = [
     (lambda d: d.pop("images"), "images: missing field"),
     (lambda d: d.update(images={}), "images: Expected `array`, got `object`"),
     (lambda d: d.update(images=[]), "images: no images"),
     (lambda d: d["images"][1].pop("id"), r"images\[1\]\.id: missing field"),
-    (lambda d: d["images"][1].pop("file_name"), r"images\[1\]\.file_name: missing field"),
     (lambda d: d["images"][1].update(id=1), r"images\[1\]\.id: duplicate image id 1"),
     (lambda d: d["images"][0].update(id="7"), r"images\[0\]\.id: Expected `int`, got `str`"),
     (lambda d: d["images"][1].update(id=2.0), r"images\[1\]\.id: Expected `int`, got `float`"),
@@ -80,7 +80,6 @@ BROKEN = [
     (lambda d: d["annotations"][1].update(category_id=None),
      r"annotations\[1\]\.category_id: Expected `int`, got `null`"),
     (lambda d: d["annotations"][1].update(id=1), r"annotations\[1\]\.id: duplicate annotation id 1"),
-    (lambda d: d["annotations"][1].update(bbox=[1, 2, 3]), r"annotations\[1\]\.bbox: Expected `array` of length 4"),
     (lambda d: d["annotations"][0].update(image_id=9), r"annotations\[0\]\.image_id: image 9 is not in images"),
     (lambda d: d["annotations"][0].update(iscrowd=2), r"annotations\[0\]\.iscrowd: expected 0 or 1, got 2"),
     (lambda d: d["annotations"][1].update(iscrowd=True), r"annotations\[1\]\.iscrowd: Expected `int`, got `bool`"),
@@ -133,3 +132,15 @@ def test_json_errors_point_into_the_file_as_it_stands(tmp_path):
 def test_images_without_any_annotation(tmp_path):
     pool = read_pool(write_doc(tmp_path / "i.json", instances_doc({4: [], 2: []})))
     assert pool.image_ids.tolist() == [2, 4] and pool.objects == 0 and pool.pair_image.size == 0
+
+
+def test_the_pool_reads_only_its_columns(tmp_path):
+    doc = instances_doc({1: [CHAIR, CHAIR], 2: [CUP]})
+    for image in doc["images"]:
+        del image["file_name"], image["width"]
+    for ann in doc["annotations"]:
+        ann["bbox"] = "unread"
+    pool = read_pool(write_doc(tmp_path / "lean.json", doc))
+    assert pool.image_ids.tolist() == [1, 2]
+    assert list(zip(pool.pair_image.tolist(), pool.pair_category.tolist(), pool.pair_count.tolist(),
+                    strict=True)) == [(0, CHAIR, 2), (1, CUP, 1)]
