@@ -17,7 +17,7 @@ deeper); the split they work on is core's :mod:`cocotasks.split`::
 Modules: ``data`` (batches with segment ids), ``crops`` (square 1.2× crops), ``backbones``
 (torchvision weights, offline), ``features`` (extraction into core's feature file), ``ggnn``
 (GGNNConfig + network), ``train`` (TrainConfig, losses, the loop), ``ggnn_estimator``, ``presets``,
-``checkpoints``, ``run_config`` (the TOML run file), ``finetune`` (end to end), ``scene_context`` (the
+``checkpoints``, ``run_config`` (the TOML run file), ``finetune`` (end to end), ``context_analysis`` (the
 scene-context analysis of §5), and the ``features`` / ``train`` / ``predict`` / ``context`` commands
 in ``*_cli`` modules.
 
@@ -38,18 +38,18 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from cocotasks.model.checkpoints import load_checkpoint, save_checkpoint
+    from cocotasks.model.context_analysis import scene_context
     from cocotasks.model.finetune import FinetuneConfig
     from cocotasks.model.ggnn import GGNN, GGNNConfig
     from cocotasks.model.ggnn_estimator import GGNNEstimator
     from cocotasks.model.presets import DEFAULT_PROTOCOL, PRESETS, PROTOCOLS, TABLE_ROWS, check_protocol, preset
-    from cocotasks.model.scene_context import scene_context
     from cocotasks.model.train import TrainConfig
 
 # exported name -> module; imported on first use, so that `cocotasks CMD --help` does not load torch
 _EXPORTS = {"GGNNEstimator": "ggnn_estimator", "GGNNConfig": "ggnn", "TrainConfig": "train", "PRESETS": "presets",
             "TABLE_ROWS": "presets", "preset": "presets", "PROTOCOLS": "presets", "DEFAULT_PROTOCOL": "presets",
             "check_protocol": "presets", "FinetuneConfig": "finetune", "GGNN": "ggnn",
-            "scene_context": "scene_context", "save_checkpoint": "checkpoints", "load_checkpoint": "checkpoints"}
+            "scene_context": "context_analysis", "save_checkpoint": "checkpoints", "load_checkpoint": "checkpoints"}
 __all__ = ["DEFAULT_PROTOCOL", "FinetuneConfig", "GGNN", "GGNNConfig", "GGNNEstimator", "PRESETS", "PROTOCOLS",
            "TABLE_ROWS", "TrainConfig", "check_protocol", "preset", "scene_context", "save_checkpoint",
            "load_checkpoint"]

@@ -27,7 +27,7 @@ def context(checkpoint: str, annotations_dir: str, features: str | None, split: 
 
     configure_threads(threads)
     from cocotasks.model.checkpoints import load_fitted
-    from cocotasks.model.scene_context import scene_context, write_context
+    from cocotasks.model.context_analysis import scene_context, write_context
 
     data, estimator, *_ = load_fitted(checkpoint, annotations_dir, split, features, device=device)
     table = scene_context(estimator, data, neighbours, progress=not quiet)

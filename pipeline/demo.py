@@ -281,7 +281,7 @@ def stage_context(run: DemoRun) -> None:
     """Scene context (paper §5): the proposed GGNN's neighbours by h⁰ against hᵀ."""
     from cocotasks.baselines.rows import EstimatorOptions, make_estimator
     from cocotasks.model import GGNNEstimator, load_checkpoint, scene_context
-    from cocotasks.model.scene_context import write_context
+    from cocotasks.model.context_analysis import write_context
     from cocotasks.split import load_split
 
     seed = run.settings.benchmark_seeds[0]

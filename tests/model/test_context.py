@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from cocotasks.model import GGNNEstimator
+from cocotasks.model.context_analysis import nearest_other_images, retrieval_accuracy, scene_context
 from cocotasks.model.ggnn import GGNNConfig
-from cocotasks.model.scene_context import nearest_other_images, retrieval_accuracy, scene_context
 from cocotasks.model.train import TrainConfig
 from cocotasks.split import load_split
 
@@ -50,3 +50,14 @@ def test_final_states_carry_the_scene_on_the_demo_world(tmp_path: Path):
     print(table.to_string())  # the figures of the closing note (pytest -s)
     assert (table["accuracy_hT"] > table["accuracy_h0"]).all()
     assert len(table) == 14 and table[["accuracy_h0", "accuracy_hT"]].stack().between(0.5, 1.0).all()
+
+
+def test_no_module_of_the_model_face_shadows_an_exported_name() -> None:
+    import importlib
+    import pkgutil
+
+    import cocotasks.model as face
+
+    importlib.import_module("cocotasks.model.context_analysis")  # once imported, a module is an attribute
+    assert not {m.name for m in pkgutil.iter_modules(face.__path__)} & set(face.__all__)
+    assert callable(face.scene_context)

@@ -12,9 +12,9 @@ import torch
 
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.model import GGNNEstimator, preset
+from cocotasks.model.context_analysis import scene_context
 from cocotasks.model.ggnn import GGNNConfig
 from cocotasks.model.networks import network
-from cocotasks.model.scene_context import scene_context
 from cocotasks.model.scene_transformer import SceneTransformer, padded
 from cocotasks.split import load_split
 
