@@ -99,7 +99,7 @@ def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
     """Read the images and object classes of a COCO instances file (masks are skipped unbuilt).
 
     The file's columns are decoded and checked by :func:`~cocotasks.io.instances.decode_instances`, straight
-    from its mapped pages while another thread hashes them; sizes, names, boxes and masks are skipped unbuilt.
+    from its mapped pages while another thread hashes them; only the fields it reads are built.
     """
     path = Path(path)
     with tqdm(total=3, desc=f"reading {path.name}", unit="step", disable=None if progress else True) as bar, \
@@ -108,7 +108,7 @@ def read_pool(path: str | Path, progress: bool = False) -> ImagePool:
             digest = hasher.submit(_sha256, raw)  # hashlib lets go of the GIL: hashing overlaps the scan
             bar.update()
             try:
-                columns = decode_instances(raw, path, columns_only=True)
+                columns = decode_instances(raw, path, pool_only=True)
             finally:
                 sha256 = digest.result()
         bar.update()

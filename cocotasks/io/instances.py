@@ -19,13 +19,13 @@ from cocotasks.io.typed_json import Int64, decode_checked, first_bad, first_repe
 IMAGE_FIELDS = {"id": Int64, "width": float, "height": float, "file_name": str}
 ANNOTATION_FIELDS = {"id": Int64, "image_id": Int64, "category_id": Int64,
                      "bbox": tuple[float, float, float, float], "iscrowd": Int64}
-COLUMN_FIELDS = (("id",), ("id", "image_id", "category_id", "iscrowd"))  # what InstanceColumns holds
+POOL_FIELDS = (("id",), ("image_id", "category_id", "iscrowd"))  # what the sampling pool reads
 
 
 @functools.cache
-def _decoder(columns_only: bool) -> msgspec.json.Decoder:
-    """The definition's decoder: every field, or only those :class:`InstanceColumns` holds (the rest unbuilt)."""
-    image_fields, annotation_fields = COLUMN_FIELDS if columns_only else (IMAGE_FIELDS, ANNOTATION_FIELDS)
+def _decoder(pool_only: bool) -> msgspec.json.Decoder:
+    """The definition's decoder: every field, or only :data:`POOL_FIELDS` (the rest skipped unbuilt)."""
+    image_fields, annotation_fields = POOL_FIELDS if pool_only else (IMAGE_FIELDS, ANNOTATION_FIELDS)
     image = msgspec.defstruct("InstancesImage", [(f, IMAGE_FIELDS[f]) for f in image_fields], gc=False)
     annotation = msgspec.defstruct("InstancesAnnotation", [(f, ANNOTATION_FIELDS[f]) for f in annotation_fields],
                                    gc=False)
@@ -40,34 +40,34 @@ class InstanceColumns:
     """An instances file as arrays in file order, and its categories."""
 
     image_ids: np.ndarray
-    ann_id: np.ndarray
+    ann_id: np.ndarray | None  # None where only the pool's fields were read
     ann_image: np.ndarray
     ann_category: np.ndarray
     ann_crowd: np.ndarray
     categories: list[dict]
 
 
-def decode_instances(data: bytes | mmap.mmap, path: str | Path, columns_only: bool = False) -> InstanceColumns:
+def decode_instances(data: bytes | mmap.mmap, path: str | Path, pool_only: bool = False) -> InstanceColumns:
     """The checked columns of the instances file whose bytes (or mapped pages) are ``data``.
 
-    Every field of the definition is decoded and checked; with ``columns_only``, only the columns' fields
-    (ids, image, class, crowd flag), for a reader such as the sampling pool that reads nothing else.
+    Every field of the definition is decoded and checked; with ``pool_only``, only :data:`POOL_FIELDS`
+    (image ids; each object's image, class and crowd flag), which is all the sampling pool reads.
     """
-    doc = decode_checked(_decoder(columns_only), data, path)
+    doc = decode_checked(_decoder(pool_only), data, path)
     images, anns = doc.images, doc.annotations
-    columns = InstanceColumns(int_column(images, "id"), *(int_column(anns, f) for f in (
-        "id", "image_id", "category_id", "iscrowd")), doc.categories)
+    columns = InstanceColumns(int_column(images, "id"), None if pool_only else int_column(anns, "id"),
+                              *(int_column(anns, f) for f in POOL_FIELDS[1]), doc.categories)
     check_instance_columns(columns, path)
     return columns
 
 
 def check_instance_columns(columns: InstanceColumns, path: str | Path) -> None:
     """The rules across rows: some images, unique image and annotation ids, every annotation on one of
-    the images, ``iscrowd`` 0 or 1. The first failing row is the error."""
+    the images, ``iscrowd`` 0 or 1 (annotation ids where read). The first failing row is the error."""
     if not columns.image_ids.size:
         raise input_error(path, "images", "no images")
     for section, ids, what in (("images", columns.image_ids, "image"), ("annotations", columns.ann_id, "annotation")):
-        i = first_repeat(ids)
+        i = None if ids is None else first_repeat(ids)
         if i is not None:
             raise input_error(path, f"{section}[{i}].id", f"duplicate {what} id {ids[i]}")
     crowd = columns.ann_crowd

@@ -65,8 +65,8 @@ def _broken(doc_change):
     return doc
 
 
-# (change, the error after "bad.json: "): each rule on the pool's columns (ids, image, class, crowd flag), the first
-# bad row named; the rules of fields the pool does not read are validate's (tests/core/test_validate.py)
+# (change, the error after "bad.json: "): each rule on the fields the pool reads (image ids; objects' image, class
+# and crowd flag), the first bad row named; the other fields' rules are validate's (tests/core/test_validate.py)
 BROKEN = [
     (lambda d: d.pop("images"), "images: missing field"),
     (lambda d: d.update(images={}), "images: Expected `array`, got `object`"),
@@ -79,7 +79,6 @@ BROKEN = [
     (lambda d: d["annotations"][1].pop("category_id"), r"annotations\[1\]\.category_id: missing field"),
     (lambda d: d["annotations"][1].update(category_id=None),
      r"annotations\[1\]\.category_id: Expected `int`, got `null`"),
-    (lambda d: d["annotations"][1].update(id=1), r"annotations\[1\]\.id: duplicate annotation id 1"),
     (lambda d: d["annotations"][0].update(image_id=9), r"annotations\[0\]\.image_id: image 9 is not in images"),
     (lambda d: d["annotations"][0].update(iscrowd=2), r"annotations\[0\]\.iscrowd: expected 0 or 1, got 2"),
     (lambda d: d["annotations"][1].update(iscrowd=True), r"annotations\[1\]\.iscrowd: Expected `int`, got `bool`"),
@@ -139,7 +138,7 @@ def test_the_pool_reads_only_its_columns(tmp_path):
     for image in doc["images"]:
         del image["file_name"], image["width"]
     for ann in doc["annotations"]:
-        ann["bbox"] = "unread"
+        ann["bbox"], ann["id"] = "unread", 1
     pool = read_pool(write_doc(tmp_path / "lean.json", doc))
     assert pool.image_ids.tolist() == [1, 2]
     assert list(zip(pool.pair_image.tolist(), pool.pair_category.tolist(), pool.pair_count.tolist(),
