@@ -96,5 +96,5 @@ def positions(known: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.nda
     if not known.size:
         return np.zeros(values.shape, np.int64), np.zeros(values.shape, bool)
     order = np.argsort(known, kind="stable")
-    at = order[np.searchsorted(known, values, sorter=order).clip(0, known.size - 1)]
+    at = order[np.searchsorted(known[order], values).clip(0, known.size - 1)]  # a sorted copy: no sorter's jumps
     return at, known[at] == values
