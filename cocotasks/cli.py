@@ -14,7 +14,7 @@ from cocotasks.openmp_wait import set_openmp_wait_policy
 # name -> ("module:attribute" of a click command, one-line help); modules import only when used.
 COMMANDS: dict[str, tuple[str, str]] = {
     "benchmark": ("cocotasks.baselines.benchmark_cli:benchmark", "Train and evaluate baselines and ablations; print the paper's Tables 2 and 3."),
-    "sample": ("cocotasks.sampling.cli:sample", "Draw biased per-task image samples (imgIds lists) from COCO instances."),
+    "sample": ("cocotasks.sampling.sample_cli:sample", "Draw biased per-task image samples (imgIds lists) from COCO instances."),
     "catalogue": ("cocotasks.catalogue_cli:catalogue", "Show the task catalogue or derive supercategories."),
     "convert": ("cocotasks.convert_cli:convert", "Convert positives-only task files to the released format."),
     "validate": ("cocotasks.convert_cli:validate", "Check dataset files (task files, lists, instances, votes, detections, positives-only, features)."),
@@ -26,9 +26,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "predict": ("cocotasks.model.predict_cli:predict", "Write per-task COCO results for ground-truth boxes or detections."),
     "context": ("cocotasks.model.context_cli:context", "Scene-context analysis of a checkpoint: neighbours by h0 against hT (paper §5)."),
     "annotate": ("cocotasks.annotate.cli:annotate", "Run an annotation campaign: init, import, users, serve, status, export."),
-    "view": ("cocotasks.viewer.cli:view", "Browse a dataset split, votes and predictions read-only in the browser."),
-    "setup-weights": ("cocotasks.weights:setup_weights_command", "Place offline ImageNet weights in torch's cache."),
-    "stats": ("cocotasks.analysis.cli:stats", "Dataset statistics (Table 1), annotator agreement and figures."),
+    "view": ("cocotasks.viewer.view_cli:view", "Browse a dataset split, votes and predictions read-only in the browser."),
+    "setup-weights": ("cocotasks.weights_cli:setup_weights", "Place offline ImageNet weights in torch's cache."),
+    "stats": ("cocotasks.analysis.stats_cli:stats", "Dataset statistics (Table 1), annotator agreement and figures."),
     "show": ("cocotasks.analysis.show_cli:show", "PNG figures of images: the chosen objects, votes and scored predictions (paper Fig. 3)."),
 }
 
