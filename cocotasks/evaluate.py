@@ -181,6 +181,7 @@ def evaluate_predictions(
     missing = [t for t in wanted if (t, split) not in found]
     if missing:
         raise input_error(annotations_dir, None, f"no {split} annotations for tasks {missing}")
+    _check_predictions_present(predictions_dir, split, wanted)
     checked = []
     for task in wanted:
         gt = read_task_file(found[(task, split)])
@@ -191,6 +192,18 @@ def evaluate_predictions(
             masks = carry_masks(results, pred_path)
         checked.append((task, gt, results, masks))
     return [_evaluate_one(task, gt, results, catalogue, masks) for task, gt, results, masks in checked]
+
+
+def _check_predictions_present(predictions_dir: str | Path, split: str, tasks: list[int]) -> None:
+    """Refuse a predictions folder that does not exist or holds no results of ``split`` for ``tasks``
+    (every task would score 0); a folder missing only some tasks scores those 0 with a note."""
+    if not Path(predictions_dir).is_dir():
+        raise input_error(predictions_dir, None, "no such predictions folder")
+    if not any(prediction_path(predictions_dir, t, split).exists() for t in tasks):
+        others = sorted(p.name for p in Path(predictions_dir).glob("task_*_*.json"))
+        hint = f" (it holds {others[0]}{' and others' if len(others) > 1 else ''}: another --split?)" if others else ""
+        raise input_error(predictions_dir, None, f"no {split} prediction files (task_{{t}}_{split}.json) for tasks "
+                                                 f"{tasks}{hint}")
 
 
 def _evaluate_one(task: int, gt: dict, results: list[dict] | None, catalogue: Catalogue,

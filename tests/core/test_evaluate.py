@@ -154,3 +154,21 @@ def test_matching_leaves_an_images_results_beyond_100_unevaluated():
     matched = match_results(data, results)
     assert (matched["outcome"] == "fp").sum() == 100
     assert matched["outcome"].iloc[0] == "unevaluated" and matched["outcome"].iloc[-1] == "unevaluated"
+
+
+def test_a_missing_predictions_folder_is_an_error(tmp_path, capsys):
+    ann, pred = write_dataset(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(["evaluate", "--annotations", str(ann), "--predictions", str(tmp_path / "nope"),
+              "--out", str(tmp_path / "out")])
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err.strip() == f"error: {tmp_path / 'nope'}: no such predictions folder"
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_split_without_prediction_files_is_an_error(tmp_path):
+    ann, pred = write_dataset(tmp_path)
+    write_task_file(task_file_path(ann, 1, "train"), gt())
+    with pytest.raises(CocoTasksError, match=r"pred: no train prediction files \(task_\{t\}_train\.json\) for tasks "
+                                             r"\[1\] \(it holds task_1_test\.json: another --split\?\)"):
+        evaluate_predictions(ann, pred, "train")
