@@ -29,6 +29,8 @@ def _splits(ctx: click.Context, param: click.Parameter, value: str | None) -> li
               help="Raw-votes file {task: {image: {annotator: {ann: 0|1}}}}; repeat for several (train, test).")
 @click.option("--splits", callback=_splits, help="Splits to read, e.g. train,test (default: every split present).")
 @click.option("--out", required=True, type=click.Path(path_type=Path), help="Folder for the tables and figures.")
+@click.option("--tasks", callback=task_numbers_callback,
+              help="Only these tasks and their votes, e.g. 1-7 (default: every task present).")
 @click.option("--class-tasks", callback=task_numbers_callback,
               help="Tasks of the chosen-objects-by-class figure (default 4,10).")
 @click.option("--histogram-tasks", callback=task_numbers_callback,
@@ -39,7 +41,7 @@ def _splits(ctx: click.Context, param: click.Parameter, value: str | None) -> li
               help="Split of the class-prior table (default train when read, else every split read).")
 @click.option("--no-dawid-skene", is_flag=True, help="Skip the Dawid–Skene comparison with the majority vote.")
 @click.option("--quiet", is_flag=True, help="No progress bar and no table on stdout.")
-def stats(annotations: Path, votes: tuple[Path, ...], splits: list[str] | None, out: Path,
+def stats(annotations: Path, votes: tuple[Path, ...], splits: list[str] | None, out: Path, tasks: list[int] | None,
           class_tasks: list[int] | None, histogram_tasks: list[int] | None, other_share: float,
           prior_split: str | None, no_dawid_skene: bool, quiet: bool) -> None:
     """Dataset statistics (the paper's Table 1), annotator agreement, class priors and figures.
@@ -50,7 +52,7 @@ def stats(annotations: Path, votes: tuple[Path, ...], splits: list[str] | None, 
     """
     result = compute_stats(annotations, votes, splits=splits, class_tasks=class_tasks,
                            histogram_tasks=histogram_tasks, prior_split=prior_split, other_share=other_share,
-                           dawid_skene=not no_dawid_skene, progress=not quiet)
+                           dawid_skene=not no_dawid_skene, progress=not quiet, tasks=tasks)
     written = write_stats(result, out)
     if not quiet:
         click.echo(to_markdown(result.table1, result.notes))

@@ -42,12 +42,19 @@ class Dataset:
         return self.format == "released"
 
 
-def load_dataset(directory: str | Path, splits: Sequence[str] | None = None) -> Dataset:
-    """Read the task files of ``splits`` (default: every split present) in either format."""
+def load_dataset(directory: str | Path, splits: Sequence[str] | None = None,
+                 tasks: Sequence[int] | None = None) -> Dataset:
+    """Read the task files of ``splits`` (default: every split present) and ``tasks`` (default: every
+    task present) in either format."""
     directory = Path(directory)
     if not directory.is_dir():
         raise input_error(directory, None, "annotations folder not found")
     fmt, found = dataset_files(directory)
+    if tasks is not None:
+        absent_tasks = [t for t in tasks if not any(t == task for task, _ in found)]
+        if absent_tasks:
+            raise input_error(directory, None, f"no task files for tasks {absent_tasks} ({fmt} format)")
+        found = {key: path for key, path in found.items() if key[0] in tasks}
     present = [s for s in SPLITS if any(sp == s for _, sp in found)]
     wanted = list(splits) if splits else present
     unknown = [s for s in wanted if s not in SPLITS]
@@ -119,7 +126,7 @@ def _load_positives_only(directory: Path, splits: list[str], tasks: list[int], f
 
 def _require_images(path: Path, task: int, image_ids: Sequence[int] | np.ndarray) -> None:
     if not len(image_ids):
-        raise input_error(path, "images", f"task {task} has no images")
+        raise input_error(path, "images", f"task {task} has no images (leave it out with --tasks)")
 
 
 def _frame(parts: list[pd.DataFrame]) -> pd.DataFrame:
@@ -132,8 +139,9 @@ def _image_frame(parts: list[pd.DataFrame]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True).astype({"task": "int64", "image_id": "int64"})
 
 
-def load_votes(paths: Sequence[str | Path], dataset: Dataset) -> VoteTable:
-    """Read one or more raw-votes files into one :class:`VoteTable` (in file order) checked against ``dataset``.
+def load_votes(paths: Sequence[str | Path], dataset: Dataset, only_its_tasks: bool = False) -> VoteTable:
+    """Read one or more raw-votes files into one :class:`VoteTable` (in file order) checked against ``dataset``;
+    ``only_its_tasks`` keeps only the votes of ``dataset.tasks`` (the others are otherwise an error).
 
     Votes on images or objects absent from the annotations, the same vote twice (in two files), and
     annotators who voted on only part of the objects the image's other annotators voted on are errors.
@@ -141,6 +149,8 @@ def load_votes(paths: Sequence[str | Path], dataset: Dataset) -> VoteTable:
     and, where a whole (task, image, annotator) group shares a key, once per group instead of once per vote.
     """
     parts = [read_vote_table(path) for path in paths]
+    if only_its_tasks:
+        parts = [part.select(np.isin(part.task, dataset.tasks)) for part in parts]
     names = [str(p) for p in paths]
     counts = [part.n_votes for part in parts]
     if not sum(counts):

@@ -54,22 +54,24 @@ class Stats:
 def compute_stats(annotations: str | Path, votes: Sequence[str | Path] = (), splits: Sequence[str] | None = None,
                   class_tasks: Sequence[int] | None = None, histogram_tasks: Sequence[int] | None = None,
                   prior_split: str | None = None, other_share: float = 0.03, dawid_skene: bool = True,
-                  progress: bool = True) -> Stats:
+                  progress: bool = True, tasks: Sequence[int] | None = None) -> Stats:
     """Read a dataset folder (released or positives-only) and optional raw votes; compute all outputs.
 
     ``class_tasks`` / ``histogram_tasks`` pick the tasks of the two dataset figures (defaults: the
     paper's 4, 10 and 2, 8, or the first two tasks present); ``prior_split`` the split of the
-    class-prior table (default train when read, else every split read).
+    class-prior table (default train when read, else every split read); ``tasks`` narrows the
+    dataset and the votes to those tasks.
     """
     with tqdm(total=7, desc="stats", unit="step", disable=not progress, leave=False) as bar:
         bar.set_postfix_str("read annotations")
-        dataset = load_dataset(annotations, splits)
+        dataset = load_dataset(annotations, splits, tasks)
         class_tasks = _figure_tasks(dataset, class_tasks, DEFAULT_CLASS_TASKS, "class_tasks")
         histogram_tasks = _figure_tasks(dataset, histogram_tasks, DEFAULT_HISTOGRAM_TASKS, "histogram_tasks")
         if prior_split is not None and prior_split not in dataset.splits:
             raise input_error(annotations, None, f"prior split {prior_split!r} was not read (splits: {dataset.splits})")
         _advance(bar, "read votes")
-        table = load_votes(votes, dataset) if votes else None  # the votes grouped once, in the table's items
+        # the votes grouped once, in the table's items
+        table = load_votes(votes, dataset, only_its_tasks=tasks is not None) if votes else None
         stats = Stats(dataset, pd.DataFrame())
         _advance(bar, "agreement")
         if table is not None:

@@ -75,6 +75,10 @@ def convert(target: str, positives: str | None, instances: str | None, annotatio
         results.append((task, sp, data, report))
     out_dir = Path(out)
     for task, sp, data, report in results:
+        if not report.images:
+            click.echo(f"task {task:>2} {sp}: none of its {report.skipped_images} images is in the instances: "
+                       "no file written")
+            continue
         write_task_file(task_file_path(out_dir, task, sp), data)
         write_image_list(image_list_path(out_dir / "image_lists", task, sp), [img["id"] for img in data["images"]])
         click.echo(f"task {task:>2} {sp}: {report.images} images ({report.skipped_images} not in instances), "
@@ -119,6 +123,9 @@ def validate(annotations: str | None, lists: str | None, votes: str | None, dete
         for (task, sp), path in files.items():
             listed = read_image_list(image_list_path(lists, task, sp)) if lists else None
             columns = read_task_columns(path, listed)
+            if not columns.image_ids.size:
+                raise input_error(path, "images", f"task {task} has no images (remove the file; stats and "
+                                                  "training refuse it)")
             for image, ann in zip(columns.image_id.tolist(), columns.ann_id.tolist(), strict=True):
                 object_ids.setdefault(image, set()).add(ann)
         click.echo(f"{annotations}: {len(files)} task files OK")

@@ -82,9 +82,13 @@ class Fitted(NamedTuple):
 
 def load_fitted(checkpoint: str | Path, annotations: str | Path, split: str, features: str | Path | None = None,
                 detections: str | Path | None = None, images_dir: str | Path | None = None,
-                device: str = "cpu") -> Fitted:
-    """A checkpoint's fitted estimator and the split it should read (its tasks, checked features)."""
+                device: str = "cpu", tasks: list[int] | None = None) -> Fitted:
+    """A checkpoint's fitted estimator and the split it should read (its tasks, or those of ``tasks``
+    it learned; checked features)."""
     state = load_checkpoint(checkpoint)
+    unknown = sorted(set(tasks or ()) - set(state["tasks"]))
+    if unknown:
+        raise CocoTasksError(f"--tasks: {checkpoint} was not trained on tasks {unknown} (it has {state['tasks']})")
     finetuned = state.get("finetune") is not None
     cache = None
     if state.get("feature_tag") is not None:
@@ -94,6 +98,6 @@ def load_fitted(checkpoint: str | Path, annotations: str | Path, split: str, fea
         cache.check_tag(FeatureTag(**state["feature_tag"]), f"checkpoint {checkpoint}")
     if finetuned and images_dir is None:
         raise CocoTasksError(f"{checkpoint}: the backbone was fine-tuned; give --images")
-    data = load_split(annotations, split, features=cache, tasks=state["tasks"], detections=detections,
+    data = load_split(annotations, split, features=cache, tasks=tasks or state["tasks"], detections=detections,
                       images_dir=images_dir if finetuned else None)
     return Fitted(data, GGNNEstimator.from_state_dict(state, device=device))

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from cocotasks.cli_options import task_numbers_callback
+
 
 @click.command("predict")
 @click.option("--checkpoint", required=True, type=click.Path(dir_okay=False), help="checkpoint_epoch{N}.pt")
@@ -20,8 +22,11 @@ import click
 @click.option("--images", "images_dir", type=click.Path(file_okay=False), help="Images, for fine-tuned checkpoints.")
 @click.option("--threads", type=click.IntRange(1), help="Torch CPU threads (default: torch's choice).")
 @click.option("--device", default="cpu", show_default=True)
+@click.option("--tasks", callback=task_numbers_callback, metavar="LIST",
+              help="Only these of the checkpoint's tasks, e.g. 1-7 (default: all it was trained on).")
 def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, features: str | None,
-            detections: str | None, images_dir: str | None, threads: int | None, device: str) -> None:
+            detections: str | None, images_dir: str | None, threads: int | None, device: str,
+            tasks: list[int] | None) -> None:
     """Score every candidate for every task of the checkpoint; score = p (× detection score), or for the
     ranker its rank score 1 - (r - 1)/n among the image's detections scoring at least 0.1. Candidates
     scored 0 are left out, as in the benchmark's files. Each result carries its candidate's mask (the
@@ -32,7 +37,7 @@ def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, fea
     from cocotasks.model.checkpoints import load_fitted
     from cocotasks.task_results import write_results
 
-    data, estimator = load_fitted(checkpoint, annotations_dir, split, features, detections, images_dir, device)
+    data, estimator = load_fitted(checkpoint, annotations_dir, split, features, detections, images_dir, device, tasks)
     paths = write_results(estimator.predict_results(data), out_dir, split)
     where = "detections" if detections else "ground-truth boxes"
     click.echo(f"{Path(out_dir)}: {len(paths)} task file(s) on {data.n_objects} {where} of {data.n_images} images")

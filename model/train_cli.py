@@ -7,6 +7,8 @@ from pathlib import Path
 
 import click
 
+from cocotasks.cli_options import task_numbers_callback
+
 
 @click.command("train")
 @click.option("--config", "config_path", type=click.Path(dir_okay=False), help="Run file (TOML).")
@@ -21,8 +23,13 @@ import click
               help="With --init-config: the row of Tables 2/3 to write (e.g. classifier, proposed-fusion).")
 @click.option("--protocol", type=click.Choice(["paper", "authors"]), default="paper", show_default=True,
               help="With --init-config: the preset as the paper's text or as the authors' released code.")
+@click.option("--tasks", callback=task_numbers_callback, metavar="LIST",
+              help="Override the run file's data.tasks, e.g. 1-7 (default: every task file of the split).")
+@click.option("--split", default="train", show_default=True, type=click.Choice(["train", "test"]),
+              help="The split to train on.")
 def train(config_path: str | None, out_dir: str | None, seed: int | None, threads: int | None, device: str | None,
-          finetune: bool, init_path: str | None, preset_name: str, protocol: str) -> None:
+          finetune: bool, init_path: str | None, preset_name: str, protocol: str, tasks: list[int] | None,
+          split: str) -> None:
     """Train for the configured epochs, one checkpoint per epoch; continues from the last checkpoint in --out."""
     from cocotasks.model.threads import configure_threads
 
@@ -37,11 +44,13 @@ def train(config_path: str | None, out_dir: str | None, seed: int | None, thread
         return
     if not config_path or not out_dir:
         raise CocoTasksError("train: --config and --out are required (or --init-config FILE)")
-    run_training(Path(config_path), Path(out_dir), seed, device, finetune)
+    run_training(Path(config_path), Path(out_dir), seed, device, finetune, tasks, split)
 
 
-def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str | None, finetune: bool) -> None:
-    """Load data, train (resuming from ``out_dir``), and log the loss of every epoch."""
+def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str | None, finetune: bool,
+                 tasks: list[int] | None = None, split: str = "train") -> None:
+    """Load data of ``split`` (``tasks`` overriding the run file's), train (resuming from ``out_dir``), and
+    log the loss of every epoch; ``out_dir/provenance.json`` records the run."""
     from cocotasks.io.atomic import write_json_atomic
     from cocotasks.io.errors import input_error
     from cocotasks.io.feature_file import FeatureCache
@@ -49,6 +58,7 @@ def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str
     from cocotasks.model.estimator import GGNNEstimator
     from cocotasks.model.finetune import FinetuneConfig
     from cocotasks.model.run_config import load_run_config
+    from cocotasks.provenance import describe_difference, differing_settings, provenance, write_provenance
     from cocotasks.split import load_split
 
     config = load_run_config(config_path)
@@ -56,21 +66,27 @@ def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str
         config = replace(config, finetune=FinetuneConfig())
     if config.finetune is not None and config.images is None:
         raise input_error(config_path, "data.images", "needed for fine-tuning")
+    if tasks is not None:
+        config = replace(config, tasks=tasks, document={**config.document,
+                                                        "data": {**config.document["data"], "tasks": tasks}})
     run = {**config.document, "seed": seed if seed is not None else config.seed,
-           "device": device or config.device, "finetune": config.finetune.to_dict() if config.finetune else None}
+           "device": device or config.device, "finetune": config.finetune.to_dict() if config.finetune else None,
+           "split": split if split != "train" else None}
     run = {k: v for k, v in run.items() if v is not None}
     use_features = config.model.visual_input == "phi" and config.finetune is None
     cache = FeatureCache(config.features) if use_features else None
     tag = asdict(cache.tag) if cache is not None else None
-    data = load_split(config.annotations, "train", features=cache,
+    data = load_split(config.annotations, split, features=cache,
                       tasks=config.tasks, images_dir=config.images if config.finetune else None)
     estimator = GGNNEstimator(config.model, config.training, seed=run["seed"], device=run["device"],
                               finetune=config.finetune, progress=True, warm_start=True)
     last = latest_checkpoint(out_dir)
     if last is not None:
         saved = load_checkpoint(last)
-        if _identity(saved["run"]) != _identity(run):
-            raise input_error(last, "run", "this run directory was trained with other settings; use another --out")
+        differing = differing_settings(_identity(saved["run"]), _identity(run))
+        if differing:
+            raise input_error(last, "run", "this run directory was trained with other settings ("
+                              f"{describe_difference(saved['run'], run, differing)}); use another --out")
         estimator.load_state_dict(saved)
         click.echo(f"resuming from {last} (epoch {saved['epochs_done']})")
     log = out_dir / "training_log.json"
@@ -83,6 +99,9 @@ def run_training(config_path: Path, out_dir: Path, seed: int | None, device: str
                           indent=True)
 
     out_dir.mkdir(parents=True, exist_ok=True)
+    inputs = {"run_file": config_path, "annotations": config.annotations,
+              "features": config.features if use_features else None}
+    write_provenance(out_dir, provenance("train", _identity(run), inputs))
     estimator.fit(data, callback=after_epoch)
     click.echo(f"trained {len(data.tasks)} task(s) on {data.n_images} images, {data.n_objects} objects")
 

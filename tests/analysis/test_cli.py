@@ -13,6 +13,8 @@ from cocotasks.analysis.table_formats import NOT_COMPUTABLE
 from cocotasks.cli import COMMANDS, main
 from cocotasks.io.votes import write_votes
 
+from .conftest import VOTES
+
 TABLE1 = ["table1.csv", "table1.md", "table1.tex"]
 FIGURES = ["chosen_by_class", "preferred_per_image", "agreement_per_task"]
 
@@ -115,3 +117,37 @@ def test_demo_world_stats(tmp_path):
     assert NOT_COMPUTABLE not in set(overall.astype(str))
     assert (out / "agreement_per_task.png").exists() and (out / "class_priors.csv").exists()
     assert len(pd.read_csv(io.StringIO((out / "dawid_skene.csv").read_text()))) == len(table)
+
+
+def test_stats_narrowed_with_tasks(tmp_path, shared_data):
+    folder = shared_data / "coco-tasks" / "test_preferred"
+    _run(["stats", "--annotations", str(folder), "--out", str(tmp_path / "o"), "--quiet", "--tasks", "3,10"])
+    table = pd.read_csv(tmp_path / "o" / "table1.csv", keep_default_na=False)
+    assert table["task"].tolist()[:2] == ["3", "10"] and len(table) <= 3  # the two tasks (and a total row)
+    anns = json.loads((folder / "coco_task_test10.json").read_text())["annotations"]
+    assert int(table.set_index("task").loc["10", "objects_chosen"]) == len(anns)
+
+
+def test_stats_tasks_leave_out_empty_task_files_and_other_tasks_votes(tmp_path, world, capsys):
+    annotations, votes = world
+    for split in ("train", "test"):
+        (annotations / f"task_9_{split}.json").write_bytes(
+            json.dumps({"images": [], "annotations": [], "categories": []}).encode())
+    with pytest.raises(SystemExit):
+        _run(["stats", "--annotations", str(annotations), "--out", str(tmp_path / "o"), "--quiet"])
+    assert "task 9 has no images (leave it out with --tasks)" in capsys.readouterr().err
+    write_votes(votes, {**VOTES, 3: {300: {"a": {30: 1}}}})  # a task the annotations lack
+    with pytest.raises(SystemExit):
+        _run(["stats", "--annotations", str(annotations), "--votes", str(votes), "--out", str(tmp_path / "o"),
+              "--quiet", "--tasks", "1,2,9"])
+    assert "task 9 has no images" in capsys.readouterr().err
+    for split in ("train", "test"):
+        (annotations / f"task_9_{split}.json").unlink()
+    with pytest.raises(SystemExit):
+        _run(["stats", "--annotations", str(annotations), "--votes", str(votes), "--out", str(tmp_path / "o"),
+              "--quiet"])
+    assert "votes for task 3, which the annotations" in capsys.readouterr().err
+    _run(["stats", "--annotations", str(annotations), "--votes", str(votes), "--out", str(tmp_path / "o"),
+          "--quiet", "--tasks", "1,2"])
+    agreement = pd.read_csv(tmp_path / "o" / "agreement.csv")
+    assert agreement["task"].astype(str).tolist()[0] == "1" and "3" not in agreement["task"].astype(str).tolist()

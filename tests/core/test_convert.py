@@ -53,12 +53,15 @@ def test_real_released_test_split_on_coco128(shared_data, tmp_path):
     pos_dir = shared_data / "coco-tasks" / "test_preferred"
     inst_path = shared_data / "coco128" / "annotations" / "instances_train2017.json"
     main(["convert", "--positives", str(pos_dir), "--instances", str(inst_path), "--out", str(tmp_path)])
+    # none of the test images of tasks 8..14 is a COCO128 image: no (empty) file is written for them
+    assert sorted(p.name for p in tmp_path.glob("task_*.json")) == sorted(f"task_{t}_test.json" for t in range(1, 8))
+    main(["validate", "--annotations", str(tmp_path)])
     inst = load_json(inst_path)
     by_image = {}
     for a in inst["annotations"]:
         by_image.setdefault(a["image_id"], []).append(a)
     images_total = positives_with_objects = 0
-    for t in range(1, 15):
+    for t in range(1, 8):
         released = load_json(pos_dir / f"coco_task_test{t}.json")
         ours = read_task_file(tmp_path / f"task_{t}_test.json")
         coco = COCO(str(tmp_path / f"task_{t}_test.json"))

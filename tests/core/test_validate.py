@@ -262,3 +262,13 @@ def test_cli_validates_every_format(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err == f"error: {folder / 'task_1_test.json'}: annotations[1].bbox: box [99, 0, 5, 5] lies outside " \
                   "the 100x80 image\n"
+
+
+def test_a_task_file_without_images_is_refused(tmp_path, capsys):
+    folder = tmp_path / "annotations"
+    write_task_file(folder / "task_1_test.json", _task_file())
+    write_task_file(folder / "task_8_test.json", task_data([], []))
+    with pytest.raises(SystemExit, match="2"):
+        main(["validate", "--annotations", str(folder)])
+    assert capsys.readouterr().err == (f"error: {folder / 'task_8_test.json'}: images: task 8 has no images "
+                                       "(remove the file; stats and training refuse it)\n")

@@ -136,7 +136,28 @@ def test_changed_settings_in_a_run_directory_are_refused(demo: Path, capsys: pyt
         main(["train", "--config", str(config), "--out", str(demo / "run_b")])
     assert stop.value.code == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: ") and "other settings" in err and err.count("\n") == 1
+    assert err.startswith("error: ") and "other settings (seed 0 -> 5)" in err and err.count("\n") == 1
+
+
+def test_train_and_predict_narrowed_by_tasks_and_split(demo: Path, capsys: pytest.CaptureFixture) -> None:
+    config = _config(demo, "joint-classifier", epochs=1)
+    out = demo / "run_test_split"
+    log = _run(["train", "--config", str(config), "--out", str(out), "--tasks", "1,2", "--split", "test"])
+    test_images = {i["id"] for t in (1, 2) for i in load_json(demo / "world" / "annotations" / f"task_{t}_test.json")
+                   ["images"]}
+    assert f"trained 2 task(s) on {len(test_images)} images" in log
+    record = load_json(out / "provenance.json")
+    assert record["command"] == "train" and record["settings"]["split"] == "test"
+    assert record["settings"]["data"]["tasks"] == [1, 2] and record["inputs"]["annotations"]["files"] > 0
+    _run(["predict", "--checkpoint", str(out / "checkpoint_epoch1.pt"), "--annotations",
+          str(demo / "world" / "annotations"), "--features", str(demo / "features.h5"), "--tasks", "2",
+          "--out", str(demo / "pred_task2")])
+    assert sorted(p.name for p in (demo / "pred_task2").glob("task_*.json")) == ["task_2_test.json"]
+    with pytest.raises(SystemExit):
+        main(["predict", "--checkpoint", str(out / "checkpoint_epoch1.pt"), "--annotations",
+              str(demo / "world" / "annotations"), "--features", str(demo / "features.h5"), "--tasks", "2,3",
+              "--out", str(demo / "pred_task3")])
+    assert "was not trained on tasks [3] (it has [1, 2])" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("edit, message", [
