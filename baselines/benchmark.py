@@ -50,6 +50,7 @@ from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.model import GGNNEstimator, load_checkpoint, save_checkpoint
+from cocotasks.provenance import provenance, refuse_other_settings, settings_lines, write_provenance
 from cocotasks.split import DetectionFile, SplitData, load_split
 from cocotasks.task_results import write_results
 
@@ -57,6 +58,8 @@ RUN_FORMAT = "cocotasks-benchmark-run/1"
 REDUCED_ROWS = ("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion")
 # estimator settings that do not change a result's meaning
 RUN_ONLY_SETTINGS = ("seed", "device", "progress", "warm_start")
+# run settings a rerun into the same folder may change: it adds rows, seeds or images, the others stay
+RESUMABLE_SETTINGS = ("rows", "seeds", "images")
 
 
 @dataclass(frozen=True)
@@ -266,6 +269,25 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
             "predict_seconds": round(time.perf_counter() - started, 2)}, indent=True)
 
 
+def run_record(inputs: BenchmarkInputs, rows: list[str], seeds: Collection[int], options: EstimatorOptions,
+               tasks: list[int]) -> dict:
+    """The run's :mod:`~cocotasks.provenance` record: the settings its results depend on (the detector's only
+    when its row runs) and the inputs' hashes; the feature file and annotations must match on a rerun."""
+    settings = {"rows": list(rows), "seeds": list(seeds), "tasks": tasks, "protocol": options.protocol,
+                "epochs": options.training.get("epochs", "preset"),
+                "images_per_step": options.training.get("images_per_step", 1),
+                "training": {k: v for k, v in options.training.items() if k not in ("epochs", "images_per_step")},
+                "finetune": asdict(options.finetune) if options.finetune else None,
+                "detector": dict(options.detector) if any(ROWS[r].needs_images for r in rows) else None,
+                "features": inputs.features and Path(inputs.features).name,
+                "images": inputs.images and str(inputs.images)}
+    record = provenance("benchmark", settings, {"annotations": inputs.annotations, "features": inputs.features,
+                                                "detections": inputs.detections})
+    record["settings"]["input_sha256"] = {name: record["inputs"][name]["sha256"][:16]
+                                          for name in ("annotations", "features") if name in record["inputs"]}
+    return record
+
+
 def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tuple[str, ...] | None = None,
                   seeds: list[int] | tuple[int, ...] = (0, 1, 2), options: EstimatorOptions | None = None,
                   progress: bool = True, save_models: Collection[str] = ()) -> BenchmarkReport:
@@ -292,6 +314,8 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     out = Path(out)
     data = load_data(inputs, rows, finetune=options.finetune is not None)
     notes += data.notes
+    record = run_record(inputs, rows, seeds, options, sorted(data.ground_truth))
+    refuse_other_settings(out, record, ignored=RESUMABLE_SETTINGS)
     stats = _file_stats(inputs, sorted(data.ground_truth))
     jobs, done, reused = [], [], 0
     for name in rows:
@@ -313,7 +337,7 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     models = {(name, seed): _checkpoint_in(model_dir(out, name, seed)) for name in save_models for seed in seeds}
     runs = [orjson.loads(p.read_bytes()) for p in done]
     tables = build_tables(runs, rows, sorted(data.ground_truth))
-    files = write_tables(tables, out)
+    files = [write_provenance(out, record), *write_tables(tables, out, settings_lines(record))]
     notes += [f"{r}: {s} not run (needs --detections)" for r in rows for s in ROWS[r].settings
               if s not in _settings_of(ROWS[r], inputs)]
     return BenchmarkReport(tables, files, sum(len(j[2]) for j in jobs), reused, notes, models)

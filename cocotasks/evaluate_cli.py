@@ -10,6 +10,7 @@ from cocotasks.catalogue import load_catalogue
 from cocotasks.cli_options import catalogue_option, parse_task_numbers, tasks_option
 from cocotasks.evaluate import evaluate_predictions, evaluation_frame
 from cocotasks.io.atomic import write_json_atomic, write_text_atomic
+from cocotasks.provenance import provenance, read_provenance, write_provenance
 
 
 def format_table(frame) -> str:
@@ -46,3 +47,6 @@ def evaluate(annotations: str, predictions: str, split: str, out: str, tasks: st
            "tasks": [vars(r) for r in rows], "mean_ap50": frame["ap50"].iloc[-1],
            "mean_mask_ap50": frame["mask_ap50"].iloc[-1]}
     write_json_atomic(out_dir / "evaluation.json", doc, indent=True)
+    record = provenance("evaluate", {"split": split, "tasks": [r.task for r in rows]},
+                        {"annotations": annotations, "predictions": predictions})
+    write_provenance(out_dir, {**record, "predictions_made_by": read_provenance(predictions)})

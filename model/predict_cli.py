@@ -35,9 +35,13 @@ def predict(checkpoint: str, annotations_dir: str, split: str, out_dir: str, fea
 
     configure_threads(threads)
     from cocotasks.model.checkpoints import load_fitted
+    from cocotasks.provenance import provenance, write_provenance
     from cocotasks.task_results import write_results
 
     data, estimator = load_fitted(checkpoint, annotations_dir, split, features, detections, images_dir, device, tasks)
     paths = write_results(estimator.predict_results(data), out_dir, split)
+    settings = {"split": split, "tasks": list(data.tasks), "candidates": "detections" if detections else "gt"}
+    write_provenance(out_dir, provenance("predict", settings, {
+        "checkpoint": checkpoint, "annotations": annotations_dir, "features": features, "detections": detections}))
     where = "detections" if detections else "ground-truth boxes"
     click.echo(f"{Path(out_dir)}: {len(paths)} task file(s) on {data.n_objects} {where} of {data.n_images} images")

@@ -349,3 +349,28 @@ def test_protocol_reaches_every_switch(small_world: Path, tmp_path: Path, capsys
     assert run_cli(base, capsys)[0] == 0 and seen["options"].protocol == "paper"  # the default
     # the pick best class and detector rows are the same under both protocols
     assert make_estimator("pick-best-class", 0, seen["options"]).get_params() == {"min_score": 0.1}
+
+
+def test_a_rerun_with_other_settings_is_refused_naming_them(small_world: Path, tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "bench"
+
+    def args(epochs: str, folder: Path = out) -> list[str]:
+        return bench_args(small_world, folder, "--rows", "proposed", "--seeds", "0", "--tasks", "2", "--epochs", epochs,
+                          "--images-per-step", "16")
+
+    code, _, stderr = run_cli(args("2"), capsys)
+    assert code == 0, stderr
+    record = json.loads((out / "provenance.json").read_text())
+    assert record["command"] == "benchmark" and record["toolkit_version"] == "0.1.0"
+    assert (record["settings"]["epochs"], record["settings"]["images_per_step"]) == (2, 16)
+    assert record["inputs"]["detections"]["size"] == (small_world / "detections_test.json").stat().st_size
+    report = (out / "report.md").read_text()
+    assert "## Settings of this run (provenance.json)" in report and "- epochs: 2\n" in report
+    before = {p: p.read_bytes() for p in out.glob("runs/*/*.json")}
+    code, _, stderr = run_cli(args("1"), capsys)
+    assert code == 2 and stderr.count("\n") == 1
+    assert "other settings (epochs 2 -> 1)" in stderr and "use another output folder" in stderr
+    assert {p: p.read_bytes() for p in out.glob("runs/*/*.json")} == before  # nothing replaced
+    code, _, stderr = run_cli(args("1", tmp_path / "bench_1"), capsys)
+    assert code == 0, stderr

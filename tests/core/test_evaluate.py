@@ -90,6 +90,10 @@ def test_evaluate_cli_writes_csv_and_json(tmp_path, capsys):
     doc = orjson.loads((out / "evaluation.json").read_bytes())
     assert doc["mean_ap50"] == 0.25 and doc["tasks"][1]["ap50"] is None
     assert doc["mean_mask_ap50"] is None and doc["tasks"][0]["mask_ap50"] is None
+    record = orjson.loads((out / "provenance.json").read_bytes())
+    assert record["command"] == "evaluate" and record["settings"] == {"split": "test", "tasks": [1, 2, 3]}
+    assert record["inputs"]["predictions"]["files"] == 1 and record["inputs"]["annotations"]["files"] == 3
+    assert record["predictions_made_by"] is None  # a hand-written predictions folder records nothing
 
 
 def mask_case():

@@ -153,6 +153,9 @@ def test_train_and_predict_narrowed_by_tasks_and_split(demo: Path, capsys: pytes
           str(demo / "world" / "annotations"), "--features", str(demo / "features.h5"), "--tasks", "2",
           "--out", str(demo / "pred_task2")])
     assert sorted(p.name for p in (demo / "pred_task2").glob("task_*.json")) == ["task_2_test.json"]
+    record = load_json(demo / "pred_task2" / "provenance.json")
+    assert record["settings"] == {"split": "test", "tasks": [2], "candidates": "gt"}
+    assert record["inputs"]["checkpoint"]["size"] == (out / "checkpoint_epoch1.pt").stat().st_size
     with pytest.raises(SystemExit):
         main(["predict", "--checkpoint", str(out / "checkpoint_epoch1.pt"), "--annotations",
               str(demo / "world" / "annotations"), "--features", str(demo / "features.h5"), "--tasks", "2,3",
