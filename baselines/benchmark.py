@@ -272,7 +272,8 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
 def run_record(inputs: BenchmarkInputs, rows: list[str], seeds: Collection[int], options: EstimatorOptions,
                tasks: list[int]) -> dict:
     """The run's :mod:`~cocotasks.provenance` record: the settings its results depend on (the detector's only
-    when its row runs) and the inputs' hashes; the feature file and annotations must match on a rerun."""
+    when its row runs) and the inputs' hashes (changed inputs are no refusal: the results they touch are
+    recomputed, by their fingerprints)."""
     settings = {"rows": list(rows), "seeds": list(seeds), "tasks": tasks, "protocol": options.protocol,
                 "epochs": options.training.get("epochs", "preset"),
                 "images_per_step": options.training.get("images_per_step", 1),
@@ -281,11 +282,8 @@ def run_record(inputs: BenchmarkInputs, rows: list[str], seeds: Collection[int],
                 "detector": dict(options.detector) if any(ROWS[r].needs_images for r in rows) else None,
                 "features": inputs.features and Path(inputs.features).name,
                 "images": inputs.images and str(inputs.images)}
-    record = provenance("benchmark", settings, {"annotations": inputs.annotations, "features": inputs.features,
-                                                "detections": inputs.detections})
-    record["settings"]["input_sha256"] = {name: record["inputs"][name]["sha256"][:16]
-                                          for name in ("annotations", "features") if name in record["inputs"]}
-    return record
+    return provenance("benchmark", settings, {"annotations": inputs.annotations, "features": inputs.features,
+                                              "detections": inputs.detections})
 
 
 def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tuple[str, ...] | None = None,

@@ -18,6 +18,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "catalogue": ("cocotasks.catalogue_cli:catalogue", "Show the task catalogue or derive supercategories."),
     "convert": ("cocotasks.convert_cli:convert", "Convert positives-only task files to the released format."),
     "validate": ("cocotasks.convert_cli:validate", "Check dataset files (task files, lists, instances, votes, detections, positives-only, features)."),
+    "check-release": ("cocotasks.release_check_cli:check_release_command",
+                      "Check a downloaded coco-tasks/dataset release: sizes, sha256, and that each file reads."),
     "evaluate": ("cocotasks.evaluate_cli:evaluate", "AP@0.5 per task and mAP of task predictions."),
     "demo": ("cocotasks.pipeline.demo:demo", "Run the whole pipeline on the generated demo world and write a report."),
     "demo-world": ("cocotasks.demo.world_cli:demo_world", "Generate the synthetic demo world (COCO-format images, tasks, votes, detections)."),
