@@ -40,8 +40,10 @@ from cocotasks.baselines.rows import (
     ROWS,
     EstimatorOptions,
     Row,
+    detection_setting,
     make_estimator,
     parse_rows,
+    setting_kind,
 )
 from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tables
 from cocotasks.evaluate import evaluate_results, mean_ap
@@ -64,13 +66,36 @@ RESUMABLE_SETTINGS = ("rows", "seeds", "images")
 
 @dataclass(frozen=True)
 class BenchmarkInputs:
-    """What the benchmark reads: task annotations, the feature cache, and optionally detections and images."""
+    """What the benchmark reads: task annotations, the feature cache, and optionally detections and images.
+
+    ``detections`` is one detections file (the ``detections`` column) or several named sets
+    ``{name: file}`` (one ``detections-{name}`` column each, as the paper's Faster R-CNN and YOLO
+    columns); ``detection_features`` names the feature file of a set whose detection features are not
+    in ``features``.
+    """
 
     annotations: str | Path
     features: str | Path | None
-    detections: str | Path | None = None
+    detections: str | Path | dict[str, str | Path] | None = None
     images: str | Path | None = None
     tasks: tuple[int, ...] | None = None
+    detection_features: dict[str, str | Path] = field(default_factory=dict)
+
+    def detection_sets(self) -> dict[str, tuple[Path, Path | None]]:
+        """Setting -> (detections file, its feature file) of every detection set."""
+        if self.detections is None:
+            return {}
+        if not isinstance(self.detections, dict):
+            return {DETECTIONS: (Path(self.detections), _path(self.features))}
+        unknown = sorted(set(self.detection_features) - set(self.detections))
+        if unknown:
+            raise CocoTasksError(f"--detection-features: no detection set named {', '.join(unknown)}")
+        return {detection_setting(name): (Path(path), _path(self.detection_features.get(name, self.features)))
+                for name, path in self.detections.items()}
+
+
+def _path(value: str | Path | None) -> Path | None:
+    return None if value is None else Path(value)
 
 
 @dataclass
@@ -160,8 +185,18 @@ def _split_image_ids(annotations: str | Path, split: str, loaded: dict[int, dict
 
 
 def _settings_of(row: Row, inputs: BenchmarkInputs) -> tuple[str, ...]:
-    """The settings a row runs in with these inputs (those reading detections only with a detections file)."""
-    return tuple(s for s, reads in row.reads.items() if reads == GT or inputs.detections is not None)
+    """The settings a row runs in with these inputs: ground-truth boxes, and each detection set's column
+    for a row reading detections; the object detector finds its own boxes, once, in the first set's column."""
+    sets = list(inputs.detection_sets())
+    settings = []
+    for setting, reads in row.reads.items():
+        if setting == GT:
+            settings.append(GT)
+        elif reads == GT:
+            settings.append(sets[0] if sets else DETECTIONS)
+        else:
+            settings += sets
+    return tuple(settings)
 
 
 def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) -> LoadedData:
@@ -187,20 +222,26 @@ def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) 
         raise input_error(inputs.annotations, None, f"no train annotations for tasks {missing}")
     train = load_split(inputs.annotations, "train", features=cache, tasks=tasks, images_dir=images)
     notes = []
-    if inputs.detections is not None:
-        detections = DetectionFile.read(inputs.detections)
-        note = check_detection_images(inputs.detections, detections.frame,
-                                      _split_image_ids(inputs.annotations, "test", test[GT].task_files),
-                                      _split_image_ids(inputs.annotations, "train", train.task_files))
+    sets = inputs.detection_sets()
+    if sets:
+        test_ids = _split_image_ids(inputs.annotations, "test", test[GT].task_files)
+        train_ids = _split_image_ids(inputs.annotations, "train", train.task_files)
+    for setting, (path, features) in sets.items():
+        detections = DetectionFile.read(path)
+        note = check_detection_images(path, detections.frame, test_ids, train_ids)
         notes += [note] if note else []
         if any(DETECTIONS in ROWS[r].reads.values() for r in rows):
-            test[DETECTIONS] = test[GT].with_detections(detections, features=cache,
-                                                        images_dir=inputs.images if finetune else None)
+            set_cache = cache if features == _path(inputs.features) or features is None else FeatureCache(features)
+            if cache is not None and set_cache is not cache:
+                set_cache.check_tag(cache.tag, f"the features {inputs.features}")
+            test[setting] = test[GT].with_detections(detections, features=set_cache if cache is not None else None,
+                                                     images_dir=inputs.images if finetune else None)
     return LoadedData(train, test, test[GT].task_files, notes, asdict(cache.tag) if cache is not None else None)
 
 
 def _file_stats(inputs: BenchmarkInputs, tasks: list[int]) -> list[list]:
-    files = [Path(f) for f in (inputs.features, inputs.detections) if f is not None]
+    files = [Path(f) for f in (inputs.features, *(p for pair in inputs.detection_sets().values() for p in pair))
+             if f is not None]
     found = find_task_files(inputs.annotations)
     files += [found[(t, s)] for t in tasks for s in ("train", "test") if (t, s) in found]
     stats = []
@@ -256,7 +297,8 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
         _save_model(estimator, out, row.name, seed, fingerprint, data.feature_tag)
     for setting, path in pending:
         started = time.perf_counter()
-        results = estimator.predict_results(data.test[row.reads[setting]])
+        reads = row.reads[setting_kind(setting)]
+        results = estimator.predict_results(data.test[GT if reads == GT else setting])
         write_results(results, predictions_dir(out, row.name, setting, seed), "test")
         ap = evaluate_results(data.ground_truth, results)
         masked = all("segmentation" in r for rows in results.values() for r in rows) and any(results.values())
@@ -282,8 +324,11 @@ def run_record(inputs: BenchmarkInputs, rows: list[str], seeds: Collection[int],
                 "detector": dict(options.detector) if any(ROWS[r].needs_images for r in rows) else None,
                 "features": inputs.features and Path(inputs.features).name,
                 "images": inputs.images and str(inputs.images)}
+    sets = {setting: pair[0] for setting, pair in inputs.detection_sets().items()}
+    sets |= {f"{setting} features": pair[1] for setting, pair in inputs.detection_sets().items()
+             if pair[1] != _path(inputs.features)}
     return provenance("benchmark", settings, {"annotations": inputs.annotations, "features": inputs.features,
-                                              "detections": inputs.detections})
+                                              **sets})
 
 
 def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tuple[str, ...] | None = None,
@@ -336,6 +381,7 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     runs = [orjson.loads(p.read_bytes()) for p in done]
     tables = build_tables(runs, rows, sorted(data.ground_truth))
     files = [write_provenance(out, record), *write_tables(tables, out, settings_lines(record))]
-    notes += [f"{r}: {s} not run (needs --detections)" for r in rows for s in ROWS[r].settings
-              if s not in _settings_of(ROWS[r], inputs)]
+    if inputs.detections is None:
+        notes += [f"{r}: {s} not run (needs --detections)" for r in rows for s in ROWS[r].settings
+                  if s not in _settings_of(ROWS[r], inputs)]
     return BenchmarkReport(tables, files, sum(len(j[2]) for j in jobs), reused, notes, models)

@@ -6,6 +6,7 @@ import click
 import torch
 
 from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
+from cocotasks.baselines.detection_sets import parse_detection_sets, parse_named_files
 from cocotasks.baselines.detector import PAPER_DETECTOR
 from cocotasks.baselines.rows import EstimatorOptions, parse_rows, rows_help
 from cocotasks.cli_options import parse_task_numbers, tasks_option
@@ -33,8 +34,12 @@ def parse_seeds(text: str) -> list[int]:
 @click.option("--features", type=click.Path(dir_okay=False), default=None,
               help="Feature cache of every annotation (and detection) from `cocotasks features` "
                    "(needed unless --finetune).")
-@click.option("--detections", type=click.Path(dir_okay=False), default=None,
-              help="COCO detections of the test images; without it only the ground-truth-box column is run.")
+@click.option("--detections", "detections_text", multiple=True, metavar="[NAME=]FILE",
+              help="COCO detections of the test images; without it only the ground-truth-box column is run. "
+                   "Repeat as NAME=FILE for several sets, one column each (faster and yolo: the paper's Faster "
+                   "R-CNN and YOLOv2 columns).")
+@click.option("--detection-features", "detection_features_text", multiple=True, metavar="NAME=FILE",
+              help="Feature file holding the detections of set NAME (default: --features).")
 @click.option("--images", type=click.Path(file_okay=False), default=None,
               help="Image folder (needed by the detector row, which trains on the pixels).")
 @click.option("--rows", "rows_text", default=None, metavar="LIST",
@@ -83,7 +88,8 @@ def parse_seeds(text: str) -> list[int]:
               help="Learned rows whose fitted models to keep, as train-command checkpoints in "
                    "OUT/models/{row}/seed{seed}/ (for `cocotasks context` or `cocotasks predict`).")
 @click.option("--progress/--no-progress", default=True, show_default=True, help="Show progress bars.")
-def benchmark(annotations: str, features: str | None, detections: str | None, images: str | None,
+def benchmark(annotations: str, features: str | None, detections_text: tuple[str, ...],
+              detection_features_text: tuple[str, ...], images: str | None,
               rows_text: str | None, seeds_text: str, tasks: str | None, out: str, device: str, protocol: str,
               images_per_step: int | None, epochs: int | None,
               detector_iterations: int | None, detector_size: int, detector_weights: str, detector_paper: bool,
@@ -109,7 +115,9 @@ def benchmark(annotations: str, features: str | None, detections: str | None, im
         training={key: value for key, value in (("images_per_step", images_per_step), ("epochs", epochs))
                   if value is not None},
         finetune=FinetuneConfig(weights=finetune_weights, crop_size=crop_size) if finetune else None)
-    inputs = BenchmarkInputs(annotations, features, detections, images, tuple(parse_task_numbers(tasks) or ()))
+    inputs = BenchmarkInputs(annotations, features, parse_detection_sets(detections_text), images,
+                             tuple(parse_task_numbers(tasks) or ()),
+                             dict(parse_named_files(text, "--detection-features") for text in detection_features_text))
     report = run_benchmark(inputs, out, rows, seeds, options, progress=progress,
                            save_models=parse_rows(save_text) if save_text else ())
     click.echo(report.markdown)

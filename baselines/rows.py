@@ -8,7 +8,7 @@ Every row builds an estimator of core's contract (:mod:`cocotasks.estimator`: ``
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
 from cocotasks.baselines.detector import TaskDetector
@@ -20,6 +20,9 @@ from cocotasks.model import DEFAULT_PROTOCOL, TABLE_ROWS, FinetuneConfig, GGNNEs
 GT, DETECTIONS = "gt", "detections"
 SETTINGS = (GT, DETECTIONS)
 SETTING_LABELS = {GT: "ground-truth boxes", DETECTIONS: "detections"}
+DETECTION_SET_PREFIX = "detections-"  # the setting of a named detection set: detections-{name}
+# the paper's YOLOv2 column (SPEC §7: only these rows were reported); its Faster R-CNN column is ``Row.paper``
+PAPER_YOLO = {"classifier": 0.291, "proposed-fusion": 0.332}
 
 
 @dataclass(frozen=True)
@@ -119,6 +122,36 @@ TABLE3_ROWS = ("classifier", "joint-classifier", "joint-classifier-class", "join
                "weighted-aggregation", "proposed", "proposed-fusion", "no-visual", "no-visual-box",
                "scene-transformer", "scene-transformer-fusion")
 DEFAULT_ROWS = tuple(ROWS)
+
+
+def detection_setting(name: str | None) -> str:
+    """The setting (table column) of a detection set: ``detections`` unnamed, else ``detections-{name}``."""
+    return DETECTIONS if name is None else f"{DETECTION_SET_PREFIX}{name}"
+
+
+def setting_kind(setting: str) -> str:
+    """``gt`` or ``detections``: the candidates a setting gives the rows."""
+    return GT if setting == GT else DETECTIONS
+
+
+def setting_label(setting: str) -> str:
+    """A setting's column label, e.g. ``detections (yolo)`` for a named set."""
+    return SETTING_LABELS.get(setting) or f"detections ({setting.removeprefix(DETECTION_SET_PREFIX)})"
+
+
+def paper_figure(row: str, setting: str) -> float:
+    """The paper's mAP@0.5 of ``row`` in ``setting`` (NaN when not reported): an unnamed or ``faster`` set
+    is the paper's Faster R-CNN column, a ``yolo`` set its YOLOv2 column."""
+    if setting == detection_setting("yolo"):
+        return PAPER_YOLO.get(row, float("nan"))
+    kind = DETECTIONS if setting == detection_setting("faster") else setting
+    return ROWS[row].paper.get(kind, float("nan"))
+
+
+def ordered_settings(settings: Collection[str]) -> list[str]:
+    """The settings present, ground-truth boxes first, then the detection sets in order of appearance."""
+    present = list(dict.fromkeys(settings))
+    return [s for s in present if s == GT] + [s for s in present if s != GT]
 
 
 def parse_rows(text: str | None) -> list[str]:

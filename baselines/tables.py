@@ -10,7 +10,16 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from cocotasks.baselines.rows import DETECTIONS, ROWS, SETTING_LABELS, SETTINGS, TABLE2_ROWS, TABLE3_ROWS
+from cocotasks.baselines.rows import (
+    DETECTIONS,
+    ROWS,
+    SETTING_LABELS,
+    TABLE2_ROWS,
+    TABLE3_ROWS,
+    ordered_settings,
+    paper_figure,
+    setting_label,
+)
 from cocotasks.io.atomic import atomic_path, write_text_atomic
 from cocotasks.text_tables import latex_table, markdown_table
 
@@ -43,7 +52,7 @@ class BenchmarkTables:
                 parts.append(f"## {TABLE_TITLES[key]}\n\n{paper_table_markdown(frame)}")
         parts.append(f"## {TABLE_TITLES['masks']}\n\n{mask_table_markdown(self.masks)}")
         for setting, frame in self.per_task.items():
-            parts.append(f"## Per-task AP@0.5, {SETTING_LABELS[setting]} (mean over seeds)\n\n"
+            parts.append(f"## Per-task AP@0.5, {setting_label(setting)} (mean over seeds)\n\n"
                          f"{per_task_markdown(frame)}")
         parts.append("Ours: mean ± sample standard deviation over seeds (n = seeds). "
                      "Paper: COCO-Tasks with Faster R-CNN detections; – = not run / not reported.")
@@ -65,7 +74,7 @@ def summarise(runs: list[dict]) -> pd.DataFrame:
         masks = np.array([np.nan if v is None else v for v in group.get("mask_map50", [None] * len(group))], float)
         (mean, std), (mask_mean, mask_std) = seed_spread(maps), seed_spread(masks)
         records.append({"row": row, "label": ROWS[row].label, "setting": setting, "mean": mean, "std": std,
-                        "seeds": len(maps), "paper": ROWS[row].paper.get(setting, np.nan), "mask_mean": mask_mean,
+                        "seeds": len(maps), "paper": paper_figure(row, setting), "mask_mean": mask_mean,
                         "mask_std": mask_std})
     return pd.DataFrame(records, columns=["row", "label", "setting", "mean", "std", "seeds", "paper",
                                           "mask_mean", "mask_std"])
@@ -84,7 +93,7 @@ def mask_table(summary: pd.DataFrame) -> pd.DataFrame:
     """Box and mask mAP@0.5: the published rows (``source`` published), then ours per row and setting."""
     published = [{"method": m, "setting": SETTING_LABELS[DETECTIONS], "source": "published", "box_mean": box,
                   "box_std": np.nan, "mask_mean": mask, "mask_std": np.nan} for m, box, mask in PUBLISHED]
-    ours = [{"method": r.label, "setting": SETTING_LABELS[r.setting], "source": "ours", "box_mean": r.mean,
+    ours = [{"method": r.label, "setting": setting_label(r.setting), "source": "ours", "box_mean": r.mean,
              "box_std": r.std, "mask_mean": r.mask_mean, "mask_std": r.mask_std}
             for r in summary.itertuples(index=False)]
     return pd.DataFrame(published + ours, columns=["method", "setting", "source", "box_mean", "box_std",
@@ -100,18 +109,30 @@ def mask_table_markdown(frame: pd.DataFrame) -> str:
 
 
 def paper_table(summary: pd.DataFrame, rows: list[str]) -> pd.DataFrame:
-    """One line per row: ours (mean, std) and the paper's figure for both settings."""
+    """One line per row: ours (mean, std) and the paper's figure for each setting run (ground-truth boxes and
+    each detection set, at least the two paper columns)."""
     records = []
     for row in rows:
         record = {"row": row, "method": ROWS[row].label}
-        for setting in SETTINGS:
+        for setting in _table_settings(summary):
             hit = summary[(summary["row"] == row) & (summary["setting"] == setting)]
             record[f"{setting}_mean"] = hit["mean"].iloc[0] if len(hit) else np.nan
             record[f"{setting}_std"] = hit["std"].iloc[0] if len(hit) else np.nan
-            record[f"{setting}_paper"] = ROWS[row].paper.get(setting, np.nan)
+            record[f"{setting}_paper"] = paper_figure(row, setting)
         record["seeds"] = int(summary.loc[summary["row"] == row, "seeds"].max())
         records.append(record)
     return pd.DataFrame(records)
+
+
+def _table_settings(summary: pd.DataFrame) -> list[str]:
+    """The columns of Tables 2 and 3: ground-truth boxes, then the detection sets run (``detections`` when none)."""
+    ran = ordered_settings(summary["setting"])
+    return ["gt", *([s for s in ran if s != "gt"] or [DETECTIONS])]
+
+
+def _frame_settings(frame: pd.DataFrame) -> list[str]:
+    """The settings of a Table 2/3 frame, from its ``{setting}_mean`` columns."""
+    return [c.removesuffix("_mean") for c in frame.columns if c.endswith("_mean")]
 
 
 def per_task_table(frame: pd.DataFrame, setting: str, rows: list[str], tasks: list[int]) -> pd.DataFrame:
@@ -131,7 +152,7 @@ def build_tables(runs: list[dict], rows: list[str], tasks: list[int]) -> Benchma
     summary = summarise(runs)
     ran = [r for r in rows if r in set(summary["row"])]
     frame = run_frame(runs)
-    per_task = {s: per_task_table(frame, s, ran, tasks) for s in SETTINGS if (frame["setting"] == s).any()}
+    per_task = {s: per_task_table(frame, s, ran, tasks) for s in ordered_settings(frame["setting"])}
     return BenchmarkTables(summary, paper_table(summary, [r for r in TABLE2_ROWS if r in ran]),
                            paper_table(summary, [r for r in TABLE3_ROWS if r in ran]), per_task,
                            mask_table(summary))
@@ -148,11 +169,11 @@ def _ours(mean: float, std: float, pm: str = "±") -> str:
 
 
 def _paper_cells(frame: pd.DataFrame, pm: str) -> tuple[list[str], list[list[str]]]:
-    head = ["Method"] + [f"{SETTING_LABELS[s]} {who}" for s in SETTINGS for who in ("(ours)", "(paper)")]
-    body = [[r.method] + [cell for s in SETTINGS for cell in
-                          (_ours(getattr(r, f"{s}_mean"), getattr(r, f"{s}_std"), pm),
-                           _number(getattr(r, f"{s}_paper")))]
-            for r in frame.itertuples(index=False)]
+    settings = _frame_settings(frame)
+    head = ["Method"] + [f"{setting_label(s)} {who}" for s in settings for who in ("(ours)", "(paper)")]
+    body = [[r["method"]] + [cell for s in settings for cell in
+                             (_ours(r[f"{s}_mean"], r[f"{s}_std"], pm), _number(r[f"{s}_paper"]))]
+            for r in frame.to_dict("records")]
     return head, body
 
 
@@ -180,7 +201,7 @@ def per_task_markdown(frame: pd.DataFrame) -> str:
 
 def bar_chart(tables: BenchmarkTables, path: Path) -> None:
     """Horizontal bars per row and setting: ours (with std over seeds) beside the paper's figure."""
-    settings = [s for s in SETTINGS if (tables.summary["setting"] == s).any()]
+    settings = ordered_settings(tables.summary["setting"])
     rows = list(dict.fromkeys(tables.summary["row"]))
     fig = Figure(figsize=(5.5 * len(settings), 0.45 * len(rows) + 1.5))
     axes = fig.subplots(1, len(settings), sharey=True, squeeze=False)
@@ -189,7 +210,7 @@ def bar_chart(tables: BenchmarkTables, path: Path) -> None:
         part = tables.summary[tables.summary["setting"] == setting].set_index("row").reindex(rows)
         ax.barh(y - 0.2, part["mean"], 0.4, xerr=part["std"].fillna(0), label="ours", color="tab:blue")
         ax.barh(y + 0.2, part["paper"], 0.4, label="paper", color="tab:gray", alpha=0.6)
-        ax.set_title(SETTING_LABELS[setting])
+        ax.set_title(setting_label(setting))
         ax.set_xlabel("mAP@0.5")
         ax.set_xlim(0, 1)
         ax.grid(axis="x", alpha=0.3)

@@ -374,3 +374,40 @@ def test_a_rerun_with_other_settings_is_refused_naming_them(small_world: Path, t
     assert {p: p.read_bytes() for p in out.glob("runs/*/*.json")} == before  # nothing replaced
     code, _, stderr = run_cli(args("1", tmp_path / "bench_1"), capsys)
     assert code == 0, stderr
+
+
+def test_several_detection_sets_give_one_column_each(small_world: Path, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture) -> None:
+    from cocotasks.io.feature_file import write_feature_file
+    from tests.baselines.conftest import TAG
+
+    detections = json.loads((small_world / "detections_test.json").read_text())
+    yolo = detections[::2]  # another detector: other boxes, other positions, its own feature file
+    (tmp_path / "yolo.json").write_text(json.dumps(yolo))
+    rng = np.random.default_rng(1)
+    write_feature_file(tmp_path / "yolo.h5", TAG, np.zeros(0), np.zeros(0), np.zeros((0, TAG.feature_dim)),
+                       np.arange(len(yolo)), np.array([d["image_id"] for d in yolo]),
+                       np.array([d["bbox"] for d in yolo]), rng.normal(size=(len(yolo), TAG.feature_dim)))
+    out = tmp_path / "bench"
+    args = ["benchmark", "--annotations", str(small_world / "annotations"), "--features",
+            str(small_world / "features.h5"), "--detections", f"faster={small_world / 'detections_test.json'}",
+            "--detections", f"yolo={tmp_path / 'yolo.json'}", "--detection-features", f"yolo={tmp_path / 'yolo.h5'}",
+            "--rows", "pick-best-class,classifier", "--seeds", "0", "--tasks", "1,2", "--epochs", "1",
+            "--images-per-step", "16", "--out", str(out), "--no-progress"]
+    code, stdout, stderr = run_cli(args, capsys)
+    assert code == 0, stderr
+    assert sorted(p.name for p in out.glob("runs/classifier/*.json")) == [
+        "detections-faster_seed0.json", "detections-yolo_seed0.json", "gt_seed0.json"]
+    figure = {s: json.loads((out / f"runs/classifier/{s}_seed0.json").read_text())["map50"]
+              for s in ("gt", "detections-faster", "detections-yolo")}
+    header = ("| Method | ground-truth boxes (ours) | ground-truth boxes (paper) | detections (faster) (ours) "
+              "| detections (faster) (paper) | detections (yolo) (ours) | detections (yolo) (paper) |")
+    assert header in stdout
+    assert (f"| classifier | {figure['gt']:.3f} | 0.616 | {figure['detections-faster']:.3f} | 0.288 "
+            f"| {figure['detections-yolo']:.3f} | 0.291 |") in stdout
+    assert "| pick best class |" in stdout and "| 0.141 |" in stdout  # no YOLO figure in the paper: –
+    record = json.loads((out / "provenance.json").read_text())
+    assert record["inputs"]["detections-yolo"]["size"] == (tmp_path / "yolo.json").stat().st_size
+    assert "detections-yolo features" in record["inputs"]
+    code, _, stderr = run_cli([*args, "--detection-features", "nope=x.h5"], capsys)
+    assert code == 2 and stderr == "error: --detection-features: no detection set named nope\n"
