@@ -29,9 +29,7 @@ from collections.abc import Collection
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 
-import numpy as np
 import orjson
-import pandas as pd
 from tqdm.auto import tqdm
 
 from cocotasks.baselines.rows import (
@@ -48,6 +46,7 @@ from cocotasks.baselines.rows import (
 from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tables
 from cocotasks.evaluate import evaluate_results, mean_ap
 from cocotasks.io.atomic import write_json_atomic
+from cocotasks.io.detections import check_detection_images
 from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.task_files import find_task_files, read_task_file
@@ -151,31 +150,6 @@ def saved_model(out: str | Path, row: str, seed: int, fingerprint: str) -> Path 
     are mapped, not read: only its ``run`` record is wanted)."""
     path = _checkpoint_in(model_dir(out, row, seed))
     return path if path and load_checkpoint(path, mmap=True)["run"].get("fingerprint") == fingerprint else None
-
-
-def check_detection_images(path: str | Path, dets: pd.DataFrame, test_ids: set[int],
-                           train_ids: set[int]) -> str | None:
-    """Detections (``dets``, the checked frame of the file at ``path``) must be of the test split: none on
-    a train image, at least one on a test image.
-
-    Detections of images outside both splits (a detector run over a whole image set) are ignored; the
-    returned note says how many.
-    """
-    image_ids = dets["image_id"].to_numpy()
-    on_test = np.isin(image_ids, list(test_ids))
-    on_train = np.isin(image_ids, list(train_ids)) & ~on_test
-    if on_train.any():
-        i = int(np.flatnonzero(on_train)[0])
-        raise input_error(path, f"[{i}].image_id", f"image {int(image_ids[i])} is a train image; "
-                          f"give detections of the test images ({int(on_train.sum())} are on train images)")
-    if len(dets) and not on_test.any():
-        raise input_error(path, "image_id", "no detection is on a test image of the annotations "
-                          "(detections of another image set?)")
-    outside = int((~on_test).sum())
-    if not outside:
-        return None
-    return (f"{path}: {outside} detections on {len(np.unique(image_ids[~on_test]))} images outside the "
-            "test split are ignored")
 
 
 def _split_image_ids(annotations: str | Path, split: str, loaded: dict[int, dict]) -> set[int]:

@@ -8,7 +8,7 @@ import click
 
 from cocotasks.cli_options import parse_task_numbers, tasks_option
 from cocotasks.convert import convert_positives_only
-from cocotasks.io.detections import read_detections
+from cocotasks.io.detections import check_detection_images, read_detections
 from cocotasks.io.errors import input_error
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.image_lists import image_list_path, read_image_list, write_image_list
@@ -116,6 +116,7 @@ def validate(annotations: str | None, lists: str | None, votes: str | None, dete
         raise click.UsageError("give at least one of --annotations, --votes, --detections, --instances, "
                                "--positives, --features")
     object_ids: dict[int, set[int]] = {}
+    split_images: dict[str, set[int]] = {"train": set(), "test": set()}
     if annotations:
         files = find_task_files(annotations)
         if not files:
@@ -128,6 +129,7 @@ def validate(annotations: str | None, lists: str | None, votes: str | None, dete
                                                   "training refuse it)")
             for image, ann in zip(columns.image_id.tolist(), columns.ann_id.tolist(), strict=True):
                 object_ids.setdefault(image, set()).add(ann)
+            split_images[sp].update(columns.image_ids.tolist())
         click.echo(f"{annotations}: {len(files)} task files OK")
     if votes:
         parsed = read_votes(votes)
@@ -141,6 +143,7 @@ def validate(annotations: str | None, lists: str | None, votes: str | None, dete
             if unknown:
                 raise input_error(detections, "image_id", f"{len(unknown)} images not in the annotations, "
                                                           f"e.g. {unknown[:3]}")
+            check_detection_images(detections, frame, split_images["test"], split_images["train"])
         click.echo(f"{detections}: {len(frame)} detections OK")
     if instances:
         columns = decode_instances(read_json_bytes(instances), instances)

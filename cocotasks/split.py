@@ -248,7 +248,8 @@ def _build(task_files: dict[int, dict], where: str, features: FeatureCache | str
         if file is None:
             rows, matrix = cache.object_rows(object_ids, where), cache.object_features
         else:
-            rows, matrix = cache.detection_rows(object_ids, xywh, str(file.path)), cache.detection_features
+            rows = cache.detection_rows(objects["image_id"].to_numpy(np.int64), xywh, str(file.path))
+            matrix = cache.detection_features
     paths = None if images_dir is None else resolve_image_paths(images_dir, images["file_name"].tolist())
     return SplitData(
         tasks=tuple(tasks), image_ids=image_ids, image_sizes=sizes, image_paths=paths,

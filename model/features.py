@@ -17,14 +17,16 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
+from cocotasks.io.detections import check_detection_images
 from cocotasks.io.errors import input_error
-from cocotasks.io.feature_file import FeatureTag
+from cocotasks.io.feature_file import FeatureTag, detection_keys
 from cocotasks.io.objects import image_table, object_table, read_split
 from cocotasks.io.task_files import find_task_files
 from cocotasks.model.backbones import Backbone, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
-from cocotasks.split import resolve_image_paths, select_detections
+from cocotasks.split import DetectionFile, resolve_image_paths, select_detections
 
+COPY_ROWS = 16_384  # vectors copied per read when a file grows, to bound memory on large files
 ID_COLUMNS = {"objects": "ann_id", "detections": "det_id"}  # a feature file's groups and their frames' id column
 
 
@@ -49,10 +51,14 @@ def collect_work(annotations_dir: str | Path, images_dir: str | Path, detections
         raise input_error(annotations_dir, None, "no task_*_{train,test}.json files")
     tables = [read_split(annotations_dir, s) for s in splits]
     objects = pd.concat([object_table(t) for t in tables]).drop_duplicates("ann_id")
-    images = pd.concat([image_table(t)[["image_id", "file_name"]] for t in tables]).drop_duplicates("image_id")
+    per_split = {s: image_table(t)[["image_id", "file_name"]] for s, t in zip(splits, tables, strict=True)}
+    images = pd.concat(per_split.values()).drop_duplicates("image_id")
     dets = None
     if detections is not None:
-        dets = select_detections(detections, images["image_id"].to_numpy())
+        file = DetectionFile.read(detections)
+        ids = {s: set(per_split[s]["image_id"]) if s in per_split else set() for s in ("train", "test")}
+        check_detection_images(detections, file.frame, ids["test"], ids["train"])
+        dets = select_detections(file, images["image_id"].to_numpy())
         dets = dets.rename(columns={"object_id": "det_id"})
     used = set(objects["image_id"]) | (set(dets["image_id"]) if dets is not None else set())
     images = images[images["image_id"].isin(used)].sort_values("image_id", ignore_index=True)
@@ -165,14 +171,24 @@ def prepare(annotations_dir: str | Path, images_dir: str | Path, weights: str, d
 
 def fill(out: Path, tag: FeatureTag, work: Work, backbone: Backbone, device: str, batch_size: int, workers: int,
          progress: bool) -> int:
-    """Create (or finish) the feature file ``out`` of ``work``; returns the number of images computed."""
-    if out.exists():
-        done = open_existing(out, tag, work)
-    else:
+    """Create (or finish) the feature file ``out`` of ``work``, adding the detections a complete file lacks;
+    returns the number of images computed."""
+    if not out.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
         create_file(out, tag, work)
-        done = np.zeros(len(work.image_ids), dtype=np.uint8)
-    pending = np.flatnonzero(done == 0)
+    computed = 0
+    while True:
+        todo, done = _plan(out, tag, work)
+        pending = np.flatnonzero(done == 0)
+        if not len(pending):
+            return computed
+        _compute(out, tag, todo, pending, backbone, device, batch_size, workers, progress)
+        computed += len(pending)
+
+
+def _compute(out: Path, tag: FeatureTag, work: Work, pending: np.ndarray, backbone: Backbone, device: str,
+             batch_size: int, workers: int, progress: bool) -> None:
+    """Compute the vectors of ``work``'s ``pending`` images into ``out``, marking each image done."""
     loader = DataLoader(ImageCrops(work, pending, tag.crop_size), batch_size=None, shuffle=False,
                         collate_fn=_as_is, num_workers=workers, pin_memory=device.startswith("cuda"))
     with h5py.File(out, "r+") as handle, torch.inference_mode():
@@ -187,7 +203,75 @@ def fill(out: Path, tag: FeatureTag, work: Work, backbone: Backbone, device: str
                 buffer, buffered = [], 0
         if buffer:
             _write(handle, buffer, backbone, batch_size, device)
-    return len(pending)
+
+
+def _plan(out: Path, tag: FeatureTag, work: Work) -> tuple[Work, np.ndarray]:
+    """What ``out`` still needs: its unfinished images (as started, or as an addition of detections), or, when
+    complete, the detections of ``work`` whose image and box it lacks, added as rows to compute."""
+    with h5py.File(out, "r") as handle:
+        adding = "progress" in handle and ADDED_FROM in handle["progress"].attrs
+        complete = "progress" in handle and handle["progress/done"][...].all()
+    if not adding and not complete:
+        return work, open_existing(out, tag, work)
+    with h5py.File(out, "r") as handle:
+        if FeatureTag.from_attrs(handle.attrs, out) != tag or \
+                not np.array_equal(handle["objects/ids"][...], work.objects["ann_id"].to_numpy()):
+            return work, open_existing(out, tag, work)  # refuses, naming what differs
+        if adding and not complete:
+            return _added_work(handle, work), handle["progress/done"][...]
+        held = ((handle["detections/image_ids"][...], handle["detections/boxes"][...]) if "detections" in handle
+                else (np.zeros(0, np.int64), np.zeros((0, 4))))
+    if work.detections is None:
+        return work, np.ones(len(work.image_ids), dtype=np.uint8)
+    wanted = work.detections
+    keys = detection_keys(wanted["image_id"], wanted[["x", "y", "w", "h"]])
+    lacking = wanted[~keys.isin(detection_keys(*held)) & ~keys.duplicated()]
+    if not len(lacking):
+        return work, np.ones(len(work.image_ids), dtype=np.uint8)
+    with h5py.File(out, "r+") as handle:
+        _append_rows(handle, tag, lacking)
+        return _added_work(handle, work), handle["progress/done"][...]
+
+
+ADDED_FROM = "detections_added_from"  # progress attribute: the first detection row of an addition
+
+
+def _append_rows(handle: h5py.File, tag: FeatureTag, rows: pd.DataFrame) -> None:
+    """Extend the detections group of a complete file by ``rows`` (vectors to compute) and make its progress
+    the images of those rows; the vectors already there are copied, not recomputed."""
+    old = handle.get("detections")
+    start = 0 if old is None else len(old["ids"])
+    group = handle.create_group("detections_grown")
+    columns = {"ids": rows["det_id"].to_numpy(np.int64), "image_ids": rows["image_id"].to_numpy(np.int64),
+               "boxes": rows[["x", "y", "w", "h"]].to_numpy(np.float64)}
+    for key, column in columns.items():
+        group[key] = column if old is None else np.concatenate([old[key][...], column])
+    features = group.create_dataset("features", (start + len(rows), tag.feature_dim), dtype="<f4")
+    for first in range(0, start, COPY_ROWS):
+        features[first:first + COPY_ROWS] = old["features"][first:first + COPY_ROWS]
+    if old is not None:
+        del handle["detections"]
+    handle.move("detections_grown", "detections")
+    del handle["progress"]
+    handle["progress/image_ids"] = np.unique(rows["image_id"].to_numpy(np.int64))
+    handle["progress/done"] = np.zeros(len(handle["progress/image_ids"]), dtype=np.uint8)
+    handle["progress"].attrs[ADDED_FROM] = start
+
+
+def _added_work(handle: h5py.File, work: Work) -> Work:
+    """The work of an addition of detections: its images, no objects, the added rows (indexed by file row)."""
+    image_ids = handle["progress/image_ids"][...]
+    start = int(handle["progress"].attrs[ADDED_FROM])
+    index = pd.Index(work.image_ids).get_indexer(image_ids)
+    if (index < 0).any():
+        raise input_error(handle.filename, "progress/image_ids", "an addition of detections on images this run "
+                          "does not have was interrupted; rerun it with the same --detections")
+    group = handle["detections"]
+    boxes = group["boxes"][start:]
+    added = pd.DataFrame({"det_id": group["ids"][start:], "image_id": group["image_ids"][start:],
+                          "x": boxes[:, 0], "y": boxes[:, 1], "w": boxes[:, 2], "h": boxes[:, 3]},
+                         index=np.arange(start, start + len(boxes)))
+    return Work(image_ids, tuple(work.paths[i] for i in index), work.objects.iloc[:0], added)
 
 
 def extract_features(annotations_dir: str | Path, images_dir: str | Path, weights: str, out: str | Path,

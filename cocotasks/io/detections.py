@@ -64,3 +64,28 @@ def detections_to_results(frame: pd.DataFrame) -> list[dict]:
          "bbox": [float(r.x), float(r.y), float(r.w), float(r.h)], "score": float(r.score)}
         for r in frame.itertuples(index=False)
     ]
+
+
+def check_detection_images(path: str | Path, dets: pd.DataFrame, test_ids: set[int],
+                           train_ids: set[int]) -> str | None:
+    """Detections (``dets``, the checked frame of the file at ``path``) must be of the test split: none on
+    a train image, at least one on a test image.
+
+    Detections of images outside both splits (a detector run over a whole image set) are ignored; the
+    returned note says how many.
+    """
+    image_ids = dets["image_id"].to_numpy()
+    on_test = np.isin(image_ids, list(test_ids))
+    on_train = np.isin(image_ids, list(train_ids)) & ~on_test
+    if on_train.any():
+        i = int(np.flatnonzero(on_train)[0])
+        raise input_error(path, f"[{i}].image_id", f"image {int(image_ids[i])} is a train image; "
+                          f"give detections of the test images ({int(on_train.sum())} are on train images)")
+    if len(dets) and not on_test.any():
+        raise input_error(path, "image_id", "no detection is on a test image of the annotations "
+                          "(detections of another image set?)")
+    outside = int((~on_test).sum())
+    if not outside:
+        return None
+    return (f"{path}: {outside} detections on {len(np.unique(image_ids[~on_test]))} images outside the "
+            "test split are ignored")

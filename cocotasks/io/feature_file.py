@@ -6,13 +6,15 @@ Layout (``FORMAT`` = ``cocotasks-features/1``)::
     objects/ids          (n,)    int64    COCO annotation ids
     objects/image_ids    (n,)    int64
     objects/features     (n, D)  float32  (float16 accepted)
-    detections/ids       (m,)    int64    position of the detection in its COCO results file
+    detections/ids       (m,)    int64    position of the detection in the COCO results file it came from
     detections/image_ids (m,)    int64
-    detections/boxes     (m, 4)  float64  [x, y, w, h], checked against the detections file
+    detections/boxes     (m, 4)  float64  [x, y, w, h]: a detection's vector is found by image and box
     detections/features  (m, D)  float32
     progress/image_ids, progress/done     (written by ``cocotasks features``; absent = complete)
 
-Contiguous, uncompressed feature datasets are memory-mapped when read.
+Contiguous, uncompressed feature datasets are memory-mapped when read. A detection is looked up by
+its image and box (a crop depends on nothing else), so one file serves a filtered detections file,
+or several detection sets whose boxes it holds.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pandas as pd
 
 from cocotasks.io.atomic import atomic_path
 from cocotasks.io.errors import input_error
@@ -90,6 +93,8 @@ class FeatureCache:
             self.object_ids, self.object_features = self._group(handle, "objects")
             self.detection_ids, self.detection_features = self._group(handle, "detections")
             self.detection_boxes = handle["detections/boxes"][...] if "detections" in handle else None
+            self.detection_image_ids = (handle["detections/image_ids"][...].astype(np.int64)
+                                        if "detections" in handle else None)
 
     def _group(self, handle: h5py.File, name: str) -> tuple[np.ndarray | None, np.ndarray | None]:
         if name not in handle:
@@ -108,13 +113,22 @@ class FeatureCache:
         """Rows of the given annotation ids; ids without a vector are an error."""
         return self._rows(self.object_ids, ann_ids, "objects", where)
 
-    def detection_rows(self, det_ids: np.ndarray, boxes: np.ndarray, where: str | Path) -> np.ndarray:
-        """Rows of the given detections; their boxes must match those the cache was made from."""
-        rows = self._rows(self.detection_ids, det_ids, "detections", where)
-        if not np.allclose(self.detection_boxes[rows], boxes, atol=1e-3):
-            raise input_error(self.path, "detections/boxes",
-                              f"boxes differ from those in {where}; recompute features for this file")
-        return rows
+    def detection_rows(self, image_ids: np.ndarray, boxes: np.ndarray, where: str | Path) -> np.ndarray:
+        """Rows of the detections with these images and ``[x, y, w, h]`` boxes; one without a vector is an error."""
+        if self.detection_ids is None:
+            raise input_error(self.path, "detections", f"no detections features (needed for {where}); "
+                              "run `cocotasks features --detections`")
+        held = detection_keys(self.detection_image_ids, self.detection_boxes)
+        first = ~held.duplicated()  # equal boxes of one image have equal crops: the first one's vector
+        found = held[first].get_indexer(detection_keys(image_ids, boxes))
+        rows = np.where(found >= 0, np.flatnonzero(first)[found], -1)
+        missing = rows < 0
+        if missing.any():
+            i = int(np.flatnonzero(missing)[0])
+            raise input_error(self.path, "detections/boxes", f"{int(missing.sum())} detections of {where} have no "
+                              f"vector (e.g. image {int(image_ids[i])} box {np.asarray(boxes[i]).tolist()}); add them "
+                              "with `cocotasks features --detections` into the same --out")
+        return rows.astype(np.int64)
 
     def _rows(self, have: np.ndarray | None, wanted: np.ndarray, group: str, where: str | Path) -> np.ndarray:
         if have is None:
@@ -134,6 +148,12 @@ class FeatureCache:
         if self.tag != expected:
             raise input_error(self.path, "attrs", f"features are {self.tag.describe()}, but {context} "
                               f"expects {expected.describe()}")
+
+
+def detection_keys(image_ids: np.ndarray, boxes: np.ndarray) -> pd.MultiIndex:
+    """(image, x, y, w, h) of each detection: what a detection's vector is looked up by."""
+    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    return pd.MultiIndex.from_arrays([np.asarray(image_ids, dtype=np.int64), *boxes.T])
 
 
 def write_feature_file(path: str | Path, tag: FeatureTag, object_ids: np.ndarray, object_image_ids: np.ndarray,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import h5py
@@ -132,3 +133,54 @@ def test_real_imagenet_weights_load_offline() -> None:
     with torch.no_grad():
         out = backbone.module.eval()(torch.zeros(2, 3, 64, 64))
     assert out.shape == (2, 1280)
+
+
+def test_detections_are_added_to_a_file_without_recomputing_its_objects(
+        image_world: Path, cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "f.h5"
+    assert features.extract_features(image_world / "annotations", image_world / "images", DEFAULT_WEIGHTS, out,
+                                     crop_size=32, batch_size=16, workers=0, pretrained=False, progress=False) == 12
+    objects_before = np.array(FeatureCache(out).object_features)
+    real_forward, crops_computed = features._forward, []
+
+    def counting(backbone, crops, *args):
+        crops_computed.append(len(crops))
+        return real_forward(backbone, crops, *args)
+
+    monkeypatch.setattr(features, "_forward", counting)
+    dets = load_json(image_world / "detections_test.json")
+    kept = [d for d in dets if d["score"] > 0.02]
+    with_dets = len({d["image_id"] for d in kept})
+    assert _extract(image_world, out) == with_dets
+    assert sum(crops_computed) == len(kept)  # the detections' crops only, no object again
+    added, full = FeatureCache(out), FeatureCache(cache)
+    assert np.array_equal(added.object_features, objects_before)
+    rows = added.detection_rows(full.detection_image_ids, full.detection_boxes, "the full file")
+    assert np.allclose(added.detection_features[rows], full.detection_features, atol=1e-5)
+    # a filtered detections file (other positions, same boxes) needs nothing new
+    (tmp_path / "filtered.json").write_text(json.dumps(dets[1::2]))
+    crops_computed.clear()
+    assert features.extract_features(image_world / "annotations", image_world / "images", DEFAULT_WEIGHTS, out,
+                                     detections=tmp_path / "filtered.json", crop_size=32, batch_size=16, workers=0,
+                                     pretrained=False, progress=False) == 0
+    assert not crops_computed
+    from cocotasks.split import load_split
+
+    split = load_split(image_world / "annotations", "test", features=FeatureCache(out),
+                       detections=tmp_path / "filtered.json")
+    expected = FeatureCache(cache).detection_rows(split.image_ids[split.image_index], split.boxes_xywh, "here")
+    assert np.allclose(split.features[split.feature_rows], FeatureCache(cache).detection_features[expected],
+                       atol=1e-5)
+
+
+def test_detections_on_train_images_are_refused(image_world: Path, tmp_path: Path) -> None:
+    train = load_json(image_world / "annotations" / "task_1_train.json")["images"][0]["id"]
+    dets = load_json(image_world / "detections_test.json")
+    (tmp_path / "d.json").write_text(json.dumps([*dets, {**dets[0], "image_id": train}]))
+    message = rf"d\.json: \[{len(dets)}\]\.image_id: image {train} is a train image"
+    with pytest.raises(CocoTasksError, match=message):
+        features.extract_features(image_world / "annotations", image_world / "images", DEFAULT_WEIGHTS,
+                                  tmp_path / "f.h5", detections=tmp_path / "d.json", pretrained=False, progress=False)
+    result = CliRunner().invoke(cli, ["validate", "--annotations", str(image_world / "annotations"),
+                                      "--detections", str(tmp_path / "d.json")])
+    assert isinstance(result.exception, CocoTasksError) and "is a train image" in str(result.exception)
