@@ -87,8 +87,8 @@ def positives_only_path(directory: str | Path, task: int, split: str) -> Path:
 
 def positives_only_data(data: dict, task: int) -> dict:
     """A released-format task file as the variant holds it: every image, the preferred objects only
-    (in COCO annotation-id order, renumbered from 0), ``category_id`` = task index."""
-    preferred = sorted((a for a in data["annotations"] if a["category_id"] == 1), key=lambda a: a["id"])
+    (in the task file's order, renumbered from 0), ``category_id`` = task index."""
+    preferred = [a for a in data["annotations"] if a["category_id"] == 1]
     annotations = [{**{k: a[k] for k in POSITIVES_ANNOTATION_KEYS}, "category_id": task - 1, "id": n}
                    for n, a in enumerate(preferred)]
     categories = [{"supercategory": "object", "id": i, "name": name}

@@ -78,18 +78,33 @@ def test_real_released_test_split_on_coco128(shared_data, tmp_path):
     assert images_total == 85 and positives_with_objects == 26
 
 
-def test_positives_only_keeps_preferred_objects_in_id_order(tmp_path):
+def test_positives_only_keeps_the_input_order_of_preferred_objects(tmp_path):
     released = {"images": [image(2), image(1)],
                 "annotations": [{**obj(30, 1, 62, 0, 0, 5), "COCO_category_id": 62, "category_id": 1},
                                 {**obj(12, 2, 44, 0, 0, 5), "COCO_category_id": 44, "category_id": 0},
                                 {**obj(7, 2, 44, 9, 9, 5), "COCO_category_id": 44, "category_id": 1}]}
     data = positives_only_data(released, task=4)
     assert [(a["id"], a["image_id"], a["COCO_category_id"], a["category_id"]) for a in data["annotations"]] == [
-        (0, 2, 44, 3), (1, 1, 62, 3)]
+        (0, 1, 62, 3), (1, 2, 44, 3)]  # the task file's order (not COCO id order: 30 before 7)
     assert [img["id"] for img in data["images"]] == [2, 1] and data["licenses"] == ""
     assert [c["id"] for c in data["categories"]] == list(range(14)) and data["categories"][3]["name"].startswith("get")
     assert list(data["annotations"][0]) == ["segmentation", "area", "iscrowd", "image_id", "bbox",
                                             "COCO_category_id", "category_id", "id"]
+
+
+def test_positives_only_of_real_coco128_ids_keeps_the_task_files_order(shared_data, tmp_path):
+    main(["convert", "--positives", str(shared_data / "coco-tasks" / "test_preferred"), "--instances",
+          str(shared_data / "coco128" / "annotations" / "instances_train2017.json"), "--out", str(tmp_path / "rel")])
+    main(["convert", "--to", "positives-only", "--annotations", str(tmp_path / "rel"), "--out", str(tmp_path / "pos")])
+    for task in (1, 2, 4):  # the tasks with several preferred objects on COCO128's images
+        released = read_task_file(tmp_path / "rel" / f"task_{task}_test.json")["annotations"]
+        ours = load_json(tmp_path / "pos" / f"coco_task_test{task}.json")["annotations"]
+        preferred = [(a["image_id"], a["bbox"]) for a in released if a["category_id"] == 1]
+        assert [(a["image_id"], a["bbox"]) for a in ours] == preferred and len(preferred) > 1
+        assert [a["id"] for a in ours] == list(range(len(ours)))
+    real_ids = [a["id"] for a in read_task_file(tmp_path / "rel" / "task_1_test.json")["annotations"]
+                if a["category_id"] == 1]
+    assert real_ids != sorted(real_ids)  # COCO128's real ids are not in file order: the order shown is not id order
 
 
 def _instances_for(positives_dir, out):
@@ -127,9 +142,15 @@ def test_positives_only_round_trip_on_the_real_files(shared_data, tmp_path):
           "--out", str(tmp_path / "released")])
     main(["convert", "--to", "positives-only", "--annotations", str(tmp_path / "released"),
           "--out", str(tmp_path / "again")])
-    for task in range(1, 15):
+    for task in range(1, 15):  # the same images and objects; their order is the converted task file's
         name = f"coco_task_test{task}.json"
-        assert (tmp_path / "again" / name).read_bytes() == (original / name).read_bytes(), name
+        ours, theirs = load_json(tmp_path / "again" / name), load_json(original / name)
+        assert ours["images"] == theirs["images"] and ours["categories"] == theirs["categories"], name
+
+        def objects(doc):
+            return sorted(orjson.dumps({k: v for k, v in a.items() if k != "id"}) for a in doc["annotations"])
+
+        assert objects(ours) == objects(theirs), name
     released = read_task_file(tmp_path / "released" / "task_3_test.json")
     assert sum(a["category_id"] for a in released["annotations"]) == 824  # every preferred object found
 
