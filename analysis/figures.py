@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from cocotasks.categories import category_by_id
 from cocotasks.figure_files import figure_bytes
@@ -76,6 +77,7 @@ def preferred_per_image_figure(objects: pd.DataFrame, images: pd.DataFrame, task
         ax.set_xticks(bins, [str(b) for b in bins[:-1]] + [f"≥{HISTOGRAM_CAP}"])
         ax.set_xlabel("preferred objects in the image")
         ax.set_ylabel("images")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts of images: whole numbers only
         ax.set_title(f"Task {task}: {names[task]} ({len(task_images)} images)", fontsize=11)
         ax.grid(axis="y", alpha=0.3)
     return fig

@@ -25,7 +25,7 @@ def _ids(ctx: click.Context, param: click.Parameter, value: str | None) -> list[
 @click.option("--annotations", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder of task_{t}_{split}.json files.")
 @click.option("--images", "images_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
-              help="Folder of the image files (or one folder below it).")
+              help="Folder of the image files, or the folder above theirs (e.g. coco/ with train2014/, val2014/).")
 @click.option("--task", "tasks", callback=task_numbers_callback, metavar="LIST",
               help="Task number(s), e.g. 1 or 1,5 (default: every task with images).")
 @click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path), help="Folder for the PNGs.")

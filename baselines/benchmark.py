@@ -354,8 +354,8 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     models = {(name, seed): _checkpoint_in(model_dir(out, name, seed)) for name in save_models for seed in seeds}
     runs = [orjson.loads(p.read_bytes()) for p in done]
     tables = build_tables(runs, rows, sorted(data.ground_truth))
-    files = [write_provenance(out, record), *write_tables(tables, out, settings_lines(record))]
     if inputs.detections is None:
         notes += [f"{r}: {s} not run (needs --detections)" for r in rows for s in ROWS[r].settings
                   if s not in _settings_of(ROWS[r], inputs)]
+    files = [write_provenance(out, record), *write_tables(tables, out, settings_lines(record), notes)]
     return BenchmarkReport(tables, files, sum(len(j[2]) for j in jobs), reused, notes, models)

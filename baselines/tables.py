@@ -222,9 +222,10 @@ def bar_chart(tables: BenchmarkTables, path: Path) -> None:
         fig.savefig(tmp, format="png", dpi=120)
 
 
-def write_tables(tables: BenchmarkTables, out: str | Path, settings: list[str] = ()) -> list[Path]:
+def write_tables(tables: BenchmarkTables, out: str | Path, settings: list[str] = (),
+                 notes: list[str] = ()) -> list[Path]:
     """Write Tables 2 and 3 and the per-task tables (.md, .csv, .tex), the chart and ``report.md`` (with
-    ``settings``, Markdown list lines of how the run was made, under the tables)."""
+    ``settings``, Markdown list lines of how the run was made, and the run's ``notes`` under the tables)."""
     out = Path(out)
     written: dict[Path, str] = {}
     for key in ("table2", "table3"):
@@ -241,6 +242,7 @@ def write_tables(tables: BenchmarkTables, out: str | Path, settings: list[str] =
         written[stem.with_suffix(".csv")] = frame.to_csv(index=False, float_format="%.4f", lineterminator="\n")
         written[stem.with_suffix(".tex")] = latex_table(*_per_task_cells(frame))
     made = "\n## Settings of this run (provenance.json)\n\n" + "\n".join(settings) + "\n" if settings else ""
+    made += "\n## Notes\n\n" + "".join(f"- {note}\n" for note in notes) if notes else ""
     written[out / "report.md"] = ("# Benchmark\n\n![ours against the paper](benchmark.png)\n\n" + tables.markdown
                                   + made)
     for path, text in written.items():

@@ -41,6 +41,7 @@ def derive(annotations: str, split: str | None, threshold: float, out: str, cata
     shares = supercategory_shares(preferred)
     for t in derived:
         row = shares[shares["task"] == t.number]
-        detail = ", ".join(f"{r.supercategory} {r.share:.1%}" for r in row.itertuples())
+        detail = ", ".join(f"{r.supercategory} {r.share:.1%}" for r in row.itertuples()) or \
+            "no chosen object: kept from the base catalogue"
         click.echo(f"{t.number:>2} {t.name:<26} -> {', '.join(t.supercategories)}   ({detail})")
     write_json_atomic(out, derived.to_json(), indent=True)

@@ -164,7 +164,8 @@ def compressed_rle(segmentation: list | dict, height: int, width: int) -> dict:
 
 
 def resolve_image_paths(images_dir: str | Path, file_names: list[str]) -> tuple[Path, ...]:
-    """Find each image in ``images_dir`` or one folder below it (e.g. ``train2014/``)."""
+    """Find each image in ``images_dir`` or in a folder inside it (``images_dir`` the folder above theirs,
+    e.g. ``coco/`` with ``train2014/``)."""
     images_dir = Path(images_dir)
     if not images_dir.is_dir():
         raise input_error(images_dir, None, "images directory not found")
@@ -176,7 +177,7 @@ def resolve_image_paths(images_dir: str | Path, file_names: list[str]) -> tuple[
     for name in file_names:
         path = images_dir / name if (images_dir / name).is_file() else found.get(Path(name).name)
         if path is None:
-            raise input_error(images_dir, None, f"image {name!r} not found (nor one folder below)")
+            raise input_error(images_dir, None, f"image {name!r} not found (nor in a folder inside it)")
         paths.append(path)
     return tuple(paths)
 

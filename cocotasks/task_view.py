@@ -185,8 +185,8 @@ def _intra_class(objects: list[dict]) -> int:
 def gallery_rows(view: TaskView, limit: int) -> dict[str, list[int]]:
     """Image ids per gallery row: the model's best and worst images, and where annotators split most.
 
-    Best: highest ``f1`` (then most true positives), worst: lowest (then most errors), both among
-    images with a preferred object or a shown prediction. Without predictions and votes: the
+    Best: highest ``f1`` (then most true positives) among images with a true positive, worst: lowest
+    (then most errors) among images with a preferred object or a shown prediction. Without predictions and votes: the
     images with the most choices within a class.
     """
     images = view.images
@@ -194,7 +194,8 @@ def gallery_rows(view: TaskView, limit: int) -> dict[str, list[int]]:
     if view.predictions is not None:
         busy = images[images["tp"] + images["fp"] + images["missed"] > 0]  # something to get right or wrong
         images = busy if len(busy) else images
-        right = images.assign(key=-images["f1"], tie=-images["tp"])
+        right = images[images["tp"] > 0]  # an image without a true positive is nothing the model got right
+        right = right.assign(key=-right["f1"], tie=-right["tp"])
         wrong = images.assign(key=images["f1"], tie=-(images["fp"] + images["missed"]))
         rows["model gets most right"] = _top(right, limit)
         rows["model gets most wrong"] = _top(wrong[~wrong["image_id"].isin(rows["model gets most right"])], limit)

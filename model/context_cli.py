@@ -33,5 +33,9 @@ def context(checkpoint: str, annotations_dir: str, features: str | None, split: 
     table = scene_context(estimator, data, neighbours, progress=not quiet)
     write_context(table, out_dir)
     for row in table.itertuples(index=False):
+        if row.accuracy_h0 != row.accuracy_h0:
+            click.echo(f"task {row.task:2d}: no accuracy: its objects lie in fewer than 2 images, or are no more "
+                       f"than --neighbours {neighbours}, so no object has {neighbours} neighbours in other images")
+            continue
         click.echo(f"task {row.task:2d}: accuracy by h0 {row.accuracy_h0:.4f}, by hT {row.accuracy_hT:.4f}")
     click.echo(f"{out_dir}: context.csv, context.png, context.pdf")

@@ -16,7 +16,7 @@ RENDEZVOUS_HOURS = 24  # ranks that finish early wait this long at the barrier f
 @click.option("--annotations", "annotations_dir", required=True, type=click.Path(file_okay=False),
               help="Directory of task_{t}_{split}.json files (all their objects get a vector).")
 @click.option("--images", "images_dir", required=True, type=click.Path(file_okay=False),
-              help="Directory of the images (or one folder above them, e.g. with train2014/).")
+              help="Folder of the image files, or the folder above theirs (e.g. coco/ with train2014/, val2014/).")
 @click.option("--weights", default=DEFAULT_WEIGHTS, show_default=True,
               help=f"Backbone, by its torchvision weights: {DEFAULT_WEIGHTS} (offline default), {PAPER_WEIGHTS} "
                    f"(the paper's ResNet-101, file resnet101-63fe2227.pth) or {RECIPE_2021_WEIGHTS} (ResNet-101 "

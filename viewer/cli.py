@@ -15,7 +15,8 @@ LOOPBACK = ("127.0.0.1", "localhost", "::1")
 @click.option("--annotations", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder of task_{t}_{split}.json files.")
 @click.option("--images", "images_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
-              help="Folder of the image files (or one folder below it); nothing outside it is served.")
+              help="Folder of the image files, or the folder above theirs (e.g. coco/ with train2014/); nothing "
+                   "outside it is served.")
 @click.option("--predictions", type=click.Path(file_okay=False, path_type=Path),
               help="Folder of task_{t}_{split}.json predictions: filter and draw by outcome.")
 @click.option("--votes", type=click.Path(dir_okay=False, path_type=Path), help="Raw-votes file of the split.")

@@ -27,3 +27,15 @@ def test_pie_labels_do_not_overlap_and_every_class_is_named():
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
     assert legend[:2] == ["fork (36%)", "spoon (24%)"] and "skateboard (6%)" in legend
     assert legend[-1].startswith("other (")  # classes under 3 % pooled
+
+
+def test_preferred_per_image_histogram_has_whole_number_ticks():
+    from cocotasks.analysis.figures import preferred_per_image_figure
+
+    # 3 images: 1 preferred object, 2, none -> bars of height 1: matplotlib would tick 0, 0.2, ... 1.0
+    objects = pd.DataFrame({"task": [2, 2, 2], "image_id": [1, 2, 2], "preferred": [1, 1, 1]})
+    images = pd.DataFrame({"task": [2, 2, 2], "image_id": [1, 2, 3]})
+    fig = preferred_per_image_figure(objects, images, [2], {2: "sit comfortably"})
+    FigureCanvasAgg(fig).draw()
+    ticks = fig.axes[0].get_yticks()
+    assert len(ticks) >= 2 and all(float(t).is_integer() for t in ticks)

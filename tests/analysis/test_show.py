@@ -117,6 +117,13 @@ def test_outcomes_of_shown_predictions_are_the_evaluators(tmp_path: Path):
     view = load_task_view(annotations, 1, "test", predictions, min_score=0.2)
     assert view.shown(7)["outcome"].tolist() == ["tp", "fp", "fp", "tp"] and view.missed(7) == []
     assert list(gallery_rows(view, 2)) == ["model gets most right", "model gets most wrong"]
+    (tmp_path / "wrong").mkdir()  # C alone: the image has predictions but no true positive
+    (tmp_path / "wrong" / "task_1_test.json").write_bytes(orjson.dumps([{"image_id": 7, "category_id": 1,
+                                                                         "bbox": [40, 300, 60, 60], "score": 0.8}]))
+    nothing_right = load_task_view(annotations, 1, "test", tmp_path / "wrong", min_score=0.5)
+    assert nothing_right.images["tp"].max() == 0 and nothing_right.images["fp"].max() == 1
+    rows = gallery_rows(nothing_right, 2)
+    assert rows["model gets most right"] == [] and rows["model gets most wrong"] == [7]
 
 
 def test_show_writes_single_figures_and_galleries(tmp_path: Path):

@@ -81,6 +81,10 @@ def test_without_detections_only_the_ground_truth_column(small_world: Path, tmp_
     assert report.notes == ["pick-best-class: detections not run (needs --detections)",
                             "weighted-aggregation: detections not run (needs --detections)"]
     assert report.tables.per_task["gt"].columns.tolist() == ["row", "method", "1", "2", "mAP"]
+    report_md = (tmp_path / "report.md").read_text()
+    assert "(d) + weighted aggregation" not in report_md  # row (d) reads detections only ...
+    assert "## Notes\n\n" in report_md and "- weighted-aggregation: detections not run (needs --detections)\n" \
+        in report_md  # ... and the report says why it is missing
 
 
 def test_ranker_scores_are_rank_scores_over_detections_from_0_1(small_world: Path) -> None:

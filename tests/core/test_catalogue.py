@@ -56,3 +56,17 @@ def test_shipped_supercategories_are_derived_from_the_release(shared_data, tmp_p
     main(["catalogue", "derive", "--annotations", str(shared_data / "coco-tasks" / "test_preferred"),
           "--out", str(out)])
     assert load_catalogue(out).to_json() == load_catalogue().to_json()
+
+
+def test_derive_says_which_tasks_kept_their_supercategories(tmp_path, capsys):
+    from cocotasks.io.task_files import task_file_path, write_task_file
+
+    from .fixtures import image, obj, task_data
+
+    write_task_file(task_file_path(tmp_path / "ann", 1, "test"), task_data([obj(1, 1, 62, 0, 0, 5, 1)], [image(1)]))
+    write_task_file(task_file_path(tmp_path / "ann", 2, "test"), task_data([obj(2, 1, 62, 0, 0, 5, 0)], [image(1)]))
+    main(["catalogue", "derive", "--annotations", str(tmp_path / "ann"), "--out", str(tmp_path / "cat.json")])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].endswith("-> furniture   (furniture 100.0%)")
+    builtin = ", ".join(load_catalogue()[2].supercategories)
+    assert lines[1].endswith(f"-> {builtin}   (no chosen object: kept from the base catalogue)")

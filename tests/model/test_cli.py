@@ -224,3 +224,23 @@ def test_the_scene_transformer_from_the_cli_context_predict_and_show(demo: Path)
     _run(["show", "--annotations", str(ann), "--images", str(demo / "world" / "images"), "--predictions",
           str(demo / "pred_st"), "--task", "1", "--out", str(demo / "show_st")])
     assert (demo / "show_st" / "gallery_task_1.png").stat().st_size > 0
+
+
+def test_context_says_why_a_task_has_no_accuracy(demo: Path, tmp_path: Path) -> None:
+    config = _config(demo, "proposed", epochs=1)
+    _run(["train", "--config", str(config), "--out", str(tmp_path / "run"), "--tasks", "1,2"])
+    ann = tmp_path / "ann"
+    ann.mkdir()
+    for task in (1, 2):
+        data = load_json(demo / "world" / "annotations" / f"task_{task}_test.json")
+        if task == 2:  # one test image: no object has neighbours in another image
+            first = data["images"][0]["id"]
+            data = {**data, "images": data["images"][:1],
+                    "annotations": [a for a in data["annotations"] if a["image_id"] == first]}
+        write_json_atomic(ann / f"task_{task}_test.json", data)
+    log = _run(["context", "--checkpoint", str(tmp_path / "run" / "checkpoint_epoch1.pt"), "--annotations", str(ann),
+                "--features", str(demo / "features.h5"), "--out", str(tmp_path / "ctx"), "--quiet"])
+    lines = log.splitlines()
+    assert lines[0].startswith("task  1: accuracy by h0 ")
+    assert lines[1] == ("task  2: no accuracy: its objects lie in fewer than 2 images, or are no more than "
+                        "--neighbours 5, so no object has 5 neighbours in other images")
