@@ -20,6 +20,7 @@ nav:
   - Security and deployment: security.md
   - Serving and upgrading: deployment.md
   - Researchers: researchers.md
+  - Reproducing the paper: reproduce.md
   - Predictions and results files: predictions.md
   - Protocols (paper and authors): protocols.md
   - The scene transformer: scene-transformer.md

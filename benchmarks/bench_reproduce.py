@@ -1,13 +1,13 @@
 """The rates behind docs/reproduce.md's time estimate, measured on this machine's CPU.
 
-    python benchmarks/bench_reproduce.py [--threads N] [--seconds S] [--gpu-speed-up F]
+    python benchmarks/bench_reproduce.py [--threads N] [--seconds S]
 
 Three figures: ResNet-101 crops/s of feature extraction (forward only, batches of 64 crops of 224 px,
 what `cocotasks features` runs), fine-tuning steps/s (one image of 7 crops per step, forward and
 backward through ResNet-101 with BatchNorm statistics frozen, the authors' one image per step), and
 GGNN training steps/s on cached 2048-d features (one image per step). Random weights: the speed is the
-weights file's. Then the work of a full run at those rates, and at an assumed GPU speed-up (an
-estimate, not a measurement: no GPU was used).
+weights file's. Then the work of a full run (crops, steps) and its time at those rates; docs/reproduce.md
+turns them into GPU estimates with assumed speed-ups.
 """
 
 from __future__ import annotations
@@ -57,8 +57,6 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     parser.add_argument("--seconds", type=float, default=20.0, help="time per figure")
     parser.add_argument("--ggnn-images", type=int, default=400, help="images of the timed GGNN epoch")
-    parser.add_argument("--gpu-speed-up", type=float, default=50.0,
-                        help="assumed speed-up of one GPU over this CPU, for the estimate only")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -84,14 +82,12 @@ def main() -> None:
     print(f"GGNN:        {ggnn_s:8.1f} steps/s (one image per step, cached 2048-d features)")
     crops = IMAGES * OBJECTS_PER_IMAGE + 2 * 9_495 * DETECTIONS_PER_IMAGE
     steps = TRAIN_IMAGES * EPOCHS
-    work = {"features (objects + 2 detection sets)": crops / crops_s,
-            "one learned row, one seed, on features": steps / ggnn_s,
-            f"every learned row x {SEEDS} seeds on features": LEARNED_ROWS * SEEDS * steps / ggnn_s,
-            "one fine-tuned row, one seed": steps / finetune_s}
-    for name, seconds in work.items():
-        print(f"{name}: {seconds / 3600:.1f} h on this CPU; ~{seconds / 3600 / args.gpu_speed_up:.2f} h at an "
-              f"assumed {args.gpu_speed_up:.0f}x GPU (estimate)")
-
+    work = {"features (objects + 2 detection sets)": (crops, "crops", crops_s),
+            "one learned row, one seed, on features": (steps, "steps", ggnn_s),
+            f"{LEARNED_ROWS} learned rows x {SEEDS} seeds on features": (LEARNED_ROWS * SEEDS * steps, "steps", ggnn_s),
+            "one fine-tuned row, one seed": (steps, "steps", finetune_s)}
+    for name, (amount, unit, rate) in work.items():
+        print(f"{name}: {amount:,.0f} {unit}, {amount / rate / 3600:,.1f} h on this CPU")
 
 if __name__ == "__main__":
     main()
