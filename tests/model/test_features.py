@@ -184,3 +184,31 @@ def test_detections_on_train_images_are_refused(image_world: Path, tmp_path: Pat
     result = CliRunner().invoke(cli, ["validate", "--annotations", str(image_world / "annotations"),
                                       "--detections", str(tmp_path / "d.json")])
     assert isinstance(result.exception, CocoTasksError) and "is a train image" in str(result.exception)
+
+
+def test_an_interrupted_addition_of_detections_resumes(image_world: Path, cache: Path, tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "f.h5"
+    features.extract_features(image_world / "annotations", image_world / "images", DEFAULT_WEIGHTS, out,
+                              crop_size=32, batch_size=16, workers=0, pretrained=False, progress=False)
+    real_write, calls = features._write, []
+
+    def interrupt_after_one(*args, **kwargs) -> None:
+        if calls:
+            raise KeyboardInterrupt
+        calls.append(1)
+        real_write(*args, **kwargs)
+
+    monkeypatch.setattr(features, "_write", interrupt_after_one)
+    with pytest.raises(KeyboardInterrupt):  # one crop per write: stopped after the first image's detections
+        features.extract_features(image_world / "annotations", image_world / "images", DEFAULT_WEIGHTS, out,
+                                  detections=image_world / "detections_test.json", crop_size=32, batch_size=1,
+                                  workers=0, pretrained=False, progress=False)
+    monkeypatch.setattr(features, "_write", real_write)
+    with h5py.File(out, "r") as handle:
+        pending = int((handle["progress/done"][...] == 0).sum())
+    assert pending > 0
+    assert _extract(image_world, out) == pending  # the images left of the addition, nothing else
+    added, full = FeatureCache(out), FeatureCache(cache)
+    rows = added.detection_rows(full.detection_image_ids, full.detection_boxes, "the full file")
+    assert np.allclose(added.detection_features[rows], full.detection_features, atol=1e-5)
