@@ -29,9 +29,7 @@ from collections.abc import Collection
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 
-import numpy as np
 import orjson
-import pandas as pd
 from tqdm.auto import tqdm
 
 from cocotasks.baselines.rows import (
@@ -40,16 +38,20 @@ from cocotasks.baselines.rows import (
     ROWS,
     EstimatorOptions,
     Row,
+    detection_setting,
     make_estimator,
     parse_rows,
+    setting_kind,
 )
 from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tables
 from cocotasks.evaluate import evaluate_results, mean_ap
 from cocotasks.io.atomic import write_json_atomic
+from cocotasks.io.detections import check_detection_images
 from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.feature_file import FeatureCache
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.model import GGNNEstimator, load_checkpoint, save_checkpoint
+from cocotasks.provenance import provenance, refuse_other_settings, settings_lines, write_provenance
 from cocotasks.split import DetectionFile, SplitData, load_split
 from cocotasks.task_results import write_results
 
@@ -57,17 +59,42 @@ RUN_FORMAT = "cocotasks-benchmark-run/1"
 REDUCED_ROWS = ("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion")
 # estimator settings that do not change a result's meaning
 RUN_ONLY_SETTINGS = ("seed", "device", "progress", "warm_start")
+# run settings a rerun into the same folder may change: it adds rows, seeds or images, the others stay
+RESUMABLE_SETTINGS = ("rows", "seeds", "images")
 
 
 @dataclass(frozen=True)
 class BenchmarkInputs:
-    """What the benchmark reads: task annotations, the feature cache, and optionally detections and images."""
+    """What the benchmark reads: task annotations, the feature cache, and optionally detections and images.
+
+    ``detections`` is one detections file (the ``detections`` column) or several named sets
+    ``{name: file}`` (one ``detections-{name}`` column each, as the paper's Faster R-CNN and YOLO
+    columns); ``detection_features`` names the feature file of a set whose detection features are not
+    in ``features``.
+    """
 
     annotations: str | Path
     features: str | Path | None
-    detections: str | Path | None = None
+    detections: str | Path | dict[str, str | Path] | None = None
     images: str | Path | None = None
     tasks: tuple[int, ...] | None = None
+    detection_features: dict[str, str | Path] = field(default_factory=dict)
+
+    def detection_sets(self) -> dict[str, tuple[Path, Path | None]]:
+        """Setting -> (detections file, its feature file) of every detection set."""
+        if self.detections is None:
+            return {}
+        if not isinstance(self.detections, dict):
+            return {DETECTIONS: (Path(self.detections), _path(self.features))}
+        unknown = sorted(set(self.detection_features) - set(self.detections))
+        if unknown:
+            raise CocoTasksError(f"--detection-features: no detection set named {', '.join(unknown)}")
+        return {detection_setting(name): (Path(path), _path(self.detection_features.get(name, self.features)))
+                for name, path in self.detections.items()}
+
+
+def _path(value: str | Path | None) -> Path | None:
+    return None if value is None else Path(value)
 
 
 @dataclass
@@ -125,31 +152,6 @@ def saved_model(out: str | Path, row: str, seed: int, fingerprint: str) -> Path 
     return path if path and load_checkpoint(path, mmap=True)["run"].get("fingerprint") == fingerprint else None
 
 
-def check_detection_images(path: str | Path, dets: pd.DataFrame, test_ids: set[int],
-                           train_ids: set[int]) -> str | None:
-    """Detections (``dets``, the checked frame of the file at ``path``) must be of the test split: none on
-    a train image, at least one on a test image.
-
-    Detections of images outside both splits (a detector run over a whole image set) are ignored; the
-    returned note says how many.
-    """
-    image_ids = dets["image_id"].to_numpy()
-    on_test = np.isin(image_ids, list(test_ids))
-    on_train = np.isin(image_ids, list(train_ids)) & ~on_test
-    if on_train.any():
-        i = int(np.flatnonzero(on_train)[0])
-        raise input_error(path, f"[{i}].image_id", f"image {int(image_ids[i])} is a train image; "
-                          f"give detections of the test images ({int(on_train.sum())} are on train images)")
-    if len(dets) and not on_test.any():
-        raise input_error(path, "image_id", "no detection is on a test image of the annotations "
-                          "(detections of another image set?)")
-    outside = int((~on_test).sum())
-    if not outside:
-        return None
-    return (f"{path}: {outside} detections on {len(np.unique(image_ids[~on_test]))} images outside the "
-            "test split are ignored")
-
-
 def _split_image_ids(annotations: str | Path, split: str, loaded: dict[int, dict]) -> set[int]:
     """Image ids of every task file of ``split`` (reusing the files already read)."""
     return {img["id"] for (task, _), path in find_task_files(annotations, split).items()
@@ -157,8 +159,18 @@ def _split_image_ids(annotations: str | Path, split: str, loaded: dict[int, dict
 
 
 def _settings_of(row: Row, inputs: BenchmarkInputs) -> tuple[str, ...]:
-    """The settings a row runs in with these inputs (those reading detections only with a detections file)."""
-    return tuple(s for s, reads in row.reads.items() if reads == GT or inputs.detections is not None)
+    """The settings a row runs in with these inputs: ground-truth boxes, and each detection set's column
+    for a row reading detections; the object detector finds its own boxes, once, in the first set's column."""
+    sets = list(inputs.detection_sets())
+    settings = []
+    for setting, reads in row.reads.items():
+        if setting == GT:
+            settings.append(GT)
+        elif reads == GT:
+            settings.append(sets[0] if sets else DETECTIONS)
+        else:
+            settings += sets
+    return tuple(settings)
 
 
 def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) -> LoadedData:
@@ -184,20 +196,26 @@ def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) 
         raise input_error(inputs.annotations, None, f"no train annotations for tasks {missing}")
     train = load_split(inputs.annotations, "train", features=cache, tasks=tasks, images_dir=images)
     notes = []
-    if inputs.detections is not None:
-        detections = DetectionFile.read(inputs.detections)
-        note = check_detection_images(inputs.detections, detections.frame,
-                                      _split_image_ids(inputs.annotations, "test", test[GT].task_files),
-                                      _split_image_ids(inputs.annotations, "train", train.task_files))
+    sets = inputs.detection_sets()
+    if sets:
+        test_ids = _split_image_ids(inputs.annotations, "test", test[GT].task_files)
+        train_ids = _split_image_ids(inputs.annotations, "train", train.task_files)
+    for setting, (path, features) in sets.items():
+        detections = DetectionFile.read(path)
+        note = check_detection_images(path, detections.frame, test_ids, train_ids)
         notes += [note] if note else []
         if any(DETECTIONS in ROWS[r].reads.values() for r in rows):
-            test[DETECTIONS] = test[GT].with_detections(detections, features=cache,
-                                                        images_dir=inputs.images if finetune else None)
+            set_cache = cache if features == _path(inputs.features) or features is None else FeatureCache(features)
+            if cache is not None and set_cache is not cache:
+                set_cache.check_tag(cache.tag, f"the features {inputs.features}")
+            test[setting] = test[GT].with_detections(detections, features=set_cache if cache is not None else None,
+                                                     images_dir=inputs.images if finetune else None)
     return LoadedData(train, test, test[GT].task_files, notes, asdict(cache.tag) if cache is not None else None)
 
 
 def _file_stats(inputs: BenchmarkInputs, tasks: list[int]) -> list[list]:
-    files = [Path(f) for f in (inputs.features, inputs.detections) if f is not None]
+    files = [Path(f) for f in (inputs.features, *(p for pair in inputs.detection_sets().values() for p in pair))
+             if f is not None]
     found = find_task_files(inputs.annotations)
     files += [found[(t, s)] for t in tasks for s in ("train", "test") if (t, s) in found]
     stats = []
@@ -253,7 +271,8 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
         _save_model(estimator, out, row.name, seed, fingerprint, data.feature_tag)
     for setting, path in pending:
         started = time.perf_counter()
-        results = estimator.predict_results(data.test[row.reads[setting]])
+        reads = row.reads[setting_kind(setting)]
+        results = estimator.predict_results(data.test[GT if reads == GT else setting])
         write_results(results, predictions_dir(out, row.name, setting, seed), "test")
         ap = evaluate_results(data.ground_truth, results)
         masked = all("segmentation" in r for rows in results.values() for r in rows) and any(results.values())
@@ -264,6 +283,26 @@ def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedD
             "mask_ap50": {str(t): v for t, v in mask_ap.items()}, "mask_map50": mean_ap(mask_ap.values()),
             "fit_seconds": round(fit_seconds, 2),
             "predict_seconds": round(time.perf_counter() - started, 2)}, indent=True)
+
+
+def run_record(inputs: BenchmarkInputs, rows: list[str], seeds: Collection[int], options: EstimatorOptions,
+               tasks: list[int]) -> dict:
+    """The run's :mod:`~cocotasks.provenance` record: the settings its results depend on (the detector's only
+    when its row runs) and the inputs' hashes (changed inputs are no refusal: the results they touch are
+    recomputed, by their fingerprints)."""
+    settings = {"rows": list(rows), "seeds": list(seeds), "tasks": tasks, "protocol": options.protocol,
+                "epochs": options.training.get("epochs", "preset"),
+                "images_per_step": options.training.get("images_per_step", 1),
+                "training": {k: v for k, v in options.training.items() if k not in ("epochs", "images_per_step")},
+                "finetune": asdict(options.finetune) if options.finetune else None,
+                "detector": dict(options.detector) if any(ROWS[r].needs_images for r in rows) else None,
+                "features": inputs.features and Path(inputs.features).name,
+                "images": inputs.images and str(inputs.images)}
+    sets = {setting: pair[0] for setting, pair in inputs.detection_sets().items()}
+    sets |= {f"{setting} features": pair[1] for setting, pair in inputs.detection_sets().items()
+             if pair[1] != _path(inputs.features)}
+    return provenance("benchmark", settings, {"annotations": inputs.annotations, "features": inputs.features,
+                                              **sets})
 
 
 def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tuple[str, ...] | None = None,
@@ -292,6 +331,8 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     out = Path(out)
     data = load_data(inputs, rows, finetune=options.finetune is not None)
     notes += data.notes
+    record = run_record(inputs, rows, seeds, options, sorted(data.ground_truth))
+    refuse_other_settings(out, record, ignored=RESUMABLE_SETTINGS)
     stats = _file_stats(inputs, sorted(data.ground_truth))
     jobs, done, reused = [], [], 0
     for name in rows:
@@ -313,7 +354,8 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     models = {(name, seed): _checkpoint_in(model_dir(out, name, seed)) for name in save_models for seed in seeds}
     runs = [orjson.loads(p.read_bytes()) for p in done]
     tables = build_tables(runs, rows, sorted(data.ground_truth))
-    files = write_tables(tables, out)
-    notes += [f"{r}: {s} not run (needs --detections)" for r in rows for s in ROWS[r].settings
-              if s not in _settings_of(ROWS[r], inputs)]
+    if inputs.detections is None:
+        notes += [f"{r}: {s} not run (needs --detections)" for r in rows for s in ROWS[r].settings
+                  if s not in _settings_of(ROWS[r], inputs)]
+    files = [write_provenance(out, record), *write_tables(tables, out, settings_lines(record), notes)]
     return BenchmarkReport(tables, files, sum(len(j[2]) for j in jobs), reused, notes, models)

@@ -164,7 +164,8 @@ def compressed_rle(segmentation: list | dict, height: int, width: int) -> dict:
 
 
 def resolve_image_paths(images_dir: str | Path, file_names: list[str]) -> tuple[Path, ...]:
-    """Find each image in ``images_dir`` or one folder below it (e.g. ``train2014/``)."""
+    """Find each image in ``images_dir`` or in a folder inside it (``images_dir`` the folder above theirs,
+    e.g. ``coco/`` with ``train2014/``)."""
     images_dir = Path(images_dir)
     if not images_dir.is_dir():
         raise input_error(images_dir, None, "images directory not found")
@@ -176,7 +177,7 @@ def resolve_image_paths(images_dir: str | Path, file_names: list[str]) -> tuple[
     for name in file_names:
         path = images_dir / name if (images_dir / name).is_file() else found.get(Path(name).name)
         if path is None:
-            raise input_error(images_dir, None, f"image {name!r} not found (nor one folder below)")
+            raise input_error(images_dir, None, f"image {name!r} not found (nor in a folder inside it)")
         paths.append(path)
     return tuple(paths)
 
@@ -248,7 +249,8 @@ def _build(task_files: dict[int, dict], where: str, features: FeatureCache | str
         if file is None:
             rows, matrix = cache.object_rows(object_ids, where), cache.object_features
         else:
-            rows, matrix = cache.detection_rows(object_ids, xywh, str(file.path)), cache.detection_features
+            rows = cache.detection_rows(objects["image_id"].to_numpy(np.int64), xywh, str(file.path))
+            matrix = cache.detection_features
     paths = None if images_dir is None else resolve_image_paths(images_dir, images["file_name"].tolist())
     return SplitData(
         tasks=tuple(tasks), image_ids=image_ids, image_sizes=sizes, image_paths=paths,

@@ -90,6 +90,10 @@ def test_evaluate_cli_writes_csv_and_json(tmp_path, capsys):
     doc = orjson.loads((out / "evaluation.json").read_bytes())
     assert doc["mean_ap50"] == 0.25 and doc["tasks"][1]["ap50"] is None
     assert doc["mean_mask_ap50"] is None and doc["tasks"][0]["mask_ap50"] is None
+    record = orjson.loads((out / "provenance.json").read_bytes())
+    assert record["command"] == "evaluate" and record["settings"] == {"split": "test", "tasks": [1, 2, 3]}
+    assert record["inputs"]["predictions"]["files"] == 1 and record["inputs"]["annotations"]["files"] == 3
+    assert record["predictions_made_by"] is None  # a hand-written predictions folder records nothing
 
 
 def mask_case():
@@ -154,3 +158,21 @@ def test_matching_leaves_an_images_results_beyond_100_unevaluated():
     matched = match_results(data, results)
     assert (matched["outcome"] == "fp").sum() == 100
     assert matched["outcome"].iloc[0] == "unevaluated" and matched["outcome"].iloc[-1] == "unevaluated"
+
+
+def test_a_missing_predictions_folder_is_an_error(tmp_path, capsys):
+    ann, pred = write_dataset(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(["evaluate", "--annotations", str(ann), "--predictions", str(tmp_path / "nope"),
+              "--out", str(tmp_path / "out")])
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err.strip() == f"error: {tmp_path / 'nope'}: no such predictions folder"
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_split_without_prediction_files_is_an_error(tmp_path):
+    ann, pred = write_dataset(tmp_path)
+    write_task_file(task_file_path(ann, 1, "train"), gt())
+    with pytest.raises(CocoTasksError, match=r"pred: no train prediction files \(task_\{t\}_train\.json\) for tasks "
+                                             r"\[1\] \(it holds task_1_test\.json: another --split\?\)"):
+        evaluate_predictions(ann, pred, "train")

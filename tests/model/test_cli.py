@@ -136,7 +136,31 @@ def test_changed_settings_in_a_run_directory_are_refused(demo: Path, capsys: pyt
         main(["train", "--config", str(config), "--out", str(demo / "run_b")])
     assert stop.value.code == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: ") and "other settings" in err and err.count("\n") == 1
+    assert err.startswith("error: ") and "other settings (seed 0 -> 5)" in err and err.count("\n") == 1
+
+
+def test_train_and_predict_narrowed_by_tasks_and_split(demo: Path, capsys: pytest.CaptureFixture) -> None:
+    config = _config(demo, "joint-classifier", epochs=1)
+    out = demo / "run_test_split"
+    log = _run(["train", "--config", str(config), "--out", str(out), "--tasks", "1,2", "--split", "test"])
+    test_images = {i["id"] for t in (1, 2) for i in load_json(demo / "world" / "annotations" / f"task_{t}_test.json")
+                   ["images"]}
+    assert f"trained 2 task(s) on {len(test_images)} images" in log
+    record = load_json(out / "provenance.json")
+    assert record["command"] == "train" and record["settings"]["split"] == "test"
+    assert record["settings"]["data"]["tasks"] == [1, 2] and record["inputs"]["annotations"]["files"] > 0
+    _run(["predict", "--checkpoint", str(out / "checkpoint_epoch1.pt"), "--annotations",
+          str(demo / "world" / "annotations"), "--features", str(demo / "features.h5"), "--tasks", "2",
+          "--out", str(demo / "pred_task2")])
+    assert sorted(p.name for p in (demo / "pred_task2").glob("task_*.json")) == ["task_2_test.json"]
+    record = load_json(demo / "pred_task2" / "provenance.json")
+    assert record["settings"] == {"split": "test", "tasks": [2], "candidates": "gt"}
+    assert record["inputs"]["checkpoint"]["size"] == (out / "checkpoint_epoch1.pt").stat().st_size
+    with pytest.raises(SystemExit):
+        main(["predict", "--checkpoint", str(out / "checkpoint_epoch1.pt"), "--annotations",
+              str(demo / "world" / "annotations"), "--features", str(demo / "features.h5"), "--tasks", "2,3",
+              "--out", str(demo / "pred_task3")])
+    assert "was not trained on tasks [3] (it has [1, 2])" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("edit, message", [
@@ -200,3 +224,23 @@ def test_the_scene_transformer_from_the_cli_context_predict_and_show(demo: Path)
     _run(["show", "--annotations", str(ann), "--images", str(demo / "world" / "images"), "--predictions",
           str(demo / "pred_st"), "--task", "1", "--out", str(demo / "show_st")])
     assert (demo / "show_st" / "gallery_task_1.png").stat().st_size > 0
+
+
+def test_context_says_why_a_task_has_no_accuracy(demo: Path, tmp_path: Path) -> None:
+    config = _config(demo, "proposed", epochs=1)
+    _run(["train", "--config", str(config), "--out", str(tmp_path / "run"), "--tasks", "1,2"])
+    ann = tmp_path / "ann"
+    ann.mkdir()
+    for task in (1, 2):
+        data = load_json(demo / "world" / "annotations" / f"task_{task}_test.json")
+        if task == 2:  # one test image: no object has neighbours in another image
+            first = data["images"][0]["id"]
+            data = {**data, "images": data["images"][:1],
+                    "annotations": [a for a in data["annotations"] if a["image_id"] == first]}
+        write_json_atomic(ann / f"task_{task}_test.json", data)
+    log = _run(["context", "--checkpoint", str(tmp_path / "run" / "checkpoint_epoch1.pt"), "--annotations", str(ann),
+                "--features", str(demo / "features.h5"), "--out", str(tmp_path / "ctx"), "--quiet"])
+    lines = log.splitlines()
+    assert lines[0].startswith("task  1: accuracy by h0 ")
+    assert lines[1] == ("task  2: no accuracy: its objects lie in fewer than 2 images, or are no more than "
+                        "--neighbours 5, so no object has 5 neighbours in other images")
