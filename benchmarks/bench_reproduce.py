@@ -43,7 +43,7 @@ def per_second(step, seconds: float) -> float:
 
 def ggnn_steps_per_second(images: int) -> float:
     """One epoch of the proposed GGNN at one image per step on a synthetic split of ``images`` images."""
-    from cocotasks.model.estimator import GGNNEstimator
+    from cocotasks.model.ggnn_estimator import GGNNEstimator
     from cocotasks.model.train import TrainConfig
 
     data = synthetic_split(images, 7.0, 2048)
