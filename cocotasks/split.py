@@ -21,8 +21,10 @@ field               shape / dtype               meaning
 plus per image ``image_ids``, ``image_sizes`` (width, height), ``image_paths`` (None without an images
 directory) and ``offsets`` (objects of image ``k`` are ``offsets[k]:offsets[k+1]``). ``features`` is
 the whole feature matrix of the cache (memory-mapped where possible) or None (end-to-end fine-tuning,
-or models without visual input). ``task_files`` (the split's task files: the evaluator's ground truth)
-and ``detections`` (the detections file read, None on ground-truth boxes) give ``masks``.
+or models without visual input). ``image_features`` is the cache's matrix of whole-image vectors and
+``image_feature_rows`` (n_images,) each image's row in it (both None when the file has none).
+``task_files`` (the split's task files: the evaluator's ground truth) and ``detections`` (the
+detections file read, None on ground-truth boxes) give ``masks``.
 :func:`load_split` builds a split, reading each file once; :meth:`SplitData.with_detections` the same
 split on detections, from its task files (as pycocotools' ``loadRes`` on an indexed ground truth);
 ``cocotasks.model.data`` cuts a split into training batches.
@@ -87,6 +89,8 @@ class SplitData:
     source: str = "gt"
     task_files: dict[int, dict] = field(default_factory=dict)
     detections: DetectionFile | None = None
+    image_features: np.ndarray | None = None
+    image_feature_rows: np.ndarray | None = None
 
     @property
     def n_objects(self) -> int:
@@ -135,7 +139,8 @@ class SplitData:
             image_index=new_index[self.image_index[rows]], object_ids=self.object_ids[rows],
             class_ids=self.class_ids[rows], boxes_xywh=self.boxes_xywh[rows], boxes=self.boxes[rows],
             scores=self.scores[rows], labels=self.labels[rows], member=self.member[rows],
-            feature_rows=self.feature_rows[rows])
+            feature_rows=self.feature_rows[rows],
+            image_feature_rows=None if self.image_feature_rows is None else self.image_feature_rows[keep])
 
     def select_tasks(self, tasks: list[int] | tuple[int, ...]) -> SplitData:
         """Keep only the columns of ``tasks`` and the images belonging to at least one of them."""
@@ -243,8 +248,10 @@ def _build(task_files: dict[int, dict], where: str, features: FeatureCache | str
               else np.zeros(member.shape, dtype=np.float32))
     object_ids = objects["object_id"].to_numpy(np.int64)
     matrix, rows = None, np.full(len(objects), -1, dtype=np.int64)
+    image_rows = None
     if features is not None:
         cache = features if isinstance(features, FeatureCache) else FeatureCache(features)
+        image_rows = cache.image_rows(image_ids, where)
         if file is None:
             rows, matrix = cache.object_rows(object_ids, where), cache.object_features
         else:
@@ -256,4 +263,5 @@ def _build(task_files: dict[int, dict], where: str, features: FeatureCache | str
         class_ids=objects["class_id"].to_numpy(np.int64), boxes_xywh=xywh, boxes=boxes,
         scores=objects["score"].to_numpy(np.float32), labels=labels, member=member,
         feature_rows=rows, features=matrix, source="gt" if file is None else "detections",
-        task_files=task_files, detections=file)
+        task_files=task_files, detections=file,
+        image_features=None if image_rows is None else cache.image_features, image_feature_rows=image_rows)

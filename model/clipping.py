@@ -20,13 +20,14 @@ from cocotasks.model.data import Batch
 
 
 def image_batches(batch: Batch) -> list[Batch]:
-    """The step's images, each as a batch of one image (segments are sorted); one device-to-host copy."""
+    """The step's images, each as a batch of one image (segments are sorted; ``image_phi`` one row per image);
+    one device-to-host copy."""
     ends = torch.cumsum(torch.bincount(batch.segments, minlength=batch.n_images), 0).tolist()
     images = []
-    for start, stop in zip([0, *ends[:-1]], ends, strict=True):
+    for image, (start, stop) in enumerate(zip([0, *ends[:-1]], ends, strict=True)):
         cut = {k: v[start:stop] if isinstance(v, torch.Tensor) else v for k, v in batch.__dict__.items()}
         cut.update(segments=torch.zeros(stop - start, dtype=batch.segments.dtype, device=batch.segments.device),
-                   n_images=1)
+                   n_images=1, image_phi=None if batch.image_phi is None else batch.image_phi[image:image + 1])
         images.append(Batch(**cut))
     return images
 

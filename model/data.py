@@ -18,7 +18,8 @@ from cocotasks.split import SplitData
 
 @dataclass
 class Batch:
-    """Objects of several images concatenated; ``segments`` says which image (0..n_images-1) each is."""
+    """Objects of several images concatenated; ``segments`` says which image (0..n_images-1) each is;
+    ``image_phi`` ``(n_images, D)`` the images' whole-image vectors (None when the split has none)."""
 
     rows: torch.Tensor
     segments: torch.Tensor
@@ -30,6 +31,7 @@ class Batch:
     member: torch.Tensor
     phi: torch.Tensor | None = None
     crops: torch.Tensor | None = None
+    image_phi: torch.Tensor | None = None
 
     def to(self, device: str | torch.device) -> Batch:
         """The batch with every tensor on ``device``."""
@@ -66,14 +68,17 @@ def make_batch(data: SplitData, images: np.ndarray, max_objects_per_image: int |
     """Build the batch of the given image rows (with at most ``max_objects_per_image`` objects each, drawn
     with replacement when ``replace``)."""
     rows, segments = _object_rows(data, np.asarray(images, dtype=np.int64), max_objects_per_image, rng, replace)
-    phi = None
+    phi = image_phi = None
     if data.features is not None:
         phi = torch.from_numpy(np.asarray(data.features[data.feature_rows[rows]], dtype=np.float32))
+    if data.image_features is not None:
+        image_rows = data.image_feature_rows[np.asarray(images, dtype=np.int64)]
+        image_phi = torch.from_numpy(np.asarray(data.image_features[image_rows], dtype=np.float32))
     return Batch(
         rows=torch.from_numpy(rows), segments=torch.from_numpy(segments), n_images=len(images),
         classes=torch.from_numpy(data.class_ids[rows] - 1), boxes=torch.from_numpy(data.boxes[rows]),
         scores=torch.from_numpy(data.scores[rows]), labels=torch.from_numpy(data.labels[rows]),
-        member=torch.from_numpy(data.member[rows]), phi=phi)
+        member=torch.from_numpy(data.member[rows]), phi=phi, image_phi=image_phi)
 
 
 def iter_batches(data: SplitData, images_per_batch: int, shuffle: bool = False, seed: int | None = None,

@@ -43,9 +43,11 @@ PREDICT_IMAGES_PER_BATCH = 256
 
 
 def graph_inputs(module: nn.Module, batch: Batch) -> tuple:
-    """The network's arguments for a batch of cached features (or boxes, or nothing, per its config)."""
+    """The network's arguments for a batch of cached features (or boxes, or nothing, per its config; the
+    whole-image features last for the transformer's ``image_token``)."""
     visual = {"phi": batch.phi, "box": batch.boxes, "none": None}[module.config.visual_input]
-    return visual, batch.classes, batch.scores, batch.segments, batch.n_images, batch.boxes
+    inputs = visual, batch.classes, batch.scores, batch.segments, batch.n_images, batch.boxes
+    return (*inputs, batch.image_phi) if module.config.image_token else inputs
 
 
 def forward_features(module: nn.Module, batch: Batch) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -155,6 +157,9 @@ class GGNNEstimator(CandidateScorer):
     def _check_data(self, data: SplitData) -> None:
         if self.model.visual_input == "phi" and self.finetune is None and data.features is None:
             raise CocoTasksError("visual_input = 'phi' needs features: load the split with a feature file")
+        if self.model.image_token and (self.finetune is not None or data.image_features is None):
+            raise CocoTasksError("model.image_token needs cached whole-image features: load the split with a feature "
+                                 "file made by this version's `cocotasks features` (not with fine-tuning)")
         if self.finetune is not None and data.image_paths is None:
             raise CocoTasksError("fine-tuning needs the images: load the split with an images directory")
         if self.model.loss == "pairwise" and self.training.clip == "per-image":

@@ -1,4 +1,4 @@
-"""Compute the feature cache: backbone vectors of every object's (and detection's) crop.
+"""Compute the feature cache: backbone vectors of every object's (and detection's) crop, and of each whole image.
 
 Images are read and cropped in DataLoader workers; crops go through the backbone in batches of
 ``batch_size``; each finished image is marked done in the file, so an interrupted run resumes
@@ -25,7 +25,8 @@ from cocotasks.model.backbones import Backbone, load_backbone
 from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.split import resolve_image_paths, select_detections
 
-ID_COLUMNS = {"objects": "ann_id", "detections": "det_id"}  # a feature file's groups and their frames' id column
+ID_COLUMNS = {"objects": "ann_id", "detections": "det_id", "images": "image_id"}  # groups, their frames' id column
+GROUPS = tuple(ID_COLUMNS)
 
 
 @dataclass
@@ -38,8 +39,10 @@ class Work:
     detections: pd.DataFrame | None
 
     def groups(self) -> dict[str, pd.DataFrame]:
-        """The feature file's groups, ``objects`` and (when there are detections) ``detections``, with their rows."""
-        return {"objects": self.objects} | ({} if self.detections is None else {"detections": self.detections})
+        """The feature file's groups with their rows: ``objects``, ``detections`` (when there are detections) and
+        ``images`` (each image once, its box the whole image)."""
+        detections = {} if self.detections is None else {"detections": self.detections}
+        return {"objects": self.objects, **detections, "images": pd.DataFrame({"image_id": self.image_ids})}
 
 
 def collect_work(annotations_dir: str | Path, images_dir: str | Path, detections: str | Path | None) -> Work:
@@ -62,7 +65,7 @@ def collect_work(annotations_dir: str | Path, images_dir: str | Path, detections
 
 
 class ImageCrops(Dataset):
-    """Item k: crops of image k's objects and detections, and their rows in the feature file."""
+    """Item k: crops of image k's objects, detections and whole image, and their rows in the feature file."""
 
     def __init__(self, work: Work, pending: np.ndarray, crop_size: int) -> None:
         self.work, self.pending, self.crop_size = work, pending, crop_size
@@ -86,6 +89,10 @@ class ImageCrops(Dataset):
             boxes = frame.loc[rows, ["x", "y", "w", "h"]].to_numpy() if len(rows) else np.zeros((0, 4))
             item[group] = rows
             item[f"{group}_crops"] = crop_objects(image, boxes, self.crop_size) if image is not None else None
+        item["images"] = np.array([index])
+        if image is not None:
+            height, width = image.shape[:2]
+            item["images_crops"] = crop_objects(image, np.array([[0.0, 0.0, width, height]]), self.crop_size)
         return item
 
 
@@ -120,6 +127,8 @@ def open_existing(out: Path, tag: FeatureTag, work: Work) -> np.ndarray:
         found = FeatureTag.from_attrs(handle.attrs, out)
         if found != tag:
             raise input_error(out, "attrs", f"holds {found.describe()}, not {tag.describe()}; use another --out")
+        if "images" not in handle:
+            raise input_error(out, "images", "has no whole-image features (an older file); use another --out")
         same = np.array_equal(handle["objects/ids"][...], work.objects["ann_id"].to_numpy()) and \
             ("detections" in handle) == (work.detections is not None) and \
             np.array_equal(handle["progress/image_ids"][...], work.image_ids)
@@ -140,7 +149,7 @@ def _forward(backbone: Backbone, crops: torch.Tensor, batch_size: int, device: s
 
 def _write(handle: h5py.File, buffer: list[dict], backbone: Backbone, batch_size: int, device: str) -> None:
     """Compute the buffered images' features, write them, then mark those images done."""
-    for group in ("objects", "detections"):
+    for group in GROUPS:
         crops = [item[f"{group}_crops"] for item in buffer if len(item[group])]
         if not crops:
             continue
@@ -181,7 +190,7 @@ def fill(out: Path, tag: FeatureTag, work: Work, backbone: Backbone, device: str
             if item["error"]:
                 raise input_error(item["error"].split(": ")[0], None, "cannot decode the image")
             buffer.append(item)
-            buffered += len(item["objects"]) + len(item["detections"])
+            buffered += len(item["objects"]) + len(item["detections"]) + 1
             if buffered >= batch_size:
                 _write(handle, buffer, backbone, batch_size, device)
                 buffer, buffered = [], 0

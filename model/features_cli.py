@@ -1,4 +1,4 @@
-"""``cocotasks features``: cache backbone crop features for objects (and detections)."""
+"""``cocotasks features``: cache backbone crop features for objects (and detections) and whole images."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ RENDEZVOUS_HOURS = 24  # ranks that finish early wait this long at the barrier f
 @click.option("--random-weights", is_flag=True, help="Random backbone initialisation (pipeline checks only).")
 def features(annotations_dir: str, images_dir: str, weights: str, out: str, detections: str | None, device: str,
              crop_size: int, batch_size: int, workers: int, threads: int | None, random_weights: bool) -> None:
-    """Compute a vector per COCO annotation id (and per detection); resumes an interrupted run.
+    """Compute a vector per COCO annotation id (and per detection) and per whole image; resumes an interrupted run.
 
     Under ``torchrun --nproc-per-node N`` each process computes every N-th image and rank 0 merges
     the parts into ``--out`` (``cuda`` then means ``cuda:LOCAL_RANK``, modulo the GPUs present).

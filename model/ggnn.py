@@ -22,6 +22,7 @@ Every row of the paper's Tables 2 and 3 is a :class:`GGNNConfig` (see ``cocotask
 * ``context`` — ``"ggnn"`` (the paper's propagation) or ``"transformer"`` (``layers`` of ``heads``-head
   self-attention within each image: :mod:`cocotasks.model.scene_transformer`).
 * ``box_input`` — add a learned code of the normalised box to the node init h⁰ (ours, not the paper's).
+* ``image_token`` — the transformer's extra token per image, from the backbone on the whole image (ours).
 """
 
 from __future__ import annotations
@@ -68,6 +69,7 @@ class GGNNConfig(RunSection):
     layers: int = 2
     heads: int = 4
     box_input: bool = False
+    image_token: bool = False
 
     @property
     def direct(self) -> bool:
@@ -101,6 +103,9 @@ class GGNNConfig(RunSection):
             raise CocoTasksError("model: the transformer needs layers >= 1 and heads >= 1 dividing hidden")
         if self.box_input and self.visual_input == "box":
             raise CocoTasksError("model.box_input: the box is the visual input already (visual_input = 'box')")
+        if self.image_token and (self.context != "transformer" or self.visual_input != "phi"):
+            raise CocoTasksError("model.image_token: a token of the transformer (context = 'transformer') from "
+                                 "the whole image's backbone feature (visual_input = 'phi')")
         if self.box_input and self.steps == 0 and self.context == "ggnn":
             raise CocoTasksError("model.box_input: adds to the node init h0, which a model without steps lacks")
 

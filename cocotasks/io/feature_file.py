@@ -1,4 +1,4 @@
-"""The feature cache file (HDF5): one backbone vector per COCO annotation id and per detection.
+"""The feature cache file (HDF5): one backbone vector per COCO annotation id, per detection and per image.
 
 Layout (``FORMAT`` = ``cocotasks-features/1``)::
 
@@ -10,6 +10,10 @@ Layout (``FORMAT`` = ``cocotasks-features/1``)::
     detections/image_ids (m,)    int64
     detections/boxes     (m, 4)  float64  [x, y, w, h], checked against the detections file
     detections/features  (m, D)  float32
+    images/ids           (k,)    int64    COCO image ids (optional: files of older versions lack it)
+    images/image_ids     (k,)    int64    the same ids
+    images/features      (k, D)  float32  the backbone on the whole image (its box [0, 0, W, H] cropped as
+                                          an object's), for the scene transformer's image token
     progress/image_ids, progress/done     (written by ``cocotasks features``; absent = complete)
 
 Contiguous, uncompressed feature datasets are memory-mapped when read.
@@ -90,6 +94,7 @@ class FeatureCache:
             self.object_ids, self.object_features = self._group(handle, "objects")
             self.detection_ids, self.detection_features = self._group(handle, "detections")
             self.detection_boxes = handle["detections/boxes"][...] if "detections" in handle else None
+            self.image_ids, self.image_features = self._group(handle, "images")
 
     def _group(self, handle: h5py.File, name: str) -> tuple[np.ndarray | None, np.ndarray | None]:
         if name not in handle:
@@ -116,6 +121,10 @@ class FeatureCache:
                               f"boxes differ from those in {where}; recompute features for this file")
         return rows
 
+    def image_rows(self, image_ids: np.ndarray, where: str | Path) -> np.ndarray | None:
+        """Rows of the given images' whole-image vectors; None when the file has none (an older file)."""
+        return None if self.image_ids is None else self._rows(self.image_ids, image_ids, "images", where)
+
     def _rows(self, have: np.ndarray | None, wanted: np.ndarray, group: str, where: str | Path) -> np.ndarray:
         if have is None:
             raise input_error(self.path, group, f"no {group} features (needed for {where}); "
@@ -139,13 +148,16 @@ class FeatureCache:
 def write_feature_file(path: str | Path, tag: FeatureTag, object_ids: np.ndarray, object_image_ids: np.ndarray,
                        object_features: np.ndarray, detection_ids: np.ndarray | None = None,
                        detection_image_ids: np.ndarray | None = None, detection_boxes: np.ndarray | None = None,
-                       detection_features: np.ndarray | None = None) -> None:
+                       detection_features: np.ndarray | None = None, image_ids: np.ndarray | None = None,
+                       image_features: np.ndarray | None = None) -> None:
     """Write a complete cache in one go (features computed elsewhere, synthetic features, tests)."""
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as handle:
         handle.attrs.update(tag.to_attrs())
         groups = {"objects": (object_ids, object_image_ids, None, object_features)}
         if detection_ids is not None:
             groups["detections"] = (detection_ids, detection_image_ids, detection_boxes, detection_features)
+        if image_ids is not None:
+            groups["images"] = (image_ids, image_ids, None, image_features)
         for name, (ids, image_ids, boxes, features) in groups.items():
             group = handle.create_group(name)
             group["ids"] = np.asarray(ids, dtype=np.int64)

@@ -35,7 +35,8 @@ def _labels(classes: np.ndarray, clean: np.ndarray) -> dict[int, np.ndarray]:
 
 def make_world(root: Path, n_images: int = 60, seed: int = 0, images: bool = False,
                detections: bool = True) -> Path:
-    """Write ``root/annotations``, ``root/features.h5`` (+ ``detections_test.json``, ``images/``)."""
+    """Write ``root/annotations``, ``root/features.h5`` (with whole-image vectors; + ``detections_test.json``,
+    ``images/``)."""
     rng = np.random.default_rng(seed)
     per_split: dict[str, dict[int, tuple[list, list, dict]]] = {
         s: {t: ([], [], {}) for t in TASKS} for s in ("train", "test")}
@@ -97,6 +98,9 @@ def make_world(root: Path, n_images: int = 60, seed: int = 0, images: bool = Fal
         det_kw = {"detection_ids": np.arange(len(det_rows)),
                   "detection_image_ids": [d["image_id"] for d in det_rows],
                   "detection_boxes": [d["bbox"] for d in det_rows], "detection_features": np.array(det_feats)}
+    whole = sorted(set(image_ids))  # whole-image vectors from their own generator: the other draws stay as they were
+    image_kw = {"image_ids": np.array(whole), "image_features": np.random.default_rng(seed + 1).normal(
+        0.0, 1.0, size=(len(whole), DIM))}
     write_feature_file(root / "features.h5", TAG, np.array(ids), np.array(image_ids), np.concatenate(feats),
-                       **det_kw)
+                       **det_kw, **image_kw)
     return root

@@ -38,6 +38,8 @@ def test_image_batches_cut_the_step_into_its_images() -> None:
     first, second = image_batches(two_images([30.0, 1.0, 2.0]))
     assert first.n_images == 1 and first.segments.tolist() == [0] and first.phi.flatten().tolist() == [30.0]
     assert second.n_images == 1 and second.segments.tolist() == [0, 0] and second.phi.flatten().tolist() == [1.0, 2.0]
+    batch = replace(two_images([30.0, 1.0, 2.0]), image_phi=torch.tensor([[7.0], [8.0]]))
+    assert [one.image_phi.flatten().tolist() for one in image_batches(batch)] == [[7.0], [8.0]]
 
 
 def test_per_image_clip_by_hand() -> None:

@@ -36,6 +36,7 @@ def _assert_same_file(merged: Path, single: Path) -> None:
     assert np.array_equal(a.detection_boxes, b.detection_boxes) and a.tag == b.tag
     assert np.allclose(a.object_features, b.object_features, atol=1e-5)
     assert np.allclose(a.detection_features, b.detection_features, atol=1e-5)
+    assert np.array_equal(a.image_ids, b.image_ids) and np.allclose(a.image_features, b.image_features, atol=1e-5)
     with h5py.File(merged, "r") as m, h5py.File(single, "r") as s:
         assert np.array_equal(m["progress/image_ids"][...], s["progress/image_ids"][...])
         assert m["progress/done"][...].all()

@@ -66,6 +66,34 @@ def test_vectors_are_the_backbone_of_the_crop(image_world: Path, cache: Path) ->
     assert np.allclose(opened.object_features[row], expected, atol=1e-4)
 
 
+def test_each_image_gets_the_backbone_of_the_whole_image(image_world: Path, cache: Path) -> None:
+    from cocotasks.model.crops import crop_objects, normalise, read_rgb
+
+    opened = FeatureCache(cache)
+    image_ids = {img["id"] for split in ("train", "test") for t in (1, 2, 3)
+                 for img in load_json(image_world / "annotations" / f"task_{t}_{split}.json")["images"]}
+    assert sorted(opened.image_ids) == sorted(image_ids)
+    image_id = int(opened.image_ids[3])
+    image = read_rgb(str(image_world / "images" / f"{image_id:012d}.jpg"))
+    height, width = image.shape[:2]
+    backbone = load_backbone(DEFAULT_WEIGHTS, pretrained=False)
+    with torch.no_grad():
+        crops = crop_objects(image, np.array([[0, 0, width, height]]), 32)
+        expected = backbone.module.eval()(normalise(crops, backbone.mean, backbone.std))[0].numpy()
+    assert np.allclose(opened.image_features[3], expected, atol=1e-4)
+
+
+def test_a_file_without_whole_image_features_is_not_resumed(image_world: Path, cache: Path, tmp_path: Path) -> None:
+    old = tmp_path / "old.h5"
+    with h5py.File(cache, "r") as source, h5py.File(old, "w") as handle:
+        handle.attrs.update(source.attrs)
+        for group in ("objects", "detections", "progress"):
+            source.copy(source[group], handle, group)
+        handle["progress/done"][0] = 0
+    with pytest.raises(CocoTasksError, match="images: has no whole-image features"):
+        _extract(image_world, old)
+
+
 def test_interrupted_run_resumes_without_recomputing(image_world: Path, cache: Path, tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "f.h5"
@@ -89,6 +117,7 @@ def test_interrupted_run_resumes_without_recomputing(image_world: Path, cache: P
     assert _extract(image_world, out) == 12 - finished
     assert _extract(image_world, out) == 0
     assert np.allclose(FeatureCache(out).object_features, FeatureCache(cache).object_features, atol=1e-5)
+    assert np.allclose(FeatureCache(out).image_features, FeatureCache(cache).image_features, atol=1e-5)
 
 
 def test_a_cache_of_other_settings_is_refused(image_world: Path, cache: Path) -> None:

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from cocotasks.io.errors import CocoTasksError
+from cocotasks.io.feature_file import FeatureCache, write_feature_file
 from cocotasks.model import GGNNEstimator, preset
 from cocotasks.model.context import scene_context
 from cocotasks.model.ggnn import GGNNConfig
@@ -32,6 +33,11 @@ def _inputs(sizes: list[int], dim: int = 6, seed: int = 0) -> tuple:
     return phi, classes, scores, segments, len(sizes), boxes
 
 
+def _images(n_images: int, dim: int = 6) -> torch.Tensor:
+    """Whole-image features, one row per image."""
+    return torch.randn(n_images, dim, generator=torch.Generator().manual_seed(1))
+
+
 def _net(config: GGNNConfig = TRANSFORMER) -> SceneTransformer:
     torch.manual_seed(0)
     return network(config, n_outputs=3, feature_dim=6).eval()
@@ -41,16 +47,37 @@ def test_padding_puts_each_image_in_its_row() -> None:
     values = torch.tensor([[1.0], [2.0], [3.0], [4.0]])
     out, slot = padded(values, torch.tensor([0, 0, 0, 1]), 2)
     assert out[..., 0].tolist() == [[1.0, 2.0, 3.0], [4.0, 0.0, 0.0]] and slot.tolist() == [0, 1, 2, 0]
+    out, slot = padded(values, torch.tensor([0, 0, 0, 1]), 2, lead=1)
+    assert out[..., 0].tolist() == [[0.0, 1.0, 2.0, 3.0], [0.0, 4.0, 0.0, 0.0]] and slot.tolist() == [1, 2, 3, 1]
 
 
-def test_a_batch_of_images_gives_what_each_image_gives_alone() -> None:
-    net = _net()
+@pytest.mark.parametrize("image_token", [False, True])
+def test_a_batch_of_images_gives_what_each_image_gives_alone(image_token: bool) -> None:
+    net = _net(replace(TRANSFORMER, image_token=image_token))
     phi, classes, scores, segments, n, boxes = _inputs([3, 1, 5, 2])
+    images = _images(n)
     with torch.no_grad():
-        together = net(phi, classes, scores, segments, n, boxes)[0]
-        alone = [net(phi[m], classes[m], scores[m], torch.zeros(int(m.sum()), dtype=torch.long), 1, boxes[m])[0]
-                 for m in (segments == s for s in range(n))]
+        together = net(phi, classes, scores, segments, n, boxes, images)[0]
+        alone = [net(phi[m], classes[m], scores[m], torch.zeros(int(m.sum()), dtype=torch.long), 1, boxes[m],
+                     images[s:s + 1])[0] for s, m in enumerate(segments == s for s in range(n))]
     assert torch.allclose(together, torch.cat(alone), atol=1e-5)
+
+
+def test_the_image_token_is_attended_to_as_a_key_of_its_own_image() -> None:
+    """One layer, one head, one object: the object attends to itself and to its image's token, softmax over two."""
+    net = _net(replace(TRANSFORMER, layers=1, heads=1, box_input=False, image_token=True))
+    layer = net.layers[0]
+    phi, classes, scores, segments, n, boxes = _inputs([1])
+    images = _images(1)
+    with torch.no_grad():
+        h0 = torch.relu(net.visual(phi)) * torch.relu(net.classes(classes))
+        tokens = torch.cat([torch.relu(net.image(images)), h0])
+        q, k, v = layer.qkv(layer.norm1(tokens)).chunk(3, dim=1)
+        logits = q[1:] @ k.T / math.sqrt(q.shape[1]) + torch.log(torch.cat([torch.ones(1), scores]))
+        x = h0 + layer.out(torch.softmax(logits, dim=1) @ v)
+        expected = net.norm(x + layer.ff(layer.norm2(x)))
+        assert torch.allclose(net.node_states(phi, classes, scores, segments, n, boxes, images)[1], expected,
+                              atol=1e-5)
 
 
 def test_an_object_of_another_image_changes_nothing() -> None:
@@ -101,6 +128,8 @@ def test_the_box_enters_the_tokens_only_with_box_input() -> None:
     ({"context": "transformer", "heads": 5}, "heads"),
     ({"context": "transformer", "layers": 0}, "layers"),
     ({"box_input": True, "visual_input": "box", "aux_loss": False}, "box_input"),
+    ({"image_token": True}, "image_token"),
+    ({"context": "transformer", "image_token": True, "visual_input": "none", "aux_loss": False}, "image_token"),
 ])
 def test_inconsistent_transformer_settings_are_refused(kwargs: dict, message: str) -> None:
     with pytest.raises(CocoTasksError, match=message):
@@ -112,6 +141,34 @@ def test_the_presets_name_the_transformer_with_the_proposed_heads() -> None:
     fused, _ = preset("scene-transformer-fusion")
     assert model.context == fused.context == "transformer" and model.box_input and model.aux_loss
     assert not model.fusion and fused.fusion and model.propagates
+
+
+def _fitted(world: Path, image_token: bool) -> GGNNEstimator:
+    model = replace(preset("scene-transformer")[0], image_token=image_token)
+    training = replace(preset("scene-transformer")[1], epochs=1, learning_rates=(0.01,), images_per_step=8)
+    return GGNNEstimator(model, training, seed=0).fit(load_split(world / "annotations", "train",
+                                                                 features=world / "features.h5"))
+
+
+@pytest.mark.parametrize("image_token", [False, True])
+def test_predictions_read_the_whole_image_feature_only_with_the_token(world: Path, image_token: bool) -> None:
+    estimator = _fitted(world, image_token)
+    for source in (None, world / "detections_test.json"):
+        test = load_split(world / "annotations", "test", features=world / "features.h5", detections=source)
+        assert test.image_features is not None
+        other = replace(test, image_features=test.image_features + 1.0)
+        changed = ~np.isclose(estimator.predict_scores(test), estimator.predict_scores(other), atol=1e-6)
+        assert changed.mean() > 0.5 if image_token else not changed.any()
+
+
+def test_the_token_needs_a_file_with_whole_image_features(world: Path, tmp_path: Path) -> None:
+    cache = FeatureCache(world / "features.h5")
+    write_feature_file(tmp_path / "old.h5", cache.tag, cache.object_ids, cache.object_ids, cache.object_features)
+    data = load_split(world / "annotations", "train", features=tmp_path / "old.h5")
+    assert data.image_features is None
+    estimator = GGNNEstimator(replace(preset("scene-transformer")[0], image_token=True), seed=0)
+    with pytest.raises(CocoTasksError, match="image_token needs cached whole-image features"):
+        estimator.fit(data)
 
 
 @pytest.mark.slow
