@@ -36,7 +36,8 @@ CONTEXT_RATIO_TARGET = 1.5  # issue 27: a scene-transformer epoch costs at most 
 
 
 def synthetic_split(n_images: int, objects_per_image: float, dim: int, seed: int = 0):
-    """A COCO-Tasks-sized training split (SplitData) with random features, classes, labels, task lists."""
+    """A COCO-Tasks-sized training split (SplitData) with random features (objects' and whole images'), classes,
+    labels, task lists."""
     from cocotasks.split import SplitData
 
     rng = np.random.default_rng(seed)
@@ -51,7 +52,8 @@ def synthetic_split(n_images: int, objects_per_image: float, dim: int, seed: int
         image_index=image_index, object_ids=np.arange(n), class_ids=rng.integers(1, 91, n),
         boxes_xywh=np.zeros((n, 4)), boxes=rng.random((n, 4), dtype=np.float32), scores=np.ones(n, np.float32),
         labels=((rng.random((n, len(TASKS))) < 0.15) & member).astype(np.float32), member=member,
-        feature_rows=np.arange(n), features=rng.standard_normal((n, dim), dtype=np.float32), source="gt")
+        feature_rows=np.arange(n), features=rng.standard_normal((n, dim), dtype=np.float32), source="gt",
+        image_features=rng.standard_normal((n_images, dim), dtype=np.float32), image_feature_rows=np.arange(n_images))
 
 
 def bench_speed(args: argparse.Namespace) -> None:
