@@ -18,10 +18,9 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-GGNN = "(e) / (f) proposed, GGNN"
-DEFAULT = "default: 2 layers, 4 heads, box, score bias"
+GGNN = "ggnn"  # the proposed GGNN, rows (e) and (f)
 VARIANTS: dict[str, dict] = {
-    DEFAULT: {},
+    "default": {},  # the preset: 2 layers, 4 heads, the box, the score bias, no image token
     "layers1": {"layers": 1},
     "layers4": {"layers": 4},
     "heads1": {"heads": 1},
@@ -40,13 +39,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--demo", required=True, help="a `cocotasks demo` output folder (dataset/, features.h5)")
     parser.add_argument("--seeds", default="0", help="comma-separated seeds")
-    parser.add_argument("--variants", help=f"comma-separated variant names (default: all, and {GGNN!r} as 'ggnn')")
+    parser.add_argument("--variants", help=f"comma-separated names among {GGNN}, {', '.join(VARIANTS)} (default: all)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     parser.add_argument("--json", type=Path, help="also write every seed's mAP here")
     args = parser.parse_args()
+    chosen = args.variants.split(",") if args.variants else [GGNN, *VARIANTS]
+    unknown = sorted(set(chosen) - {GGNN, *VARIANTS})
+    if unknown:
+        parser.error(f"unknown variants {unknown}; known: {GGNN}, {', '.join(VARIANTS)}")
     configure_threads(args.threads)
-    run(Path(args.demo), [int(s) for s in args.seeds.split(",")],
-        args.variants.split(",") if args.variants else ["ggnn", *VARIANTS], args.json)
+    run(Path(args.demo), [int(s) for s in args.seeds.split(",")], chosen, args.json)
 
 
 def run(demo: Path, seeds: list[int], chosen: list[str], json_out: Path | None) -> None:
@@ -71,7 +73,7 @@ def run(demo: Path, seeds: list[int], chosen: list[str], json_out: Path | None) 
     for name in chosen:
         maps: dict[str, list[float]] = {c: [] for c in COLUMNS}
         for seed in seeds:
-            est = make_estimator("proposed" if name == "ggnn" else "scene-transformer", seed, options)
+            est = make_estimator("proposed" if name == GGNN else "scene-transformer", seed, options)
             est.model = replace(est.model, **VARIANTS.get(name, {}))  # one hyperparameter changed, as set_params
             est.fit(train)
             for fusion in (False, True):
@@ -81,7 +83,7 @@ def run(demo: Path, seeds: list[int], chosen: list[str], json_out: Path | None) 
                     maps[f"{setting} fusion" if fusion else setting].append(mean_ap(ap.values()))
         found[name] = maps
         cells = ["{:.3f} ± {:.3f}".format(*seed_spread(maps[c])) for c in COLUMNS]
-        print(f"| {GGNN if name == 'ggnn' else name} | {' | '.join(cells)} |", flush=True)
+        print(f"| {'GGNN (e) / (f)' if name == GGNN else name} | {' | '.join(cells)} |", flush=True)
         if json_out is not None:
             json_out.write_text(json.dumps(found, indent=1))
 
