@@ -3,7 +3,8 @@
     python benchmarks/bench_scene_transformer.py --demo demo-out            # a `cocotasks demo` output folder
     python benchmarks/bench_scene_transformer.py --demo demo-out --seeds 0,1,2 --variants layers1,heads1
 
-Every variant is the `scene-transformer` row with one setting changed, trained as the demo trains its learned
+Every variant is the `scene-transformer` row without its image token (``base``: 2 layers, 4 heads, the box code,
+the score bias) with one setting changed (``image-token`` is the row itself), trained as the demo trains its learned
 rows (its epochs and images per step) and evaluated on ground-truth boxes and on the detections, with the main
 head alone (the row) and fused with the auxiliary head (the `-fusion` row: fusion only changes the test, so
 one fit gives both). The GGNN's rows (e) and (f) are fitted the same way beside it. Prints a Markdown table of
@@ -19,8 +20,9 @@ from dataclasses import replace
 from pathlib import Path
 
 GGNN = "ggnn"  # the proposed GGNN, rows (e) and (f)
+BASE = {"image_token": False}  # the ablation's base: the preset without its image token
 VARIANTS: dict[str, dict] = {
-    "default": {},  # the preset: 2 layers, 4 heads, the box, the score bias, no image token
+    "base": {},
     "layers1": {"layers": 1},
     "layers4": {"layers": 4},
     "heads1": {"heads": 1},
@@ -74,7 +76,8 @@ def run(demo: Path, seeds: list[int], chosen: list[str], json_out: Path | None) 
         maps: dict[str, list[float]] = {c: [] for c in COLUMNS}
         for seed in seeds:
             est = make_estimator("proposed" if name == GGNN else "scene-transformer", seed, options)
-            est.model = replace(est.model, **VARIANTS.get(name, {}))  # one hyperparameter changed, as set_params
+            if name != GGNN:  # one hyperparameter changed from the base, as set_params would
+                est.model = replace(est.model, **{**BASE, **VARIANTS[name]})
             est.fit(train)
             for fusion in (False, True):
                 est.model = replace(est.model, fusion=fusion)  # fusion is read at test only

@@ -10,7 +10,7 @@ from cocotasks.model.train import TrainConfig
 
 _CLASSIFIER = GGNNConfig(joint=False, class_input=False, steps=0, weighted_aggregation=False, aux_loss=False)
 _PROPOSED = GGNNConfig()
-_SCENE_TRANSFORMER = replace(_PROPOSED, context="transformer", box_input=True)
+_SCENE_TRANSFORMER = replace(_PROPOSED, context="transformer", box_input=True, image_token=True)
 
 PRESETS: dict[str, GGNNConfig] = {
     "ranker": replace(_CLASSIFIER, loss="pairwise"),

@@ -19,7 +19,7 @@ TAG = FeatureTag("synthetic", "none", "0" * 64, 224, FEATURE_DIM)
 
 
 def write_synthetic_features(world: Path, path: Path, drop_object: int | None = None) -> None:
-    """Random vectors for every annotation of the world's task files and every detection."""
+    """Random vectors for every annotation of the world's task files, every detection and every image."""
     ids, image_ids = {}, {}
     for task_file in sorted((world / "annotations").glob("task_*.json")):
         for ann in load_json(task_file)["annotations"]:
@@ -32,7 +32,8 @@ def write_synthetic_features(world: Path, path: Path, drop_object: int | None = 
     write_feature_file(
         path, TAG, np.array(list(ids)), image_ids, rng.normal(size=(len(ids), FEATURE_DIM)),
         dets["det_id"].to_numpy(), dets["image_id"].to_numpy(), dets[["x", "y", "w", "h"]].to_numpy(),
-        rng.normal(size=(len(dets), FEATURE_DIM)))
+        rng.normal(size=(len(dets), FEATURE_DIM)), np.unique(image_ids),
+        rng.normal(size=(len(np.unique(image_ids)), FEATURE_DIM)))
 
 
 @pytest.fixture(scope="session")

@@ -184,8 +184,6 @@ def test_predict_reads_each_input_file_once(demo: Path, tmp_path: Path, request:
 
 def test_the_scene_transformer_from_the_cli_context_predict_and_show(demo: Path) -> None:
     config = _config(demo, "scene-transformer")
-    assert "image_token = false" in config.read_text()
-    config.write_text(config.read_text().replace("image_token = false", "image_token = true"))
     document = tomllib.loads(config.read_text())
     assert document["model"]["context"] == "transformer" and document["model"]["box_input"]
     assert document["model"]["image_token"]

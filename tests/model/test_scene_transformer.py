@@ -140,6 +140,7 @@ def test_the_presets_name_the_transformer_with_the_proposed_heads() -> None:
     model, _ = preset("scene-transformer")
     fused, _ = preset("scene-transformer-fusion")
     assert model.context == fused.context == "transformer" and model.box_input and model.aux_loss
+    assert model.image_token and fused.image_token and model.layers == 2 and model.heads == 4
     assert not model.fusion and fused.fusion and model.propagates
 
 
