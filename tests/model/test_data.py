@@ -34,6 +34,16 @@ def test_ground_truth_split_matches_the_task_files(world: Path) -> None:
     assert np.array_equal(data.features[data.feature_rows[k]], cache.object_features[row])
 
 
+def test_each_image_keeps_its_whole_image_vector_through_selection_and_batches(world: Path) -> None:
+    cache = FeatureCache(world / "features.h5")
+    data = load_split(world / "annotations", "train", features=cache)
+    data = data.select_images(np.arange(data.n_images) % 3 == 1)
+    expected = cache.image_features[[int(np.flatnonzero(cache.image_ids == i)[0]) for i in data.image_ids]]
+    assert np.array_equal(data.image_features[data.image_feature_rows], expected)
+    batch = make_batch(data, np.array([5, 2]))
+    assert np.array_equal(batch.image_phi.numpy(), expected[[5, 2]].astype(np.float32))
+
+
 def test_detections_are_filtered_and_ranked(world: Path) -> None:
     data = load_split(world / "annotations", "test", features=world / "features.h5",
                       detections=world / "detections_test.json", top_k=3)
