@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
 from click.testing import CliRunner
 
 from cocotasks.baselines import benchmark
@@ -32,11 +33,18 @@ def _inputs(world: Path) -> benchmark.BenchmarkInputs:
 
 @pytest.fixture(scope="module")
 def benchmark_out(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Every learned row (and pick best class) fitted once (one epoch), evaluated, and the models saved."""
+    """Every learned row (and pick best class) fitted once (one epoch), evaluated, and the models saved, on one
+    torch thread as the tests' `cocotasks predict` (a module fixture comes before the autouse one; another thread
+    count may round a sum differently in the last bit, e.g. the scene transformer's image token)."""
     out = tmp_path_factory.mktemp("bench")
-    benchmark.run_benchmark(_inputs(small_world), out, rows=["pick-best-class", *LEARNED], seeds=(0,),
-                            progress=False, save_models=LEARNED,
-                            options=EstimatorOptions(training={"epochs": 1, "images_per_step": 8}))
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        benchmark.run_benchmark(_inputs(small_world), out, rows=["pick-best-class", *LEARNED], seeds=(0,),
+                                progress=False, save_models=LEARNED,
+                                options=EstimatorOptions(training={"epochs": 1, "images_per_step": 8}))
+    finally:
+        torch.set_num_threads(before)
     return out
 
 
