@@ -1,4 +1,4 @@
-"""Compute the feature cache: backbone vectors of every object's (and detection's) crop.
+"""Compute the feature cache: backbone vectors of every object's (and detection's) crop, and of each whole image.
 
 Images are read and cropped in DataLoader workers; crops go through the backbone in batches of
 ``batch_size``; each finished image is marked done in the file, so an interrupted run resumes
@@ -27,7 +27,8 @@ from cocotasks.model.crops import crop_objects, normalise, read_rgb
 from cocotasks.split import DetectionFile, resolve_image_paths, select_detections
 
 COPY_ROWS = 16_384  # vectors copied per read when a file grows, to bound memory on large files
-ID_COLUMNS = {"objects": "ann_id", "detections": "det_id"}  # a feature file's groups and their frames' id column
+ID_COLUMNS = {"objects": "ann_id", "detections": "det_id", "images": "image_id"}  # groups, their frames' id column
+GROUPS = tuple(ID_COLUMNS)
 
 
 @dataclass
@@ -38,10 +39,13 @@ class Work:
     paths: tuple[Path, ...]
     objects: pd.DataFrame
     detections: pd.DataFrame | None
+    whole_images: bool = True  # False for an addition of detections: the images' own vectors are there
 
     def groups(self) -> dict[str, pd.DataFrame]:
-        """The feature file's groups, ``objects`` and (when there are detections) ``detections``, with their rows."""
-        return {"objects": self.objects} | ({} if self.detections is None else {"detections": self.detections})
+        """The feature file's groups with their rows: ``objects``, ``detections`` (when there are detections) and
+        ``images`` (each image once, its box the whole image)."""
+        detections = {} if self.detections is None else {"detections": self.detections}
+        return {"objects": self.objects, **detections, "images": pd.DataFrame({"image_id": self.image_ids})}
 
 
 def collect_work(annotations_dir: str | Path, images_dir: str | Path, detections: str | Path | None) -> Work:
@@ -68,7 +72,7 @@ def collect_work(annotations_dir: str | Path, images_dir: str | Path, detections
 
 
 class ImageCrops(Dataset):
-    """Item k: crops of image k's objects and detections, and their rows in the feature file."""
+    """Item k: crops of image k's objects, detections and whole image, and their rows in the feature file."""
 
     def __init__(self, work: Work, pending: np.ndarray, crop_size: int) -> None:
         self.work, self.pending, self.crop_size = work, pending, crop_size
@@ -92,6 +96,10 @@ class ImageCrops(Dataset):
             boxes = frame.loc[rows, ["x", "y", "w", "h"]].to_numpy() if len(rows) else np.zeros((0, 4))
             item[group] = rows
             item[f"{group}_crops"] = crop_objects(image, boxes, self.crop_size) if image is not None else None
+        item["images"] = np.array([index]) if self.work.whole_images else np.zeros(0, dtype=np.int64)
+        if image is not None and self.work.whole_images:
+            height, width = image.shape[:2]
+            item["images_crops"] = crop_objects(image, np.array([[0.0, 0.0, width, height]]), self.crop_size)
         return item
 
 
@@ -126,6 +134,8 @@ def open_existing(out: Path, tag: FeatureTag, work: Work) -> np.ndarray:
         found = FeatureTag.from_attrs(handle.attrs, out)
         if found != tag:
             raise input_error(out, "attrs", f"holds {found.describe()}, not {tag.describe()}; use another --out")
+        if "images" not in handle:
+            raise input_error(out, "images", "has no whole-image features (an older file); use another --out")
         same = np.array_equal(handle["objects/ids"][...], work.objects["ann_id"].to_numpy()) and \
             ("detections" in handle) == (work.detections is not None) and \
             np.array_equal(handle["progress/image_ids"][...], work.image_ids)
@@ -146,7 +156,7 @@ def _forward(backbone: Backbone, crops: torch.Tensor, batch_size: int, device: s
 
 def _write(handle: h5py.File, buffer: list[dict], backbone: Backbone, batch_size: int, device: str) -> None:
     """Compute the buffered images' features, write them, then mark those images done."""
-    for group in ("objects", "detections"):
+    for group in GROUPS:
         crops = [item[f"{group}_crops"] for item in buffer if len(item[group])]
         if not crops:
             continue
@@ -197,7 +207,7 @@ def _compute(out: Path, tag: FeatureTag, work: Work, pending: np.ndarray, backbo
             if item["error"]:
                 raise input_error(item["error"].split(": ")[0], None, "cannot decode the image")
             buffer.append(item)
-            buffered += len(item["objects"]) + len(item["detections"])
+            buffered += len(item["objects"]) + len(item["detections"]) + 1
             if buffered >= batch_size:
                 _write(handle, buffer, backbone, batch_size, device)
                 buffer, buffered = [], 0
@@ -271,7 +281,7 @@ def _added_work(handle: h5py.File, work: Work) -> Work:
     added = pd.DataFrame({"det_id": group["ids"][start:], "image_id": group["image_ids"][start:],
                           "x": boxes[:, 0], "y": boxes[:, 1], "w": boxes[:, 2], "h": boxes[:, 3]},
                          index=np.arange(start, start + len(boxes)))
-    return Work(image_ids, tuple(work.paths[i] for i in index), work.objects.iloc[:0], added)
+    return Work(image_ids, tuple(work.paths[i] for i in index), work.objects.iloc[:0], added, whole_images=False)
 
 
 def extract_features(annotations_dir: str | Path, images_dir: str | Path, weights: str, out: str | Path,

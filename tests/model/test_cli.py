@@ -210,6 +210,7 @@ def test_the_scene_transformer_from_the_cli_context_predict_and_show(demo: Path)
     config = _config(demo, "scene-transformer")
     document = tomllib.loads(config.read_text())
     assert document["model"]["context"] == "transformer" and document["model"]["box_input"]
+    assert document["model"]["image_token"]
     out, ann = demo / "run_st", demo / "world" / "annotations"
     _run(["train", "--config", str(config), "--out", str(out)])
     checkpoint = str(out / "checkpoint_epoch2.pt")
