@@ -16,7 +16,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Connection, Engine, TextClause, create_engine, event, text
+from sqlalchemy import Connection, Engine, RootTransaction, TextClause, create_engine, event, text
 from sqlalchemy.engine import ExceptionContext
 from sqlalchemy.exc import ArgumentError
 
@@ -153,16 +153,19 @@ def is_postgres(engine: Engine) -> bool:
 
 @contextlib.contextmanager
 def write_tx(engine: Engine) -> Iterator[Connection]:
-    """A write transaction: ``BEGIN IMMEDIATE`` on SQLite (writers wait in SQLite's busy handler, up to the
-    request's deadline), an ordinary one (plus row locks, ``lock_timeout``) on PostgreSQL."""
-    with engine.connect() as conn:
-        token = _beginning_write.set(True)
-        try:
-            transaction = conn.begin()
-        finally:
-            _beginning_write.reset(token)
-        with transaction:
-            yield conn
+    """A write transaction on a connection of its own (see :func:`begin_write`)."""
+    with engine.connect() as conn, begin_write(conn):
+        yield conn
+
+
+def begin_write(conn: Connection) -> RootTransaction:
+    """Begin a write transaction on ``conn``: ``BEGIN IMMEDIATE`` on SQLite (writers wait in SQLite's busy
+    handler, up to the request's deadline), an ordinary one (plus row locks, ``lock_timeout``) on PostgreSQL."""
+    token = _beginning_write.set(True)
+    try:
+        return conn.begin()
+    finally:
+        _beginning_write.reset(token)
 
 
 @contextlib.contextmanager

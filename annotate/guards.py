@@ -37,7 +37,7 @@ from sqlalchemy.exc import InternalError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from werkzeug.exceptions import HTTPException, InternalServerError
 
-from cocotasks.annotate.context import current_user, get_db
+from cocotasks.annotate.context import begin_request, current_user, end_request, get_db
 from cocotasks.annotate.db import wait_seconds
 
 PUBLIC_ENDPOINTS = {"auth.login", "static", "web.static"}
@@ -63,6 +63,7 @@ def install(app: Flask) -> None:
     app.config.setdefault("WTF_CSRF_CHECK_DEFAULT", False)  # checked in _guard, after the session
     csrf.init_app(app)
     app.before_request(_guard)
+    app.teardown_request(end_request)
     app.register_error_handler(CSRFError, _csrf_failed)
     app.register_error_handler(HTTPException, _http_error)
     app.register_error_handler(OperationalError, _database_unavailable)
@@ -100,6 +101,7 @@ def _guard():
         if request.method not in SAFE_METHODS:
             csrf.protect()
         return None
+    begin_request()
     if current_user() is None:
         if wants_json():
             return jsonify(error="session expired", login=url_for("auth.login", next=_page_of_call())), 401

@@ -42,10 +42,14 @@ class Lease:
     """What :meth:`Queue.lease_next` leased (None: nothing left), and the candidates ranked after it.
 
     ``after`` is None when those are unknown (a renewed or gold lease, or a candidate list cut at its limit).
+    A new lease from the candidates also knows, read with them, how many objects its image has and the
+    annotator's :func:`progress` (None: a renewed or gold lease).
     """
 
     item: Item | None
     after: list[Item] | None
+    objects: int | None = None
+    progress: dict | None = None
 
 
 class Queue:
@@ -84,7 +88,7 @@ class Queue:
         locked = False
         while True:
             limit = CANDIDATES_PER_TRY + len(passed)
-            found = _candidates(conn, user_id, k, limit)
+            found, objects, known = _candidates(conn, user_id, k, limit)
             candidates = [c for c in found if c.id not in passed]
             if not candidates:
                 if not locked:
@@ -100,7 +104,7 @@ class Queue:
                 if not rows(conn, LEASE_IF_ROOM, {**params, "i": item.id}):
                     continue
                 after = candidates[n + 1 :]  # its first is the foreseen next job, unless the list was cut just here
-                return Lease(item, after if after or len(found) < limit else None)
+                return Lease(item, after if after or len(found) < limit else None, objects[item.id], known)
 
     def item_of(self, user: User, task: int, image_id: int) -> Item | None:
         """The item of (task, image) if it is this user's (leased or done) or the user is an admin."""
@@ -158,8 +162,9 @@ def progress(conn: Connection, user_id: int, k: int) -> dict:
     return {"done": done, "remaining": remaining}
 
 
-def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> list[Item]:
-    """Items open to this user, the most loaded (done + leased, below K) first, then by id.
+def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> tuple[list[Item], dict[int, int], dict | None]:
+    """Items open to this user, the most loaded (done + leased, below K) first, then by id; per item id, how many
+    objects its image has; and the user's :func:`progress` (None when no item is open to them).
 
     Two index-friendly parts of one statement instead of a scan of every item: the few started items
     (some votes or a lease) ranked by load; then untouched items, all at load 0, in id order. The open
@@ -167,11 +172,13 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> list[Item
     not grow with the finished part of the campaign.
     """
     found = rows(conn, CANDIDATES, {"k": k, "u": user_id, "limit": limit})
-    return [Item(*row) for row in found]
+    known = {"done": found[0].done, "remaining": found[0].remaining} if found else None
+    return [Item(*row[:3]) for row in found], {row.id: row.objects for row in found}, known
 
 
-CANDIDATES = (  # (id, task, image_id) of the items open to :u, best first (see _candidates); :k, :limit
-    "SELECT id, task, image_id FROM ("
+CANDIDATES = (  # (id, task, image_id, objects, done, remaining) of the items open to :u, best first; :k, :limit
+    "SELECT id, task, image_id, (SELECT COUNT(*) FROM objects o WHERE o.image_id = candidates.image_id) AS objects, "
+    f"{PROGRESS_COLUMNS} FROM ("
     "SELECT * FROM (SELECT 0 AS part, i.done_count + COALESCE(l.n, 0) AS occupied, i.id, i.task, i.image_id "
     "FROM items i "
     "LEFT JOIN (SELECT item_id, COUNT(*) AS n FROM leases GROUP BY item_id) l ON l.item_id = i.id "
@@ -193,7 +200,7 @@ def peek(conn: Connection, user_id: int, k: int, current: int) -> Item | None:
     The best candidate (see :func:`_candidates`) other than ``current``, read only; gold items are never
     foreseen (None when nothing is left).
     """
-    return next((item for item in _candidates(conn, user_id, k, 2) if item.id != current), None)
+    return next((item for item in _candidates(conn, user_id, k, 2)[0] if item.id != current), None)
 
 
 def _is_theirs(conn: Connection, user_id: int, item_id: int) -> bool:

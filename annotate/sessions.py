@@ -8,11 +8,13 @@ every worker and on every server of the campaign.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import secrets
 import time
+from collections.abc import Callable
 
-from sqlalchemy import Engine
+from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.accounts import User
 from cocotasks.annotate.db import first, read_tx, run, sql, write_tx
@@ -51,26 +53,48 @@ class Sessions:
     def session_user(self, token: str, now: float | None = None) -> User | None:
         """The user of a live session (its last use recorded), or None: unknown, ended, idle, too old, suspended."""
         now = time.time() if now is None else now
-        key = _key(token)
-        with read_tx(self.engine) as conn:  # one indexed lookup on every request
-            row = first(
-                conn,
-                "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
-                "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended = 0",
-                {"k": key},
-            )
-        if row is None:
-            return None
-        created_at, last_seen, user_id, name, role = row
-        if now - last_seen >= self.session_idle_seconds or now - created_at >= self.session_lifetime_seconds:
-            self.end_session(token)
-            return None
-        if now - last_seen >= TOUCH_EVERY_SECONDS:
+        with read_tx(self.engine) as conn:  # one indexed lookup
+            user, write = _look_up(conn, token, now, self.session_idle_seconds, self.session_lifetime_seconds)
+        if write is not None:
             with write_tx(self.engine) as conn:
-                run(conn, "UPDATE sessions SET last_seen = :t WHERE id = :k", {"t": now, "k": key})
-        return User(user_id, name, role)
+                write(conn)
+        return user
+
+    def session_user_in(self, conn: Connection, token: str, now: float | None = None) -> User | None:
+        """:meth:`session_user` inside ``conn``'s write transaction (a writing request's only one)."""
+        now = time.time() if now is None else now
+        user, write = _look_up(conn, token, now, self.session_idle_seconds, self.session_lifetime_seconds)
+        if write is not None:
+            write(conn)
+        return user
 
     def end_session(self, token: str) -> None:
         """End one session (logout)."""
         with write_tx(self.engine) as conn:
-            conn.execute(sql("DELETE FROM sessions WHERE id = :k"), {"k": _key(token)})
+            _end(conn, _key(token))
+
+
+def _end(conn: Connection, key: str) -> None:
+    run(conn, "DELETE FROM sessions WHERE id = :k", {"k": key})
+
+
+def _look_up(conn: Connection, token: str, now: float, idle: float, lifetime: float
+             ) -> tuple[User | None, Callable[[Connection], None] | None]:
+    """The session's user (None: no live session) and the write it needs, if any: ending it (idle or too old)
+    or recording its use (at most every :data:`TOUCH_EVERY_SECONDS`)."""
+    key = _key(token)
+    row = first(
+        conn,
+        "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
+        "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended = 0",
+        {"k": key},
+    )
+    if row is None:
+        return None, None
+    created_at, last_seen, user_id, name, role = row
+    if now - last_seen >= idle or now - created_at >= lifetime:
+        return None, functools.partial(_end, key=key)
+    if now - last_seen >= TOUCH_EVERY_SECONDS:
+        return User(user_id, name, role), functools.partial(
+            run, statement="UPDATE sessions SET last_seen = :t WHERE id = :k", params={"t": now, "k": key})
+    return User(user_id, name, role), None

@@ -11,6 +11,7 @@ from sqlalchemy.exc import IntegrityError
 
 from cocotasks.annotate.counters import add_open_items
 from cocotasks.annotate.db import (
+    begin_write,
     chained,
     first,
     is_id,
@@ -76,20 +77,41 @@ class Submissions:
         for a repeated identical submission. Raises :class:`SubmitError` (400 bad choice, 404 no such
         item, 409 not leased to this annotator).
         """
+        with self.engine.connect() as conn:
+            return self.submit_in(conn, user_id, task, image_id, selected, none_suitable, now)
+
+    def submit_in(
+        self,
+        conn: Connection,
+        user_id: int,
+        task: int,
+        image_id: int,
+        selected: Sequence[int],
+        none_suitable: bool,
+        now: float | None = None,
+    ) -> dict:
+        """:meth:`submit` on ``conn``, in its write transaction (a writing request's, see
+        :func:`cocotasks.annotate.context.writes`) or, when it has none, in one of its own; commits it."""
         chosen = check_choice(selected, none_suitable)
         now = time.time() if now is None else now
         item_id = self.imported.known_item(task, image_id, chosen)
-        if item_id is None:  # items and objects never change (objects may be added): check outside the write lock
-            with read_tx(self.engine) as conn:
+        if item_id is None and not conn.in_transaction():
+            with conn.begin():  # items and objects never change (objects may be added): checked outside the lock
                 item_id = self._checked_item(conn, task, image_id, chosen)
+        if not conn.in_transaction():
+            begin_write(conn)
+        if item_id is None:
+            item_id = self._checked_item(conn, task, image_id, chosen)
         for retry in (False, True):
             try:
-                with write_tx(self.engine) as conn:
-                    self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now, leased=True)
+                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now, leased=True)
+                conn.commit()
                 break
             except IntegrityError:  # a concurrent twin of this very submission won the race: compare with it
+                conn.rollback()
                 if retry:
                     raise
+                begin_write(conn)
         return {"task": task, "image_id": image_id, "selected": chosen, "none": none_suitable}
 
     def submit_many(

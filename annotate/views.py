@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from flask import Blueprint, abort, jsonify, render_template, request, send_file, session
 
-from cocotasks.annotate.context import current_user, get_db
+from cocotasks.annotate.context import current_user, get_db, request_conn, writes
 from cocotasks.annotate.db import is_id
 from cocotasks.annotate.job_json import job_json, next_job_json
 from cocotasks.annotate.submissions import SubmitError
@@ -52,12 +52,16 @@ def image(image_id: int):
 
 
 @bp.post("/api/next")
+@writes
 def api_next():
     """Lease the next job: ``{"job": {...}}`` or ``{"job": null, "progress": ...}`` when nothing is left.
 
     The job's ``next_image`` is the picture of the job most likely to follow (for the page to preload), or null.
     """
-    return jsonify(next_job_json(get_db(), current_user().id))
+    conn = request_conn()
+    job = next_job_json(get_db(), conn, current_user().id)
+    conn.commit()
+    return jsonify(job)
 
 
 @bp.get("/api/job/<int:task>/<int:image_id>")
@@ -71,6 +75,7 @@ def api_job(task: int, image_id: int):
 
 
 @bp.post("/api/submit")
+@writes
 def api_submit():
     """Record the annotator's choice: ``{"task", "image_id", "selected": [ann ids], "none": bool}``."""
     body = request.get_json(silent=True)
@@ -80,7 +85,8 @@ def api_submit():
     if not (is_id(task) and is_id(image_id)):
         return jsonify(error="task and image_id must be integers"), 400
     try:
-        result = get_db().submit(current_user().id, task, image_id, body.get("selected"), body.get("none", False))
+        result = get_db().submit_in(request_conn(), current_user().id, task, image_id, body.get("selected"),
+                                    body.get("none", False))
     except SubmitError as exc:
         return jsonify(error=exc.message), exc.status
     return jsonify(result=result)

@@ -20,19 +20,19 @@ from cocotasks.annotate.store import Store
 from tests.annotate.conftest import PASSWORD, Browser, import_world
 
 # per request: its statements, with BEGIN and COMMIT (PostgreSQL: every one a round trip, and pool_pre_ping's
-# ping at each checkout); the session lookup is a read transaction of its own, the work a write transaction
+# ping at the one checkout); a writing request is one write transaction, its session lookup included
 SQLITE_BUDGET = {
-    # session lookup; BEGIN IMMEDIATE, lease sweep, renewal, candidates, new lease, the job
-    "next": ["BEGIN", "session", "COMMIT", "BEGIN", "DELETE", "UPDATE", "SELECT", "INSERT", "SELECT", "COMMIT"],
-    # session lookup; BEGIN IMMEDIATE, the item's state, the vote, the lease released, the item's count
-    "submit": ["BEGIN", "session", "COMMIT", "BEGIN", "SELECT", "INSERT", "DELETE", "UPDATE", "COMMIT"],
+    # BEGIN IMMEDIATE, session lookup, lease sweep, renewal, candidates (with the job's object count and progress),
+    # new lease
+    "next": ["BEGIN", "session", "DELETE", "UPDATE", "SELECT", "INSERT", "COMMIT"],
+    # BEGIN IMMEDIATE, session lookup, the item's state, the vote, the lease released, the item's count
+    "submit": ["BEGIN", "session", "SELECT", "INSERT", "DELETE", "UPDATE", "COMMIT"],
 }
-PG_SESSION = ["ping", "BEGIN", "session", "COMMIT", "ping"]
 POSTGRES_BUDGET = {
-    # session lookup; BEGIN, sweep + renewal, candidates, item lock, new lease, the job
-    "next": [*PG_SESSION, "BEGIN", "WITH", "SELECT", "SELECT", "INSERT", "SELECT", "COMMIT"],
-    # session lookup; BEGIN, the item's state under its lock, vote + lease release + count
-    "submit": [*PG_SESSION, "BEGIN", "SELECT", "WITH", "COMMIT"],
+    # session lookup; sweep + renewal, candidates, item lock, new lease
+    "next": ["ping", "BEGIN", "session", "WITH", "SELECT", "SELECT", "INSERT", "COMMIT"],
+    # session lookup; the item's state under its lock, vote + lease release + count
+    "submit": ["ping", "BEGIN", "session", "SELECT", "WITH", "COMMIT"],
 }
 
 
@@ -76,12 +76,12 @@ def _second_vote_on_an_item(app, monkeypatch) -> dict[str, list[str]]:
     return sent
 
 
-def test_a_job_on_sqlite_costs_ten_and_nine_statements(app, store, monkeypatch):
+def test_a_job_on_sqlite_costs_seven_and_seven_statements(app, store, monkeypatch):
     assert _second_vote_on_an_item(app, monkeypatch) == SQLITE_BUDGET
 
 
 @pytest.mark.postgres
-def test_a_job_on_postgres_costs_twelve_and_nine_round_trips(pg_url, world, tmp_path, monkeypatch):
+def test_a_job_on_postgres_costs_eight_and_six_round_trips(pg_url, world, tmp_path, monkeypatch):
     store = Store.create(pg_url)
     try:
         import_world(store, world)
