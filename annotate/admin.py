@@ -14,10 +14,10 @@ from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.auth import admin_required
 from cocotasks.annotate.context import get_db
 from cocotasks.annotate.db import read_tx
-from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, collect_votes, export_campaign
+from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, campaign_votes, export_campaign
 from cocotasks.annotate.quality import campaign_quality
-from cocotasks.io.votes import Votes
 from cocotasks.quality import FLAG_RULE
+from cocotasks.vote_table import VoteTable
 
 bp = Blueprint("admin", __name__, url_prefix="/admin")
 
@@ -35,14 +35,14 @@ def _overview_page(store, error: str | None = None) -> str:
     The campaign's votes are read once, for the agreement and the quality table alike.
     """
     with read_tx(store.engine) as conn:
-        votes = collect_votes(conn, suspended=True)
-    return render_template("admin.html", report=campaign_report(store, votes), min_votes=DEFAULT_MIN_VOTES,
-                           quality=quality_rows(store, votes), flag_rule=FLAG_RULE, error=error)
+        tables = campaign_votes(conn)
+    return render_template("admin.html", report=campaign_report(store, tables), min_votes=DEFAULT_MIN_VOTES,
+                           quality=quality_rows(store, tables), flag_rule=FLAG_RULE, error=error)
 
 
-def quality_rows(store, votes: dict[str, Votes]) -> list[dict]:
-    """The quality table (``annotate quality``) of the campaign's ``votes`` as template rows; unknowns are None."""
-    frame = campaign_quality(store.engine, votes=votes)
+def quality_rows(store, tables: dict[str, VoteTable]) -> list[dict]:
+    """The quality table (``annotate quality``) of the campaign's votes as template rows; unknowns are None."""
+    frame = campaign_quality(store.engine, tables=tables)
     return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
             for row in frame.to_dict("records")]
 

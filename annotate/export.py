@@ -4,78 +4,65 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from collections import defaultdict
 from pathlib import Path
 
 import orjson
 from sqlalchemy import Connection, text
 
-from cocotasks.aggregation import AGGREGATIONS, VoteTable, nested
+from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.aggregation import aggregate as aggregate_votes
 from cocotasks.annotate import db
-from cocotasks.annotate.redundancy import redundancy_settings
+from cocotasks.annotate.redundancy import GOLD, redundancy_settings
 from cocotasks.annotate.store import Store
 from cocotasks.io.atomic import write_json_atomic, write_text_atomic
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
-from cocotasks.io.votes import Votes, write_votes
-from cocotasks.vote_tally import task_agreement
+from cocotasks.io.votes import write_votes
+from cocotasks.vote_table import VoteTable, consistency, expand_ballots, nested
 
 DEFAULT_MIN_VOTES = 3
 
 
-def collect_votes(conn: Connection, gold: bool = False, suspended: bool = False) -> dict[str, Votes]:
-    """Raw votes per split, ``{split: {task: {image_id: {annotator: {ann_id: 0|1}}}}}``.
+def campaign_votes(conn: Connection) -> dict[str, VoteTable]:
+    """Every stored vote, one :class:`~cocotasks.vote_table.VoteTable` per split (``train``, ``test``, ``gold``).
 
-    Every submission votes on every selectable (non-crowd) object of its image: 1 chosen, 0 not.
-    Campaign items only, from annotators who are not suspended; ``gold``: the gold items' votes instead
-    (split ``gold``); ``suspended``: suspended annotators' votes too.
+    Each submission's ballot is expanded once (:func:`~cocotasks.vote_table.expand_ballots`: 1 on each chosen,
+    0 on each other selectable object of its image); votes on gold items and suspended annotators are flagged,
+    and :meth:`~cocotasks.vote_table.VoteTable.counted` leaves them out. Rows in split, task, list and
+    annotator order (the order of the votes files).
     """
     selectable: dict[int, list[int]] = defaultdict(list)
     for ann_id, image_id in conn.execute(text("SELECT id, image_id FROM objects WHERE iscrowd = 0 ORDER BY id")):
         selectable[image_id].append(ann_id)
-    out: dict[str, Votes] = {}
-    rows = conn.execute(
-        text(
-            "SELECT i.split, i.task, i.image_id, u.name, s.selected FROM submissions s "
-            "JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id "
-            f"WHERE i.split {'=' if gold else '<>'} 'gold' {'' if suspended else 'AND u.suspended = 0'} "
-            "ORDER BY i.split, i.task, i.position, u.name"
-        )
-    )
-    for split, task, image_id, name, selected in rows:
-        chosen = set(orjson.loads(selected))
-        ballot = {ann: int(ann in chosen) for ann in selectable[image_id]}
-        out.setdefault(split, {}).setdefault(task, {}).setdefault(image_id, {})[name] = ballot
-    return out
+    suspended = set(conn.execute(text("SELECT name FROM users WHERE suspended = 1")).scalars())
+    by_split: dict[str, list[tuple]] = defaultdict(list)
+    for split, *row in conn.execute(text(
+        "SELECT i.split, i.task, i.image_id, u.name, s.selected FROM submissions s "
+        "JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id ORDER BY i.split, i.task, i.position, u.name"
+    )):
+        by_split[split].append(row)
+    return {split: expand_ballots([r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows],
+                                  [orjson.loads(r[3]) for r in rows], selectable, [split == GOLD] * len(rows),
+                                  suspended)
+            for split, rows in by_split.items()}
 
 
-def merge_splits(votes_by_split: dict[str, Votes]) -> Votes:
-    """One votes mapping over all splits."""
-    merged: Votes = {}
-    for votes in votes_by_split.values():
-        for task, images in votes.items():
-            merged.setdefault(task, {}).update(images)
-    return merged
+NO_VOTES = expand_ballots([], [], [], [], {})
 
 
-def without_annotators(votes_by_split: dict[str, Votes], names: set[str]) -> dict[str, Votes]:
-    """The votes without those of the annotators ``names`` (images left with no vote dropped)."""
-    out: dict[str, Votes] = {}
-    for split, votes in votes_by_split.items():
-        for task, images in votes.items():
-            for image_id, ballots in images.items():
-                kept = {name: ballot for name, ballot in ballots.items() if name not in names}
-                if kept:
-                    out.setdefault(split, {}).setdefault(task, {})[image_id] = kept
-    return out
+def campaign_table(tables: dict[str, VoteTable]) -> VoteTable:
+    """The votes of the campaign's splits (of :func:`campaign_votes`) in one table, gold items' left out."""
+    return VoteTable.concat([tables[split] for split in sorted(tables) if split != GOLD] or [NO_VOTES])
 
 
-def campaign_report(store: Store, votes: dict[str, Votes] | None = None) -> dict:
-    """Progress per task (items, complete, votes) and per annotator, and live agreement per task.
+def campaign_report(store: Store, tables: dict[str, VoteTable] | None = None) -> dict:
+    """Progress per task (items, complete, votes) and per annotator, and live agreement per task (the consistency
+    of the votes that count).
 
-    ``votes``: the campaign's votes with suspended annotators' (``collect_votes(conn, suspended=True)``)
-    when the caller has read them already (the admin page, for its quality table too); else read here.
+    ``tables``: :func:`campaign_votes` when the caller has read them already (the admin page, for its quality
+    table too); else read here.
     """
     k = store.annotators_per_item
     with db.read_tx(store.engine) as conn:
@@ -92,16 +79,14 @@ def campaign_report(store: Store, votes: dict[str, Votes] | None = None) -> dict
                 {"k": k},
             ).mappings()
         ]
-        if votes is None:
-            counted = collect_votes(conn)  # suspended annotators left out by the query
-        else:
-            suspended = set(conn.execute(text("SELECT name FROM users WHERE suspended = 1")).scalars())
-            counted = without_annotators(votes, suspended)
-        agreement = {task: task_agreement(images) for task, images in merge_splits(counted).items()}
+        table = campaign_table(campaign_votes(conn) if tables is None else tables).counted()
+        yes, total = table.counts()
+        agreement = {task: consistency(yes[items], total[items]) for task, items in table.task_items()}
         leased = conn.execute(text("SELECT COUNT(*) FROM leases")).scalar_one()
         budget = vote_budget(conn, k)
     for row in per_task:
-        row["agreement"] = agreement.get(row["task"])
+        value = agreement.get(row["task"], math.nan)
+        row["agreement"] = None if math.isnan(value) else value
     return {"annotators_per_item": k, "tasks": per_task, "annotators": store.users(), "leases": leased,
             "budget": budget}
 
@@ -161,8 +146,8 @@ def export_campaign(
         incomplete = sum(1 for row in completion if not row["complete"])
         if require_complete and incomplete:
             raise CocoTasksError(f"{incomplete} of {len(completion)} items have fewer than {k} annotators")
-        votes_by_split = collect_votes(conn)
-        table = VoteTable.from_votes(merge_splits(votes_by_split))
+        counted = {split: table.counted() for split, table in campaign_votes(conn).items() if split != GOLD}
+        table = campaign_table(counted)
         labels, soft = aggregate_votes(table, aggregate, min_votes, k)
         task_files = _task_files(conn, nested(table.keys, labels))
     how = (f"majority of {k} annotators, preferred with ≥{min_votes} votes" if aggregate == "majority"
@@ -182,16 +167,18 @@ def export_campaign(
         written.append(path)
     shares = nested(table.keys, soft)
     for split in sorted({split for _, split in task_files}):
-        members = {(t, i) for t, images in votes_by_split.get(split, {}).items() for i in images}
+        votes = counted.get(split, NO_VOTES)
+        members = set(zip(votes.task.tolist(), votes.image.tolist(), strict=True))
         path = votes_dir / f"soft_labels_{split}.json"
         write_json_atomic(path, {str(t): {str(i): {str(a): round(p, 6) for a, p in anns.items()}
                                           for i, anns in images.items() if (t, i) in members}
                                  for t, images in shares.items()})
         written.append(path)
-    for split, votes in votes_by_split.items():
-        path = votes_dir / f"votes_{split}.json"
-        write_votes(path, votes)
-        written.append(path)
+    for split, votes in counted.items():
+        if votes.n_votes:
+            path = votes_dir / f"votes_{split}.json"
+            write_votes(path, votes.to_votes())
+            written.append(path)
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=["task", "split", "image_id", "votes", "complete"], lineterminator="\n")
     writer.writeheader()

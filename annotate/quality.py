@@ -6,28 +6,27 @@ import numpy as np
 import pandas as pd
 from sqlalchemy import Engine
 
-from cocotasks.aggregation import VoteTable
 from cocotasks.annotate.db import read_tx, sql
-from cocotasks.annotate.export import collect_votes, merge_splits
+from cocotasks.annotate.export import campaign_table, campaign_votes
 from cocotasks.annotate.gold import gold_answers
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
-from cocotasks.io.votes import Votes
+from cocotasks.annotate.redundancy import GOLD
 from cocotasks.quality import gold_accuracy, quality_table
+from cocotasks.vote_table import VoteTable
 
 
 def campaign_quality(
-    engine: Engine, pause_seconds: float = DEFAULT_LEASE_SECONDS, votes: dict[str, Votes] | None = None
+    engine: Engine, pause_seconds: float = DEFAULT_LEASE_SECONDS, tables: dict[str, VoteTable] | None = None
 ) -> pd.DataFrame:
     """One row per annotator who finished a job (suspended ones included, so that one sees why).
 
     Agreement and Dawid–Skene use every campaign vote (one model over the whole campaign); gold
     accuracy the gold items' votes; seconds per job is the median time between an annotator's
-    consecutive submissions, pauses longer than ``pause_seconds`` left out. ``votes``: the campaign's votes
-    (``collect_votes(conn, suspended=True)``) when the caller has read them already; else read here.
+    consecutive submissions, pauses longer than ``pause_seconds`` left out. ``tables``: the campaign's votes
+    (:func:`~cocotasks.annotate.export.campaign_votes`) when the caller has read them already; else read here.
     """
     with read_tx(engine) as conn:
-        votes = merge_splits(collect_votes(conn, suspended=True) if votes is None else votes)
-        gold_votes = merge_splits(collect_votes(conn, gold=True, suspended=True))
+        tables = campaign_votes(conn) if tables is None else tables
         answers = gold_answers(conn)
         rows = conn.execute(sql(
             "SELECT u.name, s.created_at, i.split FROM submissions s JOIN users u ON u.id = s.user_id "
@@ -43,5 +42,5 @@ def campaign_quality(
         gaps = gaps[gaps <= pause_seconds]
         if len(gaps):
             seconds[name] = float(np.median(gaps))
-    gold = gold_accuracy(VoteTable.from_votes(gold_votes), answers) if gold_votes else {}
-    return quality_table(VoteTable.from_votes(votes), gold=gold, seconds_per_job=seconds, jobs=jobs)
+    gold = gold_accuracy(tables[GOLD], answers) if GOLD in tables else {}
+    return quality_table(campaign_table(tables), gold=gold, seconds_per_job=seconds, jobs=jobs)

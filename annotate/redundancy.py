@@ -9,10 +9,10 @@ from __future__ import annotations
 import orjson
 from sqlalchemy import Connection, Engine
 
-from cocotasks.aggregation import least_agreed_share
 from cocotasks.annotate.db import run, sql, write_tx
 from cocotasks.annotate.schema import current_setting, set_setting
 from cocotasks.io.errors import CocoTasksError
+from cocotasks.vote_table import VoteTable, expand_ballots, least_agreed_share
 
 GOLD = "gold"  # the split of gold items
 
@@ -23,18 +23,18 @@ def redundancy_settings(conn: Connection, k: int) -> tuple[int, float]:
     return int(most), float(current_setting(conn, "agreement_target", "0"))
 
 
-def item_ballots(conn: Connection, item_id: int) -> dict[str, dict[int, int]]:
-    """The counted votes on one item (suspended annotators left out): ``{annotator: {ann_id: 0|1}}``."""
-    image_id = conn.execute(sql("SELECT image_id FROM items WHERE id = :i"), {"i": item_id}).scalar_one()
+def item_votes(conn: Connection, item_id: int) -> VoteTable:
+    """The votes on one item, its ballots expanded (:func:`~cocotasks.vote_table.expand_ballots`), suspended
+    annotators flagged (:meth:`~cocotasks.vote_table.VoteTable.counted` leaves them out)."""
+    task, image_id = conn.execute(sql("SELECT task, image_id FROM items WHERE id = :i"), {"i": item_id}).one()
     objects = conn.execute(
-        sql("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0"), {"i": image_id}).scalars().all()
-    ballots = {}
-    for name, selected in conn.execute(
-        sql("SELECT u.name, s.selected FROM submissions s JOIN users u ON u.id = s.user_id "
-            "WHERE s.item_id = :i AND u.suspended = 0"), {"i": item_id}):
-        chosen = set(orjson.loads(selected))
-        ballots[name] = {a: int(a in chosen) for a in objects}
-    return ballots
+        sql("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0 ORDER BY id"), {"i": image_id}).scalars().all()
+    ballots = conn.execute(
+        sql("SELECT u.name, s.selected, u.suspended FROM submissions s JOIN users u ON u.id = s.user_id "
+            "WHERE s.item_id = :i ORDER BY u.name"), {"i": item_id}).all()
+    return expand_ballots([task] * len(ballots), [image_id] * len(ballots), [b.name for b in ballots],
+                          [orjson.loads(b.selected) for b in ballots], {image_id: objects},
+                          suspended={b.name for b in ballots if b.suspended})
 
 
 def extend_if_unsettled(conn: Connection, item_id: int, k: int, counted: tuple[int, int, str]) -> bool:
@@ -46,7 +46,7 @@ def extend_if_unsettled(conn: Connection, item_id: int, k: int, counted: tuple[i
     if split == GOLD or done_count < k + extra:
         return False
     most, target = redundancy_settings(conn, k)
-    if k + extra >= most or target <= 0 or least_agreed_share(item_ballots(conn, item_id)) >= target:
+    if k + extra >= most or target <= 0 or least_agreed_share(item_votes(conn, item_id).counted()) >= target:
         return False
     run(conn, "UPDATE items SET extra = extra + 1 WHERE id = :i", {"i": item_id})
     return True

@@ -9,14 +9,12 @@ in seconds.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from scipy import sparse
 
-from cocotasks import vote_table
-from cocotasks.vote_table import VoteTable, nested  # noqa: F401 - annotate imports nested from here
+from cocotasks.vote_table import VoteTable
 
 EPS = 1e-10  # crowd-kit's floor for probabilities before taking logs
 DEFAULT_ITERATIONS = 100
@@ -110,9 +108,3 @@ def aggregate(table: VoteTable, method: str, min_votes: int | None = None,
         fit = dawid_skene(table)
         return fit.labels, fit.posterior
     raise ValueError(f"unknown aggregation {method!r}; expected one of {', '.join(AGGREGATIONS)}")
-
-
-def least_agreed_share(ballots: Mapping[str, Mapping[int, int]]) -> float:
-    """:func:`cocotasks.vote_table.least_agreed_share` of one item's ballots ``{annotator: {ann_id: 0|1}}``
-    (for ``annotate/redundancy.py`` until it builds a vote table)."""
-    return vote_table.least_agreed_share(VoteTable.from_votes({0: {0: dict(ballots)}}))

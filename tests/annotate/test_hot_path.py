@@ -116,5 +116,5 @@ def test_the_admin_page_reads_the_campaign_votes_once(browser):
     statements = collections.Counter()
     event.listen(engine, "before_cursor_execute", lambda _c, _k, statement, *_: statements.update([statement]))
     assert root.client.get("/admin/").status_code == 200
-    votes = [s for s in statements if "u.name, s.selected FROM submissions s" in s and "<> 'gold'" in s]
+    votes = [s for s in statements if "u.name, s.selected FROM submissions s" in s]
     assert len(votes) == 1 and statements[votes[0]] == 1

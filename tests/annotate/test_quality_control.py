@@ -8,7 +8,7 @@ from click.testing import CliRunner
 
 from cocotasks.annotate.cli import annotate
 from cocotasks.annotate.db import read_tx, sql
-from cocotasks.annotate.export import campaign_report, collect_votes, export_campaign
+from cocotasks.annotate.export import campaign_report, campaign_votes, export_campaign
 from cocotasks.annotate.gold import import_gold
 from cocotasks.annotate.quality import campaign_quality
 from cocotasks.annotate.redundancy import set_redundancy
@@ -156,11 +156,11 @@ def test_the_report_counts_no_suspended_annotator_in_agreement_whoever_read_the_
     _work(store, store.add_user("contrary", "annotator"), lambda ids: ids[1:])
 
     def agreements(with_votes: bool) -> list[float]:
-        votes = None
+        tables = None
         if with_votes:  # as the admin page passes them: suspended annotators' votes included
             with read_tx(store.engine) as conn:
-                votes = collect_votes(conn, suspended=True)
-        return [row["agreement"] for row in campaign_report(store, votes)["tasks"]]
+                tables = campaign_votes(conn)
+        return [row["agreement"] for row in campaign_report(store, tables)["tasks"]]
 
     before = agreements(False)
     assert agreements(True) == before and before[0] < 1.0  # the contrarian disagrees with the careful three

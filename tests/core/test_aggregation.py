@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cocotasks.aggregation import aggregate, dawid_skene, least_agreed_share
+from cocotasks.aggregation import aggregate, dawid_skene
 from cocotasks.vote_table import VoteTable, nested
 
 # task 1, image 10, objects 1..4; five annotators; "e" always says the opposite of a, b, c
@@ -76,12 +76,6 @@ def test_aggregate_and_nested_soft_labels():
     assert labels.tolist() == dawid_skene(table).labels.tolist() and p[4] > 0.5
     with pytest.raises(ValueError, match="unknown aggregation"):
         aggregate(table, "mean")
-
-
-def test_least_agreed_share_by_hand():
-    assert least_agreed_share(HAND[1][10]) == pytest.approx(0.6)  # objects 1 and 3 split 3-2
-    assert least_agreed_share({"a": {1: 1}, "b": {1: 1}}) == 1.0
-    assert least_agreed_share({}) == 1.0
 
 
 def test_by_task_splits_items_and_votes():

@@ -11,7 +11,6 @@ from cocotasks.vote_table import (
     majority,
     pair_agreement,
 )
-from cocotasks.vote_tally import task_agreement
 
 VOTES = {3: {10: {"b": {7: 0, 8: 1}, "a": {7: 1, 8: 1}}, 11: {"a": {9: 1}}}, 1: {4: {"c": {}, "b": {5: 1}}}}
 
@@ -39,7 +38,7 @@ def test_pair_agreement_and_consistency_by_hand():
     assert np.isnan(consistency(np.array([1]), np.array([1])))
     votes = {1: {"a": {1: 1, 2: 1}, "b": {1: 1, 2: 1}, "c": {1: 1, 2: 1}, "d": {1: 0, 2: 1}, "e": {1: 0, 2: 1}},
              2: {"a": {3: 1}}}
-    assert task_agreement(votes) == pytest.approx(0.7) and task_agreement({}) is None
+    assert consistency(*VoteTable.from_votes({1: votes}).counts()) == pytest.approx(0.7)
 
 
 def test_the_majority_rule_by_hand():
@@ -70,6 +69,10 @@ def test_expand_ballots_and_the_suspended_filter():
     assert counted.object.tolist() == [1, 2, 3, 4] and counted.vote.tolist() == [0, 1, 0, 1]
     assert least_agreed_share(table.select(table.image == 5)) == pytest.approx(0.5)
     assert least_agreed_share(counted.select(counted.image == 6)) == 1.0
+    assert least_agreed_share(counted.select(counted.image == 7)) == 1.0  # no votes
+    three_two = VoteTable.from_votes({1: {10: {"a": {1: 1, 2: 0}, "b": {1: 1, 2: 0}, "c": {1: 1, 2: 1},
+                                               "d": {1: 0, 2: 0}, "e": {1: 0, 2: 0}}}})
+    assert least_agreed_share(three_two) == pytest.approx(0.6)  # object 1 splits 3-2, object 2 4-1
 
 
 def test_concat_renumbers_annotators_and_keeps_flags():
