@@ -22,24 +22,35 @@ floor's (less load-dependent than requests per second: the clients, and PostgreS
 
 ``--think-ms 0`` (the default) sends requests back to back: a saturation test whose latency is
 queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotator.
+
+``--fault kill`` kills the first server (gunicorn's master and its workers, ``kill -9``) ``--fault-after``
+seconds into the campaign and starts it again on its port; ``--fault pg-restart`` restarts PostgreSQL
+(a fast shutdown: connections cut) instead. Clients then retry a request the server did not answer or
+answered 503 (never a 500: that fails the run), and the invariants are checked as usual: no acknowledged vote
+lost, nothing duplicated. A campaign stopped by ``--time-limit`` before its end (e.g. ``--images 3600
+--tasks 14``: 50,400 items) is checked as far as it went: at most K votes per item, each item's count equal
+to its stored votes, the stored count of open items equal to a recount, stored == sent, export == majority.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import contextlib
 import dataclasses
 import functools
+import http.client
 import json
 import multiprocessing
 import multiprocessing.synchronize
 import os
 import random
+import signal
+import socket
 import sys
 import tempfile
 import threading
 import time
-from collections import defaultdict
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -55,7 +66,7 @@ from cocotasks.annotate.serve import serve_shape  # noqa: E402
 from cocotasks.annotate.store import Store  # noqa: E402
 from cocotasks.io.task_files import read_task_file  # noqa: E402
 from tests.annotate.live import Client, gunicorn  # noqa: E402
-from tests.annotate.pg import fresh_database, postgres_available, postgres_server  # noqa: E402
+from tests.annotate.pg import fresh_database, postgres_available, postgres_server, restart_postgres  # noqa: E402
 from tests.annotate.world import make_world  # noqa: E402
 
 PASSWORD = "benchmark password"
@@ -84,6 +95,7 @@ class Pace:
     deadline: float  # time.monotonic() after which no new request is made
     max_requests: int  # per client
     think: float  # mean seconds spent looking at a job before answering
+    faults: bool  # a fault is planned: retry what the server did not answer, or answered 503
 
 
 def annotate_loop(
@@ -98,10 +110,8 @@ def annotate_loop(
         pace.start.wait()
     requests = 0
     while time.monotonic() < pace.deadline and requests < pace.max_requests:
-        status, body, seconds = client.post_json("/api/next", {})
+        body, seconds = _post(client, "/api/next", {}, pace, log, name)
         requests += 1
-        if status != 200:
-            raise RuntimeError(f"{name}: next job answered HTTP {status}: {body}")
         log["next"].append(seconds)
         job = body["job"]
         if job is None:
@@ -116,17 +126,37 @@ def annotate_loop(
             "selected": chosen,
             "none": not chosen,
         }
-        status, result, seconds = client.post_json("/api/submit", payload)
+        result, seconds = _post(client, "/api/submit", payload, pace, log, name)
         requests += 1
-        if status != 200:
-            raise RuntimeError(f"{name}: submit answered HTTP {status}: {result}")
         log["submit"].append(seconds)
         if rng.random() < 0.05:  # a retry after a lost answer: same result, nothing duplicated
-            status, again, _ = client.post_json("/api/submit", payload)
+            again, _ = _post(client, "/api/submit", payload, pace, log, name)
             requests += 1
-            if status != 200 or again != result:
-                raise RuntimeError(f"{name}: resubmission answered HTTP {status}: {again}")
+            if again != result:
+                raise RuntimeError(f"{name}: resubmission answered {again}")
         log["sent"].append((name, payload["task"], payload["image_id"], sorted(chosen)))
+
+
+def _post(client: Client, path: str, payload: dict, pace: Pace, log: dict, name: str) -> tuple[dict, float]:
+    """The JSON answer (HTTP 200) to one API call and its seconds; while a fault is planned, a call the server
+    did not answer (connection refused or cut) or answered 503 is sent again (counted in ``log``)."""
+    while True:
+        try:
+            status, body, seconds = client.post_json(path, payload)
+        except (OSError, http.client.HTTPException) as exc:
+            if not pace.faults or time.monotonic() > pace.deadline:
+                raise
+            log["retried"].append(type(exc).__name__)
+            client.conn.close()
+            time.sleep(0.05)
+            continue
+        if status == 200:
+            return body, seconds
+        if status == 503 and pace.faults and time.monotonic() < pace.deadline:
+            log["retried"].append("503")
+            time.sleep(0.05)
+            continue
+        raise RuntimeError(f"{name}: {path} answered HTTP {status}: {body}")
 
 
 def floor_loop(
@@ -153,7 +183,7 @@ def client_process(
 
     ``loop``: :func:`annotate_loop` or :func:`floor_loop`. Puts its log (latencies, what was sent) on ``results``.
     """
-    log: dict[str, list] = {"next": [], "submit": [], "sent": [], "finished": [], "errors": []}
+    log: dict[str, list] = {"next": [], "submit": [], "sent": [], "finished": [], "errors": [], "retried": []}
 
     def guarded(seed: int, name: str) -> None:
         try:
@@ -185,7 +215,7 @@ def cpu_seconds(pid: int) -> float:
 
 def server_times(workdir: Path) -> dict[str, np.ndarray]:
     """Milliseconds the servers spent per request (gunicorn's %(D)s), per API endpoint."""
-    times: dict[str, list[float]] = defaultdict(list)
+    times: dict[str, list[float]] = collections.defaultdict(list)
     for line in _access_lines(workdir):
         method, path, _status, micros = line.split()
         if method == "POST" and path in ("/api/next", "/api/submit"):
@@ -195,7 +225,7 @@ def server_times(workdir: Path) -> dict[str, np.ndarray]:
 
 def independent_majority(sent: list, instances: dict, min_votes: int) -> dict[tuple[int, int], int]:
     """{(task, ann_id): 0|1} from the clients' own records and the instances file alone."""
-    yes: dict[tuple[int, int], int] = defaultdict(int)
+    yes: dict[tuple[int, int], int] = collections.defaultdict(int)
     for _name, task, _image, chosen in sent:
         for ann in chosen:
             yes[(task, ann)] += 1
@@ -203,8 +233,11 @@ def independent_majority(sent: list, instances: dict, min_votes: int) -> dict[tu
     return {(t, a["id"]): int(yes[(t, a["id"])] >= min_votes) for t in tasks for a in instances["annotations"]}
 
 
-def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple[int, int], args) -> dict:
-    """The floor, then the campaign on a fresh database, both under gunicorn ``shape`` (workers, threads)."""
+def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple[int, int], args,
+                fault: Callable[[ServerSet], str] | None = None) -> dict:
+    """The floor, then the campaign on a fresh database, both under gunicorn ``shape`` (workers, threads);
+    ``fault``: done to the servers (or their database) ``args.fault_after`` seconds into the campaign, then says
+    what it did."""
     store = Store.create(db_url)
     store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
     names = [f"annotator{n:02d}" for n in range(1, args.annotators + 1)]
@@ -214,13 +247,21 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
         conn.execute(text("UPDATE users SET password_hash = :h"), {"h": password_hash()})
     items = _count_items(store)
     k = store.annotators_per_item
-    with servers(db_url, workdir / "campaign", shape, args.servers) as (ports, pids):
-        logs, wall, cpu = run_clients(annotate_loop, ports, names, 4 * items + 10, args, pids)
-    log = {key: [v for part in logs for v in part[key]] for key in ("next", "submit", "sent", "finished", "errors")}
+    done_to: list[str] = []
+    with ServerSet(db_url, workdir / "campaign", shape, args.servers) as running:
+        timer = threading.Timer(args.fault_after, lambda: done_to.append(fault(running))) if fault else None
+        logs, wall, cpu = run_clients(annotate_loop, running.ports, names, 4 * items + 10, args, running.pids,
+                                      timer)
+    keys = ("next", "submit", "sent", "finished", "errors", "retried")
+    log = {key: [v for part in logs for v in part[key]] for key in keys}
     if log["errors"]:
         raise RuntimeError(f"{name}: {len(log['errors'])} client errors, first: {log['errors'][0]}")
-    check_invariants(store, log["sent"], k, items)
+    if fault and not done_to:
+        raise RuntimeError(f"{name}: the campaign ended before the fault (--fault-after {args.fault_after})")
+    finished = len(log["finished"]) == len(names)
+    check_invariants(store, log["sent"], k, items, finished)
     check_export(store, log["sent"], world, workdir, items, name)
+    store_complete = sum(done >= k for done, _ in store.audit().votes_per_item)
     store.close()
     requests = sum(line.startswith("POST /api/") for line in _access_lines(workdir / "campaign"))
     floor, floor_cpu = run_floor(workdir / "floor", shape, names, requests, args)
@@ -240,6 +281,10 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
         "cpu_ms_per_job": 1000 * cpu / len(log["sent"]),
         "cycle_s": wall * args.annotators / len(log["sent"]),
         "finished_clients": len(log["finished"]),
+        "finished": finished,
+        "complete_items": store_complete,
+        "fault": done_to[0] if done_to else None,
+        "retried": collections.Counter(log["retried"]),
         **{f"{e}_p50_ms": float(np.percentile(v, 50)) for e, v in ms.items()},
         **{f"{e}_p95_ms": float(np.percentile(v, 95)) for e, v in ms.items()},
         **{f"{e}_server_p95_ms": float(np.percentile(v, 95)) for e, v in served.items()},
@@ -263,24 +308,88 @@ def check_export(store: Store, sent: list, world: Path, workdir: Path, items: in
         raise RuntimeError(f"{name}: the export differs from the independent majority")
 
 
-@contextlib.contextmanager
-def servers(db_url: str, workdir: Path, shape: tuple[int, int], count: int, floor: bool = False):
-    """``count`` gunicorn instances of the app (or of the floor app) on distinct ports; yields (ports, pids)."""
-    app = {"app": "floor_app:app", "pythonpath": Path(__file__).parent} if floor else {}
-    with contextlib.ExitStack() as stack:
-        running = []
-        for n in range(count):
-            folder = workdir / f"server{n + 1}"
-            folder.mkdir(parents=True)
-            running.append(stack.enter_context(gunicorn(db_url, folder, *shape, **app)))
-        yield [s.port for s in running], [s.process.pid for s in running]
+class ServerSet:
+    """``count`` gunicorn instances of the app (or of the floor app) on distinct ports, each with its own secret
+    key, its folder ``workdir/server<n>``; one of them can be killed and started again on its port."""
+
+    def __init__(self, db_url: str, workdir: Path, shape: tuple[int, int], count: int, floor: bool = False) -> None:
+        self.db_url, self.workdir, self.shape = db_url, workdir, shape
+        self.app = {"app": "floor_app:app", "pythonpath": Path(__file__).parent} if floor else {}
+        self.secrets = [os.urandom(16).hex() for _ in range(count)]
+        self.stacks = [contextlib.ExitStack() for _ in range(count)]
+        self.running: list = [None] * count
+
+    def _start(self, n: int, port: int | None = None) -> None:
+        folder = self.workdir / f"server{n + 1}"
+        folder.mkdir(parents=True, exist_ok=True)
+        self.running[n] = self.stacks[n].enter_context(
+            gunicorn(self.db_url, folder, *self.shape, port=port, secret=self.secrets[n], **self.app))
+
+    def __enter__(self) -> ServerSet:
+        try:
+            for n in range(len(self.running)):
+                self._start(n)
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        for stack in self.stacks:
+            stack.close()
+
+    @property
+    def ports(self) -> list[int]:
+        """The servers' loopback ports."""
+        return [server.port for server in self.running]
+
+    @property
+    def pids(self) -> list[int]:
+        """The servers' master processes."""
+        return [server.process.pid for server in self.running]
+
+    def kill_and_restart(self, n: int = 0) -> str:
+        """``kill -9`` server ``n``'s master and workers at once, then start it again on its port; what happened."""
+        began = time.monotonic()
+        master = self.running[n].process
+        workers = _children(master.pid)
+        for pid in [master.pid, *workers]:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        master.wait()
+        port = self.running[n].port
+        while _listening(port):  # the killed workers held the listening socket too
+            time.sleep(0.05)
+        self.stacks[n].close()
+        self.stacks[n] = contextlib.ExitStack()
+        self._start(n, port)
+        return (f"kill -9 of server {n + 1} (its master and {len(workers)} workers), serving again after "
+                f"{time.monotonic() - began:.1f} s")
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid``."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(stat.parent.name))
+        except (OSError, ValueError):
+            continue
+    return found
+
+
+def _listening(port: int) -> bool:
+    """Whether something still accepts connections on loopback ``port``."""
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
 
 
 def run_floor(workdir: Path, shape: tuple[int, int], names: list[str], requests: int, args) -> tuple[float, float]:
     """Requests per second of the floor app under the same gunicorn shape and clients, ``requests`` in all,
     and its server CPU milliseconds per request."""
-    with servers("unused://", workdir, shape, args.servers, floor=True) as (ports, pids):
-        logs, wall, cpu = run_clients(floor_loop, ports, names, -(-requests // len(names)), args, pids)
+    with ServerSet("unused://", workdir, shape, args.servers, floor=True) as running:
+        logs, wall, cpu = run_clients(floor_loop, running.ports, names, -(-requests // len(names)), args, running.pids)
     errors = [e for part in logs for e in part["errors"]]
     if errors:
         raise RuntimeError(f"floor: {len(errors)} client errors, first: {errors[0]}")
@@ -293,10 +402,12 @@ def _access_lines(workdir: Path) -> list[str]:
 
 
 def run_clients(
-    loop: Callable, ports: list[int], names: list[str], max_requests: int, args, pids: Sequence[int] = ()
+    loop: Callable, ports: list[int], names: list[str], max_requests: int, args, pids: Sequence[int] = (),
+    fault: threading.Timer | None = None,
 ) -> tuple[list[dict], float, float]:
     """Simulated browsers running ``loop`` against the servers on ``ports``: their logs, the wall time and the
-    CPU seconds of the server processes ``pids``, both from the moment every browser has logged in."""
+    CPU seconds of the server processes ``pids``, both from the moment every browser has logged in (NaN when a
+    ``fault``, started at that moment, replaced a server)."""
     deadline = time.monotonic() + args.time_limit  # the login phase counts against the limit too
     # the simulated browsers run in several processes, so that client-side Python does not queue
     # every response behind one interpreter lock
@@ -304,7 +415,7 @@ def run_clients(
     barrier = context.Barrier(len(names) + 1)
     results = context.Queue()
     groups = [list(enumerate(names))[g :: args.client_processes] for g in range(args.client_processes)]
-    pace = Pace(barrier, deadline, max_requests, args.think_ms / 1000)
+    pace = Pace(barrier, deadline, max_requests, args.think_ms / 1000, fault is not None)
     clients = [
         context.Process(target=client_process, args=(loop, ports, group, pace, results)) for group in groups if group
     ]
@@ -313,9 +424,14 @@ def run_clients(
     try:
         barrier.wait(timeout=args.time_limit)  # logins (password hashing) are not part of the timed campaign
         began, cpu_began = time.perf_counter(), sum(cpu_seconds(pid) for pid in pids)
+        if fault is not None:
+            fault.start()
         logs = [results.get(timeout=max(1.0, deadline - time.monotonic() + 30)) for _ in clients]
-        return logs, time.perf_counter() - began, sum(cpu_seconds(pid) for pid in pids) - cpu_began
+        cpu = float("nan") if fault is not None else sum(cpu_seconds(pid) for pid in pids) - cpu_began
+        return logs, time.perf_counter() - began, cpu
     finally:
+        if fault is not None:
+            fault.join()
         for c in clients:
             c.join(timeout=30)
 
@@ -325,17 +441,22 @@ def _count_items(store: Store) -> int:
         return conn.execute(text("SELECT COUNT(*) FROM items")).scalar_one()
 
 
-def check_invariants(store: Store, sent: list, k: int, items: int) -> None:
+def check_invariants(store: Store, sent: list, k: int, items: int, finished: bool = True) -> None:
     """Exactly K votes per item, no lease left, no open item (stored count and a recount), and the database
-    equals what the clients sent."""
+    equals what the clients sent. A campaign stopped before its end (not ``finished``): at most K votes per
+    item, its count equal to its stored votes, the stored count of open items equal to a recount."""
     audit = store.audit()
     per_item = audit.votes_per_item
-    if len(per_item) != items or any(done != k or n != k for done, n in per_item):
+    if len(per_item) != items:
+        raise RuntimeError(f"{len(per_item)} items stored, {items} imported")
+    if finished and any(done != k or n != k for done, n in per_item):
         raise RuntimeError(f"not every item has exactly {k} votes: {sorted(set(per_item))}")
-    if audit.leases:
+    if not finished and any(done > k or n != done for done, n in per_item):
+        raise RuntimeError(f"an item has more than {k} votes or a count unlike its votes: {sorted(set(per_item))}")
+    if finished and audit.leases:
         raise RuntimeError(f"{audit.leases} leases left over")
-    if audit.open_items != (0, 0):
-        raise RuntimeError(f"open items (stored, counted) at the end: {audit.open_items}, expected (0, 0)")
+    if audit.open_items[0] != audit.open_items[1] or (finished and audit.open_items != (0, 0)):
+        raise RuntimeError(f"open items (stored, counted) at the end: {audit.open_items}")
     if audit.choices != sorted(sent):
         raise RuntimeError("the stored submissions differ from what the clients sent")
 
@@ -372,9 +493,14 @@ def main() -> None:
     )
     parser.add_argument("--servers", type=int, default=1, help="gunicorn instances against the one database")
     parser.add_argument("--client-processes", type=int, default=4, help="processes the simulated browsers run in")
+    parser.add_argument("--fault", choices=("none", "kill", "pg-restart"), default="none",
+                        help="kill -9 the first server, or restart PostgreSQL, --fault-after s into each campaign")
+    parser.add_argument("--fault-after", type=float, default=3.0, help="seconds into the campaign of the fault")
     args = parser.parse_args()
     if args.servers < 1:
         parser.error("--servers must be at least 1")
+    if args.fault == "pg-restart" and args.backends != "postgres":
+        parser.error("--fault pg-restart needs --backends postgres")
     load = os.getloadavg()[0]
     results = []
     with tempfile.TemporaryDirectory(prefix="bench-annotate-") as tmp:
@@ -392,8 +518,17 @@ def main() -> None:
                     workdir = root / f"{backend}-{workers}x{threads}"
                     workdir.mkdir()
                     url = fresh_database(server_url) if server_url else str(workdir / "campaign.db")
-                    results.append(run_backend(backend, url, root / "world", workdir, (workers, threads), args))
+                    fault = {"none": None, "kill": ServerSet.kill_and_restart,
+                             "pg-restart": functools.partial(_restart_database, server_url)}[args.fault]
+                    results.append(run_backend(backend, url, root / "world", workdir, (workers, threads), args,
+                                               fault))
     report(results, args, load)
+
+
+def _restart_database(server_url: str, _servers: ServerSet) -> str:
+    began = time.monotonic()
+    restart_postgres(server_url)
+    return f"PostgreSQL restarted (fast shutdown), accepting connections again after {time.monotonic() - began:.1f} s"
 
 
 def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
@@ -436,7 +571,17 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
             f"{1000 * r['cycle_s'] / r['cpu_ms_per_job']:.0f} annotators at this run's pace "
             f"(a job every {r['cycle_s']:.2f} s each)"
         )
-    print("invariants: every item exactly 5 votes, stored == sent, export == independent majority: OK")
+    for r in results:
+        if r["fault"]:
+            retried = ", ".join(f"{n} {why}" for why, n in r["retried"].most_common()) or "none"
+            print(f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}: {r['fault']} ({args.fault_after:g} s in); "
+                  f"requests sent again: {retried}; no answer other than 200 and 503")
+        if not r["finished"]:
+            print(f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}: stopped at the time limit with "
+                  f"{r['complete_items']} of {r['items']} items complete; checked as far as it went: at most 5 "
+                  "votes per item, each item's count = its stored votes, stored open-item count = a recount")
+    print("invariants: every item exactly 5 votes (a campaign stopped early: see above), stored == sent, "
+          "export == independent majority: OK")
 
 
 def ratio(result: dict, args: argparse.Namespace) -> str:

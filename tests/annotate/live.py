@@ -46,17 +46,21 @@ def gunicorn(
     app: str = APP,
     pythonpath: Path | None = None,
     ready_path: str = "/login",
+    port: int | None = None,
+    secret: str | None = None,
 ) -> Iterator[Server]:
-    """gunicorn serving the WSGI ``app`` (``module:callable``, also looked up on ``pythonpath``) on a free
-    loopback port, stopped afterwards; yields the server (port and master process) once ``GET ready_path`` answers.
+    """gunicorn serving the WSGI ``app`` (``module:callable``, also looked up on ``pythonpath``) on ``port``
+    (default: a free loopback port), stopped afterwards; yields the server (port and master process) once
+    ``GET ready_path`` answers. ``secret``: the app's secret key (default: a random one), so that a server started
+    again keeps its sessions' cookies valid.
 
     The access log (``access_format``) goes to ``workdir/access.log``, errors to ``workdir/gunicorn.log``.
     """
-    port = free_port()
+    port = port or free_port()
     env = {
         **os.environ,
         "COCOTASKS_DB": db_url,
-        "COCOTASKS_SECRET_KEY": os.urandom(16).hex(),
+        "COCOTASKS_SECRET_KEY": secret or os.urandom(16).hex(),
         "COCOTASKS_INSTANCE": str(workdir / "instance"),
     }
     command = [

@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 PG_URL_ENV = "COCOTASKS_TEST_PG_URL"
+_CLUSTERS: dict[str, tuple[Path, Path]] = {}  # server URL -> (binaries, data folder) of the clusters started here
 
 
 def postgres_bin() -> Path | None:
@@ -99,9 +100,12 @@ def postgres_server() -> Iterator[str]:
             ),
             **run,
         )
+        url = f"postgresql+psycopg://postgres@127.0.0.1:{port}/postgres"
+        _CLUSTERS[url] = (bindir, data)
         try:
-            yield f"postgresql+psycopg://postgres@127.0.0.1:{port}/postgres"
+            yield url
         finally:
+            _CLUSTERS.pop(url, None)
             subprocess.run(
                 _as_postgres([str(bindir / "pg_ctl"), "-D", str(data), "-m", "immediate", "-w", "stop"]),
                 capture_output=True,
@@ -110,6 +114,14 @@ def postgres_server() -> Iterator[str]:
         raise RuntimeError(f"could not start PostgreSQL: {exc.stderr or exc.stdout}") from None
     finally:
         shutil.rmtree(root, ignore_errors=True)
+
+
+def restart_postgres(server_url: str) -> None:
+    """Restart a server that :func:`postgres_server` started (a fast shutdown: open connections are cut, what
+    was committed is kept), waiting until it accepts connections again."""
+    bindir, data = _CLUSTERS[server_url]
+    command = [str(bindir / "pg_ctl"), "-D", str(data), "-l", str(data.parent / "log"), "-m", "fast", "-w", "-t", "60"]
+    subprocess.run(_as_postgres([*command, "restart"]), check=True, capture_output=True)
 
 
 def fresh_database(server_url: str) -> str:
