@@ -15,11 +15,14 @@ Python API (what the web app and the CLI use, for simulations such as ``cocotask
 Submissions go through the same checks as the HTTP submit (objects of the image, not crowds, at
 most K annotators per item).
 
-Rooms: ``db`` (engines, transactions) and ``schema`` (the SQL schema); the store's parts ``accounts``,
-``queue`` (leases), ``submissions``, ``audit``, joined in ``store``; ``importer`` and ``cocotasks.overlays`` (campaign
-import), ``export`` (majority, votes files); the web app ``app`` (factory), ``context`` (the request's
-store and user), the blueprints ``auth``, ``views`` (with ``job_json``, the job the page draws) and
-``admin``; ``serve`` (gunicorn) and ``cli``.
+Rooms: ``db`` (engines, transactions) and ``schema`` (the SQL schema, settings), ``open_items`` (the stored
+count of open items); the store's parts ``accounts``, ``sessions``, ``throttle``, ``queue`` (leases),
+``submissions``, ``audit``, joined in ``store``, with ``import_cache`` (imported rows each process keeps);
+``importer`` and ``cocotasks.overlays`` (campaign import), ``gold``, ``redundancy``, ``suspension``; ``export``
+(the vote table, majority, votes files) and ``quality``; the web app ``app`` (factory), ``context`` (the
+request's store, user and connection), ``request_checks`` (session and CSRF checks, error answers), the
+blueprints ``auth``, ``views`` (with ``job_json``, the job the page draws) and ``admin``; ``serve``
+(gunicorn) and ``cli``.
 """
 
 from __future__ import annotations

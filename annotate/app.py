@@ -14,7 +14,7 @@ from werkzeug.middleware.proxy_fix import ProxyFix
 from werkzeug.routing import IntegerConverter
 
 from cocotasks import web
-from cocotasks.annotate import admin, auth, guards, views
+from cocotasks.annotate import admin, auth, request_checks, views
 from cocotasks.annotate.context import STORE_KEY, get_db
 from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, MAX_ID, end_deadline, start_deadline
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
@@ -106,7 +106,7 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies, x_host=proxies, x_port=proxies)
     app.before_request(_start_deadline)  # before the guard's session lookup, its first use of the database
     app.teardown_request(_end_deadline)
-    guards.install(app)
+    request_checks.install(app)
     app.url_map.converters["int"] = IdConverter
     app.register_blueprint(auth.bp)
     app.register_blueprint(views.bp)

@@ -7,15 +7,15 @@ from dataclasses import dataclass
 import orjson
 from sqlalchemy import Engine
 
-from cocotasks.annotate.counters import OPEN_ITEM_FILTER, open_items
 from cocotasks.annotate.db import read_tx, scalar, sql
+from cocotasks.annotate.open_items import OPEN_ITEM_FILTER, stored_open_items
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, setting
 
 
 @dataclass
 class CampaignAudit:
     """Per item (finished count, stored submissions); open leases; sorted (annotator, task, image, chosen);
-    the stored count of open items beside a fresh count (see :mod:`.counters`)."""
+    the stored count of open items beside a fresh count (see :mod:`.open_items`)."""
 
     votes_per_item: list[tuple[int, int]]
     leases: int
@@ -41,7 +41,7 @@ def audit_campaign(engine: Engine) -> CampaignAudit:
         leases = conn.execute(sql("SELECT COUNT(*) FROM leases")).scalar_one()
         k = int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
         counted = scalar(conn, f"SELECT COUNT(*) FROM items WHERE {OPEN_ITEM_FILTER}", {"k": k})
-        stored_open = open_items(conn)
+        stored_open = stored_open_items(conn)
     return CampaignAudit(
         [(done, stored) for done, stored in per_item],
         leases,

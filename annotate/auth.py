@@ -1,15 +1,12 @@
-"""Login (throttled) and logout of server-side sessions, and the decorator that keeps annotators out of admin routes."""
+"""Login (throttled) and logout of server-side sessions."""
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Callable
 
-from flask import Blueprint, abort, flash, redirect, render_template, request, session, url_for
+from flask import Blueprint, flash, redirect, render_template, request, session, url_for
 
-from cocotasks.annotate.context import SESSION_KEY, current_user, get_db
-from cocotasks.annotate.guards import safe_next
+from cocotasks.annotate.context import SESSION_KEY, get_db, safe_next
 
 bp = Blueprint("auth", __name__)
 
@@ -41,16 +38,3 @@ def logout():
     get_db().end_session(session[SESSION_KEY])
     session.clear()
     return redirect(url_for("auth.login"))
-
-
-def admin_required(view: Callable) -> Callable:
-    """Answer 403 unless the logged-in user is an admin."""
-
-    @functools.wraps(view)
-    def wrapped(*args, **kwargs):
-        user = current_user()
-        if user is None or not user.is_admin:
-            abort(403)
-        return view(*args, **kwargs)
-
-    return wrapped

@@ -11,7 +11,7 @@ import click
 from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.accounts import ROLES
 from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS
-from cocotasks.annotate.gold import DEFAULT_GOLD_RATE
+from cocotasks.annotate.gold_import import DEFAULT_GOLD_RATE
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.redundancy import set_redundancy
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
@@ -173,7 +173,7 @@ unsuspend = _suspension_command(
               help="Share of each annotator's jobs that are gold items.")
 def import_gold(db_url: str, annotations_dir: Path, images_dir: Path | None, rate: float) -> None:
     """Import gold items: served like any job at --rate, scored in `quality`, never exported."""
-    from cocotasks.annotate.gold import import_gold as run_import
+    from cocotasks.annotate.gold_import import import_gold as run_import
 
     added = run_import(Store.open(db_url).engine, annotations_dir, images_dir, rate)
     click.echo(", ".join(f"{n} {what}" for what, n in added.items()) + f" imported; gold rate {rate:g}")

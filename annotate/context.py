@@ -1,11 +1,13 @@
-"""What a request works with: the app's campaign store, the logged-in user (the Flask tutorial's ``db``), and
-for a view that writes, the request's one connection and transaction."""
+"""What a request works with: the app's campaign store, the logged-in user (the Flask tutorial's ``db``), for a
+view that writes the request's one connection and transaction, the admin check and safe redirects."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
+from urllib.parse import urlsplit
 
-from flask import current_app, g, request, session
+from flask import abort, current_app, g, request, session
 from sqlalchemy import Connection
 
 from cocotasks.annotate.accounts import User
@@ -60,3 +62,26 @@ def current_user() -> User | None:
         else:
             g.user = get_db().session_user(token)
     return g.user
+
+
+def admin_required(view: Callable) -> Callable:
+    """Answer 403 unless the logged-in user is an admin."""
+
+    @functools.wraps(view)
+    def wrapped(*args, **kwargs):
+        user = current_user()
+        if user is None or not user.is_admin:
+            abort(403)
+        return view(*args, **kwargs)
+
+    return wrapped
+
+
+def safe_next(target: str | None) -> str | None:
+    """``target`` when it is a path on this site (no scheme, host or ``//``/``\\`` trick), else None."""
+    if not target or not target.startswith("/") or target.startswith(("//", "/\\")):
+        return None
+    if any(ord(c) < 32 or c == "\\" for c in target):
+        return None
+    parts = urlsplit(target)
+    return None if parts.scheme or parts.netloc else target

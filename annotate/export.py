@@ -14,7 +14,8 @@ from sqlalchemy import Connection, text
 from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.aggregation import aggregate as aggregate_votes
 from cocotasks.annotate import db
-from cocotasks.annotate.redundancy import GOLD, redundancy_settings
+from cocotasks.annotate.redundancy import redundancy_settings
+from cocotasks.annotate.schema import GOLD
 from cocotasks.annotate.store import Store
 from cocotasks.io.atomic import write_json_atomic, write_text_atomic
 from cocotasks.io.errors import CocoTasksError

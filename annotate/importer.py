@@ -13,9 +13,9 @@ from PIL import Image, UnidentifiedImageError
 from sqlalchemy import Engine, text
 from tqdm import tqdm
 
-from cocotasks.annotate.counters import add_open_items
 from cocotasks.annotate.db import is_id, write_tx
-from cocotasks.annotate.redundancy import GOLD
+from cocotasks.annotate.open_items import add_open_items
+from cocotasks.annotate.schema import GOLD
 from cocotasks.catalogue import Catalogue, load_catalogue
 from cocotasks.categories import category_by_id
 from cocotasks.io.errors import CocoTasksError, input_error

@@ -10,7 +10,7 @@ from cocotasks.annotate.db import read_tx, sql
 from cocotasks.annotate.export import campaign_table, campaign_votes
 from cocotasks.annotate.gold import gold_answers
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
-from cocotasks.annotate.redundancy import GOLD
+from cocotasks.annotate.schema import GOLD
 from cocotasks.quality import gold_accuracy, quality_table
 from cocotasks.vote_table import VoteTable
 

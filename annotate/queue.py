@@ -9,9 +9,9 @@ from pathlib import Path
 from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.accounts import User
-from cocotasks.annotate.counters import OPEN_ITEM_FILTER, OPEN_ITEMS, open_item_filter
 from cocotasks.annotate.db import chained, first, lock_item, read_tx, rows, scalar
 from cocotasks.annotate.gold import claim_gold
+from cocotasks.annotate.open_items import OPEN_ITEM_FILTER, OPEN_ITEMS, open_item_filter
 
 DEFAULT_LEASE_SECONDS = 15 * 60
 CANDIDATES_PER_TRY = 8
@@ -156,7 +156,7 @@ PROGRESS_COLUMNS = (  # the columns of progress(), for statements that read more
 def progress(conn: Connection, user_id: int, k: int) -> dict:
     """``{"done", "remaining"}``: the annotator's finished jobs and the unfinished items they have not done.
 
-    The campaign's open items are a stored count (see :mod:`.counters`), not a scan of every item.
+    The campaign's open items are a stored count (see :mod:`.open_items`), not a scan of every item.
     """
     done, remaining = first(conn, f"SELECT {PROGRESS_COLUMNS}", {"k": k, "u": user_id})
     return {"done": done, "remaining": remaining}

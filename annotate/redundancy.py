@@ -10,11 +10,9 @@ import orjson
 from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.db import run, sql, write_tx
-from cocotasks.annotate.schema import current_setting, set_setting
+from cocotasks.annotate.schema import GOLD, current_setting, set_setting
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.vote_table import VoteTable, expand_ballots, least_agreed_share
-
-GOLD = "gold"  # the split of gold items
 
 
 def redundancy_settings(conn: Connection, k: int) -> tuple[int, float]:

@@ -29,11 +29,11 @@ from sqlalchemy import (
 )
 from sqlalchemy.exc import InternalError, OperationalError
 
-from cocotasks.annotate.counters import recount_open_items
 from cocotasks.annotate.db import is_postgres, read_tx, rows, run, scalar, sql, write_tx
 from cocotasks.io.errors import CocoTasksError
 
 DEFAULT_ANNOTATORS_PER_ITEM = 5
+GOLD = "gold"  # the split of gold items
 MIGRATIONS = Path(__file__).with_name("migrations")
 RELEASE_REVISION = "0001"  # the schema of the last release before Alembic (its settings' schema_version 4)
 RELEASE_SCHEMA_VERSION = 4
@@ -86,7 +86,7 @@ items = Table(
     UniqueConstraint("task", "image_id", name="uq_items_task_image"),
     Index("ix_items_done", "done_count", "id"),
 )
-# open started items: key below K (see counters.open_item_filter)
+# open started items: key below K (see open_items.open_item_filter)
 Index("ix_items_started", literal_column("(done_count - extra)"), sqlite_where=items.c.done_count > 0,
       postgresql_where=items.c.done_count > 0)
 Table(
@@ -130,7 +130,7 @@ Table(
     Column("ann_id", BigInteger, ForeignKey("objects.id"), primary_key=True),
     Column("label", Integer, nullable=False),
 )
-Table(  # stored counts (see counters.py)
+Table(  # stored counts (see open_items.py)
     "counters", metadata,
     Column("name", String(32), primary_key=True),
     Column("value", BigInteger, nullable=False),
@@ -189,7 +189,6 @@ def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PE
         command.upgrade(_alembic(conn), "head")
         if fresh:
             set_setting(conn, "annotators_per_item", str(annotators_per_item))
-        recount_open_items(conn, int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM))))
     if is_postgres(engine):
         with write_tx(engine) as conn:
             run(conn, "ANALYZE items")

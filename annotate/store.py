@@ -17,9 +17,10 @@ from sqlalchemy import Engine
 
 from cocotasks.annotate.accounts import Accounts
 from cocotasks.annotate.audit import CampaignAudit, audit_campaign
-from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, make_engine, read_tx
-from cocotasks.annotate.imported import ImportedRows
+from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, make_engine, read_tx, write_tx
+from cocotasks.annotate.import_cache import ImportedRows
 from cocotasks.annotate.importer import apply_import, plan_import
+from cocotasks.annotate.open_items import recount_open_items
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS, Queue
 from cocotasks.annotate.schema import (
     DEFAULT_ANNOTATORS_PER_ITEM,
@@ -69,12 +70,15 @@ class Store(Accounts, Sessions, LoginThrottle, Queue, Submissions):
 
     @classmethod
     def create(cls, url: str, annotators_per_item: int = DEFAULT_ANNOTATORS_PER_ITEM) -> Store:
-        """Create (or upgrade) the campaign schema at ``url`` and open it."""
+        """Create (or upgrade) the campaign schema at ``url`` and open it (its open items counted afresh)."""
         if annotators_per_item < 1:
             raise CocoTasksError(f"--annotators-per-item must be at least 1, got {annotators_per_item}")
         engine = make_engine(url)
         init_schema(engine, annotators_per_item)
-        return cls(engine)
+        store = cls(engine)
+        with write_tx(engine) as conn:
+            recount_open_items(conn, store.annotators_per_item)
+        return store
 
     def close(self) -> None:
         """Release the engine's connections."""

@@ -9,7 +9,6 @@ import orjson
 from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
-from cocotasks.annotate.counters import add_open_items
 from cocotasks.annotate.db import (
     begin_write,
     chained,
@@ -23,8 +22,10 @@ from cocotasks.annotate.db import (
     sql,
     write_tx,
 )
-from cocotasks.annotate.imported import ImportedRows
-from cocotasks.annotate.redundancy import GOLD, extend_if_unsettled
+from cocotasks.annotate.import_cache import ImportedRows
+from cocotasks.annotate.open_items import add_open_items
+from cocotasks.annotate.redundancy import extend_if_unsettled
+from cocotasks.annotate.schema import GOLD
 
 # a new vote (:i item, :u user, :s selected, :n none suitable, :t time): its row, the voter's lease (if any)
 # released, the item's count raised (returning what adaptive redundancy needs); disjoint tables, so one round

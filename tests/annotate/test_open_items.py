@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from cocotasks.annotate.gold import import_gold
+from cocotasks.annotate.gold_import import import_gold
 from cocotasks.annotate.redundancy import set_redundancy
 from cocotasks.annotate.store import Store
 from cocotasks.annotate.suspension import set_suspended

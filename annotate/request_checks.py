@@ -37,7 +37,7 @@ from sqlalchemy.exc import InternalError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from werkzeug.exceptions import HTTPException, InternalServerError
 
-from cocotasks.annotate.context import begin_request, current_user, end_request, get_db
+from cocotasks.annotate.context import begin_request, current_user, end_request, get_db, safe_next
 from cocotasks.annotate.db import wait_seconds
 
 PUBLIC_ENDPOINTS = {"auth.login", "static", "web.static"}
@@ -75,16 +75,6 @@ def install(app: Flask) -> None:
 def wants_json() -> bool:
     """Whether this request is an API call (answered in JSON rather than with pages)."""
     return request.path.startswith("/api/")
-
-
-def safe_next(target: str | None) -> str | None:
-    """``target`` when it is a path on this site (no scheme, host or ``//``/``\\`` trick), else None."""
-    if not target or not target.startswith("/") or target.startswith(("//", "/\\")):
-        return None
-    if any(ord(c) < 32 or c == "\\" for c in target):
-        return None
-    parts = urlsplit(target)
-    return None if parts.scheme or parts.netloc else target
 
 
 def error_response(status: int, message: str, page_message: str | None = None) -> Response:

@@ -38,6 +38,6 @@ def recount_open_items(conn: Connection, k: int) -> int:
     return count
 
 
-def open_items(conn: Connection) -> int:
+def stored_open_items(conn: Connection) -> int:
     """The stored count of open items."""
     return scalar(conn, "SELECT value FROM counters WHERE name = :n", {"n": OPEN_ITEMS})
