@@ -304,7 +304,8 @@ def check_export(store: Store, sent: list, world: Path, workdir: Path, items: in
         task = int(path.name.split("_")[1])
         for ann in read_task_file(path)["annotations"]:
             exported[(task, ann["id"])] = ann["category_id"]
-    if exported != {key: v for key, v in expected.items() if key in exported} or len(exported) != 5 * items:
+    # an object of a task nobody voted on yet (a campaign stopped early) is not preferred
+    if len(exported) != 5 * items or any(v != expected.get(key, 0) for key, v in exported.items()):
         raise RuntimeError(f"{name}: the export differs from the independent majority")
 
 
