@@ -7,7 +7,11 @@ app alone (Flask, session and CSRF checks, SQL, JSON), without gunicorn, HTTP or
 checkouts one after the other (A/B, several rounds) to compare versions. SQLite's own work counts (it
 runs in this process), PostgreSQL's does not.
 
-    python benchmarks/bench_annotate_cpu.py [--backend sqlite|postgres] [--images 60] [--profile out.prof]
+    python benchmarks/bench_annotate_cpu.py [--backend sqlite|postgres] [--images 60] [--tasks 4] [--jobs N]
+                                            [--profile out.prof]
+
+``--jobs N`` stops after N jobs (e.g. ``--images 3600 --tasks 14 --jobs 2000``: the first jobs of a
+50,400-item campaign, to set beside the same count on the small one).
 """
 
 from __future__ import annotations
@@ -50,8 +54,9 @@ def logged_in(app, names: list[str]) -> list[dict[str, str]]:
     return headers
 
 
-def campaign(app, headers: list[dict[str, str]]) -> dict[str, list[float]]:
-    """Every annotator in turn: next job, then submit, until none is left; the CPU seconds of each request."""
+def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dict[str, list[float]]:
+    """Every annotator in turn: next job, then submit, until none is left (or ``jobs`` were done); the CPU seconds
+    of each request."""
     rng = random.Random(1)
     seconds: dict[str, list[float]] = {"next": [], "submit": []}
 
@@ -69,7 +74,7 @@ def campaign(app, headers: list[dict[str, str]]) -> dict[str, list[float]]:
         return orjson.loads(body)
 
     active = list(headers)
-    while active:
+    while active and (jobs is None or len(seconds["submit"]) < jobs):
         for header in list(active):
             job = call("next", header, {})["job"]
             if job is None:
@@ -96,7 +101,7 @@ def run(url: str, args: argparse.Namespace, workdir: Path) -> dict[str, list[flo
     headers = logged_in(app, names)
     profile = cProfile.Profile() if args.profile else None
     with profile or contextlib.nullcontext():
-        seconds = campaign(app, headers)
+        seconds = campaign(app, headers, args.jobs)
     if profile:
         profile.dump_stats(args.profile)
     return seconds
@@ -108,6 +113,7 @@ def main() -> None:
     parser.add_argument("--annotators", type=int, default=32)
     parser.add_argument("--images", type=int, default=60)
     parser.add_argument("--tasks", type=int, default=4, help="tasks per image (items = images × tasks)")
+    parser.add_argument("--jobs", type=int, default=None, help="stop after N jobs (default: all)")
     parser.add_argument("--profile", help="write a cProfile of the campaign here (the timings then include its cost)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-annotate-cpu-") as tmp, contextlib.ExitStack() as stack:
@@ -116,7 +122,9 @@ def main() -> None:
         server = stack.enter_context(postgres_server()) if args.backend == "postgres" else None
         url = fresh_database(server) if server else str(workdir / "campaign.db")
         seconds = run(url, args, workdir)
-    print(f"{Path(__file__).resolve().parents[1]}, {args.backend}: {len(seconds['submit'])} jobs, CPU per request")
+    items = args.images * args.tasks
+    print(f"{Path(__file__).resolve().parents[1]}, {args.backend}: {len(seconds['submit'])} jobs on {items} items, "
+          "CPU per request")
     for endpoint, values in seconds.items():
         ms = [1000 * v for v in values]
         print(f"  /api/{endpoint:<7} mean {statistics.fmean(ms):.3f} ms, median {statistics.median(ms):.3f} ms")
