@@ -11,7 +11,7 @@ BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_annotate_cpu
 def test_the_campaign_ends_with_five_submits_per_item_and_prints_both_endpoints():
     out = subprocess.run([sys.executable, str(BENCH), "--images", "3", "--tasks", "2", "--annotators", "6"],
                          check=True, capture_output=True, text=True).stdout
-    jobs = int(re.search(r"sqlite: (\d+) jobs, CPU per request", out)[1])
+    jobs = int(re.search(r"sqlite: (\d+) jobs on \d+ items, CPU per request", out)[1])
     assert jobs == 3 * 2 * 5  # images × tasks × K: the sixth annotator finds nothing left
     means = {name: float(re.search(rf"/api/{name} +mean ([0-9.]+) ms", out)[1]) for name in ("next", "submit")}
     both = float(re.search(r"both +mean ([0-9.]+) ms over (\d+) requests", out)[1])
