@@ -6,7 +6,9 @@ the results whose fingerprint still matches, so an interrupted run resumes where
 per-task predictions go to ``OUT/predictions/{row}/{setting}/seed{seed}/task_{t}_test.json`` (the
 format ``cocotasks evaluate`` reads). The fitted models of the rows named in ``save_models`` are kept as
 the checkpoint the train command writes, ``OUT/models/{row}/seed{seed}/checkpoint_epoch{N}.pt`` (what
-``cocotasks context`` and ``cocotasks predict`` read). Every row is an estimator of core's contract
+``cocotasks context`` and ``cocotasks predict`` read). Rows that fit the same model share one fit per seed
+((e) and (f), the scene transformer and its fusion: fusion only changes how the fitted network predicts,
+see :func:`training_key`). Every row is an estimator of core's contract
 (:mod:`cocotasks.estimator`); the splits come from :mod:`cocotasks.split`, AP@0.5 from
 :mod:`cocotasks.evaluate`.
 
@@ -23,6 +25,7 @@ Reduced run from Python (e.g. for the demo report)::
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import time
 from collections.abc import Collection
@@ -44,6 +47,7 @@ from cocotasks.baselines.rows import (
     parse_rows,
 )
 from cocotasks.baselines.tables import BenchmarkTables, build_tables, write_tables
+from cocotasks.estimator import TaskEstimator
 from cocotasks.evaluate import evaluate_results, mean_ap
 from cocotasks.io.atomic import write_json_atomic
 from cocotasks.io.errors import CocoTasksError, input_error
@@ -211,13 +215,33 @@ def _plain(value: object) -> object:
     return asdict(value) if is_dataclass(value) else value
 
 
+def _row_settings(row: str, options: EstimatorOptions) -> dict:
+    return {k: _plain(v) for k, v in sorted(make_estimator(row, 0, options).get_params().items())
+            if k not in RUN_ONLY_SETTINGS}
+
+
 def row_fingerprint(row: str, options: EstimatorOptions, input_stats: list[list]) -> str:
     """Hash of the inputs and of the row's hyperparameters: a stored result is reused only when it matches."""
-    settings = {k: _plain(v) for k, v in sorted(make_estimator(row, 0, options).get_params().items())
-                if k not in RUN_ONLY_SETTINGS}
-    payload = orjson.dumps({"row": row, "settings": settings, "inputs": input_stats},
+    payload = orjson.dumps({"row": row, "settings": _row_settings(row, options), "inputs": input_stats},
                            option=orjson.OPT_SORT_KEYS, default=str)
     return hashlib.sha256(payload).hexdigest()[:20]
+
+
+def training_key(row: str, options: EstimatorOptions) -> str:
+    """Rows with the same key fit the same model: a learned row's ``model.fusion`` only changes how the fitted
+    network predicts (the mean of its two heads), so (e) and (f) fit one network per seed, bit for bit."""
+    settings = _row_settings(row, options)
+    if not isinstance(settings.get("model"), dict):
+        return row
+    return orjson.dumps({**settings, "model": {**settings["model"], "fusion": None}},
+                        option=orjson.OPT_SORT_KEYS, default=str).decode()
+
+
+def predicting_as(fitted: TaskEstimator, row: str, seed: int, options: EstimatorOptions) -> TaskEstimator:
+    """``fitted`` predicting as ``row``, a row of the same :func:`training_key` (it shares the fitted network)."""
+    twin = copy.copy(fitted)
+    twin.model = make_estimator(row, seed, options).model
+    return twin
 
 
 def finished_run(path: Path, fingerprint: str) -> dict | None:
@@ -244,26 +268,39 @@ def _save_model(estimator: GGNNEstimator, out: Path, row: str, seed: int, finger
     save_checkpoint(folder, estimator, run, feature_tag if reads_features else None)
 
 
-def _run_one(row: Row, seed: int, pending: list[tuple[str, Path]], data: LoadedData, out: Path,
-             options: EstimatorOptions, fingerprint: str, save: bool) -> None:
+@dataclass(frozen=True)
+class Pending:
+    """What one row still has to write for a seed: its results (setting, file) and maybe its model."""
+
+    row: str
+    paths: list[tuple[str, Path]]
+    fingerprint: str
+    save: bool
+
+
+def _run_one(seed: int, rows: list[Pending], data: LoadedData, out: Path, options: EstimatorOptions) -> None:
+    """Fit the first row's estimator once for ``seed``; write every row's model and results from it."""
     started = time.perf_counter()
-    estimator = make_estimator(row.name, seed, options).fit(data.train)
+    fitted = make_estimator(rows[0].row, seed, options).fit(data.train)
     fit_seconds = time.perf_counter() - started
-    if save:  # before the results: a result beside a missing or older model refits it
-        _save_model(estimator, out, row.name, seed, fingerprint, data.feature_tag)
-    for setting, path in pending:
-        started = time.perf_counter()
-        results = estimator.predict_results(data.test[row.reads[setting]])
-        write_results(results, predictions_dir(out, row.name, setting, seed), "test")
-        ap = evaluate_results(data.ground_truth, results)
-        masked = all("segmentation" in r for rows in results.values() for r in rows) and any(results.values())
-        mask_ap = evaluate_results(data.ground_truth, results, "segm") if masked else {}
-        write_json_atomic(path, {
-            "format": RUN_FORMAT, "row": row.name, "label": row.label, "setting": setting, "seed": seed,
-            "fingerprint": fingerprint, "ap50": {str(t): v for t, v in ap.items()}, "map50": mean_ap(ap.values()),
-            "mask_ap50": {str(t): v for t, v in mask_ap.items()}, "mask_map50": mean_ap(mask_ap.values()),
-            "fit_seconds": round(fit_seconds, 2),
-            "predict_seconds": round(time.perf_counter() - started, 2)}, indent=True)
+    for pending in rows:
+        row = ROWS[pending.row]
+        estimator = fitted if pending.row == rows[0].row else predicting_as(fitted, pending.row, seed, options)
+        if pending.save:  # before the results: a result beside a missing or older model refits it
+            _save_model(estimator, out, row.name, seed, pending.fingerprint, data.feature_tag)
+        for setting, path in pending.paths:
+            started = time.perf_counter()
+            results = estimator.predict_results(data.test[row.reads[setting]])
+            write_results(results, predictions_dir(out, row.name, setting, seed), "test")
+            ap = evaluate_results(data.ground_truth, results)
+            masked = all("segmentation" in r for rows in results.values() for r in rows) and any(results.values())
+            mask_ap = evaluate_results(data.ground_truth, results, "segm") if masked else {}
+            write_json_atomic(path, {
+                "format": RUN_FORMAT, "row": row.name, "label": row.label, "setting": setting, "seed": seed,
+                "fingerprint": pending.fingerprint, "ap50": {str(t): v for t, v in ap.items()},
+                "map50": mean_ap(ap.values()), "mask_ap50": {str(t): v for t, v in mask_ap.items()},
+                "mask_map50": mean_ap(mask_ap.values()), "fit_seconds": round(fit_seconds, 2),
+                "fitted_as": rows[0].row, "predict_seconds": round(time.perf_counter() - started, 2)}, indent=True)
 
 
 def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tuple[str, ...] | None = None,
@@ -293,10 +330,11 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     data = load_data(inputs, rows, finetune=options.finetune is not None)
     notes += data.notes
     stats = _file_stats(inputs, sorted(data.ground_truth))
-    jobs, done, reused = [], [], 0
+    jobs: dict[tuple[str, int], list[Pending]] = {}  # (training key, seed) -> the rows fitted by one fit
+    done, reused = [], 0
     for name in rows:
         row = ROWS[name]
-        fingerprint = row_fingerprint(name, options, stats)
+        fingerprint, key = row_fingerprint(name, options, stats), training_key(name, options)
         save = name in save_models
         for seed in (seeds[:1] if row.single_seed else seeds):
             paths = [(setting, run_path(out, name, setting, seed)) for setting in _settings_of(row, inputs)]
@@ -305,15 +343,16 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
             reused += len(paths) - len(pending)
             done += [p for _, p in paths]
             if pending:
-                jobs.append((row, seed, pending, fingerprint, save))
-    bar = tqdm(jobs, desc="benchmark", unit="run", disable=not progress)
-    for row, seed, pending, fingerprint, save in bar:
-        bar.set_postfix_str(f"{row.name} seed {seed}")
-        _run_one(row, seed, pending, data, out, options, fingerprint, save)
+                jobs.setdefault((key, seed), []).append(Pending(name, pending, fingerprint, save))
+    bar = tqdm(jobs.items(), desc="benchmark", unit="fit", disable=not progress)
+    for (_, seed), pending in bar:
+        bar.set_postfix_str(f"{'+'.join(p.row for p in pending)} seed {seed}")
+        _run_one(seed, pending, data, out, options)
     models = {(name, seed): _checkpoint_in(model_dir(out, name, seed)) for name in save_models for seed in seeds}
     runs = [orjson.loads(p.read_bytes()) for p in done]
     tables = build_tables(runs, rows, sorted(data.ground_truth))
     files = write_tables(tables, out)
     notes += [f"{r}: {s} not run (needs --detections)" for r in rows for s in ROWS[r].settings
               if s not in _settings_of(ROWS[r], inputs)]
-    return BenchmarkReport(tables, files, sum(len(j[2]) for j in jobs), reused, notes, models)
+    computed = sum(len(p.paths) for pending in jobs.values() for p in pending)
+    return BenchmarkReport(tables, files, computed, reused, notes, models)

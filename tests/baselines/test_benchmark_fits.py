@@ -1,0 +1,49 @@
+"""The benchmark fits each model once: rows that differ only in fusion share a fit."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
+from cocotasks.model import GGNNEstimator, load_checkpoint
+
+
+def inputs_of(world: Path) -> BenchmarkInputs:
+    return BenchmarkInputs(world / "annotations", world / "features.h5", detections=world / "detections_test.json",
+                           tasks=(1, 2))
+
+
+def prediction_files(out: Path, row: str) -> dict[str, bytes]:
+    folder = out / "predictions" / row
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*.json"))}
+
+
+def test_fusion_twins_share_one_fit_per_seed(small_world: Path, tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """(e) and (f) train the same network (fusion only averages its heads at test): one fit per seed gives
+    both rows' predictions exactly as fitting each row alone does."""
+    fits = []
+    fit = GGNNEstimator.fit
+
+    def counted(self: GGNNEstimator, *args: object, **kwargs: object) -> GGNNEstimator:
+        fits.append(self.model.fusion)
+        return fit(self, *args, **kwargs)
+
+    monkeypatch.setattr(GGNNEstimator, "fit", counted)
+    both = tmp_path / "both"
+    report = run_benchmark(inputs_of(small_world), both, rows=["proposed", "proposed-fusion"], seeds=(0, 1),
+                           progress=False, save_models=["proposed-fusion"])
+    assert fits == [False, False] and report.computed == 8
+    run = json.loads((both / "runs/proposed-fusion/detections_seed1.json").read_text())
+    assert run["fitted_as"] == "proposed"
+    assert prediction_files(both, "proposed") != prediction_files(both, "proposed-fusion")
+    for row in ("proposed", "proposed-fusion"):
+        alone = tmp_path / row
+        run_benchmark(inputs_of(small_world), alone, rows=[row], seeds=(0, 1), progress=False)
+        assert prediction_files(alone, row) == prediction_files(both, row)
+    assert fits == [False, False, False, False, True, True]
+    saved = GGNNEstimator.from_state_dict(load_checkpoint(report.models[("proposed-fusion", 0)]))
+    assert saved.model.fusion
