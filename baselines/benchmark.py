@@ -27,8 +27,10 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import multiprocessing
 import time
 from collections.abc import Collection
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 
@@ -303,14 +305,58 @@ def _run_one(seed: int, rows: list[Pending], data: LoadedData, out: Path, option
                 "fitted_as": rows[0].row, "predict_seconds": round(time.perf_counter() - started, 2)}, indent=True)
 
 
+_WORKER: dict[str, object] = {}  # in a worker process: the data, folder and options it was forked with
+
+
+def _start_worker(data: LoadedData, out: Path, options: EstimatorOptions) -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    _WORKER.update(data=data, out=out, options=options)
+
+
+def _run_in_worker(seed: int, rows: list[Pending]) -> None:
+    _run_one(seed, rows, _WORKER["data"], _WORKER["out"], _WORKER["options"])
+
+
+def _run_jobs(jobs: list[tuple[tuple[str, int], list[Pending]]], data: LoadedData, out: Path,
+              options: EstimatorOptions, workers: int, progress: bool) -> None:
+    """Run the fits, one after the other or in ``workers`` forked processes of one torch thread each.
+
+    A fit is hundreds of small operations a step, so two threads on one fit mostly wait for each other;
+    two fits side by side keep both cores busy. Every fit seeds its own generators, so the results are
+    the same either way. Forked workers share the loaded data; on CUDA, or where processes cannot fork,
+    the fits run in this process.
+    """
+    bar = tqdm(total=len(jobs), desc="benchmark", unit="fit", disable=not progress)
+    forkable = "fork" in multiprocessing.get_all_start_methods() and options.device == "cpu"
+    if workers <= 1 or len(jobs) <= 1 or not forkable:
+        for (_, seed), pending in jobs:
+            bar.set_postfix_str(f"{'+'.join(p.row for p in pending)} seed {seed}")
+            _run_one(seed, pending, data, out, options)
+            bar.update()
+        bar.close()
+        return
+    pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("fork"),
+                               initializer=_start_worker, initargs=(data, out, options))
+    try:
+        for future in as_completed([pool.submit(_run_in_worker, seed, pending) for (_, seed), pending in jobs]):
+            future.result()
+            bar.update()
+    finally:
+        pool.shutdown(cancel_futures=True)
+        bar.close()
+
+
 def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tuple[str, ...] | None = None,
                   seeds: list[int] | tuple[int, ...] = (0, 1, 2), options: EstimatorOptions | None = None,
-                  progress: bool = True, save_models: Collection[str] = ()) -> BenchmarkReport:
+                  progress: bool = True, save_models: Collection[str] = (), workers: int = 1) -> BenchmarkReport:
     """Train and evaluate ``rows`` for ``seeds``; write results, tables and the chart.
 
     By default every row the inputs allow runs (the detector only with ``inputs.images``).
     Rows marked ``single_seed`` (the object detector, trained once as in the paper) use the first seed.
     ``save_models``: learned rows among those run whose fitted models are kept (``report.models``).
+    ``workers``: fits run in this many processes at once, each with one torch thread (see :func:`_run_jobs`).
     """
     notes = []
     if rows:
@@ -344,10 +390,7 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
             done += [p for _, p in paths]
             if pending:
                 jobs.setdefault((key, seed), []).append(Pending(name, pending, fingerprint, save))
-    bar = tqdm(jobs.items(), desc="benchmark", unit="fit", disable=not progress)
-    for (_, seed), pending in bar:
-        bar.set_postfix_str(f"{'+'.join(p.row for p in pending)} seed {seed}")
-        _run_one(seed, pending, data, out, options)
+    _run_jobs(list(jobs.items()), data, out, options, workers, progress)
     models = {(name, seed): _checkpoint_in(model_dir(out, name, seed)) for name in save_models for seed in seeds}
     runs = [orjson.loads(p.read_bytes()) for p in done]
     tables = build_tables(runs, rows, sorted(data.ground_truth))

@@ -1,8 +1,10 @@
-"""The benchmark fits each model once: rows that differ only in fusion share a fit."""
+"""The benchmark fits each model once: rows that differ only in fusion share a fit, and fits in worker
+processes give the results of fits in this process, file for file."""
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -47,3 +49,24 @@ def test_fusion_twins_share_one_fit_per_seed(small_world: Path, tmp_path: Path,
     assert fits == [False, False, False, False, True, True]
     saved = GGNNEstimator.from_state_dict(load_checkpoint(report.models[("proposed-fusion", 0)]))
     assert saved.model.fusion
+
+
+def test_fits_in_worker_processes_give_the_same_files(small_world: Path, tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    pids = tmp_path / "pids"
+    pids.mkdir()
+    fit = GGNNEstimator.fit
+
+    def recorded(self: GGNNEstimator, *args: object, **kwargs: object) -> GGNNEstimator:
+        (pids / f"{os.getpid()}_{self.seed}_{id(self)}").touch()
+        return fit(self, *args, **kwargs)
+
+    rows = ["pick-best-class", "classifier", "proposed"]
+    one = run_benchmark(inputs_of(small_world), tmp_path / "one", rows=rows, seeds=(0, 1), progress=False)
+    monkeypatch.setattr(GGNNEstimator, "fit", recorded)
+    two = run_benchmark(inputs_of(small_world), tmp_path / "two", rows=rows, seeds=(0, 1), progress=False, workers=2)
+    assert len(list(pids.iterdir())) == 4
+    assert all(int(p.name.split("_")[0]) != os.getpid() for p in pids.iterdir())
+    for row in rows:
+        assert prediction_files(tmp_path / "one", row) == prediction_files(tmp_path / "two", row)
+    assert one.tables.markdown == two.tables.markdown
