@@ -1,11 +1,17 @@
-"""Benchmark of the demo world: generation time, agreement, detector quality, and how far class alone goes.
+"""Benchmarks of the demo: the world, and how the demo's benchmark stage uses two cores.
 
-Run: ``python benchmarks/bench_demo.py [--images 1500] [--seed 0]``. Prints the time of the default world
+``python benchmarks/bench_demo.py world [--images 1500] [--seed 0]`` prints the time of the default world
 (target: under 2 minutes) and of ``--small``, the annotation agreement per task (paper: 0.86-0.96), the
 simulated detector's COCO AP, and AP@0.5 on ground-truth boxes of three scorers on the test split:
 the class prior (fraction of a class's train objects preferred), "pick best class" (SPEC §7) and the
 hidden preference model itself (context and attributes) -- the gap between them is what the world
 leaves for a context-aware model to learn.
+
+``python benchmarks/bench_demo.py fits --demo demo-out [--rows proposed,classifier] [--seeds 0,1] [--epochs 2]``
+fits the rows on a finished demo's dataset and features as the demo's benchmark stage does, in turn (ABAB,
+``--repeats``) in one process with as many torch threads as cores, and in one forked worker process per
+core with one thread each; it prints wall-clock and CPU seconds (this process and its workers) of each and
+their ratio, and checks that both give the same tables.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import os
 import tempfile
 import time
 from collections import defaultdict
@@ -70,11 +77,8 @@ def scorers(task: int, test: dict, prior: dict[int, float], attributes: dict[int
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--images", type=int, default=1500)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
+def world_benchmark(args: argparse.Namespace) -> None:
+    """Time, agreement, detector AP and the three scorers of a generated world."""
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         generate_world(Path(tmp) / "small", seed=args.seed, small=True, progress=False)
@@ -106,6 +110,62 @@ def main() -> None:
             print(f"{task:>4} {rows[(task, 'train')]['agreement']:>11.3f} {rows[(task, 'test')]['agreement']:>10.3f} "
                   f"{cells}")
         print("mean AP@0.5 on ground-truth boxes: " + ", ".join(f"{n} {np.mean(v):.3f}" for n, v in means.items()))
+
+
+def fits_benchmark(args: argparse.Namespace) -> None:
+    """The demo's fits in one process with every core as a thread, against one worker process per core."""
+    from cocotasks.model.threads import configure_threads
+
+    policy = configure_threads(None)  # as the demo: before torch loads
+    import torch
+
+    from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
+    from cocotasks.baselines.rows import EstimatorOptions
+    from cocotasks.pipeline.demo import cpu_seconds
+
+    cores = len(os.sched_getaffinity(0))
+    demo = Path(args.demo)
+    inputs = BenchmarkInputs(demo / "dataset" / "annotations", demo / "features.h5",
+                             detections=demo / "dataset" / "detections_test.json")
+    options = EstimatorOptions(training={"images_per_step": 8, "epochs": args.epochs})
+    rows, seeds = args.rows.split(","), [int(s) for s in args.seeds.split(",")]
+    measured: dict[str, list[tuple[float, float]]] = {"threads": [], "processes": []}
+    tables = {}
+    for repeat in range(args.repeats):
+        for way in measured:
+            torch.set_num_threads(cores if way == "threads" else 1)
+            with tempfile.TemporaryDirectory() as out:
+                start, cpu = time.perf_counter(), cpu_seconds()
+                report = run_benchmark(inputs, out, rows=rows, seeds=seeds, options=options, progress=False,
+                                       workers=1 if way == "threads" else cores)
+                measured[way].append((time.perf_counter() - start, cpu_seconds() - cpu))
+            tables[way] = report.markdown
+            print(f"repeat {repeat + 1} {way:>9}: {measured[way][-1][0]:.1f} s wall, {measured[way][-1][1]:.1f} s CPU",
+                  flush=True)
+    wall = {way: float(np.median([w for w, _ in m])) for way, m in measured.items()}
+    cpu = {way: float(np.median([c for _, c in m])) for way, m in measured.items()}
+    print(f"{len(rows)} rows x {len(seeds)} seeds x {args.epochs} epochs on {cores} cores, OpenMP threads {policy} "
+          f"(median of {args.repeats}): "
+          f"1 process x {cores} threads {wall['threads']:.1f} s wall / {cpu['threads']:.1f} s CPU; "
+          f"{cores} processes x 1 thread {wall['processes']:.1f} s wall / {cpu['processes']:.1f} s CPU; "
+          f"processes {wall['threads'] / wall['processes']:.2f}x faster; same tables: "
+          f"{tables['threads'] == tables['processes']}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    world = commands.add_parser("world", help="the generated world: time, agreement, detector, scorers")
+    world.add_argument("--images", type=int, default=1500)
+    world.add_argument("--seed", type=int, default=0)
+    fits = commands.add_parser("fits", help="the demo's fits: one process of N threads against N processes")
+    fits.add_argument("--demo", required=True, help="a finished `cocotasks demo --out` folder")
+    fits.add_argument("--rows", default="proposed,classifier")
+    fits.add_argument("--seeds", default="0,1")
+    fits.add_argument("--epochs", type=int, default=2)
+    fits.add_argument("--repeats", type=int, default=2)
+    args = parser.parse_args()
+    (world_benchmark if args.command == "world" else fits_benchmark)(args)
 
 
 if __name__ == "__main__":
