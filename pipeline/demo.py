@@ -6,9 +6,13 @@ SPEC §4; the report folder collects their tables and figures as Markdown and HT
 
 from __future__ import annotations
 
+import functools
+import multiprocessing
+import os
 import shutil
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,16 +32,19 @@ class DemoSettings:
     crop_size: int
     benchmark_rows: tuple[str, ...]
     benchmark_seeds: tuple[int, ...]
+    gallery_tasks: tuple[int, ...] | None = None  # the tasks whose galleries are drawn; None: every task
 
 
+GALLERY_TASKS = (1, 10)  # galleries shown in the report
 DEFAULT = DemoSettings(images=1500, train_per_task=300, test_per_task=100, crop_size=112,
                        benchmark_rows=("pick-best-class", "classifier", "joint-classifier", "joint-classifier-class",
                                        "joint-ggnn-class", "weighted-aggregation", "proposed", "proposed-fusion",
-                                       "no-visual", "no-visual-box", "ranker"),
+                                       "no-visual", "no-visual-box", "ranker", "scene-transformer",
+                                       "scene-transformer-fusion"),
                        benchmark_seeds=(0, 1, 2))
 QUICK = DemoSettings(images=400, train_per_task=80, test_per_task=30, crop_size=64,
                      benchmark_rows=("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion"),
-                     benchmark_seeds=(0,))
+                     benchmark_seeds=(0,), gallery_tasks=GALLERY_TASKS)
 ANNOTATORS = 5
 IMAGES_PER_STEP = 8
 EPOCHS = 20
@@ -45,7 +52,9 @@ EPOCHS = 20
 # images needs more passes. With the authors' class-input initialisation (seed 0, ground-truth boxes,
 # (b) / (c) / (f)): 10 epochs 0.707 / 0.687 / 0.708, GGNN not ahead; 20 epochs 0.750 / 0.844 / 0.823
 TRAINING = {"images_per_step": IMAGES_PER_STEP, "epochs": EPOCHS}  # every learned row's overrides
-CONTEXT_ROW = "proposed"  # the GGNN whose node states the context stage reads
+# the GGNN whose node states the context stage reads: the proposed model (e), fitted by the benchmark as row
+# (e), or as (f), which is the same network (fusion only averages its heads at test)
+CONTEXT_ROWS = ("proposed", "proposed-fusion")
 
 
 @dataclass
@@ -71,7 +80,7 @@ class DemoRun:
     seed: int
     progress: bool
     sections: list[Section] = field(default_factory=list)
-    timings: list[tuple[str, float]] = field(default_factory=list)
+    timings: list[tuple[str, float, float]] = field(default_factory=list)  # stage, wall and CPU seconds
     models: dict[tuple[str, int], Path] = field(default_factory=dict)  # the benchmark's saved (row, seed) models
 
     world = _under("world")
@@ -237,7 +246,7 @@ def stage_benchmark(run: DemoRun) -> None:
     out = run.out / "benchmark"
     report = run_benchmark(inputs, out, rows=rows, seeds=run.settings.benchmark_seeds,
                            options=EstimatorOptions(training=TRAINING), progress=run.progress,
-                           save_models=[CONTEXT_ROW] if CONTEXT_ROW in rows else [])
+                           save_models=[context_row(run.settings)], workers=len(os.sched_getaffinity(0)))
     run.models.update(report.models)
     notes = "".join(f"- {n}\n" for n in report.notes)
     seeds = ", ".join(map(str, run.settings.benchmark_seeds))
@@ -252,47 +261,61 @@ def stage_benchmark(run: DemoRun) -> None:
 
 
 GALLERY_ROWS = ("proposed-fusion", "proposed")  # the first one benchmarked shows its test predictions
-GALLERY_TASKS = (1, 10)          # galleries shown in the report; every task's is written
+
+
+def _show_tasks(tasks: list[int], **kwargs: object) -> list[Path]:
+    from cocotasks.analysis.show import run_show
+
+    return run_show(tasks=tasks, **kwargs)
 
 
 def stage_galleries(run: DemoRun) -> None:
     """Qualitative figures (paper Fig. 3): each task's best and worst images for the GGNN, and annotators' splits."""
-    from cocotasks.analysis.show import run_show
     from cocotasks.baselines.benchmark import predictions_dir
+    from cocotasks.io.task_files import find_task_files
 
     row = next((r for r in GALLERY_ROWS if r in run.settings.benchmark_rows), None)
     seed = run.settings.benchmark_seeds[0]
     predictions = predictions_dir(run.out / "benchmark", row, "gt", seed) if row else None
     out = run.out / "galleries"
-    written = run_show(run.dataset / "annotations", run.world / "images", out, predictions=predictions,
-                       votes=run.dataset / "votes_test.json", limit=4, progress=False)
+    tasks = list(run.settings.gallery_tasks or sorted(t for t, _ in find_task_files(run.dataset / "annotations",
+                                                                                    "test")))
+    arguments = {"annotations": run.dataset / "annotations", "images_dir": run.world / "images", "out": out,
+                 "predictions": predictions, "votes": run.dataset / "votes_test.json", "limit": 4, "progress": False}
+    workers = min(len(os.sched_getaffinity(0)), len(tasks))  # a gallery is one process's drawing: one per core
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        parts = pool.map(functools.partial(_show_tasks, **arguments), [tasks[k::workers] for k in range(workers)])
+        written = sorted((p for part in parts for p in part), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
     shown = [p for p in written if p.stem in {f"gallery_task_{t}" for t in GALLERY_TASKS}]
     model = f"with the predictions of the {row} row (seed {seed}, ground-truth boxes)" if row else "(no GGNN row run)"
+    drawn = (f"all {len(written)} galleries are in `galleries/`" if run.settings.gallery_tasks is None else
+             "only these are drawn here (`cocotasks show` draws the others)")
     run.sections.append(Section("Qualitative results (Fig. 3)", (
         f"`cocotasks show` on the test split {model}: per task, the images the model gets most right "
         f"and most wrong (true positives green, false positives red, missed preferred objects orange; each "
         f"image's top k predictions, k = the objects the majority chose, matched at IoU 0.5 as the evaluator "
         f"does), and the images where the annotators split most (majority's choice green, yes/all votes "
-        f"tagged). Tasks {', '.join(map(str, GALLERY_TASKS))} below; all "
-        f"{len(written)} galleries are in `galleries/`.\n"), [run.figure(p) for p in shown]))
+        f"tagged). Tasks {', '.join(map(str, GALLERY_TASKS))} below; {drawn}.\n"), [run.figure(p) for p in shown]))
+
+
+def context_row(settings: DemoSettings) -> str:
+    """The benchmark row whose fitted network the context stage reads (one of :data:`CONTEXT_ROWS`)."""
+    found = [r for r in CONTEXT_ROWS if r in settings.benchmark_rows]
+    if not found:
+        raise CocoTasksError(f"the demo's benchmark rows need one of {', '.join(CONTEXT_ROWS)} for the context stage")
+    return found[0]
 
 
 def stage_context(run: DemoRun) -> None:
     """Scene context (paper §5): the proposed GGNN's neighbours by h⁰ against hᵀ."""
-    from cocotasks.baselines.rows import EstimatorOptions, make_estimator
     from cocotasks.model import GGNNEstimator, load_checkpoint, scene_context
     from cocotasks.model.context import write_context
     from cocotasks.split import load_split
 
     seed = run.settings.benchmark_seeds[0]
-    annotations = run.dataset / "annotations"
-    saved = run.models.get((CONTEXT_ROW, seed))
-    if saved is not None:  # the benchmark's own fit of the same row, seed and settings
-        estimator = GGNNEstimator.from_state_dict(load_checkpoint(saved))
-    else:
-        estimator = make_estimator(CONTEXT_ROW, seed, EstimatorOptions(training=TRAINING))
-        estimator.fit(load_split(annotations, "train", features=run.features))
-    table = scene_context(estimator, load_split(annotations, "test", features=run.features))
+    # the benchmark's own fit of the proposed network, seed and settings
+    estimator = GGNNEstimator.from_state_dict(load_checkpoint(run.models[(context_row(run.settings), seed)]))
+    table = scene_context(estimator, load_split(run.dataset / "annotations", "test", features=run.features))
     out = run.out / "context"
     write_context(table, out)
     wins = int((table["accuracy_hT"] > table["accuracy_h0"]).sum())  # NaN rows (too few objects) never win
@@ -344,7 +367,11 @@ def write_report(run: DemoRun) -> Path:
     for section in run.sections:
         parts.append(f"## {section.title}\n\n{section.text}")
         parts += [f"![{Path(f).stem}]({f})\n" for f in section.figures]
-    parts.append("## Timings\n\n" + markdown_table(["stage", "seconds"], [[n, f"{s:.1f}"] for n, s in run.timings]))
+    rows = [[n, f"{wall:.1f}", f"{cpu:.1f}"] for n, wall, cpu in run.timings]
+    total = [sum(t[k] for t in run.timings) for k in (1, 2)]
+    parts.append("## Timings\n\nWall-clock and CPU seconds (this process and its worker processes) per stage.\n\n"
+                 + markdown_table(["stage", "seconds", "CPU seconds"],
+                                  [*rows, ["total", f"{total[0]:.1f}", f"{total[1]:.1f}"]]))
     text = "\n".join(parts)
     write_text_atomic(run.report / "report.md", text)
     body = markdown.markdown(text, extensions=["tables"])
@@ -354,6 +381,12 @@ def write_report(run: DemoRun) -> Path:
             "td{text-align:right}img{max-width:100%}</style></head><body>" + body + "</body></html>\n")
     write_text_atomic(run.report / "report.html", html)
     return run.report / "report.md"
+
+
+def cpu_seconds() -> float:
+    """CPU time of this process and of its finished child processes (user and system)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def run_demo(out: str | Path, quick: bool = False, seed: int = 0, progress: bool = True,
@@ -370,9 +403,9 @@ def run_demo(out: str | Path, quick: bool = False, seed: int = 0, progress: bool
     for number, (name, stage) in enumerate(STAGES, start=1):
         if progress:
             click.echo(f"[{number}/{len(STAGES)}] {name}: {stage.__doc__.splitlines()[0]}", err=True)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), cpu_seconds()
         stage(run)
-        run.timings.append((name, time.perf_counter() - start))
+        run.timings.append((name, time.perf_counter() - start, cpu_seconds() - cpu))
     return write_report(run)
 
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
-import shutil
 
 import pytest
 
 from cocotasks.cli import main
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.io.votes import read_votes
 from cocotasks.pipeline.demo import STAGES, DemoRun, DemoSettings, run_demo, stage_context
@@ -47,6 +48,14 @@ def test_report_has_every_stage(demo_out):
     assert [name for name, _ in STAGES][-3:] == ["benchmark", "galleries", "context"]
     assert "figures/galleries_gallery_task_1.png" in text and "figures/context_context.png" in text
     assert "with the predictions of the proposed row" in text
+    galleries = sorted(p.name for p in (demo_out / "galleries").glob("gallery_task_*.png"))  # drawn by two processes
+    tests = sorted(f"gallery_task_{t}.png" for t, _ in find_task_files(demo_out / "dataset" / "annotations", "test"))
+    assert galleries == tests and f"all {len(tests)} galleries are in `galleries/`" in text
+    timings = [line.split("|")[1:4] for line in text.split("## Timings")[1].splitlines() if line.startswith("| ")]
+    stages = [(name.strip(), float(wall), float(cpu)) for name, wall, cpu in timings[1:]]
+    assert [name for name, *_ in stages] == [name for name, _ in STAGES] + ["total"]
+    for k in (1, 2):
+        assert stages[-1][k] == pytest.approx(sum(stage[k] for stage in stages[:-1]), abs=0.05 * len(STAGES))
 
 
 @pytest.mark.slow
@@ -78,28 +87,31 @@ def test_exported_dataset_is_the_majority_of_the_campaign_votes(demo_out):
 
 
 @pytest.mark.slow
-def test_context_reads_the_benchmarks_model_which_is_its_own_fit(demo_out, tmp_path, monkeypatch):
-    """The context stage trains nothing when the benchmark hands back "proposed"; fitting it anew gives
-    the same table, so the demo's figures are those of the model the benchmark scored."""
+def test_context_reads_the_benchmarks_fit_of_e_or_of_f_which_is_the_same_network(demo_out, tmp_path, monkeypatch):
+    """The context stage trains nothing: it reads the benchmark's fit of the proposed network, saved as row (e),
+    or as row (f) when the run has only (f) (fusion only averages the heads at test): both give the same table."""
+    from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
+    from cocotasks.baselines.rows import EstimatorOptions
     from cocotasks.model import GGNNEstimator
+    from cocotasks.pipeline.demo import TRAINING
 
-    checkpoint = demo_out / "benchmark/models/proposed/seed0/checkpoint_epoch20.pt"
-    assert checkpoint.is_file()
-    shutil.copytree(demo_out / "dataset", tmp_path / "dataset")
-    shutil.copyfile(demo_out / "features.h5", tmp_path / "features.h5")
-    fresh = DemoRun(tmp_path, TINY, 0, progress=False)
-    stage_context(fresh)
-    fits = []
-    monkeypatch.setattr(GGNNEstimator, "fit", lambda *args, **kwargs: fits.append(args))
-    reused = DemoRun(tmp_path / "reused", TINY, 0, progress=False, models={("proposed", 0): checkpoint})
-    reused.out.mkdir()
-    (reused.out / "dataset").symlink_to(tmp_path / "dataset")
-    (reused.out / "features.h5").symlink_to(tmp_path / "features.h5")
-    stage_context(reused)
-    assert fits == []
-    table = (demo_out / "context/context.csv").read_bytes()
-    assert (reused.out / "context/context.csv").read_bytes() == table == (tmp_path / "context/context.csv").read_bytes()
-    assert reused.sections[0].text == fresh.sections[0].text
+    assert (demo_out / "benchmark/models/proposed/seed0/checkpoint_epoch20.pt").is_file()
+    fusion_only = DemoRun(tmp_path, dataclasses.replace(TINY, benchmark_rows=("proposed-fusion",)), 0, progress=False)
+    (tmp_path / "dataset").symlink_to(demo_out / "dataset")
+    (tmp_path / "features.h5").symlink_to(demo_out / "features.h5")
+    report = run_benchmark(BenchmarkInputs(fusion_only.dataset / "annotations", fusion_only.features),
+                           tmp_path / "benchmark", rows=["proposed-fusion"], seeds=(0,), progress=False,
+                           options=EstimatorOptions(training=TRAINING), save_models=["proposed-fusion"])
+    fusion_only.models.update(report.models)
+    monkeypatch.setattr(GGNNEstimator, "fit", lambda *args, **kwargs: pytest.fail("the context stage trained"))
+    stage_context(fusion_only)
+    assert (tmp_path / "context/context.csv").read_bytes() == (demo_out / "context/context.csv").read_bytes()
+
+
+def test_the_context_stage_needs_the_proposed_network_among_the_rows(tmp_path):
+    run = DemoRun(tmp_path, dataclasses.replace(TINY, benchmark_rows=("pick-best-class",)), 0, progress=False)
+    with pytest.raises(CocoTasksError, match="need one of proposed, proposed-fusion for the context stage"):
+        stage_context(run)
 
 
 def test_demo_refuses_a_file_as_output(tmp_path, capsys):
