@@ -412,7 +412,7 @@ def run_demo(out: str | Path, quick: bool = False, seed: int = 0, progress: bool
 @click.command()
 @click.option("--out", default="demo-out", show_default=True, type=click.Path(file_okay=False),
               help="Folder for the world, the dataset, models and the report.")
-@click.option("--quick", is_flag=True, help="A smaller world and benchmark (about 3 minutes).")
+@click.option("--quick", is_flag=True, help="A smaller world and benchmark (under a minute on two idle cores).")
 @click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0), help="Seed of the world and models.")
 @click.option("--quiet", is_flag=True, help="No progress output.")
 def demo(out: str, quick: bool, seed: int, quiet: bool) -> None:
