@@ -11,10 +11,10 @@ from pathlib import Path
 from flask import Blueprint, render_template, request, send_file
 
 from cocotasks.aggregation import AGGREGATIONS
+from cocotasks.annotate.campaign_quality import campaign_quality
 from cocotasks.annotate.context import admin_required, get_db
 from cocotasks.annotate.db import read_tx
 from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, campaign_votes, export_campaign
-from cocotasks.annotate.quality import campaign_quality
 from cocotasks.quality import FLAG_RULE
 from cocotasks.vote_table import VoteTable
 

@@ -27,7 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("cocotasks.model.train_cli:train", "Train the GGNN (or an ablation) from a TOML config."),
     "predict": ("cocotasks.model.predict_cli:predict", "Write per-task COCO results for ground-truth boxes or detections."),
     "context": ("cocotasks.model.context_cli:context", "Scene-context analysis of a checkpoint: neighbours by h0 against hT (paper §5)."),
-    "annotate": ("cocotasks.annotate.cli:annotate", "Run an annotation campaign: init, import, users, serve, status, export."),
+    "annotate": ("cocotasks.annotate.annotate_cli:annotate", "Run an annotation campaign: init, import, users, serve, status, export."),
     "view": ("cocotasks.viewer.view_cli:view", "Browse a dataset split, votes and predictions read-only in the browser."),
     "setup-weights": ("cocotasks.weights_cli:setup_weights", "Place offline ImageNet weights in torch's cache."),
     "stats": ("cocotasks.analysis.stats_cli:stats", "Dataset statistics (Table 1), annotator agreement and figures."),

@@ -6,11 +6,11 @@ import orjson
 import pytest
 from click.testing import CliRunner
 
-from cocotasks.annotate.cli import annotate
+from cocotasks.annotate.annotate_cli import annotate
+from cocotasks.annotate.campaign_quality import campaign_quality
 from cocotasks.annotate.db import read_tx, sql
 from cocotasks.annotate.export import campaign_report, campaign_votes, export_campaign
 from cocotasks.annotate.gold_import import import_gold
-from cocotasks.annotate.quality import campaign_quality
 from cocotasks.annotate.redundancy import set_redundancy
 from cocotasks.annotate.store import Store
 from cocotasks.annotate.suspension import set_suspended

@@ -14,7 +14,7 @@ from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from click.testing import CliRunner
 
-from cocotasks.annotate.cli import annotate
+from cocotasks.annotate.annotate_cli import annotate
 from cocotasks.annotate.db import make_engine, read_tx, rows
 from cocotasks.annotate.schema import head_revision, metadata, revision
 from cocotasks.annotate.store import Store

@@ -190,7 +190,7 @@ def quality(db_url: str, out_file: Path | None) -> None:
     gold_accuracy (share of gold objects answered right; empty without gold), seconds_per_job (median
     time between consecutive submissions), flagged.
     """
-    from cocotasks.annotate.quality import campaign_quality
+    from cocotasks.annotate.campaign_quality import campaign_quality
     from cocotasks.io.atomic import write_text_atomic
     from cocotasks.quality import quality_csv
 
