@@ -173,7 +173,7 @@ def stage_annotation(run: DemoRun) -> None:
 
 def stage_quality(run: DemoRun) -> None:
     """Annotator quality of the campaign, and a trial of quality control with unreliable annotators."""
-    from cocotasks.annotate.quality import campaign_quality
+    from cocotasks.annotate.campaign_quality import campaign_quality
     from cocotasks.annotate.store import Store
     from cocotasks.pipeline.quality_stage import TRIAL, accuracy_plot, quality_markdown, trial_rows
     from cocotasks.quality import FLAG_RULE
