@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import h5py
@@ -95,9 +96,9 @@ def test_a_file_without_whole_image_features_is_not_resumed(image_world: Path, c
         _extract(image_world, old)
 
 
-def test_interrupted_run_resumes_without_recomputing(image_world: Path, cache: Path, tmp_path: Path,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    out = tmp_path / "f.h5"
+def interrupt_after_first_write(monkeypatch: pytest.MonkeyPatch) -> Callable:
+    """Make the feature writer raise KeyboardInterrupt on its second call, as a user's Ctrl-C would; returns
+    the real writer."""
     real_write, calls = features._write, []
 
     def interrupt_after_one(*args, **kwargs) -> None:
@@ -107,6 +108,13 @@ def test_interrupted_run_resumes_without_recomputing(image_world: Path, cache: P
         real_write(*args, **kwargs)
 
     monkeypatch.setattr(features, "_write", interrupt_after_one)
+    return real_write
+
+
+def test_interrupted_run_resumes_without_recomputing(image_world: Path, cache: Path, tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "f.h5"
+    real_write = interrupt_after_first_write(monkeypatch)
     with pytest.raises(KeyboardInterrupt):
         _extract(image_world, out)
     with h5py.File(out, "r") as handle:
@@ -220,15 +228,7 @@ def test_an_interrupted_addition_of_detections_resumes(image_world: Path, cache:
     out = tmp_path / "f.h5"
     features.extract_features(image_world / "annotations", image_world / "images", DEFAULT_WEIGHTS, out,
                               crop_size=32, batch_size=16, workers=0, pretrained=False, progress=False)
-    real_write, calls = features._write, []
-
-    def interrupt_after_one(*args, **kwargs) -> None:
-        if calls:
-            raise KeyboardInterrupt
-        calls.append(1)
-        real_write(*args, **kwargs)
-
-    monkeypatch.setattr(features, "_write", interrupt_after_one)
+    real_write = interrupt_after_first_write(monkeypatch)
     with pytest.raises(KeyboardInterrupt):  # one crop per write: stopped after the first image's detections
         features.extract_features(image_world / "annotations", image_world / "images", DEFAULT_WEIGHTS, out,
                                   detections=image_world / "detections_test.json", crop_size=32, batch_size=1,
