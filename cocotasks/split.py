@@ -235,6 +235,8 @@ def _build(task_files: dict[int, dict], where: str, features: FeatureCache | str
     tasks = sorted(task_files)
     images = image_table(task_files)
     file = None if detections is None else DetectionFile.read(detections)
+    if file is not None and not where:  # a split given its detections later: messages name the detections
+        where = str(file.path)
     objects = (_ground_truth_objects(task_files, tasks, crowd) if file is None
                else select_detections(file, images["image_id"].to_numpy(), min_score, top_k))
     images = images[images["image_id"].isin(objects["image_id"])].reset_index(drop=True)

@@ -108,8 +108,8 @@ def simulate_queue(campaign: Campaign, rule: StopRule, refit_every: int, policy:
         after = log_odds[first:last] + np.cumsum(weights[workers[:, None], votes], axis=0)
         least_after = confidence(after).min(axis=1)
         decided = decide(n + 1 + np.arange(len(workers)), least_after, rule)
-        due = refit_due(model, used + size * np.arange(1, len(workers) + 1), refit_every, refit_growth) | (
-            decided < 0)  # the same shape for a due scalar
+        due = np.broadcast_to(refit_due(model, used + size * np.arange(1, len(workers) + 1), refit_every,
+                                        refit_growth), decided.shape)  # a scalar when no model is fitted yet
         stops = np.flatnonzero((decided != OPEN) | due)
         served = stops[0] + 1 if len(stops) else len(workers)
         end = used + size * served
