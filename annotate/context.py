@@ -44,6 +44,14 @@ def request_conn() -> Connection:
     return g.db_conn
 
 
+def commit_lookup() -> None:
+    """Commit what a writing request's session lookup wrote (an ended session's removal) when the request
+    stops before its view (a 401 or a redirect to the login page)."""
+    conn = g.get("db_conn")
+    if conn is not None:
+        conn.commit()
+
+
 def end_request(_error: BaseException | None = None) -> None:
     """Return the request's connection to the pool (rolling back what was not committed)."""
     conn = g.pop("db_conn", None)

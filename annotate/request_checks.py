@@ -37,7 +37,7 @@ from sqlalchemy.exc import InternalError, OperationalError
 from sqlalchemy.exc import TimeoutError as PoolTimeout
 from werkzeug.exceptions import HTTPException, InternalServerError
 
-from cocotasks.annotate.context import begin_request, current_user, end_request, get_db, safe_next
+from cocotasks.annotate.context import begin_request, commit_lookup, current_user, end_request, get_db, safe_next
 from cocotasks.annotate.db import wait_seconds
 
 PUBLIC_ENDPOINTS = {"auth.login", "static", "web.static"}
@@ -93,6 +93,7 @@ def _guard():
         return None
     begin_request()
     if current_user() is None:
+        commit_lookup()
         if wants_json():
             return jsonify(error="session expired", login=url_for("auth.login", next=_page_of_call())), 401
         if request.method == "GET":

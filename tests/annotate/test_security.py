@@ -167,3 +167,12 @@ def test_behind_a_proxy_the_forwarded_address_is_throttled(tmp_path, store):
         assert _attempt(b, "alice", "wrong", "127.0.0.1", forwarded="203.0.113.9").status_code == 401
     assert _attempt(b, "alice", PASSWORD, "127.0.0.1", forwarded="203.0.113.9").status_code == 429
     assert _attempt(b, "alice", PASSWORD, "127.0.0.1", forwarded="203.0.113.10").status_code == 302
+
+
+def test_a_writing_request_on_an_ended_session_removes_it(browser, store):
+    alice = browser("alice")
+    with write_tx(store.engine) as conn:  # idle for longer than the idle limit
+        conn.execute(text("UPDATE sessions SET last_seen = 0"))
+    assert alice.post_json("/api/next").status_code == 401  # a writing request: the lookup is in its transaction
+    with write_tx(store.engine) as conn:
+        assert conn.execute(text("SELECT count(*) FROM sessions")).scalar_one() == 0
