@@ -18,7 +18,6 @@ from cocotasks.io.errors import CocoTasksError
 from cocotasks.model import DEFAULT_PROTOCOL, TABLE_ROWS, FinetuneConfig, GGNNEstimator, TrainConfig, preset
 
 GT, DETECTIONS = "gt", "detections"
-SETTINGS = (GT, DETECTIONS)
 SETTING_LABELS = {GT: "ground-truth boxes", DETECTIONS: "detections"}
 DETECTION_SET_PREFIX = "detections-"  # the setting of a named detection set: detections-{name}
 # the paper's YOLOv2 column (SPEC §7: only these rows were reported); its Faster R-CNN column is ``Row.paper``

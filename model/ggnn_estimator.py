@@ -149,8 +149,11 @@ class GGNNEstimator(CandidateScorer):
         return iter_crop_pair_batches(data, pairs, self.finetune, self.training.pairs_per_step, seed)
 
     def _model_input(self, data: SplitData) -> SplitData:
-        """``data`` checked, with the box input normalised as ``model.box_normalisation`` says."""
+        """``data`` checked, with the box input normalised as ``model.box_normalisation`` says, and without
+        whole-image vectors unless the model has an image token (no batch gathers what it does not read)."""
         self._check_data(data)
+        if not self.model.image_token and data.image_features is not None:
+            data = dataclasses.replace(data, image_features=None, image_feature_rows=None)
         swapped = self.model.visual_input == "box" and self.model.box_normalisation == "swapped"
         return swapped_boxes(data) if swapped else data
 

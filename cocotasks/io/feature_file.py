@@ -24,6 +24,7 @@ or several detection sets whose boxes it holds.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 
 import h5py
@@ -123,10 +124,9 @@ class FeatureCache:
         if self.detection_ids is None:
             raise input_error(self.path, "detections", f"no detections features (needed for {where}); "
                               "run `cocotasks features --detections`")
-        held = detection_keys(self.detection_image_ids, self.detection_boxes)
-        first = ~held.duplicated()  # equal boxes of one image have equal crops: the first one's vector
-        found = held[first].get_indexer(detection_keys(image_ids, boxes))
-        rows = np.where(found >= 0, np.flatnonzero(first)[found], -1)
+        held, held_rows = self._detection_index
+        found = held.get_indexer(detection_keys(image_ids, boxes))
+        rows = np.where(found >= 0, held_rows[found], -1)
         missing = rows < 0
         if missing.any():
             i = int(np.flatnonzero(missing)[0])
@@ -134,6 +134,13 @@ class FeatureCache:
                               f"vector (e.g. image {int(image_ids[i])} box {np.asarray(boxes[i]).tolist()}); add them "
                               "with `cocotasks features --detections` into the same --out")
         return rows.astype(np.int64)
+
+    @cached_property
+    def _detection_index(self) -> tuple[pd.Index, np.ndarray]:
+        """The held detections' (image, box) keys, each once, and their rows (built once per file)."""
+        held = detection_keys(self.detection_image_ids, self.detection_boxes)
+        first = ~held.duplicated()  # equal boxes of one image have equal crops: the first one's vector
+        return held[first], np.flatnonzero(first)
 
     def image_rows(self, image_ids: np.ndarray, where: str | Path) -> np.ndarray | None:
         """Rows of the given images' whole-image vectors; None when the file has none (an older file)."""
