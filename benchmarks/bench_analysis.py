@@ -16,14 +16,12 @@ import os
 import re
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
-import tomllib
-from io import BytesIO
 from pathlib import Path
 
 import numpy as np
+from bench_model import revision_tree  # a sibling script
 
 from cocotasks.analysis.agreement import agreement_by_task, annotator_agreement, dawid_skene_flips
 from cocotasks.analysis.figures import chosen_by_class_figure, preferred_per_image_figure, render
@@ -87,21 +85,6 @@ def write_dataset(root: Path, n_images: int, seed: int = 0) -> tuple[Path, list[
 REQUIRED = re.compile(r"Table 1 \+ agreement \(reading included\): ([0-9.]+) s wall, ([0-9.]+) s cpu")
 
 
-def revision_tree(revision: str, into: Path) -> Path:
-    """Git ``revision`` of this repository extracted into ``into``, its packages importable as ``cocotasks.*``
-    (a link per folder its pyproject maps into the namespace)."""
-    repo = Path(__file__).resolve().parents[1]
-    archive = subprocess.run(["git", "-C", str(repo), "archive", revision], check=True, capture_output=True).stdout
-    with tarfile.open(fileobj=BytesIO(archive)) as tar:
-        tar.extractall(into, filter="data")
-    mapping = tomllib.loads((into / "pyproject.toml").read_text())["tool"]["setuptools"]["package-dir"]
-    for package, folder in mapping.items():
-        name = package.removeprefix("cocotasks.")
-        if name != package and folder != f"cocotasks/{name}":
-            (into / "cocotasks" / name).symlink_to(into / folder)
-    return into
-
-
 def required_seconds(tree: Path, data: Path, path: str) -> tuple[float, float]:
     """One run of ``tree``'s copy of this script on ``data``: its Table 1 + agreement wall and cpu times."""
     env = {**os.environ, "PYTHONPATH": path}
@@ -114,12 +97,13 @@ def required_seconds(tree: Path, data: Path, path: str) -> tuple[float, float]:
 def compare(revision: str, data: Path, rounds: int) -> None:
     """This tree against ``revision``, alternately on the same data; prints each time and the ratio of medians."""
     with tempfile.TemporaryDirectory() as tmp:
-        other = revision_tree(revision, Path(tmp))
+        site = revision_tree(revision, Path(tmp))
+        other = site.parent / "tree"
         here = Path(__file__).resolve().parents[1]
         times: dict[str, list[tuple[float, float]]] = {"this tree": [], revision: []}
         for _ in range(rounds):
             times["this tree"].append(required_seconds(here, data, os.environ.get("PYTHONPATH", "")))
-            times[revision].append(required_seconds(other, data, str(other)))
+            times[revision].append(required_seconds(other, data, str(site)))
     for name, values in times.items():
         runs = ", ".join(f"{w:.2f} / {c:.2f} s" for w, c in values)
         print(f"  {name:<10s} Table 1 + agreement (wall / cpu): {runs}")

@@ -44,11 +44,9 @@ class RoundTrips:
         ping = engine.dialect.do_ping
         monkeypatch.setattr(engine.dialect, "do_ping", lambda c: self.sent.append("ping") or ping(c))
         event.listen(engine, "before_cursor_execute", lambda *a: self.sent.append(self.word(a[2])))
-        if not db.is_postgres(engine):  # sqlite3 commits by a call, not a statement
-            event.listen(engine, "commit", lambda _c: self.sent.append("COMMIT"))
+        event.listen(engine, "commit", lambda _c: self.sent.append("COMMIT"))  # sqlite3 commits by a call
         if db.is_postgres(engine):  # psycopg sends BEGIN with a transaction's first statement
             event.listen(engine, "begin", lambda _c: self.sent.append("BEGIN"))
-            event.listen(engine, "commit", lambda _c: self.sent.append("COMMIT"))
             event.listen(engine, "rollback", lambda _c: self.sent.append("ROLLBACK"))
 
     @staticmethod

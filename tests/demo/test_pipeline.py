@@ -13,7 +13,7 @@ from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.io.votes import read_votes
 from cocotasks.pipeline.demo import STAGES, DemoRun, DemoSettings, run_demo, stage_context
 from cocotasks.vote_table import VoteTable
-from cocotasks.weights import MOBILENET_FILE, hub_checkpoints_dir
+from cocotasks.weights import weights_available
 
 TINY = DemoSettings(images=60, train_per_task=12, test_per_task=6, crop_size=32,
                     benchmark_rows=("pick-best-class", "joint-classifier-class", "proposed"), benchmark_seeds=(0,))
@@ -21,7 +21,7 @@ TINY = DemoSettings(images=60, train_per_task=12, test_per_task=6, crop_size=32,
 
 @pytest.fixture(scope="module")
 def demo_out(tmp_path_factory):
-    if not (hub_checkpoints_dir() / MOBILENET_FILE).is_file():
+    if not weights_available():
         pytest.skip("MobileNetV2 weights not in torch's hub cache (run `cocotasks setup-weights`)")
     out = tmp_path_factory.mktemp("demo")
     run_demo(out, settings=TINY, progress=False)

@@ -15,7 +15,8 @@ def test_trial_rows_on_the_small_world(small_world) -> None:
     items = trial_items(small_world, settings)
     assert all(item.votes["annotator_1"] == item.clean["annotator_1"] for item in items)  # the same careful people
     assert all(sorted(item.order) == sorted(a.name for a in mixed) for item in items)
-    rows = {r.method.split(" (")[0]: r for r in run_trial(items, settings)}
+    trial = run_trial(items, settings)
+    rows = {r.method.split(" (")[0]: r for r in trial}
     campaign, gold = split_gold(items, settings)
     assert gold and len(campaign) + len(gold) == len(items)
     assert rows["majority of 5"].votes_per_item == 5.0 and rows["majority of 7"].votes_per_item == 7.0
@@ -25,7 +26,7 @@ def test_trial_rows_on_the_small_world(small_world) -> None:
     # majority: adaptive 5->7 is exactly as right as a fixed 7, for fewer votes
     adaptive = rows["majority, adaptive 5→7"]
     assert adaptive.accuracy == rows["majority of 7"].accuracy and 5 < adaptive.votes_per_item < 7
-    suspended = next(r for r in run_trial(items, settings) if "suspension" in r.method)
+    suspended = next(r for r in trial if "suspension" in r.method)
     assert "(2 suspended)" in suspended.method  # the random clicker and the contrarian, caught by gold
     assert suspended.accuracy > rows["majority of 5"].accuracy
     curve = majority_curve(items, settings, [3, 5])

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from cocotasks.pipeline.demo import run_demo
-from cocotasks.weights import MOBILENET_FILE, hub_checkpoints_dir
+from cocotasks.weights import weights_available
 
 FIXTURE = Path(__file__).parent / "fixtures" / "quick_seed0"
 TABLES = {
@@ -29,7 +29,7 @@ def quality_tables(report: Path) -> str:
 
 @pytest.fixture(scope="module")
 def quick_demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    if not (hub_checkpoints_dir() / MOBILENET_FILE).is_file():
+    if not weights_available():
         pytest.skip("MobileNetV2 weights not in torch's hub cache (run `cocotasks setup-weights`)")
     out = tmp_path_factory.mktemp("quick")
     run_demo(out, quick=True, seed=0, progress=False)

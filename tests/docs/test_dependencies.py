@@ -51,9 +51,14 @@ def distributions_of(modules: dict[str, str]) -> dict[str, str]:
     return found
 
 
+def unimported(dependencies: set[str], used: dict[str, str]) -> list[str]:
+    """The dependencies no scanned file imports."""
+    return sorted(dependencies - set(used))
+
+
 def test_every_runtime_dependency_is_imported_by_product_code() -> None:
     used = distributions_of(imported_modules(PRODUCT_DIRS))
-    assert sorted(declared() - set(used)) == []
+    assert unimported(declared(), used) == []
 
 
 def test_every_third_party_import_of_product_code_is_declared() -> None:
@@ -76,4 +81,4 @@ def test_a_dependency_nothing_imports_is_caught(tmp_path: Path) -> None:
     (tmp_path / "m.py").write_text("import numpy\nfrom PIL import Image\nfrom . import sibling\nimport os\n")
     used = distributions_of(imported_modules([str(tmp_path)]))
     assert set(used) == {"numpy", "pillow"}
-    assert {"numpy", "pillow", "crowd-kit"} - set(used) == {"crowd-kit"}
+    assert unimported({"numpy", "pillow", "crowd-kit"}, used) == ["crowd-kit"]
