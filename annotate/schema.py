@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 import weakref
 from pathlib import Path
@@ -154,7 +155,7 @@ def _alembic(conn: Connection) -> Config:
 
 def head_revision() -> str:
     """The newest schema revision this cocotasks knows."""
-    return ScriptDirectory(str(MIGRATIONS)).get_current_head()
+    return _scripts().get_current_head()
 
 
 def revision(engine: Engine) -> str | None:
@@ -196,7 +197,13 @@ def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PE
 
 
 def _known_revisions() -> set[str]:
-    return {script.revision for script in ScriptDirectory(str(MIGRATIONS)).walk_revisions()}
+    return {script.revision for script in _scripts().walk_revisions()}
+
+
+@functools.cache
+def _scripts() -> ScriptDirectory:
+    """The migrations shipped with the package, read once per process (they cannot change while it runs)."""
+    return ScriptDirectory(str(MIGRATIONS))
 
 
 def _release_schema_version(engine: Engine) -> int:
