@@ -16,6 +16,7 @@ from cocotasks.io.instances import decode_instances, load_instances
 from cocotasks.io.jsonio import read_json_bytes
 from cocotasks.io.positives_only import (
     POSITIVES_CATEGORY_NAMES,
+    check_positives_only,
     find_positives_only_files,
     positives_only_data,
     positives_only_path,
@@ -153,7 +154,7 @@ def validate(annotations: str | None, lists: str | None, votes: str | None, dete
         if not found:
             raise input_error(positives, None, "no coco_task_{split}{t}.json files")
         for (task, _), path in found.items():
-            read_positives_only(path, task)
+            check_positives_only(path, task)
         click.echo(f"{positives}: {len(found)} positives-only files OK")
     if features:
         cache = FeatureCache(features)

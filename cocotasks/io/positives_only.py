@@ -69,15 +69,25 @@ _DECODER = msgspec.json.Decoder(PositivesFile)
 
 
 def read_positives_only(path: str | Path, task: int) -> dict:
-    """Read one positives-only file, checked against :class:`PositivesFile`, its objects carrying the task's index."""
+    """Read one positives-only file, checked as :func:`check_positives_only` checks it, as its plain dict."""
     data = read_json_bytes(path)
+    _check_positives_bytes(data, path, task)
+    return parse_json(data, path)
+
+
+def check_positives_only(path: str | Path, task: int) -> None:
+    """Check one positives-only file against :class:`PositivesFile`, its objects carrying the task's index
+    (the typed decode only: no dict is built)."""
+    _check_positives_bytes(read_json_bytes(path), path, task)
+
+
+def _check_positives_bytes(data: bytes, path: str | Path, task: int) -> None:
     doc: PositivesFile = decode_checked(_DECODER, data, path)
     index = int_column(doc.annotations, "category_id")
     i = first_bad(index != task - 1)
     if i is not None:
         raise input_error(path, f"annotations[{i}].category_id",
                           f"expected task index {task - 1} for task {task}, got {index[i]}")
-    return parse_json(data, path)
 
 
 def positives_only_path(directory: str | Path, task: int, split: str) -> Path:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -9,12 +10,13 @@ import orjson
 import pytest
 
 from cocotasks.cli import main
+from cocotasks.io import positives_only, task_files
 from cocotasks.io.detections import parse_detections, read_detections
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.feature_file import FeatureCache, FeatureTag, write_feature_file
 from cocotasks.io.image_lists import read_image_list
 from cocotasks.io.instances import load_instances
-from cocotasks.io.positives_only import read_positives_only
+from cocotasks.io.positives_only import check_positives_only, read_positives_only
 from cocotasks.io.task_files import read_task_columns, read_task_file, write_task_file
 
 from .fixtures import image, obj, task_data
@@ -208,7 +210,8 @@ def test_every_positives_only_rule_names_file_row_and_field(tmp_path, change, me
     data = _positives()
     change(data)
     path = tmp_path / "coco_task_test2.json"
-    assert _error_of(lambda p: read_positives_only(p, 2), path, data) == f"{path}: {message}"
+    for read in (read_positives_only, check_positives_only):
+        assert _error_of(lambda p, read=read: read(p, 2), path, data) == f"{path}: {message}"
 
 
 def test_image_list_names_the_line(tmp_path):
@@ -262,6 +265,30 @@ def test_cli_validates_every_format(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err == f"error: {folder / 'task_1_test.json'}: annotations[1].bbox: box [99, 0, 5, 5] lies outside " \
                   "the 100x80 image\n"
+
+
+def test_cli_reads_and_decodes_each_file_once(tmp_path, capsys, monkeypatch, json_reads):
+    """`validate` checks a task file and a positives-only file with one read and one typed decode each, and
+    builds no plain dict of either (nobody uses it)."""
+    folder = tmp_path / "annotations"
+    write_task_file(folder / "task_1_test.json", _task_file())
+    (tmp_path / "pos").mkdir()
+    (tmp_path / "pos" / "coco_task_test2.json").write_bytes(orjson.dumps(_positives()))
+    parses: Counter[tuple[str, str]] = Counter()
+
+    def counting(name, real):
+        def counted(*args):  # the file's path is the last argument of both
+            parses[(name, Path(args[-1]).name)] += 1
+            return real(*args)
+        return counted
+
+    for module in (task_files, positives_only):
+        for name in ("decode_checked", "parse_json"):
+            monkeypatch.setattr(module, name, counting(name, getattr(module, name)))
+    main(["validate", "--annotations", str(folder), "--positives", str(tmp_path / "pos")])
+    assert "1 positives-only files OK" in capsys.readouterr().out
+    assert parses == Counter([("decode_checked", "task_1_test.json"), ("decode_checked", "coco_task_test2.json")])
+    assert json_reads == Counter([folder / "task_1_test.json", tmp_path / "pos" / "coco_task_test2.json"])
 
 
 def test_a_task_file_without_images_is_refused(tmp_path, capsys):
