@@ -235,22 +235,23 @@ def _plain(value: object) -> object:
     return asdict(value) if is_dataclass(value) else value
 
 
-def _row_settings(row: str, options: EstimatorOptions) -> dict:
+def row_settings(row: str, options: EstimatorOptions) -> dict:
+    """The row's hyperparameters, as its estimator reports them (less :data:`RUN_ONLY_SETTINGS`)."""
     return {k: _plain(v) for k, v in sorted(make_estimator(row, 0, options).get_params().items())
             if k not in RUN_ONLY_SETTINGS}
 
 
-def row_fingerprint(row: str, options: EstimatorOptions, input_stats: list[list]) -> str:
-    """Hash of the inputs and of the row's hyperparameters: a stored result is reused only when it matches."""
-    payload = orjson.dumps({"row": row, "settings": _row_settings(row, options), "inputs": input_stats},
+def row_fingerprint(row: str, settings: dict, input_stats: list[list]) -> str:
+    """Hash of the inputs and of the row's :func:`row_settings`: a stored result is reused only when it matches."""
+    payload = orjson.dumps({"row": row, "settings": settings, "inputs": input_stats},
                            option=orjson.OPT_SORT_KEYS, default=str)
     return hashlib.sha256(payload).hexdigest()[:20]
 
 
-def training_key(row: str, options: EstimatorOptions) -> str:
-    """Rows with the same key fit the same model: a learned row's ``model.fusion`` only changes how the fitted
-    network predicts (the mean of its two heads), so (e) and (f) fit one network per seed, bit for bit."""
-    settings = _row_settings(row, options)
+def training_key(row: str, settings: dict) -> str:
+    """Rows with the same key fit the same model: a learned row's ``model.fusion`` (in its :func:`row_settings`)
+    only changes how the fitted network predicts (the mean of its two heads), so (e) and (f) fit one network per
+    seed, bit for bit."""
     if not isinstance(settings.get("model"), dict):
         return row
     return orjson.dumps({**settings, "model": {**settings["model"], "fusion": None}},
@@ -421,7 +422,8 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
     done, reused = [], 0
     for name in rows:
         row = ROWS[name]
-        fingerprint, key = row_fingerprint(name, options, stats), training_key(name, options)
+        params = row_settings(name, options)
+        fingerprint, key = row_fingerprint(name, params, stats), training_key(name, params)
         save = name in save_models
         for seed in (seeds[:1] if row.single_seed else seeds):
             paths = [(setting, run_path(out, name, setting, seed)) for setting in _settings_of(row, inputs)]

@@ -212,6 +212,26 @@ def test_an_interrupted_run_resumes(small_world: Path, tmp_path: Path, monkeypat
     assert (report.computed, report.reused) == (1, 3)
 
 
+def test_a_reused_run_builds_each_rows_estimator_once(small_world: Path, tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """With every result reused, a rerun builds one estimator per row: its settings, read once for both the
+    results' fingerprint and the training key."""
+    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5", tasks=(1,))
+    rows = ["pick-best-class", "no-visual"]
+    run_benchmark(inputs, tmp_path, rows=rows, seeds=(0, 1), progress=False)
+    built: Counter[str] = Counter()
+    real = benchmark.make_estimator
+
+    def counted(name: str, seed: int, options: object = None) -> object:
+        built[name] += 1
+        return real(name, seed, options)
+
+    monkeypatch.setattr(benchmark, "make_estimator", counted)
+    report = run_benchmark(inputs, tmp_path, rows=rows, seeds=(0, 1), progress=False)
+    assert (report.computed, report.reused) == (0, 4)
+    assert built == Counter(rows)
+
+
 def test_saved_model_is_the_fit_that_made_the_results(small_world: Path, tmp_path: Path,
                                                        capsys: pytest.CaptureFixture,
                                                        monkeypatch: pytest.MonkeyPatch) -> None:
