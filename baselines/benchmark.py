@@ -206,14 +206,17 @@ def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) 
     if sets:
         test_ids = _split_image_ids(inputs.annotations, "test", test[GT].task_files)
         train_ids = _split_image_ids(inputs.annotations, "train", train.task_files)
+    caches = {_path(inputs.features): cache}  # each feature file opened once, whichever sets name it
     for setting, (path, features) in sets.items():
         detections = DetectionFile.read(path)
         note = check_detection_images(path, detections.frame, test_ids, train_ids)
         notes += [note] if note else []
         if any(DETECTIONS in ROWS[r].reads.values() for r in rows):
-            set_cache = cache if features == _path(inputs.features) or features is None else FeatureCache(features)
-            if cache is not None and set_cache is not cache:
-                set_cache.check_tag(cache.tag, f"the features {inputs.features}")
+            set_cache = cache if features is None else caches.get(features)
+            if set_cache is None:
+                set_cache = caches[features] = FeatureCache(features)
+                if cache is not None:
+                    set_cache.check_tag(cache.tag, f"the features {inputs.features}")
             test[setting] = test[GT].with_detections(detections, features=set_cache if cache is not None else None,
                                                      images_dir=inputs.images if finetune else None)
     return LoadedData(train, test, test[GT].task_files, notes, asdict(cache.tag) if cache is not None else None)

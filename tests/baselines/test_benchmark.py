@@ -171,6 +171,27 @@ def test_load_data_reads_every_input_file_once(small_world: Path, json_reads: Co
     assert data.test[DETECTIONS].task_files is data.test["gt"].task_files is data.ground_truth
 
 
+def test_load_data_opens_each_feature_file_once(small_world: Path, tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two detection sets whose features are in one other file open that file once; a third reads the main one."""
+    shutil.copy(small_world / "features.h5", tmp_path / "sets.h5")
+    opened: Counter[str] = Counter()
+
+    class Counted(benchmark.FeatureCache):
+        def __init__(self, path: str | Path) -> None:
+            opened[Path(path).name] += 1
+            super().__init__(path)
+
+    monkeypatch.setattr(benchmark, "FeatureCache", Counted)
+    detections = small_world / "detections_test.json"
+    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
+                             {"faster": detections, "yolo": detections, "ssd": detections}, tasks=(1,),
+                             detection_features={"faster": tmp_path / "sets.h5", "yolo": tmp_path / "sets.h5"})
+    data = load_data(inputs, ["classifier"])
+    assert opened == Counter({"features.h5": 1, "sets.h5": 1})
+    assert set(data.test) == {"gt", "detections-faster", "detections-yolo", "detections-ssd"}
+
+
 def test_help_lists_rows_with_paper_labels(capsys: pytest.CaptureFixture) -> None:
     code, stdout, _ = run_cli(["benchmark", "--help"], capsys)
     assert code == 0 and "pick-best-class           pick best class" in stdout
