@@ -129,23 +129,32 @@ def _adaptive(item: TrialItem, settings: TrialSettings, size: int) -> list[str]:
     return item.order[:count]
 
 
-def _suspended_by_gold(gold: list[TrialItem], first: list[list[str]], settings: TrialSettings,
-                       names: list[str]) -> tuple[set[str], int]:
-    """Who the gold rule suspends, and how many gold jobs were served: ⌈rate × jobs⌉ gold items each."""
-    rng = np.random.default_rng([settings.seed, 8])
-    jobs = {n: sum(n in f for f in first) for n in names}
+def _serve_gold(gold: list[TrialItem], jobs: dict[str, int], rng: np.random.Generator,
+                clean: bool = False) -> tuple[VoteTable, dict[tuple[int, int, int], int], int]:
+    """Serve each annotator (in the order of ``jobs``) ``jobs[name]`` random gold items, all of them when there are
+    fewer: their votes as a table of gold votes, the served objects' true answers, and how many jobs were served."""
     served: dict[int, dict[int, Ballots]] = {}
     answers = {}
     count = 0
-    for name in names:
-        chosen = rng.choice(len(gold), min(len(gold), math.ceil(settings.gold_rate * jobs[name])), replace=False)
-        for index in chosen.tolist():
+    for name, wanted in jobs.items():
+        for index in rng.choice(len(gold), min(len(gold), wanted), replace=False).tolist():
             item = gold[index]
-            served.setdefault(item.task, {}).setdefault(item.image_id, {})[name] = item.votes[name]
+            served.setdefault(item.task, {}).setdefault(item.image_id, {})[name] = (item.clean if clean
+                                                                                      else item.votes)[name]
             answers.update({(item.task, item.image_id, a): t for a, t in item.truth.items()})
             count += 1
-    accuracy = gold_accuracy(VoteTable.from_votes(served), answers) if served else {}
-    return {n for n, result in accuracy.items() if gold_flagged(result)}, count
+    raw = VoteTable.from_votes(served)
+    table = VoteTable(raw.task, raw.image, raw.object, raw.annotator, raw.vote, raw.names,
+                      np.ones(raw.n_votes, dtype=bool))
+    return table, answers, count
+
+
+def _suspended_by_gold(gold: list[TrialItem], first: list[list[str]], settings: TrialSettings,
+                       names: list[str]) -> tuple[set[str], int]:
+    """Who the gold rule suspends, and how many gold jobs were served: ⌈rate × jobs⌉ gold items each."""
+    jobs = {n: math.ceil(settings.gold_rate * sum(n in f for f in first)) for n in names}
+    table, answers, count = _serve_gold(gold, jobs, np.random.default_rng([settings.seed, 8]))
+    return {n for n, result in gold_accuracy(table, answers).items() if gold_flagged(result)}, count
 
 
 def split_gold(items: list[TrialItem], settings: TrialSettings) -> tuple[list[TrialItem], list[TrialItem]]:
@@ -209,21 +218,10 @@ def qualification_held_out(gold: list[TrialItem], names: list[str], settings: Tr
     if not gold:
         return set(), 0
     rule = replace(settings.qualification, jobs=min(settings.qualification.jobs, len(gold)))
-    rng = np.random.default_rng([settings.seed, 10])
-    served: dict[int, dict[int, Ballots]] = {}
-    answers = {}
-    for name in names:
-        for index in rng.choice(len(gold), min(len(gold), rule.jobs), replace=False).tolist():
-            item = gold[index]
-            served.setdefault(item.task, {}).setdefault(item.image_id, {})[name] = (item.clean if clean
-                                                                                      else item.votes)[name]
-            answers.update({(item.task, item.image_id, a): t for a, t in item.truth.items()})
-    raw = VoteTable.from_votes(served)
-    table = VoteTable(raw.task, raw.image, raw.object, raw.annotator, raw.vote, raw.names,
-                      np.ones(raw.n_votes, dtype=bool))
+    table, answers, count = _serve_gold(gold, dict.fromkeys(names, rule.jobs),
+                                        np.random.default_rng([settings.seed, 10]), clean)
     status = qualification(table, answers, rule)
-    return set(status["annotator"][~status["status"].isin(COUNTING)]), sum(
-        len(by_image) for by_image in served.values() for by_image in by_image.values())
+    return set(status["annotator"][~status["status"].isin(COUNTING)]), count
 
 
 def stopping_rows(items: list[TrialItem], settings: TrialSettings) -> list[TrialRow]:

@@ -33,6 +33,42 @@ def test_trial_rows_on_the_small_world(small_world) -> None:
     assert curve[1].accuracy == rows["majority of 5"].accuracy and curve[0].votes_per_item == 3.0
 
 
+def _gold_items() -> list:
+    """Three gold items whose truth "good" votes, "bad" the opposite (bad's clean twin votes the truth)."""
+    from cocotasks.demo.quality_trial import TrialItem
+
+    truths = [{100: 1, 101: 0}, {102: 1}, {103: 0, 104: 1}]
+    items = []
+    for image, truth in enumerate(truths, start=10):
+        wrong = {a: 1 - t for a, t in truth.items()}
+        items.append(TrialItem(1, image, truth, {"good": truth, "bad": wrong}, {"good": truth, "bad": truth},
+                               ["good", "bad"]))
+    return items
+
+
+@pytest.mark.parametrize("rate, served, suspended", [(0.5, 6, {"bad"}), (0.3, 4, set())])
+def test_gold_suspension_serves_rate_times_jobs_gold_items_each(rate, served, suspended) -> None:
+    """6 jobs each: ⌈0.5 × 6⌉ = 3 gold items each (all three), enough to judge; ⌈0.3 × 6⌉ = 2 are fewer
+    than the 3 gold jobs the rule needs."""
+    from cocotasks.demo.quality_trial import _suspended_by_gold
+
+    settings = TrialSettings(gold_rate=rate)
+    assert _suspended_by_gold(_gold_items(), [["good", "bad"]] * 6, settings, ["bad", "good"]) == (suspended,
+                                                                                                   served)
+
+
+def test_qualification_serves_its_jobs_or_every_gold_item() -> None:
+    """The rule's 5 jobs are more than the 3 gold items: each annotator is served all three; only the crowd's
+    "bad" fails, not its clean twin."""
+    from cocotasks.demo.quality_trial import qualification_held_out
+
+    settings = TrialSettings()
+    assert settings.qualification.jobs == 5
+    assert qualification_held_out(_gold_items(), ["bad", "good"], settings) == ({"bad"}, 6)
+    assert qualification_held_out(_gold_items(), ["bad", "good"], settings, clean=True) == (set(), 6)
+    assert qualification_held_out([], ["bad", "good"], settings) == (set(), 0)
+
+
 def test_accuracy_plot_is_written_atomically_as_the_named_png(tmp_path) -> None:
     from cocotasks.demo.quality_trial import TrialRow
     from cocotasks.pipeline.quality_stage import accuracy_plot
