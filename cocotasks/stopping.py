@@ -120,20 +120,26 @@ def decide(annotators: np.ndarray, least_confidence: np.ndarray, rule: StopRule)
     return np.where(settled, SETTLED, np.where(annotators >= rule.max_annotators, CAPPED, OPEN))
 
 
-def item_states(table: VoteTable, model: AnnotatorModel, rule: StopRule) -> pd.DataFrame:
+def item_states(table: VoteTable, model: AnnotatorModel, rule: StopRule,
+                log_odds: np.ndarray | None = None) -> pd.DataFrame:
     """One row per (task, image) with counted votes, sorted: ``task, image, annotators, confidence, state``.
 
     ``annotators`` counts who voted on it, ``confidence`` is its least confident object's and ``state`` one of
     :data:`STATES` (a categorical: ``.cat.codes`` are :data:`OPEN`, :data:`SETTLED`, :data:`CAPPED`). Only the
-    votes that count take part (see :func:`fit_model`); an item without any is not listed.
+    votes that count take part (see :func:`fit_model`); an item without any is not listed. ``log_odds``: the
+    :func:`object_log_odds` of those votes when the caller has them already.
     """
     counted = table.counted()
+    if log_odds is None:
+        log_odds = object_log_odds(counted, model)
+    elif len(log_odds) != counted.n_items:
+        raise ValueError(f"log_odds: {len(log_odds)} values for {counted.n_items} objects with counted votes")
     keys = counted.keys
     starts = np.zeros(len(keys), dtype=bool)
     starts[:1] = True
     starts[1:] = (np.diff(keys[:, :2], axis=0) != 0).any(axis=1)
     first = np.flatnonzero(starts)
-    least = np.minimum.reduceat(confidence(object_log_odds(counted, model)), first) if len(first) else np.zeros(0)
+    least = np.minimum.reduceat(confidence(log_odds), first) if len(first) else np.zeros(0)
     pair = np.cumsum(starts) - 1  # each object's (task, image) row
     workers = max(counted.n_workers, 1)
     voters = np.unique(pair[counted.item] * workers + counted.annotator)

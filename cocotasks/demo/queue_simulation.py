@@ -122,9 +122,10 @@ def simulate_queue(campaign: Campaign, rule: StopRule, refit_every: int, policy:
             table = _vote_table(campaign, log[:used])
             model = fit_model(table)
             weights = model.vote_weights(campaign.names)
+            voted = object_log_odds(table, model)  # every live vote counts: the table is its own counted()
             log_odds[:] = model.prior_log_odds
-            log_odds[table.keys[:, 2]] = object_log_odds(table, model)
-            states = item_states(table, model, rule)
+            log_odds[table.keys[:, 2]] = voted
+            states = item_states(table, model, rule, voted)
             least[:] = confidence(model.prior_log_odds)
             least[states["image"]] = states["confidence"]
             state[:] = OPEN

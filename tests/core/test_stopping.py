@@ -57,6 +57,10 @@ def test_an_item_settles_when_its_least_confident_object_reaches_c() -> None:
     assert item_states(table, model(), StopRule(2, 2, 0.95))["state"].tolist() == ["settled", "at the cap"]
     assert item_states(table, model(), StopRule(2, 3, 0.98))["state"].tolist() == ["open", "open"]
     assert item_states(table, model(), StopRule(3, 4, 0.95))["state"].tolist() == ["open", "open"]  # fewer than K
+    given = item_states(table, model(), StopRule(2, 3, 0.95), object_log_odds(table, model()))
+    assert given.equals(states)  # the caller's log-odds, as computed here
+    with pytest.raises(ValueError, match="log_odds: 2 values for 3 objects"):
+        item_states(table, model(), StopRule(2, 3, 0.95), np.zeros(2))
 
 
 def test_decide_by_hand() -> None:

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from cocotasks import stopping
+from cocotasks.demo import queue_simulation
 from cocotasks.demo.queue_simulation import Campaign, simulate_queue
 from cocotasks.stopping import StopRule
 
@@ -47,3 +50,25 @@ def test_completion_first_keeps_one_item_half_done_where_least_confident_first_s
     breadth = simulate_queue(campaign(), StopRule(2, 4, 0.9), 10, "least-confident-first")
     assert np.array_equal(completion.half_done, [1, 0] * (ITEMS - 1) + [1, 1, 1, 0])  # one item at a time
     assert breadth.half_done.max() > ITEMS / 2 and breadth.accuracy == completion.accuracy == 1.0
+
+
+def test_each_refit_computes_the_objects_log_odds_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A refit's log-odds serve both the queue's running sums and the items' states: one computation a refit."""
+    calls = {"fits": 0, "log_odds": 0}
+    fit, log_odds = stopping.fit_model, stopping.object_log_odds
+
+    def fitted(*args: object) -> stopping.AnnotatorModel:
+        calls["fits"] += 1
+        return fit(*args)
+
+    def computed(*args: object) -> np.ndarray:
+        calls["log_odds"] += 1
+        return log_odds(*args)
+
+    monkeypatch.setattr(queue_simulation, "fit_model", fitted)
+    for module in (queue_simulation, stopping):
+        monkeypatch.setattr(module, "object_log_odds", computed)
+    result = simulate_queue(campaign(), StopRule(2, 4, 0.9), refit_every=10)
+    assert result.annotators.tolist() == [2] * (ITEMS - 1) + [4]
+    # 82 ballots: the first fit after the first one, then every 10 more (after 11, 21, ..., 81)
+    assert calls["fits"] == 9 and calls["log_odds"] == calls["fits"]
