@@ -10,6 +10,7 @@ the task-file check, detections as the authors' loader reads them (a COCO result
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib import resources
@@ -18,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 from cocotasks.io.errors import CocoTasksError, input_error
-from cocotasks.io.file_hash import file_sha256
 from cocotasks.io.jsonio import load_json
 from cocotasks.io.task_files import read_task_columns
 from cocotasks.split import DETECTION_MIN_SCORE, DETECTIONS_PER_IMAGE, DetectionFile, select_detections
@@ -74,13 +74,14 @@ def read_manifest(path: str | Path | None = None) -> list[ManifestEntry]:
     return entries
 
 
-def read_released(path: Path, kind: str) -> str:
-    """Read one released file through the toolkit's reader; a one-line summary of what it holds."""
+def read_released(path: Path, kind: str, data: bytes) -> str:
+    """Read one released file (``data``, its bytes) through the toolkit's reader; a one-line summary of what it
+    holds."""
     if kind == "task":
-        columns = read_task_columns(path)
+        columns = read_task_columns(path, data=data)
         return (f"{columns.image_ids.size} images, {columns.ann_id.size} objects, "
                 f"{int(columns.label.sum())} preferred")
-    file = DetectionFile.read(path)
+    file = DetectionFile.read(path, data)
     image_ids = np.unique(file.frame["image_id"].to_numpy())
     kept = select_detections(file, image_ids)
     return (f"{len(file.frame)} detections on {len(image_ids)} images; {len(kept)} kept as the authors' loader "
@@ -92,17 +93,17 @@ def check_file(root: str | Path, entry: ManifestEntry) -> FileCheck:
     path = Path(root) / entry.name
     if not path.is_file():
         return FileCheck(entry.name, "missing", f"not found in {root}")
-    size = path.stat().st_size
-    with path.open("rb") as handle:
-        if handle.read(len(LFS_POINTER_START)) == LFS_POINTER_START:
-            return FileCheck(entry.name, "truncated", f"a Git LFS pointer of {size} bytes, not the file: run "
-                                                      "`git lfs pull` in the release")
+    data = path.read_bytes()  # read once: the pointer check, the hash and the reader all take these bytes
+    size = len(data)
+    if data.startswith(LFS_POINTER_START):
+        return FileCheck(entry.name, "truncated", f"a Git LFS pointer of {size} bytes, not the file: run "
+                                                  "`git lfs pull` in the release")
     if entry.size is not None and size < entry.size:
         return FileCheck(entry.name, "truncated", f"{size:,} of {entry.size:,} bytes")
     unknown = [what for what, value in (("size", entry.size), ("hash", entry.sha256)) if value is None]
-    sha = file_sha256(path) if entry.sha256 is not None else None
+    sha = hashlib.sha256(data).hexdigest() if entry.sha256 is not None else None
     try:
-        summary = read_released(path, entry.kind)
+        summary = read_released(path, entry.kind, data)
     except CocoTasksError as exc:
         return FileCheck(entry.name, "unreadable", str(exc))
     if sha is not None and sha != entry.sha256:

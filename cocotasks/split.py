@@ -61,11 +61,12 @@ class DetectionFile:
     frame: pd.DataFrame
 
     @classmethod
-    def read(cls, detections: str | Path | DetectionFile) -> DetectionFile:
-        """Read and check the file at ``detections`` (one read already is returned as it is)."""
+    def read(cls, detections: str | Path | DetectionFile, data: bytes | None = None) -> DetectionFile:
+        """Read and check the file at ``detections`` (one read already is returned as it is); ``data``: its
+        bytes, when the caller has read them already."""
         if isinstance(detections, DetectionFile):
             return detections
-        return cls(Path(detections), *load_detections(detections))
+        return cls(Path(detections), *load_detections(detections, data))
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from cocotasks.io.errors import input_error
-from cocotasks.io.jsonio import load_json
+from cocotasks.io.jsonio import parse_json, read_json_bytes
 from cocotasks.io.typed_json import Int64, convert_checked, first_bad, int_column
 
 DETECTION_COLUMNS = ["det_id", "image_id", "category_id", "x", "y", "w", "h", "score"]
@@ -51,9 +51,10 @@ def read_detections(path: str | Path) -> pd.DataFrame:
     return load_detections(path)[1]
 
 
-def load_detections(path: str | Path) -> tuple[list[dict], pd.DataFrame]:
-    """Read a COCO results file once: its entries (e.g. for their masks) and their checked frame."""
-    entries = load_json(path)
+def load_detections(path: str | Path, data: bytes | None = None) -> tuple[list[dict], pd.DataFrame]:
+    """Read a COCO results file once: its entries (e.g. for their masks) and their checked frame; ``data``: the
+    file's bytes, when the caller has read them already."""
+    entries = parse_json(read_json_bytes(path) if data is None else data, path)
     return entries, parse_detections(entries, path)
 
 

@@ -71,17 +71,14 @@ _DECODER = msgspec.json.Decoder(PositivesFile)
 def read_positives_only(path: str | Path, task: int) -> dict:
     """Read one positives-only file, checked as :func:`check_positives_only` checks it, as its plain dict."""
     data = read_json_bytes(path)
-    _check_positives_bytes(data, path, task)
+    check_positives_only(path, task, data)
     return parse_json(data, path)
 
 
-def check_positives_only(path: str | Path, task: int) -> None:
+def check_positives_only(path: str | Path, task: int, data: bytes | None = None) -> None:
     """Check one positives-only file against :class:`PositivesFile`, its objects carrying the task's index
-    (the typed decode only: no dict is built)."""
-    _check_positives_bytes(read_json_bytes(path), path, task)
-
-
-def _check_positives_bytes(data: bytes, path: str | Path, task: int) -> None:
+    (the typed decode only: no dict is built); ``data``: its bytes, when the caller has read them already."""
+    data = read_json_bytes(path) if data is None else data
     doc: PositivesFile = decode_checked(_DECODER, data, path)
     index = int_column(doc.annotations, "category_id")
     i = first_bad(index != task - 1)

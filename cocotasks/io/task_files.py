@@ -90,19 +90,22 @@ def find_task_files(directory: str | Path, split: str | None = None) -> dict[tup
     return dict(sorted(found.items()))
 
 
-def read_task_columns(path: str | Path, image_list: Collection[int] | None = None) -> TaskColumns:
+def read_task_columns(path: str | Path, image_list: Collection[int] | None = None,
+                      data: bytes | None = None) -> TaskColumns:
     """Read and check a task file into :class:`TaskColumns` (polygons are skipped unbuilt).
 
-    With ``image_list`` (the task's image list), every image of the file must be in it.
+    With ``image_list`` (the task's image list), every image of the file must be in it; ``data``: the file's
+    bytes, when the caller has read them already.
     """
-    return task_columns(decode_checked(_DECODER, read_json_bytes(path), path), path, image_list)
+    data = read_json_bytes(path) if data is None else data
+    return task_columns(decode_checked(_DECODER, data, path), path, image_list)
 
 
 def read_task_file(path: str | Path, validate: bool = True) -> dict:
     """Read a task file as the plain COCO dict it is, checked as :func:`read_task_columns` checks it."""
     data = read_json_bytes(path)
     if validate:
-        task_columns(decode_checked(_DECODER, data, path), path)
+        read_task_columns(path, data=data)
     return parse_json(data, path)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections import Counter
 from pathlib import Path
 
 import orjson
@@ -83,6 +84,26 @@ def test_a_complete_release_passes(tmp_path: Path, capsys: pytest.CaptureFixture
                                               _entry(root, "detections_faster.json", "detections")]}))
     main(["check-release", str(root), "--manifest", str(manifest), "--no-progress"])
     assert capsys.readouterr().out.splitlines()[-1] == f"{root}: all 2 released files ok"
+
+
+def test_each_file_is_read_once(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """One read a file gives the pointer check, the hash and the reader their bytes."""
+    root, manifest = _release(tmp_path)
+    opened: Counter[str] = Counter()
+    real_open = Path.open
+
+    def counted(self: Path, *args: object, **kwargs: object) -> object:
+        if self.is_relative_to(root):
+            opened[self.relative_to(root).as_posix()] += 1
+        return real_open(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "open", counted)
+    with pytest.raises(SystemExit):
+        main(["check-release", str(root), "--manifest", str(manifest), "--no-progress"])
+    assert capsys.readouterr().out.count("\n") == 8
+    present = sorted(p.relative_to(root).as_posix() for p in root.rglob("*.json"))
+    assert opened == dict.fromkeys(present, 1)
 
 
 def test_the_shipped_manifest_holds_the_lfs_pointers_values() -> None:
