@@ -212,11 +212,11 @@ def load_data(inputs: BenchmarkInputs, rows: list[str], finetune: bool = False) 
         note = check_detection_images(path, detections.frame, test_ids, train_ids)
         notes += [note] if note else []
         if any(DETECTIONS in ROWS[r].reads.values() for r in rows):
-            set_cache = cache if features is None else caches.get(features)
-            if set_cache is None:
-                set_cache = caches[features] = FeatureCache(features)
+            if features is not None and features not in caches:
+                caches[features] = FeatureCache(features)
                 if cache is not None:
-                    set_cache.check_tag(cache.tag, f"the features {inputs.features}")
+                    caches[features].check_tag(cache.tag, f"the features {inputs.features}")
+            set_cache = cache if features is None else caches[features]
             test[setting] = test[GT].with_detections(detections, features=set_cache if cache is not None else None,
                                                      images_dir=inputs.images if finetune else None)
     return LoadedData(train, test, test[GT].task_files, notes, asdict(cache.tag) if cache is not None else None)
