@@ -1,14 +1,17 @@
-"""A small demo world with a synthetic feature cache (random vectors: the tests check mechanics, not quality)."""
+"""A small demo world with a synthetic feature cache (random vectors: the tests check mechanics, not quality), and
+the benchmark's inputs on it, built and loaded once for the session."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
+from cocotasks.baselines.benchmark import BenchmarkInputs, LoadedData, load_data
 from cocotasks.demo.world import generate_world
 from cocotasks.io.detections import read_detections
 from cocotasks.io.feature_file import FeatureTag, write_feature_file
@@ -16,6 +19,7 @@ from cocotasks.io.jsonio import load_json
 
 FEATURE_DIM = 8
 TAG = FeatureTag("synthetic", "none", "0" * 64, 224, FEATURE_DIM)
+BENCHMARK_TASKS = (1, 2, 3)
 
 
 def write_synthetic_features(world: Path, path: Path, drop_object: int | None = None) -> None:
@@ -43,6 +47,26 @@ def small_world(tmp_path_factory: pytest.TempPathFactory) -> Path:
     generate_world(world, small=True, seed=0, progress=False)
     write_synthetic_features(world, world / "features.h5")
     return world
+
+
+@pytest.fixture(scope="session")
+def benchmark_inputs(small_world: Path) -> BenchmarkInputs:
+    """The small world's task files, features and detections on :data:`BENCHMARK_TASKS` (files no test writes)."""
+    return BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
+                           detections=small_world / "detections_test.json", tasks=BENCHMARK_TASKS)
+
+
+@pytest.fixture(scope="session")
+def benchmark_data(benchmark_inputs: BenchmarkInputs) -> LoadedData:
+    """:func:`load_data` of :func:`benchmark_inputs` for the rows that read detections, loaded once; its arrays are
+    made read-only, so that a test that would change them fails instead of changing them for the next."""
+    data = load_data(benchmark_inputs, ["pick-best-class"])
+    for split in (data.train, *data.test.values()):
+        for f in fields(split):
+            value = getattr(split, f.name)
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+    return data
 
 
 @pytest.fixture(autouse=True)

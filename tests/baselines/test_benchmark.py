@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import shutil
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -87,10 +88,8 @@ def test_without_detections_only_the_ground_truth_column(small_world: Path, tmp_
         in report_md  # ... and the report says why it is missing
 
 
-def test_ranker_scores_are_rank_scores_over_detections_from_0_1(small_world: Path) -> None:
-    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
-                             detections=small_world / "detections_test.json", tasks=(1,))
-    data = load_data(inputs, ["ranker", "pick-best-class"])
+def test_ranker_scores_are_rank_scores_over_detections_from_0_1(benchmark_data: benchmark.LoadedData) -> None:
+    data = benchmark_data
     test = data.test[DETECTIONS]
     assert test.scores.min() < 0.1  # every row reads the same candidates; the ranker filters itself
     ranker = make_estimator("ranker", 0).fit(data.train)
@@ -253,8 +252,8 @@ def test_a_reused_run_builds_each_rows_estimator_once(small_world: Path, tmp_pat
     assert built == Counter(rows)
 
 
-def test_saved_model_is_the_fit_that_made_the_results(small_world: Path, tmp_path: Path,
-                                                       capsys: pytest.CaptureFixture,
+def test_saved_model_is_the_fit_that_made_the_results(small_world: Path, benchmark_inputs: BenchmarkInputs,
+                                                       tmp_path: Path, capsys: pytest.CaptureFixture,
                                                        monkeypatch: pytest.MonkeyPatch) -> None:
     """`--save-models` keeps the benchmark's fit as a train checkpoint: `cocotasks predict` on it writes the
     benchmark's own prediction files byte for byte; a rerun reuses it, a missing one is refitted."""
@@ -280,8 +279,7 @@ def test_saved_model_is_the_fit_that_made_the_results(small_world: Path, tmp_pat
         raise AssertionError("refitted")
 
     monkeypatch.setattr(GGNNEstimator, "fit", no_fit)
-    inputs = BenchmarkInputs(small_world / "annotations", small_world / "features.h5",
-                             detections=small_world / "detections_test.json", tasks=(1, 2))
+    inputs = replace(benchmark_inputs, tasks=(1, 2))
     report = run_benchmark(inputs, out, rows=["pick-best-class", "proposed"], seeds=(0,), progress=False,
                            save_models=["proposed"])
     assert (report.computed, report.reused) == (0, 4) and report.models == {("proposed", 0): checkpoint}

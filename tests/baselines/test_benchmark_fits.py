@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -13,9 +14,10 @@ from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
 from cocotasks.model import GGNNEstimator, load_checkpoint
 
 
-def inputs_of(world: Path) -> BenchmarkInputs:
-    return BenchmarkInputs(world / "annotations", world / "features.h5", detections=world / "detections_test.json",
-                           tasks=(1, 2))
+@pytest.fixture
+def inputs(benchmark_inputs: BenchmarkInputs) -> BenchmarkInputs:
+    """The shared benchmark inputs on two tasks (the fits are the slow part)."""
+    return replace(benchmark_inputs, tasks=(1, 2))
 
 
 def prediction_files(out: Path, row: str) -> dict[str, bytes]:
@@ -23,7 +25,7 @@ def prediction_files(out: Path, row: str) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*.json"))}
 
 
-def test_fusion_twins_share_one_fit_per_seed(small_world: Path, tmp_path: Path,
+def test_fusion_twins_share_one_fit_per_seed(inputs: BenchmarkInputs, tmp_path: Path,
                                               monkeypatch: pytest.MonkeyPatch) -> None:
     """(e) and (f) train the same network (fusion only averages its heads at test): one fit per seed gives
     both rows' predictions exactly as fitting each row alone does."""
@@ -36,7 +38,7 @@ def test_fusion_twins_share_one_fit_per_seed(small_world: Path, tmp_path: Path,
 
     monkeypatch.setattr(GGNNEstimator, "fit", counted)
     both = tmp_path / "both"
-    report = run_benchmark(inputs_of(small_world), both, rows=["proposed", "proposed-fusion"], seeds=(0, 1),
+    report = run_benchmark(inputs, both, rows=["proposed", "proposed-fusion"], seeds=(0, 1),
                            progress=False, save_models=["proposed-fusion"])
     assert fits == [False, False] and report.computed == 8
     run = json.loads((both / "runs/proposed-fusion/detections_seed1.json").read_text())
@@ -44,14 +46,14 @@ def test_fusion_twins_share_one_fit_per_seed(small_world: Path, tmp_path: Path,
     assert prediction_files(both, "proposed") != prediction_files(both, "proposed-fusion")
     for row in ("proposed", "proposed-fusion"):
         alone = tmp_path / row
-        run_benchmark(inputs_of(small_world), alone, rows=[row], seeds=(0, 1), progress=False)
+        run_benchmark(inputs, alone, rows=[row], seeds=(0, 1), progress=False)
         assert prediction_files(alone, row) == prediction_files(both, row)
     assert fits == [False, False, False, False, True, True]
     saved = GGNNEstimator.from_state_dict(load_checkpoint(report.models[("proposed-fusion", 0)]))
     assert saved.model.fusion
 
 
-def test_fits_in_worker_processes_give_the_same_files(small_world: Path, tmp_path: Path,
+def test_fits_in_worker_processes_give_the_same_files(inputs: BenchmarkInputs, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     pids = tmp_path / "pids"
     pids.mkdir()
@@ -62,9 +64,9 @@ def test_fits_in_worker_processes_give_the_same_files(small_world: Path, tmp_pat
         return fit(self, *args, **kwargs)
 
     rows = ["pick-best-class", "classifier", "proposed"]
-    one = run_benchmark(inputs_of(small_world), tmp_path / "one", rows=rows, seeds=(0, 1), progress=False)
+    one = run_benchmark(inputs, tmp_path / "one", rows=rows, seeds=(0, 1), progress=False)
     monkeypatch.setattr(GGNNEstimator, "fit", recorded)
-    two = run_benchmark(inputs_of(small_world), tmp_path / "two", rows=rows, seeds=(0, 1), progress=False, workers=2)
+    two = run_benchmark(inputs, tmp_path / "two", rows=rows, seeds=(0, 1), progress=False, workers=2)
     assert len(list(pids.iterdir())) == 4
     assert all(int(p.name.split("_")[0]) != os.getpid() for p in pids.iterdir())
     for row in rows:

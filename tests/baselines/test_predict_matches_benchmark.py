@@ -20,19 +20,14 @@ from cocotasks.baselines.rows import DETECTIONS, ROWS, EstimatorOptions, make_es
 from cocotasks.cli import cli
 from cocotasks.model import GGNNEstimator
 from cocotasks.task_results import write_results
+from tests.baselines.conftest import BENCHMARK_TASKS as TASKS
 
 LEARNED = [name for name in ROWS if isinstance(make_estimator(name, 0), GGNNEstimator)]
 CASES = [(name, setting) for name in LEARNED for setting in ROWS[name].settings]
-TASKS = (1, 2, 3)
-
-
-def _inputs(world: Path) -> benchmark.BenchmarkInputs:
-    return benchmark.BenchmarkInputs(world / "annotations", world / "features.h5",
-                                     detections=world / "detections_test.json", tasks=TASKS)
 
 
 @pytest.fixture(scope="module")
-def benchmark_out(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+def benchmark_out(benchmark_inputs: benchmark.BenchmarkInputs, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Every learned row (and pick best class) fitted once (one epoch), evaluated, and the models saved, on one
     torch thread as the tests' `cocotasks predict` (a module fixture comes before the autouse one; another thread
     count may round a sum differently in the last bit, e.g. the scene transformer's image token)."""
@@ -40,7 +35,7 @@ def benchmark_out(small_world: Path, tmp_path_factory: pytest.TempPathFactory) -
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        benchmark.run_benchmark(_inputs(small_world), out, rows=["pick-best-class", *LEARNED], seeds=(0,),
+        benchmark.run_benchmark(benchmark_inputs, out, rows=["pick-best-class", *LEARNED], seeds=(0,),
                                 progress=False, save_models=LEARNED,
                                 options=EstimatorOptions(training={"epochs": 1, "images_per_step": 8}))
     finally:
@@ -87,21 +82,22 @@ def test_predict_then_evaluate_gives_the_benchmark_ap(small_world: Path, benchma
 
 @pytest.mark.parametrize("setting", ["gt", DETECTIONS])
 def test_python_api_results_give_the_benchmark_ap(small_world: Path, benchmark_out: Path, tmp_path: Path,
-                                                  setting: str) -> None:
+                                                  benchmark_data: benchmark.LoadedData, setting: str) -> None:
     """``write_results(est.predict_results(test))`` then ``cocotasks evaluate``: pick best class's losing
     classes (score 0) are not in the files, so the figure is the benchmark's."""
-    data = benchmark.load_data(_inputs(small_world), ["pick-best-class"])
+    data = benchmark_data
     estimator = make_estimator("pick-best-class", 0).fit(data.train)
     write_results(estimator.predict_results(data.test[setting]), tmp_path / "predicted", "test")
     _evaluated_as_the_benchmark(small_world, tmp_path / "predicted", benchmark_out, "pick-best-class", setting)
 
 
-def test_show_draws_no_candidate_the_method_ruled_out(small_world: Path, tmp_path: Path) -> None:
+def test_show_draws_no_candidate_the_method_ruled_out(small_world: Path, tmp_path: Path,
+                                                      benchmark_data: benchmark.LoadedData) -> None:
     """`cocotasks show` draws each image's top k of the file: a losing class (score 0) is never among them,
     even where the winning class has fewer than k objects in the image."""
     from cocotasks.task_view import load_task_view
 
-    data = benchmark.load_data(_inputs(small_world), ["pick-best-class"])
+    data = benchmark_data
     estimator = make_estimator("pick-best-class", 0).fit(data.train)
     write_results(estimator.predict_results(data.test["gt"]), tmp_path, "test")
     shown = [load_task_view(small_world / "annotations", t, "test", tmp_path).shown(int(i))
