@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import secrets
 import sys
 from pathlib import Path
@@ -9,13 +10,13 @@ from pathlib import Path
 import click
 
 from cocotasks.aggregation import AGGREGATIONS
+from cocotasks.annotate import accounts
 from cocotasks.annotate.accounts import ROLES
+from cocotasks.annotate.campaign import DEFAULT_LEASE_SECONDS, Campaign
 from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS
 from cocotasks.annotate.gold_import import DEFAULT_GOLD_RATE
-from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
-from cocotasks.annotate.redundancy import set_redundancy
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.submissions import set_redundancy
 from cocotasks.cli_options import parse_task_numbers
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.quality import FLAG_RULE
@@ -62,9 +63,9 @@ def init(db_url: str, annotators_per_item: int, max_annotators: int | None, agre
 
     M and A may be changed later by running init again with them.
     """
-    store = Store.create(db_url, annotators_per_item)
-    most, target = set_redundancy(store.engine, store.annotators_per_item, max_annotators, agreement_target)
-    click.echo(f"campaign database ready ({store.annotators_per_item} annotators per item; adaptive redundancy "
+    campaign = Campaign.create(db_url, annotators_per_item)
+    most, target = set_redundancy(campaign.engine, campaign.annotators_per_item, max_annotators, agreement_target)
+    click.echo(f"campaign database ready ({campaign.annotators_per_item} annotators per item; adaptive redundancy "
                + (f"up to {most} below agreement {target:g})" if target > 0 else "off)"))
 
 
@@ -103,12 +104,11 @@ def import_(
     catalogue: Path | None,
 ) -> None:
     """Import images, objects with masks, and (task, image) items; all or nothing."""
+    from cocotasks.annotate.importer import import_campaign
     from cocotasks.catalogue import load_catalogue
 
-    store = Store.open(db_url)
-    added = store.import_campaign(
-        instances, lists_dir, images_dir, tasks=parse_task_numbers(tasks), catalogue=load_catalogue(catalogue)
-    )
+    added = import_campaign(Campaign.open(db_url).engine, instances, lists_dir, images_dir,
+                            tasks=parse_task_numbers(tasks), catalogue=load_catalogue(catalogue))
     click.echo(", ".join(f"{n} {what}" for what, n in added.items()) + " added")
 
 
@@ -119,8 +119,7 @@ def import_(
 @click.option("--password-stdin", is_flag=True, help="Read the password from the first line of standard input.")
 def add_user(db_url: str, name: str, role: str, password_stdin: bool) -> None:
     """Add a user; the password comes from a prompt or stdin, never from the command line."""
-    store = Store.open(db_url)
-    user = store.add_user(name, role, _read_password(password_stdin))
+    user = accounts.add_user(Campaign.open(db_url).engine, name, role, _read_password(password_stdin))
     click.echo(f"added {user.role} {user.name}")
 
 
@@ -130,7 +129,7 @@ def add_user(db_url: str, name: str, role: str, password_stdin: bool) -> None:
 @click.option("--password-stdin", is_flag=True, help="Read the password from the first line of standard input.")
 def set_password(db_url: str, name: str, password_stdin: bool) -> None:
     """Give a user a new password; every session of theirs ends at once."""
-    user = Store.open(db_url).set_password(name, _read_password(password_stdin))
+    user = accounts.set_password(Campaign.open(db_url).engine, name, _read_password(password_stdin))
     click.echo(f"new password for {user.name}; their sessions have ended")
 
 
@@ -148,7 +147,7 @@ def _suspension_command(suspended: bool, summary: str) -> click.Command:
     def command(db_url: str, name: str) -> None:
         from cocotasks.annotate.suspension import set_suspended
 
-        items = set_suspended(Store.open(db_url).engine, name, suspended)
+        items = set_suspended(Campaign.open(db_url).engine, name, suspended)
         verb, how = ("suspended", "without") if suspended else ("restored", "with")
         click.echo(f"{verb} {name}: {items} items recounted {how} their votes")
 
@@ -175,7 +174,7 @@ def import_gold(db_url: str, annotations_dir: Path, images_dir: Path | None, rat
     """Import gold items: served like any job at --rate, scored in `quality`, never exported."""
     from cocotasks.annotate.gold_import import import_gold as run_import
 
-    added = run_import(Store.open(db_url).engine, annotations_dir, images_dir, rate)
+    added = run_import(Campaign.open(db_url).engine, annotations_dir, images_dir, rate)
     click.echo(", ".join(f"{n} {what}" for what, n in added.items()) + f" imported; gold rate {rate:g}")
 
 
@@ -194,7 +193,7 @@ def quality(db_url: str, out_file: Path | None) -> None:
     from cocotasks.io.atomic import write_text_atomic
     from cocotasks.quality import quality_csv
 
-    text = quality_csv(campaign_quality(Store.open(db_url).engine))
+    text = quality_csv(campaign_quality(Campaign.open(db_url).engine))
     click.echo(text, nl=False)
     if out_file is not None:
         write_text_atomic(out_file, text)
@@ -204,7 +203,7 @@ def quality(db_url: str, out_file: Path | None) -> None:
 @db_option
 def users(db_url: str) -> None:
     """List users with their role and number of finished jobs."""
-    for user in Store.open(db_url).users():
+    for user in accounts.users(Campaign.open(db_url).engine):
         click.echo(f"{user['name']}\t{user['role']}\t{user['submitted']}")
 
 
@@ -277,7 +276,8 @@ def serve(
 ) -> None:
     """Serve the annotation app (gunicorn; never in debug mode) on a database it can write."""
     from cocotasks.annotate.app import create_app
-    from cocotasks.annotate.context import STORE_KEY
+    from cocotasks.annotate.request import CAMPAIGN_KEY
+    from cocotasks.annotate.schema import check_writable
     from cocotasks.annotate.serve import serve as run_server
     from cocotasks.annotate.serve import serve_shape
 
@@ -292,15 +292,19 @@ def serve(
         config["SESSION_COOKIE_SECURE"] = True
     if instance is not None:
         config["INSTANCE_PATH"] = str(instance)
-    if dev:
-        try:
-            create_app(config).extensions[STORE_KEY].close()
-        except CocoTasksError as exc:
-            if "secret key" not in str(exc):
-                raise
-            config["SECRET_KEY"] = secrets.token_hex(32)
-            click.echo("dev mode: using a throwaway secret key; sessions end when the server stops", err=True)
-    run_server(config, host, port, workers, threads, control_socket)
+    try:  # fail here, before forking, on bad configuration or a database that cannot be written
+        campaign = create_app(config).extensions[CAMPAIGN_KEY]
+    except CocoTasksError as exc:
+        if not dev or "secret key" not in str(exc):
+            raise
+        config["SECRET_KEY"] = secrets.token_hex(32)
+        click.echo("dev mode: using a throwaway secret key; sessions end when the server stops", err=True)
+        campaign = create_app(config).extensions[CAMPAIGN_KEY]
+    try:
+        check_writable(campaign.engine)
+    finally:
+        campaign.close()
+    run_server(functools.partial(create_app, config), host, port, workers, threads, control_socket)
 
 
 @annotate.command()
@@ -309,7 +313,7 @@ def status(db_url: str) -> None:
     """Progress per task and annotator, and the agreement so far."""
     from cocotasks.annotate.export import campaign_report
 
-    report = campaign_report(Store.open(db_url))
+    report = campaign_report(Campaign.open(db_url))
     budget = report["budget"]
     click.echo(f"{report['annotators_per_item']} annotators per item, {report['leases']} jobs leased now")
     click.echo(f"votes spent {budget['spent']} of a budget of {budget['budget']} ({budget['items']} items × "
@@ -347,7 +351,7 @@ def export(db_url: str, out_dir: Path, votes_dir: Path | None, min_votes: int, r
     """
     from cocotasks.annotate.export import export_campaign
 
-    summary = export_campaign(Store.open(db_url), out_dir, min_votes=min_votes, require_complete=require_complete,
+    summary = export_campaign(Campaign.open(db_url), out_dir, min_votes=min_votes, require_complete=require_complete,
                               aggregate=aggregate, votes_dir=votes_dir)
     where = out_dir if votes_dir in (None, out_dir) else f"{out_dir} and {votes_dir}"
     click.echo(f"wrote {len(summary['files'])} files to {where}")

@@ -7,19 +7,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import orjson
-from flask import Flask, Response, g
-from flask.json.provider import JSONProvider
+from flask import Flask
 from werkzeug.middleware.proxy_fix import ProxyFix
 from werkzeug.routing import IntegerConverter
 
 from cocotasks import web
-from cocotasks.annotate import admin, auth, request_checks, views
-from cocotasks.annotate.context import STORE_KEY, get_db
-from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, MAX_ID, end_deadline, start_deadline
-from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
-from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_SECONDS
-from cocotasks.annotate.store import Store
+from cocotasks.annotate import admin, auth, request, views
+from cocotasks.annotate.campaign import DEFAULT_IDLE_SECONDS, DEFAULT_LEASE_SECONDS, DEFAULT_LIFETIME_SECONDS, Campaign
+from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, MAX_ID
 from cocotasks.io.errors import CocoTasksError
 
 SECRET_ENV = "COCOTASKS_SECRET_KEY"
@@ -37,21 +32,6 @@ class IdConverter(IntegerConverter):
         super().__init__(map, *args, **kwargs)
 
 
-class OrjsonProvider(JSONProvider):
-    """Flask's JSON through orjson: the job payloads (mask outlines) are the bulk of the traffic."""
-
-    def dumps(self, obj: Any, **kwargs: Any) -> str:
-        return orjson.dumps(obj).decode()
-
-    def loads(self, s: str | bytes, **kwargs: Any) -> Any:
-        return orjson.loads(s)
-
-    def response(self, *args: Any, **kwargs: Any) -> Response:
-        """``jsonify``: orjson's bytes are the body as they are (``dumps`` would decode them, the response encode)."""
-        body = orjson.dumps(self._prepare_response_obj(args, kwargs))
-        return self._app.response_class(body, mimetype="application/json")
-
-
 def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     """Build the app. Configuration, later entries winning: defaults, ``<instance>/config.py``,
     the environment (``COCOTASKS_DB``, ``COCOTASKS_SECRET_KEY``, ``COCOTASKS_SECURE_COOKIES=1``,
@@ -66,7 +46,6 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     config = dict(config or {})
     instance = Path(config.pop("INSTANCE_PATH", None) or os.environ.get(INSTANCE_ENV) or "instance").resolve()
     app = Flask(__name__, instance_path=str(instance), instance_relative_config=True)
-    app.json = OrjsonProvider(app)
     app.config.from_mapping(
         DATABASE_URL=None,
         LEASE_SECONDS=DEFAULT_LEASE_SECONDS,
@@ -94,7 +73,7 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
         raise CocoTasksError(f"no secret key: set ${SECRET_ENV} or SECRET_KEY in {instance / 'config.py'}")
     if not app.config.get("DATABASE_URL"):
         raise CocoTasksError(f"no database: pass --db URL, set ${DB_ENV} or DATABASE_URL in {instance / 'config.py'}")
-    app.extensions[STORE_KEY] = Store.open(
+    campaign = Campaign.open(
         app.config["DATABASE_URL"],
         app.config["LEASE_SECONDS"],
         wait_seconds=float(app.config["DB_WAIT_SECONDS"]),
@@ -104,26 +83,13 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     proxies = _count(app.config["TRUSTED_PROXIES"], "TRUSTED_PROXIES")
     if proxies:
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies, x_host=proxies, x_port=proxies)
-    app.before_request(_start_deadline)  # before the guard's session lookup, its first use of the database
-    app.teardown_request(_end_deadline)
-    request_checks.install(app)
+    request.install(app, campaign)
     app.url_map.converters["int"] = IdConverter
     app.register_blueprint(auth.bp)
     app.register_blueprint(views.bp)
     app.register_blueprint(admin.bp)
     web.install(app)
     return app
-
-
-def _start_deadline() -> None:
-    """The request's waits for the database together last at most the engine's wait (see :mod:`.db`)."""
-    g.db_deadline = start_deadline(get_db().engine)
-
-
-def _end_deadline(_error: BaseException | None) -> None:
-    token = g.pop("db_deadline", None)
-    if token is not None:
-        end_deadline(token)
 
 
 def _count(value: object, name: str) -> int:

@@ -7,15 +7,14 @@ from dataclasses import dataclass
 import orjson
 from sqlalchemy import Engine
 
-from cocotasks.annotate.db import read_tx, scalar, sql
-from cocotasks.annotate.open_items import OPEN_ITEM_FILTER, stored_open_items
-from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, setting
+from cocotasks.annotate.db import read_tx, scalar, setting, sql
+from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, OPEN_ITEM_FILTER, stored_open_items
 
 
 @dataclass
 class CampaignAudit:
     """Per item (finished count, stored submissions); open leases; sorted (annotator, task, image, chosen);
-    the stored count of open items beside a fresh count (see :mod:`.open_items`)."""
+    the stored count of open items beside a fresh count (see :func:`~cocotasks.annotate.schema.recount_open_items`)."""
 
     votes_per_item: list[tuple[int, int]]
     leases: int

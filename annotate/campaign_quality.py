@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from sqlalchemy import Engine
+from sqlalchemy import Connection, Engine
 
+from cocotasks.annotate.campaign import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.db import read_tx, sql
-from cocotasks.annotate.export import campaign_table, campaign_votes
-from cocotasks.annotate.gold import gold_answers
-from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.schema import GOLD
+from cocotasks.annotate.submissions import campaign_table, campaign_votes
 from cocotasks.quality import gold_accuracy, quality_table
 from cocotasks.vote_table import VoteTable
 
@@ -23,7 +22,7 @@ def campaign_quality(
     Agreement and Dawid–Skene use every campaign vote (one model over the whole campaign); gold
     accuracy the gold items' votes; seconds per job is the median time between an annotator's
     consecutive submissions, pauses longer than ``pause_seconds`` left out. ``tables``: the campaign's votes
-    (:func:`~cocotasks.annotate.export.campaign_votes`) when the caller has read them already; else read here.
+    (:func:`~cocotasks.annotate.submissions.campaign_votes`) when the caller has read them already; else read here.
     """
     with read_tx(engine) as conn:
         tables = campaign_votes(conn) if tables is None else tables
@@ -44,3 +43,9 @@ def campaign_quality(
             seconds[name] = float(np.median(gaps))
     gold = gold_accuracy(tables[GOLD], answers) if GOLD in tables else {}
     return quality_table(campaign_table(tables), gold=gold, seconds_per_job=seconds, jobs=jobs)
+
+
+def gold_answers(conn: Connection) -> dict[tuple[int, int, int], int]:
+    """The gold items' known answers: ``{(task, image_id, ann_id): 0|1}``."""
+    return {(t, i, a): label for t, i, a, label in conn.execute(
+        sql("SELECT i.task, i.image_id, g.ann_id, g.label FROM gold_answers g JOIN items i ON i.id = g.item_id"))}

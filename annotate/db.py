@@ -1,4 +1,5 @@
-"""The campaign database: SQLAlchemy engines for SQLite (WAL) and PostgreSQL, transactions, one bounded wait.
+"""The campaign database: SQLAlchemy engines for SQLite (WAL) and PostgreSQL, transactions, one bounded wait,
+and the campaign's settings (a key-value table every part reads).
 
 Everything goes through SQLAlchemy's pool (``pool_pre_ping``) and ``conn.execute``; nothing else of
 the package touches a driver. A connection that finds its database read-only or gone is discarded
@@ -12,6 +13,7 @@ import contextvars
 import functools
 import math
 import time
+import weakref
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -222,3 +224,46 @@ def lock_item(conn: Connection, item_id: int, skip_locked: bool) -> bool:
         return True
     suffix = " FOR UPDATE SKIP LOCKED" if skip_locked else " FOR UPDATE"
     return first(conn, "SELECT id FROM items WHERE id = :i" + suffix, {"i": item_id}) is not None
+
+
+def set_setting(conn: Connection, key: str, value: str) -> None:
+    """Store a campaign setting (this process's :func:`current_setting` sees it at once)."""
+    _recent.written += 1
+    if not run(conn, 'UPDATE settings SET value = :v WHERE "key" = :k', {"k": key, "v": value}):
+        run(conn, 'INSERT INTO settings ("key", value) VALUES (:k, :v)', {"k": key, "v": value})
+
+
+def setting(conn: Connection, key: str, default: str) -> str:
+    """A campaign setting stored in the database."""
+    value = scalar(conn, 'SELECT value FROM settings WHERE "key" = :k', {"k": key})
+    return default if value is None else value
+
+
+SETTINGS_MAX_AGE_SECONDS = 2.0
+
+
+class _RecentSettings:
+    """Each database's settings as this process last read them (all at once), and when."""
+
+    def __init__(self) -> None:
+        self.read: weakref.WeakKeyDictionary[Engine, tuple[float, int, dict[str, str]]] = weakref.WeakKeyDictionary()
+        # per engine: (monotonic time, ``written`` then, the settings)
+        self.written = 0  # set_setting calls in this process: a copy older than the last one is stale
+
+
+_recent = _RecentSettings()
+
+
+def current_setting(conn: Connection, key: str, default: str) -> str:
+    """A campaign setting, as :func:`setting` reads it, from a copy of the settings table that this process
+    read at most :data:`SETTINGS_MAX_AGE_SECONDS` ago and before none of its own changes: the hot path
+    (gold rate, adaptive redundancy) reads no settings per request, and a running server follows a
+    setting changed by another process (the CLI) within that time.
+    """
+    now = time.monotonic()
+    copy = _recent.read.get(conn.engine)
+    if copy is None or now - copy[0] > SETTINGS_MAX_AGE_SECONDS or copy[1] != _recent.written:
+        written = _recent.written
+        copy = now, written, dict(rows(conn, 'SELECT "key", value FROM settings'))
+        _recent.read[conn.engine] = copy
+    return copy[2].get(key, default)

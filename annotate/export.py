@@ -14,59 +14,28 @@ from sqlalchemy import Connection, text
 from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.aggregation import aggregate as aggregate_votes
 from cocotasks.annotate import db
-from cocotasks.annotate.redundancy import redundancy_settings
+from cocotasks.annotate.accounts import users
+from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.schema import GOLD
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.submissions import NO_VOTES, campaign_table, campaign_votes, redundancy_settings
 from cocotasks.io.atomic import write_json_atomic, write_text_atomic
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import write_votes
-from cocotasks.vote_table import VoteTable, consistency, expand_ballots, nested
+from cocotasks.vote_table import VoteTable, consistency, nested
 
 DEFAULT_MIN_VOTES = 3
 
 
-def campaign_votes(conn: Connection) -> dict[str, VoteTable]:
-    """Every stored vote, one :class:`~cocotasks.vote_table.VoteTable` per split (``train``, ``test``, ``gold``).
-
-    Each submission's ballot is expanded once (:func:`~cocotasks.vote_table.expand_ballots`: 1 on each chosen,
-    0 on each other selectable object of its image); votes on gold items and suspended annotators are flagged,
-    and :meth:`~cocotasks.vote_table.VoteTable.counted` leaves them out. Rows in split, task, list and
-    annotator order (the order of the votes files).
-    """
-    selectable: dict[int, list[int]] = defaultdict(list)
-    for ann_id, image_id in conn.execute(text("SELECT id, image_id FROM objects WHERE iscrowd = 0 ORDER BY id")):
-        selectable[image_id].append(ann_id)
-    suspended = set(conn.execute(text("SELECT name FROM users WHERE suspended = 1")).scalars())
-    by_split: dict[str, list[tuple]] = defaultdict(list)
-    for split, *row in conn.execute(text(
-        "SELECT i.split, i.task, i.image_id, u.name, s.selected FROM submissions s "
-        "JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id ORDER BY i.split, i.task, i.position, u.name"
-    )):
-        by_split[split].append(row)
-    return {split: expand_ballots([r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows],
-                                  [orjson.loads(r[3]) for r in rows], selectable, [split == GOLD] * len(rows),
-                                  suspended)
-            for split, rows in by_split.items()}
-
-
-NO_VOTES = expand_ballots([], [], [], [], {})
-
-
-def campaign_table(tables: dict[str, VoteTable]) -> VoteTable:
-    """The votes of the campaign's splits (of :func:`campaign_votes`) in one table, gold items' left out."""
-    return VoteTable.concat([tables[split] for split in sorted(tables) if split != GOLD] or [NO_VOTES])
-
-
-def campaign_report(store: Store, tables: dict[str, VoteTable] | None = None) -> dict:
+def campaign_report(campaign: Campaign, tables: dict[str, VoteTable] | None = None) -> dict:
     """Progress per task (items, complete, votes) and per annotator, and live agreement per task (the consistency
     of the votes that count).
 
-    ``tables``: :func:`campaign_votes` when the caller has read them already (the admin page, for its quality
-    table too); else read here.
+    ``tables``: :func:`~cocotasks.annotate.submissions.campaign_votes` when the caller has read them already (the
+    admin page, for its quality table too); else read here.
     """
-    k = store.annotators_per_item
-    with db.read_tx(store.engine) as conn:
+    k = campaign.annotators_per_item
+    with db.read_tx(campaign.engine) as conn:
         per_task = [
             dict(r)
             for r in conn.execute(
@@ -88,7 +57,7 @@ def campaign_report(store: Store, tables: dict[str, VoteTable] | None = None) ->
     for row in per_task:
         value = agreement.get(row["task"], math.nan)
         row["agreement"] = None if math.isnan(value) else value
-    return {"annotators_per_item": k, "tasks": per_task, "annotators": store.users(), "leases": leased,
+    return {"annotators_per_item": k, "tasks": per_task, "annotators": users(campaign.engine), "leases": leased,
             "budget": budget}
 
 
@@ -117,7 +86,7 @@ def completion_rows(conn: Connection, k: int) -> list[dict]:
 
 
 def export_campaign(
-    store: Store,
+    campaign: Campaign,
     annotations_dir: str | Path,
     min_votes: int = DEFAULT_MIN_VOTES,
     require_complete: bool = False,
@@ -133,14 +102,14 @@ def export_campaign(
     (every (task, image, object) an item); its soft label is the posterior. Gold items and suspended
     annotators' votes are left out. Returns a summary: files written, items and incomplete items.
     """
-    k = store.annotators_per_item
+    k = campaign.annotators_per_item
     if not 1 <= min_votes <= k:
         raise CocoTasksError(f"--min-votes must be between 1 and {k} (annotators per item), got {min_votes}")
     if aggregate not in AGGREGATIONS:
         raise CocoTasksError(f"--aggregate must be one of {', '.join(AGGREGATIONS)}, got {aggregate!r}")
     annotations_dir = Path(annotations_dir)
     votes_dir = annotations_dir if votes_dir is None else Path(votes_dir)
-    with db.read_tx(store.engine) as conn:
+    with db.read_tx(campaign.engine) as conn:
         completion = completion_rows(conn, k)
         if not completion:
             raise CocoTasksError("the campaign has no items: import image lists first")

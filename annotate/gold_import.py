@@ -6,9 +6,9 @@ from pathlib import Path
 
 from sqlalchemy import Engine
 
-from cocotasks.annotate.db import read_tx, sql, write_tx
+from cocotasks.annotate.db import read_tx, set_setting, sql, write_tx
 from cocotasks.annotate.importer import ImportPlan, apply_import, image_row, object_row
-from cocotasks.annotate.schema import GOLD, set_setting
+from cocotasks.annotate.schema import GOLD
 from cocotasks.catalogue import load_catalogue
 from cocotasks.io.errors import CocoTasksError, input_error
 from cocotasks.io.task_files import find_task_files, read_task_file

@@ -14,8 +14,8 @@ from sqlalchemy import Engine, text
 from tqdm import tqdm
 
 from cocotasks.annotate.db import is_id, write_tx
-from cocotasks.annotate.open_items import add_open_items
 from cocotasks.annotate.schema import GOLD
+from cocotasks.annotate.submissions import add_open_items
 from cocotasks.catalogue import Catalogue, load_catalogue
 from cocotasks.categories import category_by_id
 from cocotasks.io.errors import CocoTasksError, input_error
@@ -194,6 +194,20 @@ def object_row(ann: dict, image: dict, source: Path, index: int) -> dict:
         "polygons": orjson.dumps(polygons).decode(),
         "coco": orjson.dumps(ann).decode(),
     }
+
+
+def import_campaign(
+    engine: Engine,
+    instances: Iterable[str | Path],
+    lists_dir: str | Path,
+    images_dir: str | Path,
+    tasks: list[int] | None = None,
+    catalogue: Catalogue | None = None,
+    progress: bool = True,
+) -> dict[str, int]:
+    """Import images, objects and items from instances files, image lists and an image folder; all or nothing."""
+    plan = plan_import(instances, lists_dir, images_dir, tasks=tasks, catalogue=catalogue, progress=progress)
+    return apply_import(engine, plan)
 
 
 def apply_import(engine: Engine, plan: ImportPlan) -> dict[str, int]:

@@ -1,4 +1,9 @@
-"""The job queue: leasing (task, image) items to annotators, at most K per item, and who may see what."""
+"""The job queue: leasing (task, image) items to annotators, at most K per item, gold items at their rate,
+and who may see what.
+
+Gold items are rows of ``items`` with the split ``gold`` (so that a (task, image) is either gold or part of
+the campaign, never both), their answers in ``gold_answers``; :mod:`.gold_import` brings them in.
+"""
 
 from __future__ import annotations
 
@@ -9,11 +14,9 @@ from pathlib import Path
 from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.accounts import User
-from cocotasks.annotate.db import chained, first, lock_item, read_tx, rows, scalar
-from cocotasks.annotate.gold import claim_gold
-from cocotasks.annotate.open_items import OPEN_ITEM_FILTER, OPEN_ITEMS, open_item_filter
+from cocotasks.annotate.db import chained, current_setting, first, lock_item, read_tx, rows, run, scalar
+from cocotasks.annotate.schema import GOLD, OPEN_ITEM_FILTER, OPEN_ITEMS, open_item_filter
 
-DEFAULT_LEASE_SECONDS = 15 * 60
 CANDIDATES_PER_TRY = 8
 LOCKED_RETRY_SECONDS = 0.002
 
@@ -39,7 +42,7 @@ class Item:
 
 @dataclass(frozen=True)
 class Lease:
-    """What :meth:`Queue.lease_next` leased (None: nothing left), and the candidates ranked after it.
+    """What :func:`lease_next` leased (None: nothing left), and the candidates ranked after it.
 
     ``after`` is None when those are unknown (a renewed or gold lease, or a candidate list cut at its limit).
     A new lease from the candidates also knows, read with them, how many objects its image has and the
@@ -52,97 +55,109 @@ class Lease:
     progress: dict | None = None
 
 
-class Queue:
-    """Leases and access to items (a part of :class:`~cocotasks.annotate.store.Store`)."""
+def lease_next(conn: Connection, user_id: int, now: float, k: int, lease_seconds: float) -> Lease:
+    """Lease the next (task, image) for this annotator inside ``conn``'s write transaction (see :class:`Lease`).
 
-    engine: Engine
-    lease_seconds: float
-    annotators_per_item: int
+    An annotator keeps one lease at a time: asking again returns the same item with a renewed
+    lease. New leases go to the unfinished items nearest completion (done + leased, below K) that
+    the annotator has not done. Expired leases are swept first (in the renewal's round trip).
+    """
+    params = {"now": now, "e": now + lease_seconds, "u": user_id}
+    renewed = chained(conn, [SWEEP_EXPIRED], RENEW, params)  # disjoint rows: expired and live leases
+    item_id = renewed[0][0] if renewed else claim_gold(conn, user_id, now, lease_seconds)
+    if item_id is None:
+        return _claim(conn, user_id, now, k, lease_seconds)
+    task, image_id = first(conn, "SELECT task, image_id FROM items WHERE id = :i", {"i": item_id})
+    return Lease(Item(item_id, task, image_id), None)
 
-    def lease_next(self, conn: Connection, user_id: int, now: float) -> Lease:
-        """Lease the next (task, image) for this annotator inside ``conn``'s write transaction (see :class:`Lease`).
+def _claim(conn: Connection, user_id: int, now: float, k: int, lease_seconds: float) -> Lease:
+    """Lease the best candidate item (see :func:`_candidates`) that still has room under its lock.
 
-        An annotator keeps one lease at a time: asking again returns the same item with a renewed
-        lease. New leases go to the unfinished items nearest completion (done + leased, below K) that
-        the annotator has not done. Expired leases are swept first (in the renewal's round trip).
-        """
-        params = {"now": now, "e": now + self.lease_seconds, "u": user_id}
-        renewed = chained(conn, [SWEEP_EXPIRED], RENEW, params)  # disjoint rows: expired and live leases
-        item_id = renewed[0][0] if renewed else claim_gold(conn, user_id, now, self.lease_seconds)
-        if item_id is None:
-            return self._claim(conn, user_id, now)
-        task, image_id = first(conn, "SELECT task, image_id FROM items WHERE id = :i", {"i": item_id})
-        return Lease(Item(item_id, task, image_id), None)
-
-    def _claim(self, conn: Connection, user_id: int, now: float) -> Lease:
-        """Lease the best candidate item (see :func:`_candidates`) that still has room under its lock.
-
-        On PostgreSQL, a candidate locked by another transaction is passed over for the next one;
-        only when every open item was passed over does the claim wait briefly and look again.
-        Candidates found full under their lock are dropped. (SQLite's write transaction is exclusive:
-        its first candidate always has room.)
-        """
-        k = self.annotators_per_item
-        params = {"u": user_id, "e": now + self.lease_seconds, "now": now, "k": k}
-        passed: set[int] = set()  # locked by others (PostgreSQL) or found full
-        locked = False
-        while True:
-            limit = CANDIDATES_PER_TRY + len(passed)
-            found, objects, known = _candidates(conn, user_id, k, limit)
-            candidates = [c for c in found if c.id not in passed]
-            if not candidates:
-                if not locked:
-                    return Lease(None, [])
-                time.sleep(LOCKED_RETRY_SECONDS)
-                passed, locked = set(), False
+    On PostgreSQL, a candidate locked by another transaction is passed over for the next one;
+    only when every open item was passed over does the claim wait briefly and look again.
+    Candidates found full under their lock are dropped. (SQLite's write transaction is exclusive:
+    its first candidate always has room.)
+    """
+    params = {"u": user_id, "e": now + lease_seconds, "now": now, "k": k}
+    passed: set[int] = set()  # locked by others (PostgreSQL) or found full
+    locked = False
+    while True:
+        limit = CANDIDATES_PER_TRY + len(passed)
+        found, objects, known = _candidates(conn, user_id, k, limit)
+        candidates = [c for c in found if c.id not in passed]
+        if not candidates:
+            if not locked:
+                return Lease(None, [])
+            time.sleep(LOCKED_RETRY_SECONDS)
+            passed, locked = set(), False
+            continue
+        for n, item in enumerate(candidates):
+            passed.add(item.id)
+            if not lock_item(conn, item.id, skip_locked=True):
+                locked = True
                 continue
-            for n, item in enumerate(candidates):
-                passed.add(item.id)
-                if not lock_item(conn, item.id, skip_locked=True):
-                    locked = True
-                    continue
-                if not rows(conn, LEASE_IF_ROOM, {**params, "i": item.id}):
-                    continue
-                after = candidates[n + 1 :]  # its first is the foreseen next job, unless the list was cut just here
-                return Lease(item, after if after or len(found) < limit else None, objects[item.id], known)
+            if not rows(conn, LEASE_IF_ROOM, {**params, "i": item.id}):
+                continue
+            after = candidates[n + 1 :]  # its first is the foreseen next job, unless the list was cut just here
+            return Lease(item, after if after or len(found) < limit else None, objects[item.id], known)
 
-    def item_of(self, user: User, task: int, image_id: int) -> Item | None:
-        """The item of (task, image) if it is this user's (leased or done) or the user is an admin."""
-        with read_tx(self.engine) as conn:
-            item_id = scalar(conn, "SELECT id FROM items WHERE task = :t AND image_id = :i", {"t": task, "i": image_id})
-            if item_id is None or not (user.is_admin or _is_theirs(conn, user.id, item_id)):
-                return None
-        return Item(item_id, task, image_id)
+def item_of(engine: Engine, user: User, task: int, image_id: int) -> Item | None:
+    """The item of (task, image) if it is this user's (leased or done) or the user is an admin."""
+    with read_tx(engine) as conn:
+        item_id = scalar(conn, "SELECT id FROM items WHERE task = :t AND image_id = :i", {"t": task, "i": image_id})
+        if item_id is None or not (user.is_admin or _is_theirs(conn, user.id, item_id)):
+            return None
+    return Item(item_id, task, image_id)
 
-    def may_see_image(self, user: User, image_id: int) -> bool:
-        """Whether the user may load this image: an admin, one of their leased or done items shows it, or
-        it is the picture of the item :func:`peek` foresees after their lease (to preload it)."""
-        if user.is_admin:
+def may_see_image(engine: Engine, user: User, image_id: int, k: int) -> bool:
+    """Whether the user may load this image: an admin, one of their leased or done items shows it, or
+    it is the picture of the item :func:`peek` foresees after their lease (to preload it)."""
+    if user.is_admin:
+        return True
+    with read_tx(engine) as conn:
+        row = first(
+            conn,
+            "SELECT 1 FROM items i WHERE i.image_id = :img AND ("
+            "EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) OR "
+            "EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id AND l.user_id = :u))",
+            {"img": image_id, "u": user.id},
+        )
+        if row is not None:
             return True
-        with read_tx(self.engine) as conn:
-            row = first(
-                conn,
-                "SELECT 1 FROM items i WHERE i.image_id = :img AND ("
-                "EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) OR "
-                "EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id AND l.user_id = :u))",
-                {"img": image_id, "u": user.id},
-            )
-            if row is not None:
-                return True
-            lease = scalar(conn, "SELECT item_id FROM leases WHERE user_id = :u", {"u": user.id})
-            foreseen = None if lease is None else peek(conn, user.id, self.annotators_per_item, lease)
-        return foreseen is not None and foreseen.image_id == image_id
+        lease = scalar(conn, "SELECT item_id FROM leases WHERE user_id = :u", {"u": user.id})
+        foreseen = None if lease is None else peek(conn, user.id, k, lease)
+    return foreseen is not None and foreseen.image_id == image_id
 
-    def image_path(self, image_id: int) -> Path | None:
-        """Where the image file of ``image_id`` lies."""
-        with read_tx(self.engine) as conn:
-            path = scalar(conn, "SELECT path FROM images WHERE id = :i", {"i": image_id})
-        return None if path is None else Path(path)
+def image_path(engine: Engine, image_id: int) -> Path | None:
+    """Where the image file of ``image_id`` lies."""
+    with read_tx(engine) as conn:
+        path = scalar(conn, "SELECT path FROM images WHERE id = :i", {"i": image_id})
+    return None if path is None else Path(path)
 
-    def progress_of(self, user_id: int) -> dict:
-        """This annotator's count of finished jobs and of items still open to them."""
-        with read_tx(self.engine) as conn:
-            return progress(conn, user_id, self.annotators_per_item)
+def progress_of(engine: Engine, user_id: int, k: int) -> dict:
+    """This annotator's count of finished jobs and of items still open to them."""
+    with read_tx(engine) as conn:
+        return progress(conn, user_id, k)
+
+def claim_gold(conn: Connection, user_id: int, now: float, lease_seconds: float) -> int | None:
+    """Lease a gold item when one is due: while the annotator's gold jobs are below rate × (jobs + 1).
+
+    Each annotator meets the gold items in their own order; None when none is due or none is left.
+    """
+    rate = float(current_setting(conn, "gold_rate", "0"))
+    if rate <= 0:
+        return None
+    done, gold = first(conn, "SELECT COUNT(*), SUM(CASE WHEN i.split = :g THEN 1 ELSE 0 END) FROM submissions s "
+                       "JOIN items i ON i.id = s.item_id WHERE s.user_id = :u", {"u": user_id, "g": GOLD})
+    if (gold or 0) >= rate * (done + 1):
+        return None
+    item_id = scalar(conn, "SELECT i.id FROM items i WHERE i.split = :g "
+                     "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "
+                     "ORDER BY (i.id * 7919 + :u * 104729) % 1000003, i.id LIMIT 1", {"g": GOLD, "u": user_id})
+    if item_id is not None:
+        run(conn, "INSERT INTO leases (item_id, user_id, expires_at) VALUES (:i, :u, :e)",
+            {"i": item_id, "u": user_id, "e": now + lease_seconds})
+    return item_id
 
 
 PROGRESS_COLUMNS = (  # the columns of progress(), for statements that read more beside them (:u, :k)
@@ -156,7 +171,8 @@ PROGRESS_COLUMNS = (  # the columns of progress(), for statements that read more
 def progress(conn: Connection, user_id: int, k: int) -> dict:
     """``{"done", "remaining"}``: the annotator's finished jobs and the unfinished items they have not done.
 
-    The campaign's open items are a stored count (see :mod:`.open_items`), not a scan of every item.
+    The campaign's open items are a stored count (see :func:`~cocotasks.annotate.schema.recount_open_items`),
+    not a scan of every item.
     """
     done, remaining = first(conn, f"SELECT {PROGRESS_COLUMNS}", {"k": k, "u": user_id})
     return {"done": done, "remaining": remaining}
@@ -195,7 +211,7 @@ CANDIDATES = (  # (id, task, image_id, objects, done, remaining) of the items op
 
 
 def peek(conn: Connection, user_id: int, k: int, current: int) -> Item | None:
-    """The item :meth:`Queue.lease_next` would most likely lease this annotator after ``current``; takes no lease.
+    """The item :func:`lease_next` would most likely lease this annotator after ``current``; takes no lease.
 
     The best candidate (see :func:`_candidates`) other than ``current``, read only; gold items are never
     foreseen (None when nothing is left).

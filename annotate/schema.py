@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import functools
-import time
-import weakref
 from pathlib import Path
 
 from alembic import command
@@ -30,10 +28,11 @@ from sqlalchemy import (
 )
 from sqlalchemy.exc import InternalError, OperationalError
 
-from cocotasks.annotate.db import is_postgres, read_tx, rows, run, scalar, sql, write_tx
+from cocotasks.annotate.db import is_postgres, read_tx, run, scalar, set_setting, setting, sql, write_tx
 from cocotasks.io.errors import CocoTasksError
 
 DEFAULT_ANNOTATORS_PER_ITEM = 5
+OPEN_ITEMS = "open_items"  # the counter of campaign items (not gold) still below their K + extra votes
 GOLD = "gold"  # the split of gold items
 MIGRATIONS = Path(__file__).with_name("migrations")
 RELEASE_REVISION = "0001"  # the schema of the last release before Alembic (its settings' schema_version 4)
@@ -87,7 +86,7 @@ items = Table(
     UniqueConstraint("task", "image_id", name="uq_items_task_image"),
     Index("ix_items_done", "done_count", "id"),
 )
-# open started items: key below K (see open_items.open_item_filter)
+# open started items: key below K (see open_item_filter)
 Index("ix_items_started", literal_column("(done_count - extra)"), sqlite_where=items.c.done_count > 0,
       postgresql_where=items.c.done_count > 0)
 Table(
@@ -131,7 +130,7 @@ Table(
     Column("ann_id", BigInteger, ForeignKey("objects.id"), primary_key=True),
     Column("label", Integer, nullable=False),
 )
-Table(  # stored counts (see open_items.py)
+Table(  # stored counts: the open items (see OPEN_ITEMS)
     "counters", metadata,
     Column("name", String(32), primary_key=True),
     Column("value", BigInteger, nullable=False),
@@ -212,13 +211,6 @@ def _release_schema_version(engine: Engine) -> int:
         return int(setting(conn, "schema_version", "0"))
 
 
-def set_setting(conn: Connection, key: str, value: str) -> None:
-    """Store a campaign setting (this process's :func:`current_setting` sees it at once)."""
-    _recent.written += 1
-    if not run(conn, 'UPDATE settings SET value = :v WHERE "key" = :k', {"k": key, "v": value}):
-        run(conn, 'INSERT INTO settings ("key", value) VALUES (:k, :v)', {"k": key, "v": value})
-
-
 def check_schema(engine: Engine) -> None:
     """Fail with a clear message unless the database holds this version's schema (see :func:`init_schema`)."""
     if "settings" not in _table_names(engine):
@@ -241,37 +233,28 @@ def check_writable(engine: Engine) -> None:
         raise CocoTasksError(f"the database cannot be written ({reason}): a server needs it writable") from None
 
 
-def setting(conn: Connection, key: str, default: str) -> str:
-    """A campaign setting stored in the database."""
-    value = scalar(conn, 'SELECT value FROM settings WHERE "key" = :k', {"k": key})
-    return default if value is None else value
+def open_item_filter(table: str = "") -> str:
+    """The condition that a campaign item is open, K bound as ``:k``, on the columns of ``table`` (an alias
+    or name; none: unqualified), in the form ``ix_items_started`` is keyed on (``done_count - extra``)."""
+    column = f"{table}." if table else ""
+    return f"{column}done_count - {column}extra < :k AND {column}split <> 'gold'"
 
 
-SETTINGS_MAX_AGE_SECONDS = 2.0
+OPEN_ITEM_FILTER = open_item_filter()
 
 
-class _RecentSettings:
-    """Each database's settings as this process last read them (all at once), and when."""
+def recount_open_items(conn: Connection, k: int) -> int:
+    """Count the open items afresh (a full scan, for ``init``) and store the count; returns it.
 
-    def __init__(self) -> None:
-        self.read: weakref.WeakKeyDictionary[Engine, tuple[float, int, dict[str, str]]] = weakref.WeakKeyDictionary()
-        # per engine: (monotonic time, ``written`` then, the settings)
-        self.written = 0  # set_setting calls in this process: a copy older than the last one is stale
-
-
-_recent = _RecentSettings()
-
-
-def current_setting(conn: Connection, key: str, default: str) -> str:
-    """A campaign setting, as :func:`setting` reads it, from a copy of the settings table that this process
-    read at most :data:`SETTINGS_MAX_AGE_SECONDS` ago and before none of its own changes: the hot path
-    (gold rate, adaptive redundancy) reads no settings per request, and a running server follows a
-    setting changed by another process (the CLI) within that time.
+    The hot path reads the stored count instead of scanning: every write that changes it adjusts it in the
+    same transaction (:func:`~cocotasks.annotate.submissions.add_open_items`).
     """
-    now = time.monotonic()
-    copy = _recent.read.get(conn.engine)
-    if copy is None or now - copy[0] > SETTINGS_MAX_AGE_SECONDS or copy[1] != _recent.written:
-        written = _recent.written
-        copy = now, written, dict(rows(conn, 'SELECT "key", value FROM settings'))
-        _recent.read[conn.engine] = copy
-    return copy[2].get(key, default)
+    count = scalar(conn, f"SELECT COUNT(*) FROM items WHERE {OPEN_ITEM_FILTER}", {"k": k})
+    if not run(conn, "UPDATE counters SET value = :v WHERE name = :n", {"v": count, "n": OPEN_ITEMS}):
+        run(conn, "INSERT INTO counters (name, value) VALUES (:n, :v)", {"n": OPEN_ITEMS, "v": count})
+    return count
+
+
+def stored_open_items(conn: Connection) -> int:
+    """The stored count of open items."""
+    return scalar(conn, "SELECT value FROM counters WHERE name = :n", {"n": OPEN_ITEMS})

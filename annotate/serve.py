@@ -1,16 +1,15 @@
-"""Serving the app under gunicorn (never Flask's debug server): worker processes and threads."""
+"""Serving an app under gunicorn (never Flask's debug server): worker processes and threads."""
 
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from flask import Flask
 from gunicorn.app.base import BaseApplication
 
-from cocotasks.annotate.app import create_app
-from cocotasks.annotate.context import STORE_KEY
 from cocotasks.annotate.db import database_url
 
 # default gunicorn shapes, chosen from benchmarks/bench_annotate.py's sweep (1x4, 1x8, 2x2, 2x4, 2x8; see the README)
@@ -19,10 +18,10 @@ SQLITE_MAX_WORKERS = 2  # SQLite's writes are serialised: more processes would o
 
 
 class AnnotationServer(BaseApplication):
-    """gunicorn running :func:`create_app` in every worker (each worker opens its own connections)."""
+    """gunicorn running ``make_app()`` in every worker (each worker opens its own connections)."""
 
-    def __init__(self, app_config: Mapping[str, Any], options: Mapping[str, Any]) -> None:
-        self.app_config = dict(app_config)
+    def __init__(self, make_app: Callable[[], Flask], options: Mapping[str, Any]) -> None:
+        self.make_app = make_app
         self.options = dict(options)
         super().__init__()
 
@@ -31,7 +30,7 @@ class AnnotationServer(BaseApplication):
             self.cfg.set(key, value)
 
     def load(self):
-        return create_app(self.app_config)
+        return self.make_app()
 
 
 def serve_shape(db_url: str, workers: int | None = None, threads: int | None = None) -> tuple[int, int]:
@@ -47,18 +46,13 @@ def serve_shape(db_url: str, workers: int | None = None, threads: int | None = N
 
 
 def serve(
-    app_config: Mapping[str, Any], host: str, port: int, workers: int, threads: int, control_socket: Path | None = None
+    make_app: Callable[[], Flask], host: str, port: int, workers: int, threads: int, control_socket: Path | None = None
 ) -> None:
-    """Check the configuration and that the database takes writes, then run gunicorn on ``host:port``.
+    """Run gunicorn on ``host:port``, each worker serving ``make_app()``.
 
     ``control_socket``: where gunicorn's control socket goes; None: no socket (two servers on one
     machine would otherwise share ``~/.gunicorn/gunicorn.ctl``, and stopping one removes the other's).
     """
-    store = create_app(app_config).extensions[STORE_KEY]  # fail here, before forking, on bad config
-    try:
-        store.check_writable()
-    finally:
-        store.close()
     options = {
         "bind": f"{host}:{port}",
         "workers": workers,
@@ -71,4 +65,4 @@ def serve(
         "loglevel": "info",
         **({"control_socket": str(control_socket)} if control_socket else {"control_socket_disable": True}),
     }
-    AnnotationServer(app_config, options).run()
+    AnnotationServer(make_app, options).run()

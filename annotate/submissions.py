@@ -1,17 +1,28 @@
-"""Submissions: an annotator's choice for an item, checked and recorded in one transaction, and read back."""
+"""Submissions: an annotator's choice for an item, checked and recorded in one transaction, and read back;
+what a new vote changes besides its row: the stored count of open items and adaptive redundancy.
+
+Adaptive redundancy: after K (+ extra) votes, an item whose least-agreed object has a majority share below
+the agreement target A gets one more annotator, up to M in all (``init --max-annotators-per-item M
+--agreement-target A``). The open items (campaign items, not gold, below their K + extra votes) are a stored
+count (see :func:`~cocotasks.annotate.schema.recount_open_items`) that every write changing it adjusts in its
+own transaction: a vote closing an item, redundancy reopening one, a suspension, an import.
+"""
 
 from __future__ import annotations
 
 import time
+from collections import defaultdict
 from collections.abc import Iterable, Sequence
 
 import orjson
 from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
+from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.db import (
     begin_write,
     chained,
+    current_setting,
     first,
     is_id,
     is_postgres,
@@ -19,13 +30,14 @@ from cocotasks.annotate.db import (
     read_tx,
     rows,
     run,
+    set_setting,
     sql,
     write_tx,
 )
 from cocotasks.annotate.import_cache import ImportedRows
-from cocotasks.annotate.open_items import add_open_items
-from cocotasks.annotate.redundancy import extend_if_unsettled
-from cocotasks.annotate.schema import GOLD
+from cocotasks.annotate.schema import GOLD, OPEN_ITEMS
+from cocotasks.io.errors import CocoTasksError
+from cocotasks.vote_table import VoteTable, expand_ballots, least_agreed_share
 
 # a new vote (:i item, :u user, :s selected, :n none suitable, :t time): its row, the voter's lease (if any)
 # released, the item's count raised (returning what adaptive redundancy needs); disjoint tables, so one round
@@ -55,178 +67,171 @@ class SubmitError(Exception):
         self.message = message
 
 
-class Submissions:
-    """Recording and reading choices (a part of :class:`~cocotasks.annotate.store.Store`)."""
+def submit(
+    campaign: Campaign,
+    user_id: int,
+    task: int,
+    image_id: int,
+    selected: Sequence[int],
+    none_suitable: bool,
+    now: float | None = None,
+) -> dict:
+    """Record (or replace) this annotator's choice for (task, image) in one transaction.
 
-    engine: Engine
-    annotators_per_item: int
-    imported: ImportedRows
+    A first choice needs the annotator's live lease on the item (see :func:`~cocotasks.annotate.queue.lease_next`);
+    a later one edits their own earlier choice. Returns ``{"task", "image_id", "selected", "none"}``, the same
+    for a repeated identical submission. Raises :class:`SubmitError` (400 bad choice, 404 no such
+    item, 409 not leased to this annotator).
+    """
+    with campaign.engine.connect() as conn:
+        begin_write(conn)
+        return submit_in(conn, campaign, user_id, task, image_id, selected, none_suitable, now)
 
-    def submit(
-        self,
-        user_id: int,
-        task: int,
-        image_id: int,
-        selected: Sequence[int],
-        none_suitable: bool,
-        now: float | None = None,
-    ) -> dict:
-        """Record (or replace) this annotator's choice for (task, image) in one transaction.
 
-        A first choice needs the annotator's live lease on the item (see :meth:`lease_next`); a later one
-        edits their own earlier choice. Returns ``{"task", "image_id", "selected", "none"}``, the same
-        for a repeated identical submission. Raises :class:`SubmitError` (400 bad choice, 404 no such
-        item, 409 not leased to this annotator).
-        """
-        with self.engine.connect() as conn:
-            return self.submit_in(conn, user_id, task, image_id, selected, none_suitable, now)
-
-    def submit_in(
-        self,
-        conn: Connection,
-        user_id: int,
-        task: int,
-        image_id: int,
-        selected: Sequence[int],
-        none_suitable: bool,
-        now: float | None = None,
-    ) -> dict:
-        """:meth:`submit` on ``conn``, in its write transaction (a writing request's, see
-        :func:`cocotasks.annotate.context.writes`) or, when it has none, in one of its own; commits it."""
-        chosen = check_choice(selected, none_suitable)
-        now = time.time() if now is None else now
-        item_id = self.imported.known_item(task, image_id, chosen)
-        if item_id is None and not conn.in_transaction():
-            with conn.begin():  # items and objects never change (objects may be added): checked outside the lock
-                item_id = self._checked_item(conn, task, image_id, chosen)
-        if not conn.in_transaction():
+def submit_in(
+    conn: Connection,
+    campaign: Campaign,
+    user_id: int,
+    task: int,
+    image_id: int,
+    selected: Sequence[int],
+    none_suitable: bool,
+    now: float | None = None,
+) -> dict:
+    """:func:`submit` in ``conn``'s write transaction (a writing request's, see
+    :func:`cocotasks.annotate.request.writes`), which it commits."""
+    chosen = check_choice(selected, none_suitable)
+    now = time.time() if now is None else now
+    item_id = campaign.imported.known_item(task, image_id, chosen)
+    if item_id is None:
+        item_id = _checked_item(conn, campaign.imported, task, image_id, chosen)
+    for retry in (False, True):
+        try:
+            _record(conn, campaign.annotators_per_item, user_id, item_id, task, image_id, chosen, none_suitable,
+                    now, leased=True)
+            conn.commit()
+            break
+        except IntegrityError:  # a concurrent twin of this very submission won the race: compare with it
+            conn.rollback()
+            if retry:
+                raise
             begin_write(conn)
-        if item_id is None:
-            item_id = self._checked_item(conn, task, image_id, chosen)
-        for retry in (False, True):
-            try:
-                self._record(conn, user_id, item_id, task, image_id, chosen, none_suitable, now, leased=True)
-                conn.commit()
-                break
-            except IntegrityError:  # a concurrent twin of this very submission won the race: compare with it
-                conn.rollback()
-                if retry:
-                    raise
-                begin_write(conn)
-        return {"task": task, "image_id": image_id, "selected": chosen, "none": none_suitable}
+    return {"task": task, "image_id": image_id, "selected": chosen, "none": none_suitable}
 
-    def submit_many(
-        self, user_id: int, choices: Iterable[tuple[int, int, Sequence[int]]], now: float | None = None
-    ) -> int:
-        """Submit many (task, image, selected) choices of one annotator in one transaction (empty: none suitable).
 
-        For simulations and bulk loads from Python (the web app has no such route): no lease is needed,
-        but the other checks of :meth:`submit` apply to every choice, K included; one bad choice writes
-        nothing.
-        """
-        now = time.time() if now is None else now
-        count = 0
-        with write_tx(self.engine) as conn:
-            item_ids = {(t, i): n for n, t, i in conn.execute(sql("SELECT id, task, image_id FROM items"))}
-            selectable: dict[int, set[int]] = {}
-            for ann_id, image_id in conn.execute(sql("SELECT id, image_id FROM objects WHERE iscrowd = 0")):
-                selectable.setdefault(image_id, set()).add(ann_id)
-            for task, image_id, selected in choices:
-                chosen = check_choice(list(selected), not selected)
-                item_id = item_ids.get((task, image_id))
-                if item_id is None:
-                    raise SubmitError(404, f"no item for task {task} and image {image_id}")
-                _check_objects(chosen, selectable.get(image_id, set()), image_id)
-                self._record(conn, user_id, item_id, task, image_id, chosen, not chosen, now, leased=False)
-                count += 1
-        return count
+def submit_many(
+    campaign: Campaign, user_id: int, choices: Iterable[tuple[int, int, Sequence[int]]], now: float | None = None
+) -> int:
+    """Submit many (task, image, selected) choices of one annotator in one transaction (empty: none suitable).
 
-    def _record(
-        self,
-        conn: Connection,
-        user_id: int,
-        item_id: int,
-        task: int,
-        image_id: int,
-        chosen: list[int],
-        none_suitable: bool,
-        now: float,
-        leased: bool,
-    ) -> None:
-        """Insert, replace or confirm the submission, under the item's lock; K is never exceeded.
+    For simulations and bulk loads from Python (the web app has no such route): no lease is needed,
+    but the other checks of :func:`submit` apply to every choice, K included; one bad choice writes
+    nothing.
+    """
+    now = time.time() if now is None else now
+    count = 0
+    with write_tx(campaign.engine) as conn:
+        item_ids = {(t, i): n for n, t, i in conn.execute(sql("SELECT id, task, image_id FROM items"))}
+        selectable: dict[int, set[int]] = {}
+        for ann_id, image_id in conn.execute(sql("SELECT id, image_id FROM objects WHERE iscrowd = 0")):
+            selectable.setdefault(image_id, set()).add(ann_id)
+        for task, image_id, selected in choices:
+            chosen = check_choice(list(selected), not selected)
+            item_id = item_ids.get((task, image_id))
+            if item_id is None:
+                raise SubmitError(404, f"no item for task {task} and image {image_id}")
+            _check_objects(chosen, selectable.get(image_id, set()), image_id)
+            _record(conn, campaign.annotators_per_item, user_id, item_id, task, image_id, chosen, not chosen, now,
+                    leased=False)
+            count += 1
+    return count
 
-        ``leased``: a first submission needs this user's live lease on the item. Then, on PostgreSQL,
-        the lock and the read are one ``SELECT ... FOR UPDATE``: its snapshot may predate what the lock's
-        previous holder committed, but the item's own row is read as locked (its latest version) and the
-        rest does not matter here: other users' leases do not (this user's lease holds the place), and a
-        concurrent twin of this submission that committed unseen makes the insert fail on the unique
-        (user, item) key, which :meth:`submit` answers by trying again. Without a lease (``submit_many``)
-        other users' leases count, so they are read after the lock, in a fresh snapshot.
-        """
-        params = {"i": item_id, "u": user_id, "now": now}
-        if leased and is_postgres(conn.engine):
-            state = first(conn, SUBMISSION_STATE + " FOR UPDATE OF i", params)
-        else:
-            lock_item(conn, item_id, skip_locked=False)
-            state = first(conn, SUBMISSION_STATE, params)
-        done_count, extra, split, submission, stored, stored_none, mine, others = state
-        encoded = orjson.dumps(chosen).decode()
-        if submission is not None:
-            if stored != encoded or bool(stored_none) != none_suitable:
-                run(
-                    conn,
-                    "UPDATE submissions SET selected = :s, none_suitable = :n, updated_at = :t WHERE id = :id",
-                    {"s": encoded, "n": int(none_suitable), "t": now, "id": submission},
-                )
-            return
-        if leased and not mine:
-            raise SubmitError(409, f"task {task} image {image_id} is not leased to you (or its lease ran out)")
-        k = self.annotators_per_item
-        if not mine and (split == GOLD or done_count + others >= k + extra):
-            raise SubmitError(409, f"task {task} image {image_id} already has its {k + extra} annotators")
-        vote = {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now}
-        counted = chained(conn, [ADD_VOTE, RELEASE_LEASE], COUNT_VOTE, vote)[0]
-        full = counted[2] != GOLD and counted[0] == k + counted[1]  # this vote closed the item
-        reopened = extend_if_unsettled(conn, item_id, k, counted) and full  # (an over-full one stays closed)
-        add_open_items(conn, int(reopened) - int(full))
+def _record(
+    conn: Connection,
+    k: int,
+    user_id: int,
+    item_id: int,
+    task: int,
+    image_id: int,
+    chosen: list[int],
+    none_suitable: bool,
+    now: float,
+    leased: bool,
+) -> None:
+    """Insert, replace or confirm the submission, under the item's lock; K is never exceeded.
 
-    def _checked_item(self, conn: Connection, task: int, image_id: int, chosen: list[int]) -> int:
-        """The item of (task, image), after checking that every chosen id is a selectable object of its image."""
-        found = rows(
-            conn,
-            "SELECT i.id, o.id AS object FROM items i LEFT JOIN objects o ON o.image_id = i.image_id "
-            "AND o.iscrowd = 0 WHERE i.task = :t AND i.image_id = :i",
-            {"t": task, "i": image_id},
-        )
-        if not found:
-            raise SubmitError(404, f"no item for task {task} and image {image_id}")
-        selectable = frozenset(ann_id for _, ann_id in found if ann_id is not None)
-        self.imported.remember_item(task, image_id, found[0][0], selectable)
-        _check_objects(chosen, selectable, image_id)
-        return found[0][0]
-
-    def my_submissions(self, user_id: int) -> list[dict]:
-        """This annotator's finished jobs, newest first (their own choices only)."""
-        with read_tx(self.engine) as conn:
-            rows = conn.execute(
-                sql(
-                    "SELECT i.task, i.image_id, t.name, s.selected, s.none_suitable, s.updated_at FROM submissions s "
-                    "JOIN items i ON i.id = s.item_id JOIN tasks t ON t.number = i.task "
-                    "WHERE s.user_id = :u ORDER BY s.updated_at DESC, s.id DESC"
-                ),
-                {"u": user_id},
+    ``leased``: a first submission needs this user's live lease on the item. Then, on PostgreSQL,
+    the lock and the read are one ``SELECT ... FOR UPDATE``: its snapshot may predate what the lock's
+    previous holder committed, but the item's own row is read as locked (its latest version) and the
+    rest does not matter here: other users' leases do not (this user's lease holds the place), and a
+    concurrent twin of this submission that committed unseen makes the insert fail on the unique
+    (user, item) key, which :func:`submit_in` answers by trying again. Without a lease (``submit_many``)
+    other users' leases count, so they are read after the lock, in a fresh snapshot.
+    """
+    params = {"i": item_id, "u": user_id, "now": now}
+    if leased and is_postgres(conn.engine):
+        state = first(conn, SUBMISSION_STATE + " FOR UPDATE OF i", params)
+    else:
+        lock_item(conn, item_id, skip_locked=False)
+        state = first(conn, SUBMISSION_STATE, params)
+    done_count, extra, split, submission, stored, stored_none, mine, others = state
+    encoded = orjson.dumps(chosen).decode()
+    if submission is not None:
+        if stored != encoded or bool(stored_none) != none_suitable:
+            run(
+                conn,
+                "UPDATE submissions SET selected = :s, none_suitable = :n, updated_at = :t WHERE id = :id",
+                {"s": encoded, "n": int(none_suitable), "t": now, "id": submission},
             )
-            return [
-                {
-                    "task": r.task,
-                    "task_name": r.name,
-                    "image_id": r.image_id,
-                    "selected": orjson.loads(r.selected),
-                    "none": bool(r.none_suitable),
-                    "updated_at": r.updated_at,
-                }
-                for r in rows
-            ]
+        return
+    if leased and not mine:
+        raise SubmitError(409, f"task {task} image {image_id} is not leased to you (or its lease ran out)")
+    if not mine and (split == GOLD or done_count + others >= k + extra):
+        raise SubmitError(409, f"task {task} image {image_id} already has its {k + extra} annotators")
+    vote = {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now}
+    counted = chained(conn, [ADD_VOTE, RELEASE_LEASE], COUNT_VOTE, vote)[0]
+    full = counted[2] != GOLD and counted[0] == k + counted[1]  # this vote closed the item
+    reopened = extend_if_unsettled(conn, item_id, k, counted) and full  # (an over-full one stays closed)
+    add_open_items(conn, int(reopened) - int(full))
+
+
+def _checked_item(conn: Connection, imported: ImportedRows, task: int, image_id: int, chosen: list[int]) -> int:
+    """The item of (task, image), after checking that every chosen id is a selectable object of its image."""
+    found = rows(
+        conn,
+        "SELECT i.id, o.id AS object FROM items i LEFT JOIN objects o ON o.image_id = i.image_id "
+        "AND o.iscrowd = 0 WHERE i.task = :t AND i.image_id = :i",
+        {"t": task, "i": image_id},
+    )
+    if not found:
+        raise SubmitError(404, f"no item for task {task} and image {image_id}")
+    selectable = frozenset(ann_id for _, ann_id in found if ann_id is not None)
+    imported.remember_item(task, image_id, found[0][0], selectable)
+    _check_objects(chosen, selectable, image_id)
+    return found[0][0]
+
+def my_submissions(engine: Engine, user_id: int) -> list[dict]:
+    """This annotator's finished jobs, newest first (their own choices only)."""
+    with read_tx(engine) as conn:
+        rows = conn.execute(
+            sql(
+                "SELECT i.task, i.image_id, t.name, s.selected, s.none_suitable, s.updated_at FROM submissions s "
+                "JOIN items i ON i.id = s.item_id JOIN tasks t ON t.number = i.task "
+                "WHERE s.user_id = :u ORDER BY s.updated_at DESC, s.id DESC"
+            ),
+            {"u": user_id},
+        )
+        return [
+            {
+                "task": r.task,
+                "task_name": r.name,
+                "image_id": r.image_id,
+                "selected": orjson.loads(r.selected),
+                "none": bool(r.none_suitable),
+                "updated_at": r.updated_at,
+            }
+            for r in rows
+        ]
 
 
 def _check_objects(chosen: list[int], selectable: set[int], image_id: int) -> None:
@@ -247,3 +252,90 @@ def check_choice(selected: object, none_suitable: object) -> list[int]:
     if not none_suitable and not chosen:
         raise SubmitError(400, "nothing selected: choose objects or say 'none suitable'")
     return chosen
+
+
+def add_open_items(conn: Connection, delta: int) -> None:
+    """Add ``delta`` (negative: closed items) to the stored count of open items."""
+    if delta:
+        run(conn, "UPDATE counters SET value = value + :d WHERE name = :n", {"d": delta, "n": OPEN_ITEMS})
+
+
+def redundancy_settings(conn: Connection, k: int) -> tuple[int, float]:
+    """(M, A): most annotators an item may get, and the agreement target (0: adaptive redundancy off)."""
+    most = current_setting(conn, "max_annotators_per_item", str(k))
+    return int(most), float(current_setting(conn, "agreement_target", "0"))
+
+
+def item_votes(conn: Connection, item_id: int) -> VoteTable:
+    """The votes on one item, its ballots expanded (:func:`~cocotasks.vote_table.expand_ballots`), suspended
+    annotators flagged (:meth:`~cocotasks.vote_table.VoteTable.counted` leaves them out)."""
+    task, image_id = conn.execute(sql("SELECT task, image_id FROM items WHERE id = :i"), {"i": item_id}).one()
+    objects = conn.execute(
+        sql("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0 ORDER BY id"), {"i": image_id}).scalars().all()
+    ballots = conn.execute(
+        sql("SELECT u.name, s.selected, u.suspended FROM submissions s JOIN users u ON u.id = s.user_id "
+            "WHERE s.item_id = :i ORDER BY u.name"), {"i": item_id}).all()
+    return expand_ballots([task] * len(ballots), [image_id] * len(ballots), [b.name for b in ballots],
+                          [orjson.loads(b.selected) for b in ballots], {image_id: objects},
+                          suspended={b.name for b in ballots if b.suspended})
+
+
+def extend_if_unsettled(conn: Connection, item_id: int, k: int, counted: tuple[int, int, str]) -> bool:
+    """After a new vote: give the item one more annotator when it is full but unsettled; whether it did.
+
+    ``counted``: the item's ``(done_count, extra, split)`` after the vote (as its UPDATE returned them).
+    """
+    done_count, extra, split = counted
+    if split == GOLD or done_count < k + extra:
+        return False
+    most, target = redundancy_settings(conn, k)
+    if k + extra >= most or target <= 0 or least_agreed_share(item_votes(conn, item_id).counted()) >= target:
+        return False
+    run(conn, "UPDATE items SET extra = extra + 1 WHERE id = :i", {"i": item_id})
+    return True
+
+
+def set_redundancy(engine: Engine, k: int, most: int | None, target: float | None) -> tuple[int, float]:
+    """Store M and A where given (checked: K <= M, 0 <= A <= 1); returns the settings now in force."""
+    if most is not None and most < k:
+        raise CocoTasksError(f"--max-annotators-per-item must be at least K ({k}), got {most}")
+    if target is not None and not 0 <= target <= 1:
+        raise CocoTasksError(f"--agreement-target must be between 0 and 1, got {target}")
+    with write_tx(engine) as conn:
+        if most is not None:
+            set_setting(conn, "max_annotators_per_item", str(most))
+        if target is not None:
+            set_setting(conn, "agreement_target", repr(target))
+        return redundancy_settings(conn, k)
+
+
+def campaign_votes(conn: Connection) -> dict[str, VoteTable]:
+    """Every stored vote, one :class:`~cocotasks.vote_table.VoteTable` per split (``train``, ``test``, ``gold``).
+
+    Each submission's ballot is expanded once (:func:`~cocotasks.vote_table.expand_ballots`: 1 on each chosen,
+    0 on each other selectable object of its image); votes on gold items and suspended annotators are flagged,
+    and :meth:`~cocotasks.vote_table.VoteTable.counted` leaves them out. Rows in split, task, list and
+    annotator order (the order of the votes files).
+    """
+    selectable: dict[int, list[int]] = defaultdict(list)
+    for ann_id, image_id in conn.execute(sql("SELECT id, image_id FROM objects WHERE iscrowd = 0 ORDER BY id")):
+        selectable[image_id].append(ann_id)
+    suspended = set(conn.execute(sql("SELECT name FROM users WHERE suspended = 1")).scalars())
+    by_split: dict[str, list[tuple]] = defaultdict(list)
+    for split, *row in conn.execute(sql(
+        "SELECT i.split, i.task, i.image_id, u.name, s.selected FROM submissions s "
+        "JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id ORDER BY i.split, i.task, i.position, u.name"
+    )):
+        by_split[split].append(row)
+    return {split: expand_ballots([r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows],
+                                  [orjson.loads(r[3]) for r in rows], selectable, [split == GOLD] * len(rows),
+                                  suspended)
+            for split, rows in by_split.items()}
+
+
+NO_VOTES = expand_ballots([], [], [], [], {})
+
+
+def campaign_table(tables: dict[str, VoteTable]) -> VoteTable:
+    """The votes of the campaign's splits (of :func:`campaign_votes`) in one table, gold items' left out."""
+    return VoteTable.concat([tables[split] for split in sorted(tables) if split != GOLD] or [NO_VOTES])

@@ -5,9 +5,9 @@ from __future__ import annotations
 from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.accounts import revoke_sessions
-from cocotasks.annotate.db import is_postgres, scalar, sql, write_tx
-from cocotasks.annotate.open_items import OPEN_ITEM_FILTER, add_open_items
-from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, setting
+from cocotasks.annotate.db import is_postgres, scalar, setting, sql, write_tx
+from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, OPEN_ITEM_FILTER
+from cocotasks.annotate.submissions import add_open_items
 from cocotasks.io.errors import CocoTasksError
 
 
@@ -44,6 +44,6 @@ def set_suspended(engine: Engine, name: str, suspended: bool) -> int:
 
 
 def _open_among_theirs(conn: Connection, user_id: int, k: int) -> int:
-    """How many of the items the user voted on are open (see :mod:`.open_items`)."""
+    """How many of the items the user voted on are open (see :func:`~cocotasks.annotate.schema.recount_open_items`)."""
     return scalar(conn, f"SELECT COUNT(*) FROM items WHERE {OPEN_ITEM_FILTER} "
                   "AND id IN (SELECT item_id FROM submissions WHERE user_id = :u)", {"k": k, "u": user_id})

@@ -1,13 +1,29 @@
-"""The annotator's pages and JSON API: next job, one job, submit, own finished jobs, images."""
+"""The annotator's pages and JSON API: next job, one job, submit, own finished jobs, images; and the job as the
+page's script reads it (task, image, objects with outlines, own choice, progress)."""
 
 from __future__ import annotations
 
-from flask import Blueprint, abort, jsonify, render_template, request, send_file, session
+import time
 
-from cocotasks.annotate.context import current_user, get_db, request_conn, writes
-from cocotasks.annotate.db import is_id
-from cocotasks.annotate.job_json import job_json, next_job_json
-from cocotasks.annotate.submissions import SubmitError
+import orjson
+from flask import Blueprint, abort, jsonify, render_template, request, send_file, session, url_for
+from sqlalchemy import Connection
+
+from cocotasks.annotate.campaign import Campaign
+from cocotasks.annotate.db import first, is_id, read_tx
+from cocotasks.annotate.queue import (
+    PROGRESS_COLUMNS,
+    Item,
+    image_path,
+    item_of,
+    lease_next,
+    may_see_image,
+    peek,
+    progress,
+    progress_of,
+)
+from cocotasks.annotate.request import current_user, get_db, request_conn, writes
+from cocotasks.annotate.submissions import SubmitError, my_submissions, submit_in
 
 bp = Blueprint("views", __name__)
 
@@ -23,7 +39,7 @@ def annotate():
 @bp.get("/review/<int:task>/<int:image_id>")
 def review(task: int, image_id: int):
     """The annotation page opened on one of the annotator's own finished (or leased) jobs, to edit it."""
-    if get_db().item_of(current_user(), task, image_id) is None:
+    if item_of(get_db().engine, current_user(), task, image_id) is None:
         abort(404)
     return render_template("annotate.html", review={"task": task, "image": image_id})
 
@@ -31,17 +47,17 @@ def review(task: int, image_id: int):
 @bp.get("/jobs")
 def jobs():
     """The annotator's finished jobs, newest first."""
-    user = current_user()
-    store = get_db()
-    return render_template("jobs.html", jobs=store.my_submissions(user.id), progress=store.progress_of(user.id))
+    user, campaign = current_user(), get_db()
+    return render_template("jobs.html", jobs=my_submissions(campaign.engine, user.id),
+                           progress=progress_of(campaign.engine, user.id, campaign.annotators_per_item))
 
 
 @bp.get("/image/<int:image_id>")
 def image(image_id: int):
     """An image file, for users who have a job on it (admins: any)."""
-    store = get_db()
-    path = store.image_path(image_id)
-    if path is None or not store.may_see_image(current_user(), image_id):
+    campaign = get_db()
+    path = image_path(campaign.engine, image_id)
+    if path is None or not may_see_image(campaign.engine, current_user(), image_id, campaign.annotators_per_item):
         abort(404)
     if not path.is_file():
         abort(410)
@@ -59,7 +75,7 @@ def api_next():
     The job's ``next_image`` is the picture of the job most likely to follow (for the page to preload), or null.
     """
     conn = request_conn()
-    job = next_job_json(get_db(), conn, current_user().id)
+    job = next_job_json(conn, get_db(), current_user().id)
     conn.commit()
     return jsonify(job)
 
@@ -67,11 +83,11 @@ def api_next():
 @bp.get("/api/job/<int:task>/<int:image_id>")
 def api_job(task: int, image_id: int):
     """One job of this annotator (leased or done), with their own earlier choice if any."""
-    user, store = current_user(), get_db()
-    item = store.item_of(user, task, image_id)
+    user, campaign = current_user(), get_db()
+    item = item_of(campaign.engine, user, task, image_id)
     if item is None:
         return jsonify(error="no such job of yours"), 404
-    return jsonify(job=job_json(store, user.id, item))
+    return jsonify(job=job_json(campaign, user.id, item))
 
 
 @bp.post("/api/submit")
@@ -85,8 +101,62 @@ def api_submit():
     if not (is_id(task) and is_id(image_id)):
         return jsonify(error="task and image_id must be integers"), 400
     try:
-        result = get_db().submit_in(request_conn(), current_user().id, task, image_id, body.get("selected"),
-                                    body.get("none", False))
+        result = submit_in(request_conn(), get_db(), current_user().id, task, image_id, body.get("selected"),
+                           body.get("none", False))
     except SubmitError as exc:
         return jsonify(error=exc.message), exc.status
     return jsonify(result=result)
+
+
+def job_json(campaign: Campaign, user_id: int, item: Item) -> dict:
+    """``{"task", "image", "objects", "submitted", "progress"}`` of ``item``, with this annotator's own vote only."""
+    with read_tx(campaign.engine) as conn:
+        return _read_job(conn, campaign, user_id, item)
+
+
+def next_job_json(conn: Connection, campaign: Campaign, user_id: int, now: float | None = None) -> dict:
+    """Lease the next job and read it, in ``conn``'s write transaction (the caller commits): ``{"job": {...}}``,
+    or ``{"job": None, "progress"}``.
+
+    The job also has ``next_image``: the URL of the picture of the job most likely to follow (for the page
+    to preload), or None.
+    """
+    now = time.time() if now is None else now
+    k = campaign.annotators_per_item
+    lease = lease_next(conn, user_id, now, k, campaign.lease_seconds)
+    if lease.item is None:
+        return {"job": None, "progress": progress(conn, user_id, k)}
+    if lease.progress is None:  # a renewed or gold lease: read like any job
+        job = _read_job(conn, campaign, user_id, lease.item)
+    else:  # a new lease from the candidates, which told its image's objects and the progress (no vote yet)
+        job = _job(conn, campaign, lease.item, lease.objects, None, lease.progress)
+    upcoming = lease.after[0] if lease.after else None
+    if lease.after is None:
+        upcoming = peek(conn, user_id, k, lease.item.id)
+    job["next_image"] = None if upcoming is None else url_for("views.image", image_id=upcoming.image_id)
+    return {"job": job}
+
+
+def _read_job(conn: Connection, campaign: Campaign, user_id: int, item: Item) -> dict:
+    count, selected, none_suitable, done, remaining = first(
+        conn,
+        "SELECT (SELECT COUNT(*) FROM objects WHERE image_id = :i), "
+        "(SELECT selected FROM submissions WHERE user_id = :u AND item_id = :item), "
+        "(SELECT none_suitable FROM submissions WHERE user_id = :u AND item_id = :item), "
+        f"{PROGRESS_COLUMNS}",
+        {"i": item.image_id, "u": user_id, "item": item.id, "k": campaign.annotators_per_item},
+    )
+    submitted = None if selected is None else {"selected": orjson.loads(selected), "none": bool(none_suitable)}
+    return _job(conn, campaign, item, count, submitted, {"done": done, "remaining": remaining})
+
+
+def _job(conn: Connection, campaign: Campaign, item: Item, objects: int, submitted: dict | None,
+         progress: dict) -> dict:
+    task, image = campaign.imported.headers(conn, item.task, item.image_id)
+    return {
+        "task": task,
+        "image": image,
+        "objects": campaign.imported.objects(conn, item.image_id, objects),
+        "submitted": submitted,
+        "progress": progress,
+    }

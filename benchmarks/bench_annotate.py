@@ -61,9 +61,12 @@ from werkzeug.security import generate_password_hash
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from cocotasks.annotate.accounts import add_user  # noqa: E402
+from cocotasks.annotate.audit import audit_campaign  # noqa: E402
+from cocotasks.annotate.campaign import Campaign  # noqa: E402
 from cocotasks.annotate.export import export_campaign  # noqa: E402
+from cocotasks.annotate.importer import import_campaign  # noqa: E402
 from cocotasks.annotate.serve import serve_shape  # noqa: E402
-from cocotasks.annotate.store import Store  # noqa: E402
 from cocotasks.io.task_files import read_task_file  # noqa: E402
 from tests.annotate.live import Client, gunicorn  # noqa: E402
 from tests.annotate.pg import fresh_database, postgres_available, postgres_server, restart_postgres  # noqa: E402
@@ -238,11 +241,11 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
     """The floor, then the campaign on a fresh database, both under gunicorn ``shape`` (workers, threads);
     ``fault``: done to the servers (or their database) ``args.fault_after`` seconds into the campaign, then says
     what it did."""
-    store = Store.create(db_url)
-    store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
+    store = Campaign.create(db_url)
+    import_campaign(store.engine, [world / "instances.json"], world / "lists", world / "images", progress=False)
     names = [f"annotator{n:02d}" for n in range(1, args.annotators + 1)]
     for user in names:
-        store.add_user(user, "annotator", None)
+        add_user(store.engine, user, "annotator", None)
     with store.engine.begin() as conn:  # one hash for all: hashing costs ~0.5 s a user on this machine
         conn.execute(text("UPDATE users SET password_hash = :h"), {"h": password_hash()})
     items = _count_items(store)
@@ -261,7 +264,7 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
     finished = len(log["finished"]) == len(names)
     check_invariants(store, log["sent"], k, items, finished)
     check_export(store, log["sent"], world, workdir, items, name)
-    store_complete = sum(done >= k for done, _ in store.audit().votes_per_item)
+    store_complete = sum(done >= k for done, _ in audit_campaign(store.engine).votes_per_item)
     store.close()
     requests = sum(line.startswith("POST /api/") for line in _access_lines(workdir / "campaign"))
     floor, floor_cpu = run_floor(workdir / "floor", shape, names, requests, args)
@@ -293,7 +296,7 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
     }
 
 
-def check_export(store: Store, sent: list, world: Path, workdir: Path, items: int, name: str) -> None:
+def check_export(store: Campaign, sent: list, world: Path, workdir: Path, items: int, name: str) -> None:
     """The export equals a majority computed here from the clients' own records."""
     out = workdir / "export"
     export_campaign(store, out)
@@ -437,16 +440,16 @@ def run_clients(
             c.join(timeout=30)
 
 
-def _count_items(store: Store) -> int:
+def _count_items(store: Campaign) -> int:
     with store.engine.connect() as conn:
         return conn.execute(text("SELECT COUNT(*) FROM items")).scalar_one()
 
 
-def check_invariants(store: Store, sent: list, k: int, items: int, finished: bool = True) -> None:
+def check_invariants(store: Campaign, sent: list, k: int, items: int, finished: bool = True) -> None:
     """Exactly K votes per item, no lease left, no open item (stored count and a recount), and the database
     equals what the clients sent. A campaign stopped before its end (not ``finished``): at most K votes per
     item, its count equal to its stored votes, the stored count of open items equal to a recount."""
-    audit = store.audit()
+    audit = audit_campaign(store.engine)
     per_item = audit.votes_per_item
     if len(per_item) != items:
         raise RuntimeError(f"{len(per_item)} items stored, {items} imported")

@@ -35,8 +35,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_annotate import PASSWORD, choose, password_hash  # noqa: E402
 
+from cocotasks.annotate.accounts import add_user  # noqa: E402
 from cocotasks.annotate.app import create_app  # noqa: E402
-from cocotasks.annotate.store import Store  # noqa: E402
+from cocotasks.annotate.campaign import Campaign  # noqa: E402
+from cocotasks.annotate.importer import import_campaign  # noqa: E402
 from tests.annotate.conftest import Browser  # noqa: E402
 from tests.annotate.pg import fresh_database, postgres_server  # noqa: E402
 from tests.annotate.world import make_world  # noqa: E402
@@ -88,12 +90,12 @@ def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dic
 
 def run(url: str, args: argparse.Namespace, workdir: Path) -> dict[str, list[float]]:
     """Import the world at ``url``, log the annotators in, and time their campaign (profiled with ``--profile``)."""
-    store = Store.create(url)
+    store = Campaign.create(url)
     world = workdir / "world"
-    store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
+    import_campaign(store.engine, [world / "instances.json"], world / "lists", world / "images", progress=False)
     names = [f"annotator{n:02d}" for n in range(1, args.annotators + 1)]
     for name in names:
-        store.add_user(name, "annotator", None)
+        add_user(store.engine, name, "annotator", None)
     with store.engine.begin() as conn:
         conn.execute(text("UPDATE users SET password_hash = :h"), {"h": password_hash()})
     store.close()

@@ -25,8 +25,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from cocotasks.annotate.accounts import add_user  # noqa: E402
 from cocotasks.annotate.app import create_app  # noqa: E402
-from cocotasks.annotate.store import Store  # noqa: E402
+from cocotasks.annotate.campaign import Campaign  # noqa: E402
+from cocotasks.annotate.importer import import_campaign  # noqa: E402
 from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, serve_in_thread  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "coco128"
@@ -68,11 +70,11 @@ def build_campaign(folder: Path, images: list[int]) -> Path:
     lists.mkdir()
     (lists / "imgIds_task_1_train.txt").write_text("".join(f"{i}\n" for i in images))
     db = folder / "campaign.db"
-    store = Store.create(str(db))
-    store.import_campaign(
+    store = Campaign.create(str(db))
+    import_campaign(store.engine,
         [DATA / "annotations" / "instances_train2017.json"], lists, DATA / "images" / "train2017", progress=False
     )
-    store.add_user("bench", "annotator", PASSWORD)
+    add_user(store.engine, "bench", "annotator", PASSWORD)
     store.close()
     return db
 

@@ -134,25 +134,25 @@ def stage_sampling(run: DemoRun) -> None:
 
 
 def stage_annotation(run: DemoRun) -> None:
-    """A campaign in the annotation store: import, five simulated annotators submit, majority export."""
-    from cocotasks.annotate import Store, export_campaign
+    """A campaign in the annotation database: import, five simulated annotators submit, majority export."""
+    from cocotasks.annotate import Campaign, add_annotators, export_campaign, import_campaign, submit_many
     from cocotasks.demo.world_panel import WorldPanel
     from cocotasks.io.image_lists import find_image_list_tasks, read_image_list
     from cocotasks.io.jsonio import load_json
 
     if run.campaign.exists():
         run.campaign.unlink()
-    store = Store.create(f"sqlite:///{run.campaign}")
+    campaign = Campaign.create(f"sqlite:///{run.campaign}")
     try:
         instances = [run.world / "instances_train.json", run.world / "instances_val.json"]
-        store.import_campaign(instances, run.lists, run.world / "images", progress=False)
+        import_campaign(campaign.engine, instances, run.lists, run.world / "images", progress=False)
         objects: dict[int, list[int]] = {}
         for path in instances:
             for ann in load_json(path)["annotations"]:
                 if not ann["iscrowd"]:
                     objects.setdefault(ann["image_id"], []).append(ann["id"])
         panel = WorldPanel.load(run.world)
-        users = store.add_annotators(len(panel.names))
+        users = add_annotators(campaign.engine, len(panel.names))
         choices: dict[str, list[tuple[int, int, list[int]]]] = {name: [] for name in panel.names}
         for split in ("train", "test"):
             for task in find_image_list_tasks(run.lists, split):
@@ -161,24 +161,24 @@ def stage_annotation(run: DemoRun) -> None:
                     for name, vote in votes.items():
                         choices[name].append((task, image_id, [a for a, v in vote.items() if v]))
         for user, name in zip(users, panel.names, strict=True):
-            store.submit_many(user.id, choices[name])
-        summary = export_campaign(store, run.dataset / "annotations", require_complete=True, votes_dir=run.dataset)
+            submit_many(campaign, user.id, choices[name])
+        summary = export_campaign(campaign, run.dataset / "annotations", require_complete=True, votes_dir=run.dataset)
     finally:
-        store.close()
+        campaign.close()
     run.sections.append(Section("Annotation campaign", (
-        f"{summary['items']} (task, image) items imported into the campaign store (`campaign.db`); "
-        f"{ANNOTATORS} simulated annotators submitted through the store's checks; majority (≥3 of 5) "
+        f"{summary['items']} (task, image) items imported into the campaign database (`campaign.db`); "
+        f"{ANNOTATORS} simulated annotators submitted through the server's submission checks; majority (≥3 of 5) "
         f"exported to `dataset/annotations/` in the released format, raw votes to `dataset/votes_*.json`.\n")))
 
 
 def stage_quality(run: DemoRun) -> None:
     """Annotator quality of the campaign, and a trial of quality control with unreliable annotators."""
+    from cocotasks.annotate.campaign import Campaign
     from cocotasks.annotate.campaign_quality import campaign_quality
-    from cocotasks.annotate.store import Store
     from cocotasks.pipeline.quality_stage import TRIAL, accuracy_plot, quality_markdown, trial_rows
     from cocotasks.quality import FLAG_RULE
 
-    store = Store.open(str(run.campaign))
+    store = Campaign.open(str(run.campaign))
     try:
         table = campaign_quality(store.engine)
     finally:

@@ -14,10 +14,13 @@ from pathlib import Path
 import pytest
 from werkzeug.serving import make_server
 
+from cocotasks.annotate.accounts import add_user
 from cocotasks.annotate.app import create_app
+from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.db import read_tx, rows, write_tx
-from cocotasks.annotate.queue import Item
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.importer import import_campaign
+from cocotasks.annotate.queue import Item, lease_next
+from cocotasks.annotate.request import CAMPAIGN_KEY
 from tests.annotate.pg import fresh_database, postgres_available, postgres_server
 from tests.annotate.world import make_world
 
@@ -32,12 +35,12 @@ def world(tmp_path_factory) -> Path:
     return root
 
 
-def import_world(store: Store, world: Path) -> None:
+def import_world(store: Campaign, world: Path) -> None:
     """Import the generated world into ``store``."""
-    store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
+    import_campaign(store.engine, [world / "instances.json"], world / "lists", world / "images", progress=False)
 
 
-def selectable(store: Store, item: Item) -> list[int]:
+def selectable(store: Campaign, item: Item) -> list[int]:
     """The ids of the objects an annotator may choose on ``item``'s image."""
     with read_tx(store.engine) as conn:
         query = "SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0 ORDER BY id"
@@ -45,30 +48,31 @@ def selectable(store: Store, item: Item) -> list[int]:
     return [ann_id for (ann_id,) in found]
 
 
-def lease(store: Store, user_id: int, now: float | None = None) -> Item | None:
+def lease(store: Campaign, user_id: int, now: float | None = None) -> Item | None:
     """Lease the next job of an annotator in a transaction of its own, as ``/api/next`` does (None: nothing left)."""
     with write_tx(store.engine) as conn:
-        return store.lease_next(conn, user_id, time.time() if now is None else now).item
+        now = time.time() if now is None else now
+        return lease_next(conn, user_id, now, store.annotators_per_item, store.lease_seconds).item
 
 
 @pytest.fixture(scope="session")
 def campaign_template(tmp_path_factory, world) -> Path:
     """The imported fixture campaign on SQLite, built once and copied by :func:`store`."""
     path = tmp_path_factory.mktemp("template") / "campaign.db"
-    campaign = Store.create(str(path))
+    campaign = Campaign.create(str(path))
     import_world(campaign, world)
-    campaign.add_user("alice", "annotator", PASSWORD)
-    campaign.add_user("bob", "annotator", PASSWORD)
-    campaign.add_user("root", "admin", PASSWORD)
+    add_user(campaign.engine, "alice", "annotator", PASSWORD)
+    add_user(campaign.engine, "bob", "annotator", PASSWORD)
+    add_user(campaign.engine, "root", "admin", PASSWORD)
     campaign.close()
     return path
 
 
 @pytest.fixture
-def store(tmp_path, campaign_template) -> Store:
+def store(tmp_path, campaign_template) -> Campaign:
     """A campaign on a fresh SQLite file with the world imported and users alice, bob (annotators), root (admin)."""
     shutil.copy(campaign_template, tmp_path / "campaign.db")
-    campaign = Store.open(str(tmp_path / "campaign.db"))
+    campaign = Campaign.open(str(tmp_path / "campaign.db"))
     yield campaign
     campaign.close()
 
@@ -171,3 +175,16 @@ def pg_server():
 def pg_url(pg_server) -> str:
     """A fresh, empty PostgreSQL database."""
     return fresh_database(pg_server)
+
+
+@pytest.fixture
+def pg_app(pg_url, world, tmp_path):
+    """The app on a fresh PostgreSQL campaign with the world imported and annotators alice and bob."""
+    campaign = Campaign.create(pg_url)
+    import_world(campaign, world)
+    add_user(campaign.engine, "alice", "annotator", PASSWORD)
+    add_user(campaign.engine, "bob", "annotator", PASSWORD)
+    campaign.close()
+    app = create_app({"DATABASE_URL": pg_url, "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path / "instance")})
+    yield app
+    app.extensions[CAMPAIGN_KEY].close()

@@ -13,7 +13,9 @@ import time
 import pytest
 from sqlalchemy import text
 
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.accounts import authenticate
+from cocotasks.annotate.campaign import Campaign
+from cocotasks.annotate.submissions import submit
 from cocotasks.cli import main
 from tests.annotate.conftest import lease
 
@@ -65,11 +67,11 @@ def test_campaign_from_the_command_line(tmp_path, world, capsys, monkeypatch):
         ["annotate", "add-user", "--db", db, "x", "--role", "boss", "--password-stdin"], capsys, "pw\n", monkeypatch
     )
     assert code == 2
-    store = Store.open(db)
-    user = store.authenticate("ann", "a long password")
+    store = Campaign.open(db)
+    user = authenticate(store.engine, "ann", "a long password")
     assert user is not None
     while (item := lease(store, user.id)) is not None:
-        store.submit(user.id, item.task, item.image_id, [], True)
+        submit(store, user.id, item.task, item.image_id, [], True)
     code, out, _ = run(["annotate", "users", "--db", db], capsys)
     assert "ann\tannotator\t6" in out
     code, out, _ = run(["annotate", "status", "--db", db], capsys)
@@ -100,7 +102,7 @@ def test_bad_import_is_one_line_and_writes_nothing(tmp_path, world, capsys):
         capsys,
     )
     assert code == 2 and "image file not found" in err and err.count("\n") == 1
-    with Store.open(db).engine.connect() as conn:
+    with Campaign.open(db).engine.connect() as conn:
         assert conn.execute(text("SELECT COUNT(*) FROM items")).scalar() == 0
     code, _, err = run(["annotate", "status", "--db", str(tmp_path / "other.db")], capsys)
     assert code == 2 and "not initialised" in err

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 from pycocotools import mask as mask_utils
 
+from cocotasks.annotate.accounts import add_user
 from cocotasks.annotate.app import create_app
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.campaign import Campaign
+from cocotasks.annotate.importer import import_campaign
 from cocotasks.io.image_lists import read_image_list
 from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, PASSWORD, Browser, serve_in_thread
 
@@ -30,9 +32,9 @@ def coco128_campaign(shared_data, tmp_path_factory):
             kept = [i for i in read_image_list(real / f"imgIds_task_{task}_{split}.txt") if i in ids]
             (lists / f"imgIds_task_{task}_{split}.txt").write_text("".join(f"{i}\n" for i in kept))
     db = tmp_path_factory.mktemp("coco128_db") / "campaign.db"
-    store = Store.create(str(db))
-    added = store.import_campaign([instances], lists, root / "images" / "train2017", progress=False)
-    store.add_user("root", "admin", PASSWORD)
+    store = Campaign.create(str(db))
+    added = import_campaign(store.engine, [instances], lists, root / "images" / "train2017", progress=False)
+    add_user(store.engine, "root", "admin", PASSWORD)
     store.close()
     return db, added, json.loads(instances.read_text())
 

@@ -9,17 +9,19 @@ import threading
 import pytest
 from sqlalchemy import text
 
-from cocotasks.annotate.app import create_app
-from cocotasks.annotate.context import STORE_KEY
-from cocotasks.annotate.job_json import job_json
+from cocotasks.annotate.accounts import add_annotators, authenticate
+from cocotasks.annotate.audit import audit_campaign
+from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.queue import Item
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.request import CAMPAIGN_KEY
+from cocotasks.annotate.submissions import my_submissions, submit
+from cocotasks.annotate.views import job_json
 from tests.annotate.conftest import PASSWORD, Browser, import_world, lease, selectable
 
 
-def _race(store: Store, annotators: int) -> list[tuple]:
+def _race(store: Campaign, annotators: int) -> list[tuple]:
     """``annotators`` threads loop next job → submit (each submit sent twice) until nothing is left."""
-    users = store.add_annotators(annotators, prefix="t")
+    users = add_annotators(store.engine, annotators, prefix="t")
     names = {u.id: u.name for u in users}
     sent: dict[int, list] = {u.id: [] for u in users}
     errors: list[BaseException] = []
@@ -29,8 +31,8 @@ def _race(store: Store, annotators: int) -> list[tuple]:
             while (item := lease(store, user_id)) is not None:
                 chosen = selectable(store, item)[: 1 + user_id % 3]
                 key = (item.task, item.image_id)
-                first = store.submit(user_id, *key, chosen, False)
-                assert store.submit(user_id, *key, chosen, False) == first
+                first = submit(store, user_id, *key, chosen, False)
+                assert submit(store, user_id, *key, chosen, False) == first
                 sent[user_id].append((*key, chosen))
         except BaseException as exc:  # surfaced in the main thread
             errors.append(exc)
@@ -44,8 +46,8 @@ def _race(store: Store, annotators: int) -> list[tuple]:
     return sorted((names[u], t, i, chosen) for u, rows in sent.items() for t, i, chosen in rows)
 
 
-def _check(store: Store, sent: list[tuple]) -> None:
-    audit = store.audit()
+def _check(store: Campaign, sent: list[tuple]) -> None:
+    audit = audit_campaign(store.engine)
     assert audit.leases == 0 and audit.open_items == (0, 0)
     assert len(audit.votes_per_item) == 12 and all(done == n == 5 for done, n in audit.votes_per_item)
     assert audit.choices == sent
@@ -57,7 +59,7 @@ def test_concurrent_annotators_on_sqlite(store):
 
 @pytest.mark.postgres
 def test_concurrent_annotators_on_postgres(pg_url, world):
-    store = Store.create(pg_url)
+    store = Campaign.create(pg_url)
     try:
         import_world(store, world)
         _check(store, _race(store, 8))
@@ -66,25 +68,16 @@ def test_concurrent_annotators_on_postgres(pg_url, world):
 
 
 @pytest.mark.postgres
-def test_web_app_on_postgres(pg_url, world, tmp_path):
-    store = Store.create(pg_url)
-    app = None
-    try:
-        import_world(store, world)
-        store.add_user("alice", "annotator", PASSWORD)
-        app = create_app({"DATABASE_URL": pg_url, "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path)})
-        alice = Browser(app.test_client())
-        assert alice.login("alice").status_code == 302
-        job = alice.next_job()
-        ids = [o["id"] for o in job["objects"] if not o["crowd"]]
-        payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": ids[:2], "none": False}
-        assert alice.post_json("/api/submit", payload).status_code == 200
-        assert alice.post_json("/api/submit", {**payload, "selected": [1]}).status_code == 400
-        assert store.my_submissions(store.authenticate("alice", PASSWORD).id)[0]["selected"] == sorted(ids[:2])
-    finally:
-        if app is not None:
-            app.extensions[STORE_KEY].close()
-        store.close()
+def test_web_app_on_postgres(pg_app):
+    alice = Browser(pg_app.test_client())
+    assert alice.login("alice").status_code == 302
+    job = alice.next_job()
+    ids = [o["id"] for o in job["objects"] if not o["crowd"]]
+    payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": ids[:2], "none": False}
+    assert alice.post_json("/api/submit", payload).status_code == 200
+    assert alice.post_json("/api/submit", {**payload, "selected": [1]}).status_code == 400
+    engine = pg_app.extensions[CAMPAIGN_KEY].engine
+    assert my_submissions(engine, authenticate(engine, "alice", PASSWORD).id)[0]["selected"] == sorted(ids[:2])
 
 
 @pytest.mark.postgres
@@ -95,7 +88,7 @@ def test_coco_annotation_ids_beyond_32_bits_on_postgres(pg_url, world, tmp_path)
     big = data["annotations"][0]
     big["id"] = 900100000000  # COCO numbers its crowd regions so
     (copy / "instances.json").write_text(json.dumps(data))
-    store = Store.create(pg_url)
+    store = Campaign.create(pg_url)
     try:
         import_world(store, copy)
         with store.engine.connect() as conn:
@@ -104,7 +97,7 @@ def test_coco_annotation_ids_beyond_32_bits_on_postgres(pg_url, world, tmp_path)
             ).one()
         item = Item(item_id, task, big["image_id"])
         assert big["id"] in selectable(store, item)
-        user = store.add_annotators(1)[0]
+        user = add_annotators(store.engine, 1)[0]
         assert job_json(store, user.id, item)["objects"][-1]["id"] == big["id"]
     finally:
         store.close()

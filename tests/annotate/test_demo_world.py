@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from cocotasks.annotate import Store, export_campaign
+from cocotasks.annotate import Campaign, export_campaign
+from cocotasks.annotate.accounts import add_user
+from cocotasks.annotate.submissions import submit_many
 from cocotasks.cli import main
 from cocotasks.io.task_files import find_task_files, read_task_file
 from cocotasks.io.votes import read_votes
@@ -30,7 +32,7 @@ def test_replayed_votes_export_to_the_worlds_dataset(demo_world, tmp_path):
          "--images", str(demo_world / "images")],
     ):  # fmt: skip
         main(argv)
-    store = Store.open(db)
+    store = Campaign.open(db)
     users: dict[str, int] = {}
     for split in ("train", "test"):
         votes = read_votes(demo_world / f"votes_{split}.json")
@@ -42,8 +44,8 @@ def test_replayed_votes_export_to_the_worlds_dataset(demo_world, tmp_path):
                     per_annotator.setdefault(name, []).append((task, image_id, chosen))
         for name, choices in per_annotator.items():
             if name not in users:
-                users[name] = store.add_user(name).id
-            store.submit_many(users[name], choices)
+                users[name] = add_user(store.engine, name).id
+            submit_many(store, users[name], choices)
     summary = export_campaign(store, tmp_path / "out", require_complete=True)
     assert summary["incomplete"] == 0
     expected = find_task_files(demo_world / "annotations")

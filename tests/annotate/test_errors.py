@@ -7,7 +7,8 @@ from urllib.parse import parse_qs, urlsplit
 import pytest
 from sqlalchemy import event, text
 
-from cocotasks.annotate.context import STORE_KEY
+from cocotasks.annotate import views
+from cocotasks.annotate.request import CAMPAIGN_KEY
 from tests.annotate.conftest import PASSWORD
 
 HUGE = 2**63
@@ -71,13 +72,12 @@ def test_api_errors_are_json(browser):
 
 def test_a_crash_is_a_json_500_or_a_plain_page(app, browser, monkeypatch):
     alice = browser("alice")
-    store = app.extensions[STORE_KEY]
 
     def broken(*args, **kwargs):
         raise RuntimeError("secret internals /srv/campaign.db")
 
-    monkeypatch.setattr(store, "lease_next", broken)
-    monkeypatch.setattr(store, "my_submissions", broken)
+    monkeypatch.setattr(views, "lease_next", broken)
+    monkeypatch.setattr(views, "my_submissions", broken)
     response = alice.post_json("/api/next")
     assert response.status_code == 500 and response.get_json() == {"error": "internal server error"}
     page = alice.client.get("/jobs")
@@ -133,11 +133,11 @@ def test_a_database_that_cannot_be_written_answers_503(app, browser, store):
     alice = browser("alice")
     job = alice.next_job()
 
-    @event.listens_for(app.extensions[STORE_KEY].engine, "connect")
+    @event.listens_for(app.extensions[CAMPAIGN_KEY].engine, "connect")
     def read_only(dbapi_connection, _record) -> None:
         dbapi_connection.execute("PRAGMA query_only = ON")
 
-    app.extensions[STORE_KEY].engine.dispose()  # the pooled connections reconnect, read-only
+    app.extensions[CAMPAIGN_KEY].engine.dispose()  # the pooled connections reconnect, read-only
     payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": [], "none": True}
     response = alice.post_json("/api/submit", payload)
     assert response.status_code == 503 and response.get_json() == {"error": "database unavailable"}

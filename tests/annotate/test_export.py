@@ -7,7 +7,9 @@ import csv
 import pytest
 from pycocotools.coco import COCO
 
+from cocotasks.annotate.accounts import add_annotators
 from cocotasks.annotate.export import export_campaign
+from cocotasks.annotate.submissions import submit
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.image_lists import read_image_list
 from cocotasks.io.task_files import read_task_file
@@ -17,11 +19,11 @@ from tests.annotate.conftest import lease, selectable
 
 def _finish(store, picks):
     """Five annotators do every item; annotator n picks ``picks(n, selectable ids)``."""
-    users = store.add_annotators(5, prefix="sim")
+    users = add_annotators(store.engine, 5, prefix="sim")
     for n, user in enumerate(users):
         while (item := lease(store, user.id)) is not None:
             chosen = picks(n, selectable(store, item))
-            store.submit(user.id, item.task, item.image_id, chosen, not chosen)
+            submit(store, user.id, item.task, item.image_id, chosen, not chosen)
 
 
 def test_export_writes_the_released_format(store, world, tmp_path):

@@ -10,28 +10,27 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 from sqlalchemy import event
 
+from cocotasks.annotate import auth
+from cocotasks.annotate.accounts import authenticate
 from cocotasks.annotate.app import create_app
-from cocotasks.annotate.context import STORE_KEY
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.request import CAMPAIGN_KEY
 from cocotasks.annotate.throttle import MAX_FAILURES
-from tests.annotate.conftest import PASSWORD, Browser, import_world
+from tests.annotate.conftest import Browser
 
 BURST = 40
 
 
 def _burst_of_wrong_passwords(app, monkeypatch) -> tuple[list[int], int]:
     """40 wrong passwords for alice sent at once (40 threads): their statuses and how many were checked."""
-    store = app.extensions[STORE_KEY]
     checked, lock = [0], threading.Lock()
-    authenticate = store.authenticate
 
-    def counted(name, password):
+    def counted(engine, name, password):
         with lock:
             checked[0] += 1
         time.sleep(0.01)  # a password hash's time, so that the burst overlaps
-        return authenticate(name, password)
+        return authenticate(engine, name, password)
 
-    monkeypatch.setattr(store, "authenticate", counted)
+    monkeypatch.setattr(auth, "authenticate", counted)
     browsers = [Browser(app.test_client()) for _ in range(BURST)]
     tokens = [b.page_token("/login") for b in browsers]
     start = threading.Barrier(BURST)
@@ -53,22 +52,14 @@ def test_a_burst_of_wrong_passwords_is_checked_at_most_the_limit_on_sqlite(app, 
 
 
 @pytest.mark.postgres
-def test_a_burst_of_wrong_passwords_is_checked_at_most_the_limit_on_postgres(pg_url, world, tmp_path, monkeypatch):
-    store = Store.create(pg_url)
-    import_world(store, world)
-    store.add_user("alice", "annotator", PASSWORD)
-    store.close()
-    app = create_app({"DATABASE_URL": pg_url, "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path)})
-    try:
-        statuses, checked = _burst_of_wrong_passwords(app, monkeypatch)
-    finally:
-        app.extensions[STORE_KEY].close()
+def test_a_burst_of_wrong_passwords_is_checked_at_most_the_limit_on_postgres(pg_app, monkeypatch):
+    statuses, checked = _burst_of_wrong_passwords(pg_app, monkeypatch)
     assert checked == MAX_FAILURES
     assert sorted(statuses) == [401] * MAX_FAILURES + [429] * (BURST - MAX_FAILURES)
 
 
 def test_connections_that_found_the_database_read_only_are_discarded_and_serving_resumes(app, browser):
-    engine = app.extensions[STORE_KEY].engine
+    engine = app.extensions[CAMPAIGN_KEY].engine
     alice = browser("alice")
     read_only = [True]
 

@@ -5,7 +5,9 @@ from __future__ import annotations
 import psycopg
 import pytest
 
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.accounts import add_user
+from cocotasks.annotate.audit import audit_campaign
+from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.throttle import MAX_FAILURES
 from tests.annotate.conftest import PASSWORD, import_world
 from tests.annotate.live import Client, gunicorn
@@ -28,9 +30,9 @@ def test_the_login_throttle_holds_across_workers(tmp_path, store):
 
 @pytest.mark.postgres
 def test_a_database_turned_read_only_answers_503_in_every_worker(pg_url, world, tmp_path):
-    store = Store.create(pg_url)
+    store = Campaign.create(pg_url)
     import_world(store, world)
-    store.add_user("alice", "annotator", PASSWORD)
+    add_user(store.engine, "alice", "annotator", PASSWORD)
     name = pg_url.rsplit("/", 1)[1]
     admin_url = pg_url.replace("postgresql+psycopg://", "postgresql://").rsplit("/", 1)[0] + "/postgres"
     try:
@@ -54,4 +56,4 @@ def test_a_database_turned_read_only_answers_503_in_every_worker(pg_url, world, 
         with psycopg.connect(admin_url, autocommit=True) as conn:
             conn.execute(f'ALTER DATABASE "{name}" SET default_transaction_read_only = off')
         store.close()
-    assert Store.open(pg_url).audit().choices == []
+    assert audit_campaign(Campaign.open(pg_url).engine).choices == []

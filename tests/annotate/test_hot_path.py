@@ -12,12 +12,9 @@ import pytest
 from sqlalchemy import event
 
 from cocotasks.annotate import db
-from cocotasks.annotate.app import create_app
-from cocotasks.annotate.context import STORE_KEY
-from cocotasks.annotate.db import read_tx, run, write_tx
-from cocotasks.annotate.schema import current_setting, set_setting
-from cocotasks.annotate.store import Store
-from tests.annotate.conftest import PASSWORD, Browser, import_world
+from cocotasks.annotate.db import current_setting, read_tx, run, set_setting, write_tx
+from cocotasks.annotate.request import CAMPAIGN_KEY
+from tests.annotate.conftest import Browser
 
 # per request: its statements, with BEGIN and COMMIT (PostgreSQL: every one a round trip, and pool_pre_ping's
 # ping at the one checkout); a writing request is one write transaction, its session lookup included
@@ -65,7 +62,7 @@ def _second_vote_on_an_item(app, monkeypatch) -> dict[str, list[str]]:
     job = alice.next_job()
     payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": [], "none": True}
     assert alice.post_json("/api/submit", payload).status_code == 200
-    trips = RoundTrips(app.extensions[STORE_KEY].engine, monkeypatch)
+    trips = RoundTrips(app.extensions[CAMPAIGN_KEY].engine, monkeypatch)
     again = bob.next_job()  # the most loaded open item: the one alice started
     assert (again["task"]["number"], again["image"]["id"]) == (payload["task"], payload["image_id"])
     sent = {"next": trips.take()}
@@ -79,19 +76,8 @@ def test_a_job_on_sqlite_costs_seven_and_seven_statements(app, store, monkeypatc
 
 
 @pytest.mark.postgres
-def test_a_job_on_postgres_costs_eight_and_six_round_trips(pg_url, world, tmp_path, monkeypatch):
-    store = Store.create(pg_url)
-    try:
-        import_world(store, world)
-        store.add_user("alice", "annotator", PASSWORD)
-        store.add_user("bob", "annotator", PASSWORD)
-        app = create_app({"DATABASE_URL": pg_url, "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path)})
-        try:
-            assert _second_vote_on_an_item(app, monkeypatch) == POSTGRES_BUDGET
-        finally:
-            app.extensions[STORE_KEY].close()
-    finally:
-        store.close()
+def test_a_job_on_postgres_costs_eight_and_six_round_trips(pg_app, monkeypatch):
+    assert _second_vote_on_an_item(pg_app, monkeypatch) == POSTGRES_BUDGET
 
 
 def test_settings_come_from_a_recent_copy_and_this_process_sees_its_own_changes_at_once(store, monkeypatch):
@@ -103,14 +89,14 @@ def test_settings_come_from_a_recent_copy_and_this_process_sees_its_own_changes_
         run(conn, """UPDATE settings SET value = '0.5' WHERE "key" = 'gold_rate'""")
     with read_tx(store.engine) as conn:
         assert current_setting(conn, "gold_rate", "0") == "0.25"  # the copy, not a read per request
-    monkeypatch.setattr("cocotasks.annotate.schema.SETTINGS_MAX_AGE_SECONDS", 0.0)
+    monkeypatch.setattr("cocotasks.annotate.db.SETTINGS_MAX_AGE_SECONDS", 0.0)
     with read_tx(store.engine) as conn:
         assert current_setting(conn, "gold_rate", "0") == "0.5"  # past its age: read again
 
 
 def test_the_admin_page_reads_the_campaign_votes_once(browser):
     root = browser("root")
-    engine = root.client.application.extensions[STORE_KEY].engine
+    engine = root.client.application.extensions[CAMPAIGN_KEY].engine
     statements = collections.Counter()
     event.listen(engine, "before_cursor_execute", lambda _c, _k, statement, *_: statements.update([statement]))
     assert root.client.get("/admin/").status_code == 200

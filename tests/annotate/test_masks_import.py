@@ -10,7 +10,8 @@ import pytest
 from pycocotools import mask as mask_utils
 from sqlalchemy import text
 
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.campaign import Campaign
+from cocotasks.annotate.importer import import_campaign
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.overlays import MaskError, display_polygons
 from tests.annotate.conftest import import_world
@@ -59,7 +60,7 @@ def test_import_counts_and_crowd_flags(store):
 
 
 def test_reimport_adds_nothing(store, world):
-    again = store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
+    again = import_campaign(store.engine, [world / "instances.json"], world / "lists", world / "images", progress=False)
     assert again == {"tasks": 0, "images": 0, "objects": 0, "items": 0}
 
 
@@ -69,14 +70,14 @@ def _broken_world(world, tmp_path):
     return copy
 
 
-def _count(store: Store, table: str) -> int:
+def _count(store: Campaign, table: str) -> int:
     with store.engine.connect() as conn:
         return conn.execute(text(f"SELECT COUNT(*) FROM {table}")).scalar()
 
 
 @pytest.fixture
-def empty(tmp_path) -> Store:
-    store = Store.create(str(tmp_path / "empty.db"))
+def empty(tmp_path) -> Campaign:
+    store = Campaign.create(str(tmp_path / "empty.db"))
     yield store
     store.close()
 
@@ -123,7 +124,7 @@ def test_a_task_outside_the_catalogue_is_an_error(empty, world, tmp_path):
 
 def test_commands_need_an_initialised_database(tmp_path):
     with pytest.raises(CocoTasksError, match="not initialised"):
-        Store.open(str(tmp_path / "nothing.db"))
+        Campaign.open(str(tmp_path / "nothing.db"))
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import pytest
 
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.accounts import add_user
+from cocotasks.annotate.campaign import Campaign
+from cocotasks.annotate.importer import import_campaign
 from tests.annotate.conftest import PASSWORD
 from tests.annotate.world import make_world
 
@@ -18,10 +20,10 @@ def campaign_template(tmp_path_factory) -> str:
     root = tmp_path_factory.mktemp("three")
     make_world(root, images=3, tasks=(1,))
     path = root / "campaign.db"
-    store = Store.create(str(path), annotators_per_item=2)
-    store.import_campaign([root / "instances.json"], root / "lists", root / "images", progress=False)
+    store = Campaign.create(str(path), annotators_per_item=2)
+    import_campaign(store.engine, [root / "instances.json"], root / "lists", root / "images", progress=False)
     for name in ("alice", "bob", "carol"):
-        store.add_user(name, "annotator", PASSWORD)
+        add_user(store.engine, name, "annotator", PASSWORD)
     store.close()
     return path
 

@@ -1,4 +1,4 @@
-"""Quality control in the campaign store: suspension, adaptive redundancy, gold items, Dawid–Skene export."""
+"""Quality control in the campaign: suspension, adaptive redundancy, gold items, Dawid–Skene export."""
 
 from __future__ import annotations
 
@@ -6,13 +6,15 @@ import orjson
 import pytest
 from click.testing import CliRunner
 
+from cocotasks.annotate.accounts import add_annotators, add_user, authenticate
 from cocotasks.annotate.annotate_cli import annotate
+from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.campaign_quality import campaign_quality
 from cocotasks.annotate.db import read_tx, sql
 from cocotasks.annotate.export import campaign_report, campaign_votes, export_campaign
 from cocotasks.annotate.gold_import import import_gold
-from cocotasks.annotate.redundancy import set_redundancy
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.sessions import session_user, start_session
+from cocotasks.annotate.submissions import set_redundancy, submit
 from cocotasks.annotate.suspension import set_suspended
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.jsonio import load_json
@@ -26,7 +28,7 @@ def _work(store, user, picks) -> list:
     done = []
     while (item := lease(store, user.id)) is not None:
         chosen = picks(selectable(store, item))
-        store.submit(user.id, item.task, item.image_id, chosen, not chosen)
+        submit(store, user.id, item.task, item.image_id, chosen, not chosen)
         done.append(item)
     return done
 
@@ -37,16 +39,17 @@ def _votes_per_item(store) -> list[int]:
 
 
 def test_a_suspended_annotators_items_are_served_again(store, tmp_path):
-    eve = store.add_user("eve", "annotator", PASSWORD)
+    eve = add_user(store.engine, "eve", "annotator", PASSWORD)
     assert len(_work(store, eve, lambda ids: ids[:1])) == 12
-    others = store.add_annotators(4, prefix="sim")
+    others = add_annotators(store.engine, 4, prefix="sim")
     for user in others:
         _work(store, user, lambda ids: ids[1:2])
-    late = store.add_user("late", "annotator")
+    late = add_user(store.engine, "late", "annotator")
     assert lease(store, late.id) is None  # every item has its 5
-    session = store.start_session(eve.id)
+    times = store.session_idle_seconds, store.session_lifetime_seconds
+    session = start_session(store.engine, eve.id, *times)
     assert set_suspended(store.engine, "eve", True) == 12
-    assert store.authenticate("eve", PASSWORD) is None and store.session_user(session) is None
+    assert authenticate(store.engine, "eve", PASSWORD) is None and session_user(store.engine, session, *times) is None
     assert _votes_per_item(store) == [4] * 12
     assert len(_work(store, late, lambda ids: ids[2:3])) == 12  # every one of eve's items, re-served
     assert _votes_per_item(store) == [5] * 12
@@ -57,13 +60,13 @@ def test_a_suspended_annotators_items_are_served_again(store, tmp_path):
     first = next(iter(next(iter(soft.values())).values()))
     assert list(first.values()) == [0.0, 0.8, 0.2, 0.0]  # sim1-4 chose the second object, late the third
     set_suspended(store.engine, "eve", False)
-    assert store.authenticate("eve", PASSWORD) is not None and _votes_per_item(store) == [6] * 12
+    assert authenticate(store.engine, "eve", PASSWORD) is not None and _votes_per_item(store) == [6] * 12
     with pytest.raises(CocoTasksError, match="no user named 'nobody'"):
         set_suspended(store.engine, "nobody", True)
 
 
-def _campaign(tmp_path, world, k: int) -> Store:
-    campaign = Store.create(str(tmp_path / "adaptive.db"), annotators_per_item=k)
+def _campaign(tmp_path, world, k: int) -> Campaign:
+    campaign = Campaign.create(str(tmp_path / "adaptive.db"), annotators_per_item=k)
     import_world(campaign, world)
     return campaign
 
@@ -71,7 +74,7 @@ def _campaign(tmp_path, world, k: int) -> Store:
 def test_the_adaptive_queue_never_exceeds_m(tmp_path, world):
     store = _campaign(tmp_path, world, k=3)
     assert set_redundancy(store.engine, 3, 5, 0.7) == (5, 0.7)
-    users = store.add_annotators(8)
+    users = add_annotators(store.engine, 8)
     # annotators take turns choosing the first object or not: 2-1 after 3 votes (share 0.67 < 0.7: one more),
     # 2-2 after 4 (one more), 3-2 after 5 = M: the queue stops there
     counts = [len(_work(store, user, lambda ids, n=n: ids[:1] if n % 2 == 0 else [])) for n, user in enumerate(users)]
@@ -87,7 +90,7 @@ def test_the_adaptive_queue_never_exceeds_m(tmp_path, world):
 def test_settled_items_get_no_more_annotators(tmp_path, world):
     store = _campaign(tmp_path, world, k=3)
     set_redundancy(store.engine, 3, 5, 0.7)
-    users = store.add_annotators(4)
+    users = add_annotators(store.engine, 4)
     assert [len(_work(store, u, lambda ids: ids[:1])) for u in users] == [12, 12, 12, 0]  # 3-0 is settled
     assert _votes_per_item(store) == [3] * 12
     store.close()
@@ -106,11 +109,11 @@ def _gold_files(world, folder):
 def test_gold_items_are_served_at_the_rate_scored_and_never_exported(store, world, tmp_path):
     _gold_files(world, tmp_path / "gold")
     assert import_gold(store.engine, tmp_path / "gold", rate=0.25) == {"gold items": 2, "answers": 8, "images": 0}
-    right = store.add_user("right", "annotator")
+    right = add_user(store.engine, "right", "annotator")
     served = _work(store, right, lambda ids: ids[:1])
     # gold is due while gold jobs < 0.25 × (jobs + 1): the 1st and the 5th job, then the pool is empty
     assert [n for n, item in enumerate(served) if item.task == 5] == [0, 4] and len(served) == 14
-    wrong = store.add_user("wrong", "annotator")
+    wrong = add_user(store.engine, "wrong", "annotator")
     _work(store, wrong, lambda ids: ids[1:])
     export_campaign(store, tmp_path / "out")
     out = tmp_path / "out"
@@ -130,10 +133,10 @@ def test_gold_items_are_served_at_the_rate_scored_and_never_exported(store, worl
 def test_dawid_skene_export_outvotes_a_contrarian_majority(store, tmp_path):
     # three careful annotators choose the first object; a second pair of contrarians chooses the rest.
     # Dawid–Skene, fitted once over all 12 items, learns who is careful from the objects they agree on
-    careful = store.add_annotators(3, prefix="careful")
+    careful = add_annotators(store.engine, 3, prefix="careful")
     for user in careful:
         _work(store, user, lambda ids: ids[:1])
-    for user in store.add_annotators(2, prefix="contrary"):
+    for user in add_annotators(store.engine, 2, prefix="contrary"):
         _work(store, user, lambda ids: ids[1:])
     export_campaign(store, tmp_path / "maj")
     export_campaign(store, tmp_path / "ds", aggregate="dawid-skene")
@@ -151,9 +154,9 @@ def test_dawid_skene_export_outvotes_a_contrarian_majority(store, tmp_path):
 
 
 def test_the_report_counts_no_suspended_annotator_in_agreement_whoever_read_the_votes(store):
-    for user in store.add_annotators(3, prefix="careful"):
+    for user in add_annotators(store.engine, 3, prefix="careful"):
         _work(store, user, lambda ids: ids[:1])
-    _work(store, store.add_user("contrary", "annotator"), lambda ids: ids[1:])
+    _work(store, add_user(store.engine, "contrary", "annotator"), lambda ids: ids[1:])
 
     def agreements(with_votes: bool) -> list[float]:
         tables = None
@@ -169,7 +172,7 @@ def test_the_report_counts_no_suspended_annotator_in_agreement_whoever_read_the_
 
 
 def test_cli_init_quality_suspend_and_status(tmp_path, world, store):
-    _work(store, store.add_user("ann", "annotator"), lambda ids: ids[:1])
+    _work(store, add_user(store.engine, "ann", "annotator"), lambda ids: ids[:1])
     db = str(tmp_path / "campaign.db")
     runner = CliRunner()
     result = runner.invoke(annotate, ["init", "--db", db, "--max-annotators-per-item", "7", "--agreement-target",
@@ -219,18 +222,18 @@ def test_a_refused_export_shows_the_whole_admin_page_with_its_error(browser):
 
 @pytest.mark.postgres
 def test_suspension_adaptive_and_gold_on_postgres(pg_url, world, tmp_path):
-    store = Store.create(pg_url, annotators_per_item=3)
+    store = Campaign.create(pg_url, annotators_per_item=3)
     import_world(store, world)
     set_redundancy(store.engine, 3, 4, 0.7)
     _gold_files(world, tmp_path / "gold")
     import_gold(store.engine, tmp_path / "gold", rate=0.1)
-    users = store.add_annotators(4)
+    users = add_annotators(store.engine, 4)
     for n, user in enumerate(users):  # 2-1 after three votes asks for a fourth; 2-2 stops at M = 4
         _work(store, user, lambda ids, n=n: ids[:1] if n % 2 == 0 else [])
     assert _votes_per_item(store) == [4] * 12
     set_suspended(store.engine, "annotator1", True)
     assert _votes_per_item(store) == [3] * 12
-    late = store.add_user("late", "annotator")
+    late = add_user(store.engine, "late", "annotator")
     assert len([i for i in _work(store, late, lambda ids: ids[:1]) if i.task != 5]) == 12
     assert _votes_per_item(store) == [4] * 12
     quality = campaign_quality(store.engine).set_index("annotator")

@@ -7,10 +7,18 @@ import io
 import pytest
 from sqlalchemy import text
 
-from cocotasks.annotate.accounts import revoke_sessions
+from cocotasks.annotate.accounts import add_annotators, authenticate, revoke_sessions
 from cocotasks.annotate.app import create_app
 from cocotasks.annotate.db import write_tx
-from cocotasks.annotate.throttle import MAX_FAILURES, MAX_FAILURES_SHARED, WINDOW_SECONDS
+from cocotasks.annotate.sessions import session_user, start_session
+from cocotasks.annotate.submissions import submit
+from cocotasks.annotate.throttle import (
+    MAX_FAILURES,
+    MAX_FAILURES_SHARED,
+    WINDOW_SECONDS,
+    claim_login_attempt,
+    record_failed_login,
+)
 from cocotasks.cli import main
 from tests.annotate.conftest import PASSWORD, Browser, lease
 
@@ -46,14 +54,14 @@ def test_a_vote_needs_the_voters_own_live_lease(browser, store):
 
 
 def test_an_expired_lease_is_refused_and_goes_back_to_the_queue(store):
-    alice, bob = store.add_annotators(2, prefix="late")
+    alice, bob = add_annotators(store.engine, 2, prefix="late")
     now = 1_000_000.0
     item = lease(store, alice.id, now=now)
     later = now + store.lease_seconds + 1
     assert lease(store, bob.id, now=later) == item  # the queue gave the place to bob
     with pytest.raises(Exception, match="not leased to you"):
-        store.submit(alice.id, item.task, item.image_id, [], True, now=later)
-    assert store.submit(bob.id, item.task, item.image_id, [], True, now=later)["none"] is True
+        submit(store, alice.id, item.task, item.image_id, [], True, now=later)
+    assert submit(store, bob.id, item.task, item.image_id, [], True, now=later)["none"] is True
 
 
 def _cookie(b: Browser) -> str:
@@ -87,25 +95,25 @@ def test_a_password_change_and_a_revocation_end_every_session(browser, store, ca
     assert again.login("alice", "a brand new password").status_code == 302
     bob = browser("bob")
     with write_tx(store.engine) as conn:  # what suspension calls
-        assert revoke_sessions(conn, store.authenticate("bob", PASSWORD).id) == 1
+        assert revoke_sessions(conn, authenticate(store.engine, "bob", PASSWORD).id) == 1
     assert bob.post_json("/api/next").status_code == 401
     assert again.post_json("/api/next").status_code == 200
 
 
 def test_sessions_end_after_idle_time_and_after_their_lifetime(store):
-    alice = store.authenticate("alice", PASSWORD)
+    alice = authenticate(store.engine, "alice", PASSWORD)
     idle, life = store.session_idle_seconds, store.session_lifetime_seconds
     assert (idle, life) == (8 * 3600, 24 * 3600)
     t0 = 1_000_000.0
-    token = store.start_session(alice.id, now=t0)
-    assert store.session_user(token, now=t0 + idle - 1) == alice  # in use: the idle clock starts again
-    assert store.session_user(token, now=t0 + 2 * idle - 2) == alice
-    assert store.session_user(token, now=t0 + 2 * idle - 2 + idle) is None  # idle for 8 h
-    kept = store.start_session(alice.id, now=t0)
+    token = start_session(store.engine, alice.id, idle, life, now=t0)
+    assert session_user(store.engine, token, idle, life, now=t0 + idle - 1) == alice  # in use: idle clock starts again
+    assert session_user(store.engine, token, idle, life, now=t0 + 2 * idle - 2) == alice
+    assert session_user(store.engine, token, idle, life, now=t0 + 2 * idle - 2 + idle) is None  # idle for 8 h
+    kept = start_session(store.engine, alice.id, idle, life, now=t0)
     for hour in range(1, 24):
-        assert store.session_user(kept, now=t0 + hour * 3600) == alice
-    assert store.session_user(kept, now=t0 + life) is None  # used every hour, still over after 24 h
-    assert store.session_user("no such token", now=t0) is None
+        assert session_user(store.engine, kept, idle, life, now=t0 + hour * 3600) == alice
+    assert session_user(store.engine, kept, idle, life, now=t0 + life) is None  # used every hour, still over after 24 h
+    assert session_user(store.engine, "no such token", idle, life, now=t0) is None
 
 
 def test_the_cookie_is_secure_when_served_over_tls(tmp_path, store, monkeypatch):
@@ -135,7 +143,7 @@ def test_ten_failures_of_one_account_from_one_address_lock_it_there_for_fifteen_
     locked = _attempt(b, "alice", PASSWORD, "10.0.0.1")  # the right password, too late
     assert locked.status_code == 429 and 0 < int(locked.headers["Retry-After"]) <= WINDOW_SECONDS
     assert _attempt(b, "bob", PASSWORD, "10.0.0.1").status_code == 302  # the lab's next annotator, same address
-    assert store.login_retry_after("alice", "10.9.9.9") is None  # alice from elsewhere
+    assert claim_login_attempt(store.engine, "alice", "10.9.9.9") is None  # alice from elsewhere
     with store.engine.begin() as conn:  # 15 minutes later
         conn.execute(text("UPDATE login_failures SET at = at - :w"), {"w": WINDOW_SECONDS})
     assert _attempt(browser(), "alice", PASSWORD, "10.0.0.1").status_code == 302
@@ -143,13 +151,13 @@ def test_ten_failures_of_one_account_from_one_address_lock_it_there_for_fifteen_
 
 def test_one_address_and_one_account_each_have_a_higher_ceiling(browser, store):
     for n in range(MAX_FAILURES_SHARED - 1):  # a lab behind one address, each annotator under their own limit
-        store.record_failed_login(f"annotator{n % 30}", "10.0.0.7")
-        store.record_failed_login("alice", f"10.1.{n // 200}.{n % 200}")  # alice guessed at from many addresses
+        record_failed_login(store.engine, f"annotator{n % 30}", "10.0.0.7")
+        record_failed_login(store.engine, "alice", f"10.1.{n // 200}.{n % 200}")  # alice guessed at from many addresses
     b = browser()
     assert _attempt(b, "bob", PASSWORD, "10.0.0.7").status_code == 302
     assert _attempt(b, "alice", PASSWORD, "10.2.0.1").status_code == 302  # success forgets alice's failures
     for n in range(MAX_FAILURES_SHARED - 1):
-        store.record_failed_login("alice", f"10.1.{n // 200}.{n % 200}")
+        record_failed_login(store.engine, "alice", f"10.1.{n // 200}.{n % 200}")
     assert _attempt(b, "nobody", "wrong", "10.0.0.7").status_code == 401  # the address's 100th failure
     assert _attempt(b, "bob", PASSWORD, "10.0.0.7").status_code == 429
     assert _attempt(b, "bob", PASSWORD, "10.0.0.8").status_code == 302

@@ -5,17 +5,19 @@ from __future__ import annotations
 import pytest
 from sqlalchemy import text
 
-from cocotasks.annotate.store import Store
-from cocotasks.annotate.submissions import SubmitError, check_choice
+from cocotasks.annotate.accounts import add_annotators, authenticate
+from cocotasks.annotate.campaign import Campaign
+from cocotasks.annotate.queue import progress_of
+from cocotasks.annotate.submissions import SubmitError, check_choice, my_submissions, submit, submit_many
 from tests.annotate.conftest import lease, selectable
 
 
-def _choice(store: Store, item) -> list[int]:
+def _choice(store: Campaign, item) -> list[int]:
     return selectable(store, item)[:1]
 
 
-def _users(store: Store, n: int, prefix: str = "sim") -> list[int]:
-    return [u.id for u in store.add_annotators(n, prefix=prefix)]
+def _users(store: Campaign, n: int, prefix: str = "sim") -> list[int]:
+    return [u.id for u in add_annotators(store.engine, n, prefix=prefix)]
 
 
 def test_asking_again_returns_the_same_leased_job(store):
@@ -23,13 +25,13 @@ def test_asking_again_returns_the_same_leased_job(store):
     first = lease(store, user)
     again = lease(store, user)
     assert first == again
-    assert store.progress_of(user) == {"done": 0, "remaining": 12}
+    assert progress_of(store.engine, user, store.annotators_per_item) == {"done": 0, "remaining": 12}
 
 
 def test_next_job_prefers_items_nearest_completion(store):
     a, b, c = _users(store, 3)
     job = lease(store, a)
-    store.submit(a, job.task, job.image_id, _choice(store, job), False)
+    submit(store, a, job.task, job.image_id, _choice(store, job), False)
     assert lease(store, b) == job
     assert lease(store, c) == job  # the started item is leased by b: c gets the same item (load 2 < K)
 
@@ -43,7 +45,7 @@ def test_no_item_gets_more_than_k_annotators(store):
     outsider = _users(store, 1, prefix="late")[0]
     task, image = keys[0]
     with pytest.raises(SubmitError) as err:
-        store.submit(outsider, task, image, [], True)
+        submit(store, outsider, task, image, [], True)
     assert err.value.status == 409
 
 
@@ -56,7 +58,7 @@ def test_an_expired_lease_frees_its_place(store):
     again = [lease(store, u, now=later) for u in users[5:]]
     assert {(j.task, j.image_id) for j in again} == {key}
     with pytest.raises(SubmitError) as err:  # the five places went to others while the lease was expired
-        store.submit(users[0], *key, [], True, now=later + 1)
+        submit(store, users[0], *key, [], True, now=later + 1)
     assert err.value.status == 409
 
 
@@ -69,7 +71,7 @@ def test_a_campaign_finishes_with_exactly_k_votes_per_item(store):
             if job is None:
                 active.remove(u)
                 continue
-            store.submit(u, job.task, job.image_id, _choice(store, job), False)
+            submit(store, u, job.task, job.image_id, _choice(store, job), False)
     with store.engine.connect() as conn:
         counts = conn.execute(text("SELECT item_id, COUNT(*) FROM submissions GROUP BY item_id")).all()
         assert conn.execute(text("SELECT COUNT(*) FROM leases")).scalar() == 0
@@ -81,15 +83,15 @@ def test_submit_is_idempotent_and_an_edit_replaces(store):
     job = lease(store, user)
     task, image = job.task, job.image_id
     ids = selectable(store, job)
-    first = store.submit(user, task, image, [ids[1], ids[0]], False)
-    assert first == store.submit(user, task, image, [ids[0], ids[1]], False)
+    first = submit(store, user, task, image, [ids[1], ids[0]], False)
+    assert first == submit(store, user, task, image, [ids[0], ids[1]], False)
     assert first["selected"] == sorted(ids[:2])
-    store.submit(user, task, image, [], True)
+    submit(store, user, task, image, [], True)
     with store.engine.connect() as conn:
         rows = conn.execute(text("SELECT selected, none_suitable FROM submissions")).all()
         done = conn.execute(text("SELECT SUM(done_count) FROM items")).scalar()
     assert rows == [("[]", 1)] and done == 1
-    assert store.my_submissions(user)[0]["none"] is True
+    assert my_submissions(store.engine, user)[0]["none"] is True
 
 
 def test_objects_of_another_image_or_crowds_are_refused_with_nothing_written(store):
@@ -102,10 +104,10 @@ def test_objects_of_another_image_or_crowds_are_refused_with_nothing_written(sto
         other = conn.execute(text("SELECT id FROM objects WHERE image_id <> :i LIMIT 1"), {"i": image}).scalar()
     for bad in ([other], crowd, [_choice(store, job)[0], 999999]):
         with pytest.raises(SubmitError) as err:
-            store.submit(user, task, image, bad, False)
+            submit(store, user, task, image, bad, False)
         assert err.value.status == 400
     with pytest.raises(SubmitError) as err:
-        store.submit(user, 5, image, _choice(store, job), False)
+        submit(store, user, 5, image, _choice(store, job), False)
     assert err.value.status == 404
     with store.engine.connect() as conn:
         assert conn.execute(text("SELECT COUNT(*) FROM submissions")).scalar() == 0
@@ -128,17 +130,17 @@ def test_submit_many_is_all_or_nothing(store):
             for _, i in items
         }
     with pytest.raises(SubmitError):
-        store.submit_many(user, [(items[0][0], items[0][1], [obj[items[0][1]]]), (items[1][0], items[1][1], [1])])
-    assert store.my_submissions(user) == []
-    assert store.submit_many(user, [(t, i, [obj[i]]) for t, i in items]) == 2
-    assert len(store.my_submissions(user)) == 2
+        submit_many(store, user, [(items[0][0], items[0][1], [obj[items[0][1]]]), (items[1][0], items[1][1], [1])])
+    assert my_submissions(store.engine, user) == []
+    assert submit_many(store, user, [(t, i, [obj[i]]) for t, i in items]) == 2
+    assert len(my_submissions(store.engine, user)) == 2
 
 
 def test_passwords_are_hashed_and_checked(store):
     with store.engine.connect() as conn:
         stored = conn.execute(text("SELECT password_hash FROM users WHERE name = 'alice'")).scalar()
     assert "correct horse" not in stored and stored.startswith(("scrypt:", "pbkdf2:"))
-    assert store.authenticate("alice", "correct horse battery").name == "alice"
-    assert store.authenticate("alice", "wrong password") is None
-    store.add_annotators(1, prefix="sim")
-    assert store.authenticate("sim1", "") is None and store.authenticate("sim1", "!") is None
+    assert authenticate(store.engine, "alice", "correct horse battery").name == "alice"
+    assert authenticate(store.engine, "alice", "wrong password") is None
+    add_annotators(store.engine, 1, prefix="sim")
+    assert authenticate(store.engine, "sim1", "") is None and authenticate(store.engine, "sim1", "!") is None

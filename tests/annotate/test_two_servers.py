@@ -7,7 +7,9 @@ import threading
 
 import pytest
 
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.accounts import add_user
+from cocotasks.annotate.audit import audit_campaign
+from cocotasks.annotate.campaign import Campaign
 from tests.annotate.conftest import PASSWORD, import_world
 from tests.annotate.live import Client, gunicorn
 
@@ -26,11 +28,11 @@ def finish(port: int, name: str, sent: list) -> None:
 
 
 def test_two_servers_share_one_queue(pg_url, world, tmp_path):
-    store = Store.create(pg_url, annotators_per_item=2)
+    store = Campaign.create(pg_url, annotators_per_item=2)
     import_world(store, world)
     names = ["ann1", "ann2", "ann3", "ann4"]
     for name in names:
-        store.add_user(name, "annotator", PASSWORD)
+        add_user(store.engine, name, "annotator", PASSWORD)
     sent: list = []
     with contextlib.ExitStack() as stack:
         ports = []
@@ -42,7 +44,7 @@ def test_two_servers_share_one_queue(pg_url, world, tmp_path):
             t.start()
         for t in threads:
             t.join()
-    audit = store.audit()
+    audit = audit_campaign(store.engine)
     assert audit.votes_per_item and all(pair == (2, 2) for pair in audit.votes_per_item)
     assert len(sent) == 2 * len(audit.votes_per_item) == len(set(sent))
     assert audit.leases == 0 and audit.open_items == (0, 0)

@@ -14,10 +14,12 @@ from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from click.testing import CliRunner
 
+from cocotasks.annotate.accounts import add_user, authenticate
 from cocotasks.annotate.annotate_cli import annotate
+from cocotasks.annotate.audit import audit_campaign
+from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.db import make_engine, read_tx, rows
 from cocotasks.annotate.schema import head_revision, metadata, revision
-from cocotasks.annotate.store import Store
 from cocotasks.io.errors import CocoTasksError
 
 FIXTURES = Path(__file__).with_name("fixtures")
@@ -64,7 +66,7 @@ def _upgrade_and_check(url: str) -> None:
         ("root", 0), ("annotator1", 0), ("annotator2", 0), ("annotator3", 0), ("annotator4", 1)]
     assert (len(before["items"]), len(before["submissions"]), len(before["leases"])) == (12, 36, 1)
     with pytest.raises(CocoTasksError, match="from before Alembic, this cocotasks needs 0002"):
-        Store.open(url)
+        Campaign.open(url)
     result = CliRunner().invoke(annotate, ["init", "--db", url])
     assert result.exit_code == 0, result.output
     assert "3 annotators per item; adaptive redundancy up to 4 below agreement 0.65" in result.output
@@ -76,13 +78,13 @@ def _upgrade_and_check(url: str) -> None:
             assert _differences(conn) == []
     finally:
         engine.dispose()
-    store = Store.open(url)
+    store = Campaign.open(url)
     try:
-        assert store.authenticate("annotator1", "password 1").name == "annotator1"
-        assert store.authenticate("annotator4", "password 4") is None  # still suspended
-        assert store.audit().open_items == (9, 9)  # the stored count agrees with a recount
+        assert authenticate(store.engine, "annotator1", "password 1").name == "annotator1"
+        assert authenticate(store.engine, "annotator4", "password 4") is None  # still suspended
+        assert audit_campaign(store.engine).open_items == (9, 9)  # the stored count agrees with a recount
         with pytest.raises(CocoTasksError, match="already exists"):
-            store.add_user("annotator1", "annotator", "another password")
+            add_user(store.engine, "annotator1", "annotator", "another password")
     finally:
         store.close()
     again = CliRunner().invoke(annotate, ["init", "--db", url])
@@ -105,7 +107,7 @@ def test_a_release_campaign_on_postgres_is_upgraded_in_place(pg_url):
 
 
 def test_a_fresh_campaign_has_the_declared_schema(tmp_path):
-    store = Store.create(str(tmp_path / "campaign.db"))
+    store = Campaign.create(str(tmp_path / "campaign.db"))
     try:
         with store.engine.connect() as conn:
             assert _differences(conn) == []

@@ -98,10 +98,10 @@ def test_view_refuses_another_host_without_the_explicit_option(dataset, capsys):
 
 def test_the_viewer_and_the_annotation_app_share_one_web_layer(dataset, tmp_path):
     from cocotasks.annotate.app import create_app as create_annotation_app
-    from cocotasks.annotate.store import Store
+    from cocotasks.annotate.campaign import Campaign
     from cocotasks.web import SECURITY_HEADERS
 
-    Store.create(str(tmp_path / "campaign.db")).close()
+    Campaign.create(str(tmp_path / "campaign.db")).close()
     app = create_annotation_app({"DATABASE_URL": str(tmp_path / "campaign.db"), "SECRET_KEY": "k",
                                  "INSTANCE_PATH": str(tmp_path / "instance")})
     viewer, annotation = client(dataset), app.test_client()

@@ -8,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.accounts import add_user
+from cocotasks.annotate.campaign import Campaign
+from cocotasks.annotate.importer import import_campaign
 from tests.annotate.conftest import CHROMIUM, CHROMIUM_ARGS, PASSWORD
 
 VIEWPORTS = {"1280x720": {"width": 1280, "height": 720}, "400x800": {"width": 400, "height": 800}}
@@ -55,12 +57,12 @@ def kite_template(shared_data, tmp_path_factory) -> Path:
     lists = tmp_path_factory.mktemp("kite_lists")
     (lists / "imgIds_task_1_train.txt").write_text(f"{KITE_IMAGE}\n{SECOND_IMAGE}\n")
     db = tmp_path_factory.mktemp("kite_db") / "campaign.db"
-    store = Store.create(str(db))
-    store.import_campaign(
+    store = Campaign.create(str(db))
+    import_campaign(store.engine,
         [root / "annotations" / "instances_train2017.json"], lists, root / "images" / "train2017", progress=False
     )
-    store.add_user("alice", "annotator", PASSWORD)
-    store.add_user("root", "admin", PASSWORD)
+    add_user(store.engine, "alice", "annotator", PASSWORD)
+    add_user(store.engine, "root", "admin", PASSWORD)
     store.close()
     return db
 

@@ -7,7 +7,7 @@ import pytest
 from playwright.sync_api import expect
 from sqlalchemy import event
 
-from cocotasks.annotate.context import STORE_KEY
+from cocotasks.annotate.request import CAMPAIGN_KEY
 from tests.annotate.conftest import PASSWORD
 from tests.annotate.page.actions import leased, open_job, shot, submissions
 
@@ -92,7 +92,7 @@ def test_a_database_that_cannot_be_written_keeps_the_choice_for_a_retry(
     open_job(page, live_server, "alice")
     chosen = _choose_two(page)
     job = leased(store)
-    engine = app.extensions[STORE_KEY].engine
+    engine = app.extensions[CAMPAIGN_KEY].engine
 
     def read_only(dbapi_connection, _record) -> None:
         dbapi_connection.execute("PRAGMA query_only = ON")
