@@ -160,6 +160,34 @@ def test_no_import_cycle_between_files() -> None:
     assert cycles() == []
 
 
+def floors(package: str, root: Path = ROOT) -> dict[str, int]:
+    """Per module of ``package``: the length of the longest chain of imports from it down through ``package``'s
+    modules (a module that imports none of them stands on floor 1)."""
+    graph = import_graph(root)
+    inside = {m for m in graph if m == package or m.startswith(package + ".")}
+    found: dict[str, int] = {}
+
+    def floor(module: str) -> int:
+        if module not in found:
+            found[module] = 1 + max((floor(m) for m in graph[module] if m in inside), default=0)
+        return found[module]
+
+    return {m: floor(m) for m in sorted(inside)}
+
+
+def test_floors_count_the_longest_import_chain(tree: Path) -> None:
+    (tree / "annotate" / "a_top.py").write_text("from cocotasks.annotate.a_middle import VALUE\n")
+    (tree / "annotate" / "a_middle.py").write_text("from cocotasks.annotate.a_bottom import VALUE\n")
+    (tree / "annotate" / "a_bottom.py").write_text("VALUE = 1\n")
+    found = floors("cocotasks.annotate", tree)
+    assert [found[f"cocotasks.annotate.a_{n}"] for n in ("bottom", "middle", "top")] == [1, 2, 3]
+
+
+def test_the_annotation_server_stands_on_at_most_eight_floors() -> None:
+    found = floors("cocotasks.annotate")
+    assert max(found.values()) <= 8, sorted(found.items(), key=lambda item: -item[1])[:10]
+
+
 def private_imports(root: Path = ROOT) -> list[str]:
     """``file: name`` for each ``from X import _name`` of another module's private name."""
     found = []
