@@ -18,7 +18,17 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Connection, Engine, RootTransaction, TextClause, create_engine, event, text
+from sqlalchemy import (
+    Connection,
+    Engine,
+    RootTransaction,
+    TextClause,
+    TextualSelect,
+    column,
+    create_engine,
+    event,
+    text,
+)
 from sqlalchemy.engine import ExceptionContext
 from sqlalchemy.exc import ArgumentError
 
@@ -46,9 +56,15 @@ def is_id(value: object) -> bool:
 
 
 @functools.lru_cache(maxsize=256)
-def sql(statement: str) -> TextClause:
-    """A parsed SQL statement, made once per text."""
-    return text(statement)
+def sql(statement: str, columns: int = 0) -> TextClause | TextualSelect:
+    """A parsed SQL statement, made once per text.
+
+    ``columns``: how many columns its rows have (statements of every request): SQLAlchemy then keeps the layout of
+    its rows with the compiled statement (columns matched by position, named as the database names them) instead
+    of reading it from every cursor.
+    """
+    clause = text(statement)
+    return clause.columns(*(column(f"_{n}") for n in range(columns))) if columns else clause
 
 
 def database_url(value: str) -> str:
@@ -177,19 +193,19 @@ def read_tx(engine: Engine) -> Iterator[Connection]:
         yield conn
 
 
-def rows(conn: Connection, statement: str, params: Params = None) -> list[tuple]:
-    """Every row of one statement (``:name`` binds)."""
-    return list(conn.execute(sql(statement), params))
+def rows(conn: Connection, statement: str, params: Params = None, columns: int = 0) -> list[tuple]:
+    """Every row of one statement (``:name`` binds; ``columns``: see :func:`sql`)."""
+    return list(conn.execute(sql(statement, columns), params))
 
 
-def first(conn: Connection, statement: str, params: Params = None) -> tuple | None:
+def first(conn: Connection, statement: str, params: Params = None, columns: int = 0) -> tuple | None:
     """The first row of one statement, or None."""
-    return conn.execute(sql(statement), params).first()
+    return conn.execute(sql(statement, columns), params).first()
 
 
-def scalar(conn: Connection, statement: str, params: Params = None) -> Any:
+def scalar(conn: Connection, statement: str, params: Params = None, columns: int = 0) -> Any:
     """The first column of the first row of one statement, or None."""
-    return conn.execute(sql(statement), params).scalar()
+    return conn.execute(sql(statement, columns), params).scalar()
 
 
 def run(conn: Connection, statement: str, params: Params = None) -> int:
@@ -197,7 +213,8 @@ def run(conn: Connection, statement: str, params: Params = None) -> int:
     return conn.execute(sql(statement), params).rowcount
 
 
-def chained(conn: Connection, before: Sequence[str], statement: str, params: Params = None) -> list[tuple]:
+def chained(conn: Connection, before: Sequence[str], statement: str, params: Params = None, columns: int = 0
+            ) -> list[tuple]:
     """The rows of ``statement`` after the ``before`` statements (writes that return nothing), all with ``params``,
     in ``conn``'s transaction: on PostgreSQL one round trip (``before`` as data-modifying ``WITH`` clauses),
     on SQLite one after another.
@@ -208,9 +225,9 @@ def chained(conn: Connection, before: Sequence[str], statement: str, params: Par
     if not is_postgres(conn.engine):
         for earlier in before:
             run(conn, earlier, params)
-        return rows(conn, statement, params)
+        return rows(conn, statement, params, columns)
     clauses = ", ".join(f"w{n} AS ({earlier})" for n, earlier in enumerate(before))
-    return rows(conn, f"WITH {clauses} {statement}" if before else statement, params)
+    return rows(conn, f"WITH {clauses} {statement}" if before else statement, params, columns)
 
 
 def lock_item(conn: Connection, item_id: int, skip_locked: bool) -> bool:
@@ -223,7 +240,7 @@ def lock_item(conn: Connection, item_id: int, skip_locked: bool) -> bool:
     if not is_postgres(conn.engine):
         return True
     suffix = " FOR UPDATE SKIP LOCKED" if skip_locked else " FOR UPDATE"
-    return first(conn, "SELECT id FROM items WHERE id = :i" + suffix, {"i": item_id}) is not None
+    return first(conn, "SELECT id FROM items WHERE id = :i" + suffix, {"i": item_id}, columns=1) is not None
 
 
 def set_setting(conn: Connection, key: str, value: str) -> None:
@@ -264,6 +281,6 @@ def current_setting(conn: Connection, key: str, default: str) -> str:
     copy = _recent.read.get(conn.engine)
     if copy is None or now - copy[0] > SETTINGS_MAX_AGE_SECONDS or copy[1] != _recent.written:
         written = _recent.written
-        copy = now, written, dict(rows(conn, 'SELECT "key", value FROM settings'))
+        copy = now, written, dict(rows(conn, 'SELECT "key", value FROM settings', columns=2))
         _recent.read[conn.engine] = copy
     return copy[2].get(key, default)

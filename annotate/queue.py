@@ -63,11 +63,11 @@ def lease_next(conn: Connection, user_id: int, now: float, k: int, lease_seconds
     the annotator has not done. Expired leases are swept first (in the renewal's round trip).
     """
     params = {"now": now, "e": now + lease_seconds, "u": user_id}
-    renewed = chained(conn, [SWEEP_EXPIRED], RENEW, params)  # disjoint rows: expired and live leases
+    renewed = chained(conn, [SWEEP_EXPIRED], RENEW, params, columns=1)  # disjoint rows: expired and live leases
     item_id = renewed[0][0] if renewed else claim_gold(conn, user_id, now, lease_seconds)
     if item_id is None:
         return _claim(conn, user_id, now, k, lease_seconds)
-    task, image_id = first(conn, "SELECT task, image_id FROM items WHERE id = :i", {"i": item_id})
+    task, image_id = first(conn, "SELECT task, image_id FROM items WHERE id = :i", {"i": item_id}, columns=2)
     return Lease(Item(item_id, task, image_id), None)
 
 def _claim(conn: Connection, user_id: int, now: float, k: int, lease_seconds: float) -> Lease:
@@ -96,7 +96,7 @@ def _claim(conn: Connection, user_id: int, now: float, k: int, lease_seconds: fl
             if not lock_item(conn, item.id, skip_locked=True):
                 locked = True
                 continue
-            if not rows(conn, LEASE_IF_ROOM, {**params, "i": item.id}):
+            if not rows(conn, LEASE_IF_ROOM, {**params, "i": item.id}, columns=1):
                 continue
             after = candidates[n + 1 :]  # its first is the foreseen next job, unless the list was cut just here
             return Lease(item, after if after or len(found) < limit else None, objects[item.id], known)
@@ -174,7 +174,7 @@ def progress(conn: Connection, user_id: int, k: int) -> dict:
     The campaign's open items are a stored count (see :func:`~cocotasks.annotate.schema.recount_open_items`),
     not a scan of every item.
     """
-    done, remaining = first(conn, f"SELECT {PROGRESS_COLUMNS}", {"k": k, "u": user_id})
+    done, remaining = first(conn, f"SELECT {PROGRESS_COLUMNS}", {"k": k, "u": user_id}, columns=2)
     return {"done": done, "remaining": remaining}
 
 
@@ -187,7 +187,7 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> tuple[lis
     started items are a range of ``ix_items_started`` (finished ones lie above it), so the cost does
     not grow with the finished part of the campaign.
     """
-    found = rows(conn, CANDIDATES, {"k": k, "u": user_id, "limit": limit})
+    found = rows(conn, CANDIDATES, {"k": k, "u": user_id, "limit": limit}, columns=6)
     known = {"done": found[0].done, "remaining": found[0].remaining} if found else None
     return [Item(*row[:3]) for row in found], {row.id: row.objects for row in found}, known
 

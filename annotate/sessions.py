@@ -73,6 +73,7 @@ def _look_up(conn: Connection, key: str, now: float, idle: float, lifetime: floa
         "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
         "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended = 0",
         {"k": key},
+        columns=5,
     )
     if row is None:
         return None, None

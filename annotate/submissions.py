@@ -170,10 +170,10 @@ def _record(
     """
     params = {"i": item_id, "u": user_id, "now": now}
     if leased and is_postgres(conn.engine):
-        state = first(conn, SUBMISSION_STATE + " FOR UPDATE OF i", params)
+        state = first(conn, SUBMISSION_STATE + " FOR UPDATE OF i", params, columns=8)
     else:
         lock_item(conn, item_id, skip_locked=False)
-        state = first(conn, SUBMISSION_STATE, params)
+        state = first(conn, SUBMISSION_STATE, params, columns=8)
     done_count, extra, split, submission, stored, stored_none, mine, others = state
     encoded = orjson.dumps(chosen).decode()
     if submission is not None:
@@ -189,7 +189,7 @@ def _record(
     if not mine and (split == GOLD or done_count + others >= k + extra):
         raise SubmitError(409, f"task {task} image {image_id} already has its {k + extra} annotators")
     vote = {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now}
-    counted = chained(conn, [ADD_VOTE, RELEASE_LEASE], COUNT_VOTE, vote)[0]
+    counted = chained(conn, [ADD_VOTE, RELEASE_LEASE], COUNT_VOTE, vote, columns=3)[0]
     full = counted[2] != GOLD and counted[0] == k + counted[1]  # this vote closed the item
     reopened = extend_if_unsettled(conn, item_id, k, counted) and full  # (an over-full one stays closed)
     add_open_items(conn, int(reopened) - int(full))

@@ -145,6 +145,7 @@ def _read_job(conn: Connection, campaign: Campaign, user_id: int, item: Item) ->
         "(SELECT none_suitable FROM submissions WHERE user_id = :u AND item_id = :item), "
         f"{PROGRESS_COLUMNS}",
         {"i": item.image_id, "u": user_id, "item": item.id, "k": campaign.annotators_per_item},
+        columns=5,
     )
     submitted = None if selected is None else {"selected": orjson.loads(selected), "none": bool(none_suitable)}
     return _job(conn, campaign, item, count, submitted, {"done": done, "remaining": remaining})
