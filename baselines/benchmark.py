@@ -27,10 +27,9 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import multiprocessing
 import time
 from collections.abc import Collection
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 
@@ -60,6 +59,7 @@ from cocotasks.model import GGNNEstimator, load_checkpoint, save_checkpoint
 from cocotasks.provenance import provenance, refuse_other_settings, settings_lines, write_provenance
 from cocotasks.split import DetectionFile, SplitData, load_split
 from cocotasks.task_results import write_results
+from cocotasks.worker_pool import can_fork, forked_pool
 
 RUN_FORMAT = "cocotasks-benchmark-run/1"
 REDUCED_ROWS = ("pick-best-class", "classifier", "joint-classifier-class", "proposed-fusion")
@@ -343,21 +343,19 @@ def _run_jobs(jobs: list[tuple[tuple[str, int], list[Pending]]], data: LoadedDat
     """Run the fits, one after the other or in ``workers`` forked processes of one torch thread each.
 
     A fit is hundreds of small operations a step, so two threads on one fit mostly wait for each other;
-    two fits side by side keep both cores busy. Every fit seeds its own generators, so the results are
-    the same either way. Forked workers share the loaded data; on CUDA, or where processes cannot fork,
-    the fits run in this process.
+    two fits side by side keep both cores busy. The fits start in the order given (:func:`longest_first`).
+    Every fit seeds its own generators, so the results are the same in any order and either way. Forked
+    workers share the loaded data; on CUDA, or where processes cannot fork, the fits run in this process.
     """
     bar = tqdm(total=len(jobs), desc="benchmark", unit="fit", disable=not progress)
-    forkable = "fork" in multiprocessing.get_all_start_methods() and options.device == "cpu"
-    if workers <= 1 or len(jobs) <= 1 or not forkable:
+    if workers <= 1 or len(jobs) <= 1 or not can_fork() or options.device != "cpu":
         for (_, seed), pending in jobs:
             bar.set_postfix_str(f"{'+'.join(p.row for p in pending)} seed {seed}")
             _run_one(seed, pending, data, out, options)
             bar.update()
         bar.close()
         return
-    pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("fork"),
-                               initializer=_start_worker, initargs=(data, out, options))
+    pool = forked_pool(min(workers, len(jobs)), _start_worker, (data, out, options))
     try:
         for future in as_completed([pool.submit(_run_in_worker, seed, pending) for (_, seed), pending in jobs]):
             future.result()
@@ -365,6 +363,13 @@ def _run_jobs(jobs: list[tuple[tuple[str, int], list[Pending]]], data: LoadedDat
     finally:
         pool.shutdown(cancel_futures=True)
         bar.close()
+
+
+def longest_first(jobs: dict[tuple[str, int], list[Pending]]) -> list[tuple[tuple[str, int], list[Pending]]]:
+    """The fits by their row's :attr:`~cocotasks.baselines.rows.Row.fit_cost`, longest first (rows of equal cost
+    in the order given): workers that take the next fit as they finish then end together, where fits in row
+    order leave the last long fit running alone."""
+    return sorted(jobs.items(), key=lambda job: -ROWS[job[1][0].row].fit_cost)
 
 
 def run_record(inputs: BenchmarkInputs, rows: list[str], seeds: Collection[int], options: EstimatorOptions,
@@ -431,7 +436,7 @@ def run_benchmark(inputs: BenchmarkInputs, out: str | Path, rows: list[str] | tu
             done += [p for _, p in paths]
             if pending:
                 jobs.setdefault((key, seed), []).append(Pending(name, pending, fingerprint, save))
-    _run_jobs(list(jobs.items()), data, out, options, workers, progress)
+    _run_jobs(longest_first(jobs), data, out, options, workers, progress)
     models = {(name, seed): _checkpoint_in(model_dir(out, name, seed)) for name in save_models for seed in seeds}
     runs = [orjson.loads(p.read_bytes()) for p in done]
     tables = build_tables(runs, rows, sorted(data.ground_truth))

@@ -76,6 +76,8 @@ class Row:
     themselves, as the paper prefilters; the authors' ranker ranks them all). The object detector reads
     the ground-truth split in the detections column, for it finds its own boxes in the images.
     ``needs_images``: the row learns from the pixels; ``single_seed``: trained once, as in the paper.
+    ``fit_cost``: how long one fit takes, relative to the proposed model's (measured on the default demo,
+    whose learned rows all train the same epochs); the benchmark starts the longest fits first.
     """
 
     name: str
@@ -85,6 +87,7 @@ class Row:
     reads: dict[str, str] = field(default_factory=lambda: {GT: GT, DETECTIONS: DETECTIONS})
     needs_images: bool = False
     single_seed: bool = False
+    fit_cost: float = 0.0
 
     @property
     def settings(self) -> tuple[str, ...]:
@@ -101,20 +104,20 @@ def _row(name: str, gt: float | None, detections: float | None, **kwargs: object
 
 ROWS: dict[str, Row] = {row.name: row for row in (
     _row("detector", None, 0.206, label="object detector", make=_detector, reads={DETECTIONS: GT},
-         needs_images=True, single_seed=True),
+         needs_images=True, single_seed=True, fit_cost=10.0),
     _row("pick-best-class", 0.386, 0.141, label="pick best class", make=_pick_best_class),
-    _row("ranker", 0.564, 0.091),
-    _row("classifier", 0.616, 0.288),
-    _row("joint-classifier", 0.647, 0.302),
-    _row("joint-classifier-class", 0.719, 0.301),
-    _row("joint-ggnn-class", 0.763, 0.293),
-    _row("weighted-aggregation", None, 0.303, reads={DETECTIONS: DETECTIONS}),
-    _row("proposed", 0.771, 0.318),
-    _row("proposed-fusion", 0.742, 0.326),
-    _row("no-visual", 0.589, 0.237),
-    _row("no-visual-box", 0.412, 0.152),
-    _row("scene-transformer", None, None),
-    _row("scene-transformer-fusion", None, None),
+    _row("ranker", 0.564, 0.091, fit_cost=0.31),
+    _row("classifier", 0.616, 0.288, fit_cost=0.38),
+    _row("joint-classifier", 0.647, 0.302, fit_cost=0.29),
+    _row("joint-classifier-class", 0.719, 0.301, fit_cost=0.29),
+    _row("joint-ggnn-class", 0.763, 0.293, fit_cost=0.79),
+    _row("weighted-aggregation", None, 0.303, reads={DETECTIONS: DETECTIONS}, fit_cost=0.91),
+    _row("proposed", 0.771, 0.318, fit_cost=1.0),
+    _row("proposed-fusion", 0.742, 0.326, fit_cost=1.0),
+    _row("no-visual", 0.589, 0.237, fit_cost=0.45),
+    _row("no-visual-box", 0.412, 0.152, fit_cost=0.52),
+    _row("scene-transformer", None, None, fit_cost=0.19),
+    _row("scene-transformer-fusion", None, None, fit_cost=0.19),
 )}
 TABLE2_ROWS = ("detector", "pick-best-class", "ranker", "classifier", "proposed-fusion", "scene-transformer-fusion")
 TABLE3_ROWS = ("classifier", "joint-classifier", "joint-classifier-class", "joint-ggnn-class",

@@ -7,12 +7,10 @@ SPEC §4; the report folder collects their tables and figures as Markdown and HT
 from __future__ import annotations
 
 import functools
-import multiprocessing
 import os
 import shutil
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +18,7 @@ import click
 
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.text_tables import markdown_table
+from cocotasks.worker_pool import cores, forked_map
 
 
 @dataclass(frozen=True)
@@ -246,7 +245,7 @@ def stage_benchmark(run: DemoRun) -> None:
     out = run.out / "benchmark"
     report = run_benchmark(inputs, out, rows=rows, seeds=run.settings.benchmark_seeds,
                            options=EstimatorOptions(training=TRAINING), progress=run.progress,
-                           save_models=[context_row(run.settings)], workers=len(os.sched_getaffinity(0)))
+                           save_models=[context_row(run.settings)], workers=cores())
     run.models.update(report.models)
     notes = "".join(f"- {n}\n" for n in report.notes)
     seeds = ", ".join(map(str, run.settings.benchmark_seeds))
@@ -282,10 +281,9 @@ def stage_galleries(run: DemoRun) -> None:
                                                                                     "test")))
     arguments = {"annotations": run.dataset / "annotations", "images_dir": run.world / "images", "out": out,
                  "predictions": predictions, "votes": run.dataset / "votes_test.json", "limit": 4, "progress": False}
-    workers = min(len(os.sched_getaffinity(0)), len(tasks))  # a gallery is one process's drawing: one per core
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-        parts = pool.map(functools.partial(_show_tasks, **arguments), [tasks[k::workers] for k in range(workers)])
-        written = sorted((p for part in parts for p in part), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
+    workers = min(cores(), len(tasks))  # a gallery is one process's drawing: one per core
+    parts = forked_map(functools.partial(_show_tasks, **arguments), [tasks[k::workers] for k in range(workers)])
+    written = sorted((p for part in parts for p in part), key=lambda p: int(p.stem.rsplit("_", 1)[1]))
     shown = [p for p in written if p.stem in {f"gallery_task_{t}" for t in GALLERY_TASKS}]
     model = f"with the predictions of the {row} row (seed {seed}, ground-truth boxes)" if row else "(no GGNN row run)"
     drawn = (f"all {len(written)} galleries are in `galleries/`" if run.settings.gallery_tasks is None else

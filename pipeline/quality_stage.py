@@ -18,6 +18,7 @@ from cocotasks.demo.quality_trial import (
 )
 from cocotasks.figure_files import write_figure
 from cocotasks.text_tables import markdown_table
+from cocotasks.worker_pool import forked_map
 
 TRIAL = TrialSettings(careful=10, unreliable=4, agreement_target=0.65)  # 2 unreliable in 7, adaptive 5→9
 
@@ -33,9 +34,16 @@ def quality_markdown(table) -> str:
 
 
 def trial_rows(world: Path, settings: TrialSettings = TRIAL) -> tuple[list[TrialRow], list[TrialRow]]:
-    """The methods' rows (stop when confident after them) and the majority-of-n curve of a trial on ``world``."""
+    """The methods' rows (stop when confident after them) and the majority-of-n curve of a trial on ``world``.
+
+    Two independent halves of about equal length run side by side in forked processes: stop when confident
+    on the unreliable crowd, and the other methods with stop when confident on the clean crowd."""
     items = trial_items(world, settings)
-    return run_trial(items, settings) + stopping_rows(items, settings), majority_curve(items, settings, [3, 5, 7, 9])
+    stopping, (methods, clean, curve) = forked_map(lambda half: half(), [
+        lambda: stopping_rows(items, settings, crowds=(False,)),
+        lambda: (run_trial(items, settings), stopping_rows(items, settings, crowds=(True,)),
+                 majority_curve(items, settings, [3, 5, 7, 9]))])
+    return methods + stopping + clean, curve
 
 
 def accuracy_plot(rows: list[TrialRow], curve: list[TrialRow], path: Path) -> Path:

@@ -226,16 +226,18 @@ def qualification_held_out(gold: list[TrialItem], names: list[str], settings: Tr
         len(by_image) for by_image in served.values() for by_image in by_image.values())
 
 
-def stopping_rows(items: list[TrialItem], settings: TrialSettings) -> list[TrialRow]:
+def stopping_rows(items: list[TrialItem], settings: TrialSettings,
+                  crowds: tuple[bool, ...] = (False, True)) -> list[TrialRow]:
     """Dawid–Skene of a fixed K = 3, 5, 7 (the unreliable crowd's 5 is :func:`run_trial`'s) and stop when
-    confident at each C, without and with qualification, on the crowd and on its clean twin (campaign items)."""
+    confident at each C, without and with qualification, on the crowd and on its clean twin (campaign items).
+    ``crowds``: which of them, in order (``False`` the crowd, ``True`` its clean twin); each is independent."""
     names = sorted(items[0].order) if items else []
     items, gold = split_gold(items, settings)
     if not items:
         return []
     k, m = settings.stop_annotators
     rows = []
-    for clean in (False, True):
+    for clean in crowds:
         suffix = CLEAN if clean else ""
         campaign = Campaign.from_ballots(names, [i.clean if clean else i.votes for i in items],
                                          [i.truth for i in items], [i.order for i in items])

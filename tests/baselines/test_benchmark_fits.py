@@ -1,5 +1,5 @@
-"""The benchmark fits each model once: rows that differ only in fusion share a fit, and fits in worker
-processes give the results of fits in this process, file for file."""
+"""The benchmark fits each model once: rows that differ only in fusion share a fit, fits in worker
+processes give the results of fits in this process, file for file, and the longest fits start first."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from cocotasks.baselines import benchmark
 from cocotasks.baselines.benchmark import BenchmarkInputs, run_benchmark
 from cocotasks.model import GGNNEstimator, load_checkpoint
 
@@ -70,3 +71,26 @@ def test_fits_in_worker_processes_give_the_same_files(small_world: Path, tmp_pat
     for row in rows:
         assert prediction_files(tmp_path / "one", row) == prediction_files(tmp_path / "two", row)
     assert one.tables.markdown == two.tables.markdown
+
+
+def test_the_longest_fits_start_first_and_the_tables_are_those_of_row_order(small_world: Path, tmp_path: Path,
+                                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """The proposed GGNN's fits cost most (Row.fit_cost), pick best class's nothing; seeds stay in order."""
+    started = []
+    run_one = benchmark._run_one
+
+    def recorded(seed: int, rows: list, *args: object) -> None:
+        started.append((rows[0].row, seed))
+        run_one(seed, rows, *args)
+
+    monkeypatch.setattr(benchmark, "_run_one", recorded)
+    rows = ["pick-best-class", "classifier", "proposed"]
+    longest = run_benchmark(inputs_of(small_world), tmp_path / "longest", rows=rows, seeds=(0, 1), progress=False)
+    assert started == [("proposed", 0), ("proposed", 1), ("classifier", 0), ("classifier", 1),
+                       ("pick-best-class", 0), ("pick-best-class", 1)]
+    monkeypatch.setattr(benchmark, "longest_first", lambda jobs: list(jobs.items()))
+    in_row_order = run_benchmark(inputs_of(small_world), tmp_path / "rows", rows=rows, seeds=(0, 1), progress=False)
+    assert started[6:] == [(r, s) for r in rows for s in (0, 1)]
+    assert longest.tables.markdown == in_row_order.tables.markdown
+    for row in rows:
+        assert prediction_files(tmp_path / "longest", row) == prediction_files(tmp_path / "rows", row)

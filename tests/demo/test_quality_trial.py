@@ -73,3 +73,16 @@ def test_stop_when_confident_rows_on_the_small_world(small_world) -> None:
     for suffix in ("", ", clean crowd"):
         fixed3, stop99 = by_series["Dawid–Skene of K" + suffix][0], by_series["stop when confident" + suffix][2]
         assert stop99.accuracy > fixed3.accuracy and stop99.votes_per_item < 3.5
+
+
+def test_the_stage_runs_the_trial_in_two_halves_side_by_side_with_the_rows_in_turn(small_world) -> None:
+    from cocotasks.demo.quality_trial import stopping_rows
+    from cocotasks.pipeline.quality_stage import trial_rows
+
+    settings = TrialSettings(careful=5, unreliable=2, max_annotators_per_item=7, gold_rate=0.1)
+    items = trial_items(small_world, settings)
+    in_turn = run_trial(items, settings) + stopping_rows(items, settings)
+    rows, curve = trial_rows(small_world, settings)
+    assert rows == in_turn and curve == majority_curve(items, settings, [3, 5, 7, 9])
+    mixed, clean = stopping_rows(items, settings, crowds=(False,)), stopping_rows(items, settings, crowds=(True,))
+    assert mixed + clean == in_turn[-len(mixed) - len(clean):] and all(r.method.endswith("clean crowd") for r in clean)
