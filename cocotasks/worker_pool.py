@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import TypeVar
+
+from tqdm.auto import tqdm
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -41,13 +43,21 @@ def _call(index: int) -> object:
     return function(jobs[index])
 
 
-def forked_map(function: Callable[[T], R], jobs: Sequence[T], workers: int | None = None) -> list[R]:
+def forked_map(function: Callable[[T], R], jobs: Sequence[T], workers: int | None = None,
+               bar: tqdm | None = None) -> list[R]:
     """``[function(job) for job in jobs]``, run in up to ``workers`` forked processes (default: one per core)
     that start the jobs in the order given. The workers inherit the function and the jobs (a closure over
     loaded data is not copied); only the results travel back. In this process when there is one job, one
-    worker or no fork."""
+    worker or no fork. ``bar`` advances by one for each result, in order."""
     workers = min(workers or cores(), len(jobs))
     if workers <= 1 or not can_fork():
-        return [function(job) for job in jobs]
+        return list(_counted(map(function, jobs), bar))
     with forked_pool(workers, _inherit, (function, jobs)) as pool:
-        return list(pool.map(_call, range(len(jobs))))
+        return list(_counted(pool.map(_call, range(len(jobs))), bar))
+
+
+def _counted(results: Iterable[R], bar: tqdm | None) -> Iterator[R]:
+    for result in results:
+        if bar is not None:
+            bar.update()
+        yield result

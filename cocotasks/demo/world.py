@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -24,6 +25,7 @@ from cocotasks.io.image_lists import image_list_path, write_image_list
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import Votes, write_votes
 from cocotasks.vote_table import VoteTable, consistency
+from cocotasks.worker_pool import forked_map
 
 DEFAULT_IMAGES = 1500
 SMALL_IMAGES = 48
@@ -53,7 +55,8 @@ def _image_id(index: int) -> int:
     return 1000 + 3 * index
 
 
-def _generate_image(seed: int, index: int, next_ann_id: int) -> WorldImage:
+def _generate_image(seed: int, index: int) -> WorldImage:
+    """Image ``index`` of the world of ``seed``, its annotation ids counted from 0 (see :func:`_numbered`)."""
     rng = np.random.default_rng([seed, 1, index])
     rendered = render_scene(rng, sample_scene(rng))
     while not rendered.objects:  # every image has at least one object (the paper drops empty ones)
@@ -63,8 +66,7 @@ def _generate_image(seed: int, index: int, next_ann_id: int) -> WorldImage:
     h, w = rendered.image.shape[:2]
     record = {"id": image_id, "width": int(w), "height": int(h), "file_name": f"{image_id:012d}.jpg"}
     annotations, instances, visible = [], {}, {}
-    for k, obj in enumerate(rendered.objects):
-        ann_id = next_ann_id + k
+    for ann_id, obj in enumerate(rendered.objects):
         annotations.append(_annotation(obj, ann_id, image_id))
         if obj.instance is not None:
             instances[ann_id] = obj.instance
@@ -73,6 +75,13 @@ def _generate_image(seed: int, index: int, next_ann_id: int) -> WorldImage:
     if not ok:
         raise CocoTasksError(f"could not encode image {record['file_name']}")
     return WorldImage(record, split, data.tobytes(), annotations, instances, visible)
+
+
+def _numbered(img: WorldImage, first: int) -> WorldImage:
+    """``img`` with its annotation ids counted from ``first``."""
+    return replace(img, annotations=[{**a, "id": first + a["id"]} for a in img.annotations],
+                   instances={first + k: v for k, v in img.instances.items()},
+                   visible={first + k: v for k, v in img.visible.items()})
 
 
 def _annotation(obj: DrawnObject, ann_id: int, image_id: int) -> dict:
@@ -149,10 +158,11 @@ def generate_world(out_dir: str | Path, images: int | None = None, seed: int = 0
     tasks = sorted(PREFERENCES)
     world: list[WorldImage] = []
     next_ann_id = 500_000
-    for index in tqdm(range(count), desc="demo world", unit="image", disable=not progress):
-        img = _generate_image(seed, index, next_ann_id)
-        next_ann_id += len(img.annotations)
-        world.append(img)
+    with tqdm(total=count, desc="demo world", unit="image", disable=not progress) as bar:
+        # every image draws from its own generator: one worker per core, numbered in order afterwards
+        for img in forked_map(functools.partial(_generate_image, seed), range(count), bar=bar):
+            world.append(_numbered(img, next_ann_id))
+            next_ann_id += len(img.annotations)
     by_id = {img.record["id"]: img for img in world}
     lists = _assign_tasks(seed, world, tasks)
     panel = make_panel(np.random.default_rng([seed, 4]), annotators, unreliable)
