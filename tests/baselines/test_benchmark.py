@@ -204,12 +204,12 @@ def test_an_interrupted_run_resumes(small_world: Path, tmp_path: Path, monkeypat
         return real(name, seed, options)
 
     monkeypatch.setattr(benchmark, "make_estimator", interrupted)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt):  # the longest fits first: no-visual's, then pick best class's
         run_benchmark(inputs, tmp_path, rows=rows, seeds=(0, 1), progress=False)
-    assert sorted(p.name for p in tmp_path.glob("runs/*/*.json")) == ["gt_seed0.json"] * 2 + ["gt_seed1.json"]
+    assert [str(p.relative_to(tmp_path)) for p in tmp_path.glob("runs/*/*.json")] == ["runs/no-visual/gt_seed0.json"]
     monkeypatch.setattr(benchmark, "make_estimator", real)
     report = run_benchmark(inputs, tmp_path, rows=rows, seeds=(0, 1), progress=False)
-    assert (report.computed, report.reused) == (1, 3)
+    assert (report.computed, report.reused) == (3, 1)
 
 
 def test_saved_model_is_the_fit_that_made_the_results(small_world: Path, tmp_path: Path,
