@@ -76,8 +76,9 @@ class Row:
     themselves, as the paper prefilters; the authors' ranker ranks them all). The object detector reads
     the ground-truth split in the detections column, for it finds its own boxes in the images.
     ``needs_images``: the row learns from the pixels; ``single_seed``: trained once, as in the paper.
-    ``fit_cost``: how long one fit takes, relative to the proposed model's (measured on the default demo,
-    whose learned rows all train the same epochs); the benchmark starts the longest fits first.
+    ``fit_cost``: how long one fit and its predictions take, relative to the proposed model's (CPU seconds,
+    mean of 3 seeds on the default demo, whose learned rows all train 20 epochs; the object detector, not in
+    the demo, trains 14 Faster R-CNNs and is far the longest); the benchmark starts the longest fits first.
     """
 
     name: str
@@ -106,18 +107,18 @@ ROWS: dict[str, Row] = {row.name: row for row in (
     _row("detector", None, 0.206, label="object detector", make=_detector, reads={DETECTIONS: GT},
          needs_images=True, single_seed=True, fit_cost=10.0),
     _row("pick-best-class", 0.386, 0.141, label="pick best class", make=_pick_best_class),
-    _row("ranker", 0.564, 0.091, fit_cost=0.31),
-    _row("classifier", 0.616, 0.288, fit_cost=0.38),
-    _row("joint-classifier", 0.647, 0.302, fit_cost=0.29),
-    _row("joint-classifier-class", 0.719, 0.301, fit_cost=0.29),
-    _row("joint-ggnn-class", 0.763, 0.293, fit_cost=0.79),
-    _row("weighted-aggregation", None, 0.303, reads={DETECTIONS: DETECTIONS}, fit_cost=0.91),
+    _row("ranker", 0.564, 0.091, fit_cost=0.84),
+    _row("classifier", 0.616, 0.288, fit_cost=0.66),
+    _row("joint-classifier", 0.647, 0.302, fit_cost=0.21),
+    _row("joint-classifier-class", 0.719, 0.301, fit_cost=0.32),
+    _row("joint-ggnn-class", 0.763, 0.293, fit_cost=0.91),
+    _row("weighted-aggregation", None, 0.303, reads={DETECTIONS: DETECTIONS}, fit_cost=0.98),
     _row("proposed", 0.771, 0.318, fit_cost=1.0),
     _row("proposed-fusion", 0.742, 0.326, fit_cost=1.0),
-    _row("no-visual", 0.589, 0.237, fit_cost=0.45),
-    _row("no-visual-box", 0.412, 0.152, fit_cost=0.52),
-    _row("scene-transformer", None, None, fit_cost=0.19),
-    _row("scene-transformer-fusion", None, None, fit_cost=0.19),
+    _row("no-visual", 0.589, 0.237, fit_cost=0.81),
+    _row("no-visual-box", 0.412, 0.152, fit_cost=0.78),
+    _row("scene-transformer", None, None, fit_cost=0.91),
+    _row("scene-transformer-fusion", None, None, fit_cost=0.91),
 )}
 TABLE2_ROWS = ("detector", "pick-best-class", "ranker", "classifier", "proposed-fusion", "scene-transformer-fusion")
 TABLE3_ROWS = ("classifier", "joint-classifier", "joint-classifier-class", "joint-ggnn-class",
