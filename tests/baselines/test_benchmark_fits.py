@@ -75,7 +75,7 @@ def test_fits_in_worker_processes_give_the_same_files(inputs: BenchmarkInputs, t
     assert one.tables.markdown == two.tables.markdown
 
 
-def test_the_longest_fits_start_first_and_the_tables_are_those_of_row_order(small_world: Path, tmp_path: Path,
+def test_the_longest_fits_start_first_and_the_tables_are_those_of_row_order(inputs: BenchmarkInputs, tmp_path: Path,
                                                                             monkeypatch: pytest.MonkeyPatch) -> None:
     """The proposed GGNN's fits cost most (Row.fit_cost), pick best class's nothing; seeds stay in order."""
     started = []
@@ -87,11 +87,11 @@ def test_the_longest_fits_start_first_and_the_tables_are_those_of_row_order(smal
 
     monkeypatch.setattr(benchmark, "_run_one", recorded)
     rows = ["pick-best-class", "classifier", "proposed"]
-    longest = run_benchmark(inputs_of(small_world), tmp_path / "longest", rows=rows, seeds=(0, 1), progress=False)
+    longest = run_benchmark(inputs, tmp_path / "longest", rows=rows, seeds=(0, 1), progress=False)
     assert started == [("proposed", 0), ("proposed", 1), ("classifier", 0), ("classifier", 1),
                        ("pick-best-class", 0), ("pick-best-class", 1)]
     monkeypatch.setattr(benchmark, "longest_first", lambda jobs: list(jobs.items()))
-    in_row_order = run_benchmark(inputs_of(small_world), tmp_path / "rows", rows=rows, seeds=(0, 1), progress=False)
+    in_row_order = run_benchmark(inputs, tmp_path / "rows", rows=rows, seeds=(0, 1), progress=False)
     assert started[6:] == [(r, s) for r in rows for s in (0, 1)]
     assert longest.tables.markdown == in_row_order.tables.markdown
     for row in rows:
