@@ -10,10 +10,10 @@ import click
 
 from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.accounts import ROLES
-from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS
+from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, read_tx
 from cocotasks.annotate.gold_import import DEFAULT_GOLD_RATE
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
-from cocotasks.annotate.redundancy import set_redundancy
+from cocotasks.annotate.redundancy import set_redundancy, stop_rule
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
 from cocotasks.annotate.store import Store
 from cocotasks.cli_options import parse_task_numbers
@@ -57,15 +57,28 @@ def annotate() -> None:
     help="A: after its votes, an item whose least-agreed object has a majority share below A gets one more "
     "annotator (up to M); e.g. 0.65 reopens every 3-2 split [default: 0, off].",
 )
-def init(db_url: str, annotators_per_item: int, max_annotators: int | None, agreement_target: float | None) -> None:
+@click.option(
+    "--stop-confidence",
+    type=float,
+    default=None,
+    help="C: stop when confident: after K votes an item is settled when every object's posterior of its most "
+    "likely label, under the campaign's Dawid–Skene annotator model, is at least C, else it gets one more "
+    "annotator (up to M); e.g. 0.99 [default: 0, off].",
+)
+def init(db_url: str, annotators_per_item: int, max_annotators: int | None, agreement_target: float | None,
+         stop_confidence: float | None) -> None:
     """Create the campaign database, or upgrade an existing one to this version's schema.
 
-    M and A may be changed later by running init again with them.
+    M, A and C may be changed later by running init again with them (A or C, not both).
     """
     store = Store.create(db_url, annotators_per_item)
-    most, target = set_redundancy(store.engine, store.annotators_per_item, max_annotators, agreement_target)
-    click.echo(f"campaign database ready ({store.annotators_per_item} annotators per item; adaptive redundancy "
-               + (f"up to {most} below agreement {target:g})" if target > 0 else "off)"))
+    k = store.annotators_per_item
+    most, target = set_redundancy(store.engine, k, max_annotators, agreement_target, stop_confidence)
+    with read_tx(store.engine) as conn:
+        rule = stop_rule(conn, k)
+    how = (f"stop when confident: {k} to {most} annotators, settled at {rule.confidence:g}" if rule
+           else f"up to {most} below agreement {target:g}" if target > 0 else "off")
+    click.echo(f"campaign database ready ({k} annotators per item; adaptive redundancy {how})")
 
 
 @annotate.command("import")
@@ -315,6 +328,11 @@ def status(db_url: str) -> None:
     click.echo(f"votes spent {budget['spent']} of a budget of {budget['budget']} ({budget['items']} items × "
                f"{budget['max_annotators_per_item']}; {budget['base']} at K): {budget['gold']} on gold, "
                f"{budget['suspended']} by suspended annotators")
+    if report["states"]:
+        states = report["states"]
+        click.echo(f"stop when confident at {states['confidence']:g} (model fitted on {states['model_votes']} "
+                   f"votes): {states['settled']} items settled, {states['open']} open, {states['at the cap']} "
+                   "at the cap")
     click.echo("task  name                          items  complete   votes/wanted  agreement")
     for t in report["tasks"]:
         agreement = "-" if t["agreement"] is None else f"{t['agreement']:.3f}"

@@ -14,13 +14,15 @@ from sqlalchemy import Connection, text
 from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.aggregation import aggregate as aggregate_votes
 from cocotasks.annotate import db
-from cocotasks.annotate.redundancy import redundancy_settings
+from cocotasks.annotate.annotator_model import stored_model
+from cocotasks.annotate.redundancy import redundancy_settings, stop_rule
 from cocotasks.annotate.schema import GOLD
 from cocotasks.annotate.store import Store
 from cocotasks.io.atomic import write_json_atomic, write_text_atomic
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import write_votes
+from cocotasks.stopping import STATES, fit_model, item_states, posterior
 from cocotasks.vote_table import VoteTable, consistency, expand_ballots, nested
 
 DEFAULT_MIN_VOTES = 3
@@ -85,11 +87,25 @@ def campaign_report(store: Store, tables: dict[str, VoteTable] | None = None) ->
         agreement = {task: consistency(yes[items], total[items]) for task, items in table.task_items()}
         leased = conn.execute(text("SELECT COUNT(*) FROM leases")).scalar_one()
         budget = vote_budget(conn, k)
+        states = stop_states(conn, k, table, budget["items"])
     for row in per_task:
         value = agreement.get(row["task"], math.nan)
         row["agreement"] = None if math.isnan(value) else value
     return {"annotators_per_item": k, "tasks": per_task, "annotators": store.users(), "leases": leased,
-            "budget": budget}
+            "budget": budget, "states": states}
+
+
+def stop_states(conn: Connection, k: int, table: VoteTable, items: int) -> dict | None:
+    """With the stop rule on, how many of the ``items`` campaign items are settled, open and at the cap under the
+    model in force, from the counted votes ``table`` (an item without any is open); None when it is off."""
+    rule = stop_rule(conn, k)
+    if rule is None:
+        return None
+    stored = stored_model(conn)
+    counts = item_states(table, stored.model, rule)["state"].value_counts()
+    found = {state: int(counts.get(state, 0)) for state in STATES}
+    found["open"] += items - sum(found.values())
+    return {"confidence": rule.confidence, "model_votes": stored.model.votes, **found}
 
 
 def vote_budget(conn: Connection, k: int) -> dict:
@@ -129,9 +145,10 @@ def export_campaign(
 
     ``majority`` (the paper): an object is preferred (``category_id`` 1) when at least ``min_votes``
     annotators chose it (one more for every two annotators beyond K); its soft label is the vote share.
-    ``dawid-skene``: the most probable class of one Dawid–Skene model fitted over the whole campaign
-    (every (task, image, object) an item); its soft label is the posterior. Gold items and suspended
-    annotators' votes are left out. Returns a summary: files written, items and incomplete items.
+    ``dawid-skene``: the most probable class under the stop rule's annotator model
+    (:func:`cocotasks.stopping.fit_model`: one Dawid–Skene model fitted over the whole campaign, every (task,
+    image, object) an item); its soft label is the posterior (:func:`cocotasks.stopping.posterior`). Gold items
+    and suspended annotators' votes are left out. Returns a summary: files written, items and incomplete items.
     """
     k = store.annotators_per_item
     if not 1 <= min_votes <= k:
@@ -149,7 +166,9 @@ def export_campaign(
             raise CocoTasksError(f"{incomplete} of {len(completion)} items have fewer than {k} annotators")
         counted = {split: table.counted() for split, table in campaign_votes(conn).items() if split != GOLD}
         table = campaign_table(counted)
-        labels, soft = aggregate_votes(table, aggregate, min_votes, k)
+        # Dawid–Skene: the stop rule's annotator model (stopping.fit_model), fitted afresh on every counted vote
+        labels, soft = (posterior(table, fit_model(table)) if aggregate == "dawid-skene"
+                        else aggregate_votes(table, aggregate, min_votes, k))
         task_files = _task_files(conn, nested(table.keys, labels))
     how = (f"majority of {k} annotators, preferred with ≥{min_votes} votes" if aggregate == "majority"
            else f"Dawid–Skene over the campaign's votes ({k} annotators per item)")

@@ -131,6 +131,14 @@ Table(
     Column("ann_id", BigInteger, ForeignKey("objects.id"), primary_key=True),
     Column("label", Integer, nullable=False),
 )
+Table(  # the campaign's fitted annotator model (see annotator_model.py): the latest row is in force
+    "annotator_models", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("votes", BigInteger, nullable=False),
+    Column("ballots", BigInteger, nullable=False),
+    Column("fitted_at", Float, nullable=False),
+    Column("model", Text, nullable=False),
+)
 Table(  # stored counts (see open_items.py)
     "counters", metadata,
     Column("name", String(32), primary_key=True),

@@ -8,7 +8,8 @@ label, max(p, 1 − p). An item with at least K annotators is *settled* when eve
 least C; otherwise it stays *open* for one more annotator, up to M (*at the cap*). The state is a function
 of the votes and the model, not of history, so a refit may reopen a settled item below M.
 
-Between refits the rule uses the last model; an annotator the model has not seen votes with its pooled
+Before the first fit the rule uses :data:`PRIOR_MODEL` (every annotator right 9 times in 10, either label
+equally likely). Between refits it uses the last model; an annotator the model has not seen votes with its pooled
 confusion matrix (every fitted annotator's, weighted by votes). :func:`refit_due` says when R more counted
 votes have arrived; a fit is one :func:`~cocotasks.aggregation.dawid_skene` over the campaign (a quarter of a
 second at 250,000 votes, ``benchmarks/bench_quality.py --refit``), so a server can run it off the request path
@@ -87,6 +88,11 @@ class AnnotatorModel:
         return np.array([self.errors[row[n]] if n in row else self.pooled for n in names]).reshape(-1, 2, 2)
 
 
+PRIOR_ACCURACY = 0.9  # of an annotator, before the first fit: K = 3 unanimous votes settle at C 0.99, 2-1 does not
+PRIOR_MODEL = AnnotatorModel((), np.zeros((0, 2, 2)), np.full(2, 0.5),
+                             np.array([[PRIOR_ACCURACY, 1 - PRIOR_ACCURACY], [1 - PRIOR_ACCURACY, PRIOR_ACCURACY]]), 0)
+
+
 def fit_model(table: VoteTable) -> AnnotatorModel:
     """Dawid–Skene over the votes of ``table`` that count (neither gold nor by suspended annotators), from the
     majority-vote start every time: a refit started from the last model stays in its basin, and the first models,
@@ -106,6 +112,12 @@ def object_log_odds(table: VoteTable, model: AnnotatorModel) -> np.ndarray:
     weights = model.vote_weights(table.names)
     evidence = np.bincount(table.item, weights=weights[table.annotator, table.vote], minlength=table.n_items)
     return model.prior_log_odds + evidence
+
+
+def posterior(table: VoteTable, model: AnnotatorModel) -> tuple[np.ndarray, np.ndarray]:
+    """Per object of ``table``: (its most likely label, P(preferred)) under ``model`` (ties: not preferred)."""
+    p = expit(object_log_odds(table, model))
+    return (p > 0.5).astype(np.int8), p
 
 
 def confidence(log_odds: np.ndarray | float) -> np.ndarray:

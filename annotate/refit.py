@@ -1,0 +1,156 @@
+"""Refitting the campaign's annotator model as votes arrive, off the request path, and the items it changes.
+
+A server process runs a :class:`Refitter`: a daemon thread that, every few seconds while the stop rule is on,
+asks whether a refit is due. The cheap check estimates the counted votes from the submissions' count (the
+stored model knows its votes per submission); only when :func:`~cocotasks.stopping.refit_due` says yes does
+it claim the refit (one process of all the campaign's servers at a time), read every vote through the one
+filter (:func:`~cocotasks.annotate.export.campaign_votes`, counted), fit, and store the model for every
+process (:mod:`.annotator_model`). A refit is due every :data:`REFIT_EVERY_VOTES` counted votes or every
+:data:`REFIT_GROWTH` more, whichever is later (the trial's schedule, ``docs/quality.md``; its cost is measured
+in ``docs/benchmarks.md``).
+
+The state of an item is a function of its votes and the model, so a refit also moves the items whose state it
+changed: an item it unsettles gets one more annotator (up to M), an item it settles while it waits for one
+more loses that place (when no live lease holds it). Each change is guarded by the item's vote count as the
+fit read it: an item that got a vote meanwhile is left to the rule at that vote.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+import weakref
+
+import pandas as pd
+from sqlalchemy import Connection, Engine
+
+from cocotasks.annotate.annotator_model import save_model, stored_model
+from cocotasks.annotate.db import read_tx, rows, run, scalar, write_tx
+from cocotasks.annotate.export import campaign_table, campaign_votes
+from cocotasks.annotate.open_items import add_open_items
+from cocotasks.annotate.redundancy import stop_rule
+from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, current_setting
+from cocotasks.stopping import OPEN, SETTLED, StopRule, fit_model, item_states, refit_due
+from cocotasks.vote_table import VoteTable
+
+REFIT_EVERY_VOTES = 500
+REFIT_GROWTH = 0.1
+REFIT_CHECK_SECONDS = 5.0
+CLAIM = "refit_claim"  # counters row: until when (epoch seconds) one process holds the refit
+CLAIM_SECONDS = 600
+log = logging.getLogger(__name__)
+
+REOPEN = ("UPDATE items SET extra = extra + 1 WHERE id = :i AND done_count = :n AND done_count >= :k + extra "
+          "AND :k + extra < :m")
+CLOSE = ("UPDATE items SET extra = done_count - :k WHERE id = :i AND done_count = :n AND done_count < :k + extra "
+         "AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = items.id AND l.expires_at > :now)")
+
+
+def refit(engine: Engine, every: int = REFIT_EVERY_VOTES, growth: float = REFIT_GROWTH,
+          force: bool = False) -> dict | None:
+    """Refit and store the model when the stop rule is on and a refit is due (``force``: due now); None when
+    nothing was done, else ``{"votes", "reopened", "closed", "seconds"}``."""
+    began = time.perf_counter()
+    with read_tx(engine) as conn:
+        k = int(current_setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
+        rule = stop_rule(conn, k)
+        stored = stored_model(conn)
+        ballots = scalar(conn, "SELECT COALESCE(MAX(id), 0) FROM submissions")
+        if rule is None or ballots == stored.ballots or not (force or _maybe_due(stored, ballots, every, growth)):
+            return None
+    if not _claim(engine):
+        return None
+    try:
+        with read_tx(engine) as conn:
+            ballots = scalar(conn, "SELECT COALESCE(MAX(id), 0) FROM submissions")
+            table = campaign_table(campaign_votes(conn)).counted()
+        if not (force or refit_due(stored.model, table.n_votes, every, growth)):
+            return None
+        model = fit_model(table)
+        with write_tx(engine) as conn:
+            save_model(conn, model, ballots)
+            reopened, closed = reconcile(conn, table, model, rule)
+    finally:
+        with write_tx(engine) as conn:
+            run(conn, "UPDATE counters SET value = 0 WHERE name = :n", {"n": CLAIM})
+    return {"votes": model.votes, "reopened": reopened, "closed": closed, "seconds": time.perf_counter() - began}
+
+
+def _maybe_due(stored, ballots: int, every: int, growth: float) -> bool:
+    """The cheap check: a refit may be due, by the votes ``ballots`` submissions hold at the stored model's votes
+    per submission (before the first fit: whenever there are new submissions; the exact check follows)."""
+    if not stored.ballots:
+        return True
+    estimate = stored.model.votes * ballots / stored.ballots
+    return refit_due(stored.model, int(estimate), every, growth)
+
+
+def _claim(engine: Engine) -> bool:
+    """Take the campaign's refit for this process, unless another holds it (for at most :data:`CLAIM_SECONDS`)."""
+    now = int(time.time())
+    with write_tx(engine) as conn:
+        if run(conn, "UPDATE counters SET value = :u WHERE name = :n AND value <= :now",
+               {"u": now + CLAIM_SECONDS, "n": CLAIM, "now": now}):
+            return True
+        if scalar(conn, "SELECT 1 FROM counters WHERE name = :n", {"n": CLAIM}) is None:
+            run(conn, "INSERT INTO counters (name, value) VALUES (:n, :u)", {"n": CLAIM, "u": now + CLAIM_SECONDS})
+            return True
+    return False
+
+
+def reconcile(conn: Connection, table: VoteTable, model, rule: StopRule) -> tuple[int, int]:
+    """Move the items whose state under ``model`` (of the counted votes ``table``) differs from the queue's;
+    returns how many were reopened and how many closed (see the module)."""
+    states = item_states(table, model, rule)
+    items = pd.DataFrame(rows(conn, "SELECT id, task, image_id AS image, done_count, extra FROM items "
+                                    "WHERE split <> 'gold' AND done_count >= :k", {"k": rule.min_annotators}),
+                         columns=["id", "task", "image", "done_count", "extra"])
+    merged = items.merge(states, on=["task", "image"])
+    merged = merged[merged["done_count"] == merged["annotators"]]
+    code = merged["state"].cat.codes
+    full = merged["done_count"] >= rule.min_annotators + merged["extra"]
+    params = {"k": rule.min_annotators, "m": rule.max_annotators, "now": time.time()}
+    reopened = sum(run(conn, REOPEN, {**params, "i": int(i), "n": int(n)})
+                   for i, n in merged.loc[(code == OPEN) & full, ["id", "done_count"]].itertuples(index=False))
+    closed = sum(run(conn, CLOSE, {**params, "i": int(i), "n": int(n)})
+                 for i, n in merged.loc[(code == SETTLED) & ~full, ["id", "done_count"]].itertuples(index=False))
+    add_open_items(conn, reopened - closed)
+    return reopened, closed
+
+
+class Refitter:
+    """The refits of one server process: a daemon thread started on the process's first request (after
+    gunicorn's fork), checking every ``seconds`` (0: never); it ends with its engine."""
+
+    def __init__(self, engine: Engine, seconds: float = REFIT_CHECK_SECONDS) -> None:
+        self.engine = weakref.ref(engine)
+        self.seconds = seconds
+        self.pid: int | None = None
+        self.lock = threading.Lock()
+
+    def ensure_running(self) -> None:
+        """Start this process's thread unless it runs (a request hook: a comparison when it does)."""
+        if self.pid == os.getpid() or not self.seconds:
+            return
+        with self.lock:
+            if self.pid != os.getpid():
+                threading.Thread(target=self._loop, name="cocotasks-refit", daemon=True).start()
+                self.pid = os.getpid()
+
+    def _loop(self) -> None:
+        while True:
+            time.sleep(self.seconds)
+            engine = self.engine()
+            if engine is None:
+                return
+            try:
+                done = refit(engine)
+            except Exception:  # a refit that failed (database gone a moment) is tried again at the next check
+                log.warning("refit of the annotator model failed", exc_info=True)
+            else:
+                if done:
+                    log.info("annotator model refitted on %(votes)d votes in %(seconds).2f s: %(reopened)d items "
+                             "reopened, %(closed)d closed", done)
+            del engine
