@@ -330,9 +330,10 @@ def status(db_url: str) -> None:
                f"{budget['suspended']} by suspended annotators")
     if report["states"]:
         states = report["states"]
-        click.echo(f"stop when confident at {states['confidence']:g} (model fitted on {states['model_votes']} "
-                   f"votes): {states['settled']} items settled, {states['open']} open, {states['at the cap']} "
-                   "at the cap")
+        model = (f"model fitted on {states['model_votes']} votes" if states["model_votes"]
+                 else "the prior model, no fit yet")
+        click.echo(f"stop when confident at {states['confidence']:g} ({model}): {states['settled']} items "
+                   f"settled, {states['open']} open, {states['at the cap']} at the cap")
     click.echo("task  name                          items  complete   votes/wanted  agreement")
     for t in report["tasks"]:
         agreement = "-" if t["agreement"] is None else f"{t['agreement']:.3f}"

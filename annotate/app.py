@@ -18,7 +18,7 @@ from cocotasks.annotate import admin, auth, request_checks, views
 from cocotasks.annotate.context import STORE_KEY, get_db
 from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, MAX_ID, end_deadline, start_deadline
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
-from cocotasks.annotate.refit import REFIT_CHECK_SECONDS, Refitter
+from cocotasks.annotate.refit import REFIT_CHECK_SECONDS, REFIT_EVERY_VOTES, Refitter
 from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_SECONDS
 from cocotasks.annotate.store import Store
 from cocotasks.io.errors import CocoTasksError
@@ -63,7 +63,8 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     sends the cookie over HTTPS only; ``TRUSTED_PROXIES`` (N) trusts the ``X-Forwarded-*`` headers of
     N reverse proxies in front (werkzeug's ProxyFix); ``SESSION_IDLE_SECONDS`` and
     ``SESSION_LIFETIME_SECONDS`` end sessions; ``REFIT_CHECK_SECONDS`` is how often a server process asks
-    whether the stop rule's annotator model is due a refit (0: never, see :mod:`.refit`).
+    whether the stop rule's annotator model is due a refit (0: never), ``REFIT_EVERY_VOTES`` how many counted
+    votes apart refits are at least (see :mod:`.refit`).
     """
     config = dict(config or {})
     instance = Path(config.pop("INSTANCE_PATH", None) or os.environ.get(INSTANCE_ENV) or "instance").resolve()
@@ -82,6 +83,7 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
         WTF_CSRF_TIME_LIMIT=None,  # the token lives as long as the login session
         MAX_CONTENT_LENGTH=1 << 20,
         REFIT_CHECK_SECONDS=REFIT_CHECK_SECONDS,
+        REFIT_EVERY_VOTES=REFIT_EVERY_VOTES,
     )
     app.config.from_pyfile("config.py", silent=True)
     if os.environ.get(DB_ENV):
@@ -109,7 +111,8 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies, x_host=proxies, x_port=proxies)
     app.before_request(_start_deadline)  # before the guard's session lookup, its first use of the database
     app.teardown_request(_end_deadline)
-    refits = Refitter(app.extensions[STORE_KEY].engine, float(app.config["REFIT_CHECK_SECONDS"]))
+    refits = Refitter(app.extensions[STORE_KEY].engine, float(app.config["REFIT_CHECK_SECONDS"]),
+                      int(app.config["REFIT_EVERY_VOTES"]))
     app.before_request(refits.ensure_running)  # the stop rule's annotator model, refitted in a thread of its own
     request_checks.install(app)
     app.url_map.converters["int"] = IdConverter

@@ -122,11 +122,13 @@ def reconcile(conn: Connection, table: VoteTable, model, rule: StopRule) -> tupl
 
 class Refitter:
     """The refits of one server process: a daemon thread started on the process's first request (after
-    gunicorn's fork), checking every ``seconds`` (0: never); it ends with its engine."""
+    gunicorn's fork), checking every ``seconds`` (0: never) for a refit due every ``every`` votes (see
+    :func:`refit`); it ends with its engine."""
 
-    def __init__(self, engine: Engine, seconds: float = REFIT_CHECK_SECONDS) -> None:
+    def __init__(self, engine: Engine, seconds: float = REFIT_CHECK_SECONDS, every: int = REFIT_EVERY_VOTES) -> None:
         self.engine = weakref.ref(engine)
         self.seconds = seconds
+        self.every = every
         self.pid: int | None = None
         self.lock = threading.Lock()
 
@@ -146,7 +148,7 @@ class Refitter:
             if engine is None:
                 return
             try:
-                done = refit(engine)
+                done = refit(engine, self.every)
             except Exception:  # a refit that failed (database gone a moment) is tried again at the next check
                 log.warning("refit of the annotator model failed", exc_info=True)
             else:
