@@ -151,10 +151,10 @@ def export_campaign(
     and suspended annotators' votes are left out. Returns a summary: files written, items and incomplete items.
     """
     k = store.annotators_per_item
-    if not 1 <= min_votes <= k:
-        raise CocoTasksError(f"--min-votes must be between 1 and {k} (annotators per item), got {min_votes}")
     if aggregate not in AGGREGATIONS:
         raise CocoTasksError(f"--aggregate must be one of {', '.join(AGGREGATIONS)}, got {aggregate!r}")
+    if aggregate == "majority" and not 1 <= min_votes <= k:  # (Dawid–Skene counts no votes)
+        raise CocoTasksError(f"--min-votes must be between 1 and {k} (annotators per item), got {min_votes}")
     annotations_dir = Path(annotations_dir)
     votes_dir = annotations_dir if votes_dir is None else Path(votes_dir)
     with db.read_tx(store.engine) as conn:

@@ -30,6 +30,12 @@ answered 503 (never a 500: that fails the run), and the invariants are checked a
 lost, nothing duplicated. A campaign stopped by ``--time-limit`` before its end (e.g. ``--images 3600
 --tasks 14``: 50,400 items) is checked as far as it went: at most K votes per item, each item's count equal
 to its stored votes, the stored count of open items equal to a recount, stored == sent, export == majority.
+
+``--stop-confidence C`` (with ``--annotators-per-item K --max-annotators-per-item M``) runs the campaign with
+stop when confident on (the servers refit the annotator model as votes arrive, in their own threads): checked,
+every item between K and M votes (none past M), stored == sent, the stored count of open items equal to a
+recount (a refit after the last job may reopen items), and the Dawid–Skene export (the rule's model) equal to
+the same model fitted here on the clients' own records and the instances file.
 """
 
 from __future__ import annotations
@@ -61,10 +67,13 @@ from werkzeug.security import generate_password_hash
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from cocotasks.annotate.export import export_campaign  # noqa: E402
+from cocotasks.annotate.export import campaign_report, export_campaign  # noqa: E402
+from cocotasks.annotate.redundancy import set_redundancy  # noqa: E402
 from cocotasks.annotate.serve import serve_shape  # noqa: E402
 from cocotasks.annotate.store import Store  # noqa: E402
 from cocotasks.io.task_files import read_task_file  # noqa: E402
+from cocotasks.stopping import fit_model, posterior  # noqa: E402
+from cocotasks.vote_table import expand_ballots  # noqa: E402
 from tests.annotate.live import Client, gunicorn  # noqa: E402
 from tests.annotate.pg import fresh_database, postgres_available, postgres_server, restart_postgres  # noqa: E402
 from tests.annotate.world import make_world  # noqa: E402
@@ -233,12 +242,26 @@ def independent_majority(sent: list, instances: dict, min_votes: int) -> dict[tu
     return {(t, a["id"]): int(yes[(t, a["id"])] >= min_votes) for t in tasks for a in instances["annotations"]}
 
 
+def independent_dawid_skene(sent: list, instances: dict) -> dict[tuple[int, int], int]:
+    """{(task, ann_id): 0|1}: the stop rule's model (``fit_model``) fitted on the clients' own records, each
+    ballot expanded over its image's selectable objects as read from the instances file."""
+    objects: dict[int, list[int]] = collections.defaultdict(list)
+    for ann in sorted(instances["annotations"], key=lambda a: a["id"]):
+        if not ann["iscrowd"]:
+            objects[ann["image_id"]].append(ann["id"])
+    table = expand_ballots([t for _, t, _, _ in sent], [i for _, _, i, _ in sent], [n for n, _, _, _ in sent],
+                           [c for _, _, _, c in sent], objects)
+    labels, _ = posterior(table, fit_model(table))
+    return {(t, a): int(v) for (t, _i, a), v in zip(table.keys.tolist(), labels.tolist(), strict=True)}
+
+
 def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple[int, int], args,
                 fault: Callable[[ServerSet], str] | None = None) -> dict:
     """The floor, then the campaign on a fresh database, both under gunicorn ``shape`` (workers, threads);
     ``fault``: done to the servers (or their database) ``args.fault_after`` seconds into the campaign, then says
     what it did."""
-    store = Store.create(db_url)
+    store = Store.create(db_url, args.annotators_per_item)
+    set_redundancy(store.engine, args.annotators_per_item, args.max_annotators_per_item, None, args.stop_confidence)
     store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
     names = [f"annotator{n:02d}" for n in range(1, args.annotators + 1)]
     for user in names:
@@ -259,9 +282,11 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
     if fault and not done_to:
         raise RuntimeError(f"{name}: the campaign ended before the fault (--fault-after {args.fault_after})")
     finished = len(log["finished"]) == len(names)
-    check_invariants(store, log["sent"], k, items, finished)
-    check_export(store, log["sent"], world, workdir, items, name)
+    most = args.max_annotators_per_item if args.stop_confidence else k
+    check_invariants(store, log["sent"], k, items, finished, most)
+    check_export(store, log["sent"], world, workdir, items, name, args.stop_confidence > 0)
     store_complete = sum(done >= k for done, _ in store.audit().votes_per_item)
+    states = campaign_report(store)["states"]
     store.close()
     requests = sum(line.startswith("POST /api/") for line in _access_lines(workdir / "campaign"))
     floor, floor_cpu = run_floor(workdir / "floor", shape, names, requests, args)
@@ -283,6 +308,7 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
         "finished_clients": len(log["finished"]),
         "finished": finished,
         "complete_items": store_complete,
+        "states": states,
         "fault": done_to[0] if done_to else None,
         "retried": collections.Counter(log["retried"]),
         **{f"{e}_p50_ms": float(np.percentile(v, 50)) for e, v in ms.items()},
@@ -293,12 +319,13 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
     }
 
 
-def check_export(store: Store, sent: list, world: Path, workdir: Path, items: int, name: str) -> None:
-    """The export equals a majority computed here from the clients' own records."""
+def check_export(store: Store, sent: list, world: Path, workdir: Path, items: int, name: str,
+                 stop_rule: bool = False) -> None:
+    """The export equals a majority (with the stop rule: Dawid–Skene) computed here from the clients' own records."""
     out = workdir / "export"
-    export_campaign(store, out)
+    export_campaign(store, out, aggregate="dawid-skene" if stop_rule else "majority")
     instances = json.loads((world / "instances.json").read_text())
-    expected = independent_majority(sent, instances, 3)
+    expected = independent_dawid_skene(sent, instances) if stop_rule else independent_majority(sent, instances, 3)
     exported = {}
     for path in out.glob("task_*_*.json"):
         task = int(path.name.split("_")[1])
@@ -306,7 +333,8 @@ def check_export(store: Store, sent: list, world: Path, workdir: Path, items: in
             exported[(task, ann["id"])] = ann["category_id"]
     # an object of a task nobody voted on yet (a campaign stopped early) is not preferred
     if len(exported) != 5 * items or any(v != expected.get(key, 0) for key, v in exported.items()):
-        raise RuntimeError(f"{name}: the export differs from the independent majority")
+        raise RuntimeError(f"{name}: the export differs from the independent "
+                           + ("Dawid–Skene" if stop_rule else "majority"))
 
 
 class ServerSet:
@@ -442,21 +470,26 @@ def _count_items(store: Store) -> int:
         return conn.execute(text("SELECT COUNT(*) FROM items")).scalar_one()
 
 
-def check_invariants(store: Store, sent: list, k: int, items: int, finished: bool = True) -> None:
+def check_invariants(store: Store, sent: list, k: int, items: int, finished: bool = True, most: int | None = None
+                     ) -> None:
     """Exactly K votes per item, no lease left, no open item (stored count and a recount), and the database
     equals what the clients sent. A campaign stopped before its end (not ``finished``): at most K votes per
-    item, its count equal to its stored votes, the stored count of open items equal to a recount."""
+    item, its count equal to its stored votes, the stored count of open items equal to a recount.
+    With the stop rule (``most`` = M > K): between K and M votes per item instead of exactly K, and open items
+    allowed (a refit after the last job may reopen some) as long as the stored count equals a recount."""
     audit = store.audit()
     per_item = audit.votes_per_item
+    most = k if most is None else most
     if len(per_item) != items:
         raise RuntimeError(f"{len(per_item)} items stored, {items} imported")
-    if finished and any(done != k or n != k for done, n in per_item):
-        raise RuntimeError(f"not every item has exactly {k} votes: {sorted(set(per_item))}")
-    if not finished and any(done > k or n != done for done, n in per_item):
-        raise RuntimeError(f"an item has more than {k} votes or a count unlike its votes: {sorted(set(per_item))}")
+    if finished and any(not k <= done <= most or n != done for done, n in per_item):
+        raise RuntimeError(f"not every item has {k} to {most} votes: {sorted(set(per_item))}")
+    if not finished and any(done > most or n != done for done, n in per_item):
+        raise RuntimeError(f"an item has more than {most} votes or a count unlike its votes: {sorted(set(per_item))}")
     if finished and audit.leases:
         raise RuntimeError(f"{audit.leases} leases left over")
-    if audit.open_items[0] != audit.open_items[1] or (finished and audit.open_items != (0, 0)):
+    closed = most == k  # with the stop rule a refit may reopen items after the last job
+    if audit.open_items[0] != audit.open_items[1] or (finished and closed and audit.open_items != (0, 0)):
         raise RuntimeError(f"open items (stored, counted) at the end: {audit.open_items}")
     if audit.choices != sorted(sent):
         raise RuntimeError("the stored submissions differ from what the clients sent")
@@ -497,7 +530,13 @@ def main() -> None:
     parser.add_argument("--fault", choices=("none", "kill", "pg-restart"), default="none",
                         help="kill -9 the first server, or restart PostgreSQL, --fault-after s into each campaign")
     parser.add_argument("--fault-after", type=float, default=3.0, help="seconds into the campaign of the fault")
+    parser.add_argument("--annotators-per-item", type=int, default=5, help="K")
+    parser.add_argument("--max-annotators-per-item", type=int, default=None, help="M, with --stop-confidence")
+    parser.add_argument("--stop-confidence", type=float, default=0.0,
+                        help="C: stop when confident on (0: off, every item exactly K votes)")
     args = parser.parse_args()
+    if args.max_annotators_per_item is None:
+        args.max_annotators_per_item = args.annotators_per_item
     if args.servers < 1:
         parser.error("--servers must be at least 1")
     if args.fault == "pg-restart" and args.backends != "postgres":
@@ -535,7 +574,10 @@ def _restart_database(server_url: str, _servers: ServerSet) -> str:
 def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
     """Print the latency table (each backend under serve's default shape), the sweep and the summary lines."""
     pace = f"think time ≈{args.think_ms:.0f} ms per job" if args.think_ms else "no think time (saturation)"
-    print(f"\n{args.annotators} concurrent annotators, loopback, K=5, {pace}; target p95 ≤ {TARGET_P95_MS:.0f} ms")
+    k, most = args.annotators_per_item, args.max_annotators_per_item
+    rule = (f"K={k}, stop when confident at {args.stop_confidence:g} up to M={most}" if args.stop_confidence
+            else f"K={k}")
+    print(f"\n{args.annotators} concurrent annotators, loopback, {rule}, {pace}; target p95 ≤ {TARGET_P95_MS:.0f} ms")
     print(f"load average at the start: {load:.1f} on {os.cpu_count()} cores")
     print("latency as the clients see it (queueing included) | time spent in the server (gunicorn %(D)s)")
     print(
@@ -579,10 +621,18 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
                   f"requests sent again: {retried}; no answer other than 200 and 503")
         if not r["finished"]:
             print(f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}: stopped at the time limit with "
-                  f"{r['complete_items']} of {r['items']} items complete; checked as far as it went: at most 5 "
-                  "votes per item, each item's count = its stored votes, stored open-item count = a recount")
-    print("invariants: every item exactly 5 votes (a campaign stopped early: see above), stored == sent, "
-          "export == independent majority: OK")
+                  f"{r['complete_items']} of {r['items']} items complete; checked as far as it went: at most "
+                  f"{most} votes per item, each item's count = its stored votes, stored open-item count = a recount")
+    for r in results:
+        if r["states"]:
+            s = r["states"]
+            print(f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}: {r['submits'] / r['items']:.2f} votes per item; "
+                  f"{s['settled']} items settled, {s['open']} open, {s['at the cap']} at the cap under the model "
+                  f"fitted on {s['model_votes']} votes")
+    votes = f"{k} to {most} votes" if args.stop_confidence else f"exactly {k} votes"
+    export = "the Dawid–Skene export == the rule's model fitted here" if args.stop_confidence else (
+        "export == independent majority")
+    print(f"invariants: every item {votes} (a campaign stopped early: see above), stored == sent, {export}: OK")
 
 
 def ratio(result: dict, args: argparse.Namespace) -> str:
