@@ -12,6 +12,11 @@ runs in this process), PostgreSQL's does not.
 
 ``--jobs N`` stops after N jobs (e.g. ``--images 3600 --tasks 14 --jobs 2000``: the first jobs of a
 50,400-item campaign, to set beside the same count on the small one).
+
+``--stop-confidence C`` (with ``--annotators-per-item K --max-annotators-per-item M``) measures the stop rule's
+cost in one run: ``--rounds`` times, a campaign of fixed K and one with the rule on (K to M, settled at C; its
+refit thread runs in this process, so its CPU time is counted too), one after the other; printed, each one's
+CPU per request and the ratio of /api/submit's (goal: at most 1.25).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_annotate import PASSWORD, choose, password_hash  # noqa: E402
 
 from cocotasks.annotate.app import create_app  # noqa: E402
+from cocotasks.annotate.redundancy import set_redundancy  # noqa: E402
 from cocotasks.annotate.store import Store  # noqa: E402
 from tests.annotate.conftest import Browser  # noqa: E402
 from tests.annotate.pg import fresh_database, postgres_server  # noqa: E402
@@ -86,9 +92,12 @@ def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dic
     return seconds
 
 
-def run(url: str, args: argparse.Namespace, workdir: Path) -> dict[str, list[float]]:
-    """Import the world at ``url``, log the annotators in, and time their campaign (profiled with ``--profile``)."""
-    store = Store.create(url)
+def run(url: str, args: argparse.Namespace, workdir: Path, level: float = 0.0) -> dict[str, list[float]]:
+    """Import the world at ``url``, log the annotators in, and time their campaign (profiled with ``--profile``);
+    ``level``: the stop rule's C (0: off, K votes per item)."""
+    store = Store.create(url, args.annotators_per_item)
+    if level:
+        set_redundancy(store.engine, args.annotators_per_item, args.max_annotators_per_item, None, level)
     world = workdir / "world"
     store.import_campaign([world / "instances.json"], world / "lists", world / "images", progress=False)
     names = [f"annotator{n:02d}" for n in range(1, args.annotators + 1)]
@@ -115,21 +124,37 @@ def main() -> None:
     parser.add_argument("--tasks", type=int, default=4, help="tasks per image (items = images × tasks)")
     parser.add_argument("--jobs", type=int, default=None, help="stop after N jobs (default: all)")
     parser.add_argument("--profile", help="write a cProfile of the campaign here (the timings then include its cost)")
+    parser.add_argument("--annotators-per-item", type=int, default=5, help="K")
+    parser.add_argument("--max-annotators-per-item", type=int, default=7, help="M, with --stop-confidence")
+    parser.add_argument("--stop-confidence", type=float, default=0.0,
+                        help="C: compare a fixed-K campaign with one where stop when confident is on")
+    parser.add_argument("--rounds", type=int, default=2, help="with --stop-confidence: A/B rounds")
     args = parser.parse_args()
+    levels = [0.0, args.stop_confidence] * args.rounds if args.stop_confidence else [0.0]
+    runs: dict[float, dict[str, list[float]]] = {level: {"next": [], "submit": []} for level in levels}
     with tempfile.TemporaryDirectory(prefix="bench-annotate-cpu-") as tmp, contextlib.ExitStack() as stack:
         workdir = Path(tmp)
         make_world(workdir / "world", images=args.images, tasks=tuple(range(1, args.tasks + 1)))
         server = stack.enter_context(postgres_server()) if args.backend == "postgres" else None
-        url = fresh_database(server) if server else str(workdir / "campaign.db")
-        seconds = run(url, args, workdir)
+        for n, level in enumerate(levels):
+            url = fresh_database(server) if server else str(workdir / f"campaign{n}.db")
+            for endpoint, values in run(url, args, workdir, level).items():
+                runs[level][endpoint] += values
     items = args.images * args.tasks
-    print(f"{Path(__file__).resolve().parents[1]}, {args.backend}: {len(seconds['submit'])} jobs on {items} items, "
-          "CPU per request")
-    for endpoint, values in seconds.items():
-        ms = [1000 * v for v in values]
-        print(f"  /api/{endpoint:<7} mean {statistics.fmean(ms):.3f} ms, median {statistics.median(ms):.3f} ms")
-    everything = [v for values in seconds.values() for v in values]
-    print(f"  both     mean {1000 * statistics.fmean(everything):.3f} ms over {len(everything)} requests")
+    for level, seconds in runs.items():
+        rule = (f"stop when confident at {level:g}, K {args.annotators_per_item} to M {args.max_annotators_per_item}"
+                if level else f"K {args.annotators_per_item}")
+        print(f"{Path(__file__).resolve().parents[1]}, {args.backend}: {len(seconds['submit'])} jobs on {items} "
+              f"items ({rule}), CPU per request")
+        for endpoint, values in seconds.items():
+            ms = [1000 * v for v in values]
+            print(f"  /api/{endpoint:<7} mean {statistics.fmean(ms):.3f} ms, median {statistics.median(ms):.3f} ms")
+        everything = [v for values in seconds.values() for v in values]
+        print(f"  both     mean {1000 * statistics.fmean(everything):.3f} ms over {len(everything)} requests")
+    if args.stop_confidence:
+        off, on = (statistics.fmean(runs[level]["submit"]) for level in (0.0, args.stop_confidence))
+        print(f"/api/submit CPU with the stop rule on / off: {on / off:.2f} (goal ≤ 1.25; {args.rounds} rounds, "
+              "interleaved)")
 
 
 if __name__ == "__main__":
