@@ -58,7 +58,7 @@ def refit(engine: Engine, every: int = REFIT_EVERY_VOTES, growth: float = REFIT_
         rule = stop_rule(conn, k)
         stored = stored_model(conn)
         ballots = scalar(conn, "SELECT COALESCE(MAX(id), 0) FROM submissions")
-        if rule is None or ballots == stored.ballots or not (force or _maybe_due(stored, ballots, every, growth)):
+        if rule is None or not (force or (ballots != stored.ballots and _maybe_due(stored, ballots, every, growth))):
             return None
     if not _claim(engine):
         return None

@@ -71,9 +71,10 @@ def test_a_stored_model_reads_back_as_it_was(store):
     assert back.ballots == 12 and encode(back.model) == encode(model) and decode(encode(model)).names == ("a", "b")
 
 
-def _campaign(tmp_path, world, level: float, most: int = 4, k: int = 2):
-    """A K = 2 campaign with the stop rule on, its app (refits by hand: no thread) and logged-in clients."""
-    path = str(tmp_path / "stop.db")
+def _campaign(tmp_path, world, level: float, most: int = 4, k: int = 2, url: str | None = None):
+    """A K = 2 campaign (at ``url``, default an SQLite file) with the stop rule on, and its app (refits by hand:
+    no thread)."""
+    path = url or str(tmp_path / "stop.db")
     store = Store.create(path, annotators_per_item=k)
     import_world(store, world)
     for n in range(1, 7):
@@ -157,6 +158,18 @@ def test_a_refit_closes_an_item_it_settles_while_it_waits(tmp_path, world):
     with write_tx(store.engine) as conn:
         assert reconcile(conn, table, trusted, StopRule(2, 4, 0.95)) == (0, 12)
     assert _annotate(app, "ann3", lambda ids: ids[:1]) == 0
+    store.close()
+
+
+@pytest.mark.postgres
+def test_on_postgres_items_settle_at_k_or_reach_m_and_a_refit_moves_them(tmp_path, world, pg_url):
+    store, app = _campaign(tmp_path, world, 0.95, most=3, url=pg_url)
+    assert [_annotate(app, f"ann{n}", lambda ids, n=n: ids[:1] if n == 1 else ids[:2]) for n in (1, 2)] == [12, 12]
+    assert _annotate(app, "ann3", lambda ids: ids[:1]) == 12  # 2-1 on object 2 (p 0.9): one more, up to M = 3
+    assert _votes_per_item(store) == [3] * 12
+    assert [_annotate(app, f"ann{n}", lambda ids: ids[:1]) for n in (4, 5)] == [0, 0]
+    done = refit(store.engine, every=50)
+    assert done is not None and done["votes"] == 144 and campaign_report(store)["states"]["open"] == 0
     store.close()
 
 
