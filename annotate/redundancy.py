@@ -36,9 +36,10 @@ def stop_rule(conn: Connection, k: int) -> StopRule | None:
 def item_votes(conn: Connection, item_id: int) -> VoteTable:
     """The votes on one item, its ballots expanded (:func:`~cocotasks.vote_table.expand_ballots`), suspended
     annotators flagged (:meth:`~cocotasks.vote_table.VoteTable.counted` leaves them out)."""
-    task, image_id = conn.execute(sql("SELECT task, image_id FROM items WHERE id = :i"), {"i": item_id}).one()
-    objects = conn.execute(
-        sql("SELECT id FROM objects WHERE image_id = :i AND iscrowd = 0 ORDER BY id"), {"i": image_id}).scalars().all()
+    found = conn.execute(sql("SELECT i.task, i.image_id, o.id FROM items i JOIN objects o ON o.image_id = i.image_id "
+                             "AND o.iscrowd = 0 WHERE i.id = :i ORDER BY o.id"), {"i": item_id}).all()
+    task, image_id = found[0][:2] if found else (0, 0)  # (no selectable object: its ballots cast no vote)
+    objects = [row[2] for row in found]
     ballots = conn.execute(
         sql("SELECT u.name, s.selected, u.suspended FROM submissions s JOIN users u ON u.id = s.user_id "
             "WHERE s.item_id = :i ORDER BY u.name"), {"i": item_id}).all()

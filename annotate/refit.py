@@ -39,7 +39,7 @@ REFIT_EVERY_VOTES = 500
 REFIT_GROWTH = 0.1
 REFIT_CHECK_SECONDS = 5.0
 CLAIM = "refit_claim"  # counters row: until when (epoch seconds) one process holds the refit
-CLAIM_SECONDS = 600
+CLAIM_SECONDS = 120
 log = logging.getLogger(__name__)
 
 REOPEN = ("UPDATE items SET extra = extra + 1 WHERE id = :i AND done_count = :n AND done_count >= :k + extra "

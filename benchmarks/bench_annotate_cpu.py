@@ -62,9 +62,10 @@ def logged_in(app, names: list[str]) -> list[dict[str, str]]:
 
 def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dict[str, list[float]]:
     """Every annotator in turn: next job, then submit, until none is left (or ``jobs`` were done); the CPU seconds
-    of each request."""
+    of each request (the process's, other threads' included; and, as ``"submit thread"``, the request's own thread's
+    for each submit)."""
     rng = random.Random(1)
-    seconds: dict[str, list[float]] = {"next": [], "submit": []}
+    seconds: dict[str, list[float]] = {"next": [], "submit": [], "submit thread": []}
 
     def call(endpoint: str, header: dict[str, str], payload: dict) -> dict:
         environ = EnvironBuilder(
@@ -72,9 +73,11 @@ def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dic
             content_type="application/json", headers=header,
         ).get_environ()  # fmt: skip
         status = []
-        began = time.process_time()
+        began, began_thread = time.process_time(), time.thread_time()
         body = b"".join(app(environ, lambda s, _h, _e=None: status.append(s)))
         seconds[endpoint].append(time.process_time() - began)
+        if endpoint == "submit":
+            seconds["submit thread"].append(time.thread_time() - began_thread)
         if not status[0].startswith("200"):
             raise RuntimeError(f"/api/{endpoint} answered {status[0]}: {body[:200]!r}")
         return orjson.loads(body)
@@ -131,7 +134,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2, help="with --stop-confidence: A/B rounds")
     args = parser.parse_args()
     levels = [0.0, args.stop_confidence] * args.rounds if args.stop_confidence else [0.0]
-    runs: dict[float, dict[str, list[float]]] = {level: {"next": [], "submit": []} for level in levels}
+    runs = {level: {"next": [], "submit": [], "submit thread": []} for level in levels}
     with tempfile.TemporaryDirectory(prefix="bench-annotate-cpu-") as tmp, contextlib.ExitStack() as stack:
         workdir = Path(tmp)
         make_world(workdir / "world", images=args.images, tasks=tuple(range(1, args.tasks + 1)))
@@ -146,15 +149,17 @@ def main() -> None:
                 if level else f"K {args.annotators_per_item}")
         print(f"{Path(__file__).resolve().parents[1]}, {args.backend}: {len(seconds['submit'])} jobs on {items} "
               f"items ({rule}), CPU per request")
-        for endpoint, values in seconds.items():
-            ms = [1000 * v for v in values]
+        for endpoint in ("next", "submit"):
+            ms = [1000 * v for v in seconds[endpoint]]
             print(f"  /api/{endpoint:<7} mean {statistics.fmean(ms):.3f} ms, median {statistics.median(ms):.3f} ms")
-        everything = [v for values in seconds.values() for v in values]
+        print(f"  /api/submit in its own thread: mean {1000 * statistics.fmean(seconds['submit thread']):.3f} ms")
+        everything = seconds["next"] + seconds["submit"]
         print(f"  both     mean {1000 * statistics.fmean(everything):.3f} ms over {len(everything)} requests")
     if args.stop_confidence:
-        off, on = (statistics.fmean(runs[level]["submit"]) for level in (0.0, args.stop_confidence))
-        print(f"/api/submit CPU with the stop rule on / off: {on / off:.2f} (goal ≤ 1.25; {args.rounds} rounds, "
-              "interleaved)")
+        ratio = {key: statistics.fmean(runs[args.stop_confidence][key]) / statistics.fmean(runs[0.0][key])
+                 for key in ("submit", "submit thread")}
+        print(f"/api/submit CPU with the stop rule on / off: {ratio['submit']:.2f} (goal ≤ 1.25; {args.rounds} rounds, "
+              f"interleaved; the process's CPU, refits included), {ratio['submit thread']:.2f} in the request's thread")
 
 
 if __name__ == "__main__":

@@ -99,11 +99,11 @@ class VoteTable:
     @cached_property
     def _items(self) -> tuple[np.ndarray, np.ndarray]:
         """Each vote's item and the sorted item keys, from one factorisation of the packed (task, image, object)."""
-        columns = [pd.factorize(c, sort=True) for c in (self.task, self.image, self.object)]
+        columns = [_sorted_codes(c) for c in (self.task, self.image, self.object)]
         packed = np.zeros(self.n_votes, dtype=np.int64)
         for codes, unique in columns:
             packed = packed * len(unique) + codes
-        item, items = pd.factorize(packed, sort=True)
+        item, items = _sorted_codes(packed)
         keys = np.zeros((len(items), 3), dtype=np.int64)
         for n, (_codes, unique) in reversed(list(enumerate(columns))):
             keys[:, n] = unique[items % len(unique)]
@@ -169,6 +169,18 @@ class VoteTable:
             yield task, items, self.select(self.task == task)
 
 
+SMALL = 4096  # below this many values numpy's sort beats pandas' hash table (whose fixed cost is ~70 µs a call)
+
+
+def _sorted_codes(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(codes, sorted unique values) of an integer array, as ``pd.factorize(values, sort=True)``; a small table
+    (one item's votes, on the server's hot path) through ``np.unique``."""
+    if len(values) < SMALL:
+        unique, codes = np.unique(values, return_inverse=True)
+        return codes.reshape(-1), unique
+    return pd.factorize(values, sort=True)
+
+
 def read_vote_table(path: str | Path) -> VoteTable:
     """Read a raw-votes file into a :class:`VoteTable` (ids beyond 64 bits are an error)."""
     votes = read_votes(path)
@@ -199,7 +211,9 @@ def _from_ballots(task: Sequence[int], image: Sequence[int], annotator: Sequence
     votes one after the other in ``votes``."""
     size = np.fromiter(map(len, objects), np.int64, len(objects))
     total = int(size.sum())
-    codes, names = pd.factorize(np.array(annotator, dtype=object))
+    first_seen: dict[str, int] = {}  # the annotators' codes in order of first appearance (as pd.factorize's)
+    codes = [first_seen.setdefault(name, len(first_seen)) for name in annotator]
+    names = list(first_seen)
     flags = np.zeros(len(size), dtype=bool) if gold is None else np.asarray(gold, dtype=bool)
     per_vote = [np.repeat(np.asarray(column, dtype=np.int64), size) for column in (task, image, codes)]
     return VoteTable(per_vote[0], per_vote[1], np.fromiter(chain.from_iterable(objects), np.int64, total), per_vote[2],
