@@ -104,9 +104,9 @@ def reconcile(conn: Connection, table: VoteTable, model, rule: StopRule) -> tupl
     """Move the items whose state under ``model`` (of the counted votes ``table``) differs from the queue's;
     returns how many were reopened and how many closed (see the module)."""
     states = item_states(table, model, rule)
-    items = pd.DataFrame(rows(conn, "SELECT id, task, image_id AS image, done_count, extra FROM items "
-                                    "WHERE split <> 'gold' AND done_count >= :k", {"k": rule.min_annotators}),
-                         columns=["id", "task", "image", "done_count", "extra"])
+    found = rows(conn, "SELECT id, task, image_id, done_count, extra FROM items WHERE split <> 'gold' "
+                       "AND done_count >= :k", {"k": rule.min_annotators})
+    items = pd.DataFrame(list(map(tuple, found)), columns=["id", "task", "image", "done_count", "extra"])
     merged = items.merge(states, on=["task", "image"])
     merged = merged[merged["done_count"] == merged["annotators"]]
     code = merged["state"].cat.codes
