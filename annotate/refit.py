@@ -26,13 +26,13 @@ import weakref
 import pandas as pd
 from sqlalchemy import Connection, Engine
 
-from cocotasks.annotate.annotator_model import save_model, stored_model
+from cocotasks.annotate.annotator_model import StoredModel, save_model, stored_model
 from cocotasks.annotate.db import read_tx, rows, run, scalar, write_tx
 from cocotasks.annotate.export import campaign_table, campaign_votes
 from cocotasks.annotate.open_items import add_open_items
 from cocotasks.annotate.redundancy import stop_rule
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, current_setting
-from cocotasks.stopping import OPEN, SETTLED, StopRule, fit_model, item_states, refit_due
+from cocotasks.stopping import OPEN, SETTLED, AnnotatorModel, StopRule, fit_model, item_states, refit_due
 from cocotasks.vote_table import VoteTable
 
 REFIT_EVERY_VOTES = 500
@@ -78,7 +78,7 @@ def refit(engine: Engine, every: int = REFIT_EVERY_VOTES, growth: float = REFIT_
     return {"votes": model.votes, "reopened": reopened, "closed": closed, "seconds": time.perf_counter() - began}
 
 
-def _maybe_due(stored, ballots: int, every: int, growth: float) -> bool:
+def _maybe_due(stored: StoredModel, ballots: int, every: int, growth: float) -> bool:
     """The cheap check: a refit may be due, by the votes ``ballots`` submissions hold at the stored model's votes
     per submission (before the first fit: whenever there are new submissions; the exact check follows)."""
     if not stored.ballots:
@@ -100,7 +100,7 @@ def _claim(engine: Engine) -> bool:
     return False
 
 
-def reconcile(conn: Connection, table: VoteTable, model, rule: StopRule) -> tuple[int, int]:
+def reconcile(conn: Connection, table: VoteTable, model: AnnotatorModel, rule: StopRule) -> tuple[int, int]:
     """Move the items whose state under ``model`` (of the counted votes ``table``) differs from the queue's;
     returns how many were reopened and how many closed (see the module)."""
     states = item_states(table, model, rule)
