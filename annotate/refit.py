@@ -25,6 +25,7 @@ import weakref
 
 import pandas as pd
 from sqlalchemy import Connection, Engine
+from sqlalchemy.exc import IntegrityError
 
 from cocotasks.annotate.annotator_model import StoredModel, save_model, stored_model
 from cocotasks.annotate.db import read_tx, rows, run, scalar, write_tx
@@ -90,13 +91,16 @@ def _maybe_due(stored: StoredModel, ballots: int, every: int, growth: float) -> 
 def _claim(engine: Engine) -> bool:
     """Take the campaign's refit for this process, unless another holds it (for at most :data:`CLAIM_SECONDS`)."""
     now = int(time.time())
-    with write_tx(engine) as conn:
-        if run(conn, "UPDATE counters SET value = :u WHERE name = :n AND value <= :now",
-               {"u": now + CLAIM_SECONDS, "n": CLAIM, "now": now}):
-            return True
-        if scalar(conn, "SELECT 1 FROM counters WHERE name = :n", {"n": CLAIM}) is None:
-            run(conn, "INSERT INTO counters (name, value) VALUES (:n, :u)", {"n": CLAIM, "u": now + CLAIM_SECONDS})
-            return True
+    try:
+        with write_tx(engine) as conn:
+            if run(conn, "UPDATE counters SET value = :u WHERE name = :n AND value <= :now",
+                   {"u": now + CLAIM_SECONDS, "n": CLAIM, "now": now}):
+                return True
+            if scalar(conn, "SELECT 1 FROM counters WHERE name = :n", {"n": CLAIM}) is None:
+                run(conn, "INSERT INTO counters (name, value) VALUES (:n, :u)", {"n": CLAIM, "u": now + CLAIM_SECONDS})
+                return True
+    except IntegrityError:  # another process inserted the claim first: it holds it
+        pass
     return False
 
 

@@ -161,6 +161,19 @@ def test_a_refit_closes_an_item_it_settles_while_it_waits(tmp_path, world):
     store.close()
 
 
+def test_a_refit_another_process_holds_is_left_to_it(tmp_path, world):
+    store, app = _campaign(tmp_path, world, 0.95)
+    _annotate(app, "ann1", lambda ids: ids[:1])
+    with write_tx(store.engine) as conn:  # another server's claim, a minute from running out
+        conn.execute(sql("INSERT INTO counters (name, value) VALUES ('refit_claim', :u)"), {"u": int(time.time()) + 60})
+    assert refit(store.engine, every=10) is None
+    with write_tx(store.engine) as conn:  # it ran out
+        conn.execute(sql("UPDATE counters SET value = :u WHERE name = 'refit_claim'"), {"u": int(time.time()) - 1})
+    assert refit(store.engine, every=10)["votes"] == 48
+    assert refit(store.engine, every=10, force=True)["votes"] == 48  # released by the refit that took it
+    store.close()
+
+
 @pytest.mark.postgres
 def test_on_postgres_items_settle_at_k_or_reach_m_and_a_refit_moves_them(tmp_path, world, pg_url):
     store, app = _campaign(tmp_path, world, 0.95, most=3, url=pg_url)
