@@ -12,11 +12,12 @@ from cocotasks.annotate.annotate_cli import annotate
 from cocotasks.annotate.annotator_model import decode, encode, save_model, stored_model
 from cocotasks.annotate.app import create_app
 from cocotasks.annotate.db import read_tx, sql, write_tx
-from cocotasks.annotate.export import campaign_report, campaign_table, campaign_votes
+from cocotasks.annotate.export import campaign_report, campaign_table, campaign_votes, export_campaign
 from cocotasks.annotate.redundancy import set_redundancy, settled
 from cocotasks.annotate.refit import reconcile, refit
 from cocotasks.annotate.store import Store
 from cocotasks.io.errors import CocoTasksError
+from cocotasks.io.task_files import read_task_file
 from cocotasks.stopping import PRIOR_MODEL, AnnotatorModel, StopRule
 from cocotasks.vote_table import expand_ballots
 from tests.annotate.conftest import PASSWORD, Browser, import_world
@@ -112,6 +113,10 @@ def test_over_http_careful_annotators_who_agree_settle_items_at_k(tmp_path, worl
     assert _votes_per_item(store) == [2] * 12
     states = campaign_report(store)["states"]
     assert (states["settled"], states["open"], states["at the cap"]) == (12, 0, 0)
+    export_campaign(store, tmp_path / "out", aggregate="dawid-skene")  # --min-votes 3 > K = 2 counts no votes here
+    chosen = [a["category_id"] for a in read_task_file(tmp_path / "out" / "task_1_train.json")["annotations"]
+              if not a["iscrowd"]]
+    assert chosen[:4] == [1, 0, 0, 0]  # the first object of each image, as both chose
     store.close()
 
 
