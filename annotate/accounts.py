@@ -106,7 +106,7 @@ class Accounts:
         """The user when ``password`` matches and they are not suspended, else None."""
         with read_tx(self.engine) as conn:
             row = conn.execute(
-                sql("SELECT id, name, role, password_hash FROM users WHERE name = :n AND suspended = 0"), {"n": name}
+                sql("SELECT id, name, role, password_hash FROM users WHERE name = :n AND suspended <> 1"), {"n": name}
             ).first()
         if row is None or row.password_hash == UNUSABLE_PASSWORD:
             check_password_hash(_decoy_hash(), password)  # as slow as a real check: names cannot be probed

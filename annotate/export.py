@@ -37,7 +37,7 @@ def campaign_votes(conn: Connection) -> dict[str, VoteTable]:
     selectable: dict[int, list[int]] = defaultdict(list)
     for ann_id, image_id in conn.execute(text("SELECT id, image_id FROM objects WHERE iscrowd = 0 ORDER BY id")):
         selectable[image_id].append(ann_id)
-    suspended = set(conn.execute(text("SELECT name FROM users WHERE suspended = 1")).scalars())
+    suspended = set(conn.execute(text("SELECT name FROM users WHERE suspended <> 0")).scalars())
     by_split: dict[str, list[tuple]] = defaultdict(list)
     for split, *row in conn.execute(text(
         "SELECT i.split, i.task, i.image_id, u.name, s.selected FROM submissions s "
@@ -97,7 +97,7 @@ def vote_budget(conn: Connection, k: int) -> dict:
     most, target = redundancy_settings(conn, k)
     row = conn.execute(text(
         "SELECT COUNT(*) AS spent, SUM(CASE WHEN i.split = 'gold' THEN 1 ELSE 0 END) AS gold, "
-        "SUM(CASE WHEN u.suspended = 1 AND i.split <> 'gold' THEN 1 ELSE 0 END) AS suspended "
+        "SUM(CASE WHEN u.suspended <> 0 AND i.split <> 'gold' THEN 1 ELSE 0 END) AS suspended "
         "FROM submissions s JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id")).one()
     items = conn.execute(text("SELECT COUNT(*) FROM items WHERE split <> 'gold'")).scalar_one()
     return {"spent": row.spent, "gold": row.gold or 0, "suspended": row.suspended or 0, "items": items,

@@ -15,7 +15,7 @@ from cocotasks.annotate.schema import GOLD, current_setting
 def claim_gold(conn: Connection, user_id: int, now: float, lease_seconds: float) -> int | None:
     """Lease a gold item when one is due: while the annotator's gold jobs are below rate × (jobs + 1).
 
-    Each annotator meets the gold items in their own order; None when none is due or none is left.
+    None when none is due or none is left (see :func:`lease_gold`).
     """
     rate = float(current_setting(conn, "gold_rate", "0"))
     if rate <= 0:
@@ -24,6 +24,11 @@ def claim_gold(conn: Connection, user_id: int, now: float, lease_seconds: float)
                        "JOIN items i ON i.id = s.item_id WHERE s.user_id = :u", {"u": user_id, "g": GOLD})
     if (gold or 0) >= rate * (done + 1):
         return None
+    return lease_gold(conn, user_id, now, lease_seconds)
+
+
+def lease_gold(conn: Connection, user_id: int, now: float, lease_seconds: float) -> int | None:
+    """Lease the annotator's next gold item (each meets them in their own order); None when none is left to them."""
     item_id = scalar(conn, "SELECT i.id FROM items i WHERE i.split = :g "
                      "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "
                      "ORDER BY (i.id * 7919 + :u * 104729) % 1000003, i.id LIMIT 1", {"g": GOLD, "u": user_id})

@@ -10,8 +10,8 @@ from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.accounts import User
 from cocotasks.annotate.db import chained, first, lock_item, read_tx, rows, scalar
-from cocotasks.annotate.gold import claim_gold
 from cocotasks.annotate.open_items import OPEN_ITEM_FILTER, OPEN_ITEMS, open_item_filter
+from cocotasks.annotate.qualification import HeldOut, claim_first_job
 
 DEFAULT_LEASE_SECONDS = 15 * 60
 CANDIDATES_PER_TRY = 8
@@ -68,7 +68,10 @@ class Queue:
         """
         params = {"now": now, "e": now + self.lease_seconds, "u": user_id}
         renewed = chained(conn, [SWEEP_EXPIRED], RENEW, params)  # disjoint rows: expired and live leases
-        item_id = renewed[0][0] if renewed else claim_gold(conn, user_id, now, self.lease_seconds)
+        try:  # gold first: qualification's, or due at the gold rate
+            item_id = renewed[0][0] if renewed else claim_first_job(conn, user_id, now, self.lease_seconds)
+        except HeldOut:
+            return Lease(None, [])
         if item_id is None:
             return self._claim(conn, user_id, now)
         task, image_id = first(conn, "SELECT task, image_id FROM items WHERE id = :i", {"i": item_id})

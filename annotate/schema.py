@@ -35,12 +35,15 @@ from cocotasks.io.errors import CocoTasksError
 
 DEFAULT_ANNOTATORS_PER_ITEM = 5
 GOLD = "gold"  # the split of gold items
+HELD_OUT = 2  # users.suspended of an annotator held out by qualification
 MIGRATIONS = Path(__file__).with_name("migrations")
 RELEASE_REVISION = "0001"  # the schema of the last release before Alembic (its settings' schema_version 4)
 RELEASE_SCHEMA_VERSION = 4
 
 metadata = MetaData()
 Table("settings", metadata, Column("key", String(64), primary_key=True), Column("value", Text, nullable=False))
+# suspended: why the user's votes do not count: 0 they count, 1 suspended (no login), HELD_OUT (2) held out by
+# qualification (logs in, gets no live job); qualification: NULL while in progress (see .qualification)
 Table(
     "users", metadata,
     Column("id", Integer, primary_key=True),
@@ -49,6 +52,8 @@ Table(
     Column("password_hash", Text, nullable=False),
     Column("created_at", Float, nullable=False),
     Column("suspended", Integer, nullable=False, server_default="0"),
+    Column("qualification", String(16)),
+    Column("qualification_score", Float),
 )
 Table(
     "tasks", metadata,

@@ -86,7 +86,7 @@ def _look_up(conn: Connection, token: str, now: float, idle: float, lifetime: fl
     row = first(
         conn,
         "SELECT s.created_at, s.last_seen, u.id, u.name, u.role FROM sessions s "
-        "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended = 0",
+        "JOIN users u ON u.id = s.user_id WHERE s.id = :k AND u.suspended <> 1",
         {"k": key},
     )
     if row is None:

@@ -24,6 +24,7 @@ from cocotasks.annotate.db import (
 )
 from cocotasks.annotate.import_cache import ImportedRows
 from cocotasks.annotate.open_items import add_open_items
+from cocotasks.annotate.qualification import settle_qualification
 from cocotasks.annotate.redundancy import extend_if_unsettled
 from cocotasks.annotate.schema import GOLD
 
@@ -186,6 +187,8 @@ class Submissions:
             raise SubmitError(409, f"task {task} image {image_id} already has its {k + extra} annotators")
         vote = {"i": item_id, "u": user_id, "s": encoded, "n": int(none_suitable), "t": now}
         counted = chained(conn, [ADD_VOTE, RELEASE_LEASE], COUNT_VOTE, vote)[0]
+        if counted[2] == GOLD:  # perhaps the last of a qualification's gold jobs
+            settle_qualification(conn, user_id)
         full = counted[2] != GOLD and counted[0] == k + counted[1]  # this vote closed the item
         reopened = extend_if_unsettled(conn, item_id, k, counted) and full  # (an over-full one stays closed)
         add_open_items(conn, int(reopened) - int(full))
