@@ -8,13 +8,15 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-from flask import Blueprint, render_template, request, send_file
+from flask import Blueprint, redirect, render_template, request, send_file, url_for
 
 from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.campaign_quality import campaign_quality
 from cocotasks.annotate.context import admin_required, get_db
 from cocotasks.annotate.db import read_tx
 from cocotasks.annotate.export import DEFAULT_MIN_VOTES, campaign_report, campaign_votes, export_campaign
+from cocotasks.annotate.qualification import admit
+from cocotasks.io.errors import CocoTasksError
 from cocotasks.quality import FLAG_RULE
 from cocotasks.vote_table import VoteTable
 
@@ -44,6 +46,17 @@ def quality_rows(store, tables: dict[str, VoteTable]) -> list[dict]:
     frame = campaign_quality(store.engine, tables=tables)
     return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
             for row in frame.to_dict("records")]
+
+
+@bp.post("/admit")
+@admin_required
+def admit_annotator():
+    """Let the annotator of the form's ``name`` in whatever their qualification (``annotate admit``)."""
+    try:
+        admit(get_db().engine, request.form.get("name", ""))
+    except CocoTasksError as exc:
+        return _overview_page(get_db(), str(exc)), 404
+    return redirect(url_for("admin.overview"))
 
 
 @bp.post("/export")

@@ -12,6 +12,7 @@ from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.accounts import ROLES
 from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS
 from cocotasks.annotate.gold_import import DEFAULT_GOLD_RATE
+from cocotasks.annotate.qualification import DEFAULT_PASS_SCORE
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.redundancy import set_redundancy
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
@@ -31,8 +32,8 @@ db_option = click.option(
 
 @click.group()
 def annotate() -> None:
-    """Run an annotation campaign: init, import, import-gold, add-user, set-password, suspend, serve, status, quality,
-    export."""
+    """Run an annotation campaign: init, import, import-gold, add-user, set-password, suspend, admit, serve, status,
+    quality, export."""
 
 
 @annotate.command()
@@ -57,15 +58,33 @@ def annotate() -> None:
     help="A: after its votes, an item whose least-agreed object has a majority share below A gets one more "
     "annotator (up to M); e.g. 0.65 reopens every 3-2 split [default: 0, off].",
 )
-def init(db_url: str, annotators_per_item: int, max_annotators: int | None, agreement_target: float | None) -> None:
+@click.option("--qualification", "qualification_jobs", type=int, default=None,
+              help="N: a new annotator's first N jobs are gold items; then whoever scores below "
+              "--qualification-pass gets no live job and their votes never count [default: 0, off].")
+@click.option("--qualification-pass", "qualification_pass", type=float, default=None,
+              help=f"P: the least share of gold objects answered right to pass [default: {DEFAULT_PASS_SCORE}].")
+def init(db_url: str, annotators_per_item: int, max_annotators: int | None, agreement_target: float | None,
+         qualification_jobs: int | None, qualification_pass: float | None) -> None:
     """Create the campaign database, or upgrade an existing one to this version's schema.
 
-    M and A may be changed later by running init again with them.
+    M, A, N and P may be changed later by running init again with them.
     """
+    from cocotasks.annotate.db import read_tx
+    from cocotasks.annotate.qualification import gold_items, set_qualification
+
     store = Store.create(db_url, annotators_per_item)
     most, target = set_redundancy(store.engine, store.annotators_per_item, max_annotators, agreement_target)
+    rule = set_qualification(store.engine, qualification_jobs, qualification_pass)
     click.echo(f"campaign database ready ({store.annotators_per_item} annotators per item; adaptive redundancy "
-               + (f"up to {most} below agreement {target:g})" if target > 0 else "off)"))
+               + (f"up to {most} below agreement {target:g}" if target > 0 else "off") + "; qualification "
+               + (f"{rule.jobs} gold jobs, pass {rule.pass_score:g})" if rule else "off)"))
+    if rule:
+        with read_tx(store.engine) as conn:
+            gold = gold_items(conn)
+        if gold == 0:
+            click.echo("warning: no gold items yet (import-gold): until then no annotator gets a job", err=True)
+        elif gold < rule.jobs:
+            click.echo(f"warning: only {gold} gold items: annotators qualify on all {gold}", err=True)
 
 
 @annotate.command("import")
@@ -163,6 +182,17 @@ unsuspend = _suspension_command(
 )
 
 
+@annotate.command()
+@db_option
+@click.argument("name")
+def admit(db_url: str, name: str) -> None:
+    """Let an annotator in whatever their qualification: they get live jobs and their votes count."""
+    from cocotasks.annotate.qualification import admit as let_in
+
+    items = let_in(Store.open(db_url).engine, name)
+    click.echo(f"let {name} in: {items} items recounted with their votes")
+
+
 @annotate.command("import-gold")
 @db_option
 @click.option("--annotations", "annotations_dir", required=True, type=click.Path(path_type=Path),
@@ -188,7 +218,8 @@ def quality(db_url: str, out_file: Path | None) -> None:
     Columns: annotator, jobs, agreement (with the majority of the other annotators of the same objects,
     ties left out), ds_sensitivity and ds_specificity (one Dawid–Skene model over the whole campaign),
     gold_accuracy (share of gold objects answered right; empty without gold), seconds_per_job (median
-    time between consecutive submissions), flagged.
+    time between consecutive submissions), flagged; with qualification also qualification (in progress k/N,
+    qualified, not qualified, let in by admin) and qualification_score.
     """
     from cocotasks.annotate.campaign_quality import campaign_quality
     from cocotasks.io.atomic import write_text_atomic
