@@ -42,11 +42,12 @@ class HeldOut(Exception):
 def qualification_rule(conn: Connection) -> QualificationRule | None:
     """The campaign's rule (None: no qualification), from the recent copy of the settings (no statement)."""
     jobs = int(current_setting(conn, "qualification_jobs", "0"))
-    return QualificationRule(jobs, float(current_setting(conn, "qualification_pass", "1"))) if jobs else None
+    pass_score = float(current_setting(conn, "qualification_pass", repr(DEFAULT_PASS_SCORE)))
+    return QualificationRule(jobs, pass_score) if jobs else None
 
 
 def set_qualification(engine: Engine, jobs: int | None, pass_score: float | None) -> QualificationRule | None:
-    """Store N (0: off) and P where given (P defaults to :data:`DEFAULT_PASS_SCORE`); returns the rule in force."""
+    """Store N (0: off) and P where given (P unset: :data:`DEFAULT_PASS_SCORE`); returns the rule in force."""
     if jobs is not None and jobs < 0:
         raise CocoTasksError(f"--qualification must be 0 (off) or more gold jobs, got {jobs}")
     if pass_score is not None and not 0 <= pass_score <= 1:
@@ -54,8 +55,8 @@ def set_qualification(engine: Engine, jobs: int | None, pass_score: float | None
     with write_tx(engine) as conn:
         if jobs is not None:
             set_setting(conn, "qualification_jobs", str(jobs))
-        if pass_score is not None or current_setting(conn, "qualification_pass", "") == "":
-            set_setting(conn, "qualification_pass", repr(DEFAULT_PASS_SCORE if pass_score is None else pass_score))
+        if pass_score is not None:
+            set_setting(conn, "qualification_pass", repr(pass_score))
         return qualification_rule(conn)
 
 

@@ -16,8 +16,9 @@ from cocotasks.annotate.context import STORE_KEY
 from cocotasks.annotate.db import read_tx, sql
 from cocotasks.annotate.gold_import import import_gold
 from cocotasks.annotate.qualification import qualification_states, set_qualification
+from cocotasks.annotate.store import Store
 from cocotasks.annotate.suspension import set_suspended
-from tests.annotate.conftest import lease, selectable
+from tests.annotate.conftest import import_world, lease, selectable
 from tests.annotate.test_hot_path import SQLITE_BUDGET, _second_vote_on_an_item
 from tests.annotate.test_quality_control import _gold_files, _votes_per_item
 
@@ -138,8 +139,8 @@ def test_the_score_is_the_share_of_gold_objects_answered_right_over_the_first_n_
 
 
 def test_fewer_gold_items_than_n_qualify_on_all_of_them_and_none_gives_no_job(gold, store, tmp_path, world):
-    warning = _init(gold, "--qualification", "5")
-    assert "qualification 5 gold jobs, pass 0.8" in warning and "only 2 gold items: annotators qualify on all 2" in warning
+    said = _init(gold, "--qualification", "5")
+    assert "qualification 5 gold jobs, pass 0.8" in said and "only 2 gold items: annotators qualify on all 2" in said
     user = store.add_user("ann", "annotator")
     item = lease(store, user.id)
     store.submit(user.id, 5, item.image_id, GOLD_IMAGES[item.image_id][:1], False)
@@ -150,9 +151,6 @@ def test_fewer_gold_items_than_n_qualify_on_all_of_them_and_none_gives_no_job(go
     assert lease(store, user.id).task in (1, 10)
     bare = tmp_path / "bare.db"
     assert "no gold items yet" in _init(str(bare), "--qualification", "3")
-    from cocotasks.annotate.store import Store
-    from tests.annotate.conftest import import_world
-
     campaign = Store.open(str(bare))
     import_world(campaign, world)
     waiting = campaign.add_user("ann", "annotator")

@@ -63,7 +63,7 @@ def _upgrade_and_check(url: str) -> None:
     assert [(name, suspended) for _, name, _, _, suspended in before["users"]] == [
         ("root", 0), ("annotator1", 0), ("annotator2", 0), ("annotator3", 0), ("annotator4", 1)]
     assert (len(before["items"]), len(before["submissions"]), len(before["leases"])) == (12, 36, 1)
-    with pytest.raises(CocoTasksError, match="from before Alembic, this cocotasks needs 0002"):
+    with pytest.raises(CocoTasksError, match="from before Alembic, this cocotasks needs 0003"):
         Store.open(url)
     result = CliRunner().invoke(annotate, ["init", "--db", url])
     assert result.exit_code == 0, result.output
@@ -71,7 +71,7 @@ def _upgrade_and_check(url: str) -> None:
     assert _contents(url) == before  # every user, item, vote, lease and session kept
     engine = make_engine(url)
     try:
-        assert revision(engine) == head_revision() == "0002"
+        assert revision(engine) == head_revision() == "0003"
         with engine.connect() as conn:  # the upgraded schema is the one the MetaData declares
             assert _differences(conn) == []
     finally:
