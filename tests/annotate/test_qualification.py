@@ -184,3 +184,30 @@ def test_a_qualified_annotators_job_costs_one_statement_more(app, store, monkeyp
     # the user's qualification state, read before the candidates
     assert sent == {"next": SQLITE_BUDGET["next"][:4] + ["SELECT"] + SQLITE_BUDGET["next"][4:],
                     "submit": SQLITE_BUDGET["submit"]}
+
+
+@pytest.mark.postgres
+def test_qualification_on_postgres(pg_url, world, tmp_path):
+    store = Store.create(pg_url)
+    try:
+        import_world(store, world)
+        early = store.add_user("ben", "annotator")
+        item = lease(store, early.id)  # a live vote before gold and qualification came
+        store.submit(early.id, item.task, item.image_id, selectable(store, item)[:1], False)
+        _gold_files(world, tmp_path / "gold")
+        import_gold(store.engine, tmp_path / "gold", rate=0.05)
+        set_qualification(store.engine, 2, 0.8)
+        careful = store.add_user("ann", "annotator")
+        for user, pick in ((careful, lambda ids: ids[:1]), (early, lambda ids: ids[1:])):
+            for _ in range(2):
+                gold_item = lease(store, user.id)
+                assert gold_item.task == 5
+                store.submit(user.id, 5, gold_item.image_id, pick(GOLD_IMAGES[gold_item.image_id]), False)
+        assert lease(store, careful.id).task in (1, 10) and lease(store, early.id) is None
+        assert sum(_votes_per_item(store)) == 0  # ben's live vote left the K count
+        with read_tx(store.engine) as conn:
+            assert qualification_states(conn) == {"ann": ("qualified", 1.0), "ben": ("not qualified", 0.0)}
+        assert CliRunner().invoke(annotate, ["admit", "--db", pg_url, "ben"]).exit_code == 0
+        assert sum(_votes_per_item(store)) == 1
+    finally:
+        store.close()
