@@ -18,8 +18,8 @@ from cocotasks.annotate.gold_import import import_gold
 from cocotasks.annotate.qualification import qualification_states, set_qualification
 from cocotasks.annotate.store import Store
 from cocotasks.annotate.suspension import set_suspended
-from tests.annotate.conftest import import_world, lease, selectable
-from tests.annotate.test_hot_path import SQLITE_BUDGET, _second_vote_on_an_item
+from tests.annotate.conftest import PASSWORD, import_world, lease, selectable
+from tests.annotate.test_hot_path import POSTGRES_BUDGET, SQLITE_BUDGET, _second_vote_on_an_item
 from tests.annotate.test_quality_control import _gold_files, _votes_per_item
 
 # the gold items (_gold_files): task 5 on images 101 and 102, four selectable objects each, the first preferred
@@ -211,3 +211,23 @@ def test_qualification_on_postgres(pg_url, world, tmp_path):
         assert sum(_votes_per_item(store)) == 1
     finally:
         store.close()
+
+
+@pytest.mark.postgres
+def test_a_qualified_annotators_job_costs_one_round_trip_more_on_postgres(pg_url, world, tmp_path, monkeypatch):
+    store = Store.create(pg_url)
+    try:
+        import_world(store, world)
+        set_qualification(store.engine, 1, 0.8)
+        for name in ("alice", "bob"):
+            store.add_user(name, "annotator", PASSWORD)
+            CliRunner().invoke(annotate, ["admit", "--db", pg_url, name])
+        app = create_app({"DATABASE_URL": pg_url, "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path)})
+        try:
+            sent = _second_vote_on_an_item(app, monkeypatch)
+        finally:
+            app.extensions[STORE_KEY].close()
+    finally:
+        store.close()
+    assert sent == {"next": POSTGRES_BUDGET["next"][:4] + ["SELECT"] + POSTGRES_BUDGET["next"][4:],
+                    "submit": POSTGRES_BUDGET["submit"]}
