@@ -12,6 +12,7 @@ from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate.accounts import ROLES
 from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, read_tx
 from cocotasks.annotate.gold_import import DEFAULT_GOLD_RATE
+from cocotasks.annotate.qualification import DEFAULT_PASS_SCORE, gold_items, set_qualification
 from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
 from cocotasks.annotate.redundancy import set_redundancy, stop_rule
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
@@ -31,8 +32,8 @@ db_option = click.option(
 
 @click.group()
 def annotate() -> None:
-    """Run an annotation campaign: init, import, import-gold, add-user, set-password, suspend, serve, status, quality,
-    export."""
+    """Run an annotation campaign: init, import, import-gold, add-user, set-password, suspend, admit, serve, status,
+    quality, export."""
 
 
 @annotate.command()
@@ -65,20 +66,34 @@ def annotate() -> None:
     "likely label, under the campaign's Dawid–Skene annotator model, is at least C, else it gets one more "
     "annotator (up to M); e.g. 0.99 [default: 0, off].",
 )
+@click.option("--qualification", "qualification_jobs", type=int, default=None,
+              help="N: a new annotator's first N jobs are gold items; then whoever scores below "
+              "--qualification-pass gets no live job and their votes never count [default: 0, off].")
+@click.option("--qualification-pass", "qualification_pass", type=float, default=None,
+              help=f"P: the least share of gold objects answered right to pass [default: {DEFAULT_PASS_SCORE}].")
 def init(db_url: str, annotators_per_item: int, max_annotators: int | None, agreement_target: float | None,
-         stop_confidence: float | None) -> None:
+         stop_confidence: float | None, qualification_jobs: int | None, qualification_pass: float | None) -> None:
     """Create the campaign database, or upgrade an existing one to this version's schema.
 
-    M, A and C may be changed later by running init again with them (A or C, not both).
+    M, A, C, N and P may be changed later by running init again with them (A or C, not both).
     """
     store = Store.create(db_url, annotators_per_item)
     k = store.annotators_per_item
     most, target = set_redundancy(store.engine, k, max_annotators, agreement_target, stop_confidence)
+    qualification = set_qualification(store.engine, qualification_jobs, qualification_pass)
     with read_tx(store.engine) as conn:
         rule = stop_rule(conn, k)
+        gold = gold_items(conn)
     how = (f"stop when confident: {k} to {most} annotators, settled at {rule.confidence:g}" if rule
            else f"up to {most} below agreement {target:g}" if target > 0 else "off")
-    click.echo(f"campaign database ready ({k} annotators per item; adaptive redundancy {how})")
+    qualified = (f"{qualification.jobs} gold jobs, pass {qualification.pass_score:g}" if qualification else "off")
+    click.echo(f"campaign database ready ({k} annotators per item; adaptive redundancy {how}; "
+               f"qualification {qualified})")
+    if qualification:
+        if gold == 0:
+            click.echo("warning: no gold items yet (import-gold): until then no annotator gets a job", err=True)
+        elif gold < qualification.jobs:
+            click.echo(f"warning: only {gold} gold items: annotators qualify on all {gold}", err=True)
 
 
 @annotate.command("import")
@@ -176,6 +191,17 @@ unsuspend = _suspension_command(
 )
 
 
+@annotate.command()
+@db_option
+@click.argument("name")
+def admit(db_url: str, name: str) -> None:
+    """Let an annotator in whatever their qualification: they get live jobs and their votes count."""
+    from cocotasks.annotate.qualification import admit as let_in
+
+    items = let_in(Store.open(db_url).engine, name)
+    click.echo(f"let {name} in: {items} items recounted with their votes")
+
+
 @annotate.command("import-gold")
 @db_option
 @click.option("--annotations", "annotations_dir", required=True, type=click.Path(path_type=Path),
@@ -201,7 +227,8 @@ def quality(db_url: str, out_file: Path | None) -> None:
     Columns: annotator, jobs, agreement (with the majority of the other annotators of the same objects,
     ties left out), ds_sensitivity and ds_specificity (one Dawid–Skene model over the whole campaign),
     gold_accuracy (share of gold objects answered right; empty without gold), seconds_per_job (median
-    time between consecutive submissions), flagged.
+    time between consecutive submissions), flagged; with qualification also qualification (in progress k/N,
+    qualified, not qualified, let in by admin) and qualification_score.
     """
     from cocotasks.annotate.campaign_quality import campaign_quality
     from cocotasks.io.atomic import write_text_atomic
