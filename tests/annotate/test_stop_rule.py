@@ -15,7 +15,9 @@ from cocotasks.annotate.db import read_tx, sql, write_tx
 from cocotasks.annotate.export import campaign_report, campaign_table, campaign_votes, export_campaign
 from cocotasks.annotate.redundancy import set_redundancy, settled
 from cocotasks.annotate.refit import reconcile, refit
+from cocotasks.annotate.schema import HELD_OUT
 from cocotasks.annotate.store import Store
+from cocotasks.annotate.suspension import recount_items_of
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import read_task_file
 from cocotasks.stopping import PRIOR_MODEL, AnnotatorModel, StopRule
@@ -226,3 +228,20 @@ def test_cli_init_and_status_with_the_stop_rule(tmp_path, world):
     assert result.exit_code != 0 and "between 0.5 and 1, got 0.4" in str(result.exception)
     with pytest.raises(CocoTasksError, match="two rules"):
         set_redundancy(Store.open(db).engine, 2, None, 0.7, None)
+
+
+def test_a_held_out_annotators_votes_do_not_move_the_settle_decision(tmp_path, world):
+    store, app = _campaign(tmp_path, world, 0.95)
+    assert _annotate(app, "ann3", lambda ids: ids[1:2]) == 12  # one vote on each item, then qualification fails
+    with write_tx(store.engine) as conn:
+        conn.execute(sql("UPDATE users SET suspended = :h WHERE name = 'ann3'"), {"h": HELD_OUT})
+        ann3 = conn.execute(sql("SELECT id FROM users WHERE name = 'ann3'")).scalar_one()
+        assert recount_items_of(conn, ann3) == 12
+    assert _votes_per_item(store) == [0] * 12
+    # ann1 and ann2 agree: 2-0 on every object, p = 81/82 = 0.9878 >= 0.95, settled at K. Had ann3's vote
+    # counted, object 1 would be 2-1 (odds 9, p 0.9 < 0.95) and every item would get a third annotator
+    assert [_annotate(app, f"ann{n}", lambda ids: ids[:1]) for n in (1, 2, 4)] == [12, 12, 0]
+    assert _votes_per_item(store) == [2] * 12 and campaign_report(store)["states"]["settled"] == 12
+    done = refit(store.engine, force=True)  # the refit reads the counted votes only: ann1's and ann2's 96
+    assert done["votes"] == 96 and (done["reopened"], done["closed"]) == (0, 0)
+    store.close()
