@@ -7,20 +7,15 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import orjson
-from flask import Flask, Response, g
-from flask.json.provider import JSONProvider
+from flask import Flask
 from werkzeug.middleware.proxy_fix import ProxyFix
 from werkzeug.routing import IntegerConverter
 
 from cocotasks import web
-from cocotasks.annotate import admin, auth, request_checks, views
-from cocotasks.annotate.context import STORE_KEY, get_db
-from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, MAX_ID, end_deadline, start_deadline
-from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
+from cocotasks.annotate import admin, auth, request, views
+from cocotasks.annotate.campaign import DEFAULT_IDLE_SECONDS, DEFAULT_LEASE_SECONDS, DEFAULT_LIFETIME_SECONDS, Campaign
+from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, MAX_ID
 from cocotasks.annotate.refit import REFIT_CHECK_SECONDS, REFIT_EVERY_VOTES, Refitter
-from cocotasks.annotate.sessions import DEFAULT_IDLE_SECONDS, DEFAULT_LIFETIME_SECONDS
-from cocotasks.annotate.store import Store
 from cocotasks.io.errors import CocoTasksError
 
 SECRET_ENV = "COCOTASKS_SECRET_KEY"
@@ -36,21 +31,6 @@ class IdConverter(IntegerConverter):
     def __init__(self, map, *args, **kwargs) -> None:
         kwargs.setdefault("max", MAX_ID)
         super().__init__(map, *args, **kwargs)
-
-
-class OrjsonProvider(JSONProvider):
-    """Flask's JSON through orjson: the job payloads (mask outlines) are the bulk of the traffic."""
-
-    def dumps(self, obj: Any, **kwargs: Any) -> str:
-        return orjson.dumps(obj).decode()
-
-    def loads(self, s: str | bytes, **kwargs: Any) -> Any:
-        return orjson.loads(s)
-
-    def response(self, *args: Any, **kwargs: Any) -> Response:
-        """``jsonify``: orjson's bytes are the body as they are (``dumps`` would decode them, the response encode)."""
-        body = orjson.dumps(self._prepare_response_obj(args, kwargs))
-        return self._app.response_class(body, mimetype="application/json")
 
 
 def create_app(config: Mapping[str, Any] | None = None) -> Flask:
@@ -69,7 +49,6 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     config = dict(config or {})
     instance = Path(config.pop("INSTANCE_PATH", None) or os.environ.get(INSTANCE_ENV) or "instance").resolve()
     app = Flask(__name__, instance_path=str(instance), instance_relative_config=True)
-    app.json = OrjsonProvider(app)
     app.config.from_mapping(
         DATABASE_URL=None,
         LEASE_SECONDS=DEFAULT_LEASE_SECONDS,
@@ -99,7 +78,7 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
         raise CocoTasksError(f"no secret key: set ${SECRET_ENV} or SECRET_KEY in {instance / 'config.py'}")
     if not app.config.get("DATABASE_URL"):
         raise CocoTasksError(f"no database: pass --db URL, set ${DB_ENV} or DATABASE_URL in {instance / 'config.py'}")
-    app.extensions[STORE_KEY] = Store.open(
+    campaign = Campaign.open(
         app.config["DATABASE_URL"],
         app.config["LEASE_SECONDS"],
         wait_seconds=float(app.config["DB_WAIT_SECONDS"]),
@@ -109,29 +88,15 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     proxies = _count(app.config["TRUSTED_PROXIES"], "TRUSTED_PROXIES")
     if proxies:
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies, x_host=proxies, x_port=proxies)
-    app.before_request(_start_deadline)  # before the guard's session lookup, its first use of the database
-    app.teardown_request(_end_deadline)
-    refits = Refitter(app.extensions[STORE_KEY].engine, float(app.config["REFIT_CHECK_SECONDS"]),
-                      int(app.config["REFIT_EVERY_VOTES"]))
-    app.before_request(refits.ensure_running)  # the stop rule's annotator model, refitted in a thread of its own
-    request_checks.install(app)
+    request.install(app, campaign)
+    # the stop rule's annotator model, refitted in a thread of its own (off the request path)
+    Refitter(campaign.engine, float(app.config["REFIT_CHECK_SECONDS"]), int(app.config["REFIT_EVERY_VOTES"])).start()
     app.url_map.converters["int"] = IdConverter
     app.register_blueprint(auth.bp)
     app.register_blueprint(views.bp)
     app.register_blueprint(admin.bp)
     web.install(app)
     return app
-
-
-def _start_deadline() -> None:
-    """The request's waits for the database together last at most the engine's wait (see :mod:`.db`)."""
-    g.db_deadline = start_deadline(get_db().engine)
-
-
-def _end_deadline(_error: BaseException | None) -> None:
-    token = g.pop("db_deadline", None)
-    if token is not None:
-        end_deadline(token)
 
 
 def _count(value: object, name: str) -> int:

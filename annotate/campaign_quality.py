@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-from sqlalchemy import Engine
+from sqlalchemy import Connection, Engine
 
-from cocotasks.annotate.db import read_tx, sql
-from cocotasks.annotate.export import campaign_table, campaign_votes
-from cocotasks.annotate.gold import gold_answers
-from cocotasks.annotate.qualification import qualification_states
-from cocotasks.annotate.queue import DEFAULT_LEASE_SECONDS
+from cocotasks.annotate.campaign import DEFAULT_LEASE_SECONDS
+from cocotasks.annotate.db import qualification_rule, read_tx, rows, sql
 from cocotasks.annotate.schema import GOLD
+from cocotasks.annotate.submissions import campaign_table, campaign_votes, gold_answers, gold_items
+from cocotasks.qualification import ADMITTED, NOT_QUALIFIED, QUALIFIED
 from cocotasks.quality import gold_accuracy, quality_table
 from cocotasks.vote_table import VoteTable
+
+QUALIFICATION_LABELS = {QUALIFIED: "qualified", NOT_QUALIFIED: "not qualified", ADMITTED: "let in by admin"}
 
 
 def campaign_quality(
@@ -24,8 +25,8 @@ def campaign_quality(
     Agreement and Dawid–Skene use every campaign vote (one model over the whole campaign); gold
     accuracy the gold items' votes; seconds per job is the median time between an annotator's
     consecutive submissions, pauses longer than ``pause_seconds`` left out. ``tables``: the campaign's votes
-    (:func:`~cocotasks.annotate.export.campaign_votes`) when the caller has read them already; else read here.
-    A qualification campaign adds ``qualification`` (the state, see :func:`.qualification_states`) and
+    (:func:`~cocotasks.annotate.submissions.campaign_votes`) when the caller has read them already; else read here.
+    A qualification campaign adds ``qualification`` (the state, see :func:`qualification_states`) and
     ``qualification_score``.
     """
     with read_tx(engine) as conn:
@@ -53,3 +54,18 @@ def campaign_quality(
         frame["qualification"] = [state for state, _ in shown]
         frame["qualification_score"] = np.array([np.nan if score is None else score for _, score in shown])
     return frame
+
+
+def qualification_states(conn: Connection) -> dict[str, tuple[str, float | None]]:
+    """Per user name, when the campaign has qualification: (state as shown, score) — ``in progress k/N``
+    (k gold jobs done of the N, or of all gold items when fewer), ``qualified``, ``not qualified``,
+    ``let in by admin``."""
+    rule = qualification_rule(conn)
+    if rule is None:
+        return {}
+    jobs = min(rule.jobs, gold_items(conn)) or rule.jobs
+    found = rows(conn, "SELECT u.name, u.qualification, u.qualification_score, (SELECT COUNT(*) FROM submissions s "
+                 "JOIN items i ON i.id = s.item_id WHERE s.user_id = u.id AND i.split = :g) FROM users u "
+                 "WHERE u.role = 'annotator'", {"g": GOLD})
+    return {name: (QUALIFICATION_LABELS[state] if state else f"in progress {min(done, jobs)}/{jobs}", score)
+            for name, state, score, done in found}

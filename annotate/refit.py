@@ -1,13 +1,13 @@
 """Refitting the campaign's annotator model as votes arrive, off the request path, and the items it changes.
 
-A server process runs a :class:`Refitter`: a daemon thread that, every few seconds while the stop rule is on,
-asks whether a refit is due. The cheap check estimates the counted votes from the submissions' count (the
-stored model knows its votes per submission); only when :func:`~cocotasks.stopping.refit_due` says yes does
-it claim the refit (one process of all the campaign's servers at a time), read every vote through the one
-filter (:func:`~cocotasks.annotate.export.campaign_votes`, counted), fit, and store the model for every
-process (:mod:`.annotator_model`). A refit is due every :data:`REFIT_EVERY_VOTES` counted votes or every
-:data:`REFIT_GROWTH` more, whichever is later (the trial's schedule, ``docs/quality.md``; its cost is measured
-in ``docs/benchmarks.md``).
+A server process runs a :class:`Refitter`: a daemon thread, started with the app, that, every few seconds while
+the stop rule is on, asks whether a refit is due. The cheap check estimates the counted votes from the
+submissions' count (the stored model knows its votes per submission); only when
+:func:`~cocotasks.stopping.refit_due` says yes does it claim the refit (one process of all the campaign's servers
+at a time), read every vote through the one filter (:func:`~cocotasks.annotate.submissions.campaign_votes`,
+counted), fit, and store the model for every process (:func:`~cocotasks.annotate.submissions.save_model`). A
+refit is due every :data:`REFIT_EVERY_VOTES` counted votes or every :data:`REFIT_GROWTH` more, whichever is later
+(the trial's schedule, ``docs/quality.md``; its cost is measured in ``docs/benchmarks.md``).
 
 The state of an item is a function of its votes and the model, so a refit also moves the items whose state it
 changed: an item it unsettles gets one more annotator (up to M), an item it settles while it waits for one
@@ -18,7 +18,6 @@ fit read it: an item that got a vote meanwhile is left to the rule at that vote.
 from __future__ import annotations
 
 import logging
-import os
 import threading
 import time
 import weakref
@@ -27,12 +26,17 @@ import pandas as pd
 from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
-from cocotasks.annotate.annotator_model import StoredModel, save_model, stored_model
-from cocotasks.annotate.db import read_tx, rows, run, scalar, write_tx
-from cocotasks.annotate.export import campaign_table, campaign_votes
-from cocotasks.annotate.open_items import add_open_items
-from cocotasks.annotate.redundancy import stop_rule
-from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, current_setting
+from cocotasks.annotate.db import current_setting, read_tx, rows, run, scalar, write_tx
+from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
+from cocotasks.annotate.submissions import (
+    StoredModel,
+    add_open_items,
+    campaign_table,
+    campaign_votes,
+    save_model,
+    stop_rule,
+    stored_model,
+)
 from cocotasks.stopping import OPEN, SETTLED, AnnotatorModel, StopRule, fit_model, item_states, refit_due
 from cocotasks.vote_table import VoteTable
 
@@ -125,25 +129,19 @@ def reconcile(conn: Connection, table: VoteTable, model: AnnotatorModel, rule: S
 
 
 class Refitter:
-    """The refits of one server process: a daemon thread started on the process's first request (after
-    gunicorn's fork), checking every ``seconds`` (0: never) for a refit due every ``every`` votes (see
-    :func:`refit`); it ends with its engine."""
+    """The refits of one server process: a daemon thread that :func:`~cocotasks.annotate.app.create_app` starts
+    (gunicorn runs it in each worker, after the fork: :mod:`.serve`), checking every ``seconds`` (0: never) for a
+    refit due every ``every`` votes (see :func:`refit`); it ends with its engine."""
 
     def __init__(self, engine: Engine, seconds: float = REFIT_CHECK_SECONDS, every: int = REFIT_EVERY_VOTES) -> None:
         self.engine = weakref.ref(engine)
         self.seconds = seconds
         self.every = every
-        self.pid: int | None = None
-        self.lock = threading.Lock()
 
-    def ensure_running(self) -> None:
-        """Start this process's thread unless it runs (a request hook: a comparison when it does)."""
-        if self.pid == os.getpid() or not self.seconds:
-            return
-        with self.lock:
-            if self.pid != os.getpid():
-                threading.Thread(target=self._loop, name="cocotasks-refit", daemon=True).start()
-                self.pid = os.getpid()
+    def start(self) -> None:
+        """Start this process's thread (none when ``seconds`` is 0); off the request path."""
+        if self.seconds:
+            threading.Thread(target=self._loop, name="cocotasks-refit", daemon=True).start()
 
     def _loop(self) -> None:
         while True:

@@ -1,16 +1,17 @@
 """Suspending an annotator: no login, their votes leave aggregation and the K count, their items reopen.
 
-The recount serves qualification's holding out too (:mod:`.qualification`): one filter, ``users.suspended = 0``.
+The recount (:func:`~cocotasks.annotate.submissions.recount_items_of`) serves qualification's holding out too:
+one filter, ``users.suspended = 0``.
 """
 
 from __future__ import annotations
 
-from sqlalchemy import Connection, Engine
+from sqlalchemy import Engine
 
 from cocotasks.annotate.accounts import revoke_sessions
-from cocotasks.annotate.db import is_postgres, scalar, sql, write_tx
-from cocotasks.annotate.open_items import OPEN_ITEM_FILTER, add_open_items
-from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, HELD_OUT, setting
+from cocotasks.annotate.db import sql, write_tx
+from cocotasks.annotate.schema import HELD_OUT
+from cocotasks.annotate.submissions import recount_items_of
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.qualification import NOT_QUALIFIED
 
@@ -19,7 +20,8 @@ def set_suspended(engine: Engine, name: str, suspended: bool) -> int:
     """Suspend (or restore) the user ``name``; returns how many items' vote counts changed.
 
     Their leases (and, on suspending, their sessions) end and their items are recounted (see
-    :func:`recount_items_of`). Restoring an annotator whom qualification holds out leaves them held out.
+    :func:`~cocotasks.annotate.submissions.recount_items_of`). Restoring an annotator whom qualification holds
+    out leaves them held out.
     """
     with write_tx(engine) as conn:
         user_id = conn.execute(sql("SELECT id FROM users WHERE name = :n"), {"n": name}).scalar()
@@ -31,31 +33,3 @@ def set_suspended(engine: Engine, name: str, suspended: bool) -> int:
         if suspended:  # their sessions end at once
             revoke_sessions(conn, user_id)
         return recount_items_of(conn, user_id)
-
-
-def recount_items_of(conn: Connection, user_id: int) -> int:
-    """After the user's votes began or ceased to count: end their leases and recount every item they voted on from
-    the votes that count (``users.suspended = 0``), so that items they filled go back to the queue (or, when
-    their votes count again, count them); returns how many items that was."""
-    conn.execute(sql("DELETE FROM leases WHERE user_id = :u"), {"u": user_id})
-    items = conn.execute(sql("SELECT item_id FROM submissions WHERE user_id = :u ORDER BY item_id"),
-                         {"u": user_id}).scalars().all()
-    if is_postgres(conn.engine) and items:  # lock first: the recount below then sees every committed vote
-        conn.execute(sql("SELECT id FROM items WHERE id IN (SELECT item_id FROM submissions WHERE user_id = :u) "
-                         "ORDER BY id FOR UPDATE"), {"u": user_id})
-    k = int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
-    open_before = _open_among_theirs(conn, user_id, k)
-    conn.execute(
-        sql("UPDATE items SET done_count = (SELECT COUNT(*) FROM submissions s JOIN users u ON u.id = s.user_id "
-            "WHERE s.item_id = items.id AND u.suspended = 0) "
-            "WHERE id IN (SELECT item_id FROM submissions WHERE user_id = :u)"),
-        {"u": user_id},
-    )
-    add_open_items(conn, _open_among_theirs(conn, user_id, k) - open_before)
-    return len(items)
-
-
-def _open_among_theirs(conn: Connection, user_id: int, k: int) -> int:
-    """How many of the items the user voted on are open (see :mod:`.open_items`)."""
-    return scalar(conn, f"SELECT COUNT(*) FROM items WHERE {OPEN_ITEM_FILTER} "
-                  "AND id IN (SELECT item_id FROM submissions WHERE user_id = :u)", {"k": k, "u": user_id})

@@ -21,10 +21,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from cocotasks.annotate.accounts import add_annotators  # noqa: E402
+from cocotasks.annotate.campaign import Campaign  # noqa: E402
 from cocotasks.annotate.db import read_tx, rows  # noqa: E402
-from cocotasks.annotate.redundancy import set_redundancy  # noqa: E402
+from cocotasks.annotate.importer import import_campaign  # noqa: E402
 from cocotasks.annotate.refit import REFIT_EVERY_VOTES, REFIT_GROWTH, refit  # noqa: E402
-from cocotasks.annotate.store import Store  # noqa: E402
+from cocotasks.annotate.submissions import set_redundancy, submit_many  # noqa: E402
 from tests.annotate.pg import fresh_database, postgres_server  # noqa: E402
 from tests.annotate.world import make_world  # noqa: E402
 
@@ -40,9 +42,9 @@ def main() -> None:
         root = Path(tmp)
         make_world(root / "world", images=args.images, tasks=tuple(range(1, args.tasks + 1)))
         server = stack.enter_context(postgres_server()) if args.backend == "postgres" else None
-        store = Store.create(fresh_database(server) if server else str(root / "campaign.db"), 2)
-        store.import_campaign([root / "world" / "instances.json"], root / "world" / "lists", root / "world" / "images",
-                              progress=False)
+        store = Campaign.create(fresh_database(server) if server else str(root / "campaign.db"), 2)
+        import_campaign(store.engine, [root / "world" / "instances.json"], root / "world" / "lists",
+                        root / "world" / "images", progress=False)
         set_redundancy(store.engine, 2, 7, None, 0.99)
         rng = random.Random(1)
         with read_tx(store.engine) as conn:
@@ -50,8 +52,8 @@ def main() -> None:
             objects: dict[int, list[int]] = {}
             for ann_id, image_id in rows(conn, "SELECT id, image_id FROM objects WHERE iscrowd = 0 ORDER BY id"):
                 objects.setdefault(image_id, []).append(ann_id)
-        for user in store.add_annotators(args.votes):
-            store.submit_many(user.id, [(t, i, [a for a in objects[i] if rng.random() < 0.3]) for t, i in items])
+        for user in add_annotators(store.engine, args.votes):
+            submit_many(store, user.id, [(t, i, [a for a in objects[i] if rng.random() < 0.3]) for t, i in items])
         times = []
         for _ in range(3):
             began = time.perf_counter()

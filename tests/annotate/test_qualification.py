@@ -10,13 +10,16 @@ import orjson
 import pytest
 from click.testing import CliRunner
 
+from cocotasks.annotate.accounts import add_user
 from cocotasks.annotate.annotate_cli import annotate
 from cocotasks.annotate.app import create_app
-from cocotasks.annotate.context import STORE_KEY
+from cocotasks.annotate.campaign import Campaign
+from cocotasks.annotate.campaign_quality import qualification_states
 from cocotasks.annotate.db import read_tx, sql
 from cocotasks.annotate.gold_import import import_gold
-from cocotasks.annotate.qualification import qualification_states, set_qualification
-from cocotasks.annotate.store import Store
+from cocotasks.annotate.qualification import set_qualification
+from cocotasks.annotate.request import CAMPAIGN_KEY
+from cocotasks.annotate.submissions import submit
 from cocotasks.annotate.suspension import set_suspended
 from tests.annotate.conftest import PASSWORD, import_world, lease, selectable
 from tests.annotate.test_hot_path import POSTGRES_BUDGET, SQLITE_BUDGET, _second_vote_on_an_item
@@ -100,15 +103,15 @@ def test_a_careful_annotator_passes_a_random_clicker_is_held_out_and_the_admin_l
 
 def test_the_qualification_state_survives_a_restart(gold, store, tmp_path):
     set_qualification(store.engine, 2, 0.8)
-    alice, bob = (store.add_user(n, "annotator") for n in ("ann", "ben"))
+    alice, bob = (add_user(store.engine, n, "annotator") for n in ("ann", "ben"))
     for user, pick in ((alice, lambda ids: ids[:1]), (bob, lambda ids: ids[1:])):
         for _ in range(2):
             item = lease(store, user.id)
             chosen = pick(selectable(store, item))
-            store.submit(user.id, item.task, item.image_id, chosen, not chosen)
+            submit(store, user.id, item.task, item.image_id, chosen, not chosen)
     store.close()
     app = create_app({"DATABASE_URL": gold, "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path / "i")})
-    again = app.extensions[STORE_KEY]
+    again = app.extensions[CAMPAIGN_KEY]
     assert lease(again, alice.id).task in (1, 10) and lease(again, bob.id) is None
     with read_tx(again.engine) as conn:
         states = qualification_states(conn)
@@ -118,20 +121,20 @@ def test_the_qualification_state_survives_a_restart(gold, store, tmp_path):
 
 def test_the_score_is_the_share_of_gold_objects_answered_right_over_the_first_n_gold_jobs(gold, store):
     set_qualification(store.engine, 2, 0.9)
-    user = store.add_user("ann", "annotator")
+    user = add_user(store.engine, "ann", "annotator")
     # ballots by gold image: on 101 the preferred 1000 and the wrong 1001 (3 of 4 objects right); on 102
     # nothing (3 of 4: all but the preferred 1005); 6 of 8 = 0.75 < 0.9
     ballots = {101: [1000, 1001], 102: []}
     for _ in range(2):
         item = lease(store, user.id)
         assert item.task == 5
-        store.submit(user.id, item.task, item.image_id, ballots[item.image_id], not ballots[item.image_id])
+        submit(store, user.id, item.task, item.image_id, ballots[item.image_id], not ballots[item.image_id])
     with read_tx(store.engine) as conn:
         assert qualification_states(conn)["ann"] == ("not qualified", 0.75)
     set_qualification(store.engine, 1, 0.7)  # N and P changed later: a stored state stays
-    late = store.add_user("late", "annotator")
+    late = add_user(store.engine, "late", "annotator")
     first = lease(store, late.id)  # N = 1: only the first gold job counts
-    store.submit(late.id, 5, first.image_id, [GOLD_IMAGES[first.image_id][0]], False)  # 4 of 4
+    submit(store, late.id, 5, first.image_id, [GOLD_IMAGES[first.image_id][0]], False)  # 4 of 4
     with read_tx(store.engine) as conn:
         states = qualification_states(conn)
     assert states["ann"] == ("not qualified", 0.75) and states["late"] == ("qualified", 1.0)
@@ -141,19 +144,19 @@ def test_the_score_is_the_share_of_gold_objects_answered_right_over_the_first_n_
 def test_fewer_gold_items_than_n_qualify_on_all_of_them_and_none_gives_no_job(gold, store, tmp_path, world):
     said = _init(gold, "--qualification", "5")
     assert "qualification 5 gold jobs, pass 0.8" in said and "only 2 gold items: annotators qualify on all 2" in said
-    user = store.add_user("ann", "annotator")
+    user = add_user(store.engine, "ann", "annotator")
     item = lease(store, user.id)
-    store.submit(user.id, 5, item.image_id, GOLD_IMAGES[item.image_id][:1], False)
+    submit(store, user.id, 5, item.image_id, GOLD_IMAGES[item.image_id][:1], False)
     with read_tx(store.engine) as conn:
         assert qualification_states(conn)["ann"] == ("in progress 1/2", None)
     item = lease(store, user.id)
-    store.submit(user.id, 5, item.image_id, GOLD_IMAGES[item.image_id][:1], False)
+    submit(store, user.id, 5, item.image_id, GOLD_IMAGES[item.image_id][:1], False)
     assert lease(store, user.id).task in (1, 10)
     bare = tmp_path / "bare.db"
     assert "no gold items yet" in _init(str(bare), "--qualification", "3")
-    campaign = Store.open(str(bare))
+    campaign = Campaign.open(str(bare))
     import_world(campaign, world)
-    waiting = campaign.add_user("ann", "annotator")
+    waiting = add_user(campaign.engine, "ann", "annotator")
     assert lease(campaign, waiting.id) is None  # qualification cannot start without gold
     with read_tx(campaign.engine) as conn:
         assert qualification_states(conn)["ann"] == ("in progress 0/3", None)
@@ -162,10 +165,10 @@ def test_fewer_gold_items_than_n_qualify_on_all_of_them_and_none_gives_no_job(go
 
 def test_restoring_a_suspended_held_out_annotator_keeps_them_held_out(gold, store):
     set_qualification(store.engine, 2, 0.8)
-    user = store.add_user("ben", "annotator")
+    user = add_user(store.engine, "ben", "annotator")
     for _ in range(2):
         item = lease(store, user.id)
-        store.submit(user.id, 5, item.image_id, GOLD_IMAGES[item.image_id][1:], False)
+        submit(store, user.id, 5, item.image_id, GOLD_IMAGES[item.image_id][1:], False)
     set_suspended(store.engine, "ben", True)
     set_suspended(store.engine, "ben", False)
     with read_tx(store.engine) as conn:
@@ -188,21 +191,21 @@ def test_a_qualified_annotators_job_costs_one_statement_more(app, store, monkeyp
 
 @pytest.mark.postgres
 def test_qualification_on_postgres(pg_url, world, tmp_path):
-    store = Store.create(pg_url)
+    store = Campaign.create(pg_url)
     try:
         import_world(store, world)
-        early = store.add_user("ben", "annotator")
+        early = add_user(store.engine, "ben", "annotator")
         item = lease(store, early.id)  # a live vote before gold and qualification came
-        store.submit(early.id, item.task, item.image_id, selectable(store, item)[:1], False)
+        submit(store, early.id, item.task, item.image_id, selectable(store, item)[:1], False)
         _gold_files(world, tmp_path / "gold")
         import_gold(store.engine, tmp_path / "gold", rate=0.05)
         set_qualification(store.engine, 2, 0.8)
-        careful = store.add_user("ann", "annotator")
+        careful = add_user(store.engine, "ann", "annotator")
         for user, pick in ((careful, lambda ids: ids[:1]), (early, lambda ids: ids[1:])):
             for _ in range(2):
                 gold_item = lease(store, user.id)
                 assert gold_item.task == 5
-                store.submit(user.id, 5, gold_item.image_id, pick(GOLD_IMAGES[gold_item.image_id]), False)
+                submit(store, user.id, 5, gold_item.image_id, pick(GOLD_IMAGES[gold_item.image_id]), False)
         assert lease(store, careful.id).task in (1, 10) and lease(store, early.id) is None
         assert sum(_votes_per_item(store)) == 0  # ben's live vote left the K count
         with read_tx(store.engine) as conn:
@@ -215,18 +218,18 @@ def test_qualification_on_postgres(pg_url, world, tmp_path):
 
 @pytest.mark.postgres
 def test_a_qualified_annotators_job_costs_one_round_trip_more_on_postgres(pg_url, world, tmp_path, monkeypatch):
-    store = Store.create(pg_url)
+    store = Campaign.create(pg_url)
     try:
         import_world(store, world)
         set_qualification(store.engine, 1, 0.8)
         for name in ("alice", "bob"):
-            store.add_user(name, "annotator", PASSWORD)
+            add_user(store.engine, name, "annotator", PASSWORD)
             CliRunner().invoke(annotate, ["admit", "--db", pg_url, name])
         app = create_app({"DATABASE_URL": pg_url, "SECRET_KEY": "k", "INSTANCE_PATH": str(tmp_path)})
         try:
             sent = _second_vote_on_an_item(app, monkeypatch)
         finally:
-            app.extensions[STORE_KEY].close()
+            app.extensions[CAMPAIGN_KEY].close()
     finally:
         store.close()
     assert sent == {"next": POSTGRES_BUDGET["next"][:4] + ["SELECT"] + POSTGRES_BUDGET["next"][4:],

@@ -8,16 +8,25 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from cocotasks.annotate.accounts import add_user
 from cocotasks.annotate.annotate_cli import annotate
-from cocotasks.annotate.annotator_model import decode, encode, save_model, stored_model
 from cocotasks.annotate.app import create_app
+from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.db import read_tx, sql, write_tx
-from cocotasks.annotate.export import campaign_report, campaign_table, campaign_votes, export_campaign
-from cocotasks.annotate.redundancy import set_redundancy, settled
+from cocotasks.annotate.export import campaign_report, export_campaign
 from cocotasks.annotate.refit import reconcile, refit
 from cocotasks.annotate.schema import HELD_OUT
-from cocotasks.annotate.store import Store
-from cocotasks.annotate.suspension import recount_items_of
+from cocotasks.annotate.submissions import (
+    campaign_table,
+    campaign_votes,
+    decode,
+    encode,
+    recount_items_of,
+    save_model,
+    set_redundancy,
+    settled,
+    stored_model,
+)
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import read_task_file
 from cocotasks.stopping import PRIOR_MODEL, AnnotatorModel, StopRule
@@ -78,10 +87,10 @@ def _campaign(tmp_path, world, level: float, most: int = 4, k: int = 2, url: str
     """A K = 2 campaign (at ``url``, default an SQLite file) with the stop rule on, and its app (refits by hand:
     no thread)."""
     path = url or str(tmp_path / "stop.db")
-    store = Store.create(path, annotators_per_item=k)
+    store = Campaign.create(path, annotators_per_item=k)
     import_world(store, world)
     for n in range(1, 7):
-        store.add_user(f"ann{n}", "annotator", PASSWORD)
+        add_user(store.engine, f"ann{n}", "annotator", PASSWORD)
     set_redundancy(store.engine, k, most, None, level)
     app = create_app({"DATABASE_URL": path, "SECRET_KEY": "test", "INSTANCE_PATH": str(tmp_path / "instance"),
                       "REFIT_CHECK_SECONDS": 0})
@@ -217,7 +226,7 @@ def test_cli_init_and_status_with_the_stop_rule(tmp_path, world):
                                       "--max-annotators-per-item", "7", "--stop-confidence", "0.99"])
     assert result.exit_code == 0, result.output
     assert "adaptive redundancy stop when confident: 2 to 7 annotators, settled at 0.99" in result.output
-    import_world(Store.open(db), world)
+    import_world(Campaign.open(db), world)
     result = runner.invoke(annotate, ["status", "--db", db])
     assert "votes spent 0 of a budget of 84 (12 items × 7; 24 at K)" in result.output
     assert "stop when confident at 0.99 (the prior model, no fit yet): 0 items settled, 12 open, 0 at the cap" in (
@@ -227,7 +236,7 @@ def test_cli_init_and_status_with_the_stop_rule(tmp_path, world):
     result = runner.invoke(annotate, ["init", "--db", db, "--stop-confidence", "0.4"])
     assert result.exit_code != 0 and "between 0.5 and 1, got 0.4" in str(result.exception)
     with pytest.raises(CocoTasksError, match="two rules"):
-        set_redundancy(Store.open(db).engine, 2, None, 0.7, None)
+        set_redundancy(Campaign.open(db).engine, 2, None, 0.7, None)
 
 
 def test_a_held_out_annotators_votes_do_not_move_the_settle_decision(tmp_path, world):
