@@ -13,10 +13,11 @@ from cocotasks.aggregation import AGGREGATIONS
 from cocotasks.annotate import accounts
 from cocotasks.annotate.accounts import ROLES
 from cocotasks.annotate.campaign import DEFAULT_LEASE_SECONDS, Campaign
-from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS
+from cocotasks.annotate.db import DEFAULT_PASS_SCORE, DEFAULT_WAIT_SECONDS, read_tx
 from cocotasks.annotate.gold_import import DEFAULT_GOLD_RATE
+from cocotasks.annotate.qualification import set_qualification
 from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
-from cocotasks.annotate.submissions import set_redundancy
+from cocotasks.annotate.submissions import gold_items, set_redundancy, stop_rule
 from cocotasks.cli_options import parse_task_numbers
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.quality import FLAG_RULE
@@ -32,8 +33,8 @@ db_option = click.option(
 
 @click.group()
 def annotate() -> None:
-    """Run an annotation campaign: init, import, import-gold, add-user, set-password, suspend, serve, status, quality,
-    export."""
+    """Run an annotation campaign: init, import, import-gold, add-user, set-password, suspend, admit, serve, status,
+    quality, export."""
 
 
 @annotate.command()
@@ -58,15 +59,42 @@ def annotate() -> None:
     help="A: after its votes, an item whose least-agreed object has a majority share below A gets one more "
     "annotator (up to M); e.g. 0.65 reopens every 3-2 split [default: 0, off].",
 )
-def init(db_url: str, annotators_per_item: int, max_annotators: int | None, agreement_target: float | None) -> None:
+@click.option(
+    "--stop-confidence",
+    type=float,
+    default=None,
+    help="C: stop when confident: after K votes an item is settled when every object's posterior of its most "
+    "likely label, under the campaign's Dawid–Skene annotator model, is at least C, else it gets one more "
+    "annotator (up to M); e.g. 0.99 [default: 0, off].",
+)
+@click.option("--qualification", "qualification_jobs", type=int, default=None,
+              help="N: a new annotator's first N jobs are gold items; then whoever scores below "
+              "--qualification-pass gets no live job and their votes never count [default: 0, off].")
+@click.option("--qualification-pass", "qualification_pass", type=float, default=None,
+              help=f"P: the least share of gold objects answered right to pass [default: {DEFAULT_PASS_SCORE}].")
+def init(db_url: str, annotators_per_item: int, max_annotators: int | None, agreement_target: float | None,
+         stop_confidence: float | None, qualification_jobs: int | None, qualification_pass: float | None) -> None:
     """Create the campaign database, or upgrade an existing one to this version's schema.
 
-    M and A may be changed later by running init again with them.
+    M, A, C, N and P may be changed later by running init again with them (A or C, not both).
     """
     campaign = Campaign.create(db_url, annotators_per_item)
-    most, target = set_redundancy(campaign.engine, campaign.annotators_per_item, max_annotators, agreement_target)
-    click.echo(f"campaign database ready ({campaign.annotators_per_item} annotators per item; adaptive redundancy "
-               + (f"up to {most} below agreement {target:g})" if target > 0 else "off)"))
+    k = campaign.annotators_per_item
+    most, target = set_redundancy(campaign.engine, k, max_annotators, agreement_target, stop_confidence)
+    qualification = set_qualification(campaign.engine, qualification_jobs, qualification_pass)
+    with read_tx(campaign.engine) as conn:
+        rule = stop_rule(conn, k)
+        gold = gold_items(conn)
+    how = (f"stop when confident: {k} to {most} annotators, settled at {rule.confidence:g}" if rule
+           else f"up to {most} below agreement {target:g}" if target > 0 else "off")
+    qualified = (f"{qualification.jobs} gold jobs, pass {qualification.pass_score:g}" if qualification else "off")
+    click.echo(f"campaign database ready ({k} annotators per item; adaptive redundancy {how}; "
+               f"qualification {qualified})")
+    if qualification:
+        if gold == 0:
+            click.echo("warning: no gold items yet (import-gold): until then no annotator gets a job", err=True)
+        elif gold < qualification.jobs:
+            click.echo(f"warning: only {gold} gold items: annotators qualify on all {gold}", err=True)
 
 
 @annotate.command("import")
@@ -162,6 +190,17 @@ unsuspend = _suspension_command(
 )
 
 
+@annotate.command()
+@db_option
+@click.argument("name")
+def admit(db_url: str, name: str) -> None:
+    """Let an annotator in whatever their qualification: they get live jobs and their votes count."""
+    from cocotasks.annotate.qualification import admit as let_in
+
+    items = let_in(Campaign.open(db_url).engine, name)
+    click.echo(f"let {name} in: {items} items recounted with their votes")
+
+
 @annotate.command("import-gold")
 @db_option
 @click.option("--annotations", "annotations_dir", required=True, type=click.Path(path_type=Path),
@@ -187,7 +226,8 @@ def quality(db_url: str, out_file: Path | None) -> None:
     Columns: annotator, jobs, agreement (with the majority of the other annotators of the same objects,
     ties left out), ds_sensitivity and ds_specificity (one Dawid–Skene model over the whole campaign),
     gold_accuracy (share of gold objects answered right; empty without gold), seconds_per_job (median
-    time between consecutive submissions), flagged.
+    time between consecutive submissions), flagged; with qualification also qualification (in progress k/N,
+    qualified, not qualified, let in by admin) and qualification_score.
     """
     from cocotasks.annotate.campaign_quality import campaign_quality
     from cocotasks.io.atomic import write_text_atomic
@@ -319,6 +359,12 @@ def status(db_url: str) -> None:
     click.echo(f"votes spent {budget['spent']} of a budget of {budget['budget']} ({budget['items']} items × "
                f"{budget['max_annotators_per_item']}; {budget['base']} at K): {budget['gold']} on gold, "
                f"{budget['suspended']} by suspended annotators")
+    if report["states"]:
+        states = report["states"]
+        model = (f"model fitted on {states['model_votes']} votes" if states["model_votes"]
+                 else "the prior model, no fit yet")
+        click.echo(f"stop when confident at {states['confidence']:g} ({model}): {states['settled']} items "
+                   f"settled, {states['open']} open, {states['at the cap']} at the cap")
     click.echo("task  name                          items  complete   votes/wanted  agreement")
     for t in report["tasks"]:
         agreement = "-" if t["agreement"] is None else f"{t['agreement']:.3f}"

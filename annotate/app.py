@@ -15,6 +15,7 @@ from cocotasks import web
 from cocotasks.annotate import admin, auth, request, views
 from cocotasks.annotate.campaign import DEFAULT_IDLE_SECONDS, DEFAULT_LEASE_SECONDS, DEFAULT_LIFETIME_SECONDS, Campaign
 from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, MAX_ID
+from cocotasks.annotate.refit import REFIT_CHECK_SECONDS, REFIT_EVERY_VOTES, Refitter
 from cocotasks.io.errors import CocoTasksError
 
 SECRET_ENV = "COCOTASKS_SECRET_KEY"
@@ -41,7 +42,9 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     Without a ``SECRET_KEY`` or a ``DATABASE_URL`` the app refuses to start. ``SESSION_COOKIE_SECURE``
     sends the cookie over HTTPS only; ``TRUSTED_PROXIES`` (N) trusts the ``X-Forwarded-*`` headers of
     N reverse proxies in front (werkzeug's ProxyFix); ``SESSION_IDLE_SECONDS`` and
-    ``SESSION_LIFETIME_SECONDS`` end sessions.
+    ``SESSION_LIFETIME_SECONDS`` end sessions; ``REFIT_CHECK_SECONDS`` is how often a server process asks
+    whether the stop rule's annotator model is due a refit (0: never), ``REFIT_EVERY_VOTES`` how many counted
+    votes apart refits are at least (see :mod:`.refit`).
     """
     config = dict(config or {})
     instance = Path(config.pop("INSTANCE_PATH", None) or os.environ.get(INSTANCE_ENV) or "instance").resolve()
@@ -58,6 +61,8 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
         TRUSTED_PROXIES=0,
         WTF_CSRF_TIME_LIMIT=None,  # the token lives as long as the login session
         MAX_CONTENT_LENGTH=1 << 20,
+        REFIT_CHECK_SECONDS=REFIT_CHECK_SECONDS,
+        REFIT_EVERY_VOTES=REFIT_EVERY_VOTES,
     )
     app.config.from_pyfile("config.py", silent=True)
     if os.environ.get(DB_ENV):
@@ -84,6 +89,8 @@ def create_app(config: Mapping[str, Any] | None = None) -> Flask:
     if proxies:
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies, x_host=proxies, x_port=proxies)
     request.install(app, campaign)
+    # the stop rule's annotator model, refitted in a thread of its own (off the request path)
+    Refitter(campaign.engine, float(app.config["REFIT_CHECK_SECONDS"]), int(app.config["REFIT_EVERY_VOTES"])).start()
     app.url_map.converters["int"] = IdConverter
     app.register_blueprint(auth.bp)
     app.register_blueprint(views.bp)

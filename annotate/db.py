@@ -33,6 +33,7 @@ from sqlalchemy.engine import ExceptionContext
 from sqlalchemy.exc import ArgumentError
 
 from cocotasks.io.errors import CocoTasksError
+from cocotasks.qualification import QualificationRule
 
 MAX_ID = 2**63 - 1  # the largest integer a database column holds (SQLite INTEGER, PostgreSQL BIGINT)
 DEFAULT_WAIT_SECONDS = 5.0  # the longest a request waits for a lock or a pooled connection, then 503
@@ -284,3 +285,13 @@ def current_setting(conn: Connection, key: str, default: str) -> str:
         copy = now, written, dict(rows(conn, 'SELECT "key", value FROM settings', columns=2))
         _recent.read[conn.engine] = copy
     return copy[2].get(key, default)
+
+
+DEFAULT_PASS_SCORE = 0.8  # qualification's P (see cocotasks.annotate.qualification)
+
+
+def qualification_rule(conn: Connection) -> QualificationRule | None:
+    """The campaign's rule (None: no qualification), from the recent copy of the settings (no statement)."""
+    jobs = int(current_setting(conn, "qualification_jobs", "0"))
+    pass_score = float(current_setting(conn, "qualification_pass", repr(DEFAULT_PASS_SCORE)))
+    return QualificationRule(jobs, pass_score) if jobs else None

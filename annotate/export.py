@@ -17,11 +17,19 @@ from cocotasks.annotate import db
 from cocotasks.annotate.accounts import users
 from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.schema import GOLD
-from cocotasks.annotate.submissions import NO_VOTES, campaign_table, campaign_votes, redundancy_settings
+from cocotasks.annotate.submissions import (
+    NO_VOTES,
+    campaign_table,
+    campaign_votes,
+    redundancy_settings,
+    stop_rule,
+    stored_model,
+)
 from cocotasks.io.atomic import write_json_atomic, write_text_atomic
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import build_task_data, task_file_path, write_task_file
 from cocotasks.io.votes import write_votes
+from cocotasks.stopping import STATES, fit_model, item_states, posterior
 from cocotasks.vote_table import VoteTable, consistency, nested
 
 DEFAULT_MIN_VOTES = 3
@@ -54,11 +62,25 @@ def campaign_report(campaign: Campaign, tables: dict[str, VoteTable] | None = No
         agreement = {task: consistency(yes[items], total[items]) for task, items in table.task_items()}
         leased = conn.execute(text("SELECT COUNT(*) FROM leases")).scalar_one()
         budget = vote_budget(conn, k)
+        states = stop_states(conn, k, table, budget["items"])
     for row in per_task:
         value = agreement.get(row["task"], math.nan)
         row["agreement"] = None if math.isnan(value) else value
     return {"annotators_per_item": k, "tasks": per_task, "annotators": users(campaign.engine), "leases": leased,
-            "budget": budget}
+            "budget": budget, "states": states}
+
+
+def stop_states(conn: Connection, k: int, table: VoteTable, items: int) -> dict | None:
+    """With the stop rule on, how many of the ``items`` campaign items are settled, open and at the cap under the
+    model in force, from the counted votes ``table`` (an item without any is open); None when it is off."""
+    rule = stop_rule(conn, k)
+    if rule is None:
+        return None
+    stored = stored_model(conn)
+    counts = item_states(table, stored.model, rule)["state"].value_counts()
+    found = {state: int(counts.get(state, 0)) for state in STATES}
+    found["open"] += items - sum(found.values())
+    return {"confidence": rule.confidence, "model_votes": stored.model.votes, **found}
 
 
 def vote_budget(conn: Connection, k: int) -> dict:
@@ -66,7 +88,7 @@ def vote_budget(conn: Connection, k: int) -> dict:
     most, target = redundancy_settings(conn, k)
     row = conn.execute(text(
         "SELECT COUNT(*) AS spent, SUM(CASE WHEN i.split = 'gold' THEN 1 ELSE 0 END) AS gold, "
-        "SUM(CASE WHEN u.suspended = 1 AND i.split <> 'gold' THEN 1 ELSE 0 END) AS suspended "
+        "SUM(CASE WHEN u.suspended <> 0 AND i.split <> 'gold' THEN 1 ELSE 0 END) AS suspended "
         "FROM submissions s JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id")).one()
     items = conn.execute(text("SELECT COUNT(*) FROM items WHERE split <> 'gold'")).scalar_one()
     return {"spent": row.spent, "gold": row.gold or 0, "suspended": row.suspended or 0, "items": items,
@@ -98,15 +120,16 @@ def export_campaign(
 
     ``majority`` (the paper): an object is preferred (``category_id`` 1) when at least ``min_votes``
     annotators chose it (one more for every two annotators beyond K); its soft label is the vote share.
-    ``dawid-skene``: the most probable class of one Dawid–Skene model fitted over the whole campaign
-    (every (task, image, object) an item); its soft label is the posterior. Gold items and suspended
-    annotators' votes are left out. Returns a summary: files written, items and incomplete items.
+    ``dawid-skene``: the most probable class under the stop rule's annotator model
+    (:func:`cocotasks.stopping.fit_model`: one Dawid–Skene model fitted over the whole campaign, every (task,
+    image, object) an item); its soft label is the posterior (:func:`cocotasks.stopping.posterior`). Gold items
+    and suspended annotators' votes are left out. Returns a summary: files written, items and incomplete items.
     """
     k = campaign.annotators_per_item
-    if not 1 <= min_votes <= k:
-        raise CocoTasksError(f"--min-votes must be between 1 and {k} (annotators per item), got {min_votes}")
     if aggregate not in AGGREGATIONS:
         raise CocoTasksError(f"--aggregate must be one of {', '.join(AGGREGATIONS)}, got {aggregate!r}")
+    if aggregate == "majority" and not 1 <= min_votes <= k:  # (Dawid–Skene counts no votes)
+        raise CocoTasksError(f"--min-votes must be between 1 and {k} (annotators per item), got {min_votes}")
     annotations_dir = Path(annotations_dir)
     votes_dir = annotations_dir if votes_dir is None else Path(votes_dir)
     with db.read_tx(campaign.engine) as conn:
@@ -118,7 +141,9 @@ def export_campaign(
             raise CocoTasksError(f"{incomplete} of {len(completion)} items have fewer than {k} annotators")
         counted = {split: table.counted() for split, table in campaign_votes(conn).items() if split != GOLD}
         table = campaign_table(counted)
-        labels, soft = aggregate_votes(table, aggregate, min_votes, k)
+        # Dawid–Skene: the stop rule's annotator model (stopping.fit_model), fitted afresh on every counted vote
+        labels, soft = (posterior(table, fit_model(table)) if aggregate == "dawid-skene"
+                        else aggregate_votes(table, aggregate, min_votes, k))
         task_files = _task_files(conn, nested(table.keys, labels))
     how = (f"majority of {k} annotators, preferred with ≥{min_votes} votes" if aggregate == "majority"
            else f"Dawid–Skene over the campaign's votes ({k} annotators per item)")

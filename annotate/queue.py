@@ -1,8 +1,17 @@
-"""The job queue: leasing (task, image) items to annotators, at most K per item, gold items at their rate,
-and who may see what.
+"""The job queue: leasing (task, image) items to annotators, at most K per item, gold items at their rate and
+for qualification, and who may see what.
 
 Gold items are rows of ``items`` with the split ``gold`` (so that a (task, image) is either gold or part of
 the campaign, never both), their answers in ``gold_answers``; :mod:`.gold_import` brings them in.
+
+Qualification (``init --qualification N --qualification-pass P``, the rest in :mod:`.qualification`): a new
+annotator's first N jobs are gold items, leased before any live one (:func:`claim_first_job`). At the submission
+that completes them they are scored (:func:`~cocotasks.annotate.submissions.settle_qualification`) and the state
+is stored on their user row: *qualified* (score ≥ P) or *not qualified*; ``NULL`` while in progress. Whoever is
+not qualified is held out: ``users.suspended`` = :data:`~cocotasks.annotate.schema.HELD_OUT`, the one flag that
+takes votes out of the K count, the export, the quality table and every aggregation; they log in but get no job.
+A campaign with G < N gold items scores each annotator on all G; with none, qualification cannot start and
+annotators in progress get no job until gold items are imported.
 """
 
 from __future__ import annotations
@@ -14,10 +23,25 @@ from pathlib import Path
 from sqlalchemy import Connection, Engine
 
 from cocotasks.annotate.accounts import User
-from cocotasks.annotate.db import chained, current_setting, first, lock_item, read_tx, rows, run, scalar
+from cocotasks.annotate.db import (
+    chained,
+    current_setting,
+    first,
+    lock_item,
+    qualification_rule,
+    read_tx,
+    rows,
+    run,
+    scalar,
+)
 from cocotasks.annotate.schema import GOLD, OPEN_ITEM_FILTER, OPEN_ITEMS, open_item_filter
+from cocotasks.annotate.submissions import settle_qualification
+from cocotasks.qualification import ADMITTED, QUALIFIED
 
 CANDIDATES_PER_TRY = 8
+# the user's stored qualification state and gold jobs done (:u, :g)
+QUALIFICATION_STATE = ("SELECT qualification, (SELECT COUNT(*) FROM submissions s JOIN items i ON i.id = s.item_id "
+                       "WHERE s.user_id = :u AND i.split = :g) FROM users WHERE id = :u")
 LOCKED_RETRY_SECONDS = 0.002
 
 SWEEP_EXPIRED = "DELETE FROM leases WHERE expires_at <= :now"
@@ -64,7 +88,10 @@ def lease_next(conn: Connection, user_id: int, now: float, k: int, lease_seconds
     """
     params = {"now": now, "e": now + lease_seconds, "u": user_id}
     renewed = chained(conn, [SWEEP_EXPIRED], RENEW, params, columns=1)  # disjoint rows: expired and live leases
-    item_id = renewed[0][0] if renewed else claim_gold(conn, user_id, now, lease_seconds)
+    try:  # gold first: qualification's, or due at the gold rate
+        item_id = renewed[0][0] if renewed else claim_first_job(conn, user_id, now, lease_seconds)
+    except HeldOut:
+        return Lease(None, [])
     if item_id is None:
         return _claim(conn, user_id, now, k, lease_seconds)
     task, image_id = first(conn, "SELECT task, image_id FROM items WHERE id = :i", {"i": item_id}, columns=2)
@@ -139,10 +166,34 @@ def progress_of(engine: Engine, user_id: int, k: int) -> dict:
     with read_tx(engine) as conn:
         return progress(conn, user_id, k)
 
+class HeldOut(Exception):
+    """No job for this annotator now: not qualified, or qualifying without a gold item left to them."""
+
+
+def claim_first_job(conn: Connection, user_id: int, now: float, lease_seconds: float) -> int | None:
+    """The gold item to lease before any live job (qualification's, then one due at the gold rate), or None: a
+    live job next. Raises :class:`HeldOut` when the annotator gets no job at all.
+
+    Without qualification this is :func:`claim_gold`; with it, one statement more.
+    """
+    rule = qualification_rule(conn)
+    if rule is not None:
+        state, gold_done = first(conn, QUALIFICATION_STATE, {"u": user_id, "g": GOLD}, columns=2)
+        if state is None and gold_done < rule.jobs:
+            item_id = lease_gold(conn, user_id, now, lease_seconds)
+            if item_id is not None:
+                return item_id
+        if state is None:  # N gold jobs done before the rule, or no gold item left: decide now if one can
+            state = settle_qualification(conn, user_id)
+        if state not in (QUALIFIED, ADMITTED):
+            raise HeldOut
+    return claim_gold(conn, user_id, now, lease_seconds)
+
+
 def claim_gold(conn: Connection, user_id: int, now: float, lease_seconds: float) -> int | None:
     """Lease a gold item when one is due: while the annotator's gold jobs are below rate × (jobs + 1).
 
-    Each annotator meets the gold items in their own order; None when none is due or none is left.
+    None when none is due or none is left (see :func:`lease_gold`).
     """
     rate = float(current_setting(conn, "gold_rate", "0"))
     if rate <= 0:
@@ -151,6 +202,11 @@ def claim_gold(conn: Connection, user_id: int, now: float, lease_seconds: float)
                        "JOIN items i ON i.id = s.item_id WHERE s.user_id = :u", {"u": user_id, "g": GOLD})
     if (gold or 0) >= rate * (done + 1):
         return None
+    return lease_gold(conn, user_id, now, lease_seconds)
+
+
+def lease_gold(conn: Connection, user_id: int, now: float, lease_seconds: float) -> int | None:
+    """Lease the annotator's next gold item (each meets them in their own order); None when none is left to them."""
     item_id = scalar(conn, "SELECT i.id FROM items i WHERE i.split = :g "
                      "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "
                      "ORDER BY (i.id * 7919 + :u * 104729) % 1000003, i.id LIMIT 1", {"g": GOLD, "u": user_id})

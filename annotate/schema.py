@@ -34,12 +34,15 @@ from cocotasks.io.errors import CocoTasksError
 DEFAULT_ANNOTATORS_PER_ITEM = 5
 OPEN_ITEMS = "open_items"  # the counter of campaign items (not gold) still below their K + extra votes
 GOLD = "gold"  # the split of gold items
+HELD_OUT = 2  # users.suspended of an annotator held out by qualification
 MIGRATIONS = Path(__file__).with_name("migrations")
 RELEASE_REVISION = "0001"  # the schema of the last release before Alembic (its settings' schema_version 4)
 RELEASE_SCHEMA_VERSION = 4
 
 metadata = MetaData()
 Table("settings", metadata, Column("key", String(64), primary_key=True), Column("value", Text, nullable=False))
+# suspended: why the user's votes do not count: 0 they count, 1 suspended (no login), HELD_OUT (2) held out by
+# qualification (logs in, gets no live job); qualification: NULL while in progress (see .qualification)
 Table(
     "users", metadata,
     Column("id", Integer, primary_key=True),
@@ -48,6 +51,8 @@ Table(
     Column("password_hash", Text, nullable=False),
     Column("created_at", Float, nullable=False),
     Column("suspended", Integer, nullable=False, server_default="0"),
+    Column("qualification", String(16)),
+    Column("qualification_score", Float),
 )
 Table(
     "tasks", metadata,
@@ -130,7 +135,15 @@ Table(
     Column("ann_id", BigInteger, ForeignKey("objects.id"), primary_key=True),
     Column("label", Integer, nullable=False),
 )
-Table(  # stored counts: the open items (see OPEN_ITEMS)
+Table(  # the campaign's fitted annotator model (see submissions.py): the latest row is in force
+    "annotator_models", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("votes", BigInteger, nullable=False),
+    Column("ballots", BigInteger, nullable=False),
+    Column("fitted_at", Float, nullable=False),
+    Column("model", Text, nullable=False),
+)
+Table(  # stored counts: the open items (see OPEN_ITEMS) and the refit claim (see refit.py)
     "counters", metadata,
     Column("name", String(32), primary_key=True),
     Column("value", BigInteger, nullable=False),

@@ -9,13 +9,18 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import pytest
+
 import cocotasks.annotate
 from cocotasks.annotate.accounts import add_user
 from cocotasks.annotate.app import create_app
 from cocotasks.annotate.campaign import Campaign
+from cocotasks.annotate.gold_import import import_gold
+from cocotasks.annotate.qualification import set_qualification
 from cocotasks.annotate.request import CAMPAIGN_KEY
 from cocotasks.annotate.submissions import set_redundancy
 from tests.annotate.conftest import PASSWORD, Browser, import_world
+from tests.annotate.test_quality_control import _gold_files
 
 ANNOTATE = Path(cocotasks.annotate.__file__).parent
 MOST_FILES = 6
@@ -57,17 +62,42 @@ def test_next_and_submit_each_run_through_at_most_six_annotate_files(app):
     assert all(len(files) <= MOST_FILES for files in ran.values()), ran
 
 
-def test_a_vote_closing_an_item_with_adaptive_redundancy_on_stays_within_six_files(tmp_path, world):
+@pytest.mark.parametrize("rule", [(1.0, None), (None, 0.95)], ids=["agreement target", "stop when confident"])
+def test_a_vote_closing_an_item_with_adaptive_redundancy_on_stays_within_six_files(tmp_path, world, rule):
     campaign = Campaign.create(str(tmp_path / "campaign.db"), annotators_per_item=1)
     import_world(campaign, world)
     for name in ("alice", "bob"):
         add_user(campaign.engine, name, "annotator", PASSWORD)
-    set_redundancy(campaign.engine, 1, 2, 1.0)  # a vote that closes an item reads its votes for agreement
+    set_redundancy(campaign.engine, 1, 2, *rule)  # a vote that closes an item reads its votes (and the model)
     campaign.close()
     app = create_app({"DATABASE_URL": str(tmp_path / "campaign.db"), "SECRET_KEY": "k",
-                      "INSTANCE_PATH": str(tmp_path / "instance")})
+                      "INSTANCE_PATH": str(tmp_path / "instance"), "REFIT_CHECK_SECONDS": 0})
     try:
         ran = _next_and_submit(app)
     finally:
         app.extensions[CAMPAIGN_KEY].close()
     assert all(len(files) <= MOST_FILES for files in ran.values()), ran
+
+
+def test_qualification_gold_jobs_and_the_vote_that_holds_an_annotator_out_stay_within_six_files(tmp_path, world):
+    campaign = Campaign.create(str(tmp_path / "campaign.db"), annotators_per_item=1)
+    import_world(campaign, world)
+    add_user(campaign.engine, "alice", "annotator", PASSWORD)
+    _gold_files(world, tmp_path / "gold")
+    import_gold(campaign.engine, tmp_path / "gold", rate=0.05)
+    set_qualification(campaign.engine, 2, 0.8)
+    campaign.close()
+    app = create_app({"DATABASE_URL": str(tmp_path / "campaign.db"), "SECRET_KEY": "k",
+                      "INSTANCE_PATH": str(tmp_path / "instance"), "REFIT_CHECK_SECONDS": 0})
+    alice = Browser(app.test_client())
+    assert alice.login("alice").status_code == 302
+    ran, jobs, statuses = [], [], []
+    for _ in range(2):  # two gold jobs answered "none suitable": the second scores 0 and holds her out
+        ran.append(files_run(lambda: jobs.append(alice.next_job())))
+        payload = {"task": jobs[-1]["task"]["number"], "image_id": jobs[-1]["image"]["id"], "selected": [],
+                   "none": True}
+        ran.append(files_run(lambda body=payload: statuses.append(alice.post_json("/api/submit", body).status_code)))
+    assert [job["task"]["number"] for job in jobs] == [5, 5] and statuses == [200, 200]  # gold (task 5)
+    assert alice.next_job() is None  # held out
+    app.extensions[CAMPAIGN_KEY].close()
+    assert all(len(files) <= MOST_FILES for files in ran), ran
