@@ -544,14 +544,15 @@ def main() -> None:
         parser.error("--servers must be at least 1")
     if args.fault == "pg-restart" and args.backends != "postgres":
         parser.error("--fault pg-restart needs --backends postgres")
+    unknown = sorted(set(args.backends.split(",")) - {"sqlite", "postgres"})
+    if unknown:
+        parser.error(f"unknown backend {unknown[0]!r} (choose from sqlite, postgres)")
     load = os.getloadavg()[0]
     results = []
     with tempfile.TemporaryDirectory(prefix="bench-annotate-") as tmp:
         root = Path(tmp)
         make_world(root / "world", images=args.images, tasks=tuple(range(1, args.tasks + 1)))
         for backend in args.backends.split(","):
-            if backend not in ("sqlite", "postgres"):
-                parser.error(f"unknown backend {backend!r}")
             if backend == "postgres" and not postgres_available():
                 print("postgres: skipped (no server binaries and no COCOTASKS_TEST_PG_URL)")
                 continue
