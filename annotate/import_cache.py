@@ -73,13 +73,14 @@ class ImportedRows:
             _remember(self._objects, image_id, cached)
         return cached
 
-    def known_item(self, task: int, image_id: int, chosen: list[int]) -> int | None:
-        """The item id of (task, image) when it and every chosen id are known selectable here; None: look it up."""
+    def known_item(self, task: int, image_id: int, chosen: list[int]) -> tuple[int, frozenset[int]] | None:
+        """The item id of (task, image) and its image's selectable ids, when both are known here and every chosen id
+        is selectable; None: look it up."""
         item_id = self._items.get((task, image_id))
         selectable = self._selectable.get(image_id)
         if item_id is None or selectable is None or not selectable.issuperset(chosen):
             return None
-        return item_id
+        return item_id, selectable
 
     def remember_item(self, task: int, image_id: int, item_id: int, selectable: frozenset[int]) -> None:
         """Keep what a lookup found: the item id of (task, image) and the image's selectable object ids."""

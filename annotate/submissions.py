@@ -25,7 +25,7 @@ import math
 import time
 import weakref
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,13 +122,12 @@ def submit_in(
     :func:`cocotasks.annotate.request.writes`), which it commits."""
     chosen = check_choice(selected, none_suitable)
     now = time.time() if now is None else now
-    item_id = campaign.imported.known_item(task, image_id, chosen)
-    if item_id is None:
-        item_id = _checked_item(conn, campaign.imported, task, image_id, chosen)
+    item_id, objects = (campaign.imported.known_item(task, image_id, chosen)
+                        or _checked_item(conn, campaign.imported, task, image_id, chosen))
     for retry in (False, True):
         try:
-            _record(conn, campaign.annotators_per_item, user_id, item_id, task, image_id, chosen, none_suitable,
-                    now, leased=True)
+            _record(conn, campaign.annotators_per_item, user_id, item_id, (task, image_id, objects), chosen,
+                    none_suitable, now, leased=True)
             conn.commit()
             break
         except IntegrityError:  # a concurrent twin of this very submission won the race: compare with it
@@ -160,9 +159,10 @@ def submit_many(
             item_id = item_ids.get((task, image_id))
             if item_id is None:
                 raise SubmitError(404, f"no item for task {task} and image {image_id}")
-            _check_objects(chosen, selectable.get(image_id, set()), image_id)
-            _record(conn, campaign.annotators_per_item, user_id, item_id, task, image_id, chosen, not chosen, now,
-                    leased=False)
+            objects = selectable.get(image_id, set())
+            _check_objects(chosen, objects, image_id)
+            _record(conn, campaign.annotators_per_item, user_id, item_id, (task, image_id, objects), chosen,
+                    not chosen, now, leased=False)
             count += 1
     return count
 
@@ -171,14 +171,15 @@ def _record(
     k: int,
     user_id: int,
     item_id: int,
-    task: int,
-    image_id: int,
+    image: tuple[int, int, Collection[int]],
     chosen: list[int],
     none_suitable: bool,
     now: float,
     leased: bool,
 ) -> None:
     """Insert, replace or confirm the submission, under the item's lock; K is never exceeded.
+
+    ``image``: the item's task, image id and the image's selectable object ids.
 
     ``leased``: a first submission needs this user's live lease on the item. Then, on PostgreSQL,
     the lock and the read are one ``SELECT ... FOR UPDATE``: its snapshot may predate what the lock's
@@ -188,6 +189,7 @@ def _record(
     (user, item) key, which :func:`submit_in` answers by trying again. Without a lease (``submit_many``)
     other users' leases count, so they are read after the lock, in a fresh snapshot.
     """
+    task, image_id = image[:2]
     params = {"i": item_id, "u": user_id, "now": now}
     if leased and is_postgres(conn.engine):
         state = first(conn, SUBMISSION_STATE + " FOR UPDATE OF i", params, columns=8)
@@ -213,12 +215,13 @@ def _record(
     if counted[2] == GOLD:  # perhaps the last of a qualification's gold jobs
         settle_qualification(conn, user_id)
     full = counted[2] != GOLD and counted[0] == k + counted[1]  # this vote closed the item
-    reopened = extend_if_unsettled(conn, item_id, k, counted) and full  # (an over-full one stays closed)
+    reopened = extend_if_unsettled(conn, item_id, image, k, counted) and full  # (an over-full one stays closed)
     add_open_items(conn, int(reopened) - int(full))
 
 
-def _checked_item(conn: Connection, imported: ImportedRows, task: int, image_id: int, chosen: list[int]) -> int:
-    """The item of (task, image), after checking that every chosen id is a selectable object of its image."""
+def _checked_item(conn: Connection, imported: ImportedRows, task: int, image_id: int,
+                  chosen: list[int]) -> tuple[int, frozenset[int]]:
+    """The item of (task, image) and its image's selectable ids, after checking that every chosen id is one."""
     found = rows(
         conn,
         "SELECT i.id, o.id AS object FROM items i LEFT JOIN objects o ON o.image_id = i.image_id "
@@ -230,7 +233,7 @@ def _checked_item(conn: Connection, imported: ImportedRows, task: int, image_id:
     selectable = frozenset(ann_id for _, ann_id in found if ann_id is not None)
     imported.remember_item(task, image_id, found[0][0], selectable)
     _check_objects(chosen, selectable, image_id)
-    return found[0][0]
+    return found[0][0], selectable
 
 def my_submissions(engine: Engine, user_id: int) -> list[dict]:
     """This annotator's finished jobs, newest first (their own choices only)."""
@@ -294,13 +297,12 @@ def stop_rule(conn: Connection, k: int) -> StopRule | None:
     return StopRule(k, redundancy_settings(conn, k)[0], level) if level > 0 else None
 
 
-def item_votes(conn: Connection, item_id: int) -> VoteTable:
-    """The votes on one item, its ballots expanded (:func:`~cocotasks.vote_table.expand_ballots`), suspended
-    annotators flagged (:meth:`~cocotasks.vote_table.VoteTable.counted` leaves them out)."""
-    found = conn.execute(sql("SELECT i.task, i.image_id, o.id FROM items i JOIN objects o ON o.image_id = i.image_id "
-                             "AND o.iscrowd = 0 WHERE i.id = :i ORDER BY o.id"), {"i": item_id}).all()
-    task, image_id = found[0][:2] if found else (0, 0)  # (no selectable object: its ballots cast no vote)
-    objects = [row[2] for row in found]
+def item_votes(conn: Connection, item_id: int, image: tuple[int, int, Collection[int]]) -> VoteTable:
+    """The votes on one item (``image``: its task, image id and selectable object ids), its ballots expanded
+    (:func:`~cocotasks.vote_table.expand_ballots`), suspended annotators flagged
+    (:meth:`~cocotasks.vote_table.VoteTable.counted` leaves them out)."""
+    task, image_id, selectable = image
+    objects = sorted(selectable)
     ballots = conn.execute(
         sql("SELECT u.name, s.selected, u.suspended FROM submissions s JOIN users u ON u.id = s.user_id "
             "WHERE s.item_id = :i ORDER BY u.name"), {"i": item_id}).all()
@@ -309,8 +311,10 @@ def item_votes(conn: Connection, item_id: int) -> VoteTable:
                           suspended={b.name for b in ballots if b.suspended})
 
 
-def extend_if_unsettled(conn: Connection, item_id: int, k: int, counted: tuple[int, int, str]) -> bool:
-    """After a new vote: give the item one more annotator when it is full but unsettled; whether it did.
+def extend_if_unsettled(conn: Connection, item_id: int, image: tuple[int, int, Collection[int]], k: int,
+                        counted: tuple[int, int, str]) -> bool:
+    """After a new vote: give the item (of ``image``, see :func:`item_votes`) one more annotator when it is full but
+    unsettled; whether it did.
 
     ``counted``: the item's ``(done_count, extra, split)`` after the vote (as its UPDATE returned them).
     """
@@ -321,7 +325,7 @@ def extend_if_unsettled(conn: Connection, item_id: int, k: int, counted: tuple[i
     rule = stop_rule(conn, k)
     if k + extra >= most or (target <= 0 and rule is None):
         return False
-    votes = item_votes(conn, item_id).counted()
+    votes = item_votes(conn, item_id, image).counted()
     if rule is not None and settled(votes, done_count, current_model(conn), rule):
         return False
     if rule is None and least_agreed_share(votes) >= target:

@@ -98,7 +98,14 @@ class VoteTable:
 
     @cached_property
     def _items(self) -> tuple[np.ndarray, np.ndarray]:
-        """Each vote's item and the sorted item keys, from one factorisation of the packed (task, image, object)."""
+        """Each vote's item and the sorted item keys, from one factorisation of the packed (task, image, object);
+        a table of a few items (one item's votes, on the server's hot path) through a sorted set of its triples."""
+        if self.n_votes < FEW:
+            triples = list(zip(self.task.tolist(), self.image.tolist(), self.object.tolist(), strict=True))
+            keys = sorted(set(triples))
+            row = {key: n for n, key in enumerate(keys)}
+            return (np.fromiter(map(row.__getitem__, triples), np.int64, len(triples)),
+                    np.array(keys, dtype=np.int64).reshape(-1, 3))
         columns = [_sorted_codes(c) for c in (self.task, self.image, self.object)]
         packed = np.zeros(self.n_votes, dtype=np.int64)
         for codes, unique in columns:
@@ -169,6 +176,7 @@ class VoteTable:
             yield task, items, self.select(self.task == task)
 
 
+FEW = 256  # below this many votes a sorted set of (task, image, object) beats three factorisations
 SMALL = 4096  # below this many values numpy's sort beats pandas' hash table (whose fixed cost is ~70 µs a call)
 
 
