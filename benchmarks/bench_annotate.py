@@ -5,7 +5,8 @@ runs under gunicorn on 127.0.0.1; client threads log in and loop next job → su
 bounded by a time limit and a request count. Checked afterwards: every item has exactly K votes, the
 database holds exactly what the clients sent (nothing lost or duplicated; some submits are sent twice
 on purpose), and the export equals a majority computed here from the clients' own records.
-Printed: p50/p95 latency of next-job and submit, submits per second, against the 50 ms p95 target.
+Printed: p50/p95 latency of next-job and submit, submits per second, against the p95 target (50 ms back to back,
+20 ms at a human pace with --think-ms).
 
 In the same run, for every gunicorn shape of ``--configs`` (workers × threads), the framework floor:
 a trivial Flask endpoint (``floor_app.py``) under the same gunicorn settings, hit by the same client
@@ -82,7 +83,8 @@ from tests.annotate.pg import fresh_database, postgres_available, postgres_serve
 from tests.annotate.world import make_world  # noqa: E402
 
 PASSWORD = "benchmark password"
-TARGET_P95_MS = 50.0
+TARGET_P95_MS = 50.0  # back-to-back requests (saturation)
+PACED_TARGET_P95_MS = 20.0  # at a human pace (--think-ms)
 SWEEP = ((1, 4), (1, 8), (2, 2), (2, 4), (2, 8))  # gunicorn workers × threads tried by default
 
 
@@ -581,7 +583,8 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
     k, most = args.annotators_per_item, args.max_annotators_per_item
     rule = (f"K={k}, stop when confident at {args.stop_confidence:g} up to M={most}" if args.stop_confidence
             else f"K={k}")
-    print(f"\n{args.annotators} concurrent annotators, loopback, {rule}, {pace}; target p95 ≤ {TARGET_P95_MS:.0f} ms")
+    target = PACED_TARGET_P95_MS if args.think_ms else TARGET_P95_MS
+    print(f"\n{args.annotators} concurrent annotators, loopback, {rule}, {pace}; target p95 ≤ {target:.0f} ms")
     print(f"load average at the start: {load:.1f} on {os.cpu_count()} cores")
     print("latency as the clients see it (queueing included) | time spent in the server (gunicorn %(D)s)")
     print(
@@ -590,7 +593,7 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
     )
     defaults = [r for r in results if r["shape"] == default_shape(r["backend"])] or results
     for r in defaults:
-        met = r["next_p95_ms"] <= TARGET_P95_MS and r["submit_p95_ms"] <= TARGET_P95_MS
+        met = r["next_p95_ms"] <= target and r["submit_p95_ms"] <= target
         print(
             f"{r['backend']:<9} {r['items']:>5} {r['submits']:>7} "
             f"{r['next_p50_ms']:>6.1f}/{r['next_p95_ms']:<6.1f} {r['submit_p50_ms']:>7.1f}/{r['submit_p95_ms']:<7.1f} "
