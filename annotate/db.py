@@ -251,6 +251,13 @@ def set_setting(conn: Connection, key: str, value: str) -> None:
         run(conn, 'INSERT INTO settings ("key", value) VALUES (:k, :v)', {"k": key, "v": value})
 
 
+def set_given(conn: Connection, **values: object) -> None:
+    """Store each setting given (not None): ints as written, floats by ``repr`` (read back exactly)."""
+    for key, value in values.items():
+        if value is not None:
+            set_setting(conn, key, repr(value) if isinstance(value, float) else str(value))
+
+
 def setting(conn: Connection, key: str, default: str) -> str:
     """A campaign setting stored in the database."""
     value = scalar(conn, 'SELECT value FROM settings WHERE "key" = :k', {"k": key})

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from sqlalchemy import Engine
 
-from cocotasks.annotate.db import qualification_rule, run, scalar, set_setting, write_tx
+from cocotasks.annotate.db import qualification_rule, run, scalar, set_given, write_tx
 from cocotasks.annotate.schema import HELD_OUT
 from cocotasks.annotate.submissions import recount_items_of
 from cocotasks.io.errors import CocoTasksError
@@ -28,10 +28,7 @@ def set_qualification(engine: Engine, jobs: int | None, pass_score: float | None
     if pass_score is not None and not 0 <= pass_score <= 1:
         raise CocoTasksError(f"--qualification-pass must be between 0 and 1, got {pass_score}")
     with write_tx(engine) as conn:
-        if jobs is not None:
-            set_setting(conn, "qualification_jobs", str(jobs))
-        if pass_score is not None:
-            set_setting(conn, "qualification_pass", repr(pass_score))
+        set_given(conn, qualification_jobs=jobs, qualification_pass=pass_score)
         return qualification_rule(conn)
 
 

@@ -47,7 +47,7 @@ from cocotasks.annotate.db import (
     rows,
     run,
     scalar,
-    set_setting,
+    set_given,
     setting,
     sql,
     write_tx,
@@ -351,12 +351,7 @@ def set_redundancy(engine: Engine, k: int, most: int | None, target: float | Non
     if level is not None and level != 0 and not 0.5 < level <= 1:
         raise CocoTasksError(f"--stop-confidence must be 0 (off) or between 0.5 and 1, got {level}")
     with write_tx(engine) as conn:
-        if most is not None:
-            set_setting(conn, "max_annotators_per_item", str(most))
-        if target is not None:
-            set_setting(conn, "agreement_target", repr(target))
-        if level is not None:
-            set_setting(conn, "stop_confidence", repr(level))
+        set_given(conn, max_annotators_per_item=most, agreement_target=target, stop_confidence=level)
         if redundancy_settings(conn, k)[1] > 0 and stop_rule(conn, k) is not None:
             raise CocoTasksError("--agreement-target and --stop-confidence are two rules for one thing: "
                                  "set the other one to 0")
