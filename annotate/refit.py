@@ -61,9 +61,11 @@ def refit(engine: Engine, every: int = REFIT_EVERY_VOTES, growth: float = REFIT_
     with read_tx(engine) as conn:
         k = int(current_setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
         rule = stop_rule(conn, k)
+        if rule is None:  # (a campaign without the rule: one settings read every few seconds, nothing more)
+            return None
         stored = stored_model(conn)
         ballots = scalar(conn, "SELECT COALESCE(MAX(id), 0) FROM submissions")
-        if rule is None or not (force or (ballots != stored.ballots and _maybe_due(stored, ballots, every, growth))):
+        if not (force or (ballots != stored.ballots and _maybe_due(stored, ballots, every, growth))):
             return None
     if not _claim(engine):
         return None
