@@ -88,9 +88,13 @@ class AnnotatorModel:
         return np.array([self.errors[row[n]] if n in row else self.pooled for n in names]).reshape(-1, 2, 2)
 
 
+def confusion(sensitivity: float, specificity: float) -> np.ndarray:
+    """An annotator's (2, 2) matrix ``[l, c]`` = P(vote l | class c) of its sensitivity and specificity."""
+    return np.array([[specificity, 1 - sensitivity], [1 - specificity, sensitivity]])
+
+
 PRIOR_ACCURACY = 0.9  # of an annotator, before the first fit: K = 3 unanimous votes settle at C 0.99, 2-1 does not
-PRIOR_MODEL = AnnotatorModel((), np.zeros((0, 2, 2)), np.full(2, 0.5),
-                             np.array([[PRIOR_ACCURACY, 1 - PRIOR_ACCURACY], [1 - PRIOR_ACCURACY, PRIOR_ACCURACY]]), 0)
+PRIOR_MODEL = AnnotatorModel((), np.zeros((0, 2, 2)), np.full(2, 0.5), confusion(PRIOR_ACCURACY, PRIOR_ACCURACY), 0)
 
 
 def fit_model(table: VoteTable) -> AnnotatorModel:

@@ -29,19 +29,14 @@ from cocotasks.annotate.submissions import (
 )
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.io.task_files import read_task_file
-from cocotasks.stopping import PRIOR_MODEL, AnnotatorModel, StopRule
+from cocotasks.stopping import PRIOR_MODEL, AnnotatorModel, StopRule, confusion
 from cocotasks.vote_table import expand_ballots
 from tests.annotate.conftest import PASSWORD, Browser, import_world
 
 
-def _errors(sensitivity: float, specificity: float) -> np.ndarray:
-    """errors[l, c] = P(vote l | class c)."""
-    return np.array([[specificity, 1 - sensitivity], [1 - specificity, sensitivity]])
-
-
 def _model(**annotators: tuple[float, float]) -> AnnotatorModel:
-    return AnnotatorModel(tuple(annotators), np.array([_errors(*a) for a in annotators.values()]),
-                          np.array([0.5, 0.5]), _errors(0.6, 0.6), 100)
+    return AnnotatorModel(tuple(annotators), np.array([confusion(*a) for a in annotators.values()]),
+                          np.array([0.5, 0.5]), confusion(0.6, 0.6), 100)
 
 
 def _item(*ballots: tuple[str, list[int]]):

@@ -13,6 +13,7 @@ from cocotasks.stopping import (
     AnnotatorModel,
     StopRule,
     confidence,
+    confusion,
     decide,
     fit_model,
     item_states,
@@ -22,20 +23,14 @@ from cocotasks.stopping import (
 )
 from cocotasks.vote_table import VoteTable
 
-
-def errors(sensitivity: float, specificity: float) -> np.ndarray:
-    """errors[l, c] = P(vote l | class c)."""
-    return np.array([[specificity, 1 - sensitivity], [1 - specificity, sensitivity]])
-
-
 # a: sensitivity 0.9, specificity 0.8; b: 0.95, 0.9
-CAREFUL = np.stack([errors(0.9, 0.8), errors(0.95, 0.9)])
+CAREFUL = np.stack([confusion(0.9, 0.8), confusion(0.95, 0.9)])
 # item (1, 10): both choose object 1 and leave object 2; item (1, 11): a chooses object 3, b leaves it
 VOTES = {1: {10: {"a": {1: 1, 2: 0}, "b": {1: 1, 2: 0}}, 11: {"a": {3: 1}, "b": {3: 0}}}}
 
 
 def model(prior: float = 0.5, names: tuple[str, ...] = ("a", "b")) -> AnnotatorModel:
-    return AnnotatorModel(names, CAREFUL, np.array([1 - prior, prior]), errors(0.5, 0.5), 0)
+    return AnnotatorModel(names, CAREFUL, np.array([1 - prior, prior]), confusion(0.5, 0.5), 0)
 
 
 def test_two_careful_annotators_give_the_posterior_computed_by_hand() -> None:
