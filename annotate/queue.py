@@ -36,7 +36,7 @@ from cocotasks.annotate.db import (
 )
 from cocotasks.annotate.schema import GOLD, OPEN_ITEM_FILTER, OPEN_ITEMS, open_item_filter
 from cocotasks.annotate.submissions import settle_qualification
-from cocotasks.qualification import ADMITTED, QUALIFIED
+from cocotasks.qualification import ADMITTED, QUALIFIED, next_job_is_gold
 
 CANDIDATES_PER_TRY = 8
 # the user's stored qualification state and gold jobs done (:u, :g)
@@ -179,7 +179,7 @@ def claim_first_job(conn: Connection, user_id: int, now: float, lease_seconds: f
     rule = qualification_rule(conn)
     if rule is not None:
         state, gold_done = first(conn, QUALIFICATION_STATE, {"u": user_id, "g": GOLD}, columns=2)
-        if state is None and gold_done < rule.jobs:
+        if state is None and next_job_is_gold(gold_done, rule):
             item_id = lease_gold(conn, user_id, now, lease_seconds)
             if item_id is not None:
                 return item_id
