@@ -3,14 +3,15 @@
 The score is :func:`~cocotasks.quality.gold_accuracy` over the annotator's first N gold jobs (in the vote
 table's order, the order of submission). Until they have done N, an annotator is *pending*; then
 *qualified* or *not qualified*; the admin can let anyone in (*admitted*). Only the votes of qualified and
-admitted annotators count: :func:`hold_out` marks the others suspended, so every consumer of the vote table
-(the stop rule, the export, the quality table) leaves their votes out.
+admitted annotators count: in a table built offline (the trial) :func:`hold_out` marks the others suspended, so
+every consumer of the vote table leaves their votes out; the server holds them out by the same suspended flag,
+stored per user (``users.suspended``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Collection, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -68,5 +69,4 @@ def qualification(table: VoteTable, answers: Mapping[tuple[int, int, int], int],
 def hold_out(table: VoteTable, status: Mapping[str, str]) -> VoteTable:
     """``table`` with every annotator whose ``status`` does not count (pending, not qualified) suspended."""
     out = np.array([status.get(name, PENDING) not in COUNTING for name in table.names], dtype=bool)
-    return VoteTable(table.task, table.image, table.object, table.annotator, table.vote, table.names, table.gold,
-                     table.suspended | out)
+    return replace(table, suspended=table.suspended | out)

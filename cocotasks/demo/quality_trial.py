@@ -144,9 +144,7 @@ def _serve_gold(gold: list[TrialItem], jobs: dict[str, int], rng: np.random.Gene
             answers.update({(item.task, item.image_id, a): t for a, t in item.truth.items()})
             count += 1
     raw = VoteTable.from_votes(served)
-    table = VoteTable(raw.task, raw.image, raw.object, raw.annotator, raw.vote, raw.names,
-                      np.ones(raw.n_votes, dtype=bool))
-    return table, answers, count
+    return replace(raw, gold=np.ones(raw.n_votes, dtype=bool)), answers, count
 
 
 def _suspended_by_gold(gold: list[TrialItem], first: list[list[str]], settings: TrialSettings,
