@@ -37,6 +37,7 @@ from cocotasks.demo.quality_trial import (
     run_trial,
     split_gold,
     stopping_rows,
+    trial_campaign,
     trial_items,
 )
 from cocotasks.demo.queue_simulation import Campaign, first_votes, simulate_queue
@@ -110,8 +111,7 @@ def refit_study(items: list[TrialItem], settings: TrialSettings) -> None:
     """Seconds per refit at three campaign sizes; refit intervals against a refit after every ballot."""
     names = sorted(items[0].order)
     campaign_items = split_gold(items, settings)[0]
-    campaign = Campaign.from_ballots(names, [i.votes for i in campaign_items], [i.truth for i in campaign_items],
-                                     [i.order for i in campaign_items])
+    campaign = trial_campaign(campaign_items, names)
     every = first_votes(campaign, len(names))
     for size in (5_000, 50_000, 250_000):
         table = every.select(np.arange(every.n_votes) < size)
@@ -141,8 +141,7 @@ def policy_study(items: list[TrialItem], settings: TrialSettings) -> None:
     campaign_items = split_gold(items, settings)[0]
     k, m = settings.stop_annotators
     for clean in (False, True):
-        campaign = Campaign.from_ballots(names, [i.clean if clean else i.votes for i in campaign_items],
-                                         [i.truth for i in campaign_items], [i.order for i in campaign_items])
+        campaign = trial_campaign(campaign_items, names, clean)
         for c in settings.stop_confidences:
             for policy in POLICIES:
                 start = time.perf_counter()

@@ -222,6 +222,12 @@ def qualification_held_out(gold: list[TrialItem], names: list[str], settings: Tr
     return set(status["annotator"][~status["status"].isin(COUNTING)]), count
 
 
+def trial_campaign(items: list[TrialItem], names: list[str], clean: bool = False) -> Campaign:
+    """The queue simulation's campaign of (campaign) ``items`` voted on by ``names``: the crowd, or its clean twin."""
+    return Campaign.from_ballots(names, [i.clean if clean else i.votes for i in items], [i.truth for i in items],
+                                 [i.order for i in items])
+
+
 def stopping_rows(items: list[TrialItem], settings: TrialSettings,
                   crowds: tuple[bool, ...] = (False, True)) -> list[TrialRow]:
     """Dawid–Skene of a fixed K = 3, 5, 7 (the unreliable crowd's 5 is :func:`run_trial`'s) and stop when
@@ -235,8 +241,7 @@ def stopping_rows(items: list[TrialItem], settings: TrialSettings,
     rows = []
     for clean in crowds:
         suffix = CLEAN if clean else ""
-        campaign = Campaign.from_ballots(names, [i.clean if clean else i.votes for i in items],
-                                         [i.truth for i in items], [i.order for i in items])
+        campaign = trial_campaign(items, names, clean)
         for n in (3, 5, 7) if clean else (3, 7):
             rows.append(TrialRow(f"Dawid–Skene of {n}{suffix}", export_accuracy(campaign, first_votes(campaign, n)),
                                  float(n), FIXED_SERIES + suffix))
