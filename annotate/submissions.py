@@ -492,9 +492,11 @@ def settle_qualification(conn: Connection, user_id: int) -> str | None:
     if rule is None:
         return None
     state = scalar(conn, "SELECT qualification FROM users WHERE id = :u", {"u": user_id})
-    jobs = min(rule.jobs, gold_items(conn))
-    if state is not None or jobs == 0:
+    if state is not None:  # (a qualified annotator's later gold votes: no count of the gold items)
         return state
+    jobs = min(rule.jobs, gold_items(conn))
+    if jobs == 0:
+        return None
     ballots = rows(conn, "SELECT i.task, i.image_id, s.selected FROM submissions s JOIN items i ON i.id = s.item_id "
                    "WHERE s.user_id = :u AND i.split = :g ORDER BY s.id", {"u": user_id, "g": GOLD})
     if len(ballots) < jobs:
