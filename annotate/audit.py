@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import orjson
 from sqlalchemy import Engine
 
-from cocotasks.annotate.db import read_tx, scalar, setting, sql
-from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, OPEN_ITEM_FILTER, stored_open_items
+from cocotasks.annotate.db import read_tx, scalar, sql, stored_annotators_per_item
+from cocotasks.annotate.schema import OPEN_ITEM_FILTER, stored_open_items
 
 
 @dataclass
@@ -38,7 +38,7 @@ def audit_campaign(engine: Engine) -> CampaignAudit:
             )
         ).all()
         leases = conn.execute(sql("SELECT COUNT(*) FROM leases")).scalar_one()
-        k = int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
+        k = stored_annotators_per_item(conn)
         counted = scalar(conn, f"SELECT COUNT(*) FROM items WHERE {OPEN_ITEM_FILTER}", {"k": k})
         stored_open = stored_open_items(conn)
     return CampaignAudit(

@@ -14,9 +14,14 @@ from dataclasses import dataclass, field
 
 from sqlalchemy import Engine
 
-from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, make_engine, read_tx, setting, write_tx
+from cocotasks.annotate.db import DEFAULT_WAIT_SECONDS, make_engine, read_tx, stored_annotators_per_item, write_tx
 from cocotasks.annotate.import_cache import ImportedRows
-from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, check_schema, init_schema, recount_open_items
+from cocotasks.annotate.schema import (
+    DEFAULT_ANNOTATORS_PER_ITEM,
+    check_schema,
+    init_schema,
+    recount_open_items,
+)
 from cocotasks.io.errors import CocoTasksError
 
 DEFAULT_LEASE_SECONDS = 15 * 60  # how long a job stays reserved for its annotator
@@ -67,4 +72,4 @@ class Campaign:
 
 def _stored_k(engine: Engine) -> int:
     with read_tx(engine) as conn:
-        return int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
+        return stored_annotators_per_item(conn)

@@ -294,6 +294,14 @@ def current_setting(conn: Connection, key: str, default: str) -> str:
     return copy[2].get(key, default)
 
 
+DEFAULT_ANNOTATORS_PER_ITEM = 5  # K, when init is not told
+
+
+def stored_annotators_per_item(conn: Connection) -> int:
+    """K as ``init`` stored it (:data:`DEFAULT_ANNOTATORS_PER_ITEM` for a campaign from before the setting)."""
+    return int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
+
+
 DEFAULT_PASS_SCORE = 0.8  # qualification's P (see cocotasks.annotate.qualification)
 
 

@@ -26,8 +26,7 @@ import pandas as pd
 from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
-from cocotasks.annotate.db import current_setting, read_tx, rows, run, scalar, write_tx
-from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM
+from cocotasks.annotate.db import read_tx, rows, run, scalar, stored_annotators_per_item, write_tx
 from cocotasks.annotate.submissions import (
     StoredModel,
     add_open_items,
@@ -59,7 +58,7 @@ def refit(engine: Engine, every: int = REFIT_EVERY_VOTES, growth: float = REFIT_
     nothing was done, else ``{"votes", "reopened", "closed", "seconds"}``."""
     began = time.perf_counter()
     with read_tx(engine) as conn:
-        k = int(current_setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
+        k = stored_annotators_per_item(conn)
         rule = stop_rule(conn, k)
         if rule is None:  # (a campaign without the rule: one settings read every few seconds, nothing more)
             return None

@@ -28,10 +28,19 @@ from sqlalchemy import (
 )
 from sqlalchemy.exc import InternalError, OperationalError
 
-from cocotasks.annotate.db import is_postgres, read_tx, run, scalar, set_setting, setting, sql, write_tx
+from cocotasks.annotate.db import (
+    DEFAULT_ANNOTATORS_PER_ITEM,
+    is_postgres,
+    read_tx,
+    run,
+    scalar,
+    set_setting,
+    setting,
+    sql,
+    write_tx,
+)
 from cocotasks.io.errors import CocoTasksError
 
-DEFAULT_ANNOTATORS_PER_ITEM = 5
 OPEN_ITEMS = "open_items"  # the counter of campaign items (not gold) still below their K + extra votes
 GOLD = "gold"  # the split of gold items
 HELD_OUT = 2  # users.suspended of an annotator held out by qualification

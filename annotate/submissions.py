@@ -48,12 +48,12 @@ from cocotasks.annotate.db import (
     run,
     scalar,
     set_given,
-    setting,
     sql,
+    stored_annotators_per_item,
     write_tx,
 )
 from cocotasks.annotate.import_cache import ImportedRows
-from cocotasks.annotate.schema import DEFAULT_ANNOTATORS_PER_ITEM, GOLD, HELD_OUT, OPEN_ITEM_FILTER, OPEN_ITEMS
+from cocotasks.annotate.schema import GOLD, HELD_OUT, OPEN_ITEM_FILTER, OPEN_ITEMS
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.qualification import NOT_QUALIFIED, QUALIFIED, QualificationRule, qualification
 from cocotasks.stopping import PRIOR_MODEL, SETTLED, AnnotatorModel, StopRule, confidence, decide, object_log_odds
@@ -455,7 +455,7 @@ def recount_items_of(conn: Connection, user_id: int) -> int:
     if is_postgres(conn.engine) and items:  # lock first: the recount below then sees every committed vote
         conn.execute(sql("SELECT id FROM items WHERE id IN (SELECT item_id FROM submissions WHERE user_id = :u) "
                          "ORDER BY id FOR UPDATE"), {"u": user_id})
-    k = int(setting(conn, "annotators_per_item", str(DEFAULT_ANNOTATORS_PER_ITEM)))
+    k = stored_annotators_per_item(conn)
     open_before = _open_among_theirs(conn, user_id, k)
     conn.execute(
         sql("UPDATE items SET done_count = (SELECT COUNT(*) FROM submissions s JOIN users u ON u.id = s.user_id "
