@@ -123,15 +123,16 @@ def refit_study(items: list[TrialItem], settings: TrialSettings) -> None:
         print(f"refit at {table.n_votes} votes: {min(timings):.3f} s (best of 3)")
     k, m = settings.stop_annotators
     rule = StopRule(k, m, settings.stop_confidences[-1])
-    small = Campaign(campaign.names, campaign.start[:401], campaign.votes[:campaign.start[400]],
-                     campaign.truth[:campaign.start[400]], campaign.order[:400])
+    first = min(400, len(campaign.order))  # (a small world has fewer items)
+    small = Campaign(campaign.names, campaign.start[:first + 1], campaign.votes[:campaign.start[first]],
+                     campaign.truth[:campaign.start[first]], campaign.order[:first])
     schedules = [("after every ballot", 1, 0.0), ("every 100 votes", 100, 0.0), ("every 500 votes", 500, 0.0),
                  (f"every {settings.refit_every} votes or {settings.refit_growth:.0%} more (the trial's)",
                   settings.refit_every, settings.refit_growth)]
     for name, every_votes, growth in schedules:
         start = time.perf_counter()
         result = simulate_queue(small, rule, every_votes, settings.policy, refit_growth=growth)
-        print(f"  first 400 items, C {rule.confidence:g}, refit {name}: accuracy {result.accuracy:.4f}, "
+        print(f"  first {first} items, C {rule.confidence:g}, refit {name}: accuracy {result.accuracy:.4f}, "
               f"{result.votes_per_item:.3f} votes/item ({time.perf_counter() - start:.1f} s)")
 
 
