@@ -170,6 +170,15 @@ def is_postgres(engine: Engine) -> bool:
     return engine.dialect.name == "postgresql"
 
 
+def refresh_statistics(engine: Engine, tables: Sequence[str]) -> None:
+    """Have PostgreSQL's planner count ``tables`` afresh (``ANALYZE``), after writes that changed them wholesale:
+    with the counts of an empty table it plans the queue's statements for a few rows and scans every item
+    (35 ms a lease at 50,400 items, 1 ms once counted). SQLite's plans do not depend on counts: nothing to do."""
+    if is_postgres(engine):
+        with write_tx(engine) as conn:
+            run(conn, f"ANALYZE {', '.join(tables)}")
+
+
 @contextlib.contextmanager
 def write_tx(engine: Engine) -> Iterator[Connection]:
     """A write transaction on a connection of its own (see :func:`begin_write`)."""

@@ -13,7 +13,7 @@ from PIL import Image, UnidentifiedImageError
 from sqlalchemy import Engine, text
 from tqdm import tqdm
 
-from cocotasks.annotate.db import is_id, write_tx
+from cocotasks.annotate.db import is_id, refresh_statistics, write_tx
 from cocotasks.annotate.schema import GOLD
 from cocotasks.annotate.submissions import add_open_items
 from cocotasks.catalogue import Catalogue, load_catalogue
@@ -257,4 +257,5 @@ def apply_import(engine: Engine, plan: ImportPlan) -> dict[str, int]:
             )
         added["items"] = len(new_items)
         add_open_items(conn, sum(item["split"] != GOLD for item in new_items))  # no votes yet: all open
+    refresh_statistics(engine, ["tasks", "images", "objects", "items"])
     return added

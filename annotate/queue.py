@@ -34,7 +34,7 @@ from cocotasks.annotate.db import (
     run,
     scalar,
 )
-from cocotasks.annotate.schema import GOLD, OPEN_ITEM_FILTER, OPEN_ITEMS, open_item_filter
+from cocotasks.annotate.schema import GOLD, OPEN_ITEMS, open_item_filter
 from cocotasks.annotate.submissions import settle_qualification
 from cocotasks.qualification import ADMITTED, QUALIFIED, next_job_is_gold
 
@@ -251,14 +251,15 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> tuple[lis
 CANDIDATES = (  # (id, task, image_id, objects, done, remaining) of the items open to :u, best first; :k, :limit
     "SELECT id, task, image_id, (SELECT COUNT(*) FROM objects o WHERE o.image_id = candidates.image_id) AS objects, "
     f"{PROGRESS_COLUMNS} FROM ("
-    "SELECT * FROM (SELECT 0 AS part, i.done_count + COALESCE(l.n, 0) AS occupied, i.id, i.task, i.image_id "
-    "FROM items i "
-    "LEFT JOIN (SELECT item_id, COUNT(*) AS n FROM leases GROUP BY item_id) l ON l.item_id = i.id "
-    f"WHERE i.id IN (SELECT id FROM items WHERE done_count > 0 AND {OPEN_ITEM_FILTER} "
-    "UNION SELECT item_id FROM leases) "
-    "AND i.done_count + COALESCE(l.n, 0) < :k + i.extra AND i.split <> 'gold' "
-    "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = i.id AND s.user_id = :u) "
-    "ORDER BY occupied DESC, i.id LIMIT :limit) started "
+    "SELECT * FROM (SELECT 0 AS part, occupied, id, task, image_id FROM ("
+    "SELECT s.done_count + (SELECT COUNT(*) FROM leases l WHERE l.item_id = s.id) AS occupied, s.* FROM ("
+    "SELECT i.id, i.task, i.image_id, i.done_count, i.extra FROM items i "
+    f"WHERE i.done_count > 0 AND {open_item_filter('i')} "
+    "UNION SELECT i.id, i.task, i.image_id, i.done_count, i.extra FROM leases l JOIN items i ON i.id = l.item_id "
+    "WHERE i.split <> 'gold') s) started "
+    "WHERE occupied < :k + extra "
+    "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = started.id AND s.user_id = :u) "
+    "ORDER BY occupied DESC, id LIMIT :limit) started "
     "UNION ALL SELECT * FROM (SELECT 1 AS part, 0 AS occupied, i.id, i.task, i.image_id FROM items i "
     "WHERE i.done_count = 0 AND i.split <> 'gold' AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id) "
     "ORDER BY i.id LIMIT :limit) untouched"

@@ -30,8 +30,8 @@ from sqlalchemy.exc import InternalError, OperationalError
 
 from cocotasks.annotate.db import (
     DEFAULT_ANNOTATORS_PER_ITEM,
-    is_postgres,
     read_tx,
+    refresh_statistics,
     run,
     scalar,
     set_setting,
@@ -211,9 +211,7 @@ def init_schema(engine: Engine, annotators_per_item: int = DEFAULT_ANNOTATORS_PE
         command.upgrade(_alembic(conn), "head")
         if fresh:
             set_setting(conn, "annotators_per_item", str(annotators_per_item))
-    if is_postgres(engine):
-        with write_tx(engine) as conn:
-            run(conn, "ANALYZE items")
+    refresh_statistics(engine, ["items"])
     return "created" if fresh else ("up to date" if before == head_revision() else "upgraded")
 
 
