@@ -12,7 +12,6 @@ import contextlib
 import contextvars
 import functools
 import math
-import threading
 import time
 import weakref
 from collections.abc import Iterator, Mapping, Sequence
@@ -32,7 +31,6 @@ from sqlalchemy import (
 )
 from sqlalchemy.engine import ExceptionContext
 from sqlalchemy.exc import ArgumentError
-from sqlalchemy.exc import TimeoutError as PoolTimeout
 
 from cocotasks.io.errors import CocoTasksError
 from cocotasks.qualification import QualificationRule
@@ -94,16 +92,10 @@ def make_engine(url: str, wait_seconds: float = DEFAULT_WAIT_SECONDS) -> Engine:
                 execution_options={WAIT_OPTION: wait_seconds},
             )  # no pre-ping: a file's connection does not go stale; one that finds it unusable is discarded
             _configure_sqlite(engine, wait_ms)
-            _turns[engine] = threading.Lock()
         else:
             engine = create_engine(
                 url,
-                connect_args={
-                    # lock waits end with the wait; a statement psycopg prepared (after 5 runs) keeps one plan,
-                    # rather than a custom plan made afresh on every run (0.6-0.9 ms for the queue's candidates)
-                    "options": f"-c lock_timeout={wait_ms} -c plan_cache_mode=force_generic_plan",
-                    "connect_timeout": math.ceil(wait_seconds),
-                },
+                connect_args={"options": f"-c lock_timeout={wait_ms} -c plan_cache_mode=force_generic_plan", "connect_timeout": math.ceil(wait_seconds)},
                 pool_size=10,
                 max_overflow=20,
                 pool_timeout=wait_seconds,
@@ -138,10 +130,11 @@ def _configure_sqlite(engine: Engine, wait_ms: int) -> None:
         if not _beginning_write.get():
             conn.exec_driver_sql("BEGIN DEFERRED")
             return
+        deadline = _deadline.get()
         # what is left of this request's one wait, set on the connection only when it differs by a tenth of the
         # wait from what is set (a request's first write: never; a write after a long wait: lowered; the next
         # request's: back to the whole wait)
-        want_ms = max(1, int(_time_left(wait_ms / 1000) * 1000))
+        want_ms = wait_ms if deadline is None else max(1, min(wait_ms, int((deadline - time.monotonic()) * 1000)))
         info = conn.connection.info
         if abs(info.get(BUSY_MS, 0) - want_ms) > wait_ms / 10:
             conn.exec_driver_sql(f"PRAGMA busy_timeout = {want_ms}")
@@ -162,43 +155,14 @@ def _discard_when_unusable(context: ExceptionContext) -> None:
 
 
 def start_deadline(engine: Engine) -> contextvars.Token:
-    """From now until :func:`end_deadline` (one request), waits for SQLite's write lock (for this process's turn,
-    then for SQLite's lock) add up to :func:`wait_seconds` at most (PostgreSQL's ``lock_timeout`` bounds each lock wait)."""
+    """From now until :func:`end_deadline` (one request), waits for SQLite's write lock add up to
+    :func:`wait_seconds` at most (PostgreSQL's ``lock_timeout`` bounds each lock wait)."""
     return _deadline.set(time.monotonic() + wait_seconds(engine))
 
 
 def end_deadline(token: contextvars.Token) -> None:
     """End what :func:`start_deadline` began."""
     _deadline.reset(token)
-
-
-def _time_left(wait: float) -> float:
-    """Seconds left of the current request's wait (``wait`` outside a request), at most ``wait``."""
-    deadline = _deadline.get()
-    return wait if deadline is None else max(0.0, min(wait, deadline - time.monotonic()))
-
-
-# per SQLite engine, the lock its writers in this process take turns with (see write_turn)
-_turns: weakref.WeakKeyDictionary[Engine, threading.Lock] = weakref.WeakKeyDictionary()
-
-
-@contextlib.contextmanager
-def write_turn(engine: Engine) -> Iterator[None]:
-    """SQLite: this process's writers take turns, each waiting at most what is left of its request's wait (then
-    :class:`~sqlalchemy.exc.TimeoutError`, answered 503), so that one of them at a time waits for other processes
-    in SQLite's busy handler, whose sleeps (1, 2, 5, 10, 15 ms...) lengthen with each try and let later writers
-    overtake. (At a human pace, 32 annotators on two workers: p99 of the wait for ``BEGIN IMMEDIATE`` 34-55 ms
-    without turns, 4-8 ms with them.) PostgreSQL locks rows: nothing to do."""
-    lock = _turns.get(engine)
-    if lock is None:
-        yield
-        return
-    if not lock.acquire(timeout=_time_left(wait_seconds(engine))):
-        raise PoolTimeout(f"no turn to write within {wait_seconds(engine):g} s")
-    try:
-        yield
-    finally:
-        lock.release()
 
 
 def is_postgres(engine: Engine) -> bool:
@@ -217,18 +181,8 @@ def refresh_statistics(engine: Engine, tables: Sequence[str]) -> None:
 
 @contextlib.contextmanager
 def write_tx(engine: Engine) -> Iterator[Connection]:
-    """A write transaction on a connection of its own (see :func:`write_connection`), committed at the end."""
-    with write_connection(engine) as conn:
-        yield conn
-        conn.commit()
-
-
-@contextlib.contextmanager
-def write_connection(engine: Engine) -> Iterator[Connection]:
-    """A connection in a write transaction (see :func:`begin_write`) during this process's turn to write (see
-    :func:`write_turn`); what was not committed is rolled back at the end."""
-    with write_turn(engine), engine.connect() as conn:
-        begin_write(conn)
+    """A write transaction on a connection of its own (see :func:`begin_write`)."""
+    with engine.connect() as conn, begin_write(conn):
         yield conn
 
 

@@ -19,7 +19,6 @@ The contract the annotation page's script builds on:
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import math
 from collections.abc import Callable
@@ -51,7 +50,7 @@ from werkzeug.exceptions import HTTPException, InternalServerError
 
 from cocotasks.annotate.accounts import User
 from cocotasks.annotate.campaign import Campaign
-from cocotasks.annotate.db import end_deadline, start_deadline, wait_seconds, write_connection
+from cocotasks.annotate.db import begin_write, end_deadline, start_deadline, wait_seconds
 from cocotasks.annotate.sessions import session_user
 
 CAMPAIGN_KEY = "cocotasks_campaign"
@@ -182,8 +181,8 @@ def _guard():
             csrf.protect()
         return None
     if getattr(current_app.view_functions.get(request.endpoint), WRITES, False):
-        g.db_exit = contextlib.ExitStack()  # the transaction begins before the session lookup, its first statement
-        g.db_conn = g.db_exit.enter_context(write_connection(get_db().engine))
+        g.db_conn = get_db().engine.connect()
+        begin_write(g.db_conn)  # before the session lookup, its first statement
     if current_user() is None:
         if "db_conn" in g:  # what the lookup wrote (an ended session's removal) stays
             g.db_conn.commit()
@@ -199,12 +198,10 @@ def _guard():
 
 
 def _end_request(_error: BaseException | None) -> None:
-    """Return the request's connection to the pool (rolling back what was not committed), end its turn to write;
-    its wait ends."""
-    g.pop("db_conn", None)
-    db_exit = g.pop("db_exit", None)
-    if db_exit is not None:
-        db_exit.close()
+    """Return the request's connection to the pool (rolling back what was not committed); its wait ends."""
+    conn = g.pop("db_conn", None)
+    if conn is not None:
+        conn.close()
     token = g.pop("db_deadline", None)
     if token is not None:
         end_deadline(token)

@@ -50,7 +50,6 @@ from cocotasks.annotate.db import (
     set_given,
     sql,
     stored_annotators_per_item,
-    write_connection,
     write_tx,
 )
 from cocotasks.annotate.import_cache import ImportedRows
@@ -104,7 +103,8 @@ def submit(
     for a repeated identical submission. Raises :class:`SubmitError` (400 bad choice, 404 no such
     item, 409 not leased to this annotator).
     """
-    with write_connection(campaign.engine) as conn:
+    with campaign.engine.connect() as conn:
+        begin_write(conn)
         return submit_in(conn, campaign, user_id, task, image_id, selected, none_suitable, now)
 
 

@@ -10,10 +10,9 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 from sqlalchemy import event
 
-from cocotasks.annotate import auth, views
+from cocotasks.annotate import auth
 from cocotasks.annotate.accounts import authenticate
 from cocotasks.annotate.app import create_app
-from cocotasks.annotate.db import run, write_tx
 from cocotasks.annotate.request import CAMPAIGN_KEY
 from cocotasks.annotate.throttle import MAX_FAILURES
 from tests.annotate.conftest import Browser
@@ -103,35 +102,3 @@ def test_a_held_write_lock_costs_one_bounded_wait_per_request_then_503(store, tm
     assert all(0.4 <= took < 2.0 for *_, took in answers)  # each its own 0.5 s, never one behind another
     assert elapsed < 2.5
     assert browsers[0].post_json("/api/next").status_code == 200  # the lock gone, served at once
-
-
-def test_a_writers_turn_ends_with_its_request_however_the_request_ends(store, tmp_path, monkeypatch):
-    """SQLite's writers in one process take turns (``db.write_turn``): a writing request that was served, refused
-    (400, 404, 401) or failed in its view (500) leaves the turn free, so a write in another thread begins at once
-    (a turn left held would make it wait the whole 0.5 s, then fail)."""
-    app = create_app({"DATABASE_URL": str(tmp_path / "campaign.db"), "SECRET_KEY": "k",
-                      "INSTANCE_PATH": str(tmp_path / "instance"), "DB_WAIT_SECONDS": 0.5})
-    alice, stranger = Browser(app.test_client()), Browser(app.test_client())
-    assert alice.login("alice").status_code == 302
-    job = alice.post_json("/api/next").get_json()["job"]
-    statuses = [
-        alice.post_json("/api/submit", {"task": "one"}).status_code,
-        alice.post_json("/api/submit", {"task": job["task"]["number"], "image_id": 10**9, "selected": [], "none": True}).status_code,
-        stranger.post_json("/api/next").status_code,
-    ]
-
-    def fails(*_args, **_kwargs):
-        raise RuntimeError("a bug in the view")
-
-    monkeypatch.setattr(views, "next_job_json", fails)
-    statuses.append(alice.post_json("/api/next").status_code)
-    assert statuses == [400, 404, 401, 500]
-
-    def write_elsewhere() -> float:
-        began = time.monotonic()
-        with write_tx(app.extensions[CAMPAIGN_KEY].engine) as conn:
-            run(conn, "UPDATE users SET role = role WHERE name = 'alice'")
-        return time.monotonic() - began
-
-    with ThreadPoolExecutor(1) as pool:
-        assert pool.submit(write_elsewhere).result() < 0.25
