@@ -8,10 +8,16 @@ checkouts one after the other (A/B, several rounds) to compare versions. SQLite'
 runs in this process), PostgreSQL's does not.
 
     python benchmarks/bench_annotate_cpu.py [--backend sqlite|postgres] [--images 60] [--tasks 4] [--jobs N]
-                                            [--profile out.prof]
+                                            [--profile out.prof] [--breakdown]
 
 ``--jobs N`` stops after N jobs (e.g. ``--images 3600 --tasks 14 --jobs 2000``: the first jobs of a
 50,400-item campaign, to set beside the same count on the small one).
+
+``--breakdown`` prints where each request's CPU time goes, by layer: Flask's session cookie, Flask-WTF's CSRF
+check, connection checkout and return, SQL through SQLAlchemy and, of it, the time inside the driver (SQLite's own
+work); the rest is Flask, werkzeug and this package's own code. Each layer's functions, and the whole request, are
+timed by a wrapper (``time.perf_counter``; one request at a time, so on a quiet machine that is CPU time), not by
+a profiler, so the shares are close to those of the unprofiled run.
 
 ``--stop-confidence C`` (with ``--annotators-per-item K --max-annotators-per-item M``) measures the stop rule's
 cost in one run: ``--rounds`` times, a campaign of fixed K and one with the rule on (K to M, settled at C; its
@@ -24,6 +30,8 @@ from __future__ import annotations
 import argparse
 import contextlib
 import cProfile
+import functools
+import importlib
 import random
 import statistics
 import sys
@@ -64,10 +72,10 @@ def logged_in(app, names: list[str]) -> list[dict[str, str]]:
 
 def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dict[str, list[float]]:
     """Every annotator in turn: next job, then submit, until none is left (or ``jobs`` were done); the CPU seconds
-    of each request (the process's, other threads' included; and, as ``"submit thread"``, the request's own thread's
-    for each submit)."""
+    of each request (the process's, other threads' included; as ``"submit thread"``, the request's own thread's
+    for each submit; as ``"next wall"``, each next's wall-clock seconds, PostgreSQL's work included)."""
     rng = random.Random(1)
-    seconds: dict[str, list[float]] = {"next": [], "submit": [], "submit thread": []}
+    seconds: dict[str, list[float]] = {"next": [], "submit": [], "submit thread": [], "next wall": []}
 
     def call(endpoint: str, header: dict[str, str], payload: dict) -> dict:
         environ = EnvironBuilder(
@@ -75,10 +83,12 @@ def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dic
             content_type="application/json", headers=header,
         ).get_environ()  # fmt: skip
         status = []
-        began, began_thread = time.process_time(), time.thread_time()
+        began, began_thread, began_wall = time.process_time(), time.thread_time(), time.perf_counter()
         body = b"".join(app(environ, lambda s, _h, _e=None: status.append(s)))
         seconds[endpoint].append(time.process_time() - began)
-        if endpoint == "submit":
+        if endpoint == "next":
+            seconds["next wall"].append(time.perf_counter() - began_wall)
+        else:
             seconds["submit thread"].append(time.thread_time() - began_thread)
         if not status[0].startswith("200"):
             raise RuntimeError(f"/api/{endpoint} answered {status[0]}: {body[:200]!r}")
@@ -95,6 +105,69 @@ def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dic
             payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": chosen}
             call("submit", header, {**payload, "none": not chosen})
     return seconds
+
+
+REQUEST = "whole request"
+LAYERS = {  # label: the functions whose time (inclusive, nested calls counted once) is the layer's
+    REQUEST: [("flask.app", "Flask", "wsgi_app")],
+    "Flask's session cookie": [("flask.sessions", "SecureCookieSessionInterface", "open_session"),
+                               ("flask.sessions", "SecureCookieSessionInterface", "save_session")],
+    "Flask-WTF's CSRF check": [("flask_wtf.csrf", "CSRFProtect", "protect")],
+    "connection checkout and return": [("sqlalchemy.engine.base", "Engine", "connect"),
+                                       ("sqlalchemy.engine.base", "Connection", "close")],
+    "SQL through SQLAlchemy (BEGIN, statements, COMMIT)": [
+        ("sqlalchemy.engine.base", "Connection", "execute"), ("sqlalchemy.engine.base", "Connection", "begin"),
+        ("sqlalchemy.engine.base", "Connection", "commit"), ("sqlalchemy.engine.base", "Connection", "rollback")],
+    "  of which inside the driver": [("sqlalchemy.engine.default", "DefaultDialect", "do_execute"),
+                                     ("sqlalchemy.engine.default", "DefaultDialect", "do_commit")],
+}
+
+
+class Breakdown:
+    """Seconds spent in each of :data:`LAYERS`, while installed."""
+
+    def __init__(self) -> None:
+        self.seconds = dict.fromkeys(LAYERS, 0.0)
+        self._inside: set[str] = set()
+        self._saved: list[tuple[type, str, object]] = []
+
+    def __enter__(self) -> Breakdown:
+        for label, functions in LAYERS.items():
+            for module, cls, name in functions:
+                owner = getattr(importlib.import_module(module), cls)
+                original = owner.__dict__[name]
+                self._saved.append((owner, name, original))
+                setattr(owner, name, self._timed(label, original))
+        return self
+
+    def __exit__(self, *_exc) -> None:
+        for owner, name, original in reversed(self._saved):
+            setattr(owner, name, original)
+
+    def _timed(self, label: str, function):
+        @functools.wraps(function)
+        def timed(*args, **kwargs):
+            if label in self._inside:
+                return function(*args, **kwargs)
+            self._inside.add(label)
+            began = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                self.seconds[label] += time.perf_counter() - began
+                self._inside.discard(label)
+
+        return timed
+
+
+def print_breakdown(breakdown: Breakdown, requests: int) -> None:
+    total = breakdown.seconds[REQUEST]
+    print(f"where the time of a request goes ({1e6 * total / requests:.0f} µs per request, {requests} requests):")
+    layers = {label: spent for label, spent in breakdown.seconds.items() if label != REQUEST}
+    layers["the rest: Flask, werkzeug, this package"] = (
+        total - sum(layers.values()) + layers["  of which inside the driver"])
+    for label, spent in layers.items():
+        print(f"  {label:<52} {1e6 * spent / requests:6.0f} µs  {100 * spent / total:5.1f} %")
 
 
 def run(url: str, args: argparse.Namespace, workdir: Path, level: float = 0.0) -> dict[str, list[float]]:
@@ -114,10 +187,13 @@ def run(url: str, args: argparse.Namespace, workdir: Path, level: float = 0.0) -
     app = create_app({"DATABASE_URL": url, "SECRET_KEY": "bench", "INSTANCE_PATH": str(workdir / "instance")})
     headers = logged_in(app, names)
     profile = cProfile.Profile() if args.profile else None
-    with profile or contextlib.nullcontext():
+    breakdown = Breakdown() if args.breakdown else None
+    with profile or contextlib.nullcontext(), breakdown or contextlib.nullcontext():
         seconds = campaign(app, headers, args.jobs)
     if profile:
         profile.dump_stats(args.profile)
+    if breakdown:
+        print_breakdown(breakdown, len(seconds["next"]) + len(seconds["submit"]))
     return seconds
 
 
@@ -128,6 +204,7 @@ def main() -> None:
     parser.add_argument("--images", type=int, default=60)
     parser.add_argument("--tasks", type=int, default=4, help="tasks per image (items = images × tasks)")
     parser.add_argument("--jobs", type=int, default=None, help="stop after N jobs (default: all)")
+    parser.add_argument("--breakdown", action="store_true", help="print the CPU time per request of each layer")
     parser.add_argument("--profile", help="write a cProfile of the campaign here (the timings then include its cost)")
     parser.add_argument("--annotators-per-item", type=int, default=5, help="K")
     parser.add_argument("--max-annotators-per-item", type=int, default=7, help="M, with --stop-confidence")
@@ -136,7 +213,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2, help="with --stop-confidence: A/B rounds")
     args = parser.parse_args()
     levels = [0.0, args.stop_confidence] * args.rounds if args.stop_confidence else [0.0]
-    runs = {level: {"next": [], "submit": [], "submit thread": []} for level in levels}
+    runs = {level: {"next": [], "submit": [], "submit thread": [], "next wall": []} for level in levels}
     with tempfile.TemporaryDirectory(prefix="bench-annotate-cpu-") as tmp, contextlib.ExitStack() as stack:
         workdir = Path(tmp)
         make_world(workdir / "world", images=args.images, tasks=tuple(range(1, args.tasks + 1)))
@@ -153,7 +230,12 @@ def main() -> None:
               f"items ({rule}), CPU per request")
         for endpoint in ("next", "submit"):
             ms = [1000 * v for v in seconds[endpoint]]
-            print(f"  /api/{endpoint:<7} mean {statistics.fmean(ms):.3f} ms, median {statistics.median(ms):.3f} ms")
+            p95 = statistics.quantiles(ms, n=20)[-1]
+            print(f"  /api/{endpoint:<7} mean {statistics.fmean(ms):.3f} ms, median {statistics.median(ms):.3f} ms, "
+                  f"p95 {p95:.3f} ms")
+        wall = [1000 * v for v in seconds["next wall"]]
+        print(f"  /api/next wall-clock: median {statistics.median(wall):.3f} ms, "
+              f"p95 {statistics.quantiles(wall, n=20)[-1]:.3f} ms (goal at 50,400 items: p95 ≤ 10 ms)")
         print(f"  /api/submit in its own thread: mean {1000 * statistics.fmean(seconds['submit thread']):.3f} ms")
         everything = seconds["next"] + seconds["submit"]
         print(f"  both     mean {1000 * statistics.fmean(everything):.3f} ms over {len(everything)} requests")
