@@ -95,7 +95,12 @@ def make_engine(url: str, wait_seconds: float = DEFAULT_WAIT_SECONDS) -> Engine:
         else:
             engine = create_engine(
                 url,
-                connect_args={"options": f"-c lock_timeout={wait_ms} -c plan_cache_mode=force_generic_plan", "connect_timeout": math.ceil(wait_seconds)},
+                connect_args={
+                    # lock waits end with the wait; a statement psycopg prepared (after 5 runs) keeps one plan,
+                    # rather than a custom plan made afresh on every run (0.6-0.9 ms for the queue's candidates)
+                    "options": f"-c lock_timeout={wait_ms} -c plan_cache_mode=force_generic_plan",
+                    "connect_timeout": math.ceil(wait_seconds),
+                },
                 pool_size=10,
                 max_overflow=20,
                 pool_timeout=wait_seconds,

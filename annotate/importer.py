@@ -257,5 +257,5 @@ def apply_import(engine: Engine, plan: ImportPlan) -> dict[str, int]:
             )
         added["items"] = len(new_items)
         add_open_items(conn, sum(item["split"] != GOLD for item in new_items))  # no votes yet: all open
-    refresh_statistics(engine, ["tasks", "images", "objects", "items"])
+    refresh_statistics(engine, ["tasks", "images", "objects", "items", "leases", "submissions"])
     return added

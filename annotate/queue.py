@@ -27,6 +27,7 @@ from cocotasks.annotate.db import (
     chained,
     current_setting,
     first,
+    is_postgres,
     lock_item,
     qualification_rule,
     read_tx,
@@ -243,11 +244,19 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> tuple[lis
     started items are a range of ``ix_items_started`` (finished ones lie above it), so the cost does
     not grow with the finished part of the campaign.
     """
-    found = rows(conn, CANDIDATES, {"k": k, "u": user_id, "limit": limit}, columns=6)
+    statement = CANDIDATES.format(leased=LEASED_POSTGRES if is_postgres(conn.engine) else LEASED)
+    found = rows(conn, statement, {"k": k, "u": user_id, "limit": limit}, columns=6)
     known = {"done": found[0].done, "remaining": found[0].remaining} if found else None
     return [Item(*row[:3]) for row in found], {row.id: row.objects for row in found}, known
 
 
+# the leased campaign items (id, task, image_id, done_count, extra); on PostgreSQL each looked up by its id (the
+# OFFSET 0 keeps the lateral subquery a subquery): with the counts of an empty leases table the planner would
+# otherwise hash-join the leases with every item (20 ms a lease at 50,400 items, until autovacuum counts them)
+LEASED = ("SELECT i.id, i.task, i.image_id, i.done_count, i.extra FROM leases l JOIN items i ON i.id = l.item_id "
+          "WHERE i.split <> 'gold'")
+LEASED_POSTGRES = ("SELECT i.* FROM leases l CROSS JOIN LATERAL (SELECT i.id, i.task, i.image_id, i.done_count, "
+                   "i.extra FROM items i WHERE i.id = l.item_id AND i.split <> 'gold' OFFSET 0) i")
 CANDIDATES = (  # (id, task, image_id, objects, done, remaining) of the items open to :u, best first; :k, :limit
     "SELECT id, task, image_id, (SELECT COUNT(*) FROM objects o WHERE o.image_id = candidates.image_id) AS objects, "
     f"{PROGRESS_COLUMNS} FROM ("
@@ -255,8 +264,7 @@ CANDIDATES = (  # (id, task, image_id, objects, done, remaining) of the items op
     "SELECT s.done_count + (SELECT COUNT(*) FROM leases l WHERE l.item_id = s.id) AS occupied, s.* FROM ("
     "SELECT i.id, i.task, i.image_id, i.done_count, i.extra FROM items i "
     f"WHERE i.done_count > 0 AND {open_item_filter('i')} "
-    "UNION SELECT i.id, i.task, i.image_id, i.done_count, i.extra FROM leases l JOIN items i ON i.id = l.item_id "
-    "WHERE i.split <> 'gold') s) started "
+    "UNION {leased}) s) started "
     "WHERE occupied < :k + extra "
     "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = started.id AND s.user_id = :u) "
     "ORDER BY occupied DESC, id LIMIT :limit) started "
