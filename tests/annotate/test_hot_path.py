@@ -9,12 +9,13 @@ from __future__ import annotations
 import collections
 
 import pytest
-from sqlalchemy import event
+from sqlalchemy import event, text
 
 from cocotasks.annotate import db
+from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.db import current_setting, read_tx, run, set_setting, write_tx
 from cocotasks.annotate.request import CAMPAIGN_KEY
-from tests.annotate.conftest import Browser
+from tests.annotate.conftest import Browser, import_world
 
 # per request: its statements, with BEGIN and COMMIT (PostgreSQL: every one a round trip, and pool_pre_ping's
 # ping at the one checkout); a writing request is one write transaction, its session lookup included
@@ -102,3 +103,16 @@ def test_the_admin_page_reads_the_campaign_votes_once(browser):
     assert root.client.get("/admin/").status_code == 200
     votes = [s for s in statements if "u.name, s.selected FROM submissions s" in s]
     assert len(votes) == 1 and statements[votes[0]] == 1
+
+
+def test_an_import_leaves_postgres_counting_what_it_imported(pg_url, world):
+    """The planner plans the queue with the tables' real counts (an import ends with ANALYZE), not those of the empty
+    tables the schema made, with which it hash-joined every item on every lease."""
+    campaign = Campaign.create(pg_url)
+    import_world(campaign, world)
+    with read_tx(campaign.engine) as conn:
+        counts = "SELECT relname, reltuples FROM pg_class WHERE relname IN ('items', 'objects')"
+        counted = dict(conn.execute(text(counts)).all())
+        actual = {table: conn.execute(text(f"SELECT COUNT(*) FROM {table}")).scalar() for table in ("items", "objects")}
+    campaign.close()
+    assert min(actual.values()) > 0 and counted == actual
