@@ -95,7 +95,12 @@ def make_engine(url: str, wait_seconds: float = DEFAULT_WAIT_SECONDS) -> Engine:
         else:
             engine = create_engine(
                 url,
-                connect_args={"options": f"-c lock_timeout={wait_ms}", "connect_timeout": math.ceil(wait_seconds)},
+                connect_args={
+                    # lock waits end with the wait; a statement psycopg prepared (after 5 runs) keeps one plan,
+                    # rather than a custom plan made afresh on every run (0.6-0.9 ms for the queue's candidates)
+                    "options": f"-c lock_timeout={wait_ms} -c plan_cache_mode=force_generic_plan",
+                    "connect_timeout": math.ceil(wait_seconds),
+                },
                 pool_size=10,
                 max_overflow=20,
                 pool_timeout=wait_seconds,
@@ -168,6 +173,15 @@ def end_deadline(token: contextvars.Token) -> None:
 def is_postgres(engine: Engine) -> bool:
     """Whether ``engine`` talks to PostgreSQL (row locks) rather than SQLite (serialised writes)."""
     return engine.dialect.name == "postgresql"
+
+
+def refresh_statistics(engine: Engine, tables: Sequence[str]) -> None:
+    """Have PostgreSQL's planner count ``tables`` afresh (``ANALYZE``), after writes that changed them wholesale:
+    with the counts of an empty table it plans the queue's statements for a few rows and scans every item
+    (35 ms a lease at 50,400 items, 1 ms once counted). SQLite's plans do not depend on counts: nothing to do."""
+    if is_postgres(engine):
+        with write_tx(engine) as conn:
+            run(conn, f"ANALYZE {', '.join(tables)}")
 
 
 @contextlib.contextmanager
