@@ -16,7 +16,7 @@ from cocotasks.aggregation import aggregate as aggregate_votes
 from cocotasks.annotate import db
 from cocotasks.annotate.accounts import users
 from cocotasks.annotate.campaign import Campaign
-from cocotasks.annotate.schema import GOLD
+from cocotasks.annotate.schema import GOLD, not_gold
 from cocotasks.annotate.submissions import (
     NO_VOTES,
     campaign_table,
@@ -51,7 +51,7 @@ def campaign_report(campaign: Campaign, tables: dict[str, VoteTable] | None = No
                     "SELECT i.task, t.name, COUNT(*) AS items, "
                     "SUM(CASE WHEN i.done_count >= :k + i.extra THEN 1 ELSE 0 END) AS complete, "
                     "SUM(i.done_count) AS votes, SUM(:k + i.extra) AS wanted FROM items i "
-                    "JOIN tasks t ON t.number = i.task WHERE i.split <> 'gold' "
+                    f"JOIN tasks t ON t.number = i.task WHERE {not_gold('i')} "
                     "GROUP BY i.task, t.name ORDER BY i.task"
                 ),
                 {"k": k},
@@ -87,10 +87,10 @@ def vote_budget(conn: Connection, k: int) -> dict:
     """Votes spent (campaign, gold, of suspended annotators) against the budget of M votes per campaign item."""
     most, target = redundancy_settings(conn, k)
     row = conn.execute(text(
-        "SELECT COUNT(*) AS spent, SUM(CASE WHEN i.split = 'gold' THEN 1 ELSE 0 END) AS gold, "
-        "SUM(CASE WHEN u.suspended <> 0 AND i.split <> 'gold' THEN 1 ELSE 0 END) AS suspended "
+        f"SELECT COUNT(*) AS spent, SUM(CASE WHEN i.split = '{GOLD}' THEN 1 ELSE 0 END) AS gold, "
+        f"SUM(CASE WHEN u.suspended <> 0 AND {not_gold('i')} THEN 1 ELSE 0 END) AS suspended "
         "FROM submissions s JOIN items i ON i.id = s.item_id JOIN users u ON u.id = s.user_id")).one()
-    items = conn.execute(text("SELECT COUNT(*) FROM items WHERE split <> 'gold'")).scalar_one()
+    items = conn.execute(text(f"SELECT COUNT(*) FROM items WHERE {not_gold()}")).scalar_one()
     return {"spent": row.spent, "gold": row.gold or 0, "suspended": row.suspended or 0, "items": items,
             "budget": items * most, "base": items * k, "max_annotators_per_item": most, "agreement_target": target}
 
@@ -101,7 +101,7 @@ def completion_rows(conn: Connection, k: int) -> list[dict]:
         {"task": t, "split": s, "image_id": i, "votes": n, "complete": int(n >= wanted)}
         for t, s, i, n, wanted in conn.execute(
             text("SELECT task, split, image_id, done_count, :k + extra AS wanted FROM items "
-                 "WHERE split <> 'gold' ORDER BY task, split, position"),
+                 f"WHERE {not_gold()} ORDER BY task, split, position"),
             {"k": k},
         )
     ]
@@ -192,7 +192,7 @@ def _task_files(conn: Connection, labels: dict[int, dict[int, dict[int, float]]]
         anns_by_image[image_id].append(orjson.loads(coco))
     members: dict[tuple[int, str], list[int]] = defaultdict(list)
     for task, split, image_id in conn.execute(
-        text("SELECT task, split, image_id FROM items WHERE split <> 'gold' ORDER BY task, split, position")
+        text(f"SELECT task, split, image_id FROM items WHERE {not_gold()} ORDER BY task, split, position")
     ):
         members[(task, split)].append(image_id)
     out = {}

@@ -35,7 +35,7 @@ from cocotasks.annotate.db import (
     run,
     scalar,
 )
-from cocotasks.annotate.schema import GOLD, OPEN_ITEMS, open_item_filter
+from cocotasks.annotate.schema import GOLD, OPEN_ITEMS, not_gold, open_item_filter
 from cocotasks.annotate.submissions import settle_qualification
 from cocotasks.qualification import ADMITTED, QUALIFIED, next_job_is_gold
 
@@ -241,10 +241,10 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> tuple[lis
 
     Two index-friendly parts of one statement instead of a scan of every item: the few started items
     (some votes or a lease) ranked by load; then untouched items, all at load 0, in id order. The open
-    started items are a range of ``ix_items_started`` (finished ones lie above it), so the cost does
-    not grow with the finished part of the campaign.
+    started items are a range of ``ix_items_started`` (finished ones lie above it) and the leased ones are
+    looked up by id, so the cost grows neither with the campaign nor with its finished part.
     """
-    statement = CANDIDATES.format(leased=LEASED_POSTGRES if is_postgres(conn.engine) else LEASED)
+    statement = CANDIDATES_POSTGRES if is_postgres(conn.engine) else CANDIDATES
     found = rows(conn, statement, {"k": k, "u": user_id, "limit": limit}, columns=6)
     known = {"done": found[0].done, "remaining": found[0].remaining} if found else None
     return [Item(*row[:3]) for row in found], {row.id: row.objects for row in found}, known
@@ -254,25 +254,35 @@ def _candidates(conn: Connection, user_id: int, k: int, limit: int) -> tuple[lis
 # OFFSET 0 keeps the lateral subquery a subquery): with the counts of an empty leases table the planner would
 # otherwise hash-join the leases with every item (20 ms a lease at 50,400 items, until autovacuum counts them)
 LEASED = ("SELECT i.id, i.task, i.image_id, i.done_count, i.extra FROM leases l JOIN items i ON i.id = l.item_id "
-          "WHERE i.split <> 'gold'")
+          f"WHERE {not_gold('i')}")
 LEASED_POSTGRES = ("SELECT i.* FROM leases l CROSS JOIN LATERAL (SELECT i.id, i.task, i.image_id, i.done_count, "
-                   "i.extra FROM items i WHERE i.id = l.item_id AND i.split <> 'gold' OFFSET 0) i")
-CANDIDATES = (  # (id, task, image_id, objects, done, remaining) of the items open to :u, best first; :k, :limit
-    "SELECT id, task, image_id, (SELECT COUNT(*) FROM objects o WHERE o.image_id = candidates.image_id) AS objects, "
-    f"{PROGRESS_COLUMNS} FROM ("
-    "SELECT * FROM (SELECT 0 AS part, occupied, id, task, image_id FROM ("
-    "SELECT s.done_count + (SELECT COUNT(*) FROM leases l WHERE l.item_id = s.id) AS occupied, s.* FROM ("
-    "SELECT i.id, i.task, i.image_id, i.done_count, i.extra FROM items i "
-    f"WHERE i.done_count > 0 AND {open_item_filter('i')} "
-    "UNION {leased}) s) started "
-    "WHERE occupied < :k + extra "
-    "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = started.id AND s.user_id = :u) "
-    "ORDER BY occupied DESC, id LIMIT :limit) started "
-    "UNION ALL SELECT * FROM (SELECT 1 AS part, 0 AS occupied, i.id, i.task, i.image_id FROM items i "
-    "WHERE i.done_count = 0 AND i.split <> 'gold' AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id) "
-    "ORDER BY i.id LIMIT :limit) untouched"
-    ") candidates ORDER BY part, occupied DESC, id LIMIT :limit"
-)
+                   f"i.extra FROM items i WHERE i.id = l.item_id AND {not_gold('i')} OFFSET 0) i")
+
+
+def _candidates_statement(leased: str) -> str:
+    """(id, task, image_id, objects, done, remaining) of the items open to :u, best first (:k, :limit); ``leased``:
+    the statement of the leased items."""
+    return (
+        "SELECT id, task, image_id, "
+        "(SELECT COUNT(*) FROM objects o WHERE o.image_id = candidates.image_id) AS objects, "
+        f"{PROGRESS_COLUMNS} FROM ("
+        "SELECT * FROM (SELECT 0 AS part, occupied, id, task, image_id FROM ("
+        "SELECT s.done_count + (SELECT COUNT(*) FROM leases l WHERE l.item_id = s.id) AS occupied, s.* FROM ("
+        "SELECT i.id, i.task, i.image_id, i.done_count, i.extra FROM items i "
+        f"WHERE i.done_count > 0 AND {open_item_filter('i')} "
+        f"UNION {leased}) s) started "
+        "WHERE occupied < :k + extra "
+        "AND NOT EXISTS (SELECT 1 FROM submissions s WHERE s.item_id = started.id AND s.user_id = :u) "
+        "ORDER BY occupied DESC, id LIMIT :limit) started "
+        "UNION ALL SELECT * FROM (SELECT 1 AS part, 0 AS occupied, i.id, i.task, i.image_id FROM items i "
+        f"WHERE i.done_count = 0 AND {not_gold('i')} AND NOT EXISTS (SELECT 1 FROM leases l WHERE l.item_id = i.id) "
+        "ORDER BY i.id LIMIT :limit) untouched"
+        ") candidates ORDER BY part, occupied DESC, id LIMIT :limit"
+    )
+
+
+CANDIDATES = _candidates_statement(LEASED)
+CANDIDATES_POSTGRES = _candidates_statement(LEASED_POSTGRES)
 
 
 def peek(conn: Connection, user_id: int, k: int, current: int) -> Item | None:

@@ -27,6 +27,7 @@ from sqlalchemy import Connection, Engine
 from sqlalchemy.exc import IntegrityError
 
 from cocotasks.annotate.db import read_tx, rows, run, scalar, stored_annotators_per_item, write_tx
+from cocotasks.annotate.schema import not_gold
 from cocotasks.annotate.submissions import (
     StoredModel,
     add_open_items,
@@ -113,7 +114,7 @@ def reconcile(conn: Connection, table: VoteTable, model: AnnotatorModel, rule: S
     """Move the items whose state under ``model`` (of the counted votes ``table``) differs from the queue's;
     returns how many were reopened and how many closed (see the module)."""
     states = item_states(table, model, rule)
-    found = rows(conn, "SELECT id, task, image_id, done_count, extra FROM items WHERE split <> 'gold' "
+    found = rows(conn, f"SELECT id, task, image_id, done_count, extra FROM items WHERE {not_gold()} "
                        "AND done_count >= :k", {"k": rule.min_annotators})
     items = pd.DataFrame(list(map(tuple, found)), columns=["id", "task", "image", "done_count", "extra"])
     merged = items.merge(states, on=["task", "image"])

@@ -253,11 +253,18 @@ def check_writable(engine: Engine) -> None:
         raise CocoTasksError(f"the database cannot be written ({reason}): a server needs it writable") from None
 
 
+def not_gold(table: str = "") -> str:
+    """The condition that an item is a campaign item, not a gold one, on the columns of ``table`` (an alias or
+    name; none: unqualified)."""
+    column = f"{table}." if table else ""
+    return f"{column}split <> '{GOLD}'"
+
+
 def open_item_filter(table: str = "") -> str:
     """The condition that a campaign item is open, K bound as ``:k``, on the columns of ``table`` (an alias
     or name; none: unqualified), in the form ``ix_items_started`` is keyed on (``done_count - extra``)."""
     column = f"{table}." if table else ""
-    return f"{column}done_count - {column}extra < :k AND {column}split <> 'gold'"
+    return f"{column}done_count - {column}extra < :k AND {not_gold(table)}"
 
 
 OPEN_ITEM_FILTER = open_item_filter()
