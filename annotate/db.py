@@ -14,9 +14,9 @@ import functools
 import math
 import time
 import weakref
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from sqlalchemy import (
     Connection,
@@ -44,6 +44,7 @@ UNUSABLE_SQLSTATES = ("25006", "57P01", "57P02", "57P03")  # read-only transacti
 BUSY_MS = "cocotasks_busy_ms"  # in a pooled SQLite connection's info: its busy_timeout now
 WAIT_OPTION = "cocotasks_wait_seconds"  # the engine's execution option holding its wait
 Params = Mapping[str, Any] | None
+T = TypeVar("T")
 
 # when the current request's wait for the database ends (time.monotonic()); None: outside a request
 _deadline: contextvars.ContextVar[float | None] = contextvars.ContextVar("cocotasks_db_deadline", default=None)
@@ -260,7 +261,7 @@ def lock_item(conn: Connection, item_id: int, skip_locked: bool) -> bool:
 
 def set_setting(conn: Connection, key: str, value: str) -> None:
     """Store a campaign setting (this process's :func:`current_setting` sees it at once)."""
-    _recent.written += 1
+    copies_changed()
     if not run(conn, 'UPDATE settings SET value = :v WHERE "key" = :k', {"k": key, "v": value}):
         run(conn, 'INSERT INTO settings ("key", value) VALUES (:k, :v)', {"k": key, "v": value})
 
@@ -278,34 +279,48 @@ def setting(conn: Connection, key: str, default: str) -> str:
     return default if value is None else value
 
 
-SETTINGS_MAX_AGE_SECONDS = 2.0
+COPY_MAX_AGE_SECONDS = 2.0  # how stale a process's copy (see recent_copy) may get
 
 
-class _RecentSettings:
-    """Each database's settings as this process last read them (all at once), and when."""
+class _RecentCopies:
+    """What this process last read of each database's rarely changed rows (per engine and name), and when."""
 
     def __init__(self) -> None:
-        self.read: weakref.WeakKeyDictionary[Engine, tuple[float, int, dict[str, str]]] = weakref.WeakKeyDictionary()
-        # per engine: (monotonic time, ``written`` then, the settings)
-        self.written = 0  # set_setting calls in this process: a copy older than the last one is stale
+        self.read: weakref.WeakKeyDictionary[Engine, dict[str, tuple[float, int, Any]]] = weakref.WeakKeyDictionary()
+        # per engine and name: (monotonic time, ``written`` then, the copy)
+        self.written = 0  # this process's writes of what copies hold: a copy older than the last one is stale
 
 
-_recent = _RecentSettings()
+_recent = _RecentCopies()
+
+
+def recent_copy(conn: Connection, name: str, read: Callable[[Connection], T]) -> T:
+    """``read(conn)`` from this process's copy ``name``, read at most :data:`COPY_MAX_AGE_SECONDS` ago and before
+    none of this process's own changes (see :func:`copies_changed`): the hot path reads such rows (the settings,
+    the stop rule's model) in no statement, and a running server follows a change made by another process (the
+    CLI, another server) within that time."""
+    now = time.monotonic()
+    copies = _recent.read.setdefault(conn.engine, {})
+    copy = copies.get(name)
+    if copy is None or now - copy[0] > COPY_MAX_AGE_SECONDS or copy[1] != _recent.written:
+        copy = now, _recent.written, read(conn)
+        copies[name] = copy
+    return copy[2]
+
+
+def copies_changed() -> None:
+    """This process changed rows that :func:`recent_copy` keeps: its copies are read afresh."""
+    _recent.written += 1
+
+
+def _all_settings(conn: Connection) -> dict[str, str]:
+    return dict(rows(conn, 'SELECT "key", value FROM settings', columns=2))
 
 
 def current_setting(conn: Connection, key: str, default: str) -> str:
-    """A campaign setting, as :func:`setting` reads it, from a copy of the settings table that this process
-    read at most :data:`SETTINGS_MAX_AGE_SECONDS` ago and before none of its own changes: the hot path
-    (gold rate, adaptive redundancy) reads no settings per request, and a running server follows a
-    setting changed by another process (the CLI) within that time.
-    """
-    now = time.monotonic()
-    copy = _recent.read.get(conn.engine)
-    if copy is None or now - copy[0] > SETTINGS_MAX_AGE_SECONDS or copy[1] != _recent.written:
-        written = _recent.written
-        copy = now, written, dict(rows(conn, 'SELECT "key", value FROM settings', columns=2))
-        _recent.read[conn.engine] = copy
-    return copy[2].get(key, default)
+    """A campaign setting, as :func:`setting` reads it, from this process's recent copy of the settings table
+    (see :func:`recent_copy`): the gold rate, adaptive redundancy and qualification cost no statement."""
+    return recent_copy(conn, "settings", _all_settings).get(key, default)
 
 
 DEFAULT_ANNOTATORS_PER_ITEM = 5  # K, when init is not told

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 import time
-import weakref
 from collections import defaultdict
 from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
@@ -37,6 +36,7 @@ from cocotasks.annotate.campaign import Campaign
 from cocotasks.annotate.db import (
     begin_write,
     chained,
+    copies_changed,
     current_setting,
     first,
     is_id,
@@ -44,6 +44,7 @@ from cocotasks.annotate.db import (
     lock_item,
     qualification_rule,
     read_tx,
+    recent_copy,
     rows,
     run,
     scalar,
@@ -390,9 +391,6 @@ def campaign_table(tables: dict[str, VoteTable]) -> VoteTable:
     return VoteTable.concat([tables[split] for split in sorted(tables) if split != GOLD] or [NO_VOTES])
 
 
-MODEL_MAX_AGE_SECONDS = 2.0  # as the settings (db.SETTINGS_MAX_AGE_SECONDS): a refit applies within this
-
-
 @dataclass(frozen=True)
 class StoredModel:
     """A model as stored: the model, the submissions there were when its votes were read, its row id."""
@@ -403,7 +401,6 @@ class StoredModel:
 
 
 PRIOR = StoredModel(PRIOR_MODEL, 0, 0)
-_recent: weakref.WeakKeyDictionary[Engine, tuple[float, StoredModel]] = weakref.WeakKeyDictionary()
 
 
 def encode(model: AnnotatorModel) -> str:
@@ -426,14 +423,9 @@ def stored_model(conn: Connection) -> StoredModel:
 
 
 def current_model(conn: Connection) -> AnnotatorModel:
-    """The model in force, from this process's copy read at most :data:`MODEL_MAX_AGE_SECONDS` ago (the hot path
-    reads no model per request)."""
-    now = time.monotonic()
-    copy = _recent.get(conn.engine)
-    if copy is None or now - copy[0] > MODEL_MAX_AGE_SECONDS:
-        copy = now, stored_model(conn)
-        _recent[conn.engine] = copy
-    return copy[1].model
+    """The model in force, from this process's recent copy (:func:`~cocotasks.annotate.db.recent_copy`: the hot
+    path reads no model per request, and a refit in another process applies within its age)."""
+    return recent_copy(conn, "annotator model", stored_model).model
 
 
 def save_model(conn: Connection, model: AnnotatorModel, ballots: int) -> None:
@@ -442,7 +434,7 @@ def save_model(conn: Connection, model: AnnotatorModel, ballots: int) -> None:
     run(conn, "DELETE FROM annotator_models")
     run(conn, "INSERT INTO annotator_models (votes, ballots, fitted_at, model) VALUES (:v, :b, :t, :m)",
         {"v": model.votes, "b": ballots, "t": time.time(), "m": encode(model)})
-    _recent.pop(conn.engine, None)
+    copies_changed()
 
 
 def recount_items_of(conn: Connection, user_id: int) -> int:

@@ -90,7 +90,7 @@ def test_settings_come_from_a_recent_copy_and_this_process_sees_its_own_changes_
         run(conn, """UPDATE settings SET value = '0.5' WHERE "key" = 'gold_rate'""")
     with read_tx(store.engine) as conn:
         assert current_setting(conn, "gold_rate", "0") == "0.25"  # the copy, not a read per request
-    monkeypatch.setattr("cocotasks.annotate.db.SETTINGS_MAX_AGE_SECONDS", 0.0)
+    monkeypatch.setattr("cocotasks.annotate.db.COPY_MAX_AGE_SECONDS", 0.0)
     with read_tx(store.engine) as conn:
         assert current_setting(conn, "gold_rate", "0") == "0.5"  # past its age: read again
 
