@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from cocotasks.vote_table import (
+    FEW,
     VoteTable,
     consistency,
     expand_ballots,
@@ -29,6 +30,22 @@ def test_columns_in_file_order_and_items_sorted():
     task_3 = dict((t, part) for t, _, part in table.by_task())[3]
     assert task_3.keys.tolist() == table.keys[1:].tolist() and task_3.counts()[0].tolist() == [1, 2, 1]
 
+
+
+def test_a_large_table_keys_its_items_as_a_small_one():
+    """Past FEW votes (the table repeated) the items come from one sort of the triples: the same keys and rows as
+    a small table's sorted set, by task, image, then object (crowd ids beyond 32 bits included)."""
+    copies = FEW // 6 + 1
+    votes = {task: {image: {f"{name}{n}": dict(ballot) for name, ballot in ballots.items() for n in range(copies)}
+                    for image, ballots in images.items()} for task, images in VOTES.items()}
+    votes[3][11]["a0"].update({900100000009: 0, 2: 1})
+    table = VoteTable.from_votes(votes)
+    assert table.n_votes >= FEW
+    assert table.keys.tolist() == [[1, 4, 5], [3, 10, 7], [3, 10, 8], [3, 11, 2], [3, 11, 9], [3, 11, 900100000009]]
+    expected = {(1, 4, 5): 0, (3, 10, 7): 1, (3, 10, 8): 2, (3, 11, 2): 3, (3, 11, 9): 4, (3, 11, 900100000009): 5}
+    triples = zip(table.task.tolist(), table.image.tolist(), table.object.tolist(), strict=True)
+    assert table.item.tolist() == [expected[t] for t in triples]
+    assert table.counts()[1].tolist() == [copies, 2 * copies, 2 * copies, 1, copies, 1]
 
 def test_pair_agreement_and_consistency_by_hand():
     assert pair_agreement(5, 5) == 1.0 and pair_agreement(5, 3) == pytest.approx((3 * 2 + 2 * 1) / 20)
