@@ -20,9 +20,14 @@ floor's (less load-dependent than requests per second: the clients, and PostgreS
 
     python benchmarks/bench_annotate.py [--annotators 32] [--images 60] [--tasks 4] [--backends sqlite,postgres]
                                         [--think-ms 0] [--time-limit 180] [--configs 1x4,1x8,2x2,2x4,2x8] [--servers 1]
+                                        [--rounds 1]
 
 ``--think-ms 0`` (the default) sends requests back to back: a saturation test whose latency is
 queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotator.
+
+``--rounds N`` runs each backend's campaign N times (for each shape, one after the other) and prints, per backend,
+the median and range of the rounds' p95s and in how many rounds both met the target: on a machine whose speed
+varies from minute to minute one round's p95 says little.
 
 ``--fault kill`` kills the first server (gunicorn's master and its workers, ``kill -9``) ``--fault-after``
 seconds into the campaign and starts it again on its port; ``--fault pg-restart`` restarts PostgreSQL
@@ -539,11 +544,15 @@ def main() -> None:
     parser.add_argument("--max-annotators-per-item", type=int, default=None, help="M, with --stop-confidence")
     parser.add_argument("--stop-confidence", type=float, default=0.0,
                         help="C: stop when confident on (0: off, every item exactly K votes)")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="campaigns per backend and shape, one after the other (the p95s' median is reported)")
     args = parser.parse_args()
     if args.max_annotators_per_item is None:
         args.max_annotators_per_item = args.annotators_per_item
     if args.servers < 1:
         parser.error("--servers must be at least 1")
+    if args.rounds < 1:
+        parser.error("--rounds must be at least 1")
     if args.fault == "pg-restart" and args.backends != "postgres":
         parser.error("--fault pg-restart needs --backends postgres")
     unknown = sorted(set(args.backends.split(",")) - {"sqlite", "postgres"})
@@ -560,8 +569,9 @@ def main() -> None:
                 continue
             with contextlib.ExitStack() as stack:
                 server_url = stack.enter_context(postgres_server()) if backend == "postgres" else None
-                for workers, threads in tqdm(args.configs, desc=backend, unit="shape"):
-                    workdir = root / f"{backend}-{workers}x{threads}"
+                runs = [(n, shape) for n in range(1, args.rounds + 1) for shape in args.configs]
+                for n, (workers, threads) in tqdm(runs, desc=backend, unit="campaign"):
+                    workdir = root / f"{backend}-{workers}x{threads}-{n}"
                     workdir.mkdir()
                     url = fresh_database(server_url) if server_url else str(workdir / "campaign.db")
                     fault = {"none": None, "kill": ServerSet.kill_and_restart,
@@ -601,6 +611,8 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
             f"{r['submit_server_p50_ms']:>6.1f}/{r['submit_server_p95_ms']:<6.1f} {r['submits_per_s']:>9.1f}  "
             f"{'met' if met else 'MISSED':<6}  {r['server']}"
         )
+    if args.rounds > 1:
+        print_rounds(defaults, target)
     print("\nsweep: the annotation server's API requests/s beside the floor's (trivial Flask endpoint, same gunicorn,")
     print("same clients, as many requests); goal: at least half the floor")
     print(
@@ -640,6 +652,20 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
     export = "the Dawid–Skene export == the rule's model fitted here" if args.stop_confidence else (
         "export == independent majority")
     print(f"invariants: every item {votes} (a campaign stopped early: see above), stored == sent, {export}: OK")
+
+
+def print_rounds(results: list[dict], target: float) -> None:
+    """Per backend, the median (and range) of its rounds' p95s, and in how many rounds both met the target."""
+    for backend in dict.fromkeys(r["backend"] for r in results):
+        runs = [r for r in results if r["backend"] == backend]
+        met = sum(r["next_p95_ms"] <= target and r["submit_p95_ms"] <= target for r in runs)
+        spans = []
+        for key, label in (("next_p95_ms", "next"), ("submit_p95_ms", "submit"),
+                           ("next_server_p95_ms", "server next"), ("submit_server_p95_ms", "server submit")):
+            values = [r[key] for r in runs]
+            spans.append(f"{label} {np.median(values):.1f} ({min(values):.1f}-{max(values):.1f})")
+        print(f"{backend}, {len(runs)} rounds, p95 median (range): {', '.join(spans)}; target met in {met} of "
+              f"{len(runs)}")
 
 
 def ratio(result: dict, args: argparse.Namespace) -> str:
