@@ -25,8 +25,8 @@ floor's (less load-dependent than requests per second: the clients, and PostgreS
 ``--think-ms 0`` (the default) sends requests back to back: a saturation test whose latency is
 queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotator.
 
-``--rounds N`` runs each backend's campaign N times (for each shape, one after the other) and prints, per backend,
-the median and range of the rounds' p95s and in how many rounds both met the target: on a machine whose speed
+``--rounds N`` runs each backend's campaign N times (for each shape, one after the other) and prints, per backend
+and shape, the median and range of the rounds' p95s and in how many rounds both met the target: on a machine whose speed
 varies from minute to minute one round's p95 says little.
 
 ``--fault kill`` kills the first server (gunicorn's master and its workers, ``kill -9``) ``--fault-after``
@@ -612,7 +612,7 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
             f"{'met' if met else 'MISSED':<6}  {r['server']}"
         )
     if args.rounds > 1:
-        print_rounds(defaults, target)
+        print_rounds(results, target)
     print("\nsweep: the annotation server's API requests/s beside the floor's (trivial Flask endpoint, same gunicorn,")
     print("same clients, as many requests); goal: at least half the floor")
     print(
@@ -655,17 +655,20 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
 
 
 def print_rounds(results: list[dict], target: float) -> None:
-    """Per backend, the median (and range) of its rounds' p95s, and in how many rounds both met the target."""
-    for backend in dict.fromkeys(r["backend"] for r in results):
-        runs = [r for r in results if r["backend"] == backend]
-        met = sum(r["next_p95_ms"] <= target and r["submit_p95_ms"] <= target for r in runs)
+    """Per backend and shape, the median (and range) of its rounds' p95s, and in how many rounds both met the
+    target."""
+    runs: dict[str, list[dict]] = {}
+    for r in results:
+        runs.setdefault(f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}", []).append(r)
+    for name, rounds in runs.items():
+        met = sum(r["next_p95_ms"] <= target and r["submit_p95_ms"] <= target for r in rounds)
         spans = []
         for key, label in (("next_p95_ms", "next"), ("submit_p95_ms", "submit"),
                            ("next_server_p95_ms", "server next"), ("submit_server_p95_ms", "server submit")):
-            values = [r[key] for r in runs]
+            values = [r[key] for r in rounds]
             spans.append(f"{label} {np.median(values):.1f} ({min(values):.1f}-{max(values):.1f})")
-        print(f"{backend}, {len(runs)} rounds, p95 median (range): {', '.join(spans)}; target met in {met} of "
-              f"{len(runs)}")
+        print(f"{name}, {len(rounds)} rounds, p95 median (range): {', '.join(spans)}; target met in {met} of "
+              f"{len(rounds)}")
 
 
 def ratio(result: dict, args: argparse.Namespace) -> str:

@@ -67,7 +67,7 @@ def gunicorn(
         sys.executable, "-m", "gunicorn",
         "--workers", str(workers),
         "--threads", str(threads),
-        "--worker-class", "gthread",
+        "--worker-class", "gthread" if threads > 1 else "sync",  # as `cocotasks annotate serve` runs them
         "--keep-alive", "30",
         "--bind", f"127.0.0.1:{port}",
         "--no-control-socket",

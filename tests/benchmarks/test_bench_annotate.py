@@ -16,7 +16,7 @@ def _bench():
 
 
 def _round(backend: str, next_p95: float, submit_p95: float) -> dict:
-    return {"backend": backend, "next_p95_ms": next_p95, "submit_p95_ms": submit_p95,
+    return {"backend": backend, "shape": (2, 4), "next_p95_ms": next_p95, "submit_p95_ms": submit_p95,
             "next_server_p95_ms": next_p95 - 5, "submit_server_p95_ms": submit_p95 - 5}
 
 
@@ -26,8 +26,8 @@ def test_rounds_give_the_median_and_range_of_each_p95_and_the_rounds_that_met_th
     _bench().print_rounds(rounds, 20.0)
     lines = capsys.readouterr().out.splitlines()
     assert lines == [
-        "postgres, 3 rounds, p95 median (range): next 22.0 (19.0-30.0), submit 18.0 (15.0-21.0), server next 17.0 "
+        "postgres 2x4, 3 rounds, p95 median (range): next 22.0 (19.0-30.0), submit 18.0 (15.0-21.0), server next 17.0 "
         "(14.0-25.0), server submit 13.0 (10.0-16.0); target met in 1 of 3",
-        "sqlite, 1 rounds, p95 median (range): next 12.0 (12.0-12.0), submit 11.0 (11.0-11.0), server next 7.0 "
+        "sqlite 2x4, 1 rounds, p95 median (range): next 12.0 (12.0-12.0), submit 11.0 (11.0-11.0), server next 7.0 "
         "(7.0-7.0), server submit 6.0 (6.0-6.0); target met in 1 of 1",
     ]
