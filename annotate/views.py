@@ -3,6 +3,7 @@ page's script reads it (task, image, objects with outlines, own choice, progress
 
 from __future__ import annotations
 
+import functools
 import time
 
 import orjson
@@ -93,19 +94,23 @@ def api_job(task: int, image_id: int):
 @bp.post("/api/submit")
 @writes
 def api_submit():
-    """Record the annotator's choice: ``{"task", "image_id", "selected": [ann ids], "none": bool}``."""
+    """Record the annotator's choice: ``{"task", "image_id", "selected": [ann ids], "none": bool}``; answers
+    ``{"result"}``. With ``"next": true`` the answer also holds the annotator's next job as ``/api/next`` gives it
+    (``"job"``, or ``"job": null`` and ``"progress"``), leased in the vote's own transaction: one request a job."""
     body = request.get_json(silent=True)
     if not isinstance(body, dict):
         return jsonify(error="expected a JSON object"), 400
     task, image_id = body.get("task"), body.get("image_id")
     if not (is_id(task) and is_id(image_id)):
         return jsonify(error="task and image_id must be integers"), 400
+    conn, campaign, user_id = request_conn(), get_db(), current_user().id
+    then = functools.partial(next_job_json, conn, campaign, user_id) if body.get("next") is True else None
     try:
-        result = submit_in(request_conn(), get_db(), current_user().id, task, image_id, body.get("selected"),
-                           body.get("none", False))
+        result, following = submit_in(conn, campaign, user_id, task, image_id, body.get("selected"),
+                                      body.get("none", False), then=then)
     except SubmitError as exc:
         return jsonify(error=exc.message), exc.status
-    return jsonify(result=result)
+    return jsonify(result=result, **(following or {}))
 
 
 def job_json(campaign: Campaign, user_id: int, item: Item) -> dict:

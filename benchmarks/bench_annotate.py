@@ -6,7 +6,9 @@ bounded by a time limit and a request count. Checked afterwards: every item has 
 database holds exactly what the clients sent (nothing lost or duplicated; some submits are sent twice
 on purpose), and the export equals a majority computed here from the clients' own records.
 Printed: p50/p95 latency of next-job and submit, submits per second, against the p95 target (50 ms back to back,
-20 ms at a human pace with --think-ms).
+20 ms at a human pace with --think-ms). As the annotation page does, each submit asks for the next job in its own
+answer (one request a job; next is then each annotator's first job); ``--separate-next`` sends /api/next after
+each submit instead (two requests a job, as the page did before).
 
 In the same run, for every gunicorn shape of ``--configs`` (workers × threads), the framework floor:
 a trivial Flask endpoint (``floor_app.py``) under the same gunicorn settings, hit by the same client
@@ -20,7 +22,7 @@ floor's (less load-dependent than requests per second: the clients, and PostgreS
 
     python benchmarks/bench_annotate.py [--annotators 32] [--images 60] [--tasks 4] [--backends sqlite,postgres]
                                         [--think-ms 0] [--time-limit 180] [--configs 1x4,1x8,2x2,2x4,2x8] [--servers 1]
-                                        [--rounds 1]
+                                        [--rounds 1] [--separate-next]
 
 ``--think-ms 0`` (the default) sends requests back to back: a saturation test whose latency is
 queueing (clients / throughput); ``--think-ms 500`` paces each simulated annotator.
@@ -115,26 +117,26 @@ class Pace:
     max_requests: int  # per client
     think: float  # mean seconds spent looking at a job before answering
     faults: bool  # a fault is planned: retry what the server did not answer, or answered 503
+    separate_next: bool = False  # ask /api/next after each submit instead of taking the job from its answer
 
 
 def annotate_loop(
     port: int, name: str, seed: int, pace: Pace, log: dict
 ) -> None:
-    """Log in, wait for every client, then do jobs until none is left (or the deadline or request budget)."""
+    """Log in, wait for every client, then do jobs until none is left (or the deadline or request budget): the
+    first from /api/next, each next one from the answer to the submit before it (as the page does), or, with
+    ``pace.separate_next``, from /api/next after each submit."""
     rng = random.Random(seed)
     client = Client(port)
     try:
         client.login(name, PASSWORD)
     finally:
         pace.start.wait()
-    requests = 0
-    while time.monotonic() < pace.deadline and requests < pace.max_requests:
-        body, seconds = _post(client, "/api/next", {}, pace, log, name)
-        requests += 1
-        log["next"].append(seconds)
-        job = body["job"]
-        if job is None:
-            log["finished"].append(name)
+    body, seconds = _post(client, "/api/next", {}, pace, log, name)
+    requests = 1
+    log["next"].append(seconds)
+    while (job := body["job"]) is not None:
+        if time.monotonic() >= pace.deadline or requests >= pace.max_requests:
             return
         if pace.think:  # looking at the image before answering
             time.sleep(rng.uniform(0.5, 1.5) * pace.think)
@@ -144,16 +146,31 @@ def annotate_loop(
             "image_id": job["image"]["id"],
             "selected": chosen,
             "none": not chosen,
+            **({} if pace.separate_next else {"next": True}),
         }
-        result, seconds = _post(client, "/api/submit", payload, pace, log, name)
+        body, seconds = _post(client, "/api/submit", payload, pace, log, name)
         requests += 1
         log["submit"].append(seconds)
-        if rng.random() < 0.05:  # a retry after a lost answer: same result, nothing duplicated
+        if rng.random() < 0.05:  # a retry after a lost answer: same result and job, nothing duplicated
             again, _ = _post(client, "/api/submit", payload, pace, log, name)
             requests += 1
-            if again != result:
+            if again["result"] != body["result"] or _job_key(again) != _job_key(body):
                 raise RuntimeError(f"{name}: resubmission answered {again}")
         log["sent"].append((name, payload["task"], payload["image_id"], sorted(chosen)))
+        job_seconds = seconds  # from the click to the next job: the submit, and the next asked after it
+        if pace.separate_next:
+            body, seconds = _post(client, "/api/next", {}, pace, log, name)
+            requests += 1
+            log["next"].append(seconds)
+            job_seconds += seconds
+        log["job"].append(job_seconds)
+    log["finished"].append(name)
+
+
+def _job_key(answer: dict) -> tuple[int, int] | None:
+    """The (task, image) of the job in an answer, None when it has none."""
+    job = answer.get("job")
+    return None if job is None else (job["task"]["number"], job["image"]["id"])
 
 
 def _post(client: Client, path: str, payload: dict, pace: Pace, log: dict, name: str) -> tuple[dict, float]:
@@ -202,7 +219,8 @@ def client_process(
 
     ``loop``: :func:`annotate_loop` or :func:`floor_loop`. Puts its log (latencies, what was sent) on ``results``.
     """
-    log: dict[str, list] = {"next": [], "submit": [], "sent": [], "finished": [], "errors": [], "retried": []}
+    log: dict[str, list] = {"next": [], "submit": [], "job": [], "sent": [], "finished": [], "errors": [],
+                            "retried": []}
 
     def guarded(seed: int, name: str) -> None:
         try:
@@ -285,7 +303,7 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
         timer = threading.Timer(args.fault_after, lambda: done_to.append(fault(running))) if fault else None
         logs, wall, cpu = run_clients(annotate_loop, running.ports, names, 4 * items + 10, args, running.pids,
                                       timer)
-    keys = ("next", "submit", "sent", "finished", "errors", "retried")
+    keys = ("next", "submit", "job", "sent", "finished", "errors", "retried")
     log = {key: [v for part in logs for v in part[key]] for key in keys}
     if log["errors"]:
         raise RuntimeError(f"{name}: {len(log['errors'])} client errors, first: {log['errors'][0]}")
@@ -300,7 +318,7 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
     store.close()
     requests = sum(line.startswith("POST /api/") for line in _access_lines(workdir / "campaign"))
     floor, floor_cpu = run_floor(workdir / "floor", shape, names, requests, args)
-    ms = {endpoint: np.array(log[endpoint]) * 1000 for endpoint in ("next", "submit")}
+    ms = {endpoint: np.array(log[endpoint]) * 1000 for endpoint in ("next", "submit", "job")}
     served = server_times(workdir / "campaign")
     return {
         "backend": name if args.servers == 1 else f"{name}×{args.servers}",
@@ -326,6 +344,7 @@ def run_backend(name: str, db_url: str, world: Path, workdir: Path, shape: tuple
         **{f"{e}_server_p95_ms": float(np.percentile(v, 95)) for e, v in served.items()},
         **{f"{e}_server_p50_ms": float(np.percentile(v, 50)) for e, v in served.items()},
         "server": f"{args.servers} × gunicorn {shape[0]} workers × {shape[1]} threads",
+        "one_request": not args.separate_next,
     }
 
 
@@ -454,7 +473,7 @@ def run_clients(
     barrier = context.Barrier(len(names) + 1)
     results = context.Queue()
     groups = [list(enumerate(names))[g :: args.client_processes] for g in range(args.client_processes)]
-    pace = Pace(barrier, deadline, max_requests, args.think_ms / 1000, fault is not None)
+    pace = Pace(barrier, deadline, max_requests, args.think_ms / 1000, fault is not None, args.separate_next)
     clients = [
         context.Process(target=client_process, args=(loop, ports, group, pace, results)) for group in groups if group
     ]
@@ -544,6 +563,8 @@ def main() -> None:
     parser.add_argument("--max-annotators-per-item", type=int, default=None, help="M, with --stop-confidence")
     parser.add_argument("--stop-confidence", type=float, default=0.0,
                         help="C: stop when confident on (0: off, every item exactly K votes)")
+    parser.add_argument("--separate-next", action="store_true",
+                        help="ask /api/next after each submit (two requests a job) instead of the submit's own answer")
     parser.add_argument("--rounds", type=int, default=1,
                         help="campaigns per backend and shape, one after the other (the p95s' median is reported)")
     args = parser.parse_args()
@@ -596,6 +617,11 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
     target = PACED_TARGET_P95_MS if args.think_ms else TARGET_P95_MS
     print(f"\n{args.annotators} concurrent annotators, loopback, {rule}, {pace}; target p95 ≤ {target:.0f} ms")
     print(f"load average at the start: {load:.1f} on {os.cpu_count()} cores")
+    if args.separate_next:
+        print("two requests a job: /api/next after each submit")
+    else:
+        print("one request a job: each submit's answer brings the next job (leased in the same transaction); next "
+              "is each annotator's first job only")
     print("latency as the clients see it (queueing included) | time spent in the server (gunicorn %(D)s)")
     print(
         f"{'backend':<9} {'items':>5} {'submits':>7} {'next p50/p95':>13} {'submit p50/p95':>15} "
@@ -603,7 +629,7 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
     )
     defaults = [r for r in results if r["shape"] == default_shape(r["backend"])] or results
     for r in defaults:
-        met = r["next_p95_ms"] <= target and r["submit_p95_ms"] <= target
+        met = met_target(r, target)
         print(
             f"{r['backend']:<9} {r['items']:>5} {r['submits']:>7} "
             f"{r['next_p50_ms']:>6.1f}/{r['next_p95_ms']:<6.1f} {r['submit_p50_ms']:>7.1f}/{r['submit_p95_ms']:<7.1f} "
@@ -611,6 +637,9 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
             f"{r['submit_server_p50_ms']:>6.1f}/{r['submit_server_p95_ms']:<6.1f} {r['submits_per_s']:>9.1f}  "
             f"{'met' if met else 'MISSED':<6}  {r['server']}"
         )
+    for r in defaults:
+        print(f"{r['backend']}: from a submit to the next job (what the page waits for after a click) p50/p95 "
+              f"{r['job_p50_ms']:.1f}/{r['job_p95_ms']:.1f} ms")
     if args.rounds > 1:
         print_rounds(results, target)
     print("\nsweep: the annotation server's API requests/s beside the floor's (trivial Flask endpoint, same gunicorn,")
@@ -654,6 +683,12 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
     print(f"invariants: every item {votes} (a campaign stopped early: see above), stored == sent, {export}: OK")
 
 
+def met_target(result: dict, target: float) -> bool:
+    """Whether the p95s of a campaign are within ``target``: submit's, and next's when each job is asked for by a
+    next of its own (one request a job: next is only the first job, all annotators at once after the start)."""
+    return result["submit_p95_ms"] <= target and (result["one_request"] or result["next_p95_ms"] <= target)
+
+
 def print_rounds(results: list[dict], target: float) -> None:
     """Per backend and shape, the median (and range) of its rounds' p95s, and in how many rounds both met the
     target."""
@@ -661,10 +696,11 @@ def print_rounds(results: list[dict], target: float) -> None:
     for r in results:
         runs.setdefault(f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}", []).append(r)
     for name, rounds in runs.items():
-        met = sum(r["next_p95_ms"] <= target and r["submit_p95_ms"] <= target for r in rounds)
+        met = sum(met_target(r, target) for r in rounds)
         spans = []
         for key, label in (("next_p95_ms", "next"), ("submit_p95_ms", "submit"),
-                           ("next_server_p95_ms", "server next"), ("submit_server_p95_ms", "server submit")):
+                           ("next_server_p95_ms", "server next"), ("submit_server_p95_ms", "server submit"),
+                           ("job_p95_ms", "submit to next job")):
             values = [r[key] for r in rounds]
             spans.append(f"{label} {np.median(values):.1f} ({min(values):.1f}-{max(values):.1f})")
         print(f"{name}, {len(rounds)} rounds, p95 median (range): {', '.join(spans)}; target met in {met} of "

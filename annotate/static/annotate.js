@@ -303,14 +303,13 @@
     keepDraft(isNone);
     const payload = { task: job.task.number, image_id: job.image.id, selected: isNone ? [] : [...selected], none: isNone };
     try {
-      await post(app.dataset.submitUrl, payload, 4);
+      // outside review, the answer brings the next job too (one request a job)
+      const answer = await post(app.dataset.submitUrl, review ? payload : { ...payload, next: true }, 4);
       dropDraft(key);
       message("Saved.", "ok");
       if (review) location.assign(app.dataset.jobsUrl);
-      else {
-        busy = false;
-        await next();
-      }
+      else if (answer.job) load(answer.job);
+      else finished(answer.progress);
     } catch (error) {
       if (error.status === 503) {
         message("Not saved: the database is unavailable. Your choice is kept in this browser; " +

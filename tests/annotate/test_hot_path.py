@@ -34,6 +34,12 @@ POSTGRES_BUDGET = {
 }
 
 
+# a submit that asks for the next job (one request a job): the submit's statements, then the next lease's without
+# the second request's BEGIN, session lookup, ping and COMMIT
+SQLITE_JOB = [*SQLITE_BUDGET["submit"][:-1], *SQLITE_BUDGET["next"][2:]]
+POSTGRES_JOB = [*POSTGRES_BUDGET["submit"][:-1], *POSTGRES_BUDGET["next"][3:]]
+
+
 class RoundTrips:
     """Every statement the app sends (through SQLAlchemy, BEGIN and COMMIT, pings), as its first word."""
 
@@ -57,7 +63,8 @@ class RoundTrips:
 
 
 def _second_vote_on_an_item(app, monkeypatch) -> dict[str, list[str]]:
-    """What bob's next and submit send, on the item alice voted on just before (so the process knows it)."""
+    """What bob's next and submit send, on the item alice voted on just before (so the process knows it); then what
+    his submit sends when it asks for the job after it (``job``), on items alice voted on before too."""
     alice, bob = Browser(app.test_client()), Browser(app.test_client())
     assert alice.login("alice").status_code == 302 and bob.login("bob").status_code == 302
     job = alice.next_job()
@@ -69,16 +76,27 @@ def _second_vote_on_an_item(app, monkeypatch) -> dict[str, list[str]]:
     sent = {"next": trips.take()}
     assert bob.post_json("/api/submit", payload).status_code == 200
     sent["submit"] = trips.take()
+    ahead = []  # alice votes on the next two items, so that bob's next two jobs are on items the process knows
+    for _ in range(2):
+        job = alice.next_job()
+        ahead.append({"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": [], "none": True})
+        assert alice.post_json("/api/submit", ahead[-1]).status_code == 200
+    again = bob.next_job()
+    assert (again["task"]["number"], again["image"]["id"]) == (ahead[0]["task"], ahead[0]["image_id"])
+    trips.take()
+    following = bob.post_json("/api/submit", {**ahead[0], "next": True}).get_json()["job"]
+    sent["job"] = trips.take()
+    assert (following["task"]["number"], following["image"]["id"]) == (ahead[1]["task"], ahead[1]["image_id"])
     return sent
 
 
-def test_a_job_on_sqlite_costs_seven_and_seven_statements(app, store, monkeypatch):
-    assert _second_vote_on_an_item(app, monkeypatch) == SQLITE_BUDGET
+def test_a_job_on_sqlite_costs_seven_and_seven_statements_or_eleven_in_one_request(app, store, monkeypatch):
+    assert _second_vote_on_an_item(app, monkeypatch) == {**SQLITE_BUDGET, "job": SQLITE_JOB}
 
 
 @pytest.mark.postgres
-def test_a_job_on_postgres_costs_eight_and_six_round_trips(pg_app, monkeypatch):
-    assert _second_vote_on_an_item(pg_app, monkeypatch) == POSTGRES_BUDGET
+def test_a_job_on_postgres_costs_eight_and_six_round_trips_or_ten_in_one_request(pg_app, monkeypatch):
+    assert _second_vote_on_an_item(pg_app, monkeypatch) == {**POSTGRES_BUDGET, "job": POSTGRES_JOB}
 
 
 def test_settings_come_from_a_recent_copy_and_this_process_sees_its_own_changes_at_once(store, monkeypatch):

@@ -201,3 +201,27 @@ def test_security_headers_and_cookie_flags(browser):
     cookie = response.headers["Set-Cookie"]
     assert "HttpOnly" in cookie and "SameSite=Lax" in cookie
     assert "script-src 'self'" in response.headers["Content-Security-Policy"]
+
+
+def test_a_submit_asking_for_the_next_job_leases_it_in_the_same_request(browser, store):
+    """One request a job: ``"next": true`` answers the result and the job /api/next would have given (leased), to the
+    last one (``job`` null with the progress); a refused submission leases nothing."""
+    alice = browser("alice")
+    job, seen = alice.next_job(), []
+    bad = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": [10**9], "none": False,
+           "next": True}
+    assert alice.post_json("/api/submit", bad).status_code == 400
+    assert alice.next_job() == job  # still its lease: nothing else was leased
+    while job is not None:
+        seen.append((job["task"]["number"], job["image"]["id"]))
+        payload = {"task": seen[-1][0], "image_id": seen[-1][1], "selected": [], "none": True, "next": True}
+        answer = alice.post_json("/api/submit", payload).get_json()
+        assert answer["result"] == {"task": seen[-1][0], "image_id": seen[-1][1], "selected": [], "none": True}
+        job = answer["job"]
+        if job is not None:
+            assert alice.next_job() == job  # the same job again: the answer's was leased
+    assert answer == {"result": answer["result"], "job": None, "progress": {"done": 12, "remaining": 0}}
+    assert len(set(seen)) == len(seen) == 12
+    with store.engine.connect() as conn:
+        assert conn.execute(text("SELECT COUNT(*) FROM submissions")).scalar() == 12
+        assert conn.execute(text("SELECT COUNT(*) FROM leases")).scalar() == 0
