@@ -8,10 +8,13 @@ checkouts one after the other (A/B, several rounds) to compare versions. SQLite'
 runs in this process), PostgreSQL's does not.
 
     python benchmarks/bench_annotate_cpu.py [--backend sqlite|postgres] [--images 60] [--tasks 4] [--jobs N]
-                                            [--profile out.prof] [--breakdown]
+                                            [--profile out.prof] [--breakdown] [--one-request]
 
 ``--jobs N`` stops after N jobs (e.g. ``--images 3600 --tasks 14 --jobs 2000``: the first jobs of a
 50,400-item campaign, to set beside the same count on the small one).
+
+``--one-request`` has each submit ask for the next job in its answer, as the annotation page does (one request a
+job); either way the CPU per job is printed beside the CPU per request.
 
 ``--breakdown`` prints where each request's CPU time goes, by layer: Flask's session cookie, Flask-WTF's CSRF
 check, connection checkout and return, SQL through SQLAlchemy and, of it, the time inside the driver (SQLite's own
@@ -70,10 +73,12 @@ def logged_in(app, names: list[str]) -> list[dict[str, str]]:
     return headers
 
 
-def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dict[str, list[float]]:
+def campaign(app, headers: list[dict[str, str]], jobs: int | None = None, one_request: bool = False
+             ) -> dict[str, list[float]]:
     """Every annotator in turn: next job, then submit, until none is left (or ``jobs`` were done); the CPU seconds
     of each request (the process's, other threads' included; as ``"submit thread"``, the request's own thread's
-    for each submit; as ``"next wall"``, each next's wall-clock seconds, PostgreSQL's work included)."""
+    for each submit; as ``"next wall"``, each next's wall-clock seconds, PostgreSQL's work included).
+    ``one_request``: as the page does, each submit asks for the next job in its answer (next: the first jobs)."""
     rng = random.Random(1)
     seconds: dict[str, list[float]] = {"next": [], "submit": [], "submit thread": [], "next wall": []}
 
@@ -95,15 +100,21 @@ def campaign(app, headers: list[dict[str, str]], jobs: int | None = None) -> dic
         return orjson.loads(body)
 
     active = list(headers)
+    brought: dict[int, dict | None] = {}  # per annotator: the job their last submit's answer brought
     while active and (jobs is None or len(seconds["submit"]) < jobs):
-        for header in list(active):
-            job = call("next", header, {})["job"]
+        for n, header in enumerate(headers):
+            if header not in active:
+                continue
+            job = brought.pop(n) if n in brought else call("next", header, {})["job"]
             if job is None:
                 active.remove(header)
                 continue
             chosen = choose(rng, job)
-            payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": chosen}
-            call("submit", header, {**payload, "none": not chosen})
+            payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": chosen,
+                       "none": not chosen}
+            answer = call("submit", header, {**payload, "next": True} if one_request else payload)
+            if one_request:
+                brought[n] = answer["job"]
     return seconds
 
 
@@ -189,7 +200,7 @@ def run(url: str, args: argparse.Namespace, workdir: Path, level: float = 0.0) -
     profile = cProfile.Profile() if args.profile else None
     breakdown = Breakdown() if args.breakdown else None
     with profile or contextlib.nullcontext(), breakdown or contextlib.nullcontext():
-        seconds = campaign(app, headers, args.jobs)
+        seconds = campaign(app, headers, args.jobs, args.one_request)
     if profile:
         profile.dump_stats(args.profile)
     if breakdown:
@@ -211,6 +222,8 @@ def main() -> None:
     parser.add_argument("--stop-confidence", type=float, default=0.0,
                         help="C: compare a fixed-K campaign with one where stop when confident is on")
     parser.add_argument("--rounds", type=int, default=2, help="with --stop-confidence: A/B rounds")
+    parser.add_argument("--one-request", action="store_true",
+                        help="each submit asks for the next job in its answer, as the annotation page does")
     args = parser.parse_args()
     levels = [0.0, args.stop_confidence] * args.rounds if args.stop_confidence else [0.0]
     runs = {level: {"next": [], "submit": [], "submit thread": [], "next wall": []} for level in levels}
@@ -239,6 +252,8 @@ def main() -> None:
         print(f"  /api/submit in its own thread: mean {1000 * statistics.fmean(seconds['submit thread']):.3f} ms")
         everything = seconds["next"] + seconds["submit"]
         print(f"  both     mean {1000 * statistics.fmean(everything):.3f} ms over {len(everything)} requests")
+        way = "one request a job, the submit's answer bringing the next" if args.one_request else "next, then submit"
+        print(f"  per job  {1000 * sum(everything) / len(seconds['submit']):.3f} ms ({way})")
     if args.stop_confidence:
         ratio = {key: statistics.fmean(runs[args.stop_confidence][key]) / statistics.fmean(runs[0.0][key])
                  for key in ("submit", "submit thread")}

@@ -306,10 +306,13 @@
       // outside review, the answer brings the next job too (one request a job)
       const answer = await post(app.dataset.submitUrl, review ? payload : { ...payload, next: true }, 4);
       dropDraft(key);
-      message("Saved.", "ok");
       if (review) location.assign(app.dataset.jobsUrl);
-      else if (answer.job) load(answer.job);
-      else finished(answer.progress);
+      else {
+        if (answer.job) load(answer.job);
+        else finished(answer.progress);
+        // said on the next job until the first choice there (unless that job has a message of its own)
+        if (!el("message").textContent) message("Saved.", "ok");
+      }
     } catch (error) {
       if (error.status === 503) {
         message("Not saved: the database is unavailable. Your choice is kept in this browser; " +

@@ -34,10 +34,11 @@ POSTGRES_BUDGET = {
 }
 
 
-# a submit that asks for the next job (one request a job): the submit's statements, then the next lease's without
-# the second request's BEGIN, session lookup, ping and COMMIT
-SQLITE_JOB = [*SQLITE_BUDGET["submit"][:-1], *SQLITE_BUDGET["next"][2:]]
-POSTGRES_JOB = [*POSTGRES_BUDGET["submit"][:-1], *POSTGRES_BUDGET["next"][3:]]
+def with_one_request(budget: dict[str, list[str]]) -> dict[str, list[str]]:
+    """The budgets and, as ``job``, a submit that asks for the next job (one request a job): the submit's statements,
+    then the next's after its ping, BEGIN and session lookup, one COMMIT."""
+    lease = budget["next"][budget["next"].index("session") + 1:]
+    return {**budget, "job": [*budget["submit"][:-1], *lease]}
 
 
 class RoundTrips:
@@ -91,12 +92,12 @@ def _second_vote_on_an_item(app, monkeypatch) -> dict[str, list[str]]:
 
 
 def test_a_job_on_sqlite_costs_seven_and_seven_statements_or_eleven_in_one_request(app, store, monkeypatch):
-    assert _second_vote_on_an_item(app, monkeypatch) == {**SQLITE_BUDGET, "job": SQLITE_JOB}
+    assert _second_vote_on_an_item(app, monkeypatch) == with_one_request(SQLITE_BUDGET)
 
 
 @pytest.mark.postgres
 def test_a_job_on_postgres_costs_eight_and_six_round_trips_or_ten_in_one_request(pg_app, monkeypatch):
-    assert _second_vote_on_an_item(pg_app, monkeypatch) == {**POSTGRES_BUDGET, "job": POSTGRES_JOB}
+    assert _second_vote_on_an_item(pg_app, monkeypatch) == with_one_request(POSTGRES_BUDGET)
 
 
 def test_settings_come_from_a_recent_copy_and_this_process_sees_its_own_changes_at_once(store, monkeypatch):

@@ -22,7 +22,7 @@ from cocotasks.annotate.request import CAMPAIGN_KEY
 from cocotasks.annotate.submissions import submit
 from cocotasks.annotate.suspension import set_suspended
 from tests.annotate.conftest import PASSWORD, import_world, lease, selectable
-from tests.annotate.test_hot_path import POSTGRES_BUDGET, SQLITE_BUDGET, _second_vote_on_an_item
+from tests.annotate.test_hot_path import POSTGRES_BUDGET, SQLITE_BUDGET, _second_vote_on_an_item, with_one_request
 from tests.annotate.test_quality_control import _gold_files, _votes_per_item
 
 # the gold items (_gold_files): task 5 on images 101 and 102, four selectable objects each, the first preferred
@@ -185,8 +185,8 @@ def test_a_qualified_annotators_job_costs_one_statement_more(app, store, monkeyp
         CliRunner().invoke(annotate, ["admit", "--db", str(store.engine.url.database), name])
     sent = _second_vote_on_an_item(app, monkeypatch)
     # the user's qualification state, read before the candidates
-    assert sent == {"next": SQLITE_BUDGET["next"][:4] + ["SELECT"] + SQLITE_BUDGET["next"][4:],
-                    "submit": SQLITE_BUDGET["submit"]}
+    assert sent == with_one_request({"next": SQLITE_BUDGET["next"][:4] + ["SELECT"] + SQLITE_BUDGET["next"][4:],
+                                     "submit": SQLITE_BUDGET["submit"]})
 
 
 @pytest.mark.postgres
@@ -232,5 +232,5 @@ def test_a_qualified_annotators_job_costs_one_round_trip_more_on_postgres(pg_url
             app.extensions[CAMPAIGN_KEY].close()
     finally:
         store.close()
-    assert sent == {"next": POSTGRES_BUDGET["next"][:4] + ["SELECT"] + POSTGRES_BUDGET["next"][4:],
-                    "submit": POSTGRES_BUDGET["submit"]}
+    assert sent == with_one_request({"next": POSTGRES_BUDGET["next"][:4] + ["SELECT"] + POSTGRES_BUDGET["next"][4:],
+                                     "submit": POSTGRES_BUDGET["submit"]})

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_annotate_cpu.py"
 
 
@@ -29,3 +31,14 @@ def test_the_stop_rule_comparison_runs_both_campaigns_and_prints_the_ratio():
     assert fixed == 6 * 2 and 6 * 2 <= ruled <= 6 * 4
     ratio = float(re.search(r"/api/submit CPU with the stop rule on / off: ([0-9.]+)", out)[1])
     assert ratio > 0
+
+
+def test_one_request_a_job_finishes_the_campaign_with_one_next_per_annotator():
+    out = subprocess.run([sys.executable, str(BENCH), "--images", "3", "--tasks", "2", "--annotators", "6",
+                          "--one-request"], check=True, capture_output=True, text=True).stdout
+    jobs = int(re.search(r"sqlite: (\d+) jobs on \d+ items \(K 5\), CPU per request", out)[1])
+    requests = int(re.search(r"over (\d+) requests", out)[1])
+    assert jobs == 3 * 2 * 5 and requests == jobs + 6  # every submit, and each annotator's first next only
+    both = float(re.search(r"both +mean ([0-9.]+) ms over", out)[1])
+    per_job = float(re.search(r"per job +([0-9.]+) ms \(one request a job", out)[1])
+    assert per_job == pytest.approx(both * requests / jobs, rel=0.01)

@@ -63,22 +63,34 @@ def test_none_suitable_asks_first_and_undo_restores(live_server, store, page, vi
     expect(page.locator("#progress-text")).to_contain_text("2 done")
 
 
-def test_saved_in_a_success_style_and_cleared_on_the_next_job(live_server, page, viewport, artefacts):
+def test_saved_in_a_success_style_on_the_next_job_until_the_first_choice(live_server, page, viewport, artefacts):
     open_job(page, live_server, "alice")
-    held = []
-    page.route("**/api/next", lambda route: held.append(route))  # the next job waits for the test
     page.locator("#object-list li").first.click()
     page.keyboard.press("Enter")
     message = page.locator("#message")
+    expect(page.locator("#progress-text")).to_contain_text("1 done")  # the next job, from the submit's answer
     expect(message).to_have_text("Saved.")
     expect(message).to_have_class(re.compile(r"\bok\b"))
     colour = page.evaluate("getComputedStyle(document.getElementById('message')).color")
     assert colour == "rgb(10, 92, 42)"  # green, not the error red
     shot(page, artefacts, viewport, "saved")
-    held[0].continue_()
-    expect(page.locator("#progress-text")).to_contain_text("1 done")
+    page.locator("#object-list li").first.click()
     expect(message).to_have_text("")
     expect(message).not_to_have_class(re.compile(r"\bok\b"))
+
+
+def test_a_job_is_one_request_after_the_first(live_server, page, viewport, store):
+    """After the first job (/api/next), each submit's answer brings the next job: no /api/next per job."""
+    calls = []
+    page.on("request", lambda request: calls.append(request.url.rsplit("/", 1)[-1]) if "/api/" in request.url
+            else None)
+    open_job(page, live_server, "alice")
+    for done in (1, 2):
+        page.locator("#object-list li").first.click()
+        page.keyboard.press("Enter")
+        expect(page.locator("#progress-text")).to_contain_text(f"{done} done")
+    assert calls == ["next", "submit", "submit"]
+    assert len(submissions(store)) == 2
 
 
 def test_failed_login_keeps_the_name_and_favicon(live_server, page, viewport, artefacts):
