@@ -61,7 +61,8 @@ from cocotasks.qualification import NOT_QUALIFIED, QUALIFIED, QualificationRule,
 from cocotasks.stopping import PRIOR_MODEL, SETTLED, AnnotatorModel, StopRule, confidence, decide, object_log_odds
 from cocotasks.vote_table import VoteTable, expand_ballots, least_agreed_share
 
-T = TypeVar("T")
+T = TypeVar("T")  # what submit_in's ``then`` returns
+
 # a new vote (:i item, :u user, :s selected, :n none suitable, :t time): its row, the voter's lease (if any)
 # released, the item's count raised (returning what adaptive redundancy needs); disjoint tables, so one round
 # trip on PostgreSQL (see db.chained)
