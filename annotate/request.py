@@ -72,6 +72,9 @@ PAGE_MESSAGES = {
 }
 
 csrf = CSRFProtect()
+# what a database that cannot be written or reached raises (PostgreSQL's read-only transaction: InternalError; no
+# pooled connection within the wait: the pool's TimeoutError), answered 503
+DATABASE_ERRORS = (OperationalError, InternalError, PoolTimeout)
 
 
 class OrjsonProvider(JSONProvider):
@@ -100,9 +103,8 @@ def install(app: Flask, campaign: Campaign) -> None:
     app.teardown_request(_end_request)
     app.register_error_handler(CSRFError, _csrf_failed)
     app.register_error_handler(HTTPException, _http_error)
-    app.register_error_handler(OperationalError, _database_unavailable)
-    app.register_error_handler(InternalError, _database_unavailable)  # PostgreSQL: a read-only transaction
-    app.register_error_handler(PoolTimeout, _database_unavailable)  # no pooled connection within the wait
+    for error in DATABASE_ERRORS:
+        app.register_error_handler(error, _database_unavailable)
     app.register_error_handler(InternalServerError, _internal_error)
 
 

@@ -24,9 +24,8 @@ from __future__ import annotations
 import math
 import time
 from collections import defaultdict
-from collections.abc import Callable, Collection, Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
-from typing import TypeVar
 
 import numpy as np
 import orjson
@@ -60,8 +59,6 @@ from cocotasks.io.errors import CocoTasksError
 from cocotasks.qualification import NOT_QUALIFIED, QUALIFIED, QualificationRule, qualification
 from cocotasks.stopping import PRIOR_MODEL, SETTLED, AnnotatorModel, StopRule, confidence, decide, object_log_odds
 from cocotasks.vote_table import VoteTable, expand_ballots, least_agreed_share
-
-T = TypeVar("T")  # what submit_in's ``then`` returns
 
 # a new vote (:i item, :u user, :s selected, :n none suitable, :t time): its row, the voter's lease (if any)
 # released, the item's count raised (returning what adaptive redundancy needs); disjoint tables, so one round
@@ -109,7 +106,7 @@ def submit(
     """
     with campaign.engine.connect() as conn:
         begin_write(conn)
-        return submit_in(conn, campaign, user_id, task, image_id, selected, none_suitable, now)[0]
+        return submit_in(conn, campaign, user_id, task, image_id, selected, none_suitable, now)
 
 
 def submit_in(
@@ -121,11 +118,9 @@ def submit_in(
     selected: Sequence[int],
     none_suitable: bool,
     now: float | None = None,
-    then: Callable[[], T] | None = None,
-) -> tuple[dict, T | None]:
+) -> dict:
     """:func:`submit` in ``conn``'s write transaction (a writing request's, see
-    :func:`cocotasks.annotate.request.writes`), which it commits; and what ``then()``, called in that transaction
-    after the vote (the annotator's next lease), returned (None without ``then``)."""
+    :func:`cocotasks.annotate.request.writes`), which it commits."""
     chosen = check_choice(selected, none_suitable)
     now = time.time() if now is None else now
     item_id, objects = (campaign.imported.known_item(task, image_id, chosen)
@@ -134,7 +129,6 @@ def submit_in(
         try:
             _record(conn, campaign.annotators_per_item, user_id, item_id, (task, image_id, objects), chosen,
                     none_suitable, now, leased=True)
-            after = then() if then else None
             conn.commit()
             break
         except IntegrityError:  # a concurrent twin of this very submission won the race: compare with it
@@ -142,7 +136,7 @@ def submit_in(
             if retry:
                 raise
             begin_write(conn)
-    return {"task": task, "image_id": image_id, "selected": chosen, "none": none_suitable}, after
+    return {"task": task, "image_id": image_id, "selected": chosen, "none": none_suitable}
 
 
 def submit_many(

@@ -3,15 +3,14 @@ page's script reads it (task, image, objects with outlines, own choice, progress
 
 from __future__ import annotations
 
-import functools
 import time
 
 import orjson
-from flask import Blueprint, abort, jsonify, render_template, request, send_file, session, url_for
+from flask import Blueprint, abort, current_app, jsonify, render_template, request, send_file, session, url_for
 from sqlalchemy import Connection
 
 from cocotasks.annotate.campaign import Campaign
-from cocotasks.annotate.db import first, is_id, read_tx
+from cocotasks.annotate.db import begin_write, first, is_id, read_tx
 from cocotasks.annotate.queue import (
     PROGRESS_COLUMNS,
     Item,
@@ -23,7 +22,7 @@ from cocotasks.annotate.queue import (
     progress,
     progress_of,
 )
-from cocotasks.annotate.request import current_user, get_db, request_conn, writes
+from cocotasks.annotate.request import DATABASE_ERRORS, current_user, get_db, request_conn, writes
 from cocotasks.annotate.submissions import SubmitError, my_submissions, submit_in
 
 bp = Blueprint("views", __name__)
@@ -96,7 +95,9 @@ def api_job(task: int, image_id: int):
 def api_submit():
     """Record the annotator's choice: ``{"task", "image_id", "selected": [ann ids], "none": bool}``; answers
     ``{"result"}``. With ``"next": true`` the answer also holds the annotator's next job as ``/api/next`` gives it
-    (``"job"``, or ``"job": null`` and ``"progress"``), leased in the vote's own transaction: one request a job."""
+    (``"job"``, or ``"job": null`` and ``"progress"``), leased in a transaction of its own once the vote is
+    committed (one request a job; no item lock is held while a lease is sought). When only that lease fails (the
+    database unavailable), the answer is the stored vote's ``{"result"}`` alone: the page then asks ``/api/next``."""
     body = request.get_json(silent=True)
     if not isinstance(body, dict):
         return jsonify(error="expected a JSON object"), 400
@@ -104,13 +105,20 @@ def api_submit():
     if not (is_id(task) and is_id(image_id)):
         return jsonify(error="task and image_id must be integers"), 400
     conn, campaign, user_id = request_conn(), get_db(), current_user().id
-    then = functools.partial(next_job_json, conn, campaign, user_id) if body.get("next") is True else None
     try:
-        result, following = submit_in(conn, campaign, user_id, task, image_id, body.get("selected"),
-                                      body.get("none", False), then=then)
+        result = submit_in(conn, campaign, user_id, task, image_id, body.get("selected"), body.get("none", False))
     except SubmitError as exc:
         return jsonify(error=exc.message), exc.status
-    return jsonify(result=result, **(following or {}))
+    if body.get("next") is not True:
+        return jsonify(result=result)
+    try:
+        begin_write(conn)
+        following = next_job_json(conn, campaign, user_id)
+        conn.commit()
+    except DATABASE_ERRORS as exc:
+        current_app.logger.error("next job after a stored vote: database unavailable: %s", exc)
+        return jsonify(result=result)
+    return jsonify(result=result, **following)
 
 
 def job_json(campaign: Campaign, user_id: int, item: Item) -> dict:

@@ -307,7 +307,12 @@
       const answer = await post(app.dataset.submitUrl, review ? payload : { ...payload, next: true }, 4);
       dropDraft(key);
       if (review) location.assign(app.dataset.jobsUrl);
-      else {
+      else if (!("job" in answer)) {
+        // saved, but the next job could not be leased with it: ask for it on its own
+        message("Saved.", "ok");
+        busy = false;
+        await next();
+      } else {
         if (answer.job) load(answer.job);
         else finished(answer.progress);
         // said on the next job until the first choice there (unless that job has a message of its own)

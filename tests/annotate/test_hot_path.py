@@ -36,9 +36,9 @@ POSTGRES_BUDGET = {
 
 def with_one_request(budget: dict[str, list[str]]) -> dict[str, list[str]]:
     """The budgets and, as ``job``, a submit that asks for the next job (one request a job): the submit's statements,
-    then the next's after its ping, BEGIN and session lookup, one COMMIT."""
+    then, in a transaction of its own, the next's without its ping and session lookup."""
     lease = budget["next"][budget["next"].index("session") + 1:]
-    return {**budget, "job": [*budget["submit"][:-1], *lease]}
+    return {**budget, "job": [*budget["submit"], "BEGIN", *lease]}
 
 
 class RoundTrips:
@@ -91,12 +91,12 @@ def _second_vote_on_an_item(app, monkeypatch) -> dict[str, list[str]]:
     return sent
 
 
-def test_a_job_on_sqlite_costs_seven_and_seven_statements_or_eleven_in_one_request(app, store, monkeypatch):
+def test_a_job_on_sqlite_costs_seven_and_seven_statements_or_thirteen_in_one_request(app, store, monkeypatch):
     assert _second_vote_on_an_item(app, monkeypatch) == with_one_request(SQLITE_BUDGET)
 
 
 @pytest.mark.postgres
-def test_a_job_on_postgres_costs_eight_and_six_round_trips_or_ten_in_one_request(pg_app, monkeypatch):
+def test_a_job_on_postgres_costs_eight_and_six_round_trips_or_twelve_in_one_request(pg_app, monkeypatch):
     assert _second_vote_on_an_item(pg_app, monkeypatch) == with_one_request(POSTGRES_BUDGET)
 
 

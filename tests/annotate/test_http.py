@@ -7,6 +7,7 @@ import zipfile
 
 import pytest
 from sqlalchemy import text
+from sqlalchemy.exc import OperationalError
 
 from cocotasks.annotate.app import create_app
 from cocotasks.io.errors import CocoTasksError
@@ -225,3 +226,26 @@ def test_a_submit_asking_for_the_next_job_leases_it_in_the_same_request(browser,
     with store.engine.connect() as conn:
         assert conn.execute(text("SELECT COUNT(*) FROM submissions")).scalar() == 12
         assert conn.execute(text("SELECT COUNT(*) FROM leases")).scalar() == 0
+
+
+def test_a_stored_vote_whose_next_lease_fails_answers_the_result_alone(browser, store, monkeypatch):
+    """The vote is committed before the next lease is sought: a database failure in the lease leaves the vote and
+    answers 200 without ``job`` (the page then asks /api/next)."""
+    alice = browser("alice")
+    job = alice.next_job()
+
+    def unavailable(*_args, **_kwargs):
+        raise OperationalError("SELECT", {}, Exception("database is locked"))
+
+    monkeypatch.setattr("cocotasks.annotate.views.next_job_json", unavailable)
+    payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": [], "none": True,
+               "next": True}
+    response = alice.post_json("/api/submit", payload)
+    assert response.status_code == 200
+    assert response.get_json() == {"result": {"task": payload["task"], "image_id": payload["image_id"],
+                                              "selected": [], "none": True}}
+    with store.engine.connect() as conn:
+        assert conn.execute(text("SELECT COUNT(*) FROM submissions")).scalar() == 1
+    monkeypatch.undo()
+    following = alice.next_job()
+    assert (following["task"]["number"], following["image"]["id"]) != (payload["task"], payload["image_id"])
