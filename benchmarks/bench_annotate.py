@@ -151,14 +151,19 @@ def annotate_loop(
         body, seconds = _post(client, "/api/submit", payload, pace, log, name)
         requests += 1
         log["submit"].append(seconds)
-        if rng.random() < 0.05:  # a retry after a lost answer: same result and job, nothing duplicated
+        if rng.random() < 0.05:
+            # a retry after a lost answer: the same result, the leased job renewed, nothing duplicated; its answer is
+            # the one the page goes on with (a job may have come free meanwhile where the first found none)
             again, _ = _post(client, "/api/submit", payload, pace, log, name)
             requests += 1
-            if again["result"] != body["result"] or _job_key(again) != _job_key(body):
+            if again["result"] != body["result"] or (body.get("job") is not None and _job_key(again) != _job_key(body)):
                 raise RuntimeError(f"{name}: resubmission answered {again}")
+            body = again
         log["sent"].append((name, payload["task"], payload["image_id"], sorted(chosen)))
         job_seconds = seconds  # from the click to the next job: the submit, and the next asked after it
-        if pace.separate_next:
+        if not pace.separate_next and "job" not in body:  # the vote stored, its next lease failed: as the page does
+            log["retried"].append("next after a stored vote")
+        if pace.separate_next or "job" not in body:
             body, seconds = _post(client, "/api/next", {}, pace, log, name)
             requests += 1
             log["next"].append(seconds)
@@ -663,6 +668,9 @@ def report(results: list[dict], args: argparse.Namespace, load: float) -> None:
             f"(a job every {r['cycle_s']:.2f} s each)"
         )
     for r in results:
+        if r["retried"]["next after a stored vote"]:
+            print(f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}: {r['retried']['next after a stored vote']} votes "
+                  "stored whose next lease failed (the database unavailable): the job asked for by /api/next")
         if r["fault"]:
             retried = ", ".join(f"{n} {why}" for why, n in r["retried"].most_common()) or "none"
             print(f"{r['backend']} {r['shape'][0]}x{r['shape'][1]}: {r['fault']} ({args.fault_after:g} s in); "
