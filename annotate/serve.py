@@ -45,6 +45,11 @@ def serve_shape(db_url: str, workers: int | None = None, threads: int | None = N
     return workers or default_workers, threads or THREADS_PER_WORKER
 
 
+def worker_class(threads: int) -> str:
+    """gunicorn's worker class for ``threads`` threads a worker: gthread, or the plain sync worker for one."""
+    return "gthread" if threads > 1 else "sync"
+
+
 def serve(
     make_app: Callable[[], Flask], host: str, port: int, workers: int, threads: int, control_socket: Path | None = None
 ) -> None:
@@ -57,7 +62,7 @@ def serve(
         "bind": f"{host}:{port}",
         "workers": workers,
         "threads": threads,
-        "worker_class": "gthread" if threads > 1 else "sync",
+        "worker_class": worker_class(threads),
         "timeout": 60,
         "keepalive": 15,
         "graceful_timeout": 10,

@@ -16,6 +16,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple
 
+from cocotasks.annotate.serve import worker_class
+
 CSRF_RE = re.compile(r'name="csrf-token" content="([^"]+)"')
 
 
@@ -67,7 +69,7 @@ def gunicorn(
         sys.executable, "-m", "gunicorn",
         "--workers", str(workers),
         "--threads", str(threads),
-        "--worker-class", "gthread" if threads > 1 else "sync",  # as `cocotasks annotate serve` runs them
+        "--worker-class", worker_class(threads),  # as `cocotasks annotate serve` runs them
         "--keep-alive", "30",
         "--bind", f"127.0.0.1:{port}",
         "--no-control-socket",
