@@ -99,15 +99,15 @@ def campaign(app, headers: list[dict[str, str]], jobs: int | None = None, one_re
             raise RuntimeError(f"/api/{endpoint} answered {status[0]}: {body[:200]!r}")
         return orjson.loads(body)
 
-    active = list(headers)
+    active = set(range(len(headers)))  # the annotators who may still find a job
     brought: dict[int, dict | None] = {}  # per annotator: the job their last submit's answer brought
     while active and (jobs is None or len(seconds["submit"]) < jobs):
         for n, header in enumerate(headers):
-            if header not in active:
+            if n not in active:
                 continue
             job = brought.pop(n) if n in brought else call("next", header, {})["job"]
             if job is None:
-                active.remove(header)
+                active.discard(n)
                 continue
             chosen = choose(rng, job)
             payload = {"task": job["task"]["number"], "image_id": job["image"]["id"], "selected": chosen,
